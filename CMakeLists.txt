@@ -1,0 +1,82 @@
+cmake_minimum_required(VERSION 3.20)
+project(mfdc VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release by default: the engine is numerics-bound and every figure in the docs is from Release.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+option(MFDC_NATIVE "Optimize for the build machine's CPU (-march=native)" ON)
+option(MFDC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MFDC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(MFDC_BUILD_BENCH "Build the Google Benchmark suite" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SuiteSparseQR REQUIRED)          # cmake/FindSuiteSparseQR.cmake: SPQR + CHOLMOD
+find_package(Ceres REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(FastFloat REQUIRED)
+find_package(LAPACK REQUIRED)
+find_package(spectra REQUIRED)
+find_package(DSDP REQUIRED)                   # cmake/FindDSDP.cmake
+if(MFDC_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
+if(MFDC_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+endif()
+
+add_library(mfdc_warnings INTERFACE)
+target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
+                                              # GCC 12 false positives inside Eigen's AVX-512 kernels
+                                              -Wno-maybe-uninitialized)
+if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
+  target_compile_options(mfdc_warnings INTERFACE -march=native)
+endif()
+if(MFDC_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Layers, each a library that links only the layers below it:
+#   core <- solvers <- graphs <- cli
+# mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp.
+function(mfdc_layer name)
+  cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
+  add_library(mfdc_${name} STATIC ${sources} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/empty.cpp)
+  target_include_directories(mfdc_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(mfdc_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} mfdc_warnings)
+endfunction()
+
+mfdc_layer(core PUBLIC_DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
+                PRIVATE_DEPS FastFloat::fast_float)
+mfdc_layer(solvers PUBLIC_DEPS mfdc_core
+                   PRIVATE_DEPS SuiteSparse::SPQR SuiteSparse::CHOLMOD Ceres::ceres DSDP::DSDP LAPACK::LAPACK)
+mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS Spectra::Spectra SuiteSparse::CHOLMOD)
+
+file(GLOB MFDC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+add_executable(mfdc ${MFDC_CLI_SOURCES})
+target_link_libraries(mfdc PRIVATE mfdc_graphs CLI11::CLI11 mfdc_warnings)
+target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+if(MFDC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(MFDC_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

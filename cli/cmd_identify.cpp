@@ -1,0 +1,139 @@
+// mfdc simulate | identify | validate
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "cli/gnuplot.h"
+#include "cli/options.h"
+#include "core/csv_log.h"
+#include "core/error.h"
+#include "core/parallel_for.h"
+#include "core/scenario.h"
+#include "core/sparse_model.h"
+#include "solvers/sindy.h"
+
+namespace mfdc::cli {
+
+Command AddSimulateCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("simulate", "Simulate a scenario's agents and write one CSV log per agent");
+  auto scenario = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  sub->add_option("--scenario", *scenario, "Scenario JSON file")->required();
+  sub->add_option("--out", *out, "Output folder (one <agent>.csv per agent)")->required();
+  return [=] {
+    const Scenario sc = Scenario::Load(*scenario);
+    const auto n = static_cast<std::int64_t>(sc.agents.size());
+    std::vector<std::string> errors(static_cast<size_t>(n));
+    parallel_for(0, n, [&](std::int64_t a) {
+      try {
+        const auto& agent = sc.agents[static_cast<size_t>(a)];
+        const Eigen::MatrixXd log = SimulateAgent(sc, static_cast<int>(a));
+        WriteCsvLog((std::filesystem::path(*out) / (agent.name + ".csv")).string(), AgentLogColumns(agent), log);
+      } catch (const std::exception& e) {
+        errors[static_cast<size_t>(a)] = e.what();
+      }
+    }, /*dynamic=*/true);
+    int failed = 0;
+    for (std::int64_t a = 0; a < n; ++a) {
+      if (!errors[static_cast<size_t>(a)].empty()) {
+        fmt::print(stderr, "mfdc: error: {}\n", errors[static_cast<size_t>(a)]);
+        ++failed;
+      } else {
+        fmt::print("{}/{}.csv: {} samples, h = {:g} s\n", *out, sc.agents[static_cast<size_t>(a)].name, sc.NumSamples(), sc.sample_time);
+      }
+    }
+    return failed ? 1 : 0;
+  };
+}
+
+Command AddIdentifyCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
+  auto o = std::make_shared<IdentifyCliOptions>();
+  auto log_path = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  sub->add_option("log", *log_path, "CSV log")->required();
+  AddIdentifyOptions(sub, o.get());
+  sub->add_option("--out", *out, "Model JSON to write")->required();
+  return [=] {
+    const auto t0 = std::chrono::steady_clock::now();
+    const IdentifyOptions options = o->Resolve();
+    const Log log = ReadCsvLog(*log_path, o->CsvOptions());
+    const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
+    SparseModel model;
+    IdentifySummary summary;
+    if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
+    model.Save(*out);
+    fmt::print("{}", model.Equations());
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    fmt::print("# {} samples, {} rows in {} segments ({} input jumps), {} active terms, {}; residual rms [{}]; "
+               "{:.3f} s -> {}\n",
+               summary.samples, summary.rows_used, summary.segments, summary.input_jumps, model.NumActiveTerms(),
+               summary.stlsq.message, fmt::join(summary.stlsq.residual_rms, ", "), seconds, *out);
+    return 0;
+  };
+}
+
+Command AddValidateCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("validate", "Simulate a learned model under a log's input and compare");
+  auto model_path = std::make_shared<std::string>();
+  auto log_path = std::make_shared<std::string>();
+  auto plot = std::make_shared<std::string>();
+  auto time = std::make_shared<std::string>("t");
+  sub->add_option("model", *model_path, "Model JSON")->required();
+  sub->add_option("log", *log_path, "CSV log")->required();
+  sub->add_option("--time", *time, "Name of the time column")->capture_default_str();
+  sub->add_option("--plot", *plot, "Write a PNG of measured vs simulated states and the input");
+  return [=] {
+    const SparseModel model = SparseModel::Load(*model_path);
+    if (model.kind() != SparseModel::Kind::kDynamics) {
+      throw InputError(fmt::format("{}: a feedback-law model has no dynamics to validate", *model_path));
+    }
+    CsvReadOptions csv;
+    csv.time_column = *time;
+    const Log log = ReadCsvLog(*log_path, csv);
+    const IdentificationData data = SelectIdentificationData(log, model.states(), model.inputs(), false);
+    Eigen::MatrixXd sim;
+    const Eigen::VectorXd rmse = SimulationRmse(model, data, &sim);
+    for (size_t k = 0; k < data.states.size(); ++k) {
+      fmt::print("{}: rmse {:.6g} (rms of the signal {:.6g})\n", data.states[k], rmse[static_cast<Eigen::Index>(k)],
+                 std::sqrt(data.X.col(static_cast<Eigen::Index>(k)).squaredNorm() / static_cast<double>(data.X.rows())));
+    }
+    if (!rmse.allFinite()) throw NumericalError(fmt::format("{}: the learned model diverges on this input", *model_path));
+    if (!plot->empty()) {
+      const Eigen::Index m = data.X.rows(), n = data.X.cols(), k = data.U.cols();
+      const Eigen::Index stride = std::max<Eigen::Index>(1, m / 4000);
+      const Eigen::Index rows = (m + stride - 1) / stride;
+      Eigen::MatrixXd d(rows, 1 + 2 * n + k);
+      const auto t = log.Time();
+      for (Eigen::Index r = 0; r < rows; ++r) {
+        const Eigen::Index i = r * stride;
+        d(r, 0) = t[i];
+        for (Eigen::Index c = 0; c < n; ++c) {
+          d(r, 1 + 2 * c) = data.X(i, c);
+          d(r, 2 + 2 * c) = sim(i, c);
+        }
+        for (Eigen::Index c = 0; c < k; ++c) d(r, 1 + 2 * n + c) = data.U(i, c);
+      }
+      std::vector<PlotPanel> panels;
+      for (Eigen::Index c = 0; c < n; ++c) {
+        const auto& name = data.states[static_cast<size_t>(c)];
+        panels.push_back({name, name,
+                          {{static_cast<int>(1 + 2 * c), "measured", "lines lw 2 lc rgb '#1f77b4'"},
+                           {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}}});
+      }
+      for (Eigen::Index c = 0; c < k; ++c) {
+        const auto& name = data.inputs[static_cast<size_t>(c)];
+        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}});
+      }
+      PlotPanels(*plot, d, panels, static_cast<int>(panels.size()), 1, "t [s]",
+                 fmt::format("{} on {}", *model_path, *log_path), 1000, 300 * static_cast<int>(panels.size()));
+      fmt::print("plot: {}\n", *plot);
+    }
+    return 0;
+  };
+}
+
+}  // namespace mfdc::cli

@@ -1,0 +1,211 @@
+// mfdc paper: the paper's case study end to end. Simulates the three oscillators (20)-(22),
+// identifies each from its training half (eq. 23 library, Algorithm 1), prints Table I as
+// truth | paper | mfdc, validates every model on the whole 0-50 s (the second half under a
+// sinusoid no model saw), and draws Fig. 1.
+#include <fmt/format.h>
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+
+#include "cli/commands.h"
+#include "cli/gnuplot.h"
+#include "cli/options.h"
+#include "core/atomic_file.h"
+#include "core/csv_log.h"
+#include "core/error.h"
+#include "core/parallel_for.h"
+#include "core/scenario.h"
+#include "solvers/sindy.h"
+
+#ifndef MFDC_DATA_DIR
+#define MFDC_DATA_DIR "data"
+#endif
+
+namespace mfdc::cli {
+
+namespace {
+
+struct PaperAgentResult {
+  Eigen::MatrixXd log;  // t, x..., u...
+  SparseModel model;
+  IdentifySummary summary;
+  Eigen::MatrixXd simulated;
+  double rmse_train = 0, rmse_validation = 0;
+  std::string error;
+};
+
+// Paper values by (oscillator, equation, term); absent entries are zero.
+std::map<std::string, double> ReadPaperTable(const std::string& path) {
+  // The table has string columns, so it is parsed here rather than as a numeric log.
+  const std::string text = ReadWholeFile(path);
+  std::map<std::string, double> table;
+  size_t pos = 0;
+  int line = 0;
+  while (pos < text.size()) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string row = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line;
+    if (!row.empty() && row.back() == '\r') row.pop_back();
+    if (line == 1 || row.empty()) continue;
+    std::vector<std::string> f;
+    size_t p = 0;
+    while (true) {
+      const size_t c = row.find(',', p);
+      f.push_back(row.substr(p, c == std::string::npos ? std::string::npos : c - p));
+      if (c == std::string::npos) break;
+      p = c + 1;
+    }
+    if (f.size() != 4) throw InputError(fmt::format("{}:{}: expected 4 fields oscillator,equation,term,paper", path, line));
+    try {
+      table[f[0] + "|" + f[1] + "|" + f[2]] = std::stod(f[3]);
+    } catch (const std::exception&) {
+      throw InputError(fmt::format("{}:{}:{}: expected a number, found '{}'", path, line, f[0].size() + f[1].size() + f[2].size() + 4, f[3]));
+    }
+  }
+  return table;
+}
+
+}  // namespace
+
+Command AddPaperCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("paper", "Reproduce the paper's case study: Table I and Fig. 1");
+  auto out = std::make_shared<std::string>("out/paper");
+  auto scenario = std::make_shared<std::string>(std::string(MFDC_DATA_DIR) + "/paper/scenario.json");
+  auto table = std::make_shared<std::string>(std::string(MFDC_DATA_DIR) + "/paper/table1.csv");
+  auto o = std::make_shared<IdentifyCliOptions>();
+  auto no_logs = std::make_shared<bool>(false);
+  sub->add_option("--out", *out, "Output folder")->capture_default_str();
+  sub->add_option("--scenario", *scenario, "Scenario of the case study")->capture_default_str();
+  sub->add_option("--table", *table, "The paper's Table I as named coefficients")->capture_default_str();
+  sub->add_flag("--no-logs", *no_logs, "Do not write the simulated logs to OUT/logs");
+  AddIdentifyOptions(sub, o.get());
+  return [=] {
+    namespace fs = std::filesystem;
+    const auto t0 = std::chrono::steady_clock::now();
+    const Scenario sc = Scenario::Load(*scenario);
+    const auto paper = ReadPaperTable(*table);
+    const IdentifyOptions options = o->Resolve();
+    const double t_train = o->t_end > 0 ? o->t_end : (sc.identification_t_end > 0 ? sc.identification_t_end : sc.duration);
+    const auto na = static_cast<std::int64_t>(sc.agents.size());
+    std::vector<PaperAgentResult> results(static_cast<size_t>(na));
+    parallel_for(0, na, [&](std::int64_t a) {
+      auto& r = results[static_cast<size_t>(a)];
+      const auto& agent = sc.agents[static_cast<size_t>(a)];
+      try {
+        r.log = SimulateAgent(sc, static_cast<int>(a));
+        if (!*no_logs) WriteCsvLog((fs::path(*out) / "logs" / (agent.name + ".csv")).string(), AgentLogColumns(agent), r.log);
+        const Eigen::Index n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
+        const Eigen::Index m_train = std::min<Eigen::Index>(r.log.rows(), std::llround(t_train / sc.sample_time) + 1);
+        IdentificationData train{agent.name, sc.sample_time, r.log.block(0, 1, m_train, n), r.log.block(0, 1 + n, m_train, k),
+                                 agent.states, agent.inputs};
+        if (!Identify(options, train, &r.model, &r.summary)) throw NumericalError(r.summary.message);
+        r.model.Save((fs::path(*out) / "models" / (agent.name + ".json")).string());
+        IdentificationData all{agent.name, sc.sample_time, r.log.middleCols(1, n), r.log.middleCols(1 + n, k), agent.states,
+                               agent.inputs};
+        const Eigen::VectorXd rmse = SimulationRmse(r.model, all, &r.simulated);
+        if (!rmse.allFinite()) throw NumericalError(fmt::format("{}: the learned model diverges on validation", agent.name));
+        const Eigen::MatrixXd err = r.simulated - all.X;
+        r.rmse_train = std::sqrt(err.topRows(m_train).squaredNorm() / static_cast<double>(m_train * n));
+        r.rmse_validation = std::sqrt(err.bottomRows(err.rows() - m_train).squaredNorm() /
+                                      static_cast<double>(std::max<Eigen::Index>(1, (err.rows() - m_train) * n)));
+      } catch (const std::exception& e) {
+        r.error = e.what();
+      }
+    }, /*dynamic=*/true);
+    for (const auto& r : results)
+      if (!r.error.empty()) throw NumericalError(r.error);
+
+    // Table I: every coefficient of every equation over the library, truth | paper | mfdc.
+    std::string csv = "oscillator,equation,term,truth,paper,mfdc,paper_error,mfdc_error\n";
+    double worst_paper = 0, worst_mfdc = 0;
+    int pattern_mismatch = 0, entries = 0;
+    fmt::print("Table I: identified coefficients (library eq. (23), {} terms; threshold {:g}; training 0-{:g} s)\n",
+               results[0].model.library().size(), options.stlsq.threshold, t_train);
+    fmt::print("{:<6} {:<8} {:<6} {:>8} {:>9} {:>9} {:>22} {:>9}\n", "agent", "equation", "term", "truth", "paper", "|error|",
+               "mfdc", "|error|");
+    for (std::int64_t a = 0; a < na; ++a) {
+      const auto& agent = sc.agents[static_cast<size_t>(a)];
+      const auto& model = results[static_cast<size_t>(a)].model;
+      const nlohmann::json truth = agent.dynamics.TrueCoefficients(agent.states, agent.inputs);
+      for (const auto& eq : agent.states) {
+        for (const auto& term : model.library().Names()) {
+          const double t = truth[eq].value(term, 0.0);
+          const auto it = paper.find(agent.name + "|" + eq + "|" + term);
+          const double p = it == paper.end() ? 0.0 : it->second;
+          const double m = model.Coefficient(eq, term);
+          ++entries;
+          if ((t != 0.0) != (m != 0.0)) ++pattern_mismatch;
+          worst_paper = std::max(worst_paper, std::abs(p - t));
+          worst_mfdc = std::max(worst_mfdc, std::abs(m - t));
+          csv += fmt::format("{},{},{},{:.17g},{:.17g},{:.17g},{:.3e},{:.3e}\n", agent.name, eq, term, t, p, m, std::abs(p - t),
+                             std::abs(m - t));
+          if (t != 0.0 || p != 0.0 || m != 0.0) {
+            fmt::print("{:<6} d{:<6} {:<6} {:>8.4g} {:>9.4g} {:>9.2e} {:>22.15g} {:>9.2e}\n", agent.name, eq + "/dt", term, t, p,
+                       std::abs(p - t), m, std::abs(m - t));
+          }
+        }
+      }
+    }
+    fmt::print("all other terms: zero in truth, paper and mfdc{}\n",
+               pattern_mismatch ? fmt::format(" except {} mismatches in mfdc's pattern", pattern_mismatch) : "");
+    fmt::print("max |error| over all {} coefficients: paper {:.3g}, mfdc {:.3g}; sparsity pattern {}\n", entries,
+               worst_paper, worst_mfdc, pattern_mismatch ? "DIFFERS" : "exact");
+    WriteFileAtomically((fs::path(*out) / "table1.csv").string(), csv);
+
+    fmt::print("\nValidation (learned model simulated from x(0) under the logged input):\n");
+    for (std::int64_t a = 0; a < na; ++a) {
+      const auto& r = results[static_cast<size_t>(a)];
+      fmt::print("{:<6} rms error: training 0-{:g} s {:.3e}, validation {:g}-{:g} s (sinusoid) {:.3e}; identify {:.3f} s "
+                 "(smoothing {:.3f}, library+QR {:.3f}, STLSQ {:.4f})\n",
+                 sc.agents[static_cast<size_t>(a)].name, t_train, r.rmse_train, t_train, sc.duration, r.rmse_validation,
+                 r.summary.seconds_smoothing + r.summary.seconds_library + r.summary.seconds_regression,
+                 r.summary.seconds_smoothing, r.summary.seconds_library, r.summary.seconds_regression);
+    }
+
+    // Fig. 1: x1, x2 and u over the whole run, true vs learned, one column per oscillator.
+    const Eigen::Index m = results[0].log.rows();
+    const Eigen::Index stride = std::max<Eigen::Index>(1, m / 5000);
+    const Eigen::Index rows = (m + stride - 1) / stride;
+    Eigen::MatrixXd d(rows, 1 + 5 * na);
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      const Eigen::Index i = r * stride;
+      d(r, 0) = results[0].log(i, 0);
+      for (std::int64_t a = 0; a < na; ++a) {
+        const auto& res = results[static_cast<size_t>(a)];
+        d(r, 1 + 5 * a) = res.log(i, 1);
+        d(r, 2 + 5 * a) = res.simulated(i, 0);
+        d(r, 3 + 5 * a) = res.log(i, 2);
+        d(r, 4 + 5 * a) = res.simulated(i, 1);
+        d(r, 5 + 5 * a) = res.log(i, 3);
+      }
+    }
+    std::vector<PlotPanel> panels;
+    const char* names[] = {"x_1", "x_2"};
+    for (int row = 0; row < 3; ++row) {
+      for (std::int64_t a = 0; a < na; ++a) {
+        const std::string agent = sc.agents[static_cast<size_t>(a)].name;
+        if (row < 2) {
+          panels.push_back({names[row], fmt::format("{}: {}", agent, names[row]),
+                            {{static_cast<int>(1 + 5 * a + 2 * row), "true", "lines lw 2 lc rgb '#1f77b4'"},
+                             {static_cast<int>(2 + 5 * a + 2 * row), "learned", "lines lw 1 dt 2 lc rgb '#d62728'"}}});
+        } else {
+          panels.push_back({"u", fmt::format("{}: input u", agent), {{static_cast<int>(5 + 5 * a), "u", "lines lc rgb '#2ca02c'"}}});
+        }
+      }
+    }
+    const std::string fig = (fs::path(*out) / "fig1.png").string();
+    PlotPanels(fig, d, panels, 3, static_cast<int>(na), "t [s]",
+               fmt::format("Fig. 1: true vs learned; training 0-{:g} s (random input), validation {:g}-{:g} s (sinusoid)", t_train,
+                           t_train, sc.duration),
+               1500, 900);
+    fmt::print("\nwrote {}/table1.csv, {}, models in {}/models{}; {:.2f} s\n", *out, fig, *out,
+               *no_logs ? "" : fmt::format(", logs in {}/logs", *out),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    return pattern_mismatch ? 1 : 0;
+  };
+}
+
+}  // namespace mfdc::cli

@@ -1,0 +1,43 @@
+// mfdc: model-free distributed control. See README.md for the commands.
+#include <fmt/core.h>
+
+#include <exception>
+#include <map>
+
+#include "cli/commands.h"
+#include "core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"mfdc: sparse identification of agent dynamics and distributed consensus control"};
+  app.require_subcommand(1);
+  std::map<CLI::App*, mfdc::cli::Command> commands;
+  auto add = [&](mfdc::cli::Command (*make)(CLI::App&)) {
+    const size_t before = app.get_subcommands({}).size();
+    mfdc::cli::Command run = make(app);
+    commands[app.get_subcommands({})[before]] = std::move(run);
+  };
+  add(mfdc::cli::AddSimulateCommand);
+  add(mfdc::cli::AddIdentifyCommand);
+  add(mfdc::cli::AddValidateCommand);
+  add(mfdc::cli::AddPaperCommand);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    return 1;
+  }
+  try {
+    for (auto* sub : app.get_subcommands()) return commands.at(sub)();
+  } catch (const mfdc::Error& e) {
+    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    return 1;
+  }
+  return 1;
+}

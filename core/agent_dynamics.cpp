@@ -1,0 +1,166 @@
+#include "core/agent_dynamics.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "core/error.h"
+
+namespace mfdc {
+
+int AgentDynamics::num_states() const { return type == Type::kLinear ? static_cast<int>(A.rows()) : 2; }
+int AgentDynamics::num_inputs() const { return type == Type::kLinear ? static_cast<int>(B.cols()) : 1; }
+
+void AgentDynamics::Evaluate(const double* x, const double* u, double* dx) const {
+  switch (type) {
+    case Type::kLinear: {
+      const Eigen::Index n = A.rows(), k = B.cols();
+      for (Eigen::Index i = 0; i < n; ++i) {
+        double s = 0;
+        for (Eigen::Index j = 0; j < n; ++j) s += A(i, j) * x[j];
+        for (Eigen::Index j = 0; j < k; ++j) s += B(i, j) * u[j];
+        dx[i] = s;
+      }
+      return;
+    }
+    case Type::kDuffing:
+      dx[0] = x[1];
+      dx[1] = -delta * x[1] - alpha * x[0] - beta * x[0] * x[0] * x[0] + gain * u[0];
+      return;
+    case Type::kVanDerPol:
+      dx[0] = x[1];
+      dx[1] = mu * (1 - x[0] * x[0]) * x[1] - x[0] + gain * u[0];
+      return;
+    case Type::kPendulum:
+      dx[0] = x[1];
+      dx[1] = -omega2 * std::sin(x[0]) - damping * x[1] + gain * u[0];
+      return;
+  }
+}
+
+nlohmann::json AgentDynamics::TrueCoefficients(const std::vector<std::string>& s, const std::vector<std::string>& in) const {
+  nlohmann::json j = nlohmann::json::object();
+  auto put = [&](int state, const std::string& term, double value) {
+    if (value != 0.0) j[s[static_cast<size_t>(state)]][term] = value;
+  };
+  for (const auto& name : s) j[name] = nlohmann::json::object();
+  switch (type) {
+    case Type::kLinear:
+      for (Eigen::Index i = 0; i < A.rows(); ++i) {
+        for (Eigen::Index c = 0; c < A.cols(); ++c) put(static_cast<int>(i), s[static_cast<size_t>(c)], A(i, c));
+        for (Eigen::Index c = 0; c < B.cols(); ++c) put(static_cast<int>(i), in[static_cast<size_t>(c)], B(i, c));
+      }
+      break;
+    case Type::kDuffing:
+      put(0, s[1], 1.0);
+      put(1, s[1], -delta);
+      put(1, s[0], -alpha);
+      put(1, fmt::format("{}^3", s[0]), -beta);
+      put(1, in[0], gain);
+      break;
+    case Type::kVanDerPol:
+      put(0, s[1], 1.0);
+      put(1, s[1], mu);
+      put(1, fmt::format("{}^2*{}", s[0], s[1]), -mu);
+      put(1, s[0], -1.0);
+      put(1, in[0], gain);
+      break;
+    case Type::kPendulum:
+      put(0, s[1], 1.0);
+      put(1, fmt::format("sin({})", s[0]), -omega2);
+      put(1, s[1], -damping);
+      put(1, in[0], gain);
+      break;
+  }
+  return j;
+}
+
+namespace {
+
+Eigen::MatrixXd MatrixFromJson(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_array() || j.empty() || !j[0].is_array()) {
+    throw InputError(fmt::format("{}: expected a matrix as a list of rows, e.g. [[1, 0], [0, 1]]", where));
+  }
+  const size_t rows = j.size(), cols = j[0].size();
+  Eigen::MatrixXd m(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+  for (size_t r = 0; r < rows; ++r) {
+    if (!j[r].is_array() || j[r].size() != cols) {
+      throw InputError(fmt::format("{}: row {} has {} entries, expected {}", where, r, j[r].size(), cols));
+    }
+    for (size_t c = 0; c < cols; ++c) {
+      if (!j[r][c].is_number() || !std::isfinite(j[r][c].get<double>())) {
+        throw InputError(fmt::format("{}[{}][{}]: expected a finite number", where, r, c));
+      }
+      m(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = j[r][c].get<double>();
+    }
+  }
+  return m;
+}
+
+nlohmann::json MatrixToJson(const Eigen::MatrixXd& m) {
+  nlohmann::json j = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    j.push_back(row);
+  }
+  return j;
+}
+
+double Number(const nlohmann::json& j, const char* key, double fallback, const std::string& where) {
+  if (!j.contains(key)) return fallback;
+  if (!j[key].is_number() || !std::isfinite(j[key].get<double>())) {
+    throw InputError(fmt::format("{}.{}: expected a finite number, found {}", where, key, j[key].dump()));
+  }
+  return j[key].get<double>();
+}
+
+}  // namespace
+
+AgentDynamics AgentDynamics::FromJson(const nlohmann::json& j, const std::string& where) {
+  AgentDynamics d;
+  const std::string model = j.value("model", "linear");
+  if (model == "linear") {
+    if (!j.contains("A") || !j.contains("B")) throw InputError(fmt::format("{}: a linear agent needs 'A' and 'B'", where));
+    d.type = Type::kLinear;
+    d.A = MatrixFromJson(j["A"], where + ".A");
+    d.B = MatrixFromJson(j["B"], where + ".B");
+    if (d.A.rows() != d.A.cols()) throw InputError(fmt::format("{}.A: is {}x{}, expected square", where, d.A.rows(), d.A.cols()));
+    if (d.B.rows() != d.A.rows()) {
+      throw InputError(fmt::format("{}.B: has {} rows, expected {} (the rows of A)", where, d.B.rows(), d.A.rows()));
+    }
+  } else if (model == "duffing") {
+    d.type = Type::kDuffing;
+  } else if (model == "van-der-pol") {
+    d.type = Type::kVanDerPol;
+  } else if (model == "pendulum") {
+    d.type = Type::kPendulum;
+  } else {
+    throw InputError(fmt::format("{}.model: '{}' is unknown, expected linear, duffing, van-der-pol or pendulum", where, model));
+  }
+  d.alpha = Number(j, "alpha", d.alpha, where);
+  d.beta = Number(j, "beta", d.beta, where);
+  d.delta = Number(j, "delta", d.delta, where);
+  d.mu = Number(j, "mu", d.mu, where);
+  d.omega2 = Number(j, "omega2", d.omega2, where);
+  d.damping = Number(j, "damping", d.damping, where);
+  d.gain = Number(j, "gain", d.gain, where);
+  return d;
+}
+
+nlohmann::json AgentDynamics::ToJson() const {
+  nlohmann::json j;
+  switch (type) {
+    case Type::kLinear:
+      j["model"] = "linear";
+      j["A"] = MatrixToJson(A);
+      j["B"] = MatrixToJson(B);
+      break;
+    case Type::kDuffing: j = {{"model", "duffing"}, {"alpha", alpha}, {"beta", beta}, {"delta", delta}, {"gain", gain}}; break;
+    case Type::kVanDerPol: j = {{"model", "van-der-pol"}, {"mu", mu}, {"gain", gain}}; break;
+    case Type::kPendulum: j = {{"model", "pendulum"}, {"omega2", omega2}, {"damping", damping}, {"gain", gain}}; break;
+  }
+  return j;
+}
+
+}  // namespace mfdc

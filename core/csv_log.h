@@ -1,0 +1,66 @@
+#pragma once
+// Measured logs: a CSV file with a header row of column names and one row per sample, the time
+// column strictly increasing with a uniform step (the paper's sample time h).
+
+#include <Eigen/Core>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace mfdc {
+
+struct CsvReadOptions {
+  /// Name of the time column.
+  std::string time_column = "t";
+  /// A time step is uniform when |t[k+1] - t[k] - h| <= time_step_tolerance * h, with
+  /// h = (t_last - t_first) / (m - 1). Default 1e-3 (0.1 % of the step).
+  double time_step_tolerance = 1e-3;
+  /// Whether to run the time-column checks at all (off for logs without a time base, e.g. the
+  /// regression data of a Lasso reference).
+  bool require_time = true;
+
+  /// Returns false and fills *error (naming the option and its value) when an option is invalid.
+  bool IsValid(std::string* error) const;
+};
+
+/// A parsed log. Column k of `values` holds the samples of `names[k]`, in file order (the time
+/// column included); rows are samples.
+struct Log {
+  std::string path;                // for messages
+  std::vector<std::string> names;  // header, file order
+  Eigen::MatrixXd values;          // samples x columns, column-major so each signal is contiguous
+  double step = 0;                 // uniform sample time h (0 when require_time is false)
+  Eigen::Index time_index = -1;    // column of the time, or -1
+
+  Eigen::Index rows() const { return values.rows(); }
+  /// Index of a column by name; throws InputError "<path>: no column '<name>' (columns: ...)".
+  Eigen::Index Column(std::string_view name) const;
+  bool HasColumn(std::string_view name) const;
+  /// The time column as a vector view; throws InputError when there is none (require_time = false).
+  Eigen::Ref<const Eigen::VectorXd> Time() const;
+  /// Columns gathered by name, in the order given (samples x names.size()).
+  Eigen::MatrixXd Select(const std::vector<std::string>& names) const;
+};
+
+/// Reads and validates a CSV log. Accepts: columns in any order, LF or CRLF line ends, spaces or
+/// tabs around separators, scientific notation, a leading '+', a UTF-8 byte-order mark, a trailing
+/// newline or not, blank trailing lines (a blank line before the last row is refused). The column in
+/// messages counts characters (UTF-8 code points) from 1 and points at the start of the offending field.
+/// Refuses with InputError "<file>:<line>:<column>: <what was expected>": a row with more or fewer
+/// fields than the header, a token that is not a number, NaN or Inf, time not strictly increasing,
+/// a non-uniform time step, a missing time column, an empty or header-only file, duplicate or
+/// empty header names, fewer than 2 samples when the time is required. Numbers are parsed with
+/// fast_float (no iostreams).
+Log ReadCsvLog(const std::string& path, const CsvReadOptions& options = {});
+
+/// Same as ReadCsvLog on text already in memory; `path` is used in messages only.
+Log ParseCsvLog(std::string_view text, const std::string& path, const CsvReadOptions& options = {});
+
+/// Writes a log as CSV (header, then rows with 17 significant digits so values round-trip),
+/// atomically. Throws InputError for what ReadCsvLog would refuse: non-finite values, empty or
+/// duplicate names, names with commas, line breaks or surrounding blanks, and a name count that
+/// differs from values.cols().
+void WriteCsvLog(const std::string& path, const std::vector<std::string>& names,
+                 const Eigen::Ref<const Eigen::MatrixXd>& values);
+
+}  // namespace mfdc

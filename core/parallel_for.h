@@ -1,0 +1,28 @@
+#pragma once
+// The one place where mfdc threads: a parallel loop over [begin, end) on OpenMP. Everything else
+// calls this, so the threading policy (and a future non-OpenMP backend) lives here.
+
+#include <cstdint>
+
+namespace mfdc {
+
+/// Number of threads parallel_for uses (OpenMP's default unless SetThreadCount was called).
+int ThreadCount();
+/// Sets the thread count for later parallel_for calls; n <= 0 restores the default.
+void SetThreadCount(int n);
+
+namespace detail {
+void ParallelForImpl(std::int64_t begin, std::int64_t end, bool dynamic, void* ctx,
+                     void (*call)(void*, std::int64_t));
+}
+
+/// Calls body(i) for every i in [begin, end), in parallel. `dynamic` schedules iterations one at a
+/// time (for uneven work such as logs of different sizes); otherwise contiguous blocks are used.
+/// Exceptions must not escape body (catch and record them per index).
+template <typename Body>
+void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false) {
+  auto call = [](void* ctx, std::int64_t i) { (*static_cast<Body*>(ctx))(i); };
+  detail::ParallelForImpl(begin, end, dynamic, &body, call);
+}
+
+}  // namespace mfdc

@@ -1,0 +1,255 @@
+#include "core/scenario.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/integrators.h"
+
+namespace mfdc {
+
+namespace {
+
+// splitmix64: a counter-based generator, so random inputs can be evaluated at any sample.
+std::uint64_t Mix(std::uint64_t z) {
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+double Uniform(std::uint64_t seed, std::uint64_t agent, std::uint64_t input, std::uint64_t index) {
+  const std::uint64_t h = Mix(Mix(Mix(Mix(seed) ^ agent) ^ (input + 0x51ed27ULL)) ^ index);
+  return static_cast<double>(h >> 11) * 0x1.0p-53;  // [0, 1)
+}
+
+double Number(const nlohmann::json& j, const char* key, double fallback, const std::string& where) {
+  if (!j.contains(key)) return fallback;
+  if (!j[key].is_number() || !std::isfinite(j[key].get<double>())) {
+    throw InputError(fmt::format("{}.{}: expected a finite number, found {}", where, key, j[key].dump()));
+  }
+  return j[key].get<double>();
+}
+
+std::vector<std::string> Names(const nlohmann::json& j, const char* key, std::vector<std::string> fallback,
+                               const std::string& where) {
+  if (!j.contains(key)) return fallback;
+  if (!j[key].is_array()) throw InputError(fmt::format("{}.{}: expected a list of names", where, key));
+  std::vector<std::string> names;
+  for (const auto& v : j[key]) {
+    if (!v.is_string()) throw InputError(fmt::format("{}.{}: expected a list of names", where, key));
+    names.push_back(v.get<std::string>());
+  }
+  return names;
+}
+
+}  // namespace
+
+double InputSchedule::Value(double t, int agent, int input) const {
+  for (size_t s = 0; s < segments_.size(); ++s) {
+    const InputSegment& seg = segments_[s];
+    const bool last = s + 1 == segments_.size();
+    if (t < seg.t_start || t > seg.t_end || (t == seg.t_end && !last)) continue;
+    const double tau = t - seg.t_start;
+    switch (seg.type) {
+      case InputSegment::Type::kZero: return 0.0;
+      case InputSegment::Type::kStep: return seg.value;
+      case InputSegment::Type::kSinusoid:
+        return seg.offset + seg.amplitude * std::sin(2 * std::numbers::pi * seg.frequency * tau + seg.phase);
+      case InputSegment::Type::kRandom: {
+        // A tiny guard so a sample time that lands on a hold boundary up to rounding belongs to the new hold.
+        const auto index = static_cast<std::uint64_t>(std::floor(tau / seg.hold + 1e-9));
+        return seg.amplitude * (2 * Uniform(seg.seed, static_cast<std::uint64_t>(agent), static_cast<std::uint64_t>(input), index) - 1);
+      }
+    }
+  }
+  return 0.0;
+}
+
+Eigen::Index Scenario::NumSamples() const { return static_cast<Eigen::Index>(std::llround(duration / sample_time)) + 1; }
+
+Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object", source));
+  if (j.value("format", "") != "mfdc-scenario/1") {
+    throw InputError(fmt::format("{}: 'format' must be \"mfdc-scenario/1\"", source));
+  }
+  Scenario sc;
+  sc.sample_time = Number(j, "sample_time", sc.sample_time, source);
+  sc.duration = Number(j, "duration", sc.duration, source);
+  sc.substeps = static_cast<int>(Number(j, "substeps", 1, source));
+  if (!(sc.sample_time > 0)) throw InputError(fmt::format("{}.sample_time = {}: expected > 0", source, sc.sample_time));
+  if (!(sc.duration > 0)) throw InputError(fmt::format("{}.duration = {}: expected > 0", source, sc.duration));
+  if (sc.substeps < 1) throw InputError(fmt::format("{}.substeps = {}: expected an integer >= 1", source, sc.substeps));
+  if (sc.duration / sc.sample_time > 2e9) throw InputError(fmt::format("{}: duration / sample_time is over 2e9 samples", source));
+  if (j.contains("noise")) {
+    sc.noise_std = Number(j["noise"], "std", 0.0, source + ".noise");
+    sc.noise_seed = static_cast<std::uint64_t>(Number(j["noise"], "seed", 1.0, source + ".noise"));
+    if (sc.noise_std < 0) throw InputError(fmt::format("{}.noise.std = {}: expected >= 0", source, sc.noise_std));
+  }
+  if (j.contains("identification")) {
+    sc.identification_t_end = Number(j["identification"], "t_end", 0.0, source + ".identification");
+  }
+  std::vector<InputSegment> segments;
+  if (j.contains("inputs_schedule")) {
+    if (!j["inputs_schedule"].is_array()) throw InputError(fmt::format("{}.inputs_schedule: expected a list of segments", source));
+    for (size_t s = 0; s < j["inputs_schedule"].size(); ++s) {
+      const auto& js = j["inputs_schedule"][s];
+      const std::string where = fmt::format("{}.inputs_schedule[{}]", source, s);
+      InputSegment seg;
+      const std::string type = js.value("type", "");
+      if (type == "zero") seg.type = InputSegment::Type::kZero;
+      else if (type == "step") seg.type = InputSegment::Type::kStep;
+      else if (type == "sinusoid") seg.type = InputSegment::Type::kSinusoid;
+      else if (type == "random") seg.type = InputSegment::Type::kRandom;
+      else throw InputError(fmt::format("{}.type: '{}' is unknown, expected random, sinusoid, step or zero", where, type));
+      seg.t_start = Number(js, "t_start", 0.0, where);
+      seg.t_end = Number(js, "t_end", sc.duration, where);
+      seg.amplitude = Number(js, "amplitude", 1.0, where);
+      seg.hold = Number(js, "hold", 1.0, where);
+      seg.frequency = Number(js, "frequency", 1.0, where);
+      seg.phase = Number(js, "phase", 0.0, where);
+      seg.offset = Number(js, "offset", 0.0, where);
+      seg.value = Number(js, "value", 0.0, where);
+      seg.seed = static_cast<std::uint64_t>(Number(js, "seed", 1.0, where));
+      if (!(seg.t_end > seg.t_start)) throw InputError(fmt::format("{}: t_end = {} must exceed t_start = {}", where, seg.t_end, seg.t_start));
+      if (!(seg.hold > 0)) throw InputError(fmt::format("{}.hold = {}: expected > 0", where, seg.hold));
+      segments.push_back(seg);
+    }
+  }
+  sc.inputs = InputSchedule(std::move(segments));
+  const auto states = Names(j, "states", {"x1", "x2"}, source);
+  const auto inputs = Names(j, "inputs", {"u"}, source);
+  if (!j.contains("agents") || !j["agents"].is_array() || j["agents"].empty()) {
+    throw InputError(fmt::format("{}: 'agents' must be a non-empty list", source));
+  }
+  std::set<std::string> seen;
+  for (size_t a = 0; a < j["agents"].size(); ++a) {
+    const auto& ja = j["agents"][a];
+    const std::string where = fmt::format("{}: agents[{}]", source, a);
+    ScenarioAgent agent;
+    agent.name = ja.value("name", fmt::format("agent{}", a));
+    if (!seen.insert(agent.name).second) throw InputError(fmt::format("{}: name '{}' is used twice", where, agent.name));
+    agent.dynamics = AgentDynamics::FromJson(ja, where);
+    agent.states = Names(ja, "states", states, where);
+    agent.inputs = Names(ja, "inputs", inputs, where);
+    if (static_cast<int>(agent.states.size()) != agent.dynamics.num_states()) {
+      throw InputError(fmt::format("{}: {} state names for a system with {} states", where, agent.states.size(),
+                                   agent.dynamics.num_states()));
+    }
+    if (static_cast<int>(agent.inputs.size()) != agent.dynamics.num_inputs()) {
+      throw InputError(fmt::format("{}: {} input names for a system with {} inputs", where, agent.inputs.size(),
+                                   agent.dynamics.num_inputs()));
+    }
+    agent.x0 = Eigen::VectorXd::Zero(agent.dynamics.num_states());
+    if (ja.contains("x0")) {
+      const auto& x0 = ja["x0"];
+      if (!x0.is_array() || static_cast<int>(x0.size()) != agent.dynamics.num_states()) {
+        throw InputError(fmt::format("{}.x0: expected {} numbers", where, agent.dynamics.num_states()));
+      }
+      for (size_t i = 0; i < x0.size(); ++i) {
+        if (!x0[i].is_number()) throw InputError(fmt::format("{}.x0[{}]: expected a number", where, i));
+        agent.x0[static_cast<Eigen::Index>(i)] = x0[i].get<double>();
+      }
+    }
+    sc.agents.push_back(std::move(agent));
+  }
+  return sc;
+}
+
+Scenario Scenario::Load(const std::string& path) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadWholeFile(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
+  }
+  try {
+    return FromJson(j, path);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(fmt::format("{}: malformed scenario: {}", path, e.what()));
+  }
+}
+
+nlohmann::json Scenario::ToJson() const {
+  nlohmann::json j;
+  j["format"] = "mfdc-scenario/1";
+  j["sample_time"] = sample_time;
+  j["duration"] = duration;
+  j["substeps"] = substeps;
+  j["noise"] = {{"std", noise_std}, {"seed", noise_seed}};
+  if (identification_t_end > 0) j["identification"] = {{"t_end", identification_t_end}};
+  nlohmann::json segs = nlohmann::json::array();
+  for (const auto& s : inputs.segments()) {
+    static const char* names[] = {"zero", "step", "sinusoid", "random"};
+    nlohmann::json js = {{"type", names[static_cast<int>(s.type)]}, {"t_start", s.t_start}, {"t_end", s.t_end}};
+    switch (s.type) {
+      case InputSegment::Type::kZero: break;
+      case InputSegment::Type::kStep: js["value"] = s.value; break;
+      case InputSegment::Type::kSinusoid:
+        js["amplitude"] = s.amplitude;
+        js["frequency"] = s.frequency;
+        js["phase"] = s.phase;
+        js["offset"] = s.offset;
+        break;
+      case InputSegment::Type::kRandom:
+        js["amplitude"] = s.amplitude;
+        js["hold"] = s.hold;
+        js["seed"] = s.seed;
+        break;
+    }
+    segs.push_back(js);
+  }
+  j["inputs_schedule"] = segs;
+  nlohmann::json agents = nlohmann::json::array();
+  for (const auto& a : this->agents) {
+    nlohmann::json ja = a.dynamics.ToJson();
+    ja["name"] = a.name;
+    ja["x0"] = std::vector<double>(a.x0.data(), a.x0.data() + a.x0.size());
+    ja["states"] = a.states;
+    ja["inputs"] = a.inputs;
+    agents.push_back(ja);
+  }
+  j["agents"] = agents;
+  return j;
+}
+
+std::vector<std::string> AgentLogColumns(const ScenarioAgent& agent) {
+  std::vector<std::string> names{"t"};
+  names.insert(names.end(), agent.states.begin(), agent.states.end());
+  names.insert(names.end(), agent.inputs.begin(), agent.inputs.end());
+  return names;
+}
+
+Eigen::MatrixXd SimulateAgent(const Scenario& sc, int index) {
+  const ScenarioAgent& agent = sc.agents.at(static_cast<size_t>(index));
+  const int n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
+  const Eigen::Index m = sc.NumSamples();
+  Eigen::MatrixXd log(m, 1 + n + k);
+  Eigen::VectorXd x = agent.x0, u(k);
+  Rk4Workspace work(n);
+  const auto rhs = [&](const double* xs, const double* us, double* dx) { agent.dynamics.Evaluate(xs, us, dx); };
+  const double h = sc.sample_time, dt = h / sc.substeps;
+  std::mt19937_64 rng(Mix(sc.noise_seed) ^ Mix(static_cast<std::uint64_t>(index) + 1));
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const double t = static_cast<double>(i) * h;
+    for (int c = 0; c < k; ++c) u[c] = sc.inputs.Value(t, index, c);
+    log(i, 0) = t;
+    for (int c = 0; c < n; ++c) log(i, 1 + c) = x[c] + (sc.noise_std > 0 ? sc.noise_std * noise(rng) : 0.0);
+    for (int c = 0; c < k; ++c) log(i, 1 + n + c) = u[c];
+    if (i + 1 == m) break;
+    Rk4Step(rhs, u.data(), dt, sc.substeps, x, work);  // input held over the sample (zero-order hold)
+    if (!x.allFinite() || x.cwiseAbs().maxCoeff() > 1e12) {
+      throw NumericalError(fmt::format("agent '{}' diverged at t = {:.6g} s (|x| = {:.3g})", agent.name,
+                                       t + h, x.cwiseAbs().maxCoeff()));
+    }
+  }
+  return log;
+}
+
+}  // namespace mfdc

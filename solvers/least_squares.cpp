@@ -1,0 +1,215 @@
+#include "solvers/least_squares.h"
+
+#include <SuiteSparseQR.hpp>
+#include <fmt/format.h>
+
+#include <Eigen/QR>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+
+#include "core/error.h"
+
+namespace mfdc {
+
+StreamingQr::StreamingQr(int cols) : r_(Eigen::MatrixXd::Zero(cols, cols)) {}
+
+namespace {
+
+// Folds the rows of B (b x c, column-major, overwritten) into the upper triangle R (c x c).
+// Column j's reflector has non-zeros only at R(j, j) and B(:, j), so each application costs
+// O(b) per column instead of O(b + c).
+void FoldRows(Eigen::MatrixXd& R, Eigen::Ref<Eigen::MatrixXd> B) {
+  const Eigen::Index c = R.cols(), b = B.rows();
+  for (Eigen::Index j = 0; j < c; ++j) {
+    auto bj = B.col(j);
+    const double sigma = bj.squaredNorm();
+    if (sigma == 0.0) continue;  // nothing to annihilate
+    const double alpha = R(j, j);
+    const double norm = std::sqrt(alpha * alpha + sigma);
+    const double beta = alpha <= 0 ? norm : -norm;  // sign chosen to avoid cancellation
+    const double v0 = alpha - beta;                 // reflector v = [1; bj / v0]
+    const double tau = (beta - alpha) / beta;
+    bj /= v0;
+    if (j + 1 < c) {
+      auto rest = B.rightCols(c - j - 1);
+      // w = R(j, j+1:) + v_B^T B(:, j+1:)
+      Eigen::RowVectorXd w = R.row(j).tail(c - j - 1) + bj.transpose() * rest;
+      w *= tau;
+      R.row(j).tail(c - j - 1) -= w;
+      rest.noalias() -= bj * w;
+    }
+    R(j, j) = beta;
+    bj.setZero();
+    (void)b;
+  }
+}
+
+}  // namespace
+
+void StreamingQr::AddRows(const Eigen::Ref<const Eigen::MatrixXd>& block) {
+  if (block.cols() != r_.cols()) {
+    throw std::invalid_argument(fmt::format("StreamingQr: block has {} columns, expected {}", block.cols(), r_.cols()));
+  }
+  work_ = block;
+  FoldRows(r_, work_);
+  rows_ += block.rows();
+}
+
+void StreamingQr::AddRowsInPlace(Eigen::Ref<Eigen::MatrixXd> block) {
+  assert(block.cols() == r_.cols());
+  FoldRows(r_, block);
+  rows_ += block.rows();
+}
+
+void StreamingQr::Merge(const StreamingQr& other) {
+  Eigen::MatrixXd rows = other.r_;
+  FoldRows(r_, rows);
+  rows_ += other.rows_;
+}
+
+RankCheck CheckRank(const Eigen::Ref<const Eigen::MatrixXd>& R, double tolerance,
+                    const std::vector<std::string>& names) {
+  RankCheck check;
+  const Eigen::Index p = R.cols();
+  Eigen::VectorXd norms = R.colwise().norm().transpose();
+  Eigen::MatrixXd scaled = R;
+  for (Eigen::Index j = 0; j < p; ++j) {
+    if (norms[j] > 0) scaled.col(j) /= norms[j];
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(scaled, Eigen::ComputeFullV);
+  const Eigen::VectorXd& s = svd.singularValues();
+  const double smax = s.size() ? s[0] : 0.0;
+  check.rank = 0;
+  for (Eigen::Index i = 0; i < s.size(); ++i)
+    if (s[i] > tolerance * smax) ++check.rank;
+  const double smin = s.size() ? s[s.size() - 1] : 0.0;
+  check.condition_number = smin > 0 ? smax / smin : std::numeric_limits<double>::infinity();
+  check.full_rank = check.rank == p && std::all_of(norms.begin(), norms.end(), [](double v) { return v > 0; });
+  if (check.full_rank) return check;
+
+  // The right singular vector of the smallest singular value is the most nearly dependent
+  // combination of columns; its large entries name the culprits.
+  const Eigen::VectorXd v = svd.matrixV().col(p - 1);
+  std::string list;
+  for (Eigen::Index j = 0; j < p; ++j) {
+    if (norms[j] == 0 || std::abs(v[j]) > 0.1) {
+      check.dependent.push_back(static_cast<int>(j));
+      if (!list.empty()) list += ", ";
+      list += names.size() == static_cast<size_t>(p) ? fmt::format("'{}'", names[static_cast<size_t>(j)])
+                                                      : fmt::format("column {}", j);
+      if (norms[j] == 0) list += " (all zero)";
+    }
+  }
+  check.message = fmt::format(
+      "library is rank deficient on this data (rank {} of {}, condition number {:.3g}): {} are linearly "
+      "dependent (e.g. a constant input is collinear with '1'); remove terms or use a more exciting input",
+      check.rank, p, check.condition_number, list);
+  return check;
+}
+
+Eigen::VectorXd SolveLeastSquaresDense(const Eigen::Ref<const Eigen::MatrixXd>& A,
+                                       const Eigen::Ref<const Eigen::VectorXd>& b, double ridge) {
+  if (ridge > 0) {
+    Eigen::MatrixXd Aa(A.rows() + A.cols(), A.cols());
+    Aa << A, std::sqrt(ridge) * Eigen::MatrixXd::Identity(A.cols(), A.cols());
+    Eigen::VectorXd ba(A.rows() + A.cols());
+    ba << b, Eigen::VectorXd::Zero(A.cols());
+    return Aa.colPivHouseholderQr().solve(ba);
+  }
+  return A.colPivHouseholderQr().solve(b);
+}
+
+namespace {
+
+struct Cholmod {
+  cholmod_common cc;
+  Cholmod() { cholmod_l_start(&cc); }
+  ~Cholmod() { cholmod_l_finish(&cc); }
+  Cholmod(const Cholmod&) = delete;
+  Cholmod& operator=(const Cholmod&) = delete;
+};
+
+// A cholmod view (no copy) of an Eigen compressed column matrix with 64-bit indices.
+struct CholmodSparseView {
+  Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long> owned;
+  cholmod_sparse view{};
+  explicit CholmodSparseView(const Eigen::SparseMatrix<double>& A) : owned(A) {
+    owned.makeCompressed();
+    view.nrow = static_cast<size_t>(owned.rows());
+    view.ncol = static_cast<size_t>(owned.cols());
+    view.nzmax = static_cast<size_t>(owned.nonZeros());
+    view.p = owned.outerIndexPtr();
+    view.i = owned.innerIndexPtr();
+    view.x = owned.valuePtr();
+    view.stype = 0;
+    view.itype = CHOLMOD_LONG;
+    view.xtype = CHOLMOD_REAL;
+    view.dtype = CHOLMOD_DOUBLE;
+    view.sorted = 1;
+    view.packed = 1;
+  }
+};
+
+Eigen::SparseMatrix<double> WithRidgeRows(const Eigen::SparseMatrix<double>& A, double ridge) {
+  if (ridge <= 0) return A;
+  Eigen::SparseMatrix<double> Aa(A.rows() + A.cols(), A.cols());
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(static_cast<size_t>(A.nonZeros() + A.cols()));
+  for (int j = 0; j < A.outerSize(); ++j)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(A, j); it; ++it) t.emplace_back(it.row(), j, it.value());
+  for (Eigen::Index j = 0; j < A.cols(); ++j) t.emplace_back(A.rows() + j, j, std::sqrt(ridge));
+  Aa.setFromTriplets(t.begin(), t.end());
+  return Aa;
+}
+
+}  // namespace
+
+Eigen::VectorXd SolveLeastSquaresSparse(const Eigen::SparseMatrix<double>& A,
+                                        const Eigen::Ref<const Eigen::VectorXd>& b, double ridge) {
+  const Eigen::SparseMatrix<double> Aa = WithRidgeRows(A, ridge);
+  Eigen::VectorXd ba = Eigen::VectorXd::Zero(Aa.rows());
+  ba.head(b.size()) = b;
+  Cholmod chol;
+  CholmodSparseView a(Aa);
+  cholmod_dense bd{};
+  bd.nrow = static_cast<size_t>(ba.size());
+  bd.ncol = 1;
+  bd.nzmax = static_cast<size_t>(ba.size());
+  bd.d = static_cast<size_t>(ba.size());
+  bd.x = ba.data();
+  bd.xtype = CHOLMOD_REAL;
+  bd.dtype = CHOLMOD_DOUBLE;
+  cholmod_dense* x = SuiteSparseQR<double>(SPQR_ORDERING_DEFAULT, SPQR_DEFAULT_TOL, &a.view, &bd, &chol.cc);
+  if (x == nullptr) throw NumericalError(fmt::format("SuiteSparseQR failed (status {})", chol.cc.status));
+  Eigen::VectorXd result = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), A.cols());
+  cholmod_l_free_dense(&x, &chol.cc);
+  return result;
+}
+
+Eigen::MatrixXd SparseQrFactorR(const Eigen::SparseMatrix<double>& A) {
+  Cholmod chol;
+  CholmodSparseView a(A);
+  cholmod_sparse* R = nullptr;
+  SuiteSparse_long* E = nullptr;
+  // Fixed ordering and no rank-revealing tolerance: the columns of R stay in A's order, and the
+  // rank is judged by CheckRank's singular values, not by SPQR's heuristic.
+  const SuiteSparse_long rank =
+      SuiteSparseQR<double>(SPQR_ORDERING_FIXED, -1.0, static_cast<SuiteSparse_long>(A.cols()), &a.view, &R, &E, &chol.cc);
+  if (rank < 0 || R == nullptr) throw NumericalError(fmt::format("SuiteSparseQR failed (status {})", chol.cc.status));
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(A.cols(), A.cols());
+  const auto* p = static_cast<const SuiteSparse_long*>(R->p);
+  const auto* i = static_cast<const SuiteSparse_long*>(R->i);
+  const auto* x = static_cast<const double*>(R->x);
+  for (size_t j = 0; j < R->ncol; ++j)
+    for (SuiteSparse_long k = p[j]; k < p[j + 1]; ++k)
+      if (i[k] < dense.rows()) dense(i[k], static_cast<Eigen::Index>(j)) = x[k];
+  cholmod_l_free_sparse(&R, &chol.cc);
+  if (E) cholmod_l_free(static_cast<size_t>(A.cols()), sizeof(SuiteSparse_long), E, &chol.cc);
+  return dense;
+}
+
+}  // namespace mfdc

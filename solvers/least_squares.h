@@ -1,0 +1,66 @@
+#pragma once
+// Least-squares building blocks shared by the sparse-regression solvers: a streaming QR that
+// reduces a tall matrix to its triangular factor one block of rows at a time, dense and
+// SuiteSparseQR solves, and the rank check that refuses a library whose columns are dependent.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace mfdc {
+
+/// Upper-triangular factor R (c x c) of a tall matrix A (m x c, m >= c) fed a block of rows at a
+/// time: A = Q R with R^T R = A^T A. Each block is folded in by Householder reflections of
+/// [R; block] that exploit R's triangle (the structured update of tiled/communication-avoiding QR),
+/// so accuracy is that of Householder QR on A, not of the normal equations, and memory is O(c^2)
+/// whatever m is. Least squares on any subset S of A's columns against any column y of A is then
+/// exact on the small R: ||A_S g - y|| = ||R_S g - R_y||.
+class StreamingQr {
+ public:
+  explicit StreamingQr(int cols);
+  /// Folds rows (block.rows() x cols) into R.
+  void AddRows(const Eigen::Ref<const Eigen::MatrixXd>& block);
+  /// The same without a copy; the block is overwritten.
+  void AddRowsInPlace(Eigen::Ref<Eigen::MatrixXd> block);
+  /// Folds another factor (of other rows of the same columns) into this one.
+  void Merge(const StreamingQr& other);
+  /// c x c upper-triangular factor (rows beyond the number of rows seen are zero).
+  const Eigen::MatrixXd& R() const { return r_; }
+  std::int64_t rows() const { return rows_; }
+  int cols() const { return static_cast<int>(r_.cols()); }
+
+ private:
+  Eigen::MatrixXd r_;
+  Eigen::MatrixXd work_;
+  std::int64_t rows_ = 0;
+};
+
+/// Result of checking a library for linearly dependent columns.
+struct RankCheck {
+  bool full_rank = true;
+  int rank = 0;
+  double condition_number = 0;  // of the column-normalized matrix (2-norm)
+  std::vector<int> dependent;   // columns with a large share in the most nearly dependent combination
+  std::string message;          // empty when full rank; names the columns otherwise
+};
+
+/// Rank of the columns of A from its triangular factor R (p x p): columns are scaled to unit norm
+/// (so units do not matter), then singular values below tolerance * the largest count as zero.
+/// `names` (optional, size p) are used in the message.
+RankCheck CheckRank(const Eigen::Ref<const Eigen::MatrixXd>& R, double tolerance,
+                    const std::vector<std::string>& names = {});
+
+/// Minimizes ||A x - b||^2 + ridge ||x||^2 with a column-pivoted Householder QR (A dense, m x p).
+Eigen::VectorXd SolveLeastSquaresDense(const Eigen::Ref<const Eigen::MatrixXd>& A,
+                                       const Eigen::Ref<const Eigen::VectorXd>& b, double ridge = 0);
+
+/// The same with SuiteSparseQR on a sparse A (ridge rows appended as a sparse diagonal).
+Eigen::VectorXd SolveLeastSquaresSparse(const Eigen::SparseMatrix<double>& A,
+                                        const Eigen::Ref<const Eigen::VectorXd>& b, double ridge = 0);
+
+/// Triangular factor (p x p, columns in A's order) of a sparse A by SuiteSparseQR.
+Eigen::MatrixXd SparseQrFactorR(const Eigen::SparseMatrix<double>& A);
+
+}  // namespace mfdc

@@ -1,0 +1,84 @@
+#pragma once
+// Sequentially thresholded least squares, Algorithm 1 of the paper: solve Xdot = Theta Gamma
+// (eq. 10) by least squares, zero every coefficient below the threshold, refit each state's
+// equation on its remaining terms, and repeat until the active sets stop changing.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <string>
+#include <vector>
+
+namespace mfdc {
+
+/// How each least-squares fit of Algorithm 1 is solved. All give the same model on the same data.
+enum class LeastSquaresBackend {
+  /// Reduce [Theta | Xdot] once to its triangular factor (StreamingQr), then every refit is a
+  /// tiny problem on that factor; exact, O(p^2) memory, the fast path.
+  kReduced,
+  /// Eigen's column-pivoted Householder QR on the full dense Theta for every refit.
+  kDense,
+  /// SuiteSparseQR on the full sparse Theta for every refit.
+  kSparseQr,
+};
+
+/// Parses "reduced" | "dense" | "spqr"; throws InputError naming the option otherwise.
+LeastSquaresBackend ParseLeastSquaresBackend(const std::string& name);
+std::string ToString(LeastSquaresBackend backend);
+
+struct StlsqOptions {
+  /// lambda of Algorithm 1: coefficients with |gamma| < threshold are set to zero. Default 0.05,
+  /// below the smallest coefficient of the paper's oscillators (0.1) and far above the noise-free
+  /// estimation error.
+  double threshold = 0.05;
+  /// Threshold |gamma_j| * rms(theta_j) / rms(xdot) instead of |gamma_j|, so the knob does not
+  /// depend on the units of the columns. Default false (the paper thresholds raw coefficients).
+  bool normalize_columns = false;
+  /// Maximum number of threshold-and-refit sweeps (the paper uses 10).
+  int max_sweeps = 10;
+  /// Ridge weight r of every fit: minimize ||Theta g - y||^2 + r ||g||^2. Default 0.
+  double ridge = 0;
+  /// Singular values of the column-normalized library below rank_tolerance * the largest count
+  /// as zero: the library is then reported rank deficient. Default 1e-10.
+  double rank_tolerance = 1e-10;
+  LeastSquaresBackend backend = LeastSquaresBackend::kReduced;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct StlsqSummary {
+  enum class Status {
+    kConverged,     // active sets stable
+    kMaxSweeps,     // still changing after max_sweeps (the model is the last refit)
+    kRankDeficient, // the library's columns are dependent on this data; no model
+  };
+  Status status = Status::kConverged;
+  std::string message;
+  int sweeps = 0;
+  int rank = 0;
+  double condition_number = 0;       // of the column-normalized library
+  std::vector<int> dependent_terms;  // kRankDeficient: the columns involved
+  Eigen::VectorXd residual_rms;      // per target, sqrt(||Theta g - y||^2 / m)
+  Eigen::Index rows = 0;
+  bool ok() const { return status != Status::kRankDeficient; }
+};
+
+/// Algorithm 1 on the triangular factor R ((p + n) x (p + n), upper) of [Theta | Y], Theta m x p,
+/// Y m x n (from StreamingQr over m rows). Writes Gamma (p x n). Returns false (status
+/// kRankDeficient, Gamma untouched) when Theta's columns are dependent. `names` are the p term
+/// names used in messages (optional).
+bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p,
+                  Eigen::Index rows, Eigen::MatrixXd* gamma, StlsqSummary* summary,
+                  const std::vector<std::string>& names = {});
+
+/// Algorithm 1 on a dense Theta (m x p) and Y (m x n), every fit by Eigen QR on the full columns
+/// (backend kDense), or by reduction to R first (backend kReduced).
+bool Stlsq(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& theta,
+           const Eigen::Ref<const Eigen::MatrixXd>& Y, Eigen::MatrixXd* gamma, StlsqSummary* summary,
+           const std::vector<std::string>& names = {});
+
+/// Algorithm 1 on a sparse Theta (m x p), every fit by SuiteSparseQR (backend kSparseQr).
+bool Stlsq(const StlsqOptions& options, const Eigen::SparseMatrix<double>& theta,
+           const Eigen::Ref<const Eigen::MatrixXd>& Y, Eigen::MatrixXd* gamma, StlsqSummary* summary,
+           const std::vector<std::string>& names = {});
+
+}  // namespace mfdc
