@@ -328,15 +328,22 @@ class CsvParser {
                          name, t[k], t[k - 1], k + 1));
       }
     }
+    // Steps are judged against the median step, so the message points at the gap itself (a
+    // dropped sample shifts the mean step of the whole log, not the median); h itself is the mean
+    // step, the best estimate once every step is known to agree.
+    std::vector<double> steps(static_cast<std::size_t>(m - 1));
+    for (Eigen::Index k = 1; k < m; ++k) steps[static_cast<std::size_t>(k - 1)] = t[k] - t[k - 1];
+    std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2), steps.end());
+    const double median = steps[steps.size() / 2];
     const double h = (t[m - 1] - t[0]) / static_cast<double>(m - 1);
     const double tolerance = options_.time_step_tolerance;
     for (Eigen::Index k = 1; k < m; ++k) {
       const double step = t[k] - t[k - 1];
-      if (std::abs(step - h) > tolerance * h) {
+      if (std::abs(step - median) > tolerance * median) {
         Fail(k + 2, FieldColumn(k, time_index),
-             fmt::format("expected a uniform time step in column '{}', found step {} (from {} to {}) but h = {} "
-                         "with tolerance {} (relative: |step - h| <= {})",
-                         name, step, t[k - 1], t[k], h, tolerance, tolerance * h));
+             fmt::format("expected a uniform time step in column '{}', found step {} (from {} to {}) but the median step is {} "
+                         "(tolerance {} relative)",
+                         name, step, t[k - 1], t[k], median, tolerance));
       }
     }
     return h;

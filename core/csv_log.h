@@ -12,8 +12,8 @@ namespace mfdc {
 struct CsvReadOptions {
   /// Name of the time column.
   std::string time_column = "t";
-  /// A time step is uniform when |t[k+1] - t[k] - h| <= time_step_tolerance * h, with
-  /// h = (t_last - t_first) / (m - 1). Default 1e-3 (0.1 % of the step).
+  /// A time step is uniform when |t[k+1] - t[k] - s| <= time_step_tolerance * s, s the median step;
+  /// the sample time is then h = (t_last - t_first) / (m - 1). Default 1e-3 (0.1 % of the step).
   double time_step_tolerance = 1e-3;
   /// Whether to run the time-column checks at all (off for logs without a time base, e.g. the
   /// regression data of a Lasso reference).

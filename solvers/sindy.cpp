@@ -11,6 +11,7 @@
 #include "core/candidate_library.h"
 #include "core/error.h"
 #include "core/input_jumps.h"
+#include "core/parallel_for.h"
 #include "core/savitzky_golay.h"
 #include "solvers/least_squares.h"
 
@@ -131,69 +132,20 @@ bool Identify(const IdentifyOptions& options, const IdentificationData& data, Sp
     sg_derivative.emplace(options.sg_window, options.sg_order, 1);
   }
 
-  const bool reduced = options.stlsq.backend == LeastSquaresBackend::kReduced;
-  StreamingQr qr(p + targets);
-  // Full regression matrices, only for the dense and SuiteSparseQR backends.
-  Eigen::Index total_rows = 0;
-  for (const auto& s : segments)
-    if (s.end - s.begin + 1 >= needed) total_rows += s.rows;
-  Eigen::MatrixXd all_x, all_u, all_y;
-  if (!reduced) {
-    all_x.resize(total_rows, n);
-    all_u.resize(total_rows, U.cols());
-    all_y.resize(total_rows, targets);
-  }
-
-  Eigen::MatrixXd xf, y, block(options.block_rows, p + targets);
-  Eigen::VectorXd tmp;
-  Eigen::Index filled = 0;
-  for (const auto& s : segments) {
-    const Eigen::Index len = s.end - s.begin + 1;
-    if (len < needed) {
-      ++summary->segments_too_short;
-      continue;
-    }
-    ++summary->segments;
-    auto t0 = Clock::now();
-    xf.resize(len, n);
-    y.resize(len, targets);
-    tmp.resize(len);
-    for (int c = 0; c < n; ++c) {
-      const auto raw = data.X.col(c).segment(s.begin, len);
-      if (smooth) {
-        sg->Apply(raw, data.h, xf.col(c));
-      } else {
-        xf.col(c) = raw;
-      }
-      if (dynamics) {
-        if (sg_derivative) {
-          sg_derivative->Apply(raw, data.h, y.col(c));
-        } else {
-          CentralDifference(xf.col(c), data.h, y.col(c));
-        }
-      }
-    }
-    if (!dynamics) y = data.U.middleRows(s.begin, len);
-    auto t1 = Clock::now();
-    summary->seconds_smoothing += Seconds(t0, t1);
-    const auto u_seg = U.middleRows(s.begin, len);
-    if (reduced) {
-      for (Eigen::Index r = 0; r < s.rows; r += options.block_rows) {
-        const Eigen::Index nb = std::min<Eigen::Index>(options.block_rows, s.rows - r);
-        auto b = block.topRows(nb);
-        library.EvaluateRows(xf, u_seg, r, b.leftCols(p));
-        b.rightCols(targets) = y.middleRows(r, nb);
-        qr.AddRowsInPlace(b);
-      }
+  // Smoothing and derivatives, segment by segment (in parallel), into compact regression
+  // arrays: the rows each segment contributes, one after the other.
+  std::vector<Eigen::Index> offset(segments.size() + 1, 0);
+  for (size_t s = 0; s < segments.size(); ++s) {
+    const bool usable = segments[s].end - segments[s].begin + 1 >= needed;
+    offset[s + 1] = offset[s] + (usable ? segments[s].rows : 0);
+    if (usable) {
+      ++summary->segments;
     } else {
-      all_x.middleRows(filled, s.rows) = xf.topRows(s.rows);
-      all_u.middleRows(filled, s.rows) = u_seg.topRows(s.rows);
-      all_y.middleRows(filled, s.rows) = y.topRows(s.rows);
+      ++summary->segments_too_short;
     }
-    filled += s.rows;
-    summary->seconds_library += Seconds(t1, Clock::now());
   }
-  summary->rows_used = filled;
+  const Eigen::Index rows = offset.back();
+  summary->rows_used = rows;
   if (summary->segments == 0) {
     Eigen::Index longest = 0;
     for (const auto& s : segments) longest = std::max(longest, s.end - s.begin + 1);
@@ -202,27 +154,72 @@ bool Identify(const IdentifyOptions& options, const IdentificationData& data, Sp
         "{} samples; use a smaller --sg-window or a slower input",
         data.source, needed, segments.size(), longest));
   }
+  auto t0 = Clock::now();
+  Eigen::MatrixXd xs(rows, n), us(rows, U.cols()), ys(rows, targets);
+  parallel_for(0, static_cast<std::int64_t>(segments.size()), [&](std::int64_t si) {
+    const Segment& s = segments[static_cast<size_t>(si)];
+    const Eigen::Index len = s.end - s.begin + 1, at = offset[static_cast<size_t>(si)];
+    if (len < needed) return;
+    Eigen::VectorXd xf(len), d(len);
+    for (int c = 0; c < n; ++c) {
+      const auto raw = data.X.col(c).segment(s.begin, len);
+      if (smooth) {
+        sg->Apply(raw, data.h, xf);
+      } else {
+        xf = raw;
+      }
+      xs.col(c).segment(at, s.rows) = xf.head(s.rows);
+      if (!dynamics) continue;
+      if (sg_derivative) {
+        sg_derivative->Apply(raw, data.h, d);
+      } else {
+        CentralDifference(xf, data.h, d);
+      }
+      ys.col(c).segment(at, s.rows) = d.head(s.rows);
+    }
+    us.middleRows(at, s.rows) = U.middleRows(s.begin, s.rows);
+    if (!dynamics) ys.middleRows(at, s.rows) = data.U.middleRows(s.begin, s.rows);
+  });
+  auto t1 = Clock::now();
+  summary->seconds_smoothing = Seconds(t0, t1);
 
-  auto t2 = Clock::now();
   Eigen::MatrixXd gamma;
   const auto names = library.Names();
   bool ok;
-  if (reduced) {
-    ok = StlsqReduced(options.stlsq, qr.R(), p, filled, &gamma, &summary->stlsq, names);
+  if (options.stlsq.backend == LeastSquaresBackend::kReduced) {
+    // [Theta | Y] streamed a block of rows at a time into triangular factors, one per thread over
+    // contiguous row ranges, merged in order (so the result does not depend on scheduling).
+    const int parts = rows >= 65536 ? std::max(1, ThreadCount()) : 1;
+    std::vector<StreamingQr> qr(static_cast<size_t>(parts), StreamingQr(p + targets));
+    parallel_for(0, parts, [&](std::int64_t part) {
+      const Eigen::Index begin = rows * part / parts, end = rows * (part + 1) / parts;
+      Eigen::MatrixXd block(options.block_rows, p + targets);
+      for (Eigen::Index r = begin; r < end; r += options.block_rows) {
+        const Eigen::Index nb = std::min<Eigen::Index>(options.block_rows, end - r);
+        auto b = block.topRows(nb);
+        library.EvaluateRows(xs, us, r, b.leftCols(p));
+        b.rightCols(targets) = ys.middleRows(r, nb);
+        qr[static_cast<size_t>(part)].AddRowsInPlace(b);
+      }
+    });
+    for (int part = 1; part < parts; ++part) qr[0].Merge(qr[static_cast<size_t>(part)]);
+    auto t2 = Clock::now();
+    summary->seconds_library = Seconds(t1, t2);
+    ok = StlsqReduced(options.stlsq, qr[0].R(), p, rows, &gamma, &summary->stlsq, names);
+    summary->seconds_regression = Seconds(t2, Clock::now());
+  } else if (options.stlsq.backend == LeastSquaresBackend::kDense) {
+    const Eigen::MatrixXd theta = library.EvaluateDense(xs, us);
+    auto t2 = Clock::now();
+    summary->seconds_library = Seconds(t1, t2);
+    ok = Stlsq(options.stlsq, theta, ys, &gamma, &summary->stlsq, names);
+    summary->seconds_regression = Seconds(t2, Clock::now());
   } else {
-    auto t_lib = Clock::now();
-    if (options.stlsq.backend == LeastSquaresBackend::kDense) {
-      const Eigen::MatrixXd theta = library.EvaluateDense(all_x, all_u);
-      summary->seconds_library += Seconds(t_lib, Clock::now());
-      ok = Stlsq(options.stlsq, theta, all_y, &gamma, &summary->stlsq, names);
-    } else {
-      const Eigen::SparseMatrix<double> theta = library.EvaluateSparse(all_x, all_u);
-      summary->seconds_library += Seconds(t_lib, Clock::now());
-      ok = Stlsq(options.stlsq, theta, all_y, &gamma, &summary->stlsq, names);
-    }
-    t2 = Clock::now();
+    const Eigen::SparseMatrix<double> theta = library.EvaluateSparse(xs, us);
+    auto t2 = Clock::now();
+    summary->seconds_library = Seconds(t1, t2);
+    ok = Stlsq(options.stlsq, theta, ys, &gamma, &summary->stlsq, names);
+    summary->seconds_regression = Seconds(t2, Clock::now());
   }
-  summary->seconds_regression = Seconds(t2, Clock::now());
   summary->ok = ok;
   if (!ok) {
     summary->message = fmt::format("{}: {}", data.source, summary->stlsq.message);
@@ -232,7 +229,7 @@ bool Identify(const IdentifyOptions& options, const IdentificationData& data, Sp
   *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, library, data.inputs,
                        gamma);
   model->fit = {{"samples", m},
-                {"rows", filled},
+                {"rows", rows},
                 {"sample_time", data.h},
                 {"input_jumps", summary->input_jumps},
                 {"segments", summary->segments},

@@ -188,7 +188,7 @@ TEST(CsvLog, CustomTimeColumnName) {
 }
 
 TEST(CsvLog, StepNonUniformWithinToleranceAccepted) {
-  // h = (0.4 - 0) / 4 = 0.1; the steps 0.10004, 0.09996, 0.1, 0.1 deviate by at most 4e-4 h < 1e-3 h.
+  // The median step is 0.1; the steps 0.10004, 0.09996, 0.1, 0.1 deviate by at most 4e-4 of it < 1e-3.
   const Log log = ParseCsvLog("t,x\n0,0\n0.10004,1\n0.2,2\n0.3,3\n0.4,4\n", "sample.csv");
   EXPECT_DOUBLE_EQ(log.step, 0.1);
   // The same file with a tolerance of 1e-4 is refused at the first step (line 3).
@@ -198,17 +198,17 @@ TEST(CsvLog, StepNonUniformWithinToleranceAccepted) {
   EXPECT_NE(error.find("sample.csv:3:1:"), std::string::npos) << error;
   EXPECT_NE(error.find("uniform time step"), std::string::npos) << error;
   EXPECT_NE(error.find("step 0.10004"), std::string::npos) << error;
-  EXPECT_NE(error.find("h = 0.1"), std::string::npos) << error;
+  EXPECT_NE(error.find("median step is 0.1"), std::string::npos) << error;
   EXPECT_NE(error.find("tolerance 0.0001"), std::string::npos) << error;
 }
 
 TEST(CsvLog, StepBeyondToleranceRefused) {
-  // h = 0.4 / 4 = 0.1; the step from 0.2 to 0.31 is 0.11, 10 % off.
+  // The median step is 0.1; the step from 0.2 to 0.31 is 0.11, 10 % off.
   const std::string error = ParseError("x, t\n1, 0\n2, 0.1\n3, 0.2\n4, 0.31\n5, 0.4\n");
   EXPECT_NE(error.find("sample.csv:5:4:"), std::string::npos) << error;
   EXPECT_NE(error.find("column 't'"), std::string::npos) << error;
   EXPECT_NE(error.find("uniform"), std::string::npos) << error;
-  EXPECT_NE(error.find("h = 0.1"), std::string::npos) << error;
+  EXPECT_NE(error.find("median step is 0.1"), std::string::npos) << error;
   EXPECT_NE(error.find("tolerance 0.001"), std::string::npos) << error;
   EXPECT_NE(error.find("from 0.2 to 0.31"), std::string::npos) << error;
 }

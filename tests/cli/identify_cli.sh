@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# CLI tests of simulate, identify and validate: a good run end to end, and every bad input refused
+# with exit code 1, a one-line message naming file:line:column (or the option), and no output file.
+set -u
+mfdc="$1"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+fails=0
+pass=0
+check() {  # check NAME EXPECTED_SUBSTRING -- command...
+  local name="$1" want="$2"
+  shift 3
+  rm -f "$tmp/model.json"
+  "$@" >"$tmp/out" 2>"$tmp/err"
+  local rc=$?
+  if [ "$rc" -ne 1 ]; then
+    echo "FAIL $name: exit code $rc, expected 1"; fails=$((fails + 1)); return
+  fi
+  if ! grep -qF -- "$want" "$tmp/err"; then
+    echo "FAIL $name: stderr lacks '$want':"; cat "$tmp/err"; fails=$((fails + 1)); return
+  fi
+  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then
+    echo "FAIL $name: expected a one-line message:"; cat "$tmp/err"; fails=$((fails + 1)); return
+  fi
+  if ls "$tmp"/model.json* >/dev/null 2>&1; then
+    echo "FAIL $name: an output file was left behind"; fails=$((fails + 1)); return
+  fi
+  pass=$((pass + 1))
+}
+
+cat >"$tmp/scenario.json" <<'JSON'
+{"format": "mfdc-scenario/1", "sample_time": 1e-3, "duration": 20,
+ "inputs_schedule": [{"type": "random", "t_start": 0, "t_end": 10, "hold": 0.25, "amplitude": 1, "seed": 4},
+                     {"type": "sinusoid", "t_start": 10, "t_end": 20, "amplitude": 1, "frequency": 0.3}],
+ "agents": [{"name": "osc", "model": "linear", "A": [[-0.1, 2], [-2, -0.1]], "B": [[1], [0]], "x0": [1, 0]}]}
+JSON
+"$mfdc" simulate --scenario "$tmp/scenario.json" --out "$tmp/logs" >/dev/null || { echo "FAIL simulate"; exit 1; }
+head -1 "$tmp/logs/osc.csv" | grep -qx 't,x1,x2,u' || { echo "FAIL header"; fails=$((fails + 1)); }
+log="$tmp/logs/osc.csv"
+
+# A good identification: equations on stdout, the model written, coefficients close to the truth.
+if "$mfdc" identify "$log" --t-end 10 --out "$tmp/good.json" >"$tmp/out" 2>"$tmp/err"; then
+  grep -Eq "^dx1/dt = -0.(1|0999[0-9]*) x1 \+ (2|1.999[0-9]*) x2 \+ (1|0.999[0-9]*) u$" "$tmp/out" || { echo "FAIL identify equations:"; cat "$tmp/out"; fails=$((fails + 1)); }
+  grep -q '"format": "mfdc-model/1"' "$tmp/good.json" || { echo "FAIL model format"; fails=$((fails + 1)); }
+  pass=$((pass + 1))
+else
+  echo "FAIL identify:"; cat "$tmp/err"; fails=$((fails + 1))
+fi
+# Validation on the whole log, including the sinusoid the model never saw.
+if "$mfdc" validate "$tmp/good.json" "$log" >"$tmp/out" 2>"$tmp/err"; then
+  awk '/rmse/ { if ($3 + 0 > 1e-4) bad = 1 } END { exit bad }' "$tmp/out" || { echo "FAIL validate rmse:"; cat "$tmp/out"; fails=$((fails + 1)); }
+  pass=$((pass + 1))
+else
+  echo "FAIL validate:"; cat "$tmp/err"; fails=$((fails + 1))
+fi
+# Columns in another order, CRLF line ends and spaces after separators give the same model.
+awk -F, 'BEGIN { OFS = ", " } { print $4, $3, $1, $2 "\r" }' "$log" >"$tmp/reordered.csv"
+"$mfdc" identify "$tmp/reordered.csv" --states x1,x2 --t-end 10 --out "$tmp/reordered.json" >/dev/null 2>"$tmp/err" || { echo "FAIL reordered:"; cat "$tmp/err"; fails=$((fails + 1)); }
+if ! cmp -s <(grep -v seconds "$tmp/good.json") <(grep -v seconds "$tmp/reordered.json"); then
+  echo "FAIL reordered log gives another model"; diff "$tmp/good.json" "$tmp/reordered.json" | head; fails=$((fails + 1))
+else
+  pass=$((pass + 1))
+fi
+
+# Bad logs.
+head -200 "$log" >"$tmp/short.csv"
+cp "$tmp/short.csv" "$tmp/ragged.csv"; sed -i '17s/$/,3.5/' "$tmp/ragged.csv"
+check ragged "ragged.csv:17:" -- "$mfdc" identify "$tmp/ragged.csv" --out "$tmp/model.json"
+cp "$tmp/short.csv" "$tmp/token.csv"; sed -i '23s/^\([^,]*\),[^,]*,/\1,abc,/' "$tmp/token.csv"
+check token "token.csv:23:" -- "$mfdc" identify "$tmp/token.csv" --out "$tmp/model.json"
+grep -q "expected a number in column 'x1', found 'abc'" "$tmp/err" || { echo "FAIL token message"; cat "$tmp/err"; fails=$((fails + 1)); }
+cp "$tmp/short.csv" "$tmp/nan.csv"; sed -i '30s/^\([^,]*\),[^,]*,/\1,nan,/' "$tmp/nan.csv"
+check nan "nan.csv:30:" -- "$mfdc" identify "$tmp/nan.csv" --out "$tmp/model.json"
+cp "$tmp/short.csv" "$tmp/inf.csv"; sed -i '31s/,[^,]*$/,-inf/' "$tmp/inf.csv"
+check inf "inf.csv:31:" -- "$mfdc" identify "$tmp/inf.csv" --out "$tmp/model.json"
+awk -F, 'NR == 41 { t = $1 } NR == 42 { $1 = t } { print }' OFS=, "$tmp/short.csv" >"$tmp/time.csv"
+check time-not-increasing "time.csv:42:1" -- "$mfdc" identify "$tmp/time.csv" --out "$tmp/model.json"
+awk -F, 'NR != 60' OFS=, "$tmp/short.csv" >"$tmp/gap.csv"
+check non-uniform-step "gap.csv:60:1" -- "$mfdc" identify "$tmp/gap.csv" --out "$tmp/model.json"
+check missing-column "no column 'x9'" -- "$mfdc" identify "$tmp/short.csv" --states x1,x9 --out "$tmp/model.json"
+check missing-time "time" -- "$mfdc" identify "$tmp/short.csv" --time time --out "$tmp/model.json"
+: >"$tmp/empty.csv"
+check empty "empty.csv" -- "$mfdc" identify "$tmp/empty.csv" --out "$tmp/model.json"
+head -1 "$log" >"$tmp/header.csv"
+check header-only "header.csv" -- "$mfdc" identify "$tmp/header.csv" --out "$tmp/model.json"
+head -8 "$log" >"$tmp/few.csv"
+check too-few-samples "fewer than the 11 the filter needs" -- "$mfdc" identify "$tmp/few.csv" --out "$tmp/model.json"
+check no-file "missing.csv" -- "$mfdc" identify "$tmp/missing.csv" --out "$tmp/model.json"
+# Numerical trouble is reported, not solved: a constant input is collinear with the constant term.
+awk -F, 'BEGIN { OFS = "," } NR == 1 { print; next } { $4 = 0.5; print }' "$log" >"$tmp/constant.csv"
+check rank-deficient "rank deficient" -- "$mfdc" identify "$tmp/constant.csv" --out "$tmp/model.json"
+# Bad options name the option and the value.
+check sg-window "sg-window = 10" -- "$mfdc" identify "$log" --sg-window 10 --out "$tmp/model.json"
+check sg-order "sg-order = 11" -- "$mfdc" identify "$log" --sg-order 11 --out "$tmp/model.json"
+check backend "--backend lapack" -- "$mfdc" identify "$log" --backend lapack --out "$tmp/model.json"
+check library "'cubic' is unknown" -- "$mfdc" identify "$log" --library cubic --out "$tmp/model.json"
+check threshold "threshold = -1" -- "$mfdc" identify "$log" --threshold -1 --out "$tmp/model.json"
+check derivative "--derivative fd" -- "$mfdc" identify "$log" --derivative fd --out "$tmp/model.json"
+check target "--target states" -- "$mfdc" identify "$log" --target states --out "$tmp/model.json"
+check no-out "--out" -- "$mfdc" identify "$log"
+# A model file that does not parse.
+echo '{"format": "mfdc-model/1", "states": ["x1"]' >"$tmp/broken.json"
+check broken-model "broken.json: not valid JSON" -- "$mfdc" validate "$tmp/broken.json" "$log"
+
+echo "$pass passed, $fails failed"
+[ "$fails" -eq 0 ]
