@@ -14,5 +14,7 @@ Command AddSimulateCommand(CLI::App& app);
 Command AddIdentifyCommand(CLI::App& app);
 Command AddValidateCommand(CLI::App& app);
 Command AddPaperCommand(CLI::App& app);
+Command AddScenarioCommand(CLI::App& app);
+Command AddControlCommand(CLI::App& app);
 
 }  // namespace mfdc::cli

@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddIdentifyCommand);
   add(mfdc::cli::AddValidateCommand);
   add(mfdc::cli::AddPaperCommand);
+  add(mfdc::cli::AddScenarioCommand);
+  add(mfdc::cli::AddControlCommand);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -3,6 +3,7 @@
 #include <fast_float/fast_float.h>
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #if defined(__AVX2__)
@@ -17,11 +18,14 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <string>
 #include <unordered_map>
+#include <vector>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/parallel_for.h"
 
 namespace mfdc {
 
@@ -126,10 +130,15 @@ class CsvParser {
       time_index = it - names_.begin();
     }
 
-    rows_ = 1 + static_cast<Eigen::Index>(CountLineEnds(data_begin_, end_));
     cols_ = static_cast<Eigen::Index>(names_.size());
-    log.values.resize(rows_, cols_);
-    ParseRows(log.values.data());
+    const std::size_t chunks = ChunkCount(static_cast<std::size_t>(end_ - data_begin_));
+    if (chunks <= 1) {
+      rows_ = 1 + static_cast<Eigen::Index>(CountLineEnds(data_begin_, end_));
+      log.values.resize(rows_, cols_);
+      ParseRows(log.values.data(), 0, rows_, data_begin_);
+    } else {
+      ParseRowsInParallel(log.values, chunks);
+    }
 
     if (options_.require_time) {
       log.time_index = time_index;
@@ -201,13 +210,83 @@ class CsvParser {
     return true;
   }
 
-  // Row r goes to values[c * rows + r]: column-major, so each signal ends up contiguous.
-  void ParseRows(double* values) const {
-    const char* p = data_begin_;
+  // How many chunks the data rows are parsed in: one per thread, each at least
+  // min_bytes_per_thread long.
+  std::size_t ChunkCount(std::size_t data_bytes) const {
+    const auto threads = static_cast<std::size_t>(std::max(ThreadCount(), 1));
+    return std::min(threads, data_bytes / options_.min_bytes_per_thread);
+  }
+
+  // Parses the data rows in `chunks` contiguous chunks at once. A first parallel pass counts the
+  // line ends in equal byte ranges and notes where each range's first line end is; that sizes the
+  // matrix and tells each chunk its first row and where it starts. Chunk i takes the rows that
+  // start in byte range i (the first row of the file goes to chunk 0), so the chunks are balanced
+  // in bytes and together hold every row once.
+  //
+  // A row parsed from its first byte gives the same values and the same error whoever parses it,
+  // and row r starts right after the r-th line end whenever rows 0..r-1 are well formed. So the
+  // chunk holding the first bad line reports exactly what a sequential pass would, every chunk
+  // before it parses cleanly, and the matrix is bit-identical to a sequential parse.
+  void ParseRowsInParallel(Eigen::MatrixXd& values, std::size_t chunks) {
+    struct Chunk {
+      const char* range_begin = nullptr;
+      const char* range_end = nullptr;
+      const char* first_line_end = nullptr;  // in the range, or nullptr
+      std::size_t line_ends = 0;             // in the range
+      Eigen::Index row_begin = 0;
+      Eigen::Index row_end = 0;
+      const char* row_start = nullptr;  // first byte of row row_begin
+      std::exception_ptr failure;
+    };
+    std::vector<Chunk> parts(chunks);
+    const auto data_bytes = static_cast<std::size_t>(end_ - data_begin_);
+    for (std::size_t i = 0; i < chunks; ++i) {
+      parts[i].range_begin = data_begin_ + data_bytes * i / chunks;
+      parts[i].range_end = data_begin_ + data_bytes * (i + 1) / chunks;
+    }
+    // Counting cannot throw (no allocation, no parsing).
+    parallel_for(0, static_cast<std::int64_t>(chunks), [&parts](std::int64_t i) {
+      Chunk& part = parts[static_cast<std::size_t>(i)];
+      part.first_line_end = static_cast<const char*>(
+          std::memchr(part.range_begin, '\n', static_cast<std::size_t>(part.range_end - part.range_begin)));
+      part.line_ends = part.first_line_end ? CountLineEnds(part.first_line_end, part.range_end) : 0;
+    });
+
+    // Row k >= 1 starts after the k-th line end, so the rows starting in range i are those after
+    // its line ends, shifted by the line ends before it.
+    Eigen::Index row = 0;
+    for (std::size_t i = 0; i < chunks; ++i) {
+      Chunk& part = parts[i];
+      part.row_begin = row;
+      part.row_start = i == 0 ? data_begin_ : (part.first_line_end ? part.first_line_end + 1 : nullptr);
+      row += static_cast<Eigen::Index>(part.line_ends) + (i == 0 ? 1 : 0);
+      part.row_end = row;
+    }
+    rows_ = row;
+    values.resize(rows_, cols_);
+
+    double* const out = values.data();
+    parallel_for(0, static_cast<std::int64_t>(chunks), [this, &parts, out](std::int64_t i) {
+      Chunk& part = parts[static_cast<std::size_t>(i)];
+      if (part.row_begin == part.row_end) return;
+      try {
+        ParseRows(out, part.row_begin, part.row_end, part.row_start);
+      } catch (...) {
+        part.failure = std::current_exception();
+      }
+    });
+    for (const Chunk& part : parts) {
+      if (part.failure) std::rethrow_exception(part.failure);
+    }
+  }
+
+  // Parses data rows [row_begin, row_end), the first starting at p. Row r goes to
+  // values[c * rows + r]: column-major, so each signal ends up contiguous.
+  void ParseRows(double* values, Eigen::Index row_begin, Eigen::Index row_end, const char* p) const {
     const char* const end = end_;
     const Eigen::Index m = rows_;
     const Eigen::Index n = cols_;
-    for (Eigen::Index r = 0; r < m; ++r) {
+    for (Eigen::Index r = row_begin; r < row_end; ++r) {
       const char* const line = p;
       double* out = values + r;
       for (Eigen::Index c = 0; c < n; ++c, out += m) {
@@ -359,49 +438,94 @@ class CsvParser {
   Eigen::Index cols_ = 0;
 };
 
-// The whole file in one read (the parser wants it contiguous); non-regular files such as pipes
-// fall back to chunked reading.
-std::string ReadFileForParsing(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw InputError(fmt::format("{}: cannot open the CSV log: {}", path, std::strerror(errno)));
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) {
-    const int err = errno;
-    ::close(fd);
-    throw InputError(fmt::format("{}: cannot read the CSV log: {}", path, std::strerror(err)));
+// An open file descriptor, closed on every path.
+class FileDescriptor {
+ public:
+  explicit FileDescriptor(int fd) : fd_(fd) {}
+  ~FileDescriptor() {
+    if (fd_ >= 0) ::close(fd_);
   }
-  if (S_ISDIR(st.st_mode)) {
-    ::close(fd);
-    throw InputError(fmt::format("{}: is a folder, expected a CSV log file", path));
-  }
-  if (!S_ISREG(st.st_mode)) {
-    ::close(fd);
-    return ReadWholeFile(path);
-  }
-  std::string data;
-  data.resize(static_cast<std::size_t>(st.st_size));
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t got = ::read(fd, data.data() + done, data.size() - done);
-    if (got < 0 && errno == EINTR) continue;
-    if (got < 0) {
-      const int err = errno;
-      ::close(fd);
-      throw InputError(fmt::format("{}: cannot read the CSV log: {}", path, std::strerror(err)));
+  FileDescriptor(const FileDescriptor&) = delete;
+  FileDescriptor& operator=(const FileDescriptor&) = delete;
+  int get() const { return fd_; }
+
+ private:
+  int fd_;
+};
+
+// The bytes of a CSV log, contiguous as the parser wants them. A regular file is mapped rather
+// than copied, so a large log costs page cache and no private buffer of its size; pipes and
+// other special files, and regular files the kernel refuses to map, are read into a buffer. As
+// with any mapped input, a file truncated by another process while it is parsed ends the process
+// with SIGBUS instead of an error.
+class LogFileBytes {
+ public:
+  explicit LogFileBytes(const std::string& path) {
+    const FileDescriptor fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+    if (fd.get() < 0) throw InputError(fmt::format("{}: cannot open the CSV log: {}", path, std::strerror(errno)));
+    struct stat st {};
+    if (::fstat(fd.get(), &st) != 0) {
+      throw InputError(fmt::format("{}: cannot read the CSV log: {}", path, std::strerror(errno)));
     }
-    if (got == 0) break;  // file shrank while reading
-    done += static_cast<std::size_t>(got);
+    if (S_ISDIR(st.st_mode)) throw InputError(fmt::format("{}: is a folder, expected a CSV log file", path));
+    if (!S_ISREG(st.st_mode)) {
+      ReadIntoBuffer(fd.get(), path, 0);
+      return;
+    }
+    const auto size = static_cast<std::size_t>(st.st_size);
+    // mmap refuses a zero length; files in /proc and the like also report 0 but have content.
+    void* const mapped = size == 0 ? MAP_FAILED : ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd.get(), 0);
+    if (mapped == MAP_FAILED) {
+      ReadIntoBuffer(fd.get(), path, size);
+      return;
+    }
+    mapped_ = mapped;
+    mapped_size_ = size;
+    // Only a hint (read-ahead, early reclaim of pages behind the parser): failure is harmless.
+    ::madvise(mapped, size, MADV_SEQUENTIAL);
+    text_ = std::string_view(static_cast<const char*>(mapped), size);
   }
-  ::close(fd);
-  data.resize(done);
-  return data;
-}
+  ~LogFileBytes() {
+    if (mapped_) ::munmap(mapped_, mapped_size_);
+  }
+  LogFileBytes(const LogFileBytes&) = delete;
+  LogFileBytes& operator=(const LogFileBytes&) = delete;
+
+  std::string_view text() const { return text_; }
+
+ private:
+  // Reads from fd until the end of the file; `expected_size` (0 when unknown) sizes the buffer so
+  // that a regular file is read without regrowing it.
+  void ReadIntoBuffer(int fd, const std::string& path, std::size_t expected_size) {
+    buffer_.resize(expected_size > 0 ? expected_size + 1 : std::size_t{1} << 16);
+    std::size_t done = 0;
+    for (;;) {
+      if (done == buffer_.size()) buffer_.resize(2 * buffer_.size());
+      const ssize_t got = ::read(fd, buffer_.data() + done, buffer_.size() - done);
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) throw InputError(fmt::format("{}: cannot read the CSV log: {}", path, std::strerror(errno)));
+      if (got == 0) break;
+      done += static_cast<std::size_t>(got);
+    }
+    buffer_.resize(done);
+    text_ = buffer_;
+  }
+
+  void* mapped_ = nullptr;
+  std::size_t mapped_size_ = 0;
+  std::string buffer_;
+  std::string_view text_;
+};
 
 }  // namespace
 
 bool CsvReadOptions::IsValid(std::string* error) const {
   if (!std::isfinite(time_step_tolerance) || !(time_step_tolerance > 0) || !(time_step_tolerance < 1)) {
     if (error) *error = fmt::format("time_step_tolerance = {}: expected a number in (0, 1)", time_step_tolerance);
+    return false;
+  }
+  if (min_bytes_per_thread == 0) {
+    if (error) *error = "min_bytes_per_thread = 0: expected a positive number of bytes";
     return false;
   }
   if (require_time && time_column.empty()) {
@@ -445,8 +569,8 @@ Log ParseCsvLog(std::string_view text, const std::string& path, const CsvReadOpt
 Log ReadCsvLog(const std::string& path, const CsvReadOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(fmt::format("CSV read options for {}: {}", path, error));
-  const std::string text = ReadFileForParsing(path);
-  return CsvParser(text, path, options).Parse();
+  const LogFileBytes file(path);
+  return CsvParser(file.text(), path, options).Parse();
 }
 
 void WriteCsvLog(const std::string& path, const std::vector<std::string>& names,

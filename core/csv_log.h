@@ -3,6 +3,7 @@
 // column strictly increasing with a uniform step (the paper's sample time h).
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -18,6 +19,11 @@ struct CsvReadOptions {
   /// Whether to run the time-column checks at all (off for logs without a time base, e.g. the
   /// regression data of a Lasso reference).
   bool require_time = true;
+  /// Data rows are split into up to ThreadCount() contiguous chunks parsed in parallel, each chunk
+  /// at least this many bytes; logs shorter than 2 * min_bytes_per_thread are parsed on one thread,
+  /// where starting threads would cost more than it saves. The result (values and the error
+  /// reported, always the one on the first offending line) does not depend on it. Default 512 KiB.
+  std::size_t min_bytes_per_thread = std::size_t{512} << 10;
 
   /// Returns false and fills *error (naming the option and its value) when an option is invalid.
   bool IsValid(std::string* error) const;
@@ -50,7 +56,8 @@ struct Log {
 /// fields than the header, a token that is not a number, NaN or Inf, time not strictly increasing,
 /// a non-uniform time step, a missing time column, an empty or header-only file, duplicate or
 /// empty header names, fewer than 2 samples when the time is required. Numbers are parsed with
-/// fast_float (no iostreams).
+/// fast_float (no iostreams). A regular file is mapped read-only rather than copied, so the peak
+/// memory is the matrix plus page cache; pipes and other special files are read into a buffer.
 Log ReadCsvLog(const std::string& path, const CsvReadOptions& options = {});
 
 /// Same as ReadCsvLog on text already in memory; `path` is used in messages only.

@@ -3,6 +3,7 @@
 // calls this, so the threading policy (and a future non-OpenMP backend) lives here.
 
 #include <cstdint>
+#include <type_traits>
 
 namespace mfdc {
 
@@ -12,17 +13,19 @@ int ThreadCount();
 void SetThreadCount(int n);
 
 namespace detail {
-void ParallelForImpl(std::int64_t begin, std::int64_t end, bool dynamic, void* ctx,
-                     void (*call)(void*, std::int64_t));
+void ParallelForImpl(std::int64_t begin, std::int64_t end, bool dynamic, std::int64_t serial_below, void* ctx,
+                      void (*call)(void*, std::int64_t));
 }
 
 /// Calls body(i) for every i in [begin, end), in parallel. `dynamic` schedules iterations one at a
 /// time (for uneven work such as logs of different sizes); otherwise contiguous blocks are used.
-/// Exceptions must not escape body (catch and record them per index).
+/// Loops shorter than `serial_below` run on the calling thread: starting a parallel region costs
+/// microseconds, more than a few thousand cheap iterations. Exceptions must not escape body
+/// (catch and record them per index).
 template <typename Body>
-void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false) {
-  auto call = [](void* ctx, std::int64_t i) { (*static_cast<Body*>(ctx))(i); };
-  detail::ParallelForImpl(begin, end, dynamic, &body, call);
+void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false, std::int64_t serial_below = 2) {
+  auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
+  detail::ParallelForImpl(begin, end, dynamic, serial_below, const_cast<void*>(static_cast<const void*>(&body)), call);
 }
 
 }  // namespace mfdc

@@ -112,7 +112,8 @@ SavitzkyGolayFilter::SavitzkyGolayFilter(int window, int order, int derivative)
   // and hence the weights are the same, but the monomial Vandermonde on [-M, M] loses about
   // j*log10(M) digits in column j, and even on [-1, 1] the monomials grow nearly dependent with N.
   // s_k = (k - M) / M is exactly antisymmetric in floating point.
-  const Eigen::VectorXd s = (Eigen::ArrayXd::LinSpaced(window, 0.0, 2.0 * M) - double(M)) / double(M);
+  const double half = M;
+  const Eigen::VectorXd s = (Eigen::ArrayXd::LinSpaced(window, 0.0, 2.0 * half) - half) / half;
   // pinv(L) = R^{-1} Q^T from the thin QR factorization L = Q R (L has full column rank: window
   // distinct nodes and order < window).
   const Eigen::HouseholderQR<Eigen::MatrixXd> qr(LegendreDerivatives(s, order, 0));
@@ -120,7 +121,7 @@ SavitzkyGolayFilter::SavitzkyGolayFilter(int window, int order, int derivative)
   pinv_legendre_ = qr.matrixQR().topRows(cols).triangularView<Eigen::Upper>().solve(Q.transpose());
   // Row p+M of the weights: the d-th derivative in n (hence the factor M^{-d}) of the fitted
   // polynomial at s = p/M.
-  legendre_derivatives_ = std::pow(static_cast<double>(M), -derivative) * LegendreDerivatives(s, order, derivative);
+  legendre_derivatives_ = std::pow(half, -derivative) * LegendreDerivatives(s, order, derivative);
   center_weights_ = (legendre_derivatives_.row(M) * pinv_legendre_).transpose();
   // The centre row is exactly (anti)symmetric in exact arithmetic; imposing it on the rounded
   // weights lets the convolution fold the window in half, and makes odd derivatives ignore x[i].
@@ -148,7 +149,6 @@ const Eigen::MatrixXd& SavitzkyGolayFilter::weights() const {
   });
   return weights_cache_->weights;
 }
-
 
 Eigen::VectorXd SavitzkyGolayFilter::Apply(const Eigen::Ref<const Eigen::VectorXd>& x, double h) const {
   Eigen::VectorXd out(x.size());

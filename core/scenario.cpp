@@ -225,14 +225,29 @@ std::vector<std::string> AgentLogColumns(const ScenarioAgent& agent) {
   return names;
 }
 
-Eigen::MatrixXd SimulateAgent(const Scenario& sc, int index) {
-  const ScenarioAgent& agent = sc.agents.at(static_cast<size_t>(index));
+namespace {
+
+// The sampling loop, on a fixed-size state for two-state agents (the common case: no loops, no
+// heap) and a dynamic one otherwise.
+template <typename Vector>
+void SimulateInto(const Scenario& sc, int index, Eigen::Index m, Eigen::MatrixXd& log) {
+  const ScenarioAgent& agent = sc.agents[static_cast<size_t>(index)];
   const int n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
-  const Eigen::Index m = sc.NumSamples();
-  Eigen::MatrixXd log(m, 1 + n + k);
-  Eigen::VectorXd x = agent.x0, u(k);
-  Rk4Workspace work(n);
-  const auto rhs = [&](const double* xs, const double* us, double* dx) { agent.dynamics.Evaluate(xs, us, dx); };
+  Vector x = agent.x0;
+  Eigen::VectorXd u(k);
+  Rk4Workspace<Vector> work(n);
+  const AgentDynamics& d = agent.dynamics;
+  const bool linear2 = d.type == AgentDynamics::Type::kLinear && n == 2 && k == 1;
+  const double a00 = linear2 ? d.A(0, 0) : 0, a01 = linear2 ? d.A(0, 1) : 0, a10 = linear2 ? d.A(1, 0) : 0,
+               a11 = linear2 ? d.A(1, 1) : 0, b0 = linear2 ? d.B(0, 0) : 0, b1 = linear2 ? d.B(1, 0) : 0;
+  const auto rhs = [&](const double* xs, const double* us, double* dx) {
+    if (linear2) {
+      dx[0] = a00 * xs[0] + a01 * xs[1] + b0 * us[0];
+      dx[1] = a10 * xs[0] + a11 * xs[1] + b1 * us[0];
+    } else {
+      d.Evaluate(xs, us, dx);
+    }
+  };
   const double h = sc.sample_time, dt = h / sc.substeps;
   std::mt19937_64 rng(Mix(sc.noise_seed) ^ Mix(static_cast<std::uint64_t>(index) + 1));
   std::normal_distribution<double> noise(0.0, 1.0);
@@ -245,9 +260,23 @@ Eigen::MatrixXd SimulateAgent(const Scenario& sc, int index) {
     if (i + 1 == m) break;
     Rk4Step(rhs, u.data(), dt, sc.substeps, x, work);  // input held over the sample (zero-order hold)
     if (!x.allFinite() || x.cwiseAbs().maxCoeff() > 1e12) {
-      throw NumericalError(fmt::format("agent '{}' diverged at t = {:.6g} s (|x| = {:.3g})", agent.name,
-                                       t + h, x.cwiseAbs().maxCoeff()));
+      throw NumericalError(fmt::format("agent '{}' diverged at t = {:.6g} s (|x| = {:.3g})", agent.name, t + h,
+                                       x.cwiseAbs().maxCoeff()));
     }
+  }
+}
+
+}  // namespace
+
+Eigen::MatrixXd SimulateAgent(const Scenario& sc, int index, Eigen::Index num_samples) {
+  const ScenarioAgent& agent = sc.agents.at(static_cast<size_t>(index));
+  const int n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
+  const Eigen::Index m = num_samples > 0 ? std::min(num_samples, sc.NumSamples()) : sc.NumSamples();
+  Eigen::MatrixXd log(m, 1 + n + k);
+  if (n == 2) {
+    SimulateInto<Eigen::Vector2d>(sc, index, m, log);
+  } else {
+    SimulateInto<Eigen::VectorXd>(sc, index, m, log);
   }
   return log;
 }

@@ -78,8 +78,9 @@ struct Scenario {
 /// The log of agent `index`: columns t, states..., inputs... (samples x (1 + n + k)). States are
 /// integrated with `substeps` RK4 steps per sample with the input held at its value at the
 /// start of the sample (zero-order hold); noise, if any, is added to the logged states only.
-/// Throws NumericalError when the trajectory diverges (non-finite or above 1e12).
-Eigen::MatrixXd SimulateAgent(const Scenario& scenario, int index);
+/// Only the first num_samples samples when num_samples > 0. Throws NumericalError when the
+/// trajectory diverges (non-finite or above 1e12).
+Eigen::MatrixXd SimulateAgent(const Scenario& scenario, int index, Eigen::Index num_samples = -1);
 
 /// Column names of that log.
 std::vector<std::string> AgentLogColumns(const ScenarioAgent& agent);

@@ -96,7 +96,7 @@ Eigen::MatrixXd SparseModel::Simulate(const Eigen::Ref<const Eigen::VectorXd>& x
   if (diverged_at) *diverged_at = -1;
   if (m == 0) return X;
   Eigen::VectorXd x = x0, u(U.cols());
-  Rk4Workspace work(n);
+  Rk4Workspace<> work(n);
   const auto rhs = [this](const double* xs, const double* us, double* dx) { Evaluate(xs, us, dx); };
   const double dt = h / substeps;
   X.row(0) = x.transpose();

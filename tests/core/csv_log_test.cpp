@@ -1,11 +1,18 @@
 #include "core/csv_log.h"
 
+#include <fcntl.h>
+#include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <bit>
+#include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -14,6 +21,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/parallel_for.h"
 
 namespace mfdc {
 namespace {
@@ -521,5 +529,295 @@ TEST(CsvLog, WriteRefusesWhatCannotBeReadBack) {
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Parallel parsing: the chunks must together give exactly the sequential result.
+
+// Sets the thread count of parallel_for for one scope and restores the default after.
+class ThreadCountScope {
+ public:
+  explicit ThreadCountScope(int threads) { SetThreadCount(threads); }
+  ~ThreadCountScope() { SetThreadCount(0); }
+  ThreadCountScope(const ThreadCountScope&) = delete;
+  ThreadCountScope& operator=(const ThreadCountScope&) = delete;
+};
+
+// Each thread gets at least one byte: even a few lines are split into as many chunks as threads.
+CsvReadOptions SplitEverything(bool require_time = true) {
+  CsvReadOptions options;
+  options.min_bytes_per_thread = 1;
+  options.require_time = require_time;
+  return options;
+}
+
+// The message of the InputError that parsing `text` with `threads` threads throws, or "" when it
+// parses.
+std::string ErrorWithThreads(const std::string& text, int threads, const CsvReadOptions& options) {
+  const ThreadCountScope scope(threads);
+  try {
+    ParseCsvLog(text, "sample.csv", options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return {};
+}
+
+// A log of `rows` samples of t (step 0.5, exact), x (normal noise) and u (random bit patterns,
+// every exponent), printed shortest-round-trip so `values` holds exactly what the text says. Every
+// 7th line ends in CRLF and every 5th has blanks around a separator, so that chunk boundaries meet
+// each kind of line end and field.
+struct GeneratedLog {
+  std::string text;
+  Eigen::MatrixXd values;
+  std::vector<std::size_t> line_offsets;  // byte offset of each data row
+};
+
+GeneratedLog MakeLargeLog(Eigen::Index rows) {
+  GeneratedLog log;
+  log.values.resize(rows, 3);
+  log.line_offsets.reserve(static_cast<std::size_t>(rows));
+  log.text = "t,x,u\n";
+  log.text.reserve(static_cast<std::size_t>(rows) * 56);
+  std::mt19937_64 rng(99);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  char buffer[64];
+  auto append = [&](double v) {
+    const std::to_chars_result res = std::to_chars(buffer, buffer + sizeof buffer, v);
+    log.text.append(buffer, res.ptr);
+  };
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    double u;
+    do {
+      u = std::bit_cast<double>(rng());
+    } while (!std::isfinite(u));
+    log.values(r, 0) = 0.5 * static_cast<double>(r);
+    log.values(r, 1) = noise(rng);
+    log.values(r, 2) = u;
+    log.line_offsets.push_back(log.text.size());
+    append(log.values(r, 0));
+    log.text += r % 5 == 0 ? " ,\t" : ",";
+    append(log.values(r, 1));
+    log.text += ',';
+    append(log.values(r, 2));
+    log.text += r % 7 == 0 ? "\r\n" : "\n";
+  }
+  return log;
+}
+
+const GeneratedLog& LargeLog() {
+  static const GeneratedLog log = MakeLargeLog(300000);
+  return log;
+}
+
+// Replaces data row r (0-based, file line r + 2) of `text` by `line` (without its line end).
+std::string WithRow(const GeneratedLog& log, std::size_t r, const std::string& line) {
+  const std::size_t begin = log.line_offsets[r];
+  const std::size_t end = log.text.find('\n', begin);
+  std::string text = log.text;
+  text.replace(begin, end - begin, line);
+  return text;
+}
+
+void ExpectBitIdentical(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expected, const std::string& what) {
+  ASSERT_EQ(actual.rows(), expected.rows()) << what;
+  ASSERT_EQ(actual.cols(), expected.cols()) << what;
+  for (Eigen::Index c = 0; c < expected.cols(); ++c) {
+    for (Eigen::Index r = 0; r < expected.rows(); ++r) {
+      ASSERT_EQ(Bits(actual(r, c)), Bits(expected(r, c))) << what << ": row " << r << " column " << c;
+    }
+  }
+}
+
+TEST(CsvLogParallel, LargeFileIsBitIdenticalOnOneTwoAndThreeThreads) {
+  const GeneratedLog& generated = LargeLog();
+  ASSERT_GT(generated.text.size(), std::size_t{4} << 20);  // well above the sequential threshold
+  TempDir dir;
+  const std::string path = dir.File("large.csv");
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << generated.text;
+  }
+  Log sequential;
+  {
+    const ThreadCountScope scope(1);
+    sequential = ReadCsvLog(path);
+  }
+  // Against the values the text was printed from, then thread count against thread count.
+  ExpectBitIdentical(sequential.values, generated.values, "1 thread vs generated");
+  EXPECT_EQ(sequential.step, 0.5);
+  for (int threads : {2, 3}) {
+    const ThreadCountScope scope(threads);
+    const Log parallel = ReadCsvLog(path);
+    EXPECT_EQ(parallel.names, sequential.names);
+    EXPECT_EQ(parallel.time_index, sequential.time_index);
+    EXPECT_EQ(Bits(parallel.step), Bits(sequential.step));
+    ExpectBitIdentical(parallel.values, sequential.values, std::to_string(threads) + " threads vs 1");
+  }
+}
+
+TEST(CsvLogParallel, ErrorDeepInSecondHalfHasItsLineNumber) {
+  const GeneratedLog& generated = LargeLog();
+  TempDir dir;
+  const std::string path = dir.File("bad.csv");
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << WithRow(generated, 271828, "135914,oops,1");  // line 271830, past the middle
+  }
+  std::string messages[2];
+  for (int threads : {1, 2}) {
+    const ThreadCountScope scope(threads);
+    try {
+      ReadCsvLog(path);
+      ADD_FAILURE() << "no error with " << threads << " threads";
+    } catch (const InputError& e) {
+      messages[threads - 1] = e.what();
+    }
+  }
+  EXPECT_EQ(messages[1], path + ":271830:8: expected a number in column 'x', found 'oops'");
+  EXPECT_EQ(messages[1], messages[0]);
+}
+
+TEST(CsvLogParallel, ErrorsInBothHalvesReportTheFirst) {
+  const GeneratedLog& generated = LargeLog();
+  // The second half holds a different error, so reporting it instead would show.
+  GeneratedLog both = generated;
+  both.text = WithRow(generated, 240000, "120000,1,2,3");
+  const std::string text = WithRow(both, 1234, "617,2,zz");
+  const CsvReadOptions defaults;
+  const std::string two = ErrorWithThreads(text, 2, defaults);
+  EXPECT_EQ(two, "sample.csv:1236:7: expected a number in column 'u', found 'zz'");
+  EXPECT_EQ(two, ErrorWithThreads(text, 1, defaults));
+  // Only the second one: now it is reported, by the second chunk.
+  EXPECT_EQ(ErrorWithThreads(both.text, 2, defaults),
+            "sample.csv:240002:12: expected 3 fields as in the header, found 4 (too many fields)");
+}
+
+TEST(CsvLogParallel, EveryErrorPositionAndChunkCountAgreesWithSequential) {
+  // 8 short rows split into 2 and 3 chunks, so that every row is in turn the first or last of a
+  // chunk or neither, with a bad row at every position, alone or followed by a second one on the
+  // next row: the message must be the sequential one, naming the first bad line.
+  std::vector<std::string> rows;
+  for (int r = 0; r < 8; ++r) rows.push_back(fmt::format("{},{}{}", r, r * r, r % 3 == 0 ? "\r" : ""));
+  auto join = [](const std::vector<std::string>& lines) {
+    std::string text = "t,x\n";
+    for (const std::string& line : lines) text += line + "\n";
+    return text;
+  };
+  std::vector<std::string> texts = {join(rows)};
+  std::vector<std::size_t> first_bad_line = {0};  // 0: none
+  const std::vector<std::string> bad_rows = {"abc,1", "  \t", "1,2,3", "1,2\rx"};
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    for (const std::string& bad : bad_rows) {
+      std::vector<std::string> bad_text = rows;
+      bad_text[i] = bad;
+      texts.push_back(join(bad_text));
+      const bool trailing_blank = i + 1 == rows.size() && bad == "  \t";
+      first_bad_line.push_back(trailing_blank ? 0 : i + 2);
+      if (i + 1 < rows.size() && bad == bad_rows[0]) {
+        bad_text[i + 1] = "9,nan";
+        texts.push_back(join(bad_text));
+        first_bad_line.push_back(i + 2);
+      }
+    }
+  }
+  const CsvReadOptions split = SplitEverything();
+  std::vector<std::string> sequential;
+  for (std::size_t k = 0; k < texts.size(); ++k) {
+    sequential.push_back(ErrorWithThreads(texts[k], 1, split));
+    if (first_bad_line[k] == 0) {
+      EXPECT_EQ(sequential[k], "") << texts[k];
+    } else {
+      EXPECT_EQ(sequential[k].rfind(fmt::format("sample.csv:{}:", first_bad_line[k]), 0), 0u) << sequential[k];
+    }
+  }
+  EXPECT_EQ(sequential.back(), "sample.csv:9:3: expected a number in column 'x', found '2\\x0dx'");
+  for (int threads : {2, 3}) {
+    for (std::size_t k = 0; k < texts.size(); ++k) {
+      EXPECT_EQ(ErrorWithThreads(texts[k], threads, split), sequential[k]) << threads << " threads:\n" << texts[k];
+    }
+  }
+}
+
+TEST(CsvLogParallel, SmallTextsGiveSequentialValuesAndTimeErrors) {
+  const std::string text = "t, x\r\n0,1\n0.5, -2e-3\r\n1,+4\n1.5,  .25\n2,7\n\n";
+  Log sequential;
+  {
+    const ThreadCountScope scope(1);
+    sequential = ParseCsvLog(text, "sample.csv");
+  }
+  EXPECT_EQ(sequential.values(1, 1), -2e-3);
+  for (int threads : {2, 3, 7, 100}) {
+    const ThreadCountScope scope(threads);
+    const Log parallel = ParseCsvLog(text, "sample.csv", SplitEverything());
+    ExpectBitIdentical(parallel.values, sequential.values, std::to_string(threads) + " threads");
+    EXPECT_EQ(parallel.step, 0.5);
+  }
+  // The time checks run on the assembled column, so they see rows from different chunks.
+  const std::string backwards = "t,x\n0,1\n1,2\n2,3\n1.5,4\n3,5\n4,6\n";
+  const std::string message = ErrorWithThreads(backwards, 3, SplitEverything());
+  EXPECT_EQ(message, ErrorWithThreads(backwards, 1, SplitEverything()));
+  EXPECT_NE(message.find("sample.csv:5:1: expected time strictly increasing"), std::string::npos) << message;
+}
+
+TEST(CsvLogParallel, MinBytesPerThreadMustBePositive) {
+  CsvReadOptions options;
+  options.min_bytes_per_thread = 0;
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_EQ(error, "min_bytes_per_thread = 0: expected a positive number of bytes");
+  EXPECT_THROW(ParseCsvLog("t,x\n0,1\n1,2\n", "sample.csv", options), InputError);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading files: mapped regular files, empty files, pipes.
+
+TEST(CsvLog, ReadEmptyFileIsRefusedAsEmpty) {
+  TempDir dir;
+  const std::string path = dir.File("empty.csv");
+  { std::ofstream out(path, std::ios::binary); }
+  try {
+    ReadCsvLog(path);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), path + ":1:1: expected a header row of column names, found an empty file");
+  }
+}
+
+TEST(CsvLog, ReadFromPipe) {
+  // A FIFO cannot be mapped: the reader falls back to reading it. The writer is a child process
+  // (the read blocks until it opens the FIFO), writing more than one pipe buffer.
+  TempDir dir;
+  const std::string path = dir.File("log.fifo");
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0) << std::strerror(errno);
+  std::string text = "t,x\n";
+  for (int k = 0; k < 20000; ++k) text += fmt::format("{},{}\n", k, 3 * k);
+  ASSERT_GT(text.size(), std::size_t{1} << 17);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    const int fd = ::open(path.c_str(), O_WRONLY);
+    std::size_t done = 0;
+    while (fd >= 0 && done < text.size()) {
+      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+      if (n <= 0) break;
+      done += static_cast<std::size_t>(n);
+    }
+    ::_exit(done == text.size() ? 0 : 1);
+  }
+  Log log;
+  std::string error;
+  try {
+    log = ReadCsvLog(path);
+  } catch (const InputError& e) {
+    error = e.what();
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  ASSERT_EQ(error, "");
+  ASSERT_EQ(log.rows(), 20000);
+  EXPECT_EQ(log.values(19999, 1), 3.0 * 19999);
+  EXPECT_EQ(log.step, 1.0);
+}
 }  // namespace
 }  // namespace mfdc

@@ -1,0 +1,110 @@
+#pragma once
+// Distributed gain design for consensus (14) and leader tracking (19), Section III of the paper,
+// and its verification on the networked closed loop.
+//
+// Protocol (READING.md: the sign of (19) corrected), for agent i with linear model (A_i, B_i):
+//   u_i = K_i [ sum_j a_ij (x_j - x_i) + g_i (x_ref - x_i) ]  (+ u_ff,i) (+ k_I z_i)
+// with g_i = a_0i the leader pinning (tracking only) and x_ref = C^T x_0, the reference x_0 on
+// the controlled variables C (those the input drives directly: x1 for B = [1 0]^T) and 0 on the
+// others. Feedforward (from the learned model) shifts every agent to its own steady state x*_i
+// with C x*_i = x_0 and uses deviations x - x*; integral action adds z_i with
+//   dz_i/dt = sum_j a_ij C (x_j - x_i) + g_i (x_0 - C x_i).
+//
+// Designs:
+//   riccati  K_i = c R^-1 B_i^T P_i, P_i from A_i^T P + P A_i - P B_i R^-1 B_i^T P + Q = 0
+//            (Li, Duan, Chen & Huang 2010), c = coupling_factor / (2 lambda), lambda = lambda_2
+//            (consensus) or the smallest eigenvalue of L + G (tracking). Per agent, or one P from
+//            the mean of the A_i with `common_gain`. Margin: the largest eigenvalue over agents of
+//            A_i^T P_i + P_i A_i - 2 c lambda P_i B_i B_i^T P_i, negative when the bound holds.
+//   paper16  one P > 0 meeting (16) for every A_i with beta and eta_0 from the graph (the LMI of
+//            READING.md, SDP by DSDP), K = B^T P; margin: the largest eigenvalue of (16)'s left
+//            side.
+//   given    one gain for every agent (K given).
+// Every design is then verified on the closed loop A_cl (VerifyClosedLoop).
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <string>
+#include <vector>
+
+#include "graphs/graph.h"
+
+namespace mfdc {
+
+enum class Protocol { kNone, kConsensus, kTracking };
+enum class GainDesignMethod { kRiccati, kPaper16, kGiven };
+Protocol ParseProtocol(const std::string& name);            // none | consensus | tracking
+GainDesignMethod ParseGainDesign(const std::string& name);  // riccati | paper16
+
+/// A linear agent model dx/dt = A x + B u.
+struct LinearAgent {
+  Eigen::MatrixXd A, B;
+};
+
+struct ProtocolOptions {
+  Protocol protocol = Protocol::kConsensus;
+  std::vector<Eigen::Index> leaders = {0};  // agents that hear the reference (tracking)
+  double reference = 1.0;                   // x_0 on the controlled variables
+  bool feedforward = false;
+  bool integral = false;
+  /// k_I,i = integral_gain / g_i with g_i = -C A_i^-1 B_i the agent's static gain (single input):
+  /// the integral loop then has a bandwidth of about integral_gain (1/s). Default 0.5.
+  double integral_gain = 0.5;
+};
+
+struct GainDesignOptions {
+  GainDesignMethod method = GainDesignMethod::kRiccati;
+  double q = 1.0, r = 1.0;       // Q = q I, R = r I
+  double coupling_factor = 1.0;  // c = coupling_factor / (2 lambda); the bound is factor 1
+  bool common_gain = false;
+  Eigen::RowVectorXd given_gain;  // kGiven: K for every agent (1 x n; single input)
+  bool IsValid(std::string* error) const;
+};
+
+struct GainDesign {
+  std::vector<Eigen::MatrixXd> K;  // per agent, k x n
+  Eigen::VectorXd integral_gain;   // per agent k_I (integral action), else empty
+  double coupling = 1.0;           // c
+  double lambda = 0;               // the graph eigenvalue the coupling is set against
+  bool condition_met = false;      // the design's sufficient condition
+  double margin = 0;               // largest eigenvalue of the design condition's left side
+  std::string message;
+};
+
+/// Controlled variables of an input matrix: the states with a non-zero row in B.
+std::vector<int> ControlledStates(const Eigen::Ref<const Eigen::MatrixXd>& B);
+
+/// Designs the gains from the (learned) linear models. Throws InputError for an agent that is
+/// not stabilizable (PBH test, naming the agent) or inconsistent sizes.
+GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& protocol,
+                       const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                       const std::vector<LinearAgent>& agents,
+                       const std::vector<std::string>& names);
+
+/// Steady state of agent i holding C x = x_0 (feedforward): solves [A B; C 0] [x*; u*] = [0; x_0].
+/// Throws NumericalError when the system has no unique steady state.
+void SteadyState(const LinearAgent& agent, const std::vector<int>& controlled, double x0,
+                 Eigen::VectorXd* x_star, Eigen::VectorXd* u_star);
+
+/// The networked closed loop, states ordered agent by agent [x_1; z_1; x_2; z_2; ...]:
+///   A_cl = blkdiag(A_i) - blkdiag(B_i K_i) ((L + G) kron I) (+ integrator blocks),
+/// sparse, with the graph's pattern (no dense N x N).
+Eigen::SparseMatrix<double> ClosedLoopMatrix(const Graph& graph,
+                                             const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                                             const std::vector<LinearAgent>& agents,
+                                             const GainDesign& design,
+                                             const ProtocolOptions& protocol);
+
+struct ClosedLoopVerification {
+  bool stable = false;
+  double rightmost_real = 0;  // max Re(lambda(A_cl))
+  double decay_rate = 0;      // -rightmost_real
+  std::string method;         // "dense" or "arnoldi"
+  std::string message;
+};
+
+/// All eigenvalues (dense, up to dense_max states) or the rightmost few (Arnoldi, Spectra) of A_cl.
+ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
+                                        Eigen::Index dense_max = 800);
+
+}  // namespace mfdc

@@ -1,0 +1,371 @@
+// GCC 12 reports -Wmaybe-uninitialized false positives inside its own AVX-512 intrinsics when it
+// inlines Eigen's dense kernels with -march=native; they drown real warnings, so they are off here.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+#include "graphs/laplacian_spectrum.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "core/error.h"
+#include "graphs/lanczos.h"
+#include "graphs/laplacian_operator.h"
+
+namespace mfdc {
+
+namespace {
+
+using Index = Eigen::Index;
+
+LanczosSummary RunLanczos(const LaplacianOperator& m, bool deflate,
+                          const LaplacianSpectrumOptions& options, const char* what) {
+  LanczosOptions lanczos;
+  lanczos.tolerance = options.lanczos_tolerance;
+  lanczos.max_iterations = options.lanczos_max_iterations;
+  lanczos.deflate_constant = deflate;
+  LanczosSummary summary = LanczosExtremeEigenvalues(m, lanczos);
+  if (!summary.Succeeded()) {
+    throw NumericalError(fmt::format(
+        "{} (for {}): raise lanczos_max_iterations = {} or loosen lanczos_tolerance = {}",
+        summary.message, what, options.lanczos_max_iterations, options.lanczos_tolerance));
+  }
+  return summary;
+}
+
+bool HasSymmetricAdjacency(const Graph& graph) {
+  if (!graph.directed()) return true;
+  const Graph::Adjacency& a = graph.adjacency();
+  const Graph::Adjacency at = a.transpose();
+  const Index nnz = a.nonZeros();
+  return at.nonZeros() == nnz &&
+         std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.outerSize() + 1, at.outerIndexPtr()) &&
+         std::equal(a.innerIndexPtr(), a.innerIndexPtr() + nnz, at.innerIndexPtr()) &&
+         std::equal(a.valuePtr(), a.valuePtr() + nnz, at.valuePtr());
+}
+
+std::string JoinSizes(const std::vector<Index>& sizes) {
+  constexpr std::size_t kShown = 10;
+  std::string text;
+  for (std::size_t i = 0; i < std::min(kShown, sizes.size()); ++i)
+    text += fmt::format("{}{}", i ? ", " : "", sizes[i]);
+  if (sizes.size() > kShown) text += fmt::format(", ... {} more", sizes.size() - kShown);
+  return text;
+}
+
+void CheckCommon(const Graph& graph, const LaplacianSpectrumOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("LaplacianSpectrumOptions: " + error);
+  if (graph.num_nodes() < 2) {
+    throw InputError(fmt::format("consensus needs at least 2 agents (N = {})", graph.num_nodes()));
+  }
+}
+
+// Refuses a graph without the structure consensus needs; the exact Laplacian then has lambda_2 = 0.
+void CheckConnected(const Graph& graph) {
+  const std::vector<Index> sizes = graph.ComponentSizes();
+  if (sizes.size() == 1) return;
+  if (!graph.directed()) {
+    throw InputError(fmt::format(
+        "graph is disconnected (lambda_2 = 0): consensus is impossible; components: {} (sizes {})",
+        sizes.size(), JoinSizes(sizes)));
+  }
+  throw InputError(fmt::format(
+      "graph is disconnected (lambda_2 = 0): consensus is impossible; components: {} root groups "
+      "(sizes {}) that hear no agent outside themselves, so no agent's information reaches all "
+      "others (no spanning tree)",
+      sizes.size(), JoinSizes(sizes)));
+}
+
+void CheckNumericallyConnected(double lambda_2, double lambda_max,
+                               const LaplacianSpectrumOptions& options, const char* what) {
+  if (!(lambda_2 > options.disconnected_tolerance * lambda_max)) {
+    throw NumericalError(fmt::format(
+        "graph is numerically disconnected ({} = {:.6g}, lambda_max = {:.6g}, ratio below "
+        "disconnected_tolerance = {:.3g}): consensus is impossible in practice; components: 1 "
+        "joined "
+        "by negligible weights",
+        what, lambda_2, lambda_max, options.disconnected_tolerance));
+  }
+}
+
+Eigen::VectorXcd SortedByRealPart(Eigen::VectorXcd values) {
+  std::sort(values.data(), values.data() + values.size(),
+            [](const std::complex<double>& a, const std::complex<double>& b) {
+              return a.real() != b.real() ? a.real() < b.real() : a.imag() < b.imag();
+            });
+  return values;
+}
+
+void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& options,
+                       LaplacianSpectrum& s) {
+  const Index n = graph.num_nodes();
+  if (n <= options.dense_max_nodes || n < 3) {  // deflated Lanczos needs a 2-d complement of 1
+    s.method = SpectrumMethod::kDenseSymmetric;
+    const Eigen::MatrixXd laplacian(graph.Laplacian());
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(laplacian, Eigen::EigenvaluesOnly);
+    if (eig.info() != Eigen::Success)
+      throw NumericalError("dense symmetric eigensolver failed on the Laplacian");
+    s.eigenvalues = eig.eigenvalues().cast<std::complex<double>>();
+    s.lambda_2 = eig.eigenvalues()[1];
+    s.lambda_max = eig.eigenvalues()[n - 1];
+  } else {
+    s.method = SpectrumMethod::kLanczos;
+    const LanczosSummary lanczos =
+        RunLanczos(LaplacianOperator(graph), true, options, "lambda_2 and lambda_max");
+    s.lambda_2 = lanczos.smallest;
+    s.lambda_max = lanczos.largest;
+    s.lanczos_operations = lanczos.iterations;
+  }
+  CheckNumericallyConnected(s.lambda_2, s.lambda_max, options, "lambda_2");
+  s.beta = s.lambda_2;
+  s.r = Eigen::VectorXd::Constant(n, 1.0 / static_cast<double>(n));
+  s.r_norm = s.r.norm();
+  s.sing_T = 1;  // T orthogonal (spectral theorem)
+  s.sing_T_inv = 1;
+}
+
+void DirectedSpectrum(const Graph& graph, const LaplacianSpectrumOptions& options,
+                      LaplacianSpectrum& s) {
+  const Index n = graph.num_nodes();
+  if (n > options.directed_max_nodes) {
+    throw InputError(
+        fmt::format("directed graph with N = {} agents: eta_0 (eq. 17) needs the full N x N "
+                    "eigenvector matrix T, "
+                    "computed densely only up to directed_max_nodes = {}",
+                    n, options.directed_max_nodes));
+  }
+  s.method = SpectrumMethod::kDenseGeneral;
+  const Eigen::MatrixXd laplacian(graph.Laplacian());
+  const Eigen::EigenSolver<Eigen::MatrixXd> eig(laplacian, true);
+  if (eig.info() != Eigen::Success)
+    throw NumericalError("dense eigensolver failed on the directed Laplacian");
+  const Eigen::VectorXcd lambda = eig.eigenvalues();
+  Eigen::MatrixXcd t = eig.eigenvectors();
+  for (Index j = 0; j < n; ++j) t.col(j).normalize();
+
+  Index zero = 0;
+  lambda.cwiseAbs().minCoeff(&zero);
+  s.lambda_max = lambda.cwiseAbs().maxCoeff();
+  double smallest_nonzero = std::numeric_limits<double>::infinity();
+  s.beta = std::numeric_limits<double>::infinity();
+  for (Index i = 0; i < n; ++i) {
+    if (i == zero) continue;
+    smallest_nonzero = std::min(smallest_nonzero, std::abs(lambda[i]));
+    s.beta = std::min(s.beta, lambda[i].real());
+  }
+  CheckNumericallyConnected(smallest_nonzero, s.lambda_max, options, "smallest nonzero |lambda|");
+  s.lambda_2 = s.beta;
+  s.eigenvalues = SortedByRealPart(lambda);
+
+  const Eigen::BDCSVD<Eigen::MatrixXcd> svd(t);
+  const Eigen::VectorXd sigma = svd.singularValues();
+  const double condition =
+      sigma[n - 1] > 0 ? sigma[0] / sigma[n - 1] : std::numeric_limits<double>::infinity();
+  if (!(condition <= options.max_eigenvector_condition)) {
+    throw NumericalError(fmt::format(
+        "the directed Laplacian is not diagonalizable (numerically defective: the unit-column "
+        "eigenvector matrix T has cond(T) = {:.3g} > max_eigenvector_condition = {:.3g}), so the "
+        "diagonal J and T of eqs. (17)-(18) do not exist; eta_0 cannot be computed",
+        condition, options.max_eigenvector_condition));
+  }
+  s.sing_T = sigma[0];
+  s.sing_T_inv = 1.0 / sigma[n - 1];
+
+  // Row `zero` of T^-1 is the left eigenvector of eigenvalue 0: solve T^T y = e_zero.
+  const Eigen::PartialPivLU<Eigen::MatrixXcd> lu(t);
+  const Eigen::VectorXcd e = Eigen::VectorXcd::Unit(n, zero);
+  Eigen::VectorXcd y = lu.transpose().solve(e);
+  y /= y.sum();
+  if (!(y.imag().norm() <= 1e-8 * y.real().norm())) {
+    throw NumericalError(fmt::format(
+        "left eigenvector of eigenvalue 0 is not real (|Im r| = {:.3g})", y.imag().norm()));
+  }
+  s.r = y.real();
+  s.r_norm = s.r.norm();
+}
+
+void CheckPinning(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning) {
+  const Index n = graph.num_nodes();
+  if (pinning.size() != n) {
+    throw InputError(
+        fmt::format("leader pinning vector a_0 has {} entries for {} agents", pinning.size(), n));
+  }
+  std::vector<Index> pinned;
+  for (Index i = 0; i < n; ++i) {
+    if (!std::isfinite(pinning[i]) || pinning[i] < 0) {
+      throw InputError(
+          fmt::format("leader pinning a_0[{}] = {} must be finite and >= 0", i, pinning[i]));
+    }
+    if (pinning[i] > 0) pinned.push_back(i);
+  }
+  if (pinned.empty()) {
+    throw InputError(
+        "leader pinning vector a_0 is all zeros: the leader reaches no agent, tracking is "
+        "impossible");
+  }
+  const Index reached = graph.NumReachedFrom(pinned);
+  if (reached < n) {
+    throw InputError(fmt::format(
+        "the leader's information reaches only {} of {} agents (pinned agents: {}, first {}): "
+        "tracking is impossible",
+        reached, n, pinned.size(), graph.NodeName(pinned.front())));
+  }
+}
+
+// Fills the pinned fields; the pinning vector was checked.
+void PinnedSpectrum(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                    bool symmetric, const LaplacianSpectrumOptions& options, LaplacianSpectrum& s) {
+  const Index n = graph.num_nodes();
+  s.has_pinning = true;
+  double scale = 0;
+  if (symmetric && n > options.dense_max_nodes && n >= 2) {
+    const Eigen::VectorXd a0 = pinning;
+    const LanczosSummary lanczos = RunLanczos(LaplacianOperator(graph, a0), false, options,
+                                              "the smallest eigenvalue of L + diag(a_0)");
+    s.pinned_min_eigenvalue = lanczos.smallest;
+    s.lanczos_operations += lanczos.iterations;
+    scale = lanczos.largest;
+  } else {
+    Eigen::MatrixXd m(graph.Laplacian());
+    m.diagonal() += pinning;
+    if (symmetric) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(m, Eigen::EigenvaluesOnly);
+      if (eig.info() != Eigen::Success)
+        throw NumericalError("dense symmetric eigensolver failed on L + diag(a_0)");
+      s.pinned_eigenvalues = eig.eigenvalues().cast<std::complex<double>>();
+    } else {
+      const Eigen::EigenSolver<Eigen::MatrixXd> eig(m, false);
+      if (eig.info() != Eigen::Success)
+        throw NumericalError("dense eigensolver failed on L + diag(a_0)");
+      s.pinned_eigenvalues = SortedByRealPart(eig.eigenvalues());
+    }
+    s.pinned_min_eigenvalue = s.pinned_eigenvalues[0].real();
+    scale = s.pinned_eigenvalues.cwiseAbs().maxCoeff();
+  }
+  if (!(s.pinned_min_eigenvalue > options.disconnected_tolerance * scale)) {
+    throw NumericalError(fmt::format(
+        "L + diag(a_0) is numerically singular (smallest eigenvalue {:.6g}, scale {:.6g}): the "
+        "leader's pull is negligible, tracking is impossible in practice",
+        s.pinned_min_eigenvalue, scale));
+  }
+}
+
+const char* MethodName(SpectrumMethod m) {
+  switch (m) {
+    case SpectrumMethod::kDenseSymmetric:
+      return "dense symmetric";
+    case SpectrumMethod::kDenseGeneral:
+      return "dense general";
+    case SpectrumMethod::kLanczos:
+      return "Lanczos";
+  }
+  return "?";
+}
+
+LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>* pinning,
+                          const LaplacianSpectrumOptions& options) {
+  CheckCommon(graph, options);
+  CheckConnected(graph);
+  if (pinning) CheckPinning(graph, *pinning);
+  LaplacianSpectrum s;
+  s.num_nodes = graph.num_nodes();
+  s.directed = graph.directed();
+  s.symmetric = HasSymmetricAdjacency(graph);
+  if (s.symmetric) {
+    SymmetricSpectrum(graph, options, s);
+  } else {
+    DirectedSpectrum(graph, options, s);
+  }
+  const double n = static_cast<double>(s.num_nodes);
+  s.eta_0 = 2 * n * s.sing_T * s.sing_T_inv * s.r_norm;
+  s.message = fmt::format(
+      "{} graph, N = {}, {}: lambda_2 = {:.9g}, lambda_max = {:.9g}, beta = {:.9g}, eta_0 = {:.9g}",
+      s.directed ? "directed" : "undirected", s.num_nodes, MethodName(s.method), s.lambda_2,
+      s.lambda_max, s.beta, s.eta_0);
+  if (pinning) {
+    PinnedSpectrum(graph, *pinning, s.symmetric, options, s);
+    s.message += fmt::format(", min eig(L + diag(a_0)) = {:.9g}", s.pinned_min_eigenvalue);
+  }
+  return s;
+}
+
+}  // namespace
+
+bool LaplacianSpectrumOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = what;
+    return false;
+  };
+  if (dense_max_nodes < 0)
+    return fail(fmt::format("dense_max_nodes = {} must be >= 0", dense_max_nodes));
+  if (directed_max_nodes < 0)
+    return fail(fmt::format("directed_max_nodes = {} must be >= 0", directed_max_nodes));
+  if (!(lanczos_tolerance > 0 && lanczos_tolerance < 1)) {
+    return fail(fmt::format("lanczos_tolerance = {} must be in (0, 1)", lanczos_tolerance));
+  }
+  if (lanczos_max_iterations < 1) {
+    return fail(fmt::format("lanczos_max_iterations = {} must be >= 1", lanczos_max_iterations));
+  }
+  if (!(disconnected_tolerance >= 0 && disconnected_tolerance < 1)) {
+    return fail(
+        fmt::format("disconnected_tolerance = {} must be in [0, 1)", disconnected_tolerance));
+  }
+  if (!(max_eigenvector_condition >= 1)) {
+    return fail(
+        fmt::format("max_eigenvector_condition = {} must be >= 1", max_eigenvector_condition));
+  }
+  return true;
+}
+
+LaplacianSpectrum ComputeLaplacianSpectrum(const Graph& graph,
+                                           const LaplacianSpectrumOptions& options) {
+  return Compute(graph, nullptr, options);
+}
+
+LaplacianSpectrum ComputeLaplacianSpectrum(const Graph& graph,
+                                           const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                                           const LaplacianSpectrumOptions& options) {
+  return Compute(graph, &pinning, options);
+}
+
+double AlgebraicConnectivity(const Graph& graph, const LaplacianSpectrumOptions& options) {
+  CheckCommon(graph, options);
+  if (!HasSymmetricAdjacency(graph)) {
+    throw InputError(
+        "algebraic connectivity lambda_2 is defined for undirected graphs; this Laplacian is not "
+        "symmetric");
+  }
+  CheckConnected(graph);
+  LaplacianSpectrum s;
+  SymmetricSpectrum(graph, options, s);
+  return s.lambda_2;
+}
+
+double SmallestPinnedEigenvalue(const Graph& graph,
+                                const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                                const LaplacianSpectrumOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("LaplacianSpectrumOptions: " + error);
+  CheckPinning(graph, pinning);
+  const bool symmetric = HasSymmetricAdjacency(graph);
+  if (!symmetric && graph.num_nodes() > options.directed_max_nodes) {
+    throw InputError(
+        fmt::format("directed graph with N = {} agents: eigenvalues of L + diag(a_0) are computed "
+                    "densely only up to directed_max_nodes = {}",
+                    graph.num_nodes(), options.directed_max_nodes));
+  }
+  LaplacianSpectrum s;
+  PinnedSpectrum(graph, pinning, symmetric, options, s);
+  return s.pinned_min_eigenvalue;
+}
+
+}  // namespace mfdc

@@ -1,0 +1,67 @@
+#pragma once
+// Closed-loop simulation of a whole network under the protocols of consensus_design.h: every
+// agent's own (true or learned, possibly nonlinear) dynamics dx_i/dt = f_i(x_i, u_i), with u_i
+// from its neighbours' states through the graph's sparse adjacency (no dense N x N anywhere),
+// integrated as one system by fixed-step RK4.
+
+#include <Eigen/Core>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "graphs/consensus_design.h"
+#include "graphs/graph.h"
+
+namespace mfdc {
+
+/// dx/dt = f(x, u) of one agent, on raw pointers (n states, k inputs).
+using AgentRhs = std::function<void(const double* x, const double* u, double* dx)>;
+
+struct NetworkSimulationOptions {
+  double t_end = 60;              // seconds
+  double step = 1e-3;             // RK4 step
+  Eigen::Index record_every = 1;  // record every k-th step (trajectories and disagreement)
+  double divergence_bound = 1e8;  // |x| above this (or non-finite) stops the run as diverged
+  bool IsValid(std::string* error) const;
+};
+
+struct NetworkTrajectory {
+  Eigen::VectorXd t;  // recorded times
+  Eigen::MatrixXd x;  // recorded samples x (N n), agent i's states in columns i n .. i n + n - 1
+  Eigen::MatrixXd u;  // recorded samples x (N k)
+  Eigen::VectorXd disagreement;  // consensus: ||eta(t)||_2, eta_i = x_i - sum_j r_j x_j (eqs.
+                                 // 16-17); tracking: sqrt(sum_i |C x_i - x_0|^2)
+  double control_effort = 0;  // integral of sum_i |u_i|^2 dt
+  bool diverged = false;
+  std::string message;
+};
+
+/// The network's agents and protocol, everything SimulateNetwork needs.
+struct NetworkSystem {
+  const Graph* graph = nullptr;
+  Eigen::VectorXd pinning;  // a_0 (tracking), else zeros
+  Eigen::VectorXd r;        // left eigenvector of L for eta (sum 1)
+  int n = 0, k = 0;
+  std::vector<AgentRhs> f;  // per agent
+  GainDesign design;
+  ProtocolOptions protocol;
+  std::vector<int> controlled;                  // the controlled variables C
+  std::vector<Eigen::VectorXd> x_star, u_star;  // feedforward steady states (empty when off)
+};
+
+NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options,
+                                  const NetworkSystem& system,
+                                  const std::vector<Eigen::VectorXd>& x0);
+
+/// Summary figures of a trajectory.
+struct TrajectoryMetrics {
+  double disagreement_ratio = 0;  // final / initial disagreement
+  double decay_rate_fit = 0;      // -slope of log ||eta|| over the second half (least squares)
+  double settling_time =
+      0;  // first time after which ||eta|| stays below 2 % of its start (inf if never)
+  double tracking_error = 0;  // max_i |C x_i - x_0| at the end (tracking)
+  double offset = 0;  // max_i |mean of C x_i - x_0| over the last 10 % (steady offset, tracking)
+};
+TrajectoryMetrics ComputeMetrics(const NetworkTrajectory& trajectory, const NetworkSystem& system);
+
+}  // namespace mfdc

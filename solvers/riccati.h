@@ -1,0 +1,113 @@
+#pragma once
+// Continuous algebraic Riccati equation (CARE)
+//
+//     A^T P + P A - P G P + Q = 0,        G = B R^-1 B^T  (or any symmetric G),
+//
+// solved for the stabilizing P (all eigenvalues of A - G P in the open left half-plane) by the
+// Schur method: the Hamiltonian H = [A, -G; -Q, -A^T] (2n x 2n) is brought to real Schur form
+// U^T H U = T with the n stable eigenvalues ordered first, and the first n Schur vectors
+// [U11; U21] span the stable invariant subspace, so P = U21 U11^-1. A few Newton-Kleinman steps
+// (each a Lyapunov solve) then take the residual down to rounding level.
+//
+// This gives the gain of the Riccati-based consensus design that READING.md puts beside the
+// paper's condition (16): K = R^-1 B^T P, with the coupling gain scaled by 1 / lambda_2.
+
+#include <Eigen/Core>
+#include <string>
+
+namespace mfdc {
+
+enum class RiccatiStatus {
+  kSuccess,
+  /// Some eigenvalue lambda of A with Re(lambda) >= 0 fails the PBH test rank [A - lambda I, B] = n:
+  /// no feedback can move it, so no stabilizing solution exists.
+  kNotStabilizable,
+  /// H has eigenvalues on (or numerically at) the imaginary axis: no stabilizing solution.
+  kImaginaryAxisEigenvalues,
+  /// U11 is nearly singular, the Schur reordering failed, or the residual stayed large.
+  kIllConditioned,
+  /// The computed P does not stabilize A - G P (e.g. an indefinite G without a stabilizing solution).
+  kNoStabilizingSolution,
+  /// LAPACK reported a failure of its QR iteration or Sylvester solver.
+  kLapackFailure,
+};
+
+/// "success", "not stabilizable", ... for messages and logs.
+const char* RiccatiStatusName(RiccatiStatus status);
+
+struct RiccatiOptions {
+  /// An eigenvalue lambda of H with |Re(lambda)| <= imaginary_axis_tolerance * ||H||_F counts as
+  /// on the imaginary axis. Eigenvalues that meet on the axis in a Jordan block are only found to
+  /// about sqrt(machine epsilon) * ||H||, hence the default well above machine epsilon.
+  double imaginary_axis_tolerance = 1e-8;
+  /// kIllConditioned when the reciprocal condition estimate of U11 is below this.
+  double min_reciprocal_condition = 1e-13;
+  /// Newton-Kleinman steps after the Schur solution; 0 keeps the Schur solution as it is.
+  int max_refinement_steps = 4;
+  /// Refinement stops once relative_residual <= refinement_tolerance.
+  double refinement_tolerance = 1e-15;
+  /// kIllConditioned when the final relative_residual exceeds this.
+  double max_relative_residual = 1e-8;
+  /// When the solve fails, run the PBH stabilizability test (rank [A - lambda I, B] = n at every
+  /// eigenvalue of A with Re >= 0) so an unstabilizable pair is reported as such. A successful solve
+  /// needs no test: A - B K is then Hurwitz, which proves stabilizability. For the G form the test is
+  /// on (A, G) and only when G is positive semidefinite (for an indefinite G it is not the question).
+  bool check_stabilizability = true;
+  /// A PBH matrix is rank deficient when its smallest singular value is below rank_tolerance times
+  /// its largest. Eigenvalues of A with Re(lambda) >= -rank_tolerance * ||A||_F are tested.
+  double rank_tolerance = 1e-10;
+  /// Q, R and G count as symmetric when max |M - M^T| <= symmetry_tolerance * max(1, max |M|);
+  /// they are then symmetrised.
+  double symmetry_tolerance = 1e-10;
+
+  /// False, with a message naming the option and its value, when an option is out of range.
+  bool IsValid(std::string* error) const;
+};
+
+struct RiccatiSummary {
+  RiccatiStatus status = RiccatiStatus::kLapackFailure;
+  /// Empty on success; otherwise says what failed, with the offending eigenvalue or number.
+  std::string message;
+  /// ||A^T P + P A - P G P + Q||_F at the returned P.
+  double residual_norm = 0;
+  /// residual_norm / ||P||_F (residual_norm itself when P = 0).
+  double relative_residual = 0;
+  /// Eigenvalues of A - G P (n of them).
+  Eigen::VectorXcd closed_loop_eigenvalues;
+  /// Reciprocal condition estimate of U11 (1-norm).
+  double u11_reciprocal_condition = 0;
+  /// Newton-Kleinman steps taken.
+  int refinement_steps = 0;
+  /// PBH on (Q, A) at the eigenvalues of A with Re(lambda) >= 0: with Q >= 0 and a detectable
+  /// pair the stabilizing P is also positive semidefinite. Information only: not a failure.
+  bool detectable = false;
+};
+
+/// Stabilizing solution P (n x n, symmetric) of A^T P + P A - P B R^-1 B^T P + Q = 0.
+/// A: n x n, B: n x k, Q: n x n symmetric, R: k x k symmetric positive definite.
+/// Returns true when summary->status is kSuccess; *P is then the solution. On failure *P holds
+/// the best candidate found (possibly empty) and the summary says why.
+/// Throws InputError on mismatched sizes, non-finite entries, non-symmetric Q/R, R not positive
+/// definite or invalid options.
+bool SolveContinuousRiccati(const RiccatiOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& A,
+                            const Eigen::Ref<const Eigen::MatrixXd>& B, const Eigen::Ref<const Eigen::MatrixXd>& Q,
+                            const Eigen::Ref<const Eigen::MatrixXd>& R, Eigen::MatrixXd* P, RiccatiSummary* summary);
+
+/// The same for a general symmetric G (n x n), possibly indefinite, as in H-infinity design
+/// (G = B B^T - gamma^-2 E E^T): A^T P + P A - P G P + Q = 0.
+bool SolveContinuousRiccati(const RiccatiOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& A,
+                            const Eigen::Ref<const Eigen::MatrixXd>& G, const Eigen::Ref<const Eigen::MatrixXd>& Q,
+                            Eigen::MatrixXd* P, RiccatiSummary* summary);
+
+/// LQR gain K = R^-1 B^T P (k x n) for B (n x k), R (k x k, symmetric positive definite), P (n x n).
+/// Throws InputError on mismatched sizes or an R that is not symmetric positive definite.
+Eigen::MatrixXd LqrGain(const Eigen::Ref<const Eigen::MatrixXd>& B, const Eigen::Ref<const Eigen::MatrixXd>& R,
+                        const Eigen::Ref<const Eigen::MatrixXd>& P);
+
+/// Solves the Lyapunov equation F^T X + X F = C (F, C: n x n) by Bartels-Stewart on the real Schur
+/// form of F. Needs lambda_i(F) + lambda_j(F) != 0 for all i, j (true for a stable F); throws
+/// NumericalError otherwise. X is symmetric when C is.
+Eigen::MatrixXd SolveContinuousLyapunov(const Eigen::Ref<const Eigen::MatrixXd>& F,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& C);
+
+}  // namespace mfdc

@@ -1,0 +1,205 @@
+// Consensus (14) and tracking (19) on the paper's three oscillators: gains designed on models
+// learned from each agent's log, verified on the closed-loop eigenvalues, and simulated on the
+// true and the learned dynamics side by side.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/scenario.h"
+#include "graphs/consensus_design.h"
+#include "graphs/graph_generators.h"
+#include "graphs/network_simulation.h"
+#include "solvers/sindy.h"
+
+namespace mfdc {
+namespace {
+
+struct PaperNetwork {
+  Scenario scenario;
+  std::vector<SparseModel> learned;
+  std::vector<LinearAgent> learned_linear, true_linear;
+  std::vector<std::string> names;
+};
+
+const PaperNetwork& Paper() {
+  static const PaperNetwork net = [] {
+    PaperNetwork p;
+    p.scenario = Scenario::Load(std::string(MFDC_DATA_DIR) + "/paper/scenario.json");
+    for (int a = 0; a < 3; ++a) {
+      // Five seconds of the random input are plenty for clean data.
+      const Eigen::MatrixXd log = SimulateAgent(p.scenario, a, 100001);
+      const auto& agent = p.scenario.agents[static_cast<size_t>(a)];
+      const IdentificationData data{agent.name, p.scenario.sample_time, log.middleCols(1, 2), log.middleCols(3, 1), agent.states,
+                                    agent.inputs};
+      SparseModel m;
+      IdentifySummary s;
+      EXPECT_TRUE(Identify(IdentifyOptions{}, data, &m, &s)) << s.message;
+      LinearAgent la{Eigen::MatrixXd::Zero(2, 2), Eigen::MatrixXd::Zero(2, 1)};
+      for (int i = 0; i < 2; ++i) {
+        la.A(i, 0) = m.Coefficient(agent.states[static_cast<size_t>(i)], "x1");
+        la.A(i, 1) = m.Coefficient(agent.states[static_cast<size_t>(i)], "x2");
+        la.B(i, 0) = m.Coefficient(agent.states[static_cast<size_t>(i)], "u");
+      }
+      p.learned.push_back(m);
+      p.learned_linear.push_back(la);
+      p.true_linear.push_back({agent.dynamics.A, agent.dynamics.B});
+      p.names.push_back(agent.name);
+    }
+    return p;
+  }();
+  return net;
+}
+
+struct NetworkRun {
+  GainDesign design;
+  ClosedLoopVerification verify;
+  NetworkTrajectory true_run, learned_run;
+  TrajectoryMetrics metrics;
+};
+
+NetworkRun Simulate(const Graph& graph, const ProtocolOptions& protocol, double t_end) {
+  const auto& p = Paper();
+  Eigen::VectorXd pinning = Eigen::VectorXd::Zero(3);
+  if (protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(3, protocol.leaders);
+  NetworkRun run;
+  run.design = DesignGains(GainDesignOptions{}, protocol, graph, pinning, p.learned_linear, p.names);
+  run.verify = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, p.true_linear, run.design, protocol));
+  NetworkSystem sys;
+  sys.graph = &graph;
+  sys.pinning = pinning;
+  sys.r = Eigen::VectorXd::Constant(3, 1.0 / 3);
+  sys.n = 2;
+  sys.k = 1;
+  sys.design = run.design;
+  sys.protocol = protocol;
+  sys.controlled = {0};
+  if (protocol.feedforward) {
+    for (const auto& a : p.learned_linear) {
+      Eigen::VectorXd xs, us;
+      SteadyState(a, {0}, protocol.reference, &xs, &us);
+      sys.x_star.push_back(xs);
+      sys.u_star.push_back(us);
+    }
+  }
+  NetworkSystem learned = sys;
+  for (int a = 0; a < 3; ++a) {
+    const AgentDynamics* d = &p.scenario.agents[static_cast<size_t>(a)].dynamics;
+    sys.f.push_back([d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); });
+    const SparseModel* m = &p.learned[static_cast<size_t>(a)];
+    learned.f.push_back([m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); });
+  }
+  NetworkSimulationOptions o;
+  o.t_end = t_end;
+  o.step = 1e-3;
+  o.record_every = 10;
+  std::vector<Eigen::VectorXd> x0;
+  for (const auto& a : p.scenario.agents) x0.push_back(a.x0);
+  run.true_run = SimulateNetwork(o, sys, x0);
+  run.learned_run = SimulateNetwork(o, learned, x0);
+  run.metrics = ComputeMetrics(run.true_run, sys);
+  return run;
+}
+
+TEST(Consensus, PaperCaseReachesConsensusAndLearnedMatchesTrue) {
+  const Graph graph = CompleteGraph(3);
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  const NetworkRun run = Simulate(graph, protocol, 40);
+  EXPECT_TRUE(run.design.condition_met);
+  EXPECT_LT(run.design.margin, 0);
+  EXPECT_NEAR(run.design.coupling, 1.0 / (2 * 3), 1e-12);  // lambda_2 of K3 is 3
+  EXPECT_TRUE(run.verify.stable);
+  EXPECT_LT(run.metrics.disagreement_ratio, 1e-3);
+  // The tail's decay rate is the rightmost closed-loop eigenvalue's.
+  EXPECT_NEAR(run.metrics.decay_rate_fit, run.verify.decay_rate, 0.15 * run.verify.decay_rate);
+  EXPECT_LT((run.true_run.x - run.learned_run.x).cwiseAbs().maxCoeff(), 1e-2);
+  // Coupling makes a difference: the open loop's disagreement decays at the agents' own damping.
+  ProtocolOptions open;
+  open.protocol = Protocol::kNone;
+  const NetworkRun none = Simulate(graph, open, 40);
+  EXPECT_GT(none.metrics.disagreement_ratio, 100 * run.metrics.disagreement_ratio);
+}
+
+TEST(Consensus, SparseClosedLoopEqualsTheDenseKroneckerConstruction) {
+  const auto& p = Paper();
+  const Graph graph = PathGraph(3);
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  const GainDesign d = DesignGains(GainDesignOptions{}, protocol, graph, Eigen::VectorXd::Zero(3), p.true_linear, p.names);
+  const Eigen::SparseMatrix<double> A = ClosedLoopMatrix(graph, Eigen::VectorXd::Zero(3), p.true_linear, d, protocol);
+  // Dense construction: blkdiag(A_i) - blkdiag(B_i K_i) (L kron I).
+  Eigen::MatrixXd L = Eigen::MatrixXd(graph.Laplacian());
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(6, 6);
+  for (int i = 0; i < 3; ++i) {
+    dense.block(2 * i, 2 * i, 2, 2) += p.true_linear[static_cast<size_t>(i)].A;
+    for (int j = 0; j < 3; ++j) dense.block(2 * i, 2 * j, 2, 2) -= L(i, j) * p.true_linear[static_cast<size_t>(i)].B * d.K[static_cast<size_t>(i)];
+  }
+  EXPECT_LT((Eigen::MatrixXd(A) - dense).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+TEST(Tracking, ProportionalLeavesAnOffsetFeedforwardAndIntegralRemoveIt) {
+  const Graph graph = CompleteGraph(3);
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kTracking;
+  protocol.leaders = {0};
+  protocol.reference = 1.0;
+  const NetworkRun proportional = Simulate(graph, protocol, 40);
+  EXPECT_TRUE(proportional.verify.stable);
+  EXPECT_GT(proportional.metrics.offset, 0.1);  // the damped oscillators need a steady input
+  protocol.feedforward = true;
+  const NetworkRun ff = Simulate(graph, protocol, 40);
+  EXPECT_LT(ff.metrics.tracking_error, 1e-3);
+  EXPECT_LT((ff.true_run.x - ff.learned_run.x).cwiseAbs().maxCoeff(), 1e-2);
+  protocol.feedforward = false;
+  protocol.integral = true;
+  protocol.integral_gain = 0.5;
+  const NetworkRun integral = Simulate(graph, protocol, 120);
+  EXPECT_TRUE(integral.verify.stable);
+  EXPECT_LT(integral.metrics.tracking_error, 1e-3);
+}
+
+TEST(Consensus, BadInputIsRefused) {
+  const auto& p = Paper();
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  // Disconnected: nodes 0-1 joined, node 2 alone.
+  const Graph split = Graph::FromEdges(3, {{0, 1, 1.0}}, false);
+  try {
+    DesignGains(GainDesignOptions{}, protocol, split, Eigen::VectorXd::Zero(3), p.learned_linear, p.names);
+    FAIL() << "a disconnected graph was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("disconnected"), std::string::npos) << e.what();
+  }
+  // An uncontrollable agent: an unstable mode the input cannot reach.
+  auto agents = p.learned_linear;
+  agents[1].A << 0.5, 0, 0, -1;  // unstable mode x1 ...
+  agents[1].B << 0, 1;           // ... that the input cannot reach
+  try {
+    DesignGains(GainDesignOptions{}, protocol, CompleteGraph(3), Eigen::VectorXd::Zero(3), agents, p.names);
+    FAIL() << "an uncontrollable agent was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("osc2"), std::string::npos) << e.what();
+  }
+  // A leader that reaches no one.
+  ProtocolOptions tracking;
+  tracking.protocol = Protocol::kTracking;
+  EXPECT_THROW(LeaderPinning(3, {}), InputError);
+  EXPECT_THROW(LeaderPinning(3, {5}), InputError);
+}
+
+TEST(Consensus, Paper16IsReportedInfeasibleInThePapersOwnSetting) {
+  // eta_0 = 2 sqrt(3) is beyond what (16) allows for these oscillators (solvers/lmi.h).
+  const auto& p = Paper();
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  GainDesignOptions o;
+  o.method = GainDesignMethod::kPaper16;
+  const GainDesign d = DesignGains(o, protocol, CompleteGraph(3), Eigen::VectorXd::Zero(3), p.learned_linear, p.names);
+  EXPECT_FALSE(d.condition_met);
+  EXPECT_FALSE(std::isnan(d.margin));
+}
+
+}  // namespace
+}  // namespace mfdc
