@@ -9,6 +9,7 @@
 #include <map>
 
 #include "cli/commands.h"
+#include "cli/control_run.h"
 #include "cli/gnuplot.h"
 #include "cli/options.h"
 #include "core/atomic_file.h"
@@ -16,6 +17,7 @@
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "core/scenario.h"
+#include "graphs/graph_generators.h"
 #include "solvers/sindy.h"
 
 #ifndef MFDC_DATA_DIR
@@ -77,10 +79,12 @@ Command AddPaperCommand(CLI::App& app) {
   auto table = std::make_shared<std::string>(std::string(MFDC_DATA_DIR) + "/paper/table1.csv");
   auto o = std::make_shared<IdentifyCliOptions>();
   auto no_logs = std::make_shared<bool>(false);
+  auto t_control = std::make_shared<double>(40.0);
   sub->add_option("--out", *out, "Output folder")->capture_default_str();
   sub->add_option("--scenario", *scenario, "Scenario of the case study")->capture_default_str();
   sub->add_option("--table", *table, "The paper's Table I as named coefficients")->capture_default_str();
   sub->add_flag("--no-logs", *no_logs, "Do not write the simulated logs to OUT/logs");
+  sub->add_option("--t-control", *t_control, "Simulated time of the Fig. 3 runs [s]")->capture_default_str();
   AddIdentifyOptions(sub, o.get());
   return [=] {
     namespace fs = std::filesystem;
@@ -201,7 +205,71 @@ Command AddPaperCommand(CLI::App& app) {
                fmt::format("Fig. 1: true vs learned; training 0-{:g} s (random input), validation {:g}-{:g} s (sinusoid)", t_train,
                            t_train, sc.duration),
                1500, 900);
-    fmt::print("\nwrote {}/table1.csv, {}, models in {}/models{}; {:.2f} s\n", *out, fig, *out,
+
+    // Fig. 3 (Section IV): open loop, consensus (14) and tracking (19) with oscillator 1 as the
+    // leader's neighbour and x_0 = 1, each on the true dynamics (a) and the learned ones (b).
+    // Graph: the complete graph on the three oscillators. Tracking uses feedforward from the
+    // learned models (zero offset); the proportional-only offset is reported beside it.
+    std::vector<SparseModel> learned;
+    for (const auto& r : results) learned.push_back(r.model);
+    const Graph graph = CompleteGraph(static_cast<Eigen::Index>(na));
+    struct Case {
+      const char* title;
+      Protocol protocol;
+      bool feedforward, integral;
+    };
+    const Case cases[] = {{"open loop", Protocol::kNone, false, false},
+                          {"consensus (14)", Protocol::kConsensus, false, false},
+                          {"tracking (19), x_0 = 1, feedforward", Protocol::kTracking, true, false},
+                          {"tracking (19), proportional only", Protocol::kTracking, false, false},
+                          {"tracking (19), integral action", Protocol::kTracking, false, true}};
+    std::vector<ControlRunResult> runs;
+    fmt::print("\nFig. 3: complete graph on {} oscillators, Riccati design (Q = I, R = 1, c = 1/(2 lambda)), osc1 pinned, "
+               "x_0 = 1, {:g} s\n", na, *t_control);
+    for (const auto& c : cases) {
+      ControlRunOptions co;
+      co.protocol.protocol = c.protocol;
+      co.protocol.feedforward = c.feedforward;
+      co.protocol.integral = c.integral;
+      co.protocol.leaders = {0};
+      co.protocol.reference = 1.0;
+      co.simulation.t_end = *t_control;
+      co.simulation.step = 1e-3;
+      co.simulation.record_every = 20;
+      runs.push_back(RunControl(co, sc, graph, learned));
+      const auto& r = runs.back();
+      if (!r.ok()) throw NumericalError(fmt::format("Fig. 3, {}: {}", c.title, r.Problem()));
+      fmt::print("{:<38} decay rate {:.4f} (eigenvalues) {:.4f} (fit); disagreement ratio {:.2e}; ", c.title,
+                 r.verify_true.decay_rate, r.metrics_true.decay_rate_fit, r.metrics_true.disagreement_ratio);
+      if (c.protocol == Protocol::kTracking) {
+        fmt::print("tracking error {:.2e}, offset {:.2e}; ", r.metrics_true.tracking_error, r.metrics_true.offset);
+      }
+      fmt::print("learned vs true max |dx| {:.1e}\n", r.learned_vs_true_max_abs);
+    }
+    const Eigen::Index rows3 = runs[0].true_run.t.size();
+    Eigen::MatrixXd d3(rows3, 1 + 3 * 2 * na);
+    d3.col(0) = runs[0].true_run.t;
+    std::vector<PlotPanel> panels3;
+    const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
+    for (int row = 0; row < 3; ++row) {
+      for (int side = 0; side < 2; ++side) {
+        PlotPanel panel{"x_1", fmt::format("({}) {}: {}", side == 0 ? "a" : "b", side == 0 ? "true dynamics" : "learned dynamics",
+                                           cases[row].title),
+                        {}};
+        const auto& tr = side == 0 ? runs[static_cast<size_t>(row)].true_run : runs[static_cast<size_t>(row)].learned_run;
+        for (std::int64_t a = 0; a < na; ++a) {
+          const int col = static_cast<int>(1 + (row * 2 + side) * na + a);
+          d3.col(col) = tr.x.col(2 * a);
+          panel.series.push_back({col, sc.agents[static_cast<size_t>(a)].name, fmt::format("lines lw 2 lc rgb '{}'", colors[a % 5])});
+        }
+        panels3.push_back(panel);
+      }
+    }
+    const std::string fig3 = (fs::path(*out) / "fig3.png").string();
+    PlotPanels(fig3, d3, panels3, 3, 2, "t [s]",
+               "Fig. 3: distributed control designed on the learned models, applied to the true (a) and learned (b) dynamics",
+               1400, 1000);
+    fmt::print("\nwrote {}/table1.csv, {}, {}, models in {}/models{}; {:.2f} s\n", *out, fig, fig3, *out,
                *no_logs ? "" : fmt::format(", logs in {}/logs", *out),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     return pattern_mismatch ? 1 : 0;
