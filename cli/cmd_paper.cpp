@@ -80,16 +80,19 @@ Command AddPaperCommand(CLI::App& app) {
   auto o = std::make_shared<IdentifyCliOptions>();
   auto no_logs = std::make_shared<bool>(false);
   auto t_control = std::make_shared<double>(40.0);
+  auto noise = std::make_shared<double>(-1.0);
   sub->add_option("--out", *out, "Output folder")->capture_default_str();
   sub->add_option("--scenario", *scenario, "Scenario of the case study")->capture_default_str();
   sub->add_option("--table", *table, "The paper's Table I as named coefficients")->capture_default_str();
   sub->add_flag("--no-logs", *no_logs, "Do not write the simulated logs to OUT/logs");
   sub->add_option("--t-control", *t_control, "Simulated time of the Fig. 3 runs [s]")->capture_default_str();
+  sub->add_option("--noise", *noise, "Measurement noise std on the logged states (overrides the scenario)");
   AddIdentifyOptions(sub, o.get());
   return [=] {
     namespace fs = std::filesystem;
     const auto t0 = std::chrono::steady_clock::now();
-    const Scenario sc = Scenario::Load(*scenario);
+    Scenario sc = Scenario::Load(*scenario);
+    if (*noise >= 0) sc.noise_std = *noise;
     const auto paper = ReadPaperTable(*table);
     const IdentifyOptions options = o->Resolve();
     const double t_train = o->t_end > 0 ? o->t_end : (sc.identification_t_end > 0 ? sc.identification_t_end : sc.duration);

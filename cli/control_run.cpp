@@ -235,6 +235,18 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const std::vector<S
   j["settling_time"] = FiniteOrNull(metrics_true.settling_time);
   j["tracking_error"] = tracking ? FiniteOrNull(metrics_true.tracking_error) : nlohmann::json(nullptr);
   j["steady_offset"] = tracking ? FiniteOrNull(metrics_true.offset) : nlohmann::json(nullptr);
+  if (tracking) {
+    // |C x_i - x_0| of every agent at the end of the run (true dynamics).
+    nlohmann::json per_agent = nlohmann::json::object();
+    const Eigen::Index last = true_run.t.size() - 1;
+    for (size_t i = 0; i < agents.size() && i < 1000 && last >= 0; ++i) {
+      double e = 0;
+      for (int c : system_true.controlled)
+        e = std::max(e, std::abs(true_run.x(last, static_cast<Eigen::Index>(i) * system_true.n + c) - system_true.protocol.reference));
+      per_agent[agents[i].name] = FiniteOrNull(e);
+    }
+    j["tracking_error_per_agent"] = per_agent;
+  }
   j["tracking_error_learned"] = tracking ? FiniteOrNull(metrics_learned.tracking_error) : nlohmann::json(nullptr);
   j["learned_vs_true_max_abs"] = FiniteOrNull(learned_vs_true_max_abs);
   j["control_effort"] = FiniteOrNull(true_run.control_effort);
@@ -265,6 +277,8 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
   const auto& t = tt.t.size() == R ? tt.t : tl.t;
   WriteFileAtomically(path, [&](std::ostream& out) {
     std::string line = "t";
+    if (tt.t.size()) line += ",disagreement.true";
+    if (tl.t.size()) line += ",disagreement.learned";
     for (const char* which : {"true", "learned"}) {
       const auto& tr = std::string(which) == "true" ? tt : tl;
       if (tr.t.size() == 0) continue;
@@ -276,6 +290,10 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
     out << line << '\n';
     for (Eigen::Index r = 0; r < R; ++r) {
       line = fmt::format("{:.10g}", t[r]);
+      for (const auto* tr : {&tt, &tl}) {
+        if (tr->t.size() == 0) continue;
+        line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->disagreement[r]) : ",";
+      }
       for (const auto* tr : {&tt, &tl}) {
         if (tr->t.size() == 0) continue;
         const Eigen::Index n = run.system_true.n, k = run.system_true.k;

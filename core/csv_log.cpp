@@ -474,7 +474,9 @@ class LogFileBytes {
     }
     const auto size = static_cast<std::size_t>(st.st_size);
     // mmap refuses a zero length; files in /proc and the like also report 0 but have content.
-    void* const mapped = size == 0 ? MAP_FAILED : ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd.get(), 0);
+    // MAP_POPULATE: one bulk fault instead of one per page (page faults are costly in a VM).
+    void* const mapped =
+        size == 0 ? MAP_FAILED : ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd.get(), 0);
     if (mapped == MAP_FAILED) {
       ReadIntoBuffer(fd.get(), path, size);
       return;

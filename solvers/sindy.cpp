@@ -71,8 +71,14 @@ IdentificationData SelectIdentificationData(const Log& log, std::vector<std::str
     rows = 0;
     while (rows < t.size() && t[rows] <= t_end * (1 + 1e-12)) ++rows;
   }
-  d.X = log.Select(states).topRows(rows);
-  d.U = inputs.empty() ? Eigen::MatrixXd(rows, 0) : Eigen::MatrixXd(log.Select(inputs).topRows(rows));
+  // One copy of just the rows needed (a log can be hundreds of megabytes).
+  auto gather = [&](const std::vector<std::string>& names) {
+    Eigen::MatrixXd m(rows, static_cast<Eigen::Index>(names.size()));
+    for (size_t c = 0; c < names.size(); ++c) m.col(static_cast<Eigen::Index>(c)) = log.values.col(log.Column(names[c])).head(rows);
+    return m;
+  };
+  d.X = gather(states);
+  d.U = gather(inputs);
   d.states = std::move(states);
   d.inputs = std::move(inputs);
   return d;

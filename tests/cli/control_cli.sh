@@ -38,7 +38,7 @@ if "$mfdc" control --scenario "$tmp/pop.json" --graph ws:k=4,p=0.1 --seed 2 --pr
   for key in feasible margin decay_rate_eig decay_rate_fit disagreement_ratio tracking_error learned_vs_true_max_abs gains seconds; do
     grep -q "\"$key\":" "$m" || fail "metrics.json lacks $key"
   done
-  head -1 "$tmp/run/trajectories.csv" | grep -q '^t,agent0.x1.true,agent0.x2.true,agent0.u.true' || fail "trajectories header"
+  head -1 "$tmp/run/trajectories.csv" | grep -q '^t,disagreement.true,disagreement.learned,agent0.x1.true,agent0.x2.true,agent0.u.true' || fail "trajectories header"
   pass=$((pass + 1))
 else
   fail "consensus run:"; cat "$tmp/err"

@@ -235,3 +235,28 @@ TEST(Identify, ModelSimulatesItselfAndValidationErrorIsTiny) {
 
 }  // namespace
 }  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+TEST(Identify, NoisyPaperCaseKeepsPatternWithin1e3) {
+  // Measurement noise std 1e-3 on the states; a wider smoothing window (201 samples, 10 ms)
+  // keeps the derivative's noise down while the oscillators (periods of seconds) stay exact.
+  Scenario sc = PaperScenario();
+  sc.noise_std = 1e-3;
+  sc.noise_seed = 17;
+  IdentifyOptions o;
+  o.sg_window = 201;
+  for (int a = 0; a < 3; ++a) {
+    const auto data = AgentData(sc, a, sc.identification_t_end);
+    SparseModel model;
+    IdentifySummary summary;
+    ASSERT_TRUE(Identify(o, data, &model, &summary)) << summary.message;
+    const auto [worst, pattern] = CompareToTruth(model, sc.agents[static_cast<size_t>(a)].dynamics);
+    EXPECT_TRUE(pattern) << model.Equations();
+    EXPECT_LT(worst, 1e-3) << model.Equations();
+  }
+}
+
+}  // namespace
+}  // namespace mfdc
