@@ -107,7 +107,6 @@ Command AddControlCommand(CLI::App& app) {
     long every = 0;
   };
   auto a = std::make_shared<Args>();
-  auto ident = std::make_shared<IdentifyCliOptions>();
   sub->add_option("--scenario", a->scenario, "Scenario JSON (true dynamics, initial states, input for identification)")->required();
   sub->add_option("--models", a->models, "Folder of learned models <agent>.json (default: identify each agent first)");
   sub->add_option("--graph", a->graph, "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M or an edge-list CSV")
@@ -181,7 +180,7 @@ Command AddControlCommand(CLI::App& app) {
     const Graph graph = MakeGraph(a->graph, static_cast<Eigen::Index>(sc.agents.size()), a->seed, names);
     const double t_graph = since(t0);
     t0 = Clock::now();
-    const std::vector<SparseModel> learned = LearnedModels(sc, a->models, ident->Resolve());
+    const std::vector<SparseModel> learned = LearnedModels(sc, a->models, IdentifyOptions{});
     const double t_identify = since(t0);
     ControlRunResult run = RunControl(o, sc, graph, learned);
     run.seconds["scenario"] = t_scenario;

@@ -142,7 +142,7 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
       }
       d.margin = -std::numeric_limits<double>::infinity();
       for (size_t i = 0; i < N; ++i) {
-        const Eigen::MatrixXd& B = options.common_gain ? agents[i].B : agents[i].B;
+        const Eigen::MatrixXd& B = agents[i].B;
         d.K[i] = d.coupling * (R.inverse() * B.transpose() * P[i]);
         const Eigen::MatrixXd lhs =
             agents[i].A.transpose() * P[i] + P[i] * agents[i].A -

@@ -105,6 +105,20 @@ void CheckOptions(const StlsqOptions& options) {
   if (!options.IsValid(&error)) throw InputError(error);
 }
 
+void CheckShapes(Eigen::Index theta_rows, Eigen::Index target_rows) {
+  if (theta_rows != target_rows) {
+    throw InputError(fmt::format("Stlsq: Theta has {} rows but the targets have {}", theta_rows, target_rows));
+  }
+}
+
+// Fewer rows than terms: every fit would be underdetermined, so there is no model to report.
+bool TooFewRows(Eigen::Index rows, int p, StlsqSummary* summary) {
+  if (rows >= p) return false;
+  summary->status = StlsqSummary::Status::kRankDeficient;
+  summary->message = fmt::format("only {} usable samples for {} library terms", rows, p);
+  return true;
+}
+
 }  // namespace
 
 bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::Index rows,
@@ -114,11 +128,7 @@ bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::Mat
   const int n = c - p;
   assert(R.rows() == c && n >= 1);
   *summary = StlsqSummary{};
-  if (rows < p) {
-    summary->status = StlsqSummary::Status::kRankDeficient;
-    summary->message = fmt::format("only {} usable samples for {} library terms", rows, p);
-    return false;
-  }
+  if (TooFewRows(rows, p, summary)) return false;
   if (Refuse(CheckRank(R.topLeftCorner(p, p), options.rank_tolerance, names), summary)) return false;
   const double scale = 1.0 / std::sqrt(static_cast<double>(rows));
   const Eigen::VectorXd column_rms = R.leftCols(p).colwise().norm().transpose() * scale;
@@ -152,9 +162,7 @@ bool Stlsq(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>&
            const Eigen::Ref<const Eigen::MatrixXd>& Y, Eigen::MatrixXd* gamma, StlsqSummary* summary,
            const std::vector<std::string>& names) {
   CheckOptions(options);
-  if (theta.rows() != Y.rows()) {
-    throw InputError(fmt::format("Stlsq: Theta has {} rows but the targets have {}", theta.rows(), Y.rows()));
-  }
+  CheckShapes(theta.rows(), Y.rows());
   const int p = static_cast<int>(theta.cols()), n = static_cast<int>(Y.cols());
   if (options.backend != LeastSquaresBackend::kDense) {
     StreamingQr qr(p + n);
@@ -164,11 +172,7 @@ bool Stlsq(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>&
     return StlsqReduced(options, qr.R(), p, theta.rows(), gamma, summary, names);
   }
   *summary = StlsqSummary{};
-  if (theta.rows() < p) {
-    summary->status = StlsqSummary::Status::kRankDeficient;
-    summary->message = fmt::format("only {} usable samples for {} library terms", theta.rows(), p);
-    return false;
-  }
+  if (TooFewRows(theta.rows(), p, summary)) return false;
   const Eigen::MatrixXd R = theta.householderQr().matrixQR().topRows(p).triangularView<Eigen::Upper>();
   if (Refuse(CheckRank(R, options.rank_tolerance, names), summary)) return false;
   const double scale = 1.0 / std::sqrt(static_cast<double>(theta.rows()));
@@ -194,16 +198,10 @@ bool Stlsq(const StlsqOptions& options, const Eigen::SparseMatrix<double>& theta
            const Eigen::Ref<const Eigen::MatrixXd>& Y, Eigen::MatrixXd* gamma, StlsqSummary* summary,
            const std::vector<std::string>& names) {
   CheckOptions(options);
-  if (theta.rows() != Y.rows()) {
-    throw InputError(fmt::format("Stlsq: Theta has {} rows but the targets have {}", theta.rows(), Y.rows()));
-  }
+  CheckShapes(theta.rows(), Y.rows());
   const int p = static_cast<int>(theta.cols()), n = static_cast<int>(Y.cols());
   *summary = StlsqSummary{};
-  if (theta.rows() < p) {
-    summary->status = StlsqSummary::Status::kRankDeficient;
-    summary->message = fmt::format("only {} usable samples for {} library terms", theta.rows(), p);
-    return false;
-  }
+  if (TooFewRows(theta.rows(), p, summary)) return false;
   if (Refuse(CheckRank(SparseQrFactorR(theta), options.rank_tolerance, names), summary)) return false;
   const double scale = 1.0 / std::sqrt(static_cast<double>(theta.rows()));
   Eigen::VectorXd column_rms(p);

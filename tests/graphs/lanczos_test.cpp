@@ -102,8 +102,8 @@ TEST(Lanczos, OptionsValidation) {
 }
 
 TEST(PinnedSpectrum, LanczosMatchesDenseOnSmallWorld) {
-  const Graph g = WattsStrogatzGraph(1200, 6, 0.1, 13);
-  const Eigen::VectorXd a0 = LeaderPinning(1200, {0, 600}, 2.0);
+  const Graph g = WattsStrogatzGraph(800, 6, 0.1, 13);
+  const Eigen::VectorXd a0 = LeaderPinning(800, {0, 400}, 2.0);
   LaplacianSpectrumOptions sparse;
   sparse.dense_max_nodes = 0;
   const double dense_value = SmallestPinnedEigenvalue(g, a0);

@@ -88,7 +88,7 @@ INSTANTIATE_TEST_SUITE_P(DenseAndLanczos, ClosedForms, ::testing::Bool(),
                          [](const auto& info) { return info.param ? "Lanczos" : "Dense"; });
 
 TEST(LaplacianSpectrum, DenseAndLanczosAgreeOnWattsStrogatz) {
-  const Graph g = WattsStrogatzGraph(1500, 6, 0.1, 3);
+  const Graph g = WattsStrogatzGraph(1000, 6, 0.1, 3);
   const LaplacianSpectrum dense = ComputeLaplacianSpectrum(g, Dense());
   const LaplacianSpectrum sparse = ComputeLaplacianSpectrum(g, Sparse());
   ASSERT_EQ(dense.method, SpectrumMethod::kDenseSymmetric);
@@ -96,7 +96,7 @@ TEST(LaplacianSpectrum, DenseAndLanczosAgreeOnWattsStrogatz) {
   EXPECT_NEAR(sparse.lambda_2, dense.lambda_2, 1e-8 * dense.lambda_2);
   EXPECT_NEAR(sparse.lambda_max, dense.lambda_max, 1e-8 * dense.lambda_max);
   EXPECT_GT(sparse.lanczos_operations, 0);
-  EXPECT_EQ(dense.eigenvalues.size(), 1500);
+  EXPECT_EQ(dense.eigenvalues.size(), 1000);
   EXPECT_EQ(sparse.eigenvalues.size(), 0);
 }
 

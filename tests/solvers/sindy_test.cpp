@@ -123,41 +123,34 @@ Scenario NonlinearScenario(const std::string& agent_json, const std::string& sta
   return Scenario::FromJson(nlohmann::json::parse(text), "test");
 }
 
-TEST(Identify, DuffingCubicTermRecovered) {
-  const Scenario sc = NonlinearScenario(R"({"name": "duffing", "model": "duffing", "x0": [0.5, 0]})");
-  const auto data = AgentData(sc, 0, 40);
+// Identifies the one agent of a nonlinear scenario and checks pattern and coefficients.
+SparseModel ExpectRecovered(const std::string& agent_json, const std::string& library = "paper") {
+  const Scenario sc = NonlinearScenario(agent_json);
+  IdentifyOptions o;
+  o.library = library;
   SparseModel model;
   IdentifySummary summary;
-  ASSERT_TRUE(Identify(IdentifyOptions{}, data, &model, &summary)) << summary.message;
+  EXPECT_TRUE(Identify(o, AgentData(sc, 0, 40), &model, &summary)) << summary.message;
   const auto [worst, pattern] = CompareToTruth(model, sc.agents[0].dynamics);
   EXPECT_TRUE(pattern) << model.Equations();
   EXPECT_LT(worst, 1e-3) << model.Equations();
-  EXPECT_NEAR(model.Coefficient("x2", "x1^3"), -1.0, 1e-3);
+  return model;
+}
+
+TEST(Identify, DuffingCubicTermRecovered) {
+  const SparseModel m = ExpectRecovered(R"({"name": "duffing", "model": "duffing", "x0": [0.5, 0]})");
+  EXPECT_NEAR(m.Coefficient("x2", "x1^3"), -1.0, 1e-3);
 }
 
 TEST(Identify, PendulumSineTermRecovered) {
-  const Scenario sc = NonlinearScenario(R"({"name": "pendulum", "model": "pendulum", "x0": [1.5, 0]})");
-  const auto data = AgentData(sc, 0, 40);
-  IdentifyOptions o;
-  o.library = "const,poly:1,input,trig:1";
-  SparseModel model;
-  IdentifySummary summary;
-  ASSERT_TRUE(Identify(o, data, &model, &summary)) << summary.message;
-  const auto [worst, pattern] = CompareToTruth(model, sc.agents[0].dynamics);
-  EXPECT_TRUE(pattern) << model.Equations();
-  EXPECT_LT(worst, 1e-3) << model.Equations();
-  EXPECT_NEAR(model.Coefficient("x2", "sin(x1)"), -4.0, 1e-3);
+  const SparseModel m =
+      ExpectRecovered(R"({"name": "pendulum", "model": "pendulum", "x0": [1.5, 0]})", "const,poly:1,input,trig:1");
+  EXPECT_NEAR(m.Coefficient("x2", "sin(x1)"), -4.0, 1e-3);
 }
 
 TEST(Identify, VanDerPolRecovered) {
-  const Scenario sc = NonlinearScenario(R"({"name": "vdp", "model": "van-der-pol", "x0": [1, 0]})");
-  const auto data = AgentData(sc, 0, 40);
-  SparseModel model;
-  IdentifySummary summary;
-  ASSERT_TRUE(Identify(IdentifyOptions{}, data, &model, &summary)) << summary.message;
-  const auto [worst, pattern] = CompareToTruth(model, sc.agents[0].dynamics);
-  EXPECT_TRUE(pattern) << model.Equations();
-  EXPECT_LT(worst, 1e-3) << model.Equations();
+  const SparseModel m = ExpectRecovered(R"({"name": "vdp", "model": "van-der-pol", "x0": [1, 0]})");
+  EXPECT_NEAR(m.Coefficient("x2", "x1^2*x2"), -1.0, 1e-3);
 }
 
 TEST(Identify, FeedbackLawOfEq11) {
