@@ -38,8 +38,8 @@ struct LaplacianSpectrumOptions {
   /// Largest directed (non-symmetric) graph accepted; its dense eigen decomposition with
   /// eigenvectors costs O(N^3) (about 4 s at N = 1000). Default 2000.
   Eigen::Index directed_max_nodes = 2000;
-  /// Lanczos stops when the residual bounds of both extreme Ritz values are below
-  /// lanczos_tolerance * lambda_max (LanczosOptions::tolerance). Default 1e-10.
+  /// Relative accuracy asked of Lanczos for both ends of the spectrum (LanczosOptions::tolerance
+  /// gives the exact test). Default 1e-10.
   double lanczos_tolerance = 1e-10;
   /// Maximum number of Lanczos steps (operator products) before NumericalError. Default 20000.
   Eigen::Index lanczos_max_iterations = 20000;
