@@ -91,12 +91,14 @@ RankCheck CheckRank(const Eigen::Ref<const Eigen::MatrixXd>& R, double tolerance
   check.full_rank = check.rank == p && std::all_of(norms.begin(), norms.end(), [](double v) { return v > 0; });
   if (check.full_rank) return check;
 
-  // The right singular vector of the smallest singular value is the most nearly dependent
-  // combination of columns; its large entries name the culprits.
-  const Eigen::VectorXd v = svd.matrixV().col(p - 1);
+  // The right singular vectors of the (numerically) zero singular values span the dependent
+  // combinations of columns; any basis of that space may come out, so a column is named when it
+  // has weight in the space, i.e. when its projection onto it is not small.
+  const Eigen::Index null_dim = std::max<Eigen::Index>(1, p - check.rank);
+  const Eigen::VectorXd weight = svd.matrixV().rightCols(null_dim).rowwise().norm();
   std::string list;
   for (Eigen::Index j = 0; j < p; ++j) {
-    if (norms[j] == 0 || std::abs(v[j]) > 0.1) {
+    if (norms[j] == 0 || weight[j] > 0.1) {
       check.dependent.push_back(static_cast<int>(j));
       if (!list.empty()) list += ", ";
       list += names.size() == static_cast<size_t>(p) ? fmt::format("'{}'", names[static_cast<size_t>(j)])

@@ -46,7 +46,7 @@ TEST(CandidateLibrary, ValuesDenseSparseAndRowsAgreeWithDirectFormulas) {
   for (int i = 0; i < m; ++i) {
     X(i, 0) = std::sin(0.3 * i) - 0.2;
     X(i, 1) = std::cos(0.7 * i);
-    U(i, 0) = (i % 7 == 0) ? 0.0 : 0.1 * i - 2;
+    U(i, 0) = (i % 7 == 0) ? 0.0 : 0.1 * i + 0.05;  // zero exactly where i % 7 == 0, whatever the rounding
   }
   const Eigen::MatrixXd dense = lib.EvaluateDense(X, U);
   const Eigen::MatrixXd sparse = Eigen::MatrixXd(lib.EvaluateSparse(X, U));
