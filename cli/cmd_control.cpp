@@ -23,10 +23,7 @@ namespace {
 
 std::vector<double> ParseNumbers(const std::string& s, const std::string& option) {
   std::vector<double> v;
-  size_t pos = 0;
-  while (pos <= s.size() && !s.empty()) {
-    const size_t comma = std::min(s.find(',', pos), s.size());
-    const std::string item = s.substr(pos, comma - pos);
+  for (const auto& item : SplitList(s)) {
     try {
       size_t used = 0;
       v.push_back(std::stod(item, &used));
@@ -34,8 +31,6 @@ std::vector<double> ParseNumbers(const std::string& s, const std::string& option
     } catch (const std::exception&) {
       throw InputError(fmt::format("{} {}: expected comma-separated numbers, found '{}'", option, s, item));
     }
-    pos = comma + 1;
-    if (comma == s.size()) break;
   }
   return v;
 }

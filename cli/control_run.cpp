@@ -9,7 +9,6 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
-#include "graphs/laplacian_spectrum.h"
 
 namespace mfdc::cli {
 
@@ -134,14 +133,8 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   }
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(graph.num_nodes());
   if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
-  // Checks the graph (connected; the leader reaches everyone) before any design.
+  // The design checks the graph (connected; the leader reaches everyone) and computes its spectrum.
   auto t0 = Clock::now();
-  const LaplacianSpectrum spectrum = o.protocol.protocol == Protocol::kTracking ? ComputeLaplacianSpectrum(graph, pinning)
-                                     : o.protocol.protocol == Protocol::kConsensus ? ComputeLaplacianSpectrum(graph)
-                                                                                  : LaplacianSpectrum{};
-  Eigen::VectorXd r = spectrum.r.size() == graph.num_nodes()
-                          ? spectrum.r
-                          : Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
   run.design = DesignGains(o.design, o.protocol, graph, pinning, learned_linear, names);
   run.seconds["design"] = Since(t0);
 
@@ -189,8 +182,8 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
       f_learned.push_back([m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); });
     }
   }
-  run.system_true = MakeSystem(graph, pinning, r, run.design, o, learned_linear, std::move(f_true));
-  run.system_learned = MakeSystem(graph, pinning, r, run.design, o, learned_linear, std::move(f_learned));
+  run.system_true = MakeSystem(graph, pinning, run.design.r, run.design, o, learned_linear, std::move(f_true));
+  run.system_learned = MakeSystem(graph, pinning, run.design.r, run.design, o, learned_linear, std::move(f_learned));
   std::vector<Eigen::VectorXd> x0;
   for (const auto& a : sc.agents) x0.push_back(a.x0);
   t0 = Clock::now();

@@ -6,7 +6,6 @@
 
 namespace mfdc::cli {
 
-namespace {
 std::vector<std::string> SplitList(const std::string& s) {
   std::vector<std::string> out;
   size_t pos = 0;
@@ -20,7 +19,6 @@ std::vector<std::string> SplitList(const std::string& s) {
   }
   return out;
 }
-}  // namespace
 
 std::vector<std::string> IdentifyCliOptions::States() const { return SplitList(states); }
 std::vector<std::string> IdentifyCliOptions::Inputs() const { return SplitList(inputs); }

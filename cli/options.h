@@ -36,4 +36,7 @@ struct IdentifyCliOptions {
 
 void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o);
 
+/// Comma-separated items, blanks trimmed, empty items dropped.
+std::vector<std::string> SplitList(const std::string& s);
+
 }  // namespace mfdc::cli

@@ -81,6 +81,7 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
   }
   GainDesign d;
   d.K.resize(N);
+  d.r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
   if (protocol.protocol == Protocol::kNone) {
     for (size_t i = 0; i < N; ++i)
       d.K[i] = Eigen::MatrixXd::Zero(agents[i].B.cols(), agents[i].A.rows());
@@ -90,6 +91,7 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
   }
   LaplacianSpectrum spectrum;
   d.lambda = DesignEigenvalue(graph, pinning, protocol.protocol, &spectrum);
+  if (spectrum.r.size() == graph.num_nodes()) d.r = spectrum.r;
   const Eigen::Index n = agents[0].A.rows(), k = agents[0].B.cols();
   for (size_t i = 0; i < N; ++i) {
     if (agents[i].A.rows() != n || agents[i].B.rows() != n || agents[i].B.cols() != k) {

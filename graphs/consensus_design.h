@@ -66,6 +66,7 @@ struct GainDesign {
   Eigen::VectorXd integral_gain;   // per agent k_I (integral action), else empty
   double coupling = 1.0;           // c
   double lambda = 0;               // the graph eigenvalue the coupling is set against
+  Eigen::VectorXd r;                // left eigenvector of L for eigenvalue 0, sum 1 (1/N without coupling)
   bool condition_met = false;      // the design's sufficient condition
   double margin = 0;               // largest eigenvalue of the design condition's left side
   std::string message;

@@ -23,7 +23,7 @@ namespace {
 // Column j's reflector has non-zeros only at R(j, j) and B(:, j), so each application costs
 // O(b) per column instead of O(b + c).
 void FoldRows(Eigen::MatrixXd& R, Eigen::Ref<Eigen::MatrixXd> B) {
-  const Eigen::Index c = R.cols(), b = B.rows();
+  const Eigen::Index c = R.cols();
   for (Eigen::Index j = 0; j < c; ++j) {
     auto bj = B.col(j);
     const double sigma = bj.squaredNorm();
@@ -44,7 +44,6 @@ void FoldRows(Eigen::MatrixXd& R, Eigen::Ref<Eigen::MatrixXd> B) {
     }
     R(j, j) = beta;
     bj.setZero();
-    (void)b;
   }
 }
 

@@ -182,9 +182,7 @@ TEST(Consensus, BadInputIsRefused) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("osc2"), std::string::npos) << e.what();
   }
-  // A leader that reaches no one.
-  ProtocolOptions tracking;
-  tracking.protocol = Protocol::kTracking;
+  // No leader, or one that is not an agent.
   EXPECT_THROW(LeaderPinning(3, {}), InputError);
   EXPECT_THROW(LeaderPinning(3, {5}), InputError);
 }
