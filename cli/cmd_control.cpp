@@ -4,7 +4,6 @@
 #include <Eigen/Eigenvalues>
 #include <chrono>
 #include <filesystem>
-#include <random>
 
 #include "cli/commands.h"
 #include "cli/control_run.h"
@@ -12,6 +11,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "graphs/graph_spec.h"
+#include "graphs/linear_network.h"
 
 #ifndef MFDC_DATA_DIR
 #define MFDC_DATA_DIR "data"
@@ -53,39 +53,25 @@ Command AddScenarioCommand(CLI::App& app) {
     if (*agents < 1) throw InputError(fmt::format("--agents {}: expected at least 1", *agents));
     if (!(*spread >= 0 && *spread < 1)) throw InputError(fmt::format("--spread {}: expected a number in [0, 1)", *spread));
     Scenario sc = Scenario::Load(*base);
-    const Eigen::Matrix2d A1 = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
-    const Eigen::Vector2d B(1, 0);
-    std::mt19937_64 rng(*seed);
-    std::uniform_real_distribution<double> U(-1, 1);
+    // A seeded population description (core/scenario.h): a few hundred bytes for any number of
+    // agents, each agent drawn on demand.
+    AgentPopulation pop;
+    pop.count = *agents;
+    pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();  // the paper's oscillator 1, eq. (20)
+    pop.B = Eigen::Vector2d(1, 0);
+    pop.spread = *spread;
+    pop.seed = *seed;
     sc.agents.clear();
+    sc.population = pop;
+    sc.state_names = {"x1", "x2"};
+    sc.input_names = {"u"};
     int redrawn = 0;
-    for (long i = 0; i < *agents; ++i) {
-      ScenarioAgent a;
-      a.name = fmt::format("agent{}", i);
-      a.states = {"x1", "x2"};
-      a.inputs = {"u"};
-      a.dynamics.type = AgentDynamics::Type::kLinear;
-      for (;;) {  // redraw until stable and controllable
-        Eigen::Matrix2d A;
-        for (int r = 0; r < 2; ++r)
-          for (int c = 0; c < 2; ++c) A(r, c) = A1(r, c) * (1 + *spread * U(rng));
-        const bool stable = Eigen::EigenSolver<Eigen::Matrix2d>(A).eigenvalues().real().maxCoeff() < 0;
-        Eigen::Matrix2d ctrb;
-        ctrb << B, A * B;
-        const bool controllable = std::abs(ctrb.determinant()) > 1e-6;
-        if (stable && controllable) {
-          a.dynamics.A = A;
-          break;
-        }
-        ++redrawn;
-      }
-      a.dynamics.B = B;
-      a.x0 = Eigen::Vector2d(U(rng), U(rng));
-      sc.agents.push_back(std::move(a));
-    }
+    const Eigen::Index check = std::min<Eigen::Index>(pop.count, 100000);  // every draw below this is checked here
+    double Ai[4], x0[2];
+    for (Eigen::Index i = 0; i < check; ++i) redrawn += pop.Draw(i, Ai, x0);
     WriteFileAtomically(*out, sc.ToJson().dump(1) + "\n");
-    fmt::print("{}: {} agents (spread {:g}, seed {}; {} draws redone for stability or controllability)\n", *out, *agents, *spread,
-               *seed, redrawn);
+    fmt::print("{}: {} agents (spread {:g}, seed {}; {} of the first {} draws redone for stability or controllability)\n", *out,
+               *agents, *spread, *seed, redrawn, check);
     return 0;
   };
 }
@@ -97,7 +83,8 @@ Command AddControlCommand(CLI::App& app) {
     long leader = 0;
     double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_gain = 0.5;
     bool feedforward = false, integral = false, common_gain = false;
-    std::string dynamics = "both";
+    std::string dynamics = "both", integrator = "rk4", trajectories = "auto";
+    double rtol = 1e-6, atol = 1e-9;
     std::uint64_t seed = 1;
     long every = 0;
   };
@@ -118,7 +105,13 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--integral-gain", a->integral_gain, "Bandwidth of the integral loop [1/s]: k_I = gain / (static gain of the agent)")->capture_default_str();
   sub->add_option("--dynamics", a->dynamics, "true, learned or both")->capture_default_str();
   sub->add_option("--t-end", a->t_end, "Simulated time [s]")->capture_default_str();
-  sub->add_option("--step", a->step, "RK4 step [s]")->capture_default_str();
+  sub->add_option("--integrator", a->integrator, "rk4 (fixed step) or dp45 (Dormand-Prince 5(4), adaptive)")->capture_default_str();
+  sub->add_option("--step", a->step, "rk4: the step [s]")->capture_default_str();
+  sub->add_option("--rtol", a->rtol, "dp45: relative tolerance")->capture_default_str();
+  sub->add_option("--atol", a->atol, "dp45: absolute tolerance")->capture_default_str();
+  sub->add_option("--trajectories", a->trajectories,
+                  "all (every agent's states and inputs), summary (mean, min, max over agents) or auto (all up to 1000 agents)")
+      ->capture_default_str();
   sub->add_option("--every", a->every, "Record every K-th step (0: about 20,000 samples)")->capture_default_str();
   sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();
   sub->add_option("--out", a->out, "Output folder")->required();
@@ -149,6 +142,12 @@ Command AddControlCommand(CLI::App& app) {
     o.simulate_learned = a->dynamics != "true";
     o.simulation.t_end = a->t_end;
     o.simulation.step = a->step;
+    o.simulation.integrator = ParseIntegrator(a->integrator);
+    o.simulation.rtol = a->rtol;
+    o.simulation.atol = a->atol;
+    if (a->trajectories != "all" && a->trajectories != "summary" && a->trajectories != "auto") {
+      throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", a->trajectories));
+    }
     std::string error;
     if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
     const auto steps = static_cast<Eigen::Index>(std::llround(a->t_end / a->step));
@@ -156,12 +155,19 @@ Command AddControlCommand(CLI::App& app) {
     auto t0 = Clock::now();
     const Scenario sc = Scenario::Load(a->scenario);
     const double t_scenario = since(t0);
-    // Default decimation: at most 20,000 samples and about 4 million recorded values, so the
-    // trajectories of a large network stay a file one can open.
-    const auto values_per_sample = static_cast<Eigen::Index>(2 * sc.agents.size() * (sc.agents[0].states.size() + 1));
-    o.simulation.record_every = a->every > 0 ? a->every : std::max<Eigen::Index>({1, steps / 20000, steps * values_per_sample / 4000000});
-    if (a->leader < 0 || a->leader >= static_cast<long>(sc.agents.size())) {
-      throw InputError(fmt::format("--leader {}: expected an agent index in 0..{}", a->leader, sc.agents.size() - 1));
+    const Eigen::Index N = sc.NumAgents();
+    o.simulation.record_states = a->trajectories == "all" || (a->trajectories == "auto" && N <= 1000);
+    const auto n_states = static_cast<Eigen::Index>(sc.agents.empty() ? sc.state_names.size() : sc.agents[0].states.size());
+    if (o.simulation.integrator == Integrator::kRk4) {
+      // Default decimation: at most 20,000 samples and about 4 million recorded values, so the
+      // trajectories of a large network stay a file one can open.
+      const Eigen::Index values_per_sample = o.simulation.record_states ? 2 * N * (n_states + 1) : 6 * n_states;
+      o.simulation.record_every = a->every > 0 ? a->every : std::max<Eigen::Index>({1, steps / 20000, steps * values_per_sample / 4000000});
+    } else {
+      o.simulation.record_every = a->every > 0 ? a->every : 1;  // adaptive steps are few and long
+    }
+    if (a->leader < 0 || a->leader >= N) {
+      throw InputError(fmt::format("--leader {}: expected an agent index in 0..{}", a->leader, N - 1));
     }
     for (const auto& agent : sc.agents) {
       if (agent.states.size() != sc.agents[0].states.size() || agent.inputs.size() != 1) {
@@ -172,22 +178,33 @@ Command AddControlCommand(CLI::App& app) {
     std::vector<std::string> names;
     for (const auto& agent : sc.agents) names.push_back(agent.name);
     t0 = Clock::now();
-    const Graph graph = MakeGraph(a->graph, static_cast<Eigen::Index>(sc.agents.size()), a->seed, names);
+    const Graph graph = MakeGraph(a->graph, N, a->seed, names);
     const double t_graph = since(t0);
-    t0 = Clock::now();
-    const std::vector<SparseModel> learned = LearnedModels(sc, a->models, IdentifyOptions{});
-    const double t_identify = since(t0);
-    ControlRunResult run = RunControl(o, sc, graph, learned);
+    ControlRunResult run;
+    if (static_cast<Eigen::Index>(sc.agents.size()) < N) {
+      run = RunPopulationControl(o, sc, graph);
+    } else {
+      t0 = Clock::now();
+      const std::vector<SparseModel> learned = o.simulate_learned ? LearnedModels(sc, a->models, IdentifyOptions{}) : std::vector<SparseModel>{};
+      const double t_identify = since(t0);
+      run = RunControl(o, sc, graph, learned);
+      run.seconds["identify"] = t_identify;
+    }
     run.seconds["scenario"] = t_scenario;
     run.seconds["graph"] = t_graph;
-    run.seconds["identify"] = t_identify;
-    run.seconds["total"] = since(t_start);
-    nlohmann::json metrics = run.Metrics(graph, sc.agents);
+    nlohmann::json metrics;
+    {
+      t0 = Clock::now();
+      namespace fs = std::filesystem;
+      WriteTrajectories((fs::path(a->out) / "trajectories.csv").string(), run, sc);
+      run.seconds["write"] = since(t0);
+      run.seconds["total"] = since(t_start);
+      metrics = run.Metrics(graph, sc);
+    }
     metrics["protocol"] = a->protocol;
     metrics["design"] = a->gain.empty() ? a->design : "given";
     metrics["status"] = run.ok() ? "ok" : run.Problem();
     namespace fs = std::filesystem;
-    WriteTrajectories((fs::path(a->out) / "trajectories.csv").string(), run, sc);
     WriteFileAtomically((fs::path(a->out) / "metrics.json").string(), metrics.dump(2) + "\n");
     fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
     fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues {:.4g}, fit {:.4g}; settling time {:.3g} s",

@@ -8,12 +8,14 @@
 #include "cli/commands.h"
 #include "cli/gnuplot.h"
 #include "cli/options.h"
+#include "core/csv_block_reader.h"
 #include "core/csv_log.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "core/scenario.h"
 #include "core/sparse_model.h"
 #include "solvers/sindy.h"
+#include "solvers/streaming_identify.h"
 
 namespace mfdc::cli {
 
@@ -25,6 +27,7 @@ Command AddSimulateCommand(CLI::App& app) {
   sub->add_option("--out", *out, "Output folder (one <agent>.csv per agent)")->required();
   return [=] {
     const Scenario sc = Scenario::Load(*scenario);
+    sc.RequireExpanded("simulate");
     const auto n = static_cast<std::int64_t>(sc.agents.size());
     std::vector<std::string> errors(static_cast<size_t>(n));
     parallel_for(0, n, [&](std::int64_t a) {
@@ -52,26 +55,41 @@ Command AddSimulateCommand(CLI::App& app) {
 Command AddIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
   auto o = std::make_shared<IdentifyCliOptions>();
+  auto stream = std::make_shared<StreamCliOptions>();
   auto log_path = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   sub->add_option("log", *log_path, "CSV log")->required();
   AddIdentifyOptions(sub, o.get());
+  AddStreamOptions(sub, stream.get());
   sub->add_option("--out", *out, "Model JSON to write")->required();
   return [=] {
     const auto t0 = std::chrono::steady_clock::now();
     const IdentifyOptions options = o->Resolve();
-    const Log log = ReadCsvLog(*log_path, o->CsvOptions());
-    const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
+    const CsvReadOptions csv = o->CsvOptions();
     SparseModel model;
     IdentifySummary summary;
-    if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
+    std::string how;
+    if (stream->ShouldStream(*log_path)) {
+      CsvBlockOptions blocks;
+      blocks.block_bytes = static_cast<std::size_t>(stream->BlockSize());
+      const LogSelection selection{o->States(), o->Inputs(), o->inputs.empty(), o->t_end};
+      StreamingStats stats;
+      if (!IdentifyCsvLogStreaming(options, *log_path, csv, selection, blocks, &model, &summary, &stats)) {
+        throw NumericalError(summary.message);
+      }
+      how = fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes);
+    } else {
+      const Log log = ReadCsvLog(*log_path, csv);
+      const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
+      if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
+    }
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     fmt::print("# {} samples, {} rows in {} segments ({} input jumps), {} active terms, {}; residual rms [{}]; "
-               "{:.3f} s -> {}\n",
+               "{:.3f} s{} -> {}\n",
                summary.samples, summary.rows_used, summary.segments, summary.input_jumps, model.NumActiveTerms(),
-               summary.stlsq.message, fmt::join(summary.stlsq.residual_rms, ", "), seconds, *out);
+               summary.stlsq.message, fmt::join(summary.stlsq.residual_rms, ", "), seconds, how, *out);
     return 0;
   };
 }

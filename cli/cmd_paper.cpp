@@ -92,6 +92,7 @@ Command AddPaperCommand(CLI::App& app) {
     namespace fs = std::filesystem;
     const auto t0 = std::chrono::steady_clock::now();
     Scenario sc = Scenario::Load(*scenario);
+    sc.RequireExpanded("paper");
     if (*noise >= 0) sc.noise_std = *noise;
     const auto paper = ReadPaperTable(*table);
     const IdentifyOptions options = o->Resolve();

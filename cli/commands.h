@@ -16,5 +16,6 @@ Command AddValidateCommand(CLI::App& app);
 Command AddPaperCommand(CLI::App& app);
 Command AddScenarioCommand(CLI::App& app);
 Command AddControlCommand(CLI::App& app);
+Command AddBatchCommand(CLI::App& app);
 
 }  // namespace mfdc::cli

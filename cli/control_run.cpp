@@ -9,6 +9,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
+#include "graphs/laplacian_spectrum.h"
 
 namespace mfdc::cli {
 
@@ -45,6 +46,7 @@ LinearAgent LinearPart(const SparseModel& model, bool* nonlinear) {
 }
 
 std::vector<SparseModel> LearnedModels(const Scenario& sc, const std::string& models_dir, const IdentifyOptions& identify) {
+  sc.RequireExpanded("learning the agents' models");
   const auto N = static_cast<std::int64_t>(sc.agents.size());
   std::vector<SparseModel> models(static_cast<size_t>(N));
   std::vector<std::string> errors(static_cast<size_t>(N));
@@ -83,28 +85,15 @@ std::vector<SparseModel> LearnedModels(const Scenario& sc, const std::string& mo
 
 namespace {
 
-NetworkSystem MakeSystem(const Graph& graph, const Eigen::VectorXd& pinning, const Eigen::VectorXd& r, const GainDesign& design,
-                         const ControlRunOptions& o, const std::vector<LinearAgent>& learned_linear, std::vector<AgentRhs> f) {
-  NetworkSystem s;
-  s.graph = &graph;
-  s.pinning = pinning;
-  s.r = r;
-  s.n = static_cast<int>(learned_linear[0].A.rows());
-  s.k = static_cast<int>(learned_linear[0].B.cols());
-  s.f = std::move(f);
-  s.design = design;
-  s.protocol = o.protocol;
-  s.controlled = ControlledStates(learned_linear[0].B);
-  if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
-    // The steady state each agent must hold, from its learned model: what the agent itself knows.
-    for (const auto& a : learned_linear) {
-      Eigen::VectorXd xs, us;
-      SteadyState(a, s.controlled, o.protocol.reference, &xs, &us);
-      s.x_star.push_back(xs);
-      s.u_star.push_back(us);
-    }
-  }
-  return s;
+std::string AgentName(const Scenario& sc, Eigen::Index i) {
+  return i < static_cast<Eigen::Index>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].name : fmt::format("agent{}", i);
+}
+
+// Simulates one side (true or learned) and fills its trajectory and metrics.
+void SimulateSide(const ControlRunOptions& o, const NetworkSystem& system, const Eigen::VectorXd& x0, NetworkTrajectory* run,
+                  TrajectoryMetrics* metrics) {
+  *run = SimulateNetwork(o.simulation, system, x0);
+  *metrics = ComputeMetrics(*run, system);
 }
 
 }  // namespace
@@ -112,14 +101,27 @@ NetworkSystem MakeSystem(const Graph& graph, const Eigen::VectorXd& pinning, con
 ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, const Graph& graph,
                             const std::vector<SparseModel>& learned) {
   using Clock = std::chrono::steady_clock;
+  sc.RequireExpanded("control with explicit agents");
   ControlRunResult run;
   const size_t N = sc.agents.size();
+  const bool have_learned = !learned.empty();
   std::vector<std::string> names;
   std::vector<LinearAgent> learned_linear, true_linear;
   std::vector<char> learned_nonlinear;
   bool all_true_linear = true;
   for (size_t i = 0; i < N; ++i) {
     names.push_back(sc.agents[i].name);
+    const auto& d = sc.agents[i].dynamics;
+    all_true_linear &= d.type == AgentDynamics::Type::kLinear;
+    if (!have_learned) {
+      if (d.type != AgentDynamics::Type::kLinear) {
+        throw InputError(fmt::format("agent '{}' is nonlinear: --dynamics true designs on the true models, which must be linear "
+                                     "(use --dynamics both to design on learned ones)",
+                                     names[i]));
+      }
+      true_linear.push_back(LinearAgent{d.A, d.B});
+      continue;
+    }
     bool nonlinear = false;
     learned_linear.push_back(LinearPart(learned[i], &nonlinear));
     learned_nonlinear.push_back(nonlinear);
@@ -127,78 +129,233 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
       fmt::print(stderr, "mfdc: note: agent '{}': its learned model has nonlinear terms; the gain design uses its linear part\n",
                  names[i]);
     }
-    const auto& d = sc.agents[i].dynamics;
-    all_true_linear &= d.type == AgentDynamics::Type::kLinear;
     true_linear.push_back(d.type == AgentDynamics::Type::kLinear ? LinearAgent{d.A, d.B} : learned_linear.back());
   }
+  const std::vector<LinearAgent>& design_models = have_learned ? learned_linear : true_linear;
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(graph.num_nodes());
   if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
   // The design checks the graph (connected; the leader reaches everyone) and computes its spectrum.
   auto t0 = Clock::now();
-  run.design = DesignGains(o.design, o.protocol, graph, pinning, learned_linear, names);
+  run.design = DesignGains(o.design, o.protocol, graph, pinning, design_models, names);
   run.seconds["design"] = Since(t0);
 
   t0 = Clock::now();
-  run.verify_learned = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol));
+  if (have_learned) run.verify_learned = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol));
   if (all_true_linear) {
     run.verify_true = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, true_linear, run.design, o.protocol));
   } else {
     run.verify_true = run.verify_learned;
     run.verify_true.message = "true dynamics are nonlinear: verified on the learned models' linear part";
   }
+  if (!have_learned) run.verify_learned = run.verify_true;
   run.seconds["verify"] = Since(t0);
 
-  // Linear agents (true or learned) get a flat matrix-vector right-hand side; the general
-  // evaluators serve nonlinear ones.
-  auto linear_rhs = [](const LinearAgent& a) -> AgentRhs {
-    const Eigen::Index n = a.A.rows(), k = a.B.cols();
-    std::vector<double> ab(static_cast<size_t>(n * (n + k)));
-    for (Eigen::Index r = 0; r < n; ++r) {
-      for (Eigen::Index c = 0; c < n; ++c) ab[static_cast<size_t>(r * (n + k) + c)] = a.A(r, c);
-      for (Eigen::Index c = 0; c < k; ++c) ab[static_cast<size_t>(r * (n + k) + n + c)] = a.B(r, c);
-    }
-    return [ab = std::move(ab), n, k](const double* x, const double* u, double* dx) {
-      for (Eigen::Index r = 0; r < n; ++r) {
-        const double* row = ab.data() + r * (n + k);
-        double s = 0;
-        for (Eigen::Index c = 0; c < n; ++c) s += row[c] * x[c];
-        for (Eigen::Index c = 0; c < k; ++c) s += row[n + c] * u[c];
-        dx[r] = s;
+  // Linear agents (true or learned) without integral action run on the compact LinearNetwork;
+  // the general per-agent evaluators serve the others.
+  const bool compact = !(o.protocol.integral && o.protocol.protocol != Protocol::kNone);
+  auto make_system = [&](const std::vector<LinearAgent>* linear, std::vector<AgentRhs> f, std::shared_ptr<LinearNetwork>* net) {
+    NetworkSystem s;
+    s.graph = &graph;
+    s.pinning = pinning;
+    s.r = run.design.r;
+    s.n = static_cast<int>(design_models[0].A.rows());
+    s.k = static_cast<int>(design_models[0].B.cols());
+    s.design = run.design;
+    s.protocol = o.protocol;
+    s.controlled = ControlledStates(design_models[0].B);
+    if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
+      // The steady state each agent must hold, from the model the design used: what the agent knows.
+      for (const auto& a : design_models) {
+        Eigen::VectorXd xs, us;
+        SteadyState(a, s.controlled, o.protocol.reference, &xs, &us);
+        s.x_star.push_back(xs);
+        s.u_star.push_back(us);
       }
-    };
+    }
+    if (linear != nullptr && compact) {
+      *net = std::make_shared<LinearNetwork>(ClosedLoopNetwork(graph, pinning, *linear, run.design, o.protocol, s.x_star, s.u_star));
+      s.linear = net->get();
+    } else {
+      s.f = std::move(f);
+    }
+    return s;
   };
   std::vector<AgentRhs> f_true, f_learned;
-  for (size_t i = 0; i < N; ++i) {
-    const AgentDynamics* d = &sc.agents[i].dynamics;
-    if (d->type == AgentDynamics::Type::kLinear) {
-      f_true.push_back(linear_rhs(true_linear[i]));
-    } else {
+  if (!all_true_linear) {
+    for (size_t i = 0; i < N; ++i) {
+      const AgentDynamics* d = &sc.agents[i].dynamics;
       f_true.push_back([d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); });
     }
-    const SparseModel* m = &learned[i];
-    if (!learned_nonlinear[i]) {
-      f_learned.push_back(linear_rhs(learned_linear[i]));
-    } else {
+  }
+  bool all_learned_linear = true;
+  for (char c : learned_nonlinear) all_learned_linear &= !c;
+  if (have_learned) {
+    for (size_t i = 0; i < N; ++i) {
+      const SparseModel* m = &learned[i];
       f_learned.push_back([m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); });
     }
   }
-  run.system_true = MakeSystem(graph, pinning, run.design.r, run.design, o, learned_linear, std::move(f_true));
-  run.system_learned = MakeSystem(graph, pinning, run.design.r, run.design, o, learned_linear, std::move(f_learned));
-  std::vector<Eigen::VectorXd> x0;
-  for (const auto& a : sc.agents) x0.push_back(a.x0);
+  if (!all_true_linear || !compact) {
+    // Linear agents on the general path still need their right-hand sides.
+    for (size_t i = 0; i < N && f_true.size() < N; ++i) {
+      const LinearAgent* a = &true_linear[i];
+      f_true.push_back([a](const double* x, const double* u, double* dx) {
+        const Eigen::Index n = a->A.rows(), k = a->B.cols();
+        Eigen::Map<Eigen::VectorXd>(dx, n) = a->A * Eigen::Map<const Eigen::VectorXd>(x, n) + a->B * Eigen::Map<const Eigen::VectorXd>(u, k);
+      });
+    }
+  }
+  run.system_true = make_system(all_true_linear ? &true_linear : nullptr, std::move(f_true), &run.network_true);
+  if (have_learned) {
+    run.system_learned = make_system(all_learned_linear ? &learned_linear : nullptr, std::move(f_learned), &run.network_learned);
+  }
+  Eigen::VectorXd x0(static_cast<Eigen::Index>(N) * run.system_true.n);
+  for (size_t i = 0; i < N; ++i) x0.segment(static_cast<Eigen::Index>(i) * run.system_true.n, run.system_true.n) = sc.agents[i].x0;
   t0 = Clock::now();
-  if (o.simulate_true) {
-    run.true_run = SimulateNetwork(o.simulation, run.system_true, x0);
-    run.metrics_true = ComputeMetrics(run.true_run, run.system_true);
-  }
-  if (o.simulate_learned) {
-    run.learned_run = SimulateNetwork(o.simulation, run.system_learned, x0);
-    run.metrics_learned = ComputeMetrics(run.learned_run, run.system_learned);
-  }
+  if (o.simulate_true) SimulateSide(o, run.system_true, x0, &run.true_run, &run.metrics_true);
+  if (o.simulate_learned && have_learned) SimulateSide(o, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
   run.seconds["simulate"] = Since(t0);
-  if (o.simulate_true && o.simulate_learned && !run.true_run.diverged && !run.learned_run.diverged) {
+  if (o.simulate_true && o.simulate_learned && have_learned && !run.true_run.diverged && !run.learned_run.diverged &&
+      run.true_run.x.size() && run.true_run.x.rows() == run.learned_run.x.rows()) {
     run.learned_vs_true_max_abs = (run.true_run.x - run.learned_run.x).cwiseAbs().maxCoeff();
+  } else {
+    run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
   }
+  return run;
+}
+
+ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario& sc, const Graph& graph) {
+  using Clock = std::chrono::steady_clock;
+  if (!sc.population) throw InputError("the scenario has explicit agents, not a population");
+  const AgentPopulation& pop = *sc.population;
+  const Eigen::Index N = pop.count;
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  if (o.simulate_learned) {
+    throw InputError(fmt::format("a population of {} agents is kept compact: run it with --dynamics true (identifying that many "
+                                 "agents is a job for `mfdc batch`)",
+                                 N));
+  }
+  if (o.protocol.integral || o.protocol.feedforward) {
+    throw InputError("--integral and --feedforward need explicit agents (a population of at most 20,000)");
+  }
+  if (o.design.method == GainDesignMethod::kPaper16) throw InputError("--design paper16 needs explicit agents (at most 20,000)");
+  if (graph.num_nodes() != N) throw InputError(fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));
+  std::string error;
+  if (!o.design.IsValid(&error)) throw InputError("--" + error);
+  ControlRunResult run;
+  Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
+  const bool tracking = o.protocol.protocol == Protocol::kTracking, coupled = o.protocol.protocol != Protocol::kNone;
+  if (tracking) pinning = LeaderPinning(N, o.protocol.leaders);
+
+  auto t0 = Clock::now();
+  // The agents, drawn in parallel straight into the network's arrays.
+  LinearNetwork net(graph, n, k, graph.InDegrees() + pinning);
+  net.SetInputMatrix(pop.B);
+  Eigen::VectorXd x0(N * n);
+  std::vector<std::string> failures(static_cast<size_t>(ThreadCount()));
+  parallel_for(0, N, [&](std::int64_t i) {
+    try {
+      pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n);
+    } catch (const std::exception& e) {
+      failures[0] = e.what();
+    }
+  }, false, 4096);
+  for (const auto& f : failures)
+    if (!f.empty()) throw NumericalError(f);
+  run.seconds["agents"] = Since(t0);
+
+  t0 = Clock::now();
+  GainDesign& d = run.design;
+  d.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
+  d.condition_met = true;
+  if (coupled) {
+    const LaplacianSpectrum spectrum = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
+    d.lambda = tracking ? spectrum.pinned_min_eigenvalue : spectrum.beta;
+    if (spectrum.r.size() == N) d.r = spectrum.r;
+    auto agent = [&](Eigen::Index i) {
+      return LinearAgent{net.AgentA(i), pop.B};
+    };
+    if (o.design.method == GainDesignMethod::kGiven) {
+      if (o.design.given_gain.size() != n * k) {
+        throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", o.design.given_gain.size(), n * k, k, n));
+      }
+      const Eigen::MatrixXd K = Eigen::Map<const Eigen::MatrixXd>(o.design.given_gain.data(), n, k).transpose();
+      net.SetGain(K);
+      d.K = {K};
+      d.message = "given gain";
+    } else {
+      d.coupling = o.design.coupling_factor / (2 * d.lambda);
+      if (o.design.common_gain) {
+        LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
+        for (Eigen::Index i = 0; i < N; ++i) mean.A += net.AgentA(i) / static_cast<double>(N);
+        const Eigen::MatrixXd P = RiccatiSolution(mean, o.design, "mean of the agents");
+        net.SetGain(RiccatiGain(mean, P, o.design, d.coupling));
+        d.K = {RiccatiGain(mean, P, o.design, d.coupling)};
+        std::vector<double> margins(static_cast<size_t>(N));
+        parallel_for(0, N, [&](std::int64_t i) { margins[static_cast<size_t>(i)] = RiccatiMargin(agent(i), P, o.design, d.coupling, d.lambda); },
+                     false, 4096);
+        d.margin = *std::max_element(margins.begin(), margins.end());
+      } else {
+        std::vector<double> K(static_cast<size_t>(N * k * n)), margins(static_cast<size_t>(N));
+        std::vector<std::string> errors(static_cast<size_t>(N > 0 ? 1 : 0));
+        parallel_for(0, N, [&](std::int64_t i) {
+          try {
+            const LinearAgent a = agent(i);
+            const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
+            const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d.coupling);
+            for (int r = 0; r < k; ++r)
+              for (int c = 0; c < n; ++c) K[static_cast<size_t>((i * k + r) * n + c)] = Ki(r, c);
+            margins[static_cast<size_t>(i)] = RiccatiMargin(a, P, o.design, d.coupling, d.lambda);
+          } catch (const std::exception& e) {
+            errors[0] = e.what();
+          }
+        }, true, 256);
+        if (!errors[0].empty()) throw InputError(errors[0]);
+        d.margin = *std::max_element(margins.begin(), margins.end());
+        for (Eigen::Index i = 0; i < std::min<Eigen::Index>(N, 1000); ++i) {
+          d.K.push_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(K.data() + i * k * n, k, n));
+        }
+        net.SetGains(std::move(K));
+      }
+      d.condition_met = d.margin < 0;
+      d.message = RiccatiMessage(o.design, d.coupling, d.lambda);
+    }
+    if (tracking) {
+      std::vector<double> u0(static_cast<size_t>(N * k), 0.0);
+      const auto controlled = ControlledStates(pop.B);
+      for (Eigen::Index i = 0; i < N; ++i) {
+        if (pinning[i] == 0) continue;
+        const Eigen::MatrixXd Ki = net.AgentK(i);
+        for (int r = 0; r < k; ++r)
+          for (int c : controlled) u0[static_cast<size_t>(i * k + r)] += Ki(r, c) * pinning[i] * o.protocol.reference;
+      }
+      net.SetInputOffsets(std::move(u0));
+    }
+  } else {
+    d.message = "open loop: no gains";
+  }
+  run.seconds["design"] = Since(t0);
+
+  t0 = Clock::now();
+  ArnoldiOptions arnoldi;
+  run.verify_true = VerifyClosedLoop(net, arnoldi);
+  run.verify_learned = run.verify_true;
+  run.seconds["verify"] = Since(t0);
+
+  run.network_true = std::make_shared<LinearNetwork>(std::move(net));
+  NetworkSystem& s = run.system_true;
+  s.graph = &graph;
+  s.pinning = pinning;
+  s.r = d.r;
+  s.n = n;
+  s.k = k;
+  s.protocol = o.protocol;
+  s.controlled = ControlledStates(pop.B);
+  s.linear = run.network_true.get();
+  t0 = Clock::now();
+  SimulateSide(o, s, x0, &run.true_run, &run.metrics_true);
+  run.seconds["simulate"] = Since(t0);
+  run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
   return run;
 }
 
@@ -214,7 +371,8 @@ std::string ControlRunResult::Problem() const {
   return "";
 }
 
-nlohmann::json ControlRunResult::Metrics(const Graph& graph, const std::vector<ScenarioAgent>& agents) const {
+nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc) const {
+  const auto num_agents = static_cast<size_t>(sc.NumAgents());
   nlohmann::json j;
   const bool tracking = system_true.protocol.protocol == Protocol::kTracking;
   j["feasible"] = design.condition_met && verify_true.stable && verify_learned.stable;
@@ -232,11 +390,11 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const std::vector<S
     // |C x_i - x_0| of every agent at the end of the run (true dynamics).
     nlohmann::json per_agent = nlohmann::json::object();
     const Eigen::Index last = true_run.t.size() - 1;
-    for (size_t i = 0; i < agents.size() && i < 1000 && last >= 0; ++i) {
+    for (size_t i = 0; i < num_agents && i < 1000 && last >= 0 && true_run.x.rows() > last; ++i) {
       double e = 0;
       for (int c : system_true.controlled)
         e = std::max(e, std::abs(true_run.x(last, static_cast<Eigen::Index>(i) * system_true.n + c) - system_true.protocol.reference));
-      per_agent[agents[i].name] = FiniteOrNull(e);
+      per_agent[AgentName(sc, static_cast<Eigen::Index>(i))] = FiniteOrNull(e);
     }
     j["tracking_error_per_agent"] = per_agent;
   }
@@ -249,15 +407,24 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const std::vector<S
   j["verification"] = {{"true", verify_true.message}, {"learned", verify_learned.message}};
   j["graph"] = {{"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};
   nlohmann::json gains = nlohmann::json::object();
-  const size_t shown = std::min<size_t>(agents.size(), 1000);
-  for (size_t i = 0; i < shown; ++i) {
+  auto flat = [](const Eigen::MatrixXd& K) {
     nlohmann::json g = nlohmann::json::array();
-    const auto& K = design.K[i];
     for (Eigen::Index r = 0; r < K.rows(); ++r)
       for (Eigen::Index c = 0; c < K.cols(); ++c) g.push_back(K(r, c));
-    gains[agents[i].name] = g;
+    return g;
+  };
+  if (design.K.size() == 1 && num_agents > 1) {
+    j["gain_common"] = flat(design.K[0]);
+  } else {
+    for (size_t i = 0; i < std::min<size_t>(design.K.size(), 1000); ++i) gains[AgentName(sc, static_cast<Eigen::Index>(i))] = flat(design.K[i]);
   }
-  j["gains"] = gains;
+  j["gains"] = gains;  // the first 1000 agents
+  j["agents"] = sc.NumAgents();
+  auto simulation = [](const NetworkTrajectory& tr) {
+    return nlohmann::json{{"steps", tr.steps}, {"rejected_steps", tr.rejected_steps}, {"evaluations", tr.evaluations},
+                          {"message", tr.message}};
+  };
+  j["simulation"] = {{"true", simulation(true_run)}, {"learned", simulation(learned_run)}};
   if (design.integral_gain.size()) j["integral_gains_first"] = design.integral_gain.head(std::min<Eigen::Index>(design.integral_gain.size(), 10));
   j["seconds"] = seconds;
   return j;
@@ -268,16 +435,25 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
   const auto& tl = run.learned_run;
   const Eigen::Index R = std::max(tt.t.size(), tl.t.size());
   const auto& t = tt.t.size() == R ? tt.t : tl.t;
+  const Eigen::Index n = run.system_true.n, k = run.system_true.k;
+  const auto N = static_cast<Eigen::Index>(sc.NumAgents());
+  const std::vector<std::string>& state_names = sc.agents.empty() ? sc.state_names : sc.agents[0].states;
   WriteFileAtomically(path, [&](std::ostream& out) {
     std::string line = "t";
     if (tt.t.size()) line += ",disagreement.true";
     if (tl.t.size()) line += ",disagreement.learned";
-    for (const char* which : {"true", "learned"}) {
-      const auto& tr = std::string(which) == "true" ? tt : tl;
-      if (tr.t.size() == 0) continue;
-      for (const auto& a : sc.agents) {
-        for (const auto& s : a.states) line += fmt::format(",{}.{}.{}", a.name, s, which);
-        for (const auto& u : a.inputs) line += fmt::format(",{}.{}.{}", a.name, u, which);
+    for (const auto* tr : {&tt, &tl}) {
+      if (tr->t.size() == 0) continue;
+      const char* which = tr == &tt ? "true" : "learned";
+      if (tr->x.rows() == tr->t.size()) {
+        for (Eigen::Index i = 0; i < N; ++i) {
+          const auto& a = sc.agents[static_cast<size_t>(i)];
+          for (const auto& s : a.states) line += fmt::format(",{}.{}.{}", a.name, s, which);
+          for (const auto& u : a.inputs) line += fmt::format(",{}.{}.{}", a.name, u, which);
+        }
+      } else {
+        for (Eigen::Index c = 0; c < n; ++c)
+          for (const char* stat : {"mean", "min", "max"}) line += fmt::format(",{}.{}.{}", state_names[static_cast<size_t>(c)], stat, which);
       }
     }
     out << line << '\n';
@@ -289,10 +465,13 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
       }
       for (const auto* tr : {&tt, &tl}) {
         if (tr->t.size() == 0) continue;
-        const Eigen::Index n = run.system_true.n, k = run.system_true.k;
-        for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(sc.agents.size()); ++i) {
-          for (Eigen::Index c = 0; c < n; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->x(r, i * n + c)) : ",";
-          for (Eigen::Index c = 0; c < k; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->u(r, i * k + c)) : ",";
+        if (tr->x.rows() == tr->t.size()) {
+          for (Eigen::Index i = 0; i < N; ++i) {
+            for (Eigen::Index c = 0; c < n; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->x(r, i * n + c)) : ",";
+            for (Eigen::Index c = 0; c < k; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->u(r, i * k + c)) : ",";
+          }
+        } else {
+          for (Eigen::Index c = 0; c < 3 * n; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->summary(r, c)) : ",";
         }
       }
       line += '\n';

@@ -4,6 +4,7 @@
 // verification, and simulation on the true and the learned dynamics side by side.
 
 #include <nlohmann/json.hpp>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -25,13 +26,14 @@ struct ControlRunOptions {
 
 struct ControlRunResult {
   GainDesign design;
+  std::shared_ptr<LinearNetwork> network_true, network_learned;  // linear agents: the compact closed loops
   ClosedLoopVerification verify_true, verify_learned;
   NetworkSystem system_true, system_learned;
   NetworkTrajectory true_run, learned_run;
   TrajectoryMetrics metrics_true, metrics_learned;
   double learned_vs_true_max_abs = 0;
   nlohmann::json seconds = nlohmann::json::object();
-  nlohmann::json Metrics(const Graph& graph, const std::vector<ScenarioAgent>& agents) const;
+  nlohmann::json Metrics(const Graph& graph, const Scenario& scenario) const;
   bool ok() const;
   std::string Problem() const;  // why not ok
 };
@@ -42,13 +44,21 @@ LinearAgent LinearPart(const SparseModel& model, bool* nonlinear);
 
 /// Learned models of the scenario's agents: from DIR/<name>.json when models_dir is given
 /// (checked against the scenario's state and input names), else identified from each agent's
-/// simulated log (training window identification.t_end) with `identify`.
+/// simulated log (training window identification.t_end) with `identify`. Explicit agents only
+/// (Scenario::RequireExpanded).
 std::vector<SparseModel> LearnedModels(const Scenario& scenario, const std::string& models_dir, const IdentifyOptions& identify);
 
+/// `learned` empty (--dynamics true): the design uses the true models, which must be linear.
 ControlRunResult RunControl(const ControlRunOptions& options, const Scenario& scenario, const Graph& graph,
                             const std::vector<SparseModel>& learned);
 
-/// Writes DIR/trajectories.csv (t, then each agent's states and inputs, true then learned).
+/// The same study on a compact population (Scenario::population) of any size, true dynamics only:
+/// agents drawn in parallel straight into the LinearNetwork, the design with a given gain or
+/// Riccati (common or per agent), verification matrix-free, summary statistics recorded.
+ControlRunResult RunPopulationControl(const ControlRunOptions& options, const Scenario& scenario, const Graph& graph);
+
+/// Writes DIR/trajectories.csv: t, the disagreement, then each agent's states and inputs (true,
+/// then learned) or, when the states were not recorded, their mean, min and max over agents.
 void WriteTrajectories(const std::string& path, const ControlRunResult& run, const Scenario& scenario);
 
 }  // namespace mfdc::cli

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddPaperCommand);
   add(mfdc::cli::AddScenarioCommand);
   add(mfdc::cli::AddControlCommand);
+  add(mfdc::cli::AddBatchCommand);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -1,6 +1,11 @@
 #include "cli/options.h"
 
 #include <fmt/format.h>
+#include <sys/stat.h>
+
+#include <cctype>
+#include <charconv>
+#include <cmath>
 
 #include "core/error.h"
 
@@ -75,6 +80,65 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
   sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->capture_default_str();
   sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
+}
+
+}  // namespace mfdc::cli
+
+namespace mfdc::cli {
+
+std::uint64_t ParseByteSize(const std::string& option, const std::string& value) {
+  const auto refuse = [&](const char* why) {
+    return InputError(fmt::format("{} '{}': {}; expected a size in bytes with an optional suffix K, M, G or T "
+                                  "(powers of 1024), e.g. 512M or 2G",
+                                  option, value, why));
+  };
+  std::size_t i = 0;
+  while (i < value.size() && std::isdigit(static_cast<unsigned char>(value[i]))) ++i;
+  std::size_t digits_end = i;
+  if (i < value.size() && value[i] == '.') {
+    ++i;
+    while (i < value.size() && std::isdigit(static_cast<unsigned char>(value[i]))) ++i;
+  }
+  if (digits_end == 0 || (i > digits_end && i == digits_end + 1)) throw refuse("not a number");
+  double number = 0;
+  const auto parsed = std::from_chars(value.data(), value.data() + i, number);
+  if (parsed.ec != std::errc() || parsed.ptr != value.data() + i) throw refuse("not a number");
+  std::string unit = value.substr(i);
+  for (char& c : unit) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  double scale = 1;
+  if (!unit.empty() && unit != "B") {
+    const std::string prefixes = "KMGT";
+    const auto at = prefixes.find(unit[0]);
+    const std::string rest = unit.substr(1);
+    if (at == std::string::npos || !(rest.empty() || rest == "B" || rest == "IB")) throw refuse("unknown unit");
+    scale = std::pow(1024.0, static_cast<double>(at + 1));
+  }
+  const double bytes = std::floor(number * scale);
+  if (!(bytes >= 1)) throw refuse("must be at least one byte");
+  if (bytes > std::ldexp(1.0, 62)) throw refuse("larger than 2^62 bytes");
+  return static_cast<std::uint64_t>(bytes);
+}
+
+std::uint64_t StreamCliOptions::MemoryBudget() const { return ParseByteSize("--memory-budget", memory_budget); }
+std::uint64_t StreamCliOptions::BlockSize() const { return ParseByteSize("--block-size", block_size); }
+
+bool StreamCliOptions::ShouldStream(const std::string& path) const {
+  const std::uint64_t budget = MemoryBudget();
+  BlockSize();  // refused even when unused
+  if (stream) return true;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return false;  // the reader says what is wrong
+  return static_cast<std::uint64_t>(st.st_size) > budget;
+}
+
+void AddStreamOptions(CLI::App* sub, StreamCliOptions* o) {
+  sub->add_flag("--stream", o->stream,
+                "Read the log in blocks, never whole (two passes; peak memory independent of its length)");
+  sub->add_option("--memory-budget", o->memory_budget,
+                  "Logs larger than this are read in blocks (as --stream); suffixes K, M, G, T")
+      ->capture_default_str();
+  sub->add_option("--block-size", o->block_size, "Bytes of the log read at a time when reading in blocks")
+      ->capture_default_str();
 }
 
 }  // namespace mfdc::cli

@@ -2,6 +2,7 @@
 // identify's options, shared by the commands that identify (identify, paper, and later batch).
 
 #include <CLI/CLI.hpp>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,28 @@ struct IdentifyCliOptions {
 };
 
 void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o);
+
+/// How identify reads a log: whole, or in blocks (IdentifyCsvLogStreaming) when --stream is given
+/// or the file is larger than --memory-budget.
+struct StreamCliOptions {
+  bool stream = false;
+  std::string memory_budget = "1G";
+  std::string block_size = "1M";
+
+  /// Bytes, validated; throw InputError naming the option and its value.
+  std::uint64_t MemoryBudget() const;
+  std::uint64_t BlockSize() const;
+  /// Whether to stream the log at `path`: --stream, or a regular file larger than the budget
+  /// (a pipe cannot be read twice, so it is read whole).
+  bool ShouldStream(const std::string& path) const;
+};
+
+void AddStreamOptions(CLI::App* sub, StreamCliOptions* o);
+
+/// A size in bytes: a number with an optional suffix K, M, G or T (powers of 1024, optionally
+/// followed by "iB" or "B", any case), e.g. 512M, 2G, 1.5GiB, 4096. Throws InputError naming
+/// `option` and the value for anything else, zero, or more than 2^62 bytes.
+std::uint64_t ParseByteSize(const std::string& option, const std::string& value);
 
 /// Comma-separated items, blanks trimmed, empty items dropped.
 std::vector<std::string> SplitList(const std::string& s);

@@ -1,93 +1,38 @@
 #include "core/csv_log.h"
 
-#include <fast_float/fast_float.h>
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
 
 #include <algorithm>
-#include <bit>
 #include <cassert>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <exception>
 #include <string>
 #include <unordered_map>
 #include <vector>
 
 #include "core/atomic_file.h"
+#include "core/csv_parsing.h"
 #include "core/error.h"
-#include "core/parallel_for.h"
 
 namespace mfdc {
 
 namespace {
 
-constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
+using csv::Fail;
+using csv::IsBlank;
+using csv::IsSpace;
+using csv::kUtf8Bom;
+using csv::Shown;
 
-inline bool IsBlank(char c) { return c == ' ' || c == '\t'; }
-inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
-
-// One number starting exactly at p (no leading blanks). fast_float follows std::from_chars, which
-// refuses a leading '+'; spreadsheets and some loggers write one, so it is accepted here. Returns
-// the end of the number, or nullptr when p does not start a number.
-inline const char* ParseNumber(const char* p, const char* end, double& value) {
-  fast_float::from_chars_result r = fast_float::from_chars(p, end, value);
-  if (r.ec == std::errc()) [[likely]]
-    return r.ptr;
-  if (end - p >= 2 && p[0] == '+' && p[1] != '+' && p[1] != '-') {
-    r = fast_float::from_chars(p + 1, end, value);
-    if (r.ec == std::errc()) return r.ptr;
-  }
-  return nullptr;
-}
-
-// 1-based column in characters (UTF-8 code points), as an editor shows it: continuation bytes
-// 10xxxxxx do not start a character.
-std::int64_t CharColumn(const char* line_start, const char* pos) {
-  std::int64_t column = 1;
-  for (const char* q = line_start; q < pos; ++q) {
-    if ((static_cast<unsigned char>(*q) & 0xC0) != 0x80) ++column;
-  }
-  return column;
-}
-
-// A token as it is shown in a message: control bytes escaped, long tokens cut.
-std::string Shown(std::string_view token) {
-  constexpr std::size_t kMaxShown = 40;
-  std::string out;
-  const bool cut = token.size() > kMaxShown;
-  if (cut) {
-    std::size_t n = kMaxShown;
-    while (n > 0 && (static_cast<unsigned char>(token[n]) & 0xC0) == 0x80) --n;  // whole characters
-    token = token.substr(0, n);
-  }
-  for (char c : token) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) {
-      out += fmt::format("\\x{:02x}", static_cast<unsigned>(static_cast<unsigned char>(c)));
-    } else {
-      out += c;
-    }
-  }
-  if (cut) out += "...";
-  return out;
-}
-
-std::string FieldCount(std::size_t n) { return fmt::format("{} field{}", n, n == 1 ? "" : "s"); }
-
-std::string JoinNames(const std::vector<std::string>& names) { return fmt::format("{}", fmt::join(names, ", ")); }
-
-// Parses a CSV log held in [begin, end). Data rows are parsed in one pass by a loop that only
-// checks that every field is a finite number followed by the expected separator; anything else
-// hands the row to Diagnose(), which re-reads it carefully to say what is wrong and where.
+// Parses a CSV log held in [begin, end): the header, every data row (core/csv_parsing.h), then
+// the time checks over the whole column.
 class CsvParser {
  public:
   CsvParser(std::string_view text, const std::string& path, const CsvReadOptions& options)
@@ -104,41 +49,25 @@ class CsvParser {
     Log log;
     log.path = path_;
     if (begin_ == end_) {
-      Fail(1, 1, "expected a header row of column names, found an empty file");
+      Fail(path_, 1, 1, "expected a header row of column names, found an empty file");
     }
     const char* header_end =
         static_cast<const char*>(std::memchr(begin_, '\n', static_cast<std::size_t>(end_ - begin_)));
-    ParseHeader(header_end ? header_end : end_);
+    names_ = csv::ParseHeader(begin_, header_end ? header_end : end_, path_);
     log.names = names_;
     if (!header_end) {
-      Fail(2, 1,
+      Fail(path_, 2, 1,
            fmt::format("expected data rows after the header, found none (header-only file; columns: {})",
-                       JoinNames(names_)));
+                       csv::JoinNames(names_)));
     }
     data_begin_ = header_end + 1;
 
     Eigen::Index time_index = -1;
-    if (options_.require_time) {
-      const auto it = std::find(names_.begin(), names_.end(), options_.time_column);
-      if (it == names_.end()) {
-        Fail(1, 1,
-             fmt::format(
-                 "expected a time column '{}' in the header, found columns: {}{}", options_.time_column,
-                 JoinNames(names_),
-                 HeaderLooksLikeData() ? " (the first row looks like data: a header row of names is required)" : ""));
-      }
-      time_index = it - names_.begin();
-    }
+    if (options_.require_time) time_index = csv::FindTimeColumn(names_, options_.time_column, path_);
 
-    cols_ = static_cast<Eigen::Index>(names_.size());
-    const std::size_t chunks = ChunkCount(static_cast<std::size_t>(end_ - data_begin_));
-    if (chunks <= 1) {
-      rows_ = 1 + static_cast<Eigen::Index>(CountLineEnds(data_begin_, end_));
-      log.values.resize(rows_, cols_);
-      ParseRows(log.values.data(), 0, rows_, data_begin_);
-    } else {
-      ParseRowsInParallel(log.values, chunks);
-    }
+    const auto bytes = static_cast<std::size_t>(end_ - data_begin_);
+    csv::ParseRows(data_begin_, end_, 0, names_, path_, csv::ChunkCount(bytes, options_.min_bytes_per_thread),
+                   &log.values);
 
     if (options_.require_time) {
       log.time_index = time_index;
@@ -148,263 +77,16 @@ class CsvParser {
   }
 
  private:
-  [[noreturn]] void Fail(std::int64_t line, std::int64_t column, const std::string& what) const {
-    throw InputError(fmt::format("{}:{}:{}: {}", path_, line, column, what));
-  }
-
-  // Sizes the matrix before the single parsing pass. Lines are short (~80 bytes), so one memchr
-  // call per line costs more in calls than in scanning; with AVX2, 32 bytes are compared at once.
-  static std::size_t CountLineEnds(const char* p, const char* end) {
-    std::size_t count = 0;
-#if defined(__AVX2__)
-    const __m256i newline = _mm256_set1_epi8('\n');
-    for (; end - p >= 32; p += 32) {
-      const __m256i chunk = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
-      const auto mask = static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi8(chunk, newline)));
-      count += static_cast<std::size_t>(std::popcount(mask));
-    }
-#endif
-    while (p < end) {
-      const void* q = std::memchr(p, '\n', static_cast<std::size_t>(end - p));
-      if (!q) break;
-      ++count;
-      p = static_cast<const char*>(q) + 1;
-    }
-    return count;
-  }
-
-  void ParseHeader(const char* line_end) {
-    const char* content_end = line_end;
-    if (content_end > begin_ && content_end[-1] == '\r') --content_end;
-    std::unordered_map<std::string_view, std::size_t> seen;
-    const char* field = begin_;
-    for (std::size_t k = 1;; ++k) {
-      const char* comma = std::find(field, content_end, ',');
-      const char* a = field;
-      const char* b = comma;
-      while (a < b && IsBlank(*a)) ++a;
-      while (b > a && IsBlank(b[-1])) --b;
-      const std::string_view name(a, static_cast<std::size_t>(b - a));
-      if (name.empty()) {
-        Fail(1, CharColumn(begin_, a),
-             fmt::format("expected a column name in header field {}, found an empty name", k));
-      }
-      const auto [it, inserted] = seen.emplace(name, k);
-      if (!inserted) {
-        Fail(1, CharColumn(begin_, a),
-             fmt::format("duplicate column name '{}' in header field {} (already field {}): expected unique names",
-                         Shown(name), k, it->second));
-      }
-      names_.emplace_back(name);
-      if (comma == content_end) break;
-      field = comma + 1;
-    }
-  }
-
-  bool HeaderLooksLikeData() const {
-    for (const std::string& name : names_) {
-      double v;
-      const char* e = name.data() + name.size();
-      if (ParseNumber(name.data(), e, v) != e) return false;
-    }
-    return true;
-  }
-
-  // How many chunks the data rows are parsed in: one per thread, each at least
-  // min_bytes_per_thread long.
-  std::size_t ChunkCount(std::size_t data_bytes) const {
-    const auto threads = static_cast<std::size_t>(std::max(ThreadCount(), 1));
-    return std::min(threads, data_bytes / options_.min_bytes_per_thread);
-  }
-
-  // Parses the data rows in `chunks` contiguous chunks at once. A first parallel pass counts the
-  // line ends in equal byte ranges and notes where each range's first line end is; that sizes the
-  // matrix and tells each chunk its first row and where it starts. Chunk i takes the rows that
-  // start in byte range i (the first row of the file goes to chunk 0), so the chunks are balanced
-  // in bytes and together hold every row once.
-  //
-  // A row parsed from its first byte gives the same values and the same error whoever parses it,
-  // and row r starts right after the r-th line end whenever rows 0..r-1 are well formed. So the
-  // chunk holding the first bad line reports exactly what a sequential pass would, every chunk
-  // before it parses cleanly, and the matrix is bit-identical to a sequential parse.
-  void ParseRowsInParallel(Eigen::MatrixXd& values, std::size_t chunks) {
-    struct Chunk {
-      const char* range_begin = nullptr;
-      const char* range_end = nullptr;
-      const char* first_line_end = nullptr;  // in the range, or nullptr
-      std::size_t line_ends = 0;             // in the range
-      Eigen::Index row_begin = 0;
-      Eigen::Index row_end = 0;
-      const char* row_start = nullptr;  // first byte of row row_begin
-      std::exception_ptr failure;
-    };
-    std::vector<Chunk> parts(chunks);
-    const auto data_bytes = static_cast<std::size_t>(end_ - data_begin_);
-    for (std::size_t i = 0; i < chunks; ++i) {
-      parts[i].range_begin = data_begin_ + data_bytes * i / chunks;
-      parts[i].range_end = data_begin_ + data_bytes * (i + 1) / chunks;
-    }
-    // Counting cannot throw (no allocation, no parsing).
-    parallel_for(0, static_cast<std::int64_t>(chunks), [&parts](std::int64_t i) {
-      Chunk& part = parts[static_cast<std::size_t>(i)];
-      part.first_line_end = static_cast<const char*>(
-          std::memchr(part.range_begin, '\n', static_cast<std::size_t>(part.range_end - part.range_begin)));
-      part.line_ends = part.first_line_end ? CountLineEnds(part.first_line_end, part.range_end) : 0;
-    });
-
-    // Row k >= 1 starts after the k-th line end, so the rows starting in range i are those after
-    // its line ends, shifted by the line ends before it.
-    Eigen::Index row = 0;
-    for (std::size_t i = 0; i < chunks; ++i) {
-      Chunk& part = parts[i];
-      part.row_begin = row;
-      part.row_start = i == 0 ? data_begin_ : (part.first_line_end ? part.first_line_end + 1 : nullptr);
-      row += static_cast<Eigen::Index>(part.line_ends) + (i == 0 ? 1 : 0);
-      part.row_end = row;
-    }
-    rows_ = row;
-    values.resize(rows_, cols_);
-
-    double* const out = values.data();
-    parallel_for(0, static_cast<std::int64_t>(chunks), [this, &parts, out](std::int64_t i) {
-      Chunk& part = parts[static_cast<std::size_t>(i)];
-      if (part.row_begin == part.row_end) return;
-      try {
-        ParseRows(out, part.row_begin, part.row_end, part.row_start);
-      } catch (...) {
-        part.failure = std::current_exception();
-      }
-    });
-    for (const Chunk& part : parts) {
-      if (part.failure) std::rethrow_exception(part.failure);
-    }
-  }
-
-  // Parses data rows [row_begin, row_end), the first starting at p. Row r goes to
-  // values[c * rows + r]: column-major, so each signal ends up contiguous.
-  void ParseRows(double* values, Eigen::Index row_begin, Eigen::Index row_end, const char* p) const {
-    const char* const end = end_;
-    const Eigen::Index m = rows_;
-    const Eigen::Index n = cols_;
-    for (Eigen::Index r = row_begin; r < row_end; ++r) {
-      const char* const line = p;
-      double* out = values + r;
-      for (Eigen::Index c = 0; c < n; ++c, out += m) {
-        while (p < end && IsBlank(*p)) ++p;
-        double v;
-        const char* q = ParseNumber(p, end, v);
-        if (!q || !std::isfinite(v)) [[unlikely]]
-          Diagnose(r, line);
-        p = q;
-        while (p < end && IsBlank(*p)) ++p;
-        if (c + 1 < n) {
-          if (p < end && *p == ',') [[likely]] {
-            ++p;
-          } else {
-            Diagnose(r, line);
-          }
-        } else if (p < end) {
-          if (*p == '\n') [[likely]] {
-            ++p;
-          } else if (*p == '\r' && p + 1 < end && p[1] == '\n') {
-            p += 2;
-          } else {
-            Diagnose(r, line);
-          }
-        }
-        *out = v;
-      }
-    }
-  }
-
-  // Row r (0-based data row) starting at `line` failed the fast checks: find the first problem in
-  // it, in the order a reader would: blank line, wrong field count, then field by field.
-  [[noreturn, gnu::noinline, gnu::cold]] void Diagnose(Eigen::Index r, const char* line) const {
-    const std::int64_t line_no = static_cast<std::int64_t>(r) + 2;
-    const char* line_end = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end_ - line)));
-    if (!line_end) line_end = end_;
-    const char* content_end = line_end;
-    if (content_end > line && content_end[-1] == '\r') --content_end;
-    const std::size_t n = names_.size();
-
-    if (std::all_of(line, content_end, IsBlank)) {
-      Fail(line_no, 1,
-           fmt::format("expected {} as in the header, found a blank line (blank lines are allowed only at "
-                       "the end of the file)",
-                       FieldCount(n)));
-    }
-    const std::size_t fields = 1 + static_cast<std::size_t>(std::count(line, content_end, ','));
-    if (fields > n) {
-      const char* extra = line;
-      for (std::size_t k = 0; k < n; ++k) extra = std::find(extra, content_end, ',') + 1;
-      while (extra < content_end && IsBlank(*extra)) ++extra;
-      Fail(line_no, CharColumn(line, extra),
-           fmt::format("expected {} as in the header, found {} (too many fields)", FieldCount(n), fields));
-    }
-    if (fields < n) {
-      Fail(line_no, CharColumn(line, content_end),
-           fmt::format("expected {} as in the header, found {} (too few fields)", FieldCount(n), fields));
-    }
-    const char* field = line;
-    for (std::size_t c = 0; c < n; ++c) {
-      const char* comma = std::find(field, content_end, ',');
-      const char* a = field;
-      const char* b = comma;
-      while (a < b && IsBlank(*a)) ++a;
-      while (b > a && IsBlank(b[-1])) --b;
-      const std::string_view token(a, static_cast<std::size_t>(b - a));
-      if (token.empty()) {
-        Fail(line_no, CharColumn(line, a),
-             fmt::format("expected a number in column '{}', found an empty field", names_[c]));
-      }
-      double v;
-      const char* q = ParseNumber(a, b, v);
-      if (q != b) {
-        Fail(line_no, CharColumn(line, a),
-             fmt::format("expected a number in column '{}', found '{}'", names_[c], Shown(token)));
-      }
-      if (!std::isfinite(v)) {
-        const char* digits = a + (*a == '-' || *a == '+');
-        const bool overflow = digits < b && ((*digits >= '0' && *digits <= '9') || *digits == '.');
-        Fail(line_no, CharColumn(line, a),
-             fmt::format("expected a finite number in column '{}', found '{}': non-finite value not allowed{}",
-                         names_[c], Shown(token), overflow ? " (magnitude beyond the double range)" : ""));
-      }
-      field = comma + 1;
-    }
-    // The fast loop and this one accept the same rows; reaching here is a bug in one of them.
-    assert(false && "row refused by the fast parser but accepted by Diagnose");
-    Fail(line_no, 1, "unreadable row");
-  }
-
-  // Character column where field `field` of data row r starts (after blanks), for messages about
-  // values that parsed but are wrong in context.
-  std::int64_t FieldColumn(Eigen::Index r, Eigen::Index field) const {
-    const char* line = data_begin_;
-    for (Eigen::Index k = 0; k < r; ++k) {
-      line = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end_ - line))) + 1;
-    }
-    const char* p = line;
-    for (Eigen::Index k = 0; k < field; ++k)
-      p = static_cast<const char*>(std::memchr(p, ',', static_cast<std::size_t>(end_ - p))) + 1;
-    while (p < end_ && IsBlank(*p)) ++p;
-    return CharColumn(line, p);
-  }
-
   // The time column must be strictly increasing with a uniform step h (the paper's sample time).
   // Monotonicity is checked over the whole column first: h is meaningless otherwise.
   double CheckTime(const Eigen::Ref<const Eigen::VectorXd>& t, Eigen::Index time_index) const {
     const Eigen::Index m = t.size();
     const std::string& name = names_[static_cast<std::size_t>(time_index)];
-    if (m < 2) {
-      Fail(m + 2, 1, fmt::format("need at least 2 samples to define the time step of column '{}', found {}", name, m));
-    }
+    if (m < 2) Fail(path_, m + 2, 1, csv::TooFewSamplesMessage(name, m));
     for (Eigen::Index k = 1; k < m; ++k) {
       if (!(t[k] > t[k - 1])) {
-        Fail(k + 2, FieldColumn(k, time_index),
-             fmt::format("expected time strictly increasing in column '{}', found {} after the previous time {} "
-                         "(line {})",
-                         name, t[k], t[k - 1], k + 1));
+        Fail(path_, k + 2, csv::FieldColumn(data_begin_, end_, k, time_index),
+             csv::NotIncreasingMessage(name, t[k], t[k - 1], k));
       }
     }
     // Steps are judged against the median step, so the message points at the gap itself (a
@@ -417,12 +99,9 @@ class CsvParser {
     const double h = (t[m - 1] - t[0]) / static_cast<double>(m - 1);
     const double tolerance = options_.time_step_tolerance;
     for (Eigen::Index k = 1; k < m; ++k) {
-      const double step = t[k] - t[k - 1];
-      if (std::abs(step - median) > tolerance * median) {
-        Fail(k + 2, FieldColumn(k, time_index),
-             fmt::format("expected a uniform time step in column '{}', found step {} (from {} to {}) but the median step is {} "
-                         "(tolerance {} relative)",
-                         name, step, t[k - 1], t[k], median, tolerance));
+      if (csv::StepIsNonUniform(t[k] - t[k - 1], median, tolerance)) {
+        Fail(path_, k + 2, csv::FieldColumn(data_begin_, end_, k, time_index),
+             csv::NonUniformStepMessage(name, t[k - 1], t[k], median, tolerance));
       }
     }
     return h;
@@ -434,8 +113,6 @@ class CsvParser {
   const char* end_ = nullptr;
   const char* data_begin_ = nullptr;
   std::vector<std::string> names_;
-  Eigen::Index rows_ = 0;
-  Eigen::Index cols_ = 0;
 };
 
 // An open file descriptor, closed on every path.
@@ -537,13 +214,15 @@ bool CsvReadOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Eigen::Index Log::Column(std::string_view name) const {
+Eigen::Index FindColumn(const std::string& path, const std::vector<std::string>& names, std::string_view name) {
   const auto it = std::find(names.begin(), names.end(), name);
   if (it == names.end()) {
-    throw InputError(fmt::format("{}: no column '{}' (columns: {})", path, name, JoinNames(names)));
+    throw InputError(fmt::format("{}: no column '{}' (columns: {})", path, name, csv::JoinNames(names)));
   }
   return it - names.begin();
 }
+
+Eigen::Index Log::Column(std::string_view name) const { return FindColumn(path, names, name); }
 
 bool Log::HasColumn(std::string_view name) const { return std::find(names.begin(), names.end(), name) != names.end(); }
 

@@ -48,6 +48,9 @@ struct Log {
   Eigen::MatrixXd Select(const std::vector<std::string>& names) const;
 };
 
+/// Index of a column by name among `names`; throws InputError "<path>: no column '<name>' (columns: ...)".
+Eigen::Index FindColumn(const std::string& path, const std::vector<std::string>& names, std::string_view name);
+
 /// Reads and validates a CSV log. Accepts: columns in any order, LF or CRLF line ends, spaces or
 /// tabs around separators, scientific notation, a leading '+', a UTF-8 byte-order mark, a trailing
 /// newline or not, blank trailing lines (a blank line before the last row is refused). The column in
@@ -58,6 +61,8 @@ struct Log {
 /// empty header names, fewer than 2 samples when the time is required. Numbers are parsed with
 /// fast_float (no iostreams). A regular file is mapped read-only rather than copied, so the peak
 /// memory is the matrix plus page cache; pipes and other special files are read into a buffer.
+/// For logs larger than memory, CsvBlockReader and ScanCsvLog (core/csv_block_reader.h) read the
+/// same grammar a block of rows at a time, with the same numbers and the same messages.
 Log ReadCsvLog(const std::string& path, const CsvReadOptions& options = {});
 
 /// Same as ReadCsvLog on text already in memory; `path` is used in messages only.

@@ -2,6 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -124,8 +127,45 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
   sc.inputs = InputSchedule(std::move(segments));
   const auto states = Names(j, "states", {"x1", "x2"}, source);
   const auto inputs = Names(j, "inputs", {"u"}, source);
+  sc.state_names = states;
+  sc.input_names = inputs;
+  if (j.contains("population")) {
+    if (j.contains("agents")) throw InputError(fmt::format("{}: give either 'agents' or 'population', not both", source));
+    const auto& jp = j["population"];
+    const std::string where = fmt::format("{}: population", source);
+    if (!jp.is_object()) throw InputError(fmt::format("{}: expected an object", where));
+    AgentPopulation pop;
+    if (!jp.contains("count") || !jp["count"].is_number_integer() || jp["count"].get<long long>() < 1 ||
+        jp["count"].get<long long>() > 2147483647LL) {
+      throw InputError(fmt::format("{}.count: expected an integer in 1..2147483647, found {}", where,
+                                   jp.contains("count") ? jp["count"].dump() : "nothing"));
+    }
+    pop.count = jp["count"].get<Eigen::Index>();
+    nlohmann::json base = jp;
+    base["model"] = "linear";
+    const AgentDynamics d = AgentDynamics::FromJson(base, where);
+    pop.A = d.A;
+    pop.B = d.B;
+    pop.spread = Number(jp, "spread", pop.spread, where);
+    pop.x0_amplitude = Number(jp, "x0_amplitude", pop.x0_amplitude, where);
+    if (!(pop.spread >= 0 && pop.spread < 1)) throw InputError(fmt::format("{}.spread = {}: expected a number in [0, 1)", where, pop.spread));
+    if (!(pop.x0_amplitude >= 0)) throw InputError(fmt::format("{}.x0_amplitude = {}: expected >= 0", where, pop.x0_amplitude));
+    if (jp.contains("seed")) {
+      if (!jp["seed"].is_number_unsigned()) throw InputError(fmt::format("{}.seed: expected an unsigned integer", where));
+      pop.seed = jp["seed"].get<std::uint64_t>();
+    }
+    if (static_cast<Eigen::Index>(states.size()) != pop.A.rows() || static_cast<Eigen::Index>(inputs.size()) != pop.B.cols()) {
+      throw InputError(fmt::format("{}: {} state and {} input names for agents with {} states and {} inputs", where, states.size(),
+                                   inputs.size(), pop.A.rows(), pop.B.cols()));
+    }
+    sc.population = pop;
+    if (pop.count <= kExpandedPopulation) {
+      for (Eigen::Index i = 0; i < pop.count; ++i) sc.agents.push_back(pop.Agent(i, states, inputs));
+    }
+    return sc;
+  }
   if (!j.contains("agents") || !j["agents"].is_array() || j["agents"].empty()) {
-    throw InputError(fmt::format("{}: 'agents' must be a non-empty list", source));
+    throw InputError(fmt::format("{}: 'agents' must be a non-empty list (or give a 'population')", source));
   }
   std::set<std::string> seen;
   for (size_t a = 0; a < j["agents"].size(); ++a) {
@@ -205,6 +245,22 @@ nlohmann::json Scenario::ToJson() const {
     segs.push_back(js);
   }
   j["inputs_schedule"] = segs;
+  if (population) {
+    const auto& p = *population;
+    auto rows = [](const Eigen::MatrixXd& M) {
+      nlohmann::json r = nlohmann::json::array();
+      for (Eigen::Index i = 0; i < M.rows(); ++i) {
+        r[static_cast<size_t>(i)] = nlohmann::json::array();
+        for (Eigen::Index c = 0; c < M.cols(); ++c) r[static_cast<size_t>(i)].push_back(M(i, c));
+      }
+      return r;
+    };
+    j["states"] = state_names;
+    j["inputs"] = input_names;
+    j["population"] = {{"count", p.count}, {"A", rows(p.A)},           {"B", rows(p.B)},
+                       {"spread", p.spread}, {"seed", p.seed}, {"x0_amplitude", p.x0_amplitude}};
+    return j;
+  }
   nlohmann::json agents = nlohmann::json::array();
   for (const auto& a : this->agents) {
     nlohmann::json ja = a.dynamics.ToJson();
@@ -216,6 +272,62 @@ nlohmann::json Scenario::ToJson() const {
   }
   j["agents"] = agents;
   return j;
+}
+
+void Scenario::RequireExpanded(const std::string& what) const {
+  if (static_cast<Eigen::Index>(agents.size()) != NumAgents()) {
+    throw InputError(fmt::format("{}: a population of {} agents is kept compact (more than {}); {} needs explicit agents", what,
+                                 NumAgents(), kExpandedPopulation, what));
+  }
+}
+
+int AgentPopulation::Draw(Eigen::Index i, double* Ai, double* x0) const {
+  const Eigen::Index n = A.rows(), k = B.cols();
+  auto uniform = [&](std::uint64_t stream, Eigen::Index entry) {
+    return 2 * Uniform(seed, static_cast<std::uint64_t>(i), stream, static_cast<std::uint64_t>(entry)) - 1;
+  };
+  for (int draw = 0; draw < 100; ++draw) {
+    for (Eigen::Index r = 0; r < n; ++r)
+      for (Eigen::Index c = 0; c < n; ++c) Ai[r * n + c] = A(r, c) * (1 + spread * uniform(0x9a7e0000ULL + static_cast<std::uint64_t>(draw), r * n + c));
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(Ai, n, n);
+    bool stable, controllable;
+    if (n == 2 && k == 1) {
+      // Closed forms, no allocation (a million draws): both eigenvalues in the open left half
+      // plane iff trace < 0 and det > 0; controllable iff det [B, A B] != 0 (relative to |B| |A B|).
+      const double tr = M(0, 0) + M(1, 1), det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+      stable = tr < 0 && det > 0;
+      const double b0 = B(0, 0), b1 = B(1, 0), ab0 = M(0, 0) * b0 + M(0, 1) * b1, ab1 = M(1, 0) * b0 + M(1, 1) * b1;
+      controllable = std::abs(b0 * ab1 - b1 * ab0) > 1e-12 * std::hypot(b0, b1) * std::hypot(ab0, ab1);
+    } else {
+      stable = Eigen::EigenSolver<Eigen::MatrixXd>(Eigen::MatrixXd(M), false).eigenvalues().real().maxCoeff() < 0;
+      Eigen::MatrixXd ctrb(n, n * k);
+      Eigen::MatrixXd AkB = B;
+      for (Eigen::Index p = 0; p < n; ++p) {
+        ctrb.middleCols(p * k, k) = AkB;
+        AkB = M * AkB;
+      }
+      controllable = Eigen::FullPivLU<Eigen::MatrixXd>(ctrb).rank() == n;
+    }
+    if (!stable || !controllable) continue;
+    for (Eigen::Index c = 0; c < n; ++c) x0[c] = x0_amplitude * uniform(0x7830ULL, c);
+    return draw;
+  }
+  throw NumericalError(fmt::format("population agent {}: no stable, controllable draw in 100 (spread {:g} is too wide for A)", i, spread));
+}
+
+ScenarioAgent AgentPopulation::Agent(Eigen::Index i, const std::vector<std::string>& states,
+                                     const std::vector<std::string>& inputs) const {
+  ScenarioAgent a;
+  a.name = fmt::format("agent{}", i);
+  a.states = states;
+  a.inputs = inputs;
+  a.dynamics.type = AgentDynamics::Type::kLinear;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Ai(A.rows(), A.cols());
+  a.x0.resize(A.rows());
+  Draw(i, Ai.data(), a.x0.data());
+  a.dynamics.A = Ai;
+  a.dynamics.B = B;
+  return a;
 }
 
 std::vector<std::string> AgentLogColumns(const ScenarioAgent& agent) {

@@ -11,6 +11,13 @@
 //    "noise": {"std": 0, "seed": 1},                      (Gaussian, added to the logged states)
 //    "identification": {"t_end": 25},                     (optional: training window for `paper`)
 //    "agents": [{"name": "osc1", "model": "linear", "A": [[..]], "B": [[..]], "x0": [1, 0]}, ...]}
+// or, instead of "agents", a seeded population of linear agents (a few hundred bytes for any size):
+//    "population": {"count": 1000000, "A": [[..]], "B": [[..]], "spread": 0.3, "seed": 1,
+//                   "x0_amplitude": 1}
+// Agent i ("agent<i>") has A_i(r, c) = A(r, c) (1 + spread U), B_i = B and x0 uniform in
+// [-x0_amplitude, x0_amplitude], U uniform in [-1, 1] from a counter-based generator of
+// (seed, i, draw, entry): any agent is drawn on its own, in any order, on any machine. A draw
+// that is unstable or uncontrollable is redrawn (draw 1, 2, ...).
 // Segments: {"type": "random", "t_start": 0, "t_end": 25, "hold": 0.5, "amplitude": 1, "seed": 7}
 // (piecewise constant, uniform in [-amplitude, amplitude], redrawn every `hold` seconds, a
 // different stream per agent and input), {"type": "sinusoid", "t_start", "t_end", "amplitude",
@@ -20,6 +27,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -56,6 +64,21 @@ struct ScenarioAgent {
   std::vector<std::string> states, inputs;  // column names
 };
 
+/// The seeded population of "population" above.
+struct AgentPopulation {
+  Eigen::Index count = 0;
+  Eigen::MatrixXd A, B;  // the base agent, n x n and n x k
+  double spread = 0.3;
+  double x0_amplitude = 1;
+  std::uint64_t seed = 1;
+  /// Agent i's A_i (row-major, n^2 values) and x0 (n values); returns the number of redraws.
+  /// Throws NumericalError when 100 draws give no stable, controllable agent.
+  int Draw(Eigen::Index i, double* A_row_major, double* x0) const;
+  /// Agent i as an explicit scenario agent.
+  ScenarioAgent Agent(Eigen::Index i, const std::vector<std::string>& states,
+                      const std::vector<std::string>& inputs) const;
+};
+
 struct Scenario {
   double sample_time = 5e-5;
   double duration = 50;
@@ -64,7 +87,17 @@ struct Scenario {
   std::uint64_t noise_seed = 1;
   double identification_t_end = 0;  // 0: the whole log
   InputSchedule inputs;
+  /// The agents. A population of at most kExpandedPopulation agents is also expanded here, so
+  /// every command works on it; larger ones stay compact (NumAgents() > agents.size()) and only
+  /// the commands that take populations accept them.
   std::vector<ScenarioAgent> agents;
+  std::optional<AgentPopulation> population;
+  std::vector<std::string> state_names, input_names;  // the scenario-level column names
+  static constexpr Eigen::Index kExpandedPopulation = 20000;
+
+  Eigen::Index NumAgents() const { return population ? population->count : static_cast<Eigen::Index>(agents.size()); }
+  /// Throws InputError (naming `what`) when the agents are a compact population only.
+  void RequireExpanded(const std::string& what) const;
 
   /// Number of samples: round(duration / sample_time) + 1.
   Eigen::Index NumSamples() const;

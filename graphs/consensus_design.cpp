@@ -68,6 +68,34 @@ double DesignEigenvalue(const Graph& graph, const Eigen::Ref<const Eigen::Vector
 
 }  // namespace
 
+Eigen::MatrixXd RiccatiSolution(const LinearAgent& a, const GainDesignOptions& options, const std::string& name) {
+  const Eigen::Index n = a.A.rows(), k = a.B.cols();
+  RiccatiSummary s;
+  Eigen::MatrixXd P;
+  if (!SolveContinuousRiccati(RiccatiOptions{}, a.A, a.B, options.q * Eigen::MatrixXd::Identity(n, n),
+                              options.r * Eigen::MatrixXd::Identity(k, k), &P, &s)) {
+    throw InputError(fmt::format("agent '{}': no stabilizing Riccati solution ({}); is it controllable?", name, s.message));
+  }
+  return P;
+}
+
+Eigen::MatrixXd RiccatiGain(const LinearAgent& a, const Eigen::Ref<const Eigen::MatrixXd>& P, const GainDesignOptions& options,
+                            double coupling) {
+  return (coupling / options.r) * (a.B.transpose() * P);
+}
+
+double RiccatiMargin(const LinearAgent& a, const Eigen::Ref<const Eigen::MatrixXd>& P, const GainDesignOptions& options,
+                     double coupling, double lambda) {
+  const Eigen::MatrixXd lhs =
+      a.A.transpose() * P + P * a.A - (2 * coupling * lambda / options.r) * (P * a.B * a.B.transpose() * P);
+  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (lhs + lhs.transpose())).eigenvalues().maxCoeff();
+}
+
+std::string RiccatiMessage(const GainDesignOptions& options, double coupling, double lambda) {
+  return fmt::format("riccati: c = {:.6g} = {:g} / (2 x {:.6g}), Q = {:g} I, R = {:g} I{}", coupling, options.coupling_factor,
+                     lambda, options.q, options.r, options.common_gain ? ", one common P" : ", P_i per agent");
+}
+
 GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& protocol,
                        const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
                        const std::vector<LinearAgent>& agents,
@@ -118,17 +146,6 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
     }
     case GainDesignMethod::kRiccati: {
       d.coupling = options.coupling_factor / (2 * d.lambda);
-      const Eigen::MatrixXd Q = options.q * Eigen::MatrixXd::Identity(n, n);
-      const Eigen::MatrixXd R = options.r * Eigen::MatrixXd::Identity(k, k);
-      RiccatiOptions ro;
-      auto solve = [&](const LinearAgent& a, const std::string& name, Eigen::MatrixXd* P) {
-        RiccatiSummary s;
-        if (!SolveContinuousRiccati(ro, a.A, a.B, Q, R, P, &s)) {
-          throw InputError(
-              fmt::format("agent '{}': no stabilizing Riccati solution ({}); is it controllable?",
-                          name, s.message));
-        }
-      };
       std::vector<Eigen::MatrixXd> P(N);
       if (options.common_gain) {
         LinearAgent mean{Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd::Zero(n, k)};
@@ -136,28 +153,18 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
           mean.A += a.A / static_cast<double>(N);
           mean.B += a.B / static_cast<double>(N);
         }
-        Eigen::MatrixXd Pc;
-        solve(mean, "mean of the agents", &Pc);
+        const Eigen::MatrixXd Pc = RiccatiSolution(mean, options, "mean of the agents");
         for (auto& Pi : P) Pi = Pc;
       } else {
-        for (size_t i = 0; i < N; ++i) solve(agents[i], names[i], &P[i]);
+        for (size_t i = 0; i < N; ++i) P[i] = RiccatiSolution(agents[i], options, names[i]);
       }
       d.margin = -std::numeric_limits<double>::infinity();
       for (size_t i = 0; i < N; ++i) {
-        const Eigen::MatrixXd& B = agents[i].B;
-        d.K[i] = d.coupling * (R.inverse() * B.transpose() * P[i]);
-        const Eigen::MatrixXd lhs =
-            agents[i].A.transpose() * P[i] + P[i] * agents[i].A -
-            2 * d.coupling * d.lambda * P[i] * B * R.inverse() * B.transpose() * P[i];
-        d.margin = std::max(
-            d.margin, Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (lhs + lhs.transpose()))
-                          .eigenvalues()
-                          .maxCoeff());
+        d.K[i] = RiccatiGain(agents[i], P[i], options, d.coupling);
+        d.margin = std::max(d.margin, RiccatiMargin(agents[i], P[i], options, d.coupling, d.lambda));
       }
       d.condition_met = d.margin < 0;
-      d.message = fmt::format("riccati: c = {:.6g} = {:g} / (2 x {:.6g}), Q = {:g} I, R = {:g} I{}",
-                              d.coupling, options.coupling_factor, d.lambda, options.q, options.r,
-                              options.common_gain ? ", one common P" : ", P_i per agent");
+      d.message = RiccatiMessage(options, d.coupling, d.lambda);
       break;
     }
     case GainDesignMethod::kPaper16: {

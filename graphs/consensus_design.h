@@ -82,6 +82,17 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
                        const std::vector<LinearAgent>& agents,
                        const std::vector<std::string>& names);
 
+/// The Riccati design's parts for one agent (R = r I, Q = q I): P from
+/// A^T P + P A - P B R^-1 B^T P + Q = 0 (InputError naming `name` when there is no stabilizing
+/// solution), K = c R^-1 B^T P, and the margin: the largest eigenvalue of
+/// A^T P + P A - 2 c lambda P B R^-1 B^T P (negative when the coupling bound holds).
+Eigen::MatrixXd RiccatiSolution(const LinearAgent& agent, const GainDesignOptions& options, const std::string& name);
+Eigen::MatrixXd RiccatiGain(const LinearAgent& agent, const Eigen::Ref<const Eigen::MatrixXd>& P,
+                            const GainDesignOptions& options, double coupling);
+double RiccatiMargin(const LinearAgent& agent, const Eigen::Ref<const Eigen::MatrixXd>& P, const GainDesignOptions& options,
+                     double coupling, double lambda);
+std::string RiccatiMessage(const GainDesignOptions& options, double coupling, double lambda);
+
 /// Steady state of agent i holding C x = x_0 (feedforward): solves [A B; C 0] [x*; u*] = [0; x_0].
 /// Throws NumericalError when the system has no unique steady state.
 void SteadyState(const LinearAgent& agent, const std::vector<int>& controlled, double x0,

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/large_buffer.h"
 #include "core/parallel_for.h"
 
 namespace mfdc {
@@ -20,13 +21,16 @@ bool NetworkSimulationOptions::IsValid(std::string* error) const {
   if (!(step > 0 && step <= t_end))
     return fail(fmt::format("step = {}: expected 0 < step <= t-end ({})", step, t_end));
   if (record_every < 1) return fail(fmt::format("every = {}: expected >= 1", record_every));
+  if (!(rtol > 0 && rtol < 1)) return fail(fmt::format("rtol = {}: expected a number in (0, 1)", rtol));
+  if (!(atol > 0 && std::isfinite(atol))) return fail(fmt::format("atol = {}: expected a finite number > 0", atol));
   return true;
 }
 
 namespace {
 
-// Below this many agents one step is cheaper than waking the threads.
-constexpr std::int64_t kSerialBelow = 4096;
+// Below this many agents a pass is cheaper than waking the threads (a pass over 10^4 agents is
+// tens of microseconds; on a loaded machine a parallel region's barrier can cost more).
+constexpr std::int64_t kSerialBelow = 32768;
 
 struct NetworkRhs {
   const NetworkSystem& s;
@@ -109,123 +113,425 @@ struct NetworkRhs {
     }
   }
 
-  void operator()(const Eigen::VectorXd& y, Eigen::VectorXd& dy) const {
-    parallel_for(
-        0, N,
-        [&](std::int64_t i) {
-          double u[16], e[64];
-          Input(y.data(), i, u, e);
-          const double* xi = y.data() + i * stride;
-          double* dxi = dy.data() + i * stride;
-          s.f[static_cast<size_t>(i)](xi, u, dxi);
-          if (integral) {
-            const double gi = tracking ? s.pinning[i] : 0.0;
-            const auto& adj = s.graph->adjacency();
-            for (Eigen::Index c = 0; c < q; ++c) {
-              const int v = s.controlled[static_cast<size_t>(c)];
-              double z = 0;
-              for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it)
-                z += it.value() * (y[it.col() * stride + v] - xi[v]);
-              z += gi * (s.protocol.reference - xi[v]);
-              dxi[n + c] = z;
-            }
-          }
-        },
-        false, kSerialBelow);
+  // f of agents [begin, end) into dx (contiguous, stride values per agent); returns sum |u_i|^2.
+  double EvaluateBlock(const double* y, std::int64_t begin, std::int64_t end, double* dx) const {
+    double effort = 0;
+    const auto& adj = s.graph->adjacency();
+    for (std::int64_t i = begin; i < end; ++i) {
+      double u[16], e[64];
+      Input(y, i, u, e);
+      for (Eigen::Index r = 0; r < k; ++r) effort += u[r] * u[r];
+      const double* xi = y + i * stride;
+      double* dxi = dx + (i - begin) * stride;
+      s.f[static_cast<size_t>(i)](xi, u, dxi);
+      if (integral) {
+        const double gi = tracking ? s.pinning[i] : 0.0;
+        for (Eigen::Index c = 0; c < q; ++c) {
+          const int v = s.controlled[static_cast<size_t>(c)];
+          double z = 0;
+          for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) z += it.value() * (y[it.col() * stride + v] - xi[v]);
+          z += gi * (s.protocol.reference - xi[v]);
+          dxi[n + c] = z;
+        }
+      }
+    }
+    return effort;
   }
-};
-
-// Consensus: ||eta||, eta_i = x_i - sum_j r_j x_j. Tracking: the error of the controlled
-// variables from the reference, sqrt(sum_i |C x_i - x_0|^2) (the agents' other states settle at
-// values their own dynamics fix, so they never agree).
-double Disagreement(const Eigen::VectorXd& y, const NetworkSystem& s, Eigen::Index stride) {
-  const Eigen::Index N = s.graph->num_nodes(), n = s.n;
-  if (s.protocol.protocol == Protocol::kTracking) {
-    double sum = 0;
-    for (Eigen::Index i = 0; i < N; ++i)
-      for (int c : s.controlled) sum += std::pow(y[i * stride + c] - s.protocol.reference, 2);
-    return std::sqrt(sum);
-  }
-  Eigen::VectorXd mean = Eigen::VectorXd::Zero(n);
-  for (Eigen::Index i = 0; i < N; ++i) mean += s.r[i] * y.segment(i * stride, n);
-  double sum = 0;
-  for (Eigen::Index i = 0; i < N; ++i) sum += (y.segment(i * stride, n) - mean).squaredNorm();
-  return std::sqrt(sum);
-}
-
-}  // namespace
-
-NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options,
-                                  const NetworkSystem& system,
-                                  const std::vector<Eigen::VectorXd>& x0) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
-  if (system.n > 64 || system.k > 16)
-    throw InputError("network agents are limited to 64 states and 16 inputs");
-  const NetworkRhs rhs(system);
-  const Eigen::Index N = rhs.N, n = rhs.n, k = rhs.k, stride = rhs.stride;
-  if (static_cast<Eigen::Index>(x0.size()) != N ||
-      static_cast<Eigen::Index>(system.f.size()) != N) {
-    throw InputError(fmt::format("{} initial states and {} agent models for {} graph nodes",
-                                 x0.size(), system.f.size(), N));
-  }
-  Eigen::VectorXd y = Eigen::VectorXd::Zero(N * stride);
-  for (Eigen::Index i = 0; i < N; ++i) y.segment(i * stride, n) = x0[static_cast<size_t>(i)];
-  const auto steps = static_cast<Eigen::Index>(std::llround(options.t_end / options.step));
-  const double h = options.t_end / static_cast<double>(steps);
-  const Eigen::Index records = steps / options.record_every + 1;
-  NetworkTrajectory out;
-  out.t.resize(records);
-  out.x.resize(records, N * n);
-  out.u.resize(records, N * k);
-  out.disagreement.resize(records);
-  Eigen::VectorXd k1(y.size()), k2(y.size()), k3(y.size()), k4(y.size()), tmp(y.size());
-  Eigen::VectorXd u(N * k);
-  auto inputs = [&](const Eigen::VectorXd& state) {
+  void Inputs(const double* y, double* u) const {
     parallel_for(
         0, N,
         [&](std::int64_t i) {
           double e[64];
-          rhs.Input(state.data(), i, u.data() + i * k, e);
+          Input(y, i, u + i * k, e);
         },
         false, kSerialBelow);
-  };
-  Eigen::Index rec = 0;
-  for (Eigen::Index step = 0; step <= steps; ++step) {
-    const bool record = step % options.record_every == 0;
-    inputs(y);
-    out.control_effort += (step < steps ? h : 0.0) * u.squaredNorm();
-    if (record && rec < records) {
-      out.t[rec] = static_cast<double>(step) * h;
-      for (Eigen::Index i = 0; i < N; ++i)
-        out.x.row(rec).segment(i * n, n) = y.segment(i * stride, n).transpose();
-      out.u.row(rec) = u.transpose();
-      out.disagreement[rec] = Disagreement(y, system, stride);
-      ++rec;
+  }
+  Eigen::Index num_agents() const { return N; }
+  int values_per_agent() const { return static_cast<int>(stride); }
+};
+
+// The linear closed loop behind the same interface.
+struct LinearRhs {
+  const LinearNetwork& net;
+  double EvaluateBlock(const double* y, std::int64_t begin, std::int64_t end, double* dx) const {
+    return net.EvaluateBlock(y, begin, end, dx);
+  }
+  void Inputs(const double* y, double* u) const { net.Inputs(y, u); }
+  Eigen::Index num_agents() const { return net.num_agents(); }
+  int values_per_agent() const { return net.n(); }
+};
+
+// Agents per parallel block of the integrators (see kBlock in linear_network.cpp): each block's
+// derivatives stay in cache between the evaluation and the stage arithmetic fused behind it.
+constexpr std::int64_t kBlock = 2048;
+
+// One pass over the network: f(input) block by block, then op(index, f at index) on each of the
+// block's state values. Returns the sum over blocks (in block order, so the result does not
+// depend on the thread count) of the evaluation's sum |u_i|^2.
+template <typename Rhs, typename Op>
+double Stage(const Rhs& rhs, const double* input, std::vector<double>& partial, Op&& op) {
+  const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
+  const std::int64_t blocks = (N + kBlock - 1) / kBlock;
+  partial.assign(static_cast<size_t>(blocks), 0.0);
+  parallel_for(
+      0, blocks,
+      [&](std::int64_t b) {
+        thread_local std::vector<double> f;
+        const std::int64_t begin = b * kBlock, end = std::min(N, begin + kBlock);
+        f.resize(static_cast<size_t>((end - begin) * stride));
+        partial[static_cast<size_t>(b)] = rhs.EvaluateBlock(input, begin, end, f.data());
+        const std::int64_t offset = begin * stride;
+        for (std::int64_t p = 0; p < (end - begin) * stride; ++p) op(offset + p, f[static_cast<size_t>(p)]);
+      },
+      false, kSerialBelow / kBlock + 1);
+  double sum = 0;
+  for (double v : partial) sum += v;
+  return sum;
+}
+
+// Block-ordered parallel reduction of g(index) over [0, size) with `combine` (sum or max).
+template <typename G, typename Combine>
+double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
+  const std::int64_t chunk = kBlock * 4;
+  const std::int64_t blocks = (size + chunk - 1) / chunk;
+  std::vector<double> partial(static_cast<size_t>(blocks), init);
+  parallel_for(
+      0, blocks,
+      [&](std::int64_t b) {
+        double v = init;
+        for (std::int64_t p = b * chunk; p < std::min(size, (b + 1) * chunk); ++p) v = combine(v, g(p));
+        partial[static_cast<size_t>(b)] = v;
+      },
+      false, kSerialBelow / chunk + 1);
+  double v = init;
+  for (double x : partial) v = combine(v, x);
+  return v;
+}
+
+// g(index) for every index of [0, size), in parallel blocks.
+template <typename G>
+void ForEach(std::int64_t size, G&& g) {
+  const std::int64_t chunk = kBlock * 4;
+  parallel_for(
+      0, (size + chunk - 1) / chunk,
+      [&](std::int64_t b) {
+        for (std::int64_t p = b * chunk; p < std::min(size, (b + 1) * chunk); ++p) g(p);
+      },
+      false, kSerialBelow / chunk + 1);
+}
+
+double MaxAbs(const double* y, std::int64_t size) {
+  // Non-finite values become +inf so that one test catches both.
+  return Reduce(size, 0.0, [&](std::int64_t p) { return std::isfinite(y[p]) ? std::abs(y[p]) : HUGE_VAL; },
+                [](double a, double b) { return std::max(a, b); });
+}
+
+// What a record holds: t, ||eta|| (consensus) or the tracking error, mean/min/max of each state
+// over the agents, and with record_states every agent's states and inputs.
+struct Recorder {
+  const NetworkSystem& s;
+  const NetworkSimulationOptions& o;
+  Eigen::Index N, n, k, stride;
+  std::vector<double> t, disagreement, summary, x, u;
+  std::vector<double> u_now;
+
+  template <typename Rhs>
+  void Record(double time, const double* y, const Rhs& rhs) {
+    t.push_back(time);
+    const bool tracking = s.protocol.protocol == Protocol::kTracking;
+    // Pass 1, per block and state: sum, min, max and the r-weighted sum; pass 2 the squared
+    // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
+    // agents agree to many digits).
+    const std::int64_t chunk = kBlock * 4, blocks = (N + chunk - 1) / chunk;
+    std::vector<double> part(static_cast<size_t>(blocks * n * 4));
+    parallel_for(0, blocks, [&](std::int64_t b) {
+      double* p = part.data() + b * n * 4;
+      for (Eigen::Index c = 0; c < n; ++c) {
+        p[4 * c] = 0, p[4 * c + 1] = HUGE_VAL, p[4 * c + 2] = -HUGE_VAL, p[4 * c + 3] = 0;
+      }
+      for (std::int64_t i = b * chunk; i < std::min<std::int64_t>(N, (b + 1) * chunk); ++i)
+        for (Eigen::Index c = 0; c < n; ++c) {
+          const double v = y[i * stride + c];
+          p[4 * c] += v;
+          p[4 * c + 1] = std::min(p[4 * c + 1], v);
+          p[4 * c + 2] = std::max(p[4 * c + 2], v);
+          p[4 * c + 3] += s.r[i] * v;
+        }
+    }, false, kSerialBelow / chunk + 1);
+    std::vector<double> weighted(static_cast<size_t>(n), 0.0);
+    for (Eigen::Index c = 0; c < n; ++c) {
+      double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL;
+      for (std::int64_t b = 0; b < blocks; ++b) {
+        const double* p = part.data() + b * n * 4;
+        sum += p[4 * c];
+        lo = std::min(lo, p[4 * c + 1]);
+        hi = std::max(hi, p[4 * c + 2]);
+        weighted[static_cast<size_t>(c)] += p[4 * c + 3];
+      }
+      summary.push_back(sum / static_cast<double>(N));
+      summary.push_back(lo);
+      summary.push_back(hi);
     }
-    if (step == steps) break;
-    rhs(y, k1);
-    tmp = y + 0.5 * h * k1;
-    rhs(tmp, k2);
-    tmp = y + 0.5 * h * k2;
-    rhs(tmp, k3);
-    tmp = y + h * k3;
-    rhs(tmp, k4);
-    y += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-    if (!y.allFinite() || y.cwiseAbs().maxCoeff() > options.divergence_bound) {
-      out.diverged = true;
-      out.message = fmt::format("the network diverged at t = {:.6g} s (max |x| {:.3g} > {:.3g})",
-                                static_cast<double>(step + 1) * h, y.cwiseAbs().maxCoeff(),
-                                options.divergence_bound);
-      out.t.conservativeResize(rec);
-      out.x.conservativeResize(rec, Eigen::NoChange);
-      out.u.conservativeResize(rec, Eigen::NoChange);
-      out.disagreement.conservativeResize(rec);
-      return out;
+    const double sum = Reduce(N, 0.0, [&](std::int64_t i) {
+      double v = 0;
+      if (tracking) {
+        for (int c : s.controlled) v += std::pow(y[i * stride + c] - s.protocol.reference, 2);
+      } else {
+        for (Eigen::Index c = 0; c < n; ++c) v += std::pow(y[i * stride + c] - weighted[static_cast<size_t>(c)], 2);
+      }
+      return v;
+    }, std::plus<>());
+    disagreement.push_back(std::sqrt(sum));
+    if (o.record_states) {
+      for (Eigen::Index i = 0; i < N; ++i)
+        for (Eigen::Index c = 0; c < n; ++c) x.push_back(y[i * stride + c]);
+      u_now.resize(static_cast<size_t>(N * k));
+      rhs.Inputs(y, u_now.data());
+      u.insert(u.end(), u_now.begin(), u_now.end());
     }
   }
-  out.message = fmt::format("simulated {} steps of {:g} s", steps, h);
+
+  void Finish(NetworkTrajectory* out) {
+    const auto R = static_cast<Eigen::Index>(t.size());
+    out->t = Eigen::Map<Eigen::VectorXd>(t.data(), R);
+    out->disagreement = Eigen::Map<Eigen::VectorXd>(disagreement.data(), R);
+    out->summary = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(summary.data(), R, 3 * n);
+    if (o.record_states) {
+      out->x = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(x.data(), R, N * n);
+      out->u = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(u.data(), R, N * k);
+    }
+  }
+};
+
+bool Diverged(double max_abs, double bound, double t, NetworkTrajectory* out) {
+  if (max_abs <= bound) return false;
+  out->diverged = true;
+  out->message = std::isfinite(max_abs)
+                     ? fmt::format("the network diverged at t = {:.6g} s (max |x| {:.3g} > {:.3g})", t, max_abs, bound)
+                     : fmt::format("the network diverged at t = {:.6g} s (a state is not finite)", t);
+  return true;
+}
+
+// Classical RK4, fused: no stage derivative is stored. ya/yb hold the stage states, acc the
+// running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes y itself (the stage-4 pass
+// gathers ya only, so y may be overwritten in place).
+template <typename Rhs>
+void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer& y, Recorder& rec, NetworkTrajectory* out) {
+  const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
+  const double h = o.t_end / static_cast<double>(steps);
+  const auto M = static_cast<Eigen::Index>(y.size());
+  LargeBuffer ya(y.size()), yb(y.size()), acc(y.size());
+  double* Y = y.data();
+  double* A = ya.data();
+  double* B = yb.data();
+  double* S = acc.data();
+  std::vector<double> partial;
+  rec.Record(0.0, Y, rhs);
+  for (Eigen::Index step = 0; step < steps; ++step) {
+    const double effort = Stage(rhs, Y, partial, [&](std::int64_t p, double f) {
+      A[p] = Y[p] + 0.5 * h * f;
+      S[p] = Y[p] + (h / 6.0) * f;
+    });
+    Stage(rhs, A, partial, [&](std::int64_t p, double f) {
+      B[p] = Y[p] + 0.5 * h * f;
+      S[p] += (h / 3.0) * f;
+    });
+    Stage(rhs, B, partial, [&](std::int64_t p, double f) {
+      A[p] = Y[p] + h * f;
+      S[p] += (h / 3.0) * f;
+    });
+    Stage(rhs, A, partial, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; });
+    out->control_effort += h * effort;
+    out->steps = step + 1;
+    out->evaluations += 4;
+    const double t = static_cast<double>(step + 1) * h;
+    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t, out)) return;
+    if ((step + 1) % o.record_every == 0 || step + 1 == steps) rec.Record(t, Y, rhs);
+  }
+  out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
+}
+
+// Dormand-Prince 5(4) coefficients (Dormand & Prince 1980; Hairer, Norsett & Wanner, Table II.5.2).
+constexpr double kA[7][6] = {
+    {0, 0, 0, 0, 0, 0},
+    {1.0 / 5, 0, 0, 0, 0, 0},
+    {3.0 / 40, 9.0 / 40, 0, 0, 0, 0},
+    {44.0 / 45, -56.0 / 15, 32.0 / 9, 0, 0, 0},
+    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729, 0, 0},
+    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656, 0},
+    {35.0 / 384, 0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84},  // = b (5th order)
+};
+// e = b - b_hat, b_hat the embedded 4th-order weights (5179/57600, 0, 7571/16695, 393/640,
+// -92097/339200, 187/2100, 1/40).
+constexpr double kE[7] = {71.0 / 57600, 0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525, -1.0 / 40};
+
+template <typename Rhs>
+void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer& y, Recorder& rec, NetworkTrajectory* out) {
+  const auto M = static_cast<Eigen::Index>(y.size());
+  std::vector<LargeBuffer> kv;
+  for (int s = 0; s < 7; ++s) kv.emplace_back(y.size());
+  LargeBuffer ya(y.size()), yb(y.size());
+  std::vector<double> partial;
+  double* Y = y.data();
+  double* K[7];
+  for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
+  double* YA = ya.data();
+  double* YB = yb.data();
+  const double rtol = o.rtol, atol = o.atol;
+  auto rms = [&](auto&& g) { return std::sqrt(Reduce(M, 0.0, g, std::plus<>()) / static_cast<double>(M)); };
+
+  // k1 = f(y0), then Hairer's initial step (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm,
+  // refined by an estimate of the second derivative from one Euler step.
+  double effort_now = Stage(rhs, Y, partial, [&](std::int64_t p, double f) { K[0][p] = f; });
+  out->evaluations = 1;
+  rec.Record(0.0, Y, rhs);
+  auto scale0 = [&](std::int64_t p) { return atol + rtol * std::abs(Y[p]); };
+  const double d0 = rms([&](std::int64_t p) { return std::pow(Y[p] / scale0(p), 2); });
+  const double d1 = rms([&](std::int64_t p) { return std::pow(K[0][p] / scale0(p), 2); });
+  const double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+  ForEach(M, [&](std::int64_t p) { YA[p] = Y[p] + h0 * K[0][p]; });
+  Stage(rhs, YA, partial, [&](std::int64_t p, double f) { YB[p] = f; });
+  out->evaluations += 2;
+  const double d2 = rms([&](std::int64_t p) { return std::pow((YB[p] - K[0][p]) / scale0(p), 2); }) / h0;
+  const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? std::max(1e-6, h0 * 1e-3) : std::pow(0.01 / std::max(d1, d2), 1.0 / 5);
+  double h = std::min({100 * h0, h1, o.t_end});
+
+  double t = 0;
+  Eigen::Index accepted = 0;
+  while (t < o.t_end) {
+    const bool last = t + h >= o.t_end * (1 - 1e-14);
+    if (last) h = o.t_end - t;
+    if (!(h > 16 * std::numeric_limits<double>::epsilon() * std::max(1.0, t))) {
+      out->diverged = true;
+      out->message = fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for "
+                                 "rtol {:g}, atol {:g}, or diverging)",
+                                 h, t, rtol, atol);
+      return;
+    }
+    bool rejected = false;
+    for (;;) {
+      ForEach(M, [&](std::int64_t p) { YA[p] = Y[p] + h * kA[1][0] * K[0][p]; });
+      // Stages 2..6: k_s from the stage state, and the next stage state from it while the
+      // agent's values are in cache. The stage states alternate between YA and YB.
+      double* in = YA;
+      double* next = YB;
+      for (int s = 1; s < 6; ++s) {
+        const double* a = kA[s + 1];
+        Stage(rhs, in, partial, [&](std::int64_t p, double f) {
+          K[s][p] = f;
+          double v = a[s] * f;
+          for (int l = 0; l < s; ++l) v += a[l] * K[l][p];
+          next[p] = Y[p] + h * v;
+        });
+        std::swap(in, next);
+      }
+      // Stage 7 at the new solution (FSAL), with the error estimate in the same pass.
+      double* ynew = in;
+      std::vector<double> err_partial;
+      const std::int64_t blocks = (rhs.num_agents() + kBlock - 1) / kBlock;
+      err_partial.assign(static_cast<size_t>(blocks), 0.0);
+      const std::int64_t per_block = kBlock * rhs.values_per_agent();
+      const double effort_new = Stage(rhs, ynew, partial, [&](std::int64_t p, double f) {
+        K[6][p] = f;
+        double e = 0;
+        for (int l = 0; l < 7; ++l) e += kE[l] * K[l][p];
+        e *= h;
+        const double sc = atol + rtol * std::max(std::abs(Y[p]), std::abs(ynew[p]));
+        err_partial[static_cast<size_t>(p / per_block)] += (e / sc) * (e / sc);
+      });
+      out->evaluations += 6;
+      double err2 = 0;
+      for (double v : err_partial) err2 += v;
+      const double err = std::sqrt(err2 / static_cast<double>(M));
+      if (!std::isfinite(err)) {
+        Diverged(HUGE_VAL, o.divergence_bound, t + h, out);
+        return;
+      }
+      if (err <= 1) {
+        double factor = err == 0 ? 10.0 : std::min(10.0, 0.9 * std::pow(err, -0.2));
+        if (rejected) factor = std::min(1.0, factor);
+        out->control_effort += h * effort_now;
+        effort_now = effort_new;
+        t = last ? o.t_end : t + h;
+        // Accept: the new solution becomes y, its derivative the next k1.
+        if (ynew == YA) {
+          std::swap(y, ya);
+        } else {
+          std::swap(y, yb);
+        }
+        Y = y.data();
+        YA = ya.data();
+        YB = yb.data();
+        std::swap(kv[0], kv[6]);
+        K[0] = kv[0].data();
+        K[6] = kv[6].data();
+        h *= factor;
+        break;
+      }
+      rejected = true;
+      ++out->rejected_steps;
+      h *= std::max(0.2, 0.9 * std::pow(err, -0.2));
+    }
+    ++accepted;
+    out->steps = accepted;
+    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t, out)) return;
+    if (accepted % o.record_every == 0 || t >= o.t_end) rec.Record(t, Y, rhs);
+  }
+  out->message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g}", accepted,
+                             out->rejected_steps, out->evaluations, rtol, atol);
+}
+
+template <typename Rhs>
+NetworkTrajectory Integrate(const NetworkSimulationOptions& o, const NetworkSystem& system, const Rhs& rhs,
+                            const Eigen::Ref<const Eigen::VectorXd>& y0) {
+  LargeBuffer y(static_cast<size_t>(y0.size()));
+  std::copy(y0.data(), y0.data() + y0.size(), y.data());
+  NetworkTrajectory out;
+  Recorder rec{system, o, rhs.num_agents(), system.n, system.k, rhs.values_per_agent(), {}, {}, {}, {}, {}, {}};
+  if (o.integrator == Integrator::kRk4) {
+    IntegrateRk4(o, rhs, y, rec, &out);
+  } else {
+    IntegrateDp45(o, rhs, y, rec, &out);
+  }
+  rec.Finish(&out);
   return out;
+}
+
+}  // namespace
+
+NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const NetworkSystem& system,
+                                  const Eigen::Ref<const Eigen::VectorXd>& x0) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("--" + error);
+  if (system.n > 64 || system.k > 16) throw InputError("network agents are limited to 64 states and 16 inputs");
+  const Eigen::Index N = system.graph->num_nodes(), n = system.n;
+  if (x0.size() != N * n) {
+    throw InputError(fmt::format("{} initial values for {} agents of {} states", x0.size(), N, n));
+  }
+  if (system.linear != nullptr) {
+    if (system.linear->num_agents() != N || system.linear->n() != n || system.linear->k() != system.k) {
+      throw InputError("the linear network does not match the network system's graph and sizes");
+    }
+    return Integrate(options, system, LinearRhs{*system.linear}, x0);
+  }
+  if (static_cast<Eigen::Index>(system.f.size()) != N) {
+    throw InputError(fmt::format("{} agent models for {} graph nodes", system.f.size(), N));
+  }
+  const NetworkRhs rhs(system);
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(N * rhs.stride);
+  for (Eigen::Index i = 0; i < N; ++i) y.segment(i * rhs.stride, n) = x0.segment(i * n, n);
+  return Integrate(options, system, rhs, y);
+}
+
+NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const NetworkSystem& system,
+                                  const std::vector<Eigen::VectorXd>& x0) {
+  const Eigen::Index n = system.n;
+  Eigen::VectorXd flat(static_cast<Eigen::Index>(x0.size()) * n);
+  for (size_t i = 0; i < x0.size(); ++i) {
+    if (x0[i].size() != n) throw InputError(fmt::format("agent {}: {} initial values, expected {}", i, x0[i].size(), n));
+    flat.segment(static_cast<Eigen::Index>(i) * n, n) = x0[i];
+  }
+  return SimulateNetwork(options, system, flat);
 }
 
 TrajectoryMetrics ComputeMetrics(const NetworkTrajectory& tr, const NetworkSystem& s) {
@@ -234,12 +540,13 @@ TrajectoryMetrics ComputeMetrics(const NetworkTrajectory& tr, const NetworkSyste
   if (R < 2) return m;
   const double d0 = tr.disagreement[0];
   m.disagreement_ratio = d0 > 0 ? tr.disagreement[R - 1] / d0 : 0.0;
-  // Least-squares slope of log ||eta|| over the second half of the run (early beats between modes
-  // make the start a poor guide to the asymptotic rate).
+  // Least-squares slope of log ||eta|| over the second half of the run in time (early beats between
+  // modes make the start a poor guide to the asymptotic rate; adaptive steps are not uniform).
+  const double t_half = 0.5 * (tr.t[0] + tr.t[R - 1]);
   double st = 0, sl = 0, stt = 0, stl = 0;
   Eigen::Index cnt = 0;
-  for (Eigen::Index r = R / 2; r < R; ++r) {
-    if (!(tr.disagreement[r] > 0)) continue;
+  for (Eigen::Index r = 0; r < R; ++r) {
+    if (tr.t[r] < t_half || !(tr.disagreement[r] > 0)) continue;
     const double t = tr.t[r], l = std::log(tr.disagreement[r]);
     st += t;
     sl += l;
@@ -259,14 +566,22 @@ TrajectoryMetrics ComputeMetrics(const NetworkTrajectory& tr, const NetworkSyste
   }
   if (s.protocol.protocol == Protocol::kTracking) {
     const Eigen::Index N = s.graph->num_nodes(), tail = std::max<Eigen::Index>(1, R / 10);
-    for (Eigen::Index i = 0; i < N; ++i)
+    if (tr.x.rows() == R) {
+      for (Eigen::Index i = 0; i < N; ++i)
+        for (int c : s.controlled) {
+          const Eigen::Index col = i * s.n + c;
+          m.tracking_error = std::max(m.tracking_error, std::abs(tr.x(R - 1, col) - s.protocol.reference));
+          m.offset = std::max(m.offset, std::abs(tr.x.col(col).tail(tail).mean() - s.protocol.reference));
+        }
+    } else {
+      // Without per-agent records: the extremes over agents bound both (the offset from above).
       for (int c : s.controlled) {
-        const Eigen::Index col = i * s.n + c;
-        m.tracking_error =
-            std::max(m.tracking_error, std::abs(tr.x(R - 1, col) - s.protocol.reference));
-        m.offset =
-            std::max(m.offset, std::abs(tr.x.col(col).tail(tail).mean() - s.protocol.reference));
+        const auto lo = tr.summary.col(3 * c + 1), hi = tr.summary.col(3 * c + 2);
+        const double x0 = s.protocol.reference;
+        m.tracking_error = std::max({m.tracking_error, std::abs(lo[R - 1] - x0), std::abs(hi[R - 1] - x0)});
+        m.offset = std::max({m.offset, std::abs(lo.tail(tail).mean() - x0), std::abs(hi.tail(tail).mean() - x0)});
       }
+    }
   }
   return m;
 }

@@ -2,7 +2,8 @@
 // Closed-loop simulation of a whole network under the protocols of consensus_design.h: every
 // agent's own (true or learned, possibly nonlinear) dynamics dx_i/dt = f_i(x_i, u_i), with u_i
 // from its neighbours' states through the graph's sparse adjacency (no dense N x N anywhere),
-// integrated as one system by fixed-step RK4.
+// integrated as one system by fixed-step RK4 or adaptive Dormand-Prince 5(4) (linear_network.h
+// states both). Linear agents take the compact LinearNetwork path; both share the integrators.
 
 #include <Eigen/Core>
 #include <functional>
@@ -11,6 +12,7 @@
 
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
+#include "graphs/linear_network.h"
 
 namespace mfdc {
 
@@ -19,8 +21,11 @@ using AgentRhs = std::function<void(const double* x, const double* u, double* dx
 
 struct NetworkSimulationOptions {
   double t_end = 60;              // seconds
-  double step = 1e-3;             // RK4 step
-  Eigen::Index record_every = 1;  // record every k-th step (trajectories and disagreement)
+  Integrator integrator = Integrator::kRk4;
+  double step = 1e-3;             // rk4: the step
+  double rtol = 1e-6, atol = 1e-9;  // dp45: relative and absolute error tolerances
+  Eigen::Index record_every = 1;  // record every k-th (accepted) step (trajectories and disagreement)
+  bool record_states = true;      // record every agent's states and inputs, else summary statistics only
   double divergence_bound = 1e8;  // |x| above this (or non-finite) stops the run as diverged
   bool IsValid(std::string* error) const;
 };
@@ -28,10 +33,12 @@ struct NetworkSimulationOptions {
 struct NetworkTrajectory {
   Eigen::VectorXd t;  // recorded times
   Eigen::MatrixXd x;  // recorded samples x (N n), agent i's states in columns i n .. i n + n - 1
-  Eigen::MatrixXd u;  // recorded samples x (N k)
+  Eigen::MatrixXd u;  // recorded samples x (N k)  (both empty unless record_states)
+  Eigen::MatrixXd summary;  // recorded samples x 3n: mean, min and max over agents of each state
   Eigen::VectorXd disagreement;  // consensus: ||eta(t)||_2, eta_i = x_i - sum_j r_j x_j (eqs.
                                  // 16-17); tracking: sqrt(sum_i |C x_i - x_0|^2)
   double control_effort = 0;  // integral of sum_i |u_i|^2 dt
+  Eigen::Index steps = 0, rejected_steps = 0, evaluations = 0;  // evaluations: right-hand sides of the whole network
   bool diverged = false;
   std::string message;
 };
@@ -42,13 +49,17 @@ struct NetworkSystem {
   Eigen::VectorXd pinning;  // a_0 (tracking), else zeros
   Eigen::VectorXd r;        // left eigenvector of L for eta (sum 1)
   int n = 0, k = 0;
-  std::vector<AgentRhs> f;  // per agent
+  std::vector<AgentRhs> f;  // per agent (unused when `linear` is set)
+  const LinearNetwork* linear = nullptr;  // linear agents: the compact closed loop, else null
   GainDesign design;
   ProtocolOptions protocol;
   std::vector<int> controlled;                  // the controlled variables C
   std::vector<Eigen::VectorXd> x_star, u_star;  // feedforward steady states (empty when off)
 };
 
+/// x0: the agents' initial states, agent after agent (N n).
+NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const NetworkSystem& system,
+                                  const Eigen::Ref<const Eigen::VectorXd>& x0);
 NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options,
                                   const NetworkSystem& system,
                                   const std::vector<Eigen::VectorXd>& x0);

@@ -4,9 +4,12 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
-#include <optional>
 #include <cmath>
+#include <deque>
+#include <exception>
+#include <optional>
 
 #include "core/candidate_library.h"
 #include "core/error.h"
@@ -16,12 +19,6 @@
 #include "solvers/least_squares.h"
 
 namespace mfdc {
-
-namespace {
-double Seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
-}  // namespace
 
 DerivativeMethod ParseDerivativeMethod(const std::string& name) {
   if (name == "central") return DerivativeMethod::kCentralDifference;
@@ -48,195 +45,484 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   return stlsq.IsValid(error);
 }
 
-IdentificationData SelectIdentificationData(const Log& log, std::vector<std::string> states,
-                                            std::vector<std::string> inputs, bool default_inputs, double t_end) {
-  IdentificationData d;
-  d.source = log.path;
-  d.h = log.step;
-  const std::string time = log.time_index >= 0 ? log.names[static_cast<size_t>(log.time_index)] : "";
+IdentificationColumns SelectIdentificationColumns(const std::string& path, const std::vector<std::string>& names,
+                                                  Eigen::Index time_index, std::vector<std::string> states,
+                                                  std::vector<std::string> inputs, bool default_inputs) {
+  const std::string time = time_index >= 0 ? names[static_cast<size_t>(time_index)] : "";
   if (inputs.empty() && default_inputs) {
-    for (const auto& n : log.names)
+    for (const auto& n : names)
       if (n != time && !n.empty() && n[0] == 'u') inputs.push_back(n);
   }
   if (states.empty()) {
-    for (const auto& n : log.names)
+    for (const auto& n : names)
       if (n != time && std::find(inputs.begin(), inputs.end(), n) == inputs.end()) states.push_back(n);
   }
-  if (states.empty()) throw InputError(fmt::format("{}: no state columns (columns: {})", log.path, fmt::join(log.names, ", ")));
+  if (states.empty()) throw InputError(fmt::format("{}: no state columns (columns: {})", path, fmt::join(names, ", ")));
   for (const auto& s : states)
-    if (s == time) throw InputError(fmt::format("{}: the time column '{}' cannot be a state", log.path, s));
+    if (s == time) throw InputError(fmt::format("{}: the time column '{}' cannot be a state", path, s));
+  IdentificationColumns c;
+  for (const auto& s : states) c.state_columns.push_back(FindColumn(path, names, s));
+  for (const auto& u : inputs) c.input_columns.push_back(FindColumn(path, names, u));
+  c.states = std::move(states);
+  c.inputs = std::move(inputs);
+  return c;
+}
+
+IdentificationData SelectIdentificationData(const Log& log, std::vector<std::string> states,
+                                            std::vector<std::string> inputs, bool default_inputs, double t_end) {
+  IdentificationColumns c =
+      SelectIdentificationColumns(log.path, log.names, log.time_index, std::move(states), std::move(inputs), default_inputs);
+  IdentificationData d;
+  d.source = log.path;
+  d.h = log.step;
   Eigen::Index rows = log.rows();
   if (t_end > 0 && log.time_index >= 0) {
     const auto t = log.Time();
     rows = 0;
-    while (rows < t.size() && t[rows] <= t_end * (1 + 1e-12)) ++rows;
+    while (rows < t.size() && WithinTimeEnd(t[rows], t_end)) ++rows;
   }
   // One copy of just the rows needed (a log can be hundreds of megabytes).
-  auto gather = [&](const std::vector<std::string>& names) {
-    Eigen::MatrixXd m(rows, static_cast<Eigen::Index>(names.size()));
-    for (size_t c = 0; c < names.size(); ++c) m.col(static_cast<Eigen::Index>(c)) = log.values.col(log.Column(names[c])).head(rows);
+  auto gather = [&](const std::vector<Eigen::Index>& columns) {
+    Eigen::MatrixXd m(rows, static_cast<Eigen::Index>(columns.size()));
+    for (size_t k = 0; k < columns.size(); ++k) m.col(static_cast<Eigen::Index>(k)) = log.values.col(columns[k]).head(rows);
     return m;
   };
-  d.X = gather(states);
-  d.U = gather(inputs);
-  d.states = std::move(states);
-  d.inputs = std::move(inputs);
+  d.X = gather(c.state_columns);
+  d.U = gather(c.input_columns);
+  d.states = std::move(c.states);
+  d.inputs = std::move(c.inputs);
   return d;
 }
 
-bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
-              IdentifySummary* summary) {
-  using Clock = std::chrono::steady_clock;
+void CheckIdentificationData(const IdentifyOptions& options, const std::string& source, Eigen::Index samples,
+                             double h, Eigen::Index num_inputs) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error);
-  *summary = IdentifySummary{};
-  const bool dynamics = options.target == RegressionTarget::kStateDerivatives;
-  const Eigen::Index m = data.X.rows();
-  const int n = static_cast<int>(data.X.cols());
-  if (data.U.rows() != m) {
-    throw InputError(fmt::format("{}: {} state samples but {} input samples", data.source, m, data.U.rows()));
-  }
-  if (!(data.h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", data.source, data.h));
-  summary->samples = m;
+  if (!(h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", source, h));
   const int needed = std::max(options.sg_window, 3);
-  if (m < needed) {
-    throw InputError(fmt::format("{}: {} samples, fewer than the {} the filter needs (sg-window {})", data.source, m,
+  if (samples < needed) {
+    throw InputError(fmt::format("{}: {} samples, fewer than the {} the filter needs (sg-window {})", source, samples,
                                  needed, options.sg_window));
   }
-  if (!dynamics && data.U.cols() == 0) throw InputError(fmt::format("{}: --target inputs needs at least one input column", data.source));
-
-  // Theta(X, U) for the dynamics, Theta(X) (eq. 12) for a feedback law.
-  const CandidateLibrary library = CandidateLibrary::FromSpec(
-      options.library, data.states, dynamics ? data.inputs : std::vector<std::string>{});
-  const int p = library.size();
-  const int targets = dynamics ? n : static_cast<int>(data.U.cols());
-  const Eigen::MatrixXd no_inputs(m, 0);
-  const Eigen::MatrixXd& U = dynamics ? data.U : no_inputs;
-
-  // Segments [begin, end] (inclusive) that are smooth, and the rows each contributes.
-  struct Segment {
-    Eigen::Index begin, end, rows;
-  };
-  std::vector<Segment> segments;
-  if (dynamics && options.split_at_input_jumps && data.U.cols() > 0) {
-    const auto jumps = FindInputJumps(data.U, options.jump_ratio);
-    summary->input_jumps = static_cast<Eigen::Index>(jumps.size());
-    Eigen::Index begin = 0;
-    for (Eigen::Index j : jumps) {
-      segments.push_back({begin, j, j - begin});  // x smooth on [t_begin, t_j]; rows before the switch
-      begin = j;
-    }
-    segments.push_back({begin, m - 1, m - begin});
-  } else {
-    segments.push_back({0, m - 1, m});
+  if (options.target == RegressionTarget::kInputs && num_inputs == 0) {
+    throw InputError(fmt::format("{}: --target inputs needs at least one input column", source));
   }
+}
 
-  const bool smooth = options.sg_window > 1;
+// ---------------------------------------------------------------------------------------------
+// IdentificationStream
+
+namespace {
+
+// Rows of one piece: regression rows [r0, r1) computed from samples [lo, hi] (hi inclusive),
+// all global sample indices.
+struct Piece {
+  Eigen::Index r0, r1, lo, hi;
+};
+
+// Pieces are at most this long (bounded temporaries, parallel work in long segments), and are
+// grouped into tasks of at least this many rows, each reduced to its own factor.
+constexpr Eigen::Index kPieceRows = Eigen::Index{1} << 16;
+constexpr Eigen::Index kTaskRows = Eigen::Index{1} << 15;
+
+using ConstMatrixMap = Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
+
+}  // namespace
+
+struct IdentificationStream::State {
+  IdentifyOptions options;
+  std::string source;
+  double h = 0;
+  std::vector<std::string> states, inputs;
+  bool dynamics = true;
+  Eigen::Index n = 0, k = 0;  // states and inputs of the data
+  int p = 0, targets = 0;
+  CandidateLibrary library;
+  std::vector<std::string> names;
   std::optional<SavitzkyGolayFilter> sg, sg_derivative;
-  if (smooth) sg.emplace(options.sg_window, options.sg_order, 0);
-  if (dynamics && options.derivative == DerivativeMethod::kSavitzkyGolay) {
-    sg_derivative.emplace(options.sg_window, options.sg_order, 1);
-  }
+  Eigen::Index half = 0;    // M, 0 without smoothing
+  Eigen::Index needed = 3;  // samples a segment needs
+  std::optional<InputJumpDetector> detector;
+  std::deque<Eigen::Index> jumps;  // decided, not yet used to close a segment
 
-  // Smoothing and derivatives, segment by segment (in parallel), into compact regression
-  // arrays: the rows each segment contributes, one after the other.
-  std::vector<Eigen::Index> offset(segments.size() + 1, 0);
-  for (size_t s = 0; s < segments.size(); ++s) {
-    const bool usable = segments[s].end - segments[s].begin + 1 >= needed;
-    offset[s + 1] = offset[s] + (usable ? segments[s].rows : 0);
-    if (usable) {
-      ++summary->segments;
-    } else {
-      ++summary->segments_too_short;
+  // Samples [held_begin, samples) not yet finished with.
+  Eigen::MatrixXd held_x, held_u;
+  Eigen::Index held_begin = 0;
+  Eigen::Index samples = 0;
+  Eigen::Index max_held = 0;
+  Eigen::MatrixXd joined_x, joined_u;  // held samples followed by a new block
+
+  Eigen::Index segment_begin = 0;  // B: first sample of the open segment
+  Eigen::Index done = 0;           // regression rows of the open segment before this are planned
+  std::vector<Piece> pieces;       // planned, not yet computed
+
+  IdentifySummary summary;
+  Eigen::Index segments_seen = 0, longest_segment = 0;
+  StreamingQr qr{1};
+  std::vector<Eigen::MatrixXd> gathered_x, gathered_u, gathered_y;  // dense and sparse backends
+  bool finished = false;
+
+  bool reduced() const { return options.stlsq.backend == LeastSquaresBackend::kReduced; }
+
+  // Plans the pieces now computable; at the end of the data every remaining row.
+  void Plan(bool end) {
+    for (;;) {
+      if (!jumps.empty()) {
+        const Eigen::Index j = jumps.front();
+        jumps.pop_front();
+        CloseSegment(j, false);
+        segment_begin = done = j;  // the sample at a switch starts the new segment
+        continue;
+      }
+      if (end) {
+        CloseSegment(samples - 1, true);
+        return;
+      }
+      // No jump before `known`: the open segment reaches at least that sample.
+      const Eigen::Index known = detector ? std::min(detector->decided(), samples - 1) : samples - 1;
+      if (known - segment_begin + 1 >= needed) {
+        // Row i is final once its smoothed neighbour i+1 is an interior value: i + 1 + M <= known.
+        const Eigen::Index e = known - half;
+        if (e > done) {
+          AddPieces(done, e, known);
+          done = e;
+        }
+      }
+      return;
     }
   }
-  const Eigen::Index rows = offset.back();
-  summary->rows_used = rows;
-  if (summary->segments == 0) {
-    Eigen::Index longest = 0;
-    for (const auto& s : segments) longest = std::max(longest, s.end - s.begin + 1);
+
+  // Segment [segment_begin, last] is complete; its rows end before `last`, or at it for the last
+  // segment of the data (whose last sample has no successor to belong to).
+  void CloseSegment(Eigen::Index last, bool final_segment) {
+    const Eigen::Index length = last - segment_begin + 1;
+    ++segments_seen;
+    longest_segment = std::max(longest_segment, length);
+    if (length < needed) {
+      ++summary.segments_too_short;
+      return;
+    }
+    ++summary.segments;
+    const Eigen::Index rows_end = final_segment ? last + 1 : last;
+    if (rows_end > done) AddPieces(done, rows_end, last);
+    done = rows_end;
+  }
+
+  // Pieces for rows [r0, r1) of the open segment, whose samples are known up to `limit` (its last
+  // sample, or as far as it is known to reach).
+  void AddPieces(Eigen::Index r0, Eigen::Index r1, Eigen::Index limit) {
+    const Eigen::Index count = (r1 - r0 + kPieceRows - 1) / kPieceRows;
+    for (Eigen::Index i = 0; i < count; ++i) {
+      const Eigen::Index a = r0 + (r1 - r0) * i / count, b = r0 + (r1 - r0) * (i + 1) / count;
+      // M + 1 samples on each side: the smoothed values at a-1 .. b are then interior values (or
+      // the segment's own edge values), and so are the differences at a .. b-1.
+      Eigen::Index lo = std::max(segment_begin, a - 1 - half);
+      Eigen::Index hi = std::min(limit, b + half);
+      if (hi - lo + 1 < needed) {  // a short piece at an end of the segment: widen to a full window
+        hi = std::min(limit, lo + needed - 1);
+        lo = std::max(segment_begin, hi - needed + 1);
+      }
+      pieces.push_back({a, b, lo, hi});
+      summary.rows_used += b - a;
+    }
+  }
+
+  // Computes the planned pieces from the samples in X, U (rows from sample `base`).
+  void Process(const ConstMatrixMap& X, const ConstMatrixMap& U, Eigen::Index base) {
+    if (pieces.empty()) return;
+    using Clock = std::chrono::steady_clock;
+    const auto start = Clock::now();
+    // Tasks: runs of whole pieces of at least kTaskRows rows, each with its own factor, merged
+    // in data order afterwards, so the result does not depend on the thread count.
+    std::vector<size_t> task_begin{0};
+    Eigen::Index rows = 0;
+    for (size_t i = 0; i < pieces.size(); ++i) {
+      rows += pieces[i].r1 - pieces[i].r0;
+      if (rows >= kTaskRows && i + 1 < pieces.size()) {
+        task_begin.push_back(i + 1);
+        rows = 0;
+      }
+    }
+    task_begin.push_back(pieces.size());
+    const auto tasks = static_cast<std::int64_t>(task_begin.size() - 1);
+    struct TaskResult {
+      StreamingQr qr{1};
+      Eigen::MatrixXd xs, us, ys;
+      double seconds_smoothing = 0, seconds_library = 0;
+      std::exception_ptr failure;
+    };
+    std::vector<TaskResult> results(static_cast<size_t>(tasks));
+    const Eigen::Index ku = dynamics ? k : 0;
+    parallel_for(0, tasks, [&](std::int64_t t) {
+      TaskResult& result = results[static_cast<size_t>(t)];
+      try {
+        const size_t first = task_begin[static_cast<size_t>(t)], last = task_begin[static_cast<size_t>(t) + 1];
+        Eigen::Index task_rows = 0;
+        for (size_t i = first; i < last; ++i) task_rows += pieces[i].r1 - pieces[i].r0;
+        const int c = p + targets;
+        if (reduced()) {
+          result.qr = StreamingQr(c);
+        } else {
+          result.xs.resize(task_rows, n);
+          result.us.resize(task_rows, ku);
+          result.ys.resize(task_rows, targets);
+        }
+        Eigen::MatrixXd block(options.block_rows, c);
+        Eigen::Index filled = 0, at = 0;
+        Eigen::MatrixXd xs, us, ys;
+        Eigen::VectorXd xf, d;
+        for (size_t i = first; i < last; ++i) {
+          const Piece& piece = pieces[i];
+          const auto t0 = Clock::now();
+          const Eigen::Index len = piece.hi - piece.lo + 1, rows = piece.r1 - piece.r0, off = piece.r0 - piece.lo;
+          xs.resize(rows, n);
+          ys.resize(rows, targets);
+          xf.resize(len);
+          d.resize(len);
+          for (Eigen::Index col = 0; col < n; ++col) {
+            const auto raw = X.col(col).segment(piece.lo - base, len);
+            if (sg) {
+              sg->Apply(raw, h, xf);
+            } else {
+              xf = raw;
+            }
+            xs.col(col) = xf.segment(off, rows);
+            if (!dynamics) continue;
+            if (sg_derivative) {
+              sg_derivative->Apply(raw, h, d);
+            } else {
+              CentralDifference(xf, h, d);
+            }
+            ys.col(col) = d.segment(off, rows);
+          }
+          const auto inputs_now = U.middleRows(piece.r0 - base, rows);
+          us = dynamics ? Eigen::MatrixXd(inputs_now) : Eigen::MatrixXd(rows, 0);
+          if (!dynamics) ys = inputs_now;
+          const auto t1 = Clock::now();
+          if (reduced()) {
+            for (Eigen::Index r = 0; r < rows;) {
+              const Eigen::Index nb = std::min<Eigen::Index>(options.block_rows - filled, rows - r);
+              auto b = block.middleRows(filled, nb);
+              library.EvaluateRows(xs, us, r, b.leftCols(p));
+              b.rightCols(targets) = ys.middleRows(r, nb);
+              filled += nb;
+              r += nb;
+              if (filled == options.block_rows) {
+                result.qr.AddRowsInPlace(block);
+                filled = 0;
+              }
+            }
+          } else {
+            result.xs.middleRows(at, rows) = xs;
+            result.us.middleRows(at, rows) = us;
+            result.ys.middleRows(at, rows) = ys;
+            at += rows;
+          }
+          result.seconds_smoothing += std::chrono::duration<double>(t1 - t0).count();
+          result.seconds_library += std::chrono::duration<double>(Clock::now() - t1).count();
+        }
+        if (filled > 0) result.qr.AddRowsInPlace(block.topRows(filled));
+      } catch (...) {
+        result.failure = std::current_exception();
+      }
+    }, /*dynamic=*/true);
+    double smoothing = 0, library_seconds = 0;
+    for (TaskResult& result : results) {
+      if (result.failure) std::rethrow_exception(result.failure);
+      if (reduced()) {
+        qr.Merge(result.qr);
+      } else {
+        gathered_x.push_back(std::move(result.xs));
+        gathered_u.push_back(std::move(result.us));
+        gathered_y.push_back(std::move(result.ys));
+      }
+      smoothing += result.seconds_smoothing;
+      library_seconds += result.seconds_library;
+    }
+    pieces.clear();
+    // Wall time, shared between the two stages in proportion to the time the tasks spent in each.
+    const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+    const double share = smoothing + library_seconds > 0 ? smoothing / (smoothing + library_seconds) : 0.5;
+    summary.seconds_smoothing += wall * share;
+    summary.seconds_library += wall * (1 - share);
+  }
+
+  // Keeps the samples the open segment's later pieces can need: from M + 1 before its first
+  // unplanned row (less at the segment's start), widened for the short-piece case above.
+  void Hold(const ConstMatrixMap& X, const ConstMatrixMap& U, Eigen::Index base) {
+    const Eigen::Index keep_from = std::max(segment_begin, done - needed - half - 1);
+    const Eigen::Index first = std::max(keep_from, base);
+    const Eigen::Index count = samples - first;
+    Eigen::MatrixXd x = X.bottomRows(count), u = U.bottomRows(count);
+    held_x.swap(x);
+    held_u.swap(u);
+    held_begin = first;
+  }
+};
+
+IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::string source, double h,
+                                           std::vector<std::string> states, std::vector<std::string> inputs,
+                                           const Eigen::Ref<const Eigen::VectorXd>& input_max_abs)
+    : s_(std::make_unique<State>()) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error);
+  if (!(h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", source, h));
+  State& s = *s_;
+  s.options = options;
+  s.source = std::move(source);
+  s.h = h;
+  s.dynamics = options.target == RegressionTarget::kStateDerivatives;
+  s.n = static_cast<Eigen::Index>(states.size());
+  s.k = static_cast<Eigen::Index>(inputs.size());
+  if (!s.dynamics && s.k == 0) throw InputError(fmt::format("{}: --target inputs needs at least one input column", s.source));
+  // Theta(X, U) for the dynamics, Theta(X) (eq. 12) for a feedback law.
+  s.library = CandidateLibrary::FromSpec(options.library, states, s.dynamics ? inputs : std::vector<std::string>{});
+  s.p = s.library.size();
+  s.targets = static_cast<int>(s.dynamics ? s.n : s.k);
+  s.names = s.library.Names();
+  s.states = std::move(states);
+  s.inputs = std::move(inputs);
+  if (options.sg_window > 1) {
+    s.sg.emplace(options.sg_window, options.sg_order, 0);
+    s.half = options.sg_window / 2;
+  }
+  if (s.dynamics && options.derivative == DerivativeMethod::kSavitzkyGolay) {
+    s.sg_derivative.emplace(options.sg_window, options.sg_order, 1);
+  }
+  s.needed = std::max(options.sg_window, 3);
+  if (s.dynamics && options.split_at_input_jumps && s.k > 0) {
+    assert(input_max_abs.size() == s.k);
+    Eigen::VectorXd floors(s.k);
+    for (Eigen::Index c = 0; c < s.k; ++c) floors[c] = InputJumpFloor(input_max_abs[c]);
+    s.detector.emplace(std::move(floors), options.jump_ratio);
+  }
+  if (s.reduced()) s.qr = StreamingQr(s.p + s.targets);
+  s.held_x.resize(0, s.n);
+  s.held_u.resize(0, s.k);
+}
+
+IdentificationStream::~IdentificationStream() = default;
+
+Eigen::Index IdentificationStream::samples() const { return s_->samples; }
+Eigen::Index IdentificationStream::max_held_samples() const { return s_->max_held; }
+
+void IdentificationStream::Append(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& U) {
+  State& s = *s_;
+  assert(!s.finished);
+  if (X.cols() != s.n || U.cols() != s.k || X.rows() != U.rows()) {
+    throw InputError(fmt::format("{}: a block of {} x {} states and {} x {} inputs, expected {} states and {} inputs",
+                                 s.source, X.rows(), X.cols(), U.rows(), U.cols(), s.n, s.k));
+  }
+  if (X.rows() == 0) return;
+  // The samples to work on: the held ones followed by the block, or the block alone (no copy).
+  const double* xd = X.data();
+  const double* ud = U.data();
+  Eigen::Index xs = X.outerStride(), us = U.outerStride(), base = s.samples, rows = X.rows();
+  if (s.held_x.rows() > 0) {
+    const Eigen::Index held = s.held_x.rows();
+    s.joined_x.resize(held + rows, s.n);
+    s.joined_u.resize(held + rows, s.k);
+    s.joined_x.topRows(held) = s.held_x;
+    s.joined_x.bottomRows(rows) = X;
+    s.joined_u.topRows(held) = s.held_u;
+    s.joined_u.bottomRows(rows) = U;
+    xd = s.joined_x.data();
+    ud = s.joined_u.data();
+    xs = us = held + rows;
+    base = s.held_begin;
+    rows += held;
+  }
+  const ConstMatrixMap x(xd, rows, s.n, Eigen::OuterStride<>(std::max<Eigen::Index>(xs, 1)));
+  const ConstMatrixMap u(ud, rows, s.k, Eigen::OuterStride<>(std::max<Eigen::Index>(us, 1)));
+  s.samples += X.rows();
+  s.max_held = std::max(s.max_held, rows);
+  if (s.detector) {
+    std::vector<Eigen::Index> found;
+    s.detector->Append(U, &found);
+    s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
+    s.jumps.insert(s.jumps.end(), found.begin(), found.end());
+  }
+  s.Plan(false);
+  s.Process(x, u, base);
+  s.Hold(x, u, base);
+}
+
+bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) {
+  State& s = *s_;
+  assert(!s.finished);
+  s.finished = true;
+  const Eigen::Index m = s.samples;
+  CheckIdentificationData(s.options, s.source, m, s.h, s.k);
+  if (s.detector) {
+    std::vector<Eigen::Index> found;
+    s.detector->Finish(&found);
+    s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
+    s.jumps.insert(s.jumps.end(), found.begin(), found.end());
+  }
+  s.Plan(true);
+  if (s.summary.segments == 0) {
     throw InputError(fmt::format(
         "{}: no stretch between input jumps is as long as the filter needs ({} samples): {} segments, the longest "
         "{} samples; use a smaller --sg-window or a slower input",
-        data.source, needed, segments.size(), longest));
+        s.source, s.needed, s.segments_seen, s.longest_segment));
   }
-  auto t0 = Clock::now();
-  Eigen::MatrixXd xs(rows, n), us(rows, U.cols()), ys(rows, targets);
-  parallel_for(0, static_cast<std::int64_t>(segments.size()), [&](std::int64_t si) {
-    const Segment& s = segments[static_cast<size_t>(si)];
-    const Eigen::Index len = s.end - s.begin + 1, at = offset[static_cast<size_t>(si)];
-    if (len < needed) return;
-    Eigen::VectorXd xf(len), d(len);
-    for (int c = 0; c < n; ++c) {
-      const auto raw = data.X.col(c).segment(s.begin, len);
-      if (smooth) {
-        sg->Apply(raw, data.h, xf);
-      } else {
-        xf = raw;
-      }
-      xs.col(c).segment(at, s.rows) = xf.head(s.rows);
-      if (!dynamics) continue;
-      if (sg_derivative) {
-        sg_derivative->Apply(raw, data.h, d);
-      } else {
-        CentralDifference(xf, data.h, d);
-      }
-      ys.col(c).segment(at, s.rows) = d.head(s.rows);
-    }
-    us.middleRows(at, s.rows) = U.middleRows(s.begin, s.rows);
-    if (!dynamics) ys.middleRows(at, s.rows) = data.U.middleRows(s.begin, s.rows);
-  });
-  auto t1 = Clock::now();
-  summary->seconds_smoothing = Seconds(t0, t1);
+  const Eigen::Index held = s.held_x.rows();
+  const ConstMatrixMap x(s.held_x.data(), held, s.n, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+  const ConstMatrixMap u(s.held_u.data(), held, s.k, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+  s.Process(x, u, s.held_begin);
+  s.held_x.resize(0, s.n);
+  s.held_u.resize(0, s.k);
 
+  *summary = s.summary;
+  summary->samples = m;
+  const Eigen::Index rows = summary->rows_used;
+  const bool dynamics = s.dynamics;
+  using Clock = std::chrono::steady_clock;
+  auto t0 = Clock::now();
   Eigen::MatrixXd gamma;
-  const auto names = library.Names();
   bool ok;
-  if (options.stlsq.backend == LeastSquaresBackend::kReduced) {
-    // [Theta | Y] streamed a block of rows at a time into triangular factors, one per thread over
-    // contiguous row ranges, merged in order (so the result does not depend on scheduling).
-    const int parts = rows >= 65536 ? std::max(1, ThreadCount()) : 1;
-    std::vector<StreamingQr> qr(static_cast<size_t>(parts), StreamingQr(p + targets));
-    parallel_for(0, parts, [&](std::int64_t part) {
-      const Eigen::Index begin = rows * part / parts, end = rows * (part + 1) / parts;
-      Eigen::MatrixXd block(options.block_rows, p + targets);
-      for (Eigen::Index r = begin; r < end; r += options.block_rows) {
-        const Eigen::Index nb = std::min<Eigen::Index>(options.block_rows, end - r);
-        auto b = block.topRows(nb);
-        library.EvaluateRows(xs, us, r, b.leftCols(p));
-        b.rightCols(targets) = ys.middleRows(r, nb);
-        qr[static_cast<size_t>(part)].AddRowsInPlace(b);
-      }
-    });
-    for (int part = 1; part < parts; ++part) qr[0].Merge(qr[static_cast<size_t>(part)]);
-    auto t2 = Clock::now();
-    summary->seconds_library = Seconds(t1, t2);
-    ok = StlsqReduced(options.stlsq, qr[0].R(), p, rows, &gamma, &summary->stlsq, names);
-    summary->seconds_regression = Seconds(t2, Clock::now());
-  } else if (options.stlsq.backend == LeastSquaresBackend::kDense) {
-    const Eigen::MatrixXd theta = library.EvaluateDense(xs, us);
-    auto t2 = Clock::now();
-    summary->seconds_library = Seconds(t1, t2);
-    ok = Stlsq(options.stlsq, theta, ys, &gamma, &summary->stlsq, names);
-    summary->seconds_regression = Seconds(t2, Clock::now());
+  if (s.reduced()) {
+    ok = StlsqReduced(s.options.stlsq, s.qr.R(), s.p, rows, &gamma, &summary->stlsq, s.names);
   } else {
-    const Eigen::SparseMatrix<double> theta = library.EvaluateSparse(xs, us);
-    auto t2 = Clock::now();
-    summary->seconds_library = Seconds(t1, t2);
-    ok = Stlsq(options.stlsq, theta, ys, &gamma, &summary->stlsq, names);
-    summary->seconds_regression = Seconds(t2, Clock::now());
+    auto concat = [&](std::vector<Eigen::MatrixXd>& parts, Eigen::Index cols) {
+      Eigen::MatrixXd all(rows, cols);
+      Eigen::Index at = 0;
+      for (auto& part : parts) {
+        all.middleRows(at, part.rows()) = part;
+        at += part.rows();
+        part.resize(0, 0);
+      }
+      return all;
+    };
+    const Eigen::MatrixXd xs = concat(s.gathered_x, s.n);
+    const Eigen::MatrixXd us = concat(s.gathered_u, dynamics ? s.k : 0);
+    const Eigen::MatrixXd ys = concat(s.gathered_y, s.targets);
+    const auto t1 = Clock::now();
+    if (s.options.stlsq.backend == LeastSquaresBackend::kDense) {
+      const Eigen::MatrixXd theta = s.library.EvaluateDense(xs, us);
+      t0 = Clock::now();
+      summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
+      ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+    } else {
+      const Eigen::SparseMatrix<double> theta = s.library.EvaluateSparse(xs, us);
+      t0 = Clock::now();
+      summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
+      ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+    }
   }
+  summary->seconds_regression = std::chrono::duration<double>(Clock::now() - t0).count();
   summary->ok = ok;
   if (!ok) {
-    summary->message = fmt::format("{}: {}", data.source, summary->stlsq.message);
+    summary->message = fmt::format("{}: {}", s.source, summary->stlsq.message);
     return false;
   }
   summary->message = summary->stlsq.message;
-  *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, library, data.inputs,
+  const IdentifyOptions& options = s.options;
+  *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, s.library, s.inputs,
                        gamma);
   model->fit = {{"samples", m},
                 {"rows", rows},
-                {"sample_time", data.h},
+                {"sample_time", s.h},
                 {"input_jumps", summary->input_jumps},
                 {"segments", summary->segments},
                 {"sweeps", summary->stlsq.sweeps},
@@ -256,6 +542,23 @@ bool Identify(const IdentifyOptions& options, const IdentificationData& data, Sp
                     {"split_at_input_jumps", options.split_at_input_jumps},
                     {"backend", ToString(options.stlsq.backend)}};
   return true;
+}
+
+bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
+              IdentifySummary* summary) {
+  *summary = IdentifySummary{};
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error);
+  const Eigen::Index m = data.X.rows();
+  if (data.U.rows() != m) {
+    throw InputError(fmt::format("{}: {} state samples but {} input samples", data.source, m, data.U.rows()));
+  }
+  CheckIdentificationData(options, data.source, m, data.h, data.U.cols());
+  Eigen::VectorXd max_abs(data.U.cols());
+  for (Eigen::Index c = 0; c < data.U.cols(); ++c) max_abs[c] = data.U.col(c).cwiseAbs().maxCoeff();
+  IdentificationStream stream(options, data.source, data.h, data.states, data.inputs, max_abs);
+  stream.Append(data.X, data.U);
+  return stream.Finish(model, summary);
 }
 
 Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationData& data, Eigen::MatrixXd* simulated) {

@@ -10,6 +10,7 @@
 // continuous there and its right derivative belongs to the new input value.
 
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,7 @@ struct IdentifySummary {
   double seconds_smoothing = 0;  // smoothing + derivatives
   double seconds_library = 0;    // library evaluation + reduction to the QR factor
   double seconds_regression = 0; // Algorithm 1
+  double seconds_reading = 0;    // reading the log (IdentifyCsvLogStreaming: every pass over it)
 };
 
 /// The data of one identification: uniformly sampled states and inputs with their names.
@@ -73,12 +75,72 @@ struct IdentificationData {
   std::vector<std::string> states, inputs;
 };
 
-/// Picks the named columns of a log. Empty `states` means every column that is not the time and
-/// not an input; empty `inputs` with `default_inputs` means every column whose name starts with
-/// 'u'. Rows with t > t_end are dropped when t_end > 0. Throws InputError naming the file.
+/// The columns of a log an identification uses: names and their indices in the log's header.
+struct IdentificationColumns {
+  std::vector<std::string> states, inputs;
+  std::vector<Eigen::Index> state_columns, input_columns;
+};
+
+/// Resolves the columns to identify against a log's header `names` (time column `time_index`, or
+/// -1). Empty `states` means every column that is not the time and not an input; empty `inputs`
+/// with `default_inputs` means every column whose name starts with 'u'. Throws InputError naming
+/// the file (`path`) for no state column, the time as a state, or a missing column.
+IdentificationColumns SelectIdentificationColumns(const std::string& path, const std::vector<std::string>& names,
+                                                  Eigen::Index time_index, std::vector<std::string> states,
+                                                  std::vector<std::string> inputs, bool default_inputs = true);
+
+/// Whether a sample at time t is used under --t-end: t <= t_end (1 + 1e-12), or always when
+/// t_end <= 0. Rows are used up to the first one that is not.
+inline bool WithinTimeEnd(double t, double t_end) { return t_end <= 0 || t <= t_end * (1 + 1e-12); }
+
+/// Picks the named columns of a log (SelectIdentificationColumns). Rows with t > t_end are
+/// dropped when t_end > 0 (WithinTimeEnd). Throws InputError naming the file.
 IdentificationData SelectIdentificationData(const Log& log, std::vector<std::string> states,
                                             std::vector<std::string> inputs, bool default_inputs = true,
                                             double t_end = 0);
+
+/// The checks Identify makes on its data before any work, for data of `samples` samples sampled
+/// every h with `num_inputs` inputs: throws InputError naming `source` (or the option).
+void CheckIdentificationData(const IdentifyOptions& options, const std::string& source, Eigen::Index samples,
+                             double h, Eigen::Index num_inputs);
+
+/// The pipeline of Identify fed the data a block of samples at a time; Identify feeds it the
+/// whole data at once, IdentifyCsvLogStreaming (solvers/streaming_identify.h) a block of a log at
+/// a time, so both run this one implementation.
+///
+/// Samples are held only until every regression row that needs them is done: a segment's rows are
+/// cut into pieces, each smoothed (window 2M+1) and differentiated on its samples plus a margin of
+/// M+1 on each side (clipped at the segment's ends, where the edge windows are fitted inside the
+/// segment exactly as for a whole segment), so each row is computed from the same samples by the
+/// same arithmetic whatever the blocks. A row is done once the samples up to M+1 past it are in and
+/// no input jump can still fall before them (the jump decision at j waits for sample j+2). The
+/// reduced backend folds each piece's library rows into a triangular factor (StreamingQr), merged
+/// in data order, so memory is O(block + window + p^2) whatever the data's length; the dense and
+/// sparse backends gather every row (memory O(data)). Pieces are processed in parallel.
+class IdentificationStream {
+ public:
+  /// `input_max_abs` (inputs.size()): max |u| of each input over the whole data, for the jump
+  /// floor (InputJumpFloor); a first pass over a log finds it. Throws InputError for bad options
+  /// or a bad library spec.
+  IdentificationStream(const IdentifyOptions& options, std::string source, double h, std::vector<std::string> states,
+                       std::vector<std::string> inputs, const Eigen::Ref<const Eigen::VectorXd>& input_max_abs);
+  ~IdentificationStream();
+  IdentificationStream(const IdentificationStream&) = delete;
+  IdentificationStream& operator=(const IdentificationStream&) = delete;
+
+  /// Appends the next samples: X (rows x states), U (rows x inputs).
+  void Append(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& U);
+  /// Ends the data and runs Algorithm 1; same contract as Identify. Call once.
+  bool Finish(SparseModel* model, IdentifySummary* summary);
+
+  Eigen::Index samples() const;
+  /// The most samples held at once (a measure of the memory used beyond the factor).
+  Eigen::Index max_held_samples() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
 
 /// Runs the pipeline. Returns false with summary->message (and no model) on numerical trouble
 /// (a rank-deficient library); throws InputError on bad options or too little data.

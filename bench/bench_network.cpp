@@ -1,0 +1,144 @@
+// The network step at scale, next to the memory bandwidth that bounds it.
+//
+//   BM_Triad/threads       STREAM-like triad a = b + s c on three 128 MiB arrays: the machine's
+//                          sustainable bandwidth (bytes counted STREAM's way, 24 per element).
+//   BM_NetworkRk4Step/N    one fixed RK4 step of N heterogeneous oscillators (A_i = paper
+//                          oscillator 1 with each entry scaled by 1 + 0.3 U(-1, 1), B = [1 0]^T,
+//                          common gain K = [0.5 0.2]) on a Watts-Strogatz graph (k = 6, p = 0.1):
+//                          the scipy.sparse baseline's system. Counters: ns per state-step, and
+//                          the bytes the fused formulation must move per step (model_bytes, see
+//                          graphs/linear_network.h), so scripts/bench can set the time against
+//                          the triad's bandwidth.
+//   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
+
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "core/large_buffer.h"
+#include "core/parallel_for.h"
+#include "core/scenario.h"
+#include "graphs/graph_generators.h"
+#include "graphs/linear_network.h"
+#include "graphs/network_simulation.h"
+
+namespace {
+
+void BM_Triad(benchmark::State& state) {
+  mfdc::SetThreadCount(static_cast<int>(state.range(0)));
+  const std::int64_t n = std::int64_t{1} << 24;
+  mfdc::LargeBuffer a(n), b(n), c(n);
+  const std::int64_t chunk = 1 << 16;
+  mfdc::parallel_for(0, n / chunk, [&](std::int64_t k) {
+    for (std::int64_t i = k * chunk; i < (k + 1) * chunk; ++i) a[i] = 0, b[i] = 1, c[i] = 2;
+  });
+  for (auto _ : state) {
+    mfdc::parallel_for(0, n / chunk, [&](std::int64_t k) {
+      double* pa = a.data();
+      const double* pb = b.data();
+      const double* pc = c.data();
+      for (std::int64_t i = k * chunk; i < (k + 1) * chunk; ++i) pa[i] = pb[i] + 3.0 * pc[i];
+    });
+    benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(state.iterations() * n * 24);
+  mfdc::SetThreadCount(0);
+}
+BENCHMARK(BM_Triad)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The baseline's network of N agents.
+struct BaselineNetwork {
+  mfdc::Graph graph;
+  mfdc::LinearNetwork net;
+  Eigen::VectorXd x0;
+  mfdc::NetworkSystem system;
+
+  explicit BaselineNetwork(Eigen::Index N, double rewire = 0.1)
+      : graph(mfdc::WattsStrogatzGraph(N, 6, rewire, 42)), net(graph, 2, 1, graph.InDegrees()), x0(2 * N) {
+    mfdc::AgentPopulation pop;
+    pop.count = N;
+    pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
+    pop.B = Eigen::Vector2d(1, 0);
+    pop.spread = 0.3;
+    mfdc::parallel_for(0, N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + 4 * i, x0.data() + 2 * i); });
+    net.SetInputMatrix(pop.B);
+    net.SetGain(Eigen::RowVector2d(0.5, 0.2));
+    system.graph = &graph;
+    system.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
+    system.n = 2;
+    system.k = 1;
+    system.protocol.protocol = mfdc::Protocol::kConsensus;
+    system.linear = &net;
+  }
+};
+
+void BM_NetworkRk4Step(benchmark::State& state) {
+  const Eigen::Index N = state.range(0);
+  const BaselineNetwork b(N);
+  mfdc::NetworkSimulationOptions o;
+  const int steps = 20;
+  o.step = 1e-2;
+  o.t_end = steps * o.step;
+  o.record_every = steps;
+  o.record_states = false;
+  for (auto _ : state) {
+    const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
+    benchmark::DoNotOptimize(tr.disagreement.data());
+  }
+  const double state_steps = static_cast<double>(state.iterations()) * steps * 2.0 * static_cast<double>(N);
+  state.counters["ns_per_state_step"] =
+      benchmark::Counter(state_steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  // Per step: 4 passes over the pattern and A_i (P), and 17 state-vector streams S: stage 1
+  // gathers y and writes two stage vectors, stages 2-3 gather, read y, write one and update the
+  // accumulator, stage 4 gathers, reads the accumulator and writes y, the divergence check reads y.
+  const double S = 16.0 * static_cast<double>(N);
+  const double P = b.net.BytesPerEvaluation() - 2 * S;
+  state.counters["model_bytes_per_step"] = 4 * P + 17 * S;
+  state.counters["steps"] = benchmark::Counter(static_cast<double>(state.iterations()) * steps, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_NetworkRk4Step)
+    ->Arg(1'000)
+    ->Arg(10'000)
+    ->Arg(100'000)
+    ->Arg(1'000'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+void BM_NetworkDp45(benchmark::State& state) {
+  const BaselineNetwork b(state.range(0));
+  mfdc::NetworkSimulationOptions o;
+  o.integrator = mfdc::Integrator::kDormandPrince45;
+  o.t_end = 30;
+  o.rtol = 1e-6;
+  o.atol = 1e-9;
+  o.record_every = 1000000;
+  o.record_states = false;
+  Eigen::Index evaluations = 0;
+  for (auto _ : state) {
+    const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
+    evaluations = tr.evaluations;
+    benchmark::DoNotOptimize(tr.disagreement.data());
+  }
+  state.counters["evaluations"] = static_cast<double>(evaluations);
+}
+BENCHMARK(BM_NetworkDp45)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+
+}  // namespace
+
+namespace {
+// One right-hand-side evaluation f(x) of the whole network (the unit the step repeats 4 times).
+void BM_NetworkEvaluation(benchmark::State& state) {
+  // Second argument: the rewiring probability in percent (0: a ring lattice, every neighbour
+  // within three places, so the gathers hit cache; 10: the baseline's graph).
+  const BaselineNetwork b(state.range(0), static_cast<double>(state.range(1)) / 100);
+  mfdc::LargeBuffer x(static_cast<size_t>(b.x0.size())), dx(static_cast<size_t>(b.x0.size()));
+  std::copy(b.x0.data(), b.x0.data() + b.x0.size(), x.data());
+  for (auto _ : state) {
+    b.net.Apply(x.data(), dx.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["model_bytes"] = b.net.BytesPerEvaluation();
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * b.net.BytesPerEvaluation()));
+}
+BENCHMARK(BM_NetworkEvaluation)->Args({1'000'000, 0})->Args({1'000'000, 10})->Unit(benchmark::kMillisecond)->UseRealTime();
+}  // namespace

@@ -1,0 +1,227 @@
+#include "cli/batch.h"
+
+#include <fmt/format.h>
+#include <fnmatch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <mutex>
+
+#include "core/csv_log.h"
+#include "core/error.h"
+#include "core/sparse_model.h"
+#include "solvers/sindy.h"
+
+namespace mfdc::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// Sets the thread count for the batch's lifetime and restores the previous one, also on a throw.
+class ScopedThreadCount {
+ public:
+  explicit ScopedThreadCount(int n) : saved_(ThreadCount()) { SetThreadCount(n); }
+  ~ScopedThreadCount() { SetThreadCount(saved_); }
+  ScopedThreadCount(const ScopedThreadCount&) = delete;
+  ScopedThreadCount& operator=(const ScopedThreadCount&) = delete;
+
+ private:
+  int saved_;
+};
+
+double MaxOrNone(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  return v.size() > 0 && v.allFinite() ? v.maxCoeff() : BatchLogResult::kNone;
+}
+
+// The model of a log is current when it is strictly newer than the log and loads; anything else
+// (missing, older, unreadable, not a model) means the log is identified again.
+bool LoadCurrentModel(const std::string& log, const std::string& model_path, SparseModel* model) {
+  std::error_code ec;
+  const auto model_time = fs::last_write_time(model_path, ec);
+  if (ec) return false;
+  const auto log_time = fs::last_write_time(log, ec);
+  if (ec || !(model_time > log_time)) return false;
+  try {
+    *model = SparseModel::Load(model_path);
+  } catch (const std::exception&) {
+    return false;
+  }
+  return true;
+}
+
+double FitResidual(const SparseModel& model) {
+  const auto it = model.fit.find("residual_rms");
+  if (it == model.fit.end() || !it->is_array() || it->empty()) return BatchLogResult::kNone;
+  double worst = 0;
+  for (const auto& r : *it) {
+    if (!r.is_number()) return BatchLogResult::kNone;
+    worst = std::max(worst, r.get<double>());
+  }
+  return worst;
+}
+
+struct ResolvedBatch {
+  IdentifyOptions identify;
+  CsvReadOptions csv;
+  std::vector<std::string> states, inputs;
+  bool default_inputs = true;
+  double t_end = 0;
+  bool force = false;
+};
+
+// One log, as `mfdc identify` does it (cli/cmd_identify.cpp), plus the self-validation. The model
+// is saved last, so a log that fails anywhere leaves no new model.
+void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
+  SparseModel existing;
+  if (!b.force && LoadCurrentModel(r->log, r->model, &existing)) {
+    r->status = BatchStatus::kSkipped;
+    r->message = "the model is newer than the log";
+    r->active_terms = existing.NumActiveTerms();
+    r->residual = FitResidual(existing);
+    return;
+  }
+  const Log log = ReadCsvLog(r->log, b.csv);
+  const IdentificationData data = SelectIdentificationData(log, b.states, b.inputs, b.default_inputs, b.t_end);
+  SparseModel model;
+  IdentifySummary summary;
+  if (!Identify(b.identify, data, &model, &summary)) throw NumericalError(summary.message);
+  double validation = BatchLogResult::kNone;
+  if (model.kind() == SparseModel::Kind::kDynamics) {
+    // As `mfdc validate MODEL LOG`: the whole log, including what --t-end left out of the fit.
+    const Eigen::VectorXd rmse = b.t_end > 0 ? SimulationRmse(model, SelectIdentificationData(log, model.states(), model.inputs(), false))
+                                             : SimulationRmse(model, data);
+    validation = MaxOrNone(rmse);
+  }
+  model.Save(r->model);
+  r->status = BatchStatus::kOk;
+  r->active_terms = model.NumActiveTerms();
+  r->residual = MaxOrNone(summary.stlsq.residual_rms);
+  r->validation_error = validation;
+}
+
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (const char c : s) {
+    if (c == '"') q += '"';
+    q += c;
+  }
+  return q + '"';
+}
+
+std::string CsvNumber(double v) { return std::isfinite(v) ? fmt::format("{}", v) : std::string(); }
+
+}  // namespace
+
+bool BatchOptions::IsValid(std::string* error) const {
+  auto fail = [&](std::string m) {
+    if (error) *error = std::move(m);
+    return false;
+  };
+  if (jobs < 1) return fail(fmt::format("--jobs = {}: expected the number of logs identified at once, >= 1", jobs));
+  if (out_dir.empty()) return fail("--out: expected the folder for the models, got an empty name");
+  return true;
+}
+
+const char* ToString(BatchStatus status) {
+  switch (status) {
+    case BatchStatus::kOk: return "ok";
+    case BatchStatus::kFailed: return "failed";
+    case BatchStatus::kSkipped: return "skipped";
+  }
+  return "failed";
+}
+
+std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string& glob, const std::string& exclude) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("{}: not a folder", dir));
+  std::vector<fs::path> found;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code type_ec;
+    if (!it->is_regular_file(type_ec)) continue;
+    const std::string name = it->path().filename().string();
+    // FNM_PERIOD: like the shell, `*` does not pick up hidden files (such as editors' backups).
+    if (::fnmatch(glob.c_str(), name.c_str(), FNM_PERIOD) != 0) continue;
+    std::error_code same_ec;
+    if (!exclude.empty() && fs::equivalent(it->path(), exclude, same_ec)) continue;
+    found.push_back(it->path());
+  }
+  if (ec) throw InputError(fmt::format("{}: cannot list the folder: {}", dir, ec.message()));
+  if (found.empty()) throw InputError(fmt::format("{}: no file matches --glob '{}'", dir, glob));
+  std::sort(found.begin(), found.end(), [](const fs::path& a, const fs::path& b) { return a.filename() < b.filename(); });
+  std::vector<std::string> logs;
+  logs.reserve(found.size());
+  for (const auto& p : found) logs.push_back(p.string());
+  return logs;
+}
+
+std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const BatchOptions& options,
+                                     const BatchProgress& progress) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error);
+  ResolvedBatch b;
+  b.identify = options.identify.Resolve();
+  b.csv = options.identify.CsvOptions();
+  b.states = options.identify.States();
+  b.inputs = options.identify.Inputs();
+  b.default_inputs = options.identify.inputs.empty();
+  b.t_end = options.identify.t_end;
+  b.force = options.force;
+
+  std::vector<BatchLogResult> results(logs.size());
+  std::map<std::string, size_t> by_model;
+  for (size_t i = 0; i < logs.size(); ++i) {
+    results[i].log = logs[i];
+    results[i].model = (fs::path(options.out_dir) / fs::path(logs[i]).stem()).string() + ".json";
+    const auto [it, inserted] = by_model.emplace(results[i].model, i);
+    if (!inserted) {
+      throw InputError(fmt::format("{} and {} would both write the model {}: rename one of them", logs[it->second],
+                                   logs[i], results[i].model));
+    }
+  }
+
+  std::mutex progress_mutex;
+  size_t done = 0;
+  const ScopedThreadCount threads(options.jobs);
+  parallel_for(0, static_cast<std::int64_t>(logs.size()), [&](std::int64_t i) {
+    BatchLogResult& r = results[static_cast<size_t>(i)];
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      RunOne(b, &r);
+    } catch (const std::exception& e) {
+      r.status = BatchStatus::kFailed;
+      r.message = e.what();
+      // Every library error names its file already; anything else (e.g. out of memory) gets it here.
+      if (r.message.find(r.log) == std::string::npos) r.message = fmt::format("{}: {}", r.log, r.message);
+      r.active_terms = -1;
+      r.residual = r.validation_error = BatchLogResult::kNone;
+    }
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::lock_guard<std::mutex> lock(progress_mutex);
+    ++done;
+    if (progress) {
+      try {
+        progress(r, done, logs.size());
+      } catch (...) {
+        // A failing progress display must not take the batch down (nor escape parallel_for).
+      }
+    }
+  }, /*dynamic=*/true);
+  return results;
+}
+
+std::string BatchSummaryCsv(const std::vector<BatchLogResult>& results) {
+  std::string csv = "log,status,active_terms,residual,validation_error,seconds,message\n";
+  for (const auto& r : results) {
+    csv += fmt::format("{},{},{},{},{},{:.3f},{}\n", CsvField(r.log), ToString(r.status),
+                       r.active_terms >= 0 ? std::to_string(r.active_terms) : std::string(), CsvNumber(r.residual),
+                       CsvNumber(r.validation_error), r.seconds, CsvField(r.message));
+  }
+  return csv;
+}
+
+}  // namespace mfdc::cli

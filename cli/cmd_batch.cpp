@@ -1,0 +1,98 @@
+// mfdc batch: every log of a folder identified in parallel, one model per log and a summary.
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/batch.h"
+#include "cli/commands.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+
+namespace mfdc::cli {
+
+namespace {
+
+// Progress on stderr: a bar redrawn in place on a terminal (failures printed above it), one line
+// per log otherwise, so a redirected log file stays readable.
+class BatchProgressDisplay {
+ public:
+  BatchProgressDisplay() : terminal_(::isatty(::fileno(stderr)) == 1) {}
+
+  void Report(const BatchLogResult& r, std::size_t done, std::size_t total) {
+    if (r.status == BatchStatus::kFailed) ++failed_;
+    if (r.status == BatchStatus::kSkipped) ++skipped_;
+    if (!terminal_) {
+      fmt::print(stderr, "[{}/{}] {}\n", done, total, Describe(r));
+      return;
+    }
+    if (r.status == BatchStatus::kFailed) fmt::print(stderr, "\r\033[K{}\n", Describe(r));
+    constexpr std::size_t kWidth = 40;
+    const std::size_t filled = done * kWidth / total;
+    fmt::print(stderr, "\r\033[K[{}{}] {}/{} logs, {} failed, {} skipped", std::string(filled, '#'),
+               std::string(kWidth - filled, '.'), done, total, failed_, skipped_);
+    if (done == total) fmt::print(stderr, "\n");
+    std::fflush(stderr);
+  }
+
+ private:
+  static std::string Describe(const BatchLogResult& r) {
+    switch (r.status) {
+      case BatchStatus::kOk:
+        return fmt::format("{}: ok, {} active terms, residual {:.3g}, validation error {}, {:.2f} s", r.log, r.active_terms,
+                           r.residual, std::isfinite(r.validation_error) ? fmt::format("{:.3g}", r.validation_error) : "none (diverges)",
+                           r.seconds);
+      case BatchStatus::kSkipped:
+        return fmt::format("{}: skipped, {} (--force redoes it)", r.log, r.message);
+      case BatchStatus::kFailed:
+        break;
+    }
+    return fmt::format("failed: {}", r.message);
+  }
+
+  bool terminal_;
+  std::size_t failed_ = 0, skipped_ = 0;
+};
+
+}  // namespace
+
+Command AddBatchCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("batch", "Identify every log of a folder in parallel: one model per log and summary.csv");
+  auto o = std::make_shared<BatchOptions>();
+  auto dir = std::make_shared<std::string>();
+  auto glob = std::make_shared<std::string>("*.csv");
+  sub->add_option("dir", *dir, "Folder of CSV logs")->required();
+  sub->add_option("--glob", *glob, "Which files of the folder are logs (shell pattern)")->capture_default_str();
+  AddIdentifyOptions(sub, &o->identify);
+  sub->add_option("--jobs", o->jobs, "Logs identified at once (default: the cores)")->capture_default_str();
+  sub->add_flag("--force", o->force, "Identify logs again even when their model is newer than the log");
+  sub->add_option("--out", o->out_dir, "Folder for <log stem>.json models and summary.csv")->required();
+  return [=] {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::string error;
+    if (!o->IsValid(&error)) throw InputError(error);
+    const std::string summary_path = (std::filesystem::path(o->out_dir) / "summary.csv").string();
+    const std::vector<std::string> logs = ListBatchLogs(*dir, *glob, summary_path);
+    BatchProgressDisplay display;
+    const std::vector<BatchLogResult> results =
+        RunBatch(logs, *o, [&](const BatchLogResult& r, std::size_t done, std::size_t total) { display.Report(r, done, total); });
+    WriteFileAtomically(summary_path, BatchSummaryCsv(results));
+    std::size_t ok = 0, failed = 0, skipped = 0;
+    for (const auto& r : results) {
+      ok += r.status == BatchStatus::kOk;
+      failed += r.status == BatchStatus::kFailed;
+      skipped += r.status == BatchStatus::kSkipped;
+    }
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    fmt::print("{} logs: {} ok, {} skipped, {} failed; {:.2f} s on {} threads -> {}\n", results.size(), ok, skipped, failed,
+               seconds, o->jobs, summary_path);
+    if (failed == 0) return 0;
+    fmt::print(stderr, "mfdc: error: {} of {} logs failed (see {})\n", failed, results.size(), summary_path);
+    return 1;
+  };
+}
+
+}  // namespace mfdc::cli

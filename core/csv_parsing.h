@@ -1,0 +1,78 @@
+#pragma once
+// The grammar of CSV logs shared by the whole-file reader (ReadCsvLog, core/csv_log.h) and the
+// block reader (CsvBlockReader, core/csv_block_reader.h): the header, the data rows and the time
+// checks, with their messages. Both readers parse every cell with the same code, so they give the
+// same numbers and refuse the same files with the same "<file>:<line>:<column>: ..." message.
+
+#include <Eigen/Core>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace mfdc::csv {
+
+inline constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
+
+inline bool IsBlank(char c) { return c == ' ' || c == '\t'; }
+inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+
+/// Throws InputError "<path>:<line>:<column>: <what>".
+[[noreturn]] void Fail(const std::string& path, std::int64_t line, std::int64_t column, const std::string& what);
+
+/// 1-based column in characters (UTF-8 code points) of `pos` in the line starting at `line_start`.
+std::int64_t CharColumn(const char* line_start, const char* pos);
+
+/// A token as shown in a message: control bytes escaped, long tokens cut.
+std::string Shown(std::string_view token);
+
+std::string JoinNames(const std::vector<std::string>& names);
+
+/// Number of '\n' in [p, end).
+std::size_t CountLineEnds(const char* p, const char* end);
+
+/// The column names of the header line [line_begin, line_end) (line_end at its '\n' or the end of
+/// the text); refuses empty and duplicate names (line 1).
+std::vector<std::string> ParseHeader(const char* line_begin, const char* line_end, const std::string& path);
+
+/// Whether every header name parses as a number (a file without a header row).
+bool HeaderLooksLikeData(const std::vector<std::string>& names);
+
+/// Index of the time column, or a refusal (line 1) naming the columns found.
+Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::string& time_column,
+                            const std::string& path);
+
+/// Character column of field `field` (0-based, after blanks) in the `row`-th line (0-based) of
+/// the text starting at `text`, for messages about values that parsed but are wrong in context.
+std::int64_t FieldColumn(const char* text, const char* end, Eigen::Index row, Eigen::Index field);
+
+/// Data rows of a text of whole rows [begin, end): every row but the last ends with a line end,
+/// the last one may (a block cut after a line end) or may not (the end of the file).
+Eigen::Index CountRows(const char* begin, const char* end);
+
+/// Parses the data rows of the text [begin, end) (whole rows, as for CountRows; `begin` is the
+/// first byte of data row `first_row`, 0-based, of the file, which numbers the lines in messages)
+/// into values (resized to rows x names.size(), column-major). Uses up to `chunks` threads over
+/// contiguous row ranges; the values and the error (always that of the first bad line) do not
+/// depend on it.
+void ParseRows(const char* begin, const char* end, Eigen::Index first_row, const std::vector<std::string>& names,
+               const std::string& path, std::size_t chunks, Eigen::MatrixXd* values);
+
+/// How many chunks a text of `bytes` bytes is parsed in: one per thread, each at least
+/// `min_bytes_per_thread` long.
+std::size_t ChunkCount(std::size_t bytes, std::size_t min_bytes_per_thread);
+
+/// Messages of the time checks (without the "<file>:<line>:<column>: " prefix).
+std::string TooFewSamplesMessage(const std::string& time_name, Eigen::Index samples);
+/// Data row k (0-based) has time t, not above the previous time.
+std::string NotIncreasingMessage(const std::string& time_name, double t, double previous, Eigen::Index k);
+std::string NonUniformStepMessage(const std::string& time_name, double previous, double t, double median,
+                                  double tolerance);
+/// Whether a step differs from the median step by more than the tolerance (relative).
+inline bool StepIsNonUniform(double step, double median, double tolerance) {
+  return std::abs(step - median) > tolerance * median;
+}
+
+}  // namespace mfdc::csv

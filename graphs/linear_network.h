@@ -1,0 +1,124 @@
+#pragma once
+// The networked closed loop of linear agents under the protocols of consensus_design.h, stored
+// compactly and applied matrix-free, with the integrators that advance it. This is the path for
+// large networks: one agent costs its own A_i (n x n), the graph's pattern and nothing else when B
+// and K are common to all agents.
+//
+// For agent i (states x_i in R^n, input u_i in R^k):
+//   dx_i/dt = A_i x_i + B_i u_i,   u_i = K_i e_i + u0_i,   e_i = sum_j a_ij x_j - d_i x_i
+// with d_i = sum_j a_ij + g_i (in-degree plus leader pinning, eqs. 14 and 19) and u0_i the affine
+// part of the protocol: the tracking reference K_i g_i C^T x_0, and with feedforward the steady
+// input u*_i plus K_i (d_i x*_i - sum_j a_ij x*_j). The state vector is agent-major,
+// [x_1; x_2; ...; x_N] (N n), the layout of SimulateNetwork.
+//
+// Integrators (one pass over the graph per stage, the stage arithmetic fused into it):
+//   rk4   classical fixed step. Per step it moves 4 x (the pattern, A_i, the gathered stage state,
+//         one stage state written, the accumulator updated) and no stage derivative is stored.
+//   dp45  Dormand-Prince 5(4) (Dormand & Prince 1980) with FSAL, the error of the embedded 4th
+//         order solution in the RMS norm sqrt(mean((err / (atol + rtol max(|y_n|, |y_n+1|)))^2)),
+//         step factor 0.9 err^-1/5 clamped to [0.2, 10] (no growth right after a rejection) and
+//         Hairer's initial step: the same controller as scipy's solve_ivp(method="RK45").
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "graphs/consensus_design.h"
+#include "graphs/graph.h"
+
+namespace mfdc {
+
+class LinearNetwork {
+ public:
+  /// A network of `num_agents` agents with n states and k inputs on `graph` (kept by reference:
+  /// it must outlive the network). `degree_plus_pinning` is d_i + g_i (length N).
+  LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning);
+
+  /// A_i, row-major, agent after agent (N n^2 values).
+  std::vector<double>& A() { return A_; }
+  /// B common to all agents (n x k) or per agent (N n k), row-major.
+  void SetInputMatrix(const Eigen::Ref<const Eigen::MatrixXd>& B);
+  void SetInputMatrices(std::vector<double> B_per_agent);
+  /// K common to all agents (k x n) or per agent (N k n), row-major.
+  void SetGain(const Eigen::Ref<const Eigen::MatrixXd>& K);
+  void SetGains(std::vector<double> K_per_agent);
+  /// u0_i (N k values); empty: zero.
+  void SetInputOffsets(std::vector<double> u0) { u0_ = std::move(u0); }
+
+  Eigen::Index num_agents() const { return N_; }
+  int n() const { return n_; }
+  int k() const { return k_; }
+  Eigen::Index rows() const { return N_ * n_; }
+  Eigen::Index cols() const { return N_ * n_; }
+  const Graph& graph() const { return *graph_; }
+
+  /// dx = f(x) for the whole network (both length N n).
+  void Apply(const double* x, double* dx) const;
+  /// y = (the closed loop's linear part) x, i.e. f without u0: the operator Spectra's solvers
+  /// take, so the closed-loop spectrum needs no stored matrix.
+  void perform_op(const double* x_in, double* y_out) const;
+  /// Inputs u (N k) at state x.
+  void Inputs(const double* x, double* u) const;
+
+  /// Agent i's blocks (for checks and the dense closed loop of small networks).
+  Eigen::MatrixXd AgentA(Eigen::Index i) const;
+  Eigen::MatrixXd AgentB(Eigen::Index i) const;
+  Eigen::MatrixXd AgentK(Eigen::Index i) const;
+
+  /// Bytes one right-hand-side evaluation must move at least: the adjacency pattern (and weights
+  /// when not all 1), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the
+  /// derivative written once.
+  double BytesPerEvaluation() const;
+
+  /// f of agents [begin, end) into dx (their (end - begin) n values, contiguous), reading the
+  /// network state x (N n). Returns sum_i |u_i|^2 over those agents (for the control effort).
+  /// The integrators call this block by block and fuse their stage arithmetic behind it.
+  double EvaluateBlock(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// Values per agent in the state vector (n).
+  int stride() const { return n_; }
+
+ private:
+  const Graph* graph_;
+  Eigen::Index N_;
+  int n_, k_;
+  const int* outer_;
+  const int* inner_;
+  const double* weight_;  // null when every weight is 1
+  std::vector<double> degree_;  // empty when d_i is the pattern's row length (unit weights, no pinning)
+  std::vector<double> A_, B_, K_, u0_;
+  bool common_B_ = true, common_K_ = true;
+  double EvaluatePlainPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+  template <int kN, int kK>
+  double EvaluateBlockN(const double* x, std::int64_t begin, std::int64_t end, double* dx, bool affine) const;
+};
+
+/// The compact closed loop of a protocol (consensus_design.h) on linear agents without integral
+/// action: B and K stored once when they are the same for every agent. x_star, u_star: the
+/// feedforward steady states (empty when off). Throws InputError for integral action.
+LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                                const std::vector<LinearAgent>& agents, const GainDesign& design,
+                                const ProtocolOptions& protocol, const std::vector<Eigen::VectorXd>& x_star = {},
+                                const std::vector<Eigen::VectorXd>& u_star = {});
+
+struct ArnoldiOptions {
+  /// Eigenvalues wanted and Krylov dimension (ncv vectors of N n values are stored: at N = 1e6,
+  /// n = 2, each is 16 MB). Defaults 4 and 20.
+  Eigen::Index nev = 4, ncv = 20;
+  /// Restarts before giving up, and the relative accuracy of the Ritz values. Defaults 300, 1e-8.
+  Eigen::Index max_restarts = 300;
+  double tolerance = 1e-8;
+  /// Closed loops of at most this many states get all their eigenvalues (dense). Default 800.
+  Eigen::Index dense_max = 800;
+};
+
+/// The rightmost eigenvalue of the closed loop's linear part, matrix-free (no stored A_cl):
+/// dense below options.dense_max states, else Arnoldi (Spectra) with SortRule::LargestReal. When
+/// Arnoldi does not converge, `stable` is false only if a Ritz value already lies in the right
+/// half plane, and the message says the check is inconclusive (method "arnoldi-unconverged").
+ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const ArnoldiOptions& options = {});
+
+enum class Integrator { kRk4, kDormandPrince45 };
+Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45
+
+}  // namespace mfdc

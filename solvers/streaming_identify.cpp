@@ -1,0 +1,96 @@
+#include "solvers/streaming_identify.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+
+#include "core/error.h"
+
+namespace mfdc {
+
+bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
+                             const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,
+                             IdentifySummary* summary, StreamingStats* stats) {
+  using Clock = std::chrono::steady_clock;
+  *summary = IdentifySummary{};
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error);
+  if (options.stlsq.backend != LeastSquaresBackend::kReduced) {
+    throw InputError(fmt::format(
+        "--backend {}: a log read in blocks needs --backend reduced (the {} backend holds the whole library in memory)",
+        ToString(options.stlsq.backend), ToString(options.stlsq.backend)));
+  }
+  if (!blocks.IsValid(&error)) throw InputError(error);
+
+  const auto start = Clock::now();
+  CsvBlockReader reader(path, csv, blocks.block_bytes);
+  const auto columns = static_cast<Eigen::Index>(reader.names().size());
+  const Eigen::Index time_index = reader.time_index();
+  const bool cut_at_t_end = selection.t_end > 0 && time_index >= 0;
+
+  // First pass: the rows under t_end (a prefix) and the largest magnitude of every column over
+  // them; which columns are the inputs is known only once the log has passed its checks, as the
+  // in-memory path selects its columns after reading.
+  Eigen::Index rows_used = 0;
+  bool past_t_end = false;
+  Eigen::VectorXd max_abs = Eigen::VectorXd::Zero(columns);
+  const CsvLogScan scan = ScanCsvLog(
+      reader,
+      [&](const Eigen::MatrixXd& block, Eigen::Index) {
+        if (past_t_end) return;
+        Eigen::Index rows = block.rows();
+        if (cut_at_t_end) {
+          rows = 0;
+          while (rows < block.rows() && WithinTimeEnd(block(rows, time_index), selection.t_end)) ++rows;
+          past_t_end = rows < block.rows();
+        }
+        if (rows == 0) return;
+        max_abs = max_abs.cwiseMax(block.topRows(rows).cwiseAbs().colwise().maxCoeff().transpose());
+        rows_used += rows;
+      },
+      blocks);
+  double seconds_reading = std::chrono::duration<double>(Clock::now() - start).count();
+
+  const IdentificationColumns selected = SelectIdentificationColumns(
+      path, scan.names, time_index, selection.states, selection.inputs, selection.default_inputs);
+  const auto k = static_cast<Eigen::Index>(selected.inputs.size());
+  const auto n = static_cast<Eigen::Index>(selected.states.size());
+  CheckIdentificationData(options, path, rows_used, scan.step, k);
+  Eigen::VectorXd input_max_abs(k);
+  for (Eigen::Index c = 0; c < k; ++c) input_max_abs[c] = max_abs[selected.input_columns[static_cast<size_t>(c)]];
+  IdentificationStream stream(options, path, scan.step, selected.states, selected.inputs, input_max_abs);
+
+  // Second pass: the selected columns of the rows used, a block at a time.
+  reader.Rewind();
+  Eigen::MatrixXd block, X, U;
+  Eigen::Index fed = 0;
+  for (;;) {
+    const auto t0 = Clock::now();
+    const bool more = fed < rows_used && reader.Next(&block);
+    seconds_reading += std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!more) break;
+    const Eigen::Index rows = std::min(block.rows(), rows_used - fed);
+    X.resize(rows, n);
+    U.resize(rows, k);
+    for (Eigen::Index c = 0; c < n; ++c) X.col(c) = block.col(selected.state_columns[static_cast<size_t>(c)]).head(rows);
+    for (Eigen::Index c = 0; c < k; ++c) U.col(c) = block.col(selected.input_columns[static_cast<size_t>(c)]).head(rows);
+    stream.Append(X, U);
+    fed += rows;
+  }
+  if (fed != rows_used) {
+    throw InputError(fmt::format("{}: {} rows on the second reading, {} on the first (changed while it was read?)",
+                                 path, fed, rows_used));
+  }
+  const bool ok = stream.Finish(model, summary);
+  summary->seconds_reading = seconds_reading;
+  if (stats) {
+    stats->file_bytes = reader.file_bytes();
+    stats->blocks = scan.blocks;
+    stats->passes = scan.passes + 1;
+    stats->max_held_samples = stream.max_held_samples();
+  }
+  return ok;
+}
+
+}  // namespace mfdc

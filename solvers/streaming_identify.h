@@ -1,0 +1,48 @@
+#pragma once
+// Identification of a CSV log larger than memory (a 20 kHz log of one hour is 72 million rows):
+// the log is read twice in blocks through a bounded buffer and never held. The first pass runs
+// every check ReadCsvLog runs and learns what the pipeline needs before its first row: the sample
+// time h (from the first and last times), the rows under --t-end, and each input's largest
+// magnitude over them (the input-jump floor of FindInputJumps uses it). The second pass feeds the
+// rows to IdentificationStream (solvers/sindy.h), the same implementation Identify runs from
+// memory, so the model is the in-memory one up to the order in which the rows are folded into the
+// QR factor (agreement to about 1e-13 on the paper's data). Peak memory: a block of text and its
+// values, the samples of the window margins, and the (p + n)^2 factor, whatever the log's length.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/csv_block_reader.h"
+#include "core/csv_log.h"
+#include "core/sparse_model.h"
+#include "solvers/sindy.h"
+
+namespace mfdc {
+
+/// The columns and rows of a log to identify: SelectIdentificationData's arguments.
+struct LogSelection {
+  std::vector<std::string> states, inputs;  // empty: the defaults of SelectIdentificationColumns
+  bool default_inputs = true;
+  double t_end = 0;  // WithinTimeEnd
+};
+
+/// How a streamed identification went, beyond IdentifySummary.
+struct StreamingStats {
+  std::uint64_t file_bytes = 0;
+  Eigen::Index blocks = 0;            // blocks of the first pass
+  int passes = 0;                     // reads of the file: 2, more when the median step needed them
+  Eigen::Index max_held_samples = 0;  // IdentificationStream::max_held_samples
+};
+
+/// Identify(options, SelectIdentificationData(ReadCsvLog(path, csv), selection...)) without
+/// holding the log: the same checks in the same order, refused with the same messages (the log's
+/// errors with file:line:column, then the columns, then the data), and the same model to rounding.
+/// Needs the reduced backend (the others hold the whole library: InputError naming --backend) and
+/// a regular file (read twice).
+bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
+                             const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,
+                             IdentifySummary* summary, StreamingStats* stats = nullptr);
+
+}  // namespace mfdc
