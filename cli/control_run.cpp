@@ -337,7 +337,16 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   run.seconds["design"] = Since(t0);
 
   t0 = Clock::now();
+  // Above 10^5 states the Krylov basis is kept small (10 vectors: 160 MB at N = 10^6) and the
+  // restarts few: the rightmost eigenvalues of a large heterogeneous network are tightly
+  // clustered, Arnoldi then converges slowly, and an unconverged check is reported as such
+  // rather than allowed to cost more than the simulation.
   ArnoldiOptions arnoldi;
+  if (net.rows() > 20000) {
+    arnoldi.ncv = 10;
+    arnoldi.nev = 3;
+    arnoldi.max_restarts = 10;
+  }
   run.verify_true = VerifyClosedLoop(net, arnoldi);
   run.verify_learned = run.verify_true;
   run.seconds["verify"] = Since(t0);
@@ -377,7 +386,8 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   const bool tracking = system_true.protocol.protocol == Protocol::kTracking;
   j["feasible"] = design.condition_met && verify_true.stable && verify_learned.stable;
   j["design_condition_met"] = design.condition_met;
-  j["closed_loop_stable"] = verify_true.stable && verify_learned.stable;
+  const bool unverified = verify_true.method == "arnoldi-unconverged" || verify_learned.method == "arnoldi-unconverged";
+  j["closed_loop_stable"] = unverified ? nlohmann::json(nullptr) : nlohmann::json(verify_true.stable && verify_learned.stable);
   j["margin"] = FiniteOrNull(design.margin);
   j["decay_rate_eig"] = FiniteOrNull(verify_true.decay_rate);
   j["decay_rate_eig_learned"] = FiniteOrNull(verify_learned.decay_rate);

@@ -67,5 +67,43 @@ check graph-spec "ws:k=3" -- "$mfdc" control --scenario "$scenario" --graph ws:k
 check step "step = 0" -- "$mfdc" control --scenario "$scenario" --step 0 --out "$tmp/out"
 check agents "--agents 0" -- "$mfdc" scenario --agents 0 --out "$tmp/out"
 
+check integrator "--integrator rk5" -- "$mfdc" control --scenario "$scenario" --integrator rk5 --out "$tmp/out"
+check rtol "rtol = 2" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --rtol 2 --out "$tmp/out"
+check trajectories "--trajectories some" -- "$mfdc" control --scenario "$scenario" --trajectories some --out "$tmp/out"
+jq '.agents[0] = {"name": "d1", "model": "duffing", "x0": [0.5, 0]}' "$scenario" >"$tmp/duffing.json"
+check nonlinear-true "--dynamics true designs on the true models" -- "$mfdc" control --scenario "$tmp/duffing.json" --dynamics true --out "$tmp/out"
+
+# A compact population above the expansion limit: small on disk, runs with --dynamics true only,
+# records summary statistics; Dormand-Prince and RK4 agree on its final mean.
+"$mfdc" scenario --agents 30000 --spread 0.3 --seed 2 --base "$scenario" --out "$tmp/big.json" >/dev/null || fail "scenario 30000"
+size=$(wc -c <"$tmp/big.json")
+if [ "$size" -gt 4096 ]; then fail "a 30000-agent population takes $size bytes"; else pass=$((pass + 1)); fi
+check population-learned "--dynamics true" -- "$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --out "$tmp/out"
+for integ in rk4 dp45; do
+  if "$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --dynamics true --gain 1,0 --integrator $integ --step 0.02 \
+      --t-end 10 --out "$tmp/pop_$integ" >"$tmp/stdout" 2>"$tmp/err"; then
+    pass=$((pass + 1))
+  else
+    fail "population $integ run:"; cat "$tmp/err"
+  fi
+done
+for key in total scenario graph design verify simulate; do
+  if jq -e ".seconds.$key >= 0" "$tmp/pop_dp45/metrics.json" >/dev/null; then pass=$((pass + 1)); else fail "metrics.json lacks seconds.$key"; fi
+done
+if jq -e '.agents == 30000 and .gain_common == [1, 0] and .status == "ok"' "$tmp/pop_dp45/metrics.json" >/dev/null; then
+  pass=$((pass + 1))
+else
+  fail "population metrics:"; jq '{agents, gain_common, status}' "$tmp/pop_dp45/metrics.json"
+fi
+head -1 "$tmp/pop_dp45/trajectories.csv" | grep -q '^t,disagreement.true,x1.mean.true,x1.min.true,x1.max.true' && pass=$((pass + 1)) ||
+  fail "summary trajectories header: $(head -1 "$tmp/pop_dp45/trajectories.csv")"
+rk4_mean=$(tail -1 "$tmp/pop_rk4/trajectories.csv" | cut -d, -f3)
+dp45_mean=$(tail -1 "$tmp/pop_dp45/trajectories.csv" | cut -d, -f3)
+if awk -v a="$rk4_mean" -v b="$dp45_mean" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d < 1e-6) }'; then
+  pass=$((pass + 1))
+else
+  fail "rk4 and dp45 final mean x1 differ: $rk4_mean vs $dp45_mean"
+fi
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -1,0 +1,274 @@
+// The compact linear closed loop and the network integrators: the matrix-free operator equals the
+// assembled sparse closed loop (two independent constructions), RK4 and Dormand-Prince 5(4) reach
+// the matrix exponential's solution at their orders, the fused kernels agree with the general
+// per-agent path, and a 100,000-agent network reaches consensus with its mean where the theory
+// puts it.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <unsupported/Eigen/MatrixFunctions>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/scenario.h"
+#include "graphs/consensus_design.h"
+#include "graphs/graph_generators.h"
+#include "graphs/linear_network.h"
+#include "graphs/network_simulation.h"
+
+namespace mfdc {
+namespace {
+
+AgentPopulation Oscillators(Eigen::Index N, double spread, std::uint64_t seed = 3) {
+  AgentPopulation pop;
+  pop.count = N;
+  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
+  pop.B = Eigen::Vector2d(1, 0);
+  pop.spread = spread;
+  pop.seed = seed;
+  return pop;
+}
+
+std::vector<LinearAgent> Agents(const AgentPopulation& pop, Eigen::VectorXd* x0) {
+  std::vector<LinearAgent> agents;
+  x0->resize(2 * pop.count);
+  for (Eigen::Index i = 0; i < pop.count; ++i) {
+    Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
+    pop.Draw(i, A.data(), x0->data() + 2 * i);
+    agents.push_back({A, pop.B});
+  }
+  return agents;
+}
+
+NetworkSystem System(const Graph& g, const LinearNetwork& net, const ProtocolOptions& protocol, const Eigen::VectorXd& pinning) {
+  NetworkSystem s;
+  s.graph = &g;
+  s.pinning = pinning;
+  s.r = Eigen::VectorXd::Constant(g.num_nodes(), 1.0 / static_cast<double>(g.num_nodes()));
+  s.n = 2;
+  s.k = 1;
+  s.protocol = protocol;
+  s.controlled = {0};
+  s.linear = &net;
+  return s;
+}
+
+TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
+  const Graph g = WattsStrogatzGraph(60, 4, 0.2, 9);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(60, 0.3), &x0);
+  std::vector<std::string> names(60, "a");
+  for (const Protocol protocol : {Protocol::kConsensus, Protocol::kTracking}) {
+    ProtocolOptions po;
+    po.protocol = protocol;
+    const Eigen::VectorXd pinning = protocol == Protocol::kTracking ? LeaderPinning(60, {0, 7}) : Eigen::VectorXd::Zero(60);
+    GainDesignOptions go;  // per-agent Riccati gains: K differs between agents
+    const GainDesign d = DesignGains(go, po, g, pinning, agents, names);
+    const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+    const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(g, pinning, agents, d, po);
+    Eigen::VectorXd y(120);
+    net.perform_op(x0.data(), y.data());
+    EXPECT_LT((y - A_cl * x0).cwiseAbs().maxCoeff(), 1e-13);
+    // The affine part: f(x) - A_cl x is the reference term B_i K_i g_i C^T x_ref.
+    Eigen::VectorXd f(120);
+    net.Apply(x0.data(), f.data());
+    for (Eigen::Index i = 0; i < 60; ++i) {
+      const double expected = pinning[i] * d.K[static_cast<size_t>(i)](0, 0) * po.reference;
+      EXPECT_NEAR(f[2 * i] - y[2 * i], expected, 1e-13);
+      EXPECT_NEAR(f[2 * i + 1] - y[2 * i + 1], 0.0, 1e-13);
+    }
+    // The matrix-free spectrum equals the assembled one's.
+    ArnoldiOptions dense;
+    EXPECT_NEAR(VerifyClosedLoop(net, dense).rightmost_real, VerifyClosedLoop(A_cl).rightmost_real, 1e-10);
+  }
+}
+
+TEST(LinearNetwork, FeedforwardOffsetsHoldTheSteadyState) {
+  // With feedforward every agent's x*_i is an equilibrium of the closed loop: f(x*) = 0.
+  const Graph g = RingGraph(12);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(12, 0.3), &x0);
+  ProtocolOptions po;
+  po.protocol = Protocol::kTracking;
+  po.feedforward = true;
+  po.reference = 0.7;
+  const Eigen::VectorXd pinning = LeaderPinning(12, {3});
+  const GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(12, "a"));
+  std::vector<Eigen::VectorXd> xs(12), us(12);
+  Eigen::VectorXd x_star(24);
+  for (int i = 0; i < 12; ++i) {
+    SteadyState(agents[static_cast<size_t>(i)], {0}, po.reference, &xs[static_cast<size_t>(i)], &us[static_cast<size_t>(i)]);
+    x_star.segment(2 * i, 2) = xs[static_cast<size_t>(i)];
+  }
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po, xs, us);
+  Eigen::VectorXd f(24);
+  net.Apply(x_star.data(), f.data());
+  EXPECT_LT(f.cwiseAbs().maxCoeff(), 1e-12);
+  for (int i = 0; i < 12; ++i) EXPECT_NEAR(x_star[2 * i], 0.7, 1e-12);
+}
+
+// Final state of a small network against exp(A_cl t) x0, for both integrators.
+TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
+  const Graph g = WattsStrogatzGraph(30, 4, 0.3, 5);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(30, 0.3), &x0);
+  GainDesign d;
+  d.K.assign(30, Eigen::RowVector2d(1.0, 0.1));
+  ProtocolOptions po;
+  const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(30);
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  const Eigen::MatrixXd A_cl(ClosedLoopMatrix(g, pinning, agents, d, po));
+  const double T = 5;
+  const Eigen::VectorXd exact = (A_cl * T).exp() * x0;
+  const NetworkSystem s = System(g, net, po, pinning);
+  NetworkSimulationOptions o;
+  o.t_end = T;
+  o.record_states = true;
+  o.record_every = 1000000;
+  auto final_error = [&](const NetworkSimulationOptions& opt) {
+    const NetworkTrajectory tr = SimulateNetwork(opt, s, x0);
+    EXPECT_FALSE(tr.diverged) << tr.message;
+    EXPECT_DOUBLE_EQ(tr.t[tr.t.size() - 1], T);
+    return (tr.x.row(tr.t.size() - 1).transpose() - exact).cwiseAbs().maxCoeff();
+  };
+  // RK4: halving the step divides the error by about 2^4.
+  o.step = 0.05;
+  const double e1 = final_error(o);
+  o.step = 0.025;
+  const double e2 = final_error(o);
+  EXPECT_GT(e1 / e2, 13.0);
+  EXPECT_LT(e1 / e2, 19.0);
+  // Dormand-Prince: the global error follows the tolerance.
+  o.integrator = Integrator::kDormandPrince45;
+  double previous = HUGE_VAL;
+  for (const double tol : {1e-5, 1e-7, 1e-9}) {
+    o.rtol = tol;
+    o.atol = tol * 1e-3;
+    const double e = final_error(o);
+    EXPECT_LT(e, 50 * tol) << "rtol " << tol;
+    EXPECT_LT(e, previous);
+    previous = e;
+  }
+}
+
+TEST(NetworkIntegrators, CompactPathEqualsGeneralPath) {
+  // The fused kernel of LinearNetwork and the per-agent evaluators of the general path step the
+  // same system: trajectories equal to rounding, for RK4 and for Dormand-Prince (same steps).
+  const Graph g = WattsStrogatzGraph(40, 4, 0.2, 2);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(40, 0.3), &x0);
+  ProtocolOptions po;
+  po.protocol = Protocol::kTracking;
+  const Eigen::VectorXd pinning = LeaderPinning(40, {0});
+  const GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(40, "a"));
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  NetworkSystem compact = System(g, net, po, pinning);
+  compact.design = d;
+  NetworkSystem general = compact;
+  general.linear = nullptr;
+  for (const auto& a : agents) {
+    general.f.push_back([A = Eigen::Matrix2d(a.A), B = Eigen::Vector2d(a.B)](const double* x, const double* u, double* dx) {
+      Eigen::Map<Eigen::Vector2d> out(dx);
+      out = A * Eigen::Map<const Eigen::Vector2d>(x) + B * u[0];
+    });
+  }
+  for (const Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45}) {
+    NetworkSimulationOptions o;
+    o.integrator = integrator;
+    o.t_end = 10;
+    o.step = 0.01;
+    o.record_every = 50;
+    const NetworkTrajectory a = SimulateNetwork(o, compact, x0), b = SimulateNetwork(o, general, x0);
+    if (integrator == Integrator::kRk4) {
+      // Same steps, same arithmetic up to the order of a few sums.
+      ASSERT_EQ(a.t.size(), b.t.size());
+      EXPECT_LT((a.x - b.x).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_LT((a.u - b.u).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_NEAR(a.control_effort, b.control_effort, 1e-10 * a.control_effort);
+      EXPECT_LT((a.summary - b.summary).cwiseAbs().maxCoeff(), 1e-12);
+    } else {
+      // Adaptive steps: rounding-level differences in the error estimate move the step sizes (the
+      // records fall at slightly different times), so compare the final states, to the tolerance.
+      EXPECT_LT((a.x.bottomRows(1) - b.x.bottomRows(1)).cwiseAbs().maxCoeff(), 1e-6);
+      EXPECT_NEAR(static_cast<double>(a.steps), static_cast<double>(b.steps), 0.05 * static_cast<double>(a.steps));
+    }
+  }
+}
+
+TEST(NetworkIntegrators, DivergenceIsReportedNotHidden) {
+  const Graph g = RingGraph(20);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(20, 0.0), &x0);
+  GainDesign d;
+  d.K.assign(20, Eigen::RowVector2d(-3.0, 0.0));  // positive feedback on the disagreement
+  ProtocolOptions po;
+  const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(20);
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  NetworkSimulationOptions o;
+  o.t_end = 200;
+  o.integrator = Integrator::kDormandPrince45;
+  const NetworkTrajectory tr = SimulateNetwork(o, System(g, net, po, pinning), x0);
+  EXPECT_TRUE(tr.diverged);
+  EXPECT_NE(tr.message.find("diverged"), std::string::npos) << tr.message;
+  EXPECT_TRUE(tr.disagreement.allFinite());
+}
+
+TEST(NetworkIntegrators, HundredThousandAgentsReachConsensus) {
+  // Identical oscillators on a small world, K = [1 0] (stabilizes A - lambda B K for every
+  // lambda > 0: trace -0.2 - lambda < 0, det 4.01 + 0.1 lambda > 0). The graph is undirected, so
+  // the mean state obeys d(mean)/dt = A mean exactly: it must end at exp(A T) mean(x0), while the
+  // disagreement dies out.
+  const Eigen::Index N = 100000;
+  const Graph g = WattsStrogatzGraph(N, 6, 0.1, 11);
+  const AgentPopulation pop = Oscillators(N, 0.0, 4);
+  LinearNetwork net(g, 2, 1, g.InDegrees());
+  net.SetInputMatrix(pop.B);
+  net.SetGain(Eigen::RowVector2d(1.0, 0.0));
+  Eigen::VectorXd x0(2 * N);
+  for (Eigen::Index i = 0; i < N; ++i) pop.Draw(i, net.A().data() + 4 * i, x0.data() + 2 * i);
+  ProtocolOptions po;
+  const NetworkSystem s = System(g, net, po, Eigen::VectorXd::Zero(N));
+  NetworkSimulationOptions o;
+  o.integrator = Integrator::kDormandPrince45;
+  o.t_end = 30;
+  o.rtol = 1e-7;
+  o.atol = 1e-10;
+  o.record_states = false;
+  const NetworkTrajectory tr = SimulateNetwork(o, s, x0);
+  ASSERT_FALSE(tr.diverged) << tr.message;
+  const Eigen::Index last = tr.t.size() - 1;
+  EXPECT_LT(tr.disagreement[last] / tr.disagreement[0], 1e-3);
+  const Eigen::Vector2d mean0(x0(Eigen::seq(0, Eigen::last, 2)).mean(), x0(Eigen::seq(1, Eigen::last, 2)).mean());
+  const Eigen::Vector2d expected = (pop.A * 30.0).exp() * mean0;
+  EXPECT_NEAR(tr.summary(last, 0), expected[0], 1e-8 + 1e-5 * std::abs(mean0.norm()));
+  EXPECT_NEAR(tr.summary(last, 3), expected[1], 1e-8 + 1e-5 * std::abs(mean0.norm()));
+  // Every agent is then near the mean: the spread over agents is below the initial one by the
+  // disagreement's factor.
+  EXPECT_LT(tr.summary(last, 2) - tr.summary(last, 1), 1e-2 * (tr.summary(0, 2) - tr.summary(0, 1)));
+}
+
+TEST(AgentPopulation, DrawsAreReproducibleStableAndWithinTheSpread) {
+  const AgentPopulation pop = Oscillators(1000, 0.3, 8);
+  double A1[4], A2[4], x1[2], x2[2];
+  for (Eigen::Index i : {0, 17, 999}) {
+    pop.Draw(i, A1, x1);
+    pop.Draw(i, A2, x2);
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_EQ(A1[c], A2[c]);
+      const double base = pop.A(c / 2, c % 2);
+      EXPECT_LE(std::abs(A1[c] - base), 0.3 * std::abs(base) + 1e-15);
+    }
+    EXPECT_LT(A1[0] + A1[3], 0);  // trace < 0
+    EXPECT_LE(std::abs(x1[0]), 1.0);
+  }
+  pop.Draw(1, A2, x2);
+  EXPECT_NE(A1[0], A2[0]);
+  // Undamped base: every entry on the diagonal stays 0 whatever the scaling, so no draw is stable
+  // and the population is refused rather than silently unstable.
+  AgentPopulation undamped = Oscillators(10, 0.3);
+  undamped.A(0, 0) = undamped.A(1, 1) = 0;
+  EXPECT_THROW(undamped.Draw(0, A1, x1), NumericalError);
+}
+
+}  // namespace
+}  // namespace mfdc
