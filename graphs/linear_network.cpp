@@ -183,6 +183,10 @@ void LinearNetwork::Apply(const double* x, double* dx) const {
 }
 
 void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
+  if (u0_.empty()) {  // f is linear already: its fastest kernel serves
+    Apply(x_in, y_out);
+    return;
+  }
   const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
   parallel_for(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * kBlock, end = std::min<std::int64_t>(N_, begin + kBlock);

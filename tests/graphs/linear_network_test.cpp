@@ -83,6 +83,29 @@ TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
   }
 }
 
+TEST(LinearNetwork, PlainKernelEqualsAssembledClosedLoop) {
+  // A common gain and unit weights take the plain two-state kernel (prefetching neighbours
+  // ahead); a small world and a random graph against the assembled sparse closed loop.
+  for (const bool small_world : {true, false}) {
+    const Eigen::Index N = 9000;
+    const Graph g = small_world ? WattsStrogatzGraph(N, 6, 0.1, 3) : ErdosRenyiGraph(N, 8.0 / N, 3);
+    Eigen::VectorXd x0;
+    const auto agents = Agents(Oscillators(N, 0.3), &x0);
+    GainDesign d;
+    d.K.assign(static_cast<size_t>(N), Eigen::RowVector2d(0.5, 0.2));
+    ProtocolOptions po;
+    const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
+    const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+    const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(g, pinning, agents, d, po);
+    Eigen::VectorXd y(2 * N);
+    net.Apply(x0.data(), y.data());
+    EXPECT_LT((y - A_cl * x0).cwiseAbs().maxCoeff(), 1e-12) << (small_world ? "small world" : "random graph");
+    const Eigen::VectorXd x1 = Eigen::VectorXd::LinSpaced(2 * N, -1, 1);
+    net.perform_op(x1.data(), y.data());
+    EXPECT_LT((y - A_cl * x1).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}
+
 TEST(LinearNetwork, FeedforwardOffsetsHoldTheSteadyState) {
   // With feedforward every agent's x*_i is an equilibrium of the closed loop: f(x*) = 0.
   const Graph g = RingGraph(12);
