@@ -207,14 +207,14 @@ Command AddControlCommand(CLI::App& app) {
     namespace fs = std::filesystem;
     WriteFileAtomically((fs::path(a->out) / "metrics.json").string(), metrics.dump(2) + "\n");
     fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
-    fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues {:.4g}, fit {:.4g}; settling time {:.3g} s",
-               run.metrics_true.disagreement_ratio, run.verify_true.decay_rate, run.metrics_true.decay_rate_fit,
-               run.metrics_true.settling_time);
+    auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };
+    fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues {}, fit {}; settling time {} s", run.metrics_true.disagreement_ratio,
+               number(run.verify_true.decay_rate), number(run.metrics_true.decay_rate_fit), number(run.metrics_true.settling_time));
     if (o.protocol.protocol == Protocol::kTracking) {
       fmt::print("; tracking error {:.3e} (steady offset {:.3e})", run.metrics_true.tracking_error, run.metrics_true.offset);
     }
-    fmt::print("; learned vs true max |dx| {:.3e}\nwrote {}/metrics.json, {}/trajectories.csv\n", run.learned_vs_true_max_abs, a->out,
-               a->out);
+    fmt::print("; learned vs true max |dx| {}\nwrote {}/metrics.json, {}/trajectories.csv\n", number(run.learned_vs_true_max_abs),
+               a->out, a->out);
     if (!run.ok()) throw NumericalError(run.Problem());
     return 0;
   };

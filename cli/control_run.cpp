@@ -368,15 +368,31 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   return run;
 }
 
-bool ControlRunResult::ok() const {
-  return verify_true.stable && verify_learned.stable && !true_run.diverged && !learned_run.diverged;
+namespace {
+// An unconverged Arnoldi check proves nothing either way; a consensus run whose disagreement grew
+// over the whole run then says what the check could not.
+bool LooksUnstable(const ClosedLoopVerification& v, const NetworkTrajectory& run, const TrajectoryMetrics& m,
+                   const NetworkSystem& s) {
+  return v.method == "arnoldi-unconverged" && run.t.size() > 1 && s.protocol.protocol == Protocol::kConsensus &&
+         m.disagreement_ratio > 1;
 }
+}  // namespace
+
+bool ControlRunResult::ok() const { return Problem().empty(); }
 
 std::string ControlRunResult::Problem() const {
   if (true_run.diverged) return "true dynamics: " + true_run.message;
   if (learned_run.diverged) return "learned dynamics: " + learned_run.message;
   if (!verify_true.stable) return "true dynamics: " + verify_true.message;
   if (!verify_learned.stable) return "learned dynamics: " + verify_learned.message;
+  for (const auto* side : {&true_run, &learned_run}) {
+    const bool is_true = side == &true_run;
+    const auto& m = is_true ? metrics_true : metrics_learned;
+    if (LooksUnstable(is_true ? verify_true : verify_learned, *side, m, is_true ? system_true : system_learned)) {
+      return fmt::format("{} dynamics: {}, and the disagreement grew {:.3g}x over the run: the closed loop looks unstable",
+                         is_true ? "true" : "learned", verify_true.message, m.disagreement_ratio);
+    }
+  }
   return "";
 }
 

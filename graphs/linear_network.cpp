@@ -354,9 +354,10 @@ ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& net, const ArnoldiO
       v.method = "arnoldi-unconverged";
       v.decay_rate = -v.rightmost_real;
       v.stable = !(v.rightmost_real >= 0);
-      v.message = fmt::format("closed loop not verified: Arnoldi did not converge in {} restarts on {} states ({} operator products); "
-                              "rightmost Ritz value so far {:.6g}",
-                              o.max_restarts, dim, solver.num_operations(), v.rightmost_real);
+      v.message = fmt::format("closed loop not verified: Arnoldi did not converge in {} restarts on {} states ({} operator products); {}",
+                              o.max_restarts, dim, solver.num_operations(),
+                              ritz.size() ? fmt::format("rightmost converged Ritz value {:.6g}", v.rightmost_real)
+                                          : std::string("no Ritz value converged"));
       return v;
     }
   }

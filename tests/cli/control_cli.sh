@@ -105,5 +105,17 @@ else
   fail "rk4 and dp45 final mean x1 differ: $rk4_mean vs $dp45_mean"
 fi
 
+# The baseline's gain [0.5 0.2] destabilises the modes with lambda > 11.5 (det(A - lambda B K) =
+# 4.01 - 0.35 lambda for the nominal agent): a large network's unconverged Arnoldi check cannot
+# say so, the growing disagreement does, and the run fails with both in the message.
+"$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --dynamics true --gain 0.5,0.2 --integrator dp45 --t-end 30 \
+  --out "$tmp/unstable" >/dev/null 2>"$tmp/err"
+rc=$?
+if [ "$rc" -eq 1 ] && grep -q "looks unstable" "$tmp/err" && jq -e '.status | test("looks unstable")' "$tmp/unstable/metrics.json" >/dev/null; then
+  pass=$((pass + 1))
+else
+  fail "unstable population: exit $rc"; cat "$tmp/err"
+fi
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]
