@@ -192,10 +192,10 @@ Command AddControlCommand(CLI::App& app) {
     }
     run.seconds["scenario"] = t_scenario;
     run.seconds["graph"] = t_graph;
+    namespace fs = std::filesystem;
     nlohmann::json metrics;
     {
       t0 = Clock::now();
-      namespace fs = std::filesystem;
       WriteTrajectories((fs::path(a->out) / "trajectories.csv").string(), run, sc);
       run.seconds["write"] = since(t0);
       run.seconds["total"] = since(t_start);
@@ -204,7 +204,6 @@ Command AddControlCommand(CLI::App& app) {
     metrics["protocol"] = a->protocol;
     metrics["design"] = a->gain.empty() ? a->design : "given";
     metrics["status"] = run.ok() ? "ok" : run.Problem();
-    namespace fs = std::filesystem;
     WriteFileAtomically((fs::path(a->out) / "metrics.json").string(), metrics.dump(2) + "\n");
     fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
     auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };

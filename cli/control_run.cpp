@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <atomic>
 #include <chrono>
+#include <functional>
 #include <filesystem>
 
 #include "core/atomic_file.h"
@@ -89,6 +91,24 @@ std::string AgentName(const Scenario& sc, Eigen::Index i) {
   return i < static_cast<Eigen::Index>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].name : fmt::format("agent{}", i);
 }
 
+// body(i) for every agent in parallel. When some throw, the lowest such agent is run again on
+// the calling thread afterwards, so its exception (and message) reaches the caller whatever the
+// thread count, and no two threads write one error slot.
+template <typename Body>
+void ForEachAgent(std::int64_t N, Body&& body, bool dynamic, std::int64_t serial_below) {
+  std::atomic<std::int64_t> first_failed(N);
+  parallel_for(0, N, [&](std::int64_t i) {
+    try {
+      body(i);
+    } catch (const std::exception&) {
+      std::int64_t seen = first_failed.load();
+      while (i < seen && !first_failed.compare_exchange_weak(seen, i)) {
+      }
+    }
+  }, dynamic, serial_below);
+  if (first_failed.load() < N) body(first_failed.load());
+}
+
 // Simulates one side (true or learned) and fills its trajectory and metrics.
 void SimulateSide(const ControlRunOptions& o, const NetworkSystem& system, const Eigen::VectorXd& x0, NetworkTrajectory* run,
                   TrajectoryMetrics* metrics) {
@@ -153,7 +173,8 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   // Linear agents (true or learned) without integral action run on the compact LinearNetwork;
   // the general per-agent evaluators serve the others.
   const bool compact = !(o.protocol.integral && o.protocol.protocol != Protocol::kNone);
-  auto make_system = [&](const std::vector<LinearAgent>* linear, std::vector<AgentRhs> f, std::shared_ptr<LinearNetwork>* net) {
+  auto make_system = [&](const std::vector<LinearAgent>* linear, const std::function<AgentRhs(size_t)>& rhs,
+                         std::shared_ptr<LinearNetwork>* net) {
     NetworkSystem s;
     s.graph = &graph;
     s.pinning = pinning;
@@ -176,38 +197,21 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
       *net = std::make_shared<LinearNetwork>(ClosedLoopNetwork(graph, pinning, *linear, run.design, o.protocol, s.x_star, s.u_star));
       s.linear = net->get();
     } else {
-      s.f = std::move(f);
+      for (size_t i = 0; i < N; ++i) s.f.push_back(rhs(i));
     }
     return s;
   };
-  std::vector<AgentRhs> f_true, f_learned;
-  if (!all_true_linear) {
-    for (size_t i = 0; i < N; ++i) {
-      const AgentDynamics* d = &sc.agents[i].dynamics;
-      f_true.push_back([d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); });
-    }
-  }
   bool all_learned_linear = true;
   for (char c : learned_nonlinear) all_learned_linear &= !c;
+  run.system_true = make_system(all_true_linear ? &true_linear : nullptr, [&](size_t i) -> AgentRhs {
+    const AgentDynamics* d = &sc.agents[i].dynamics;
+    return [d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); };
+  }, &run.network_true);
   if (have_learned) {
-    for (size_t i = 0; i < N; ++i) {
+    run.system_learned = make_system(all_learned_linear ? &learned_linear : nullptr, [&](size_t i) -> AgentRhs {
       const SparseModel* m = &learned[i];
-      f_learned.push_back([m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); });
-    }
-  }
-  if (!all_true_linear || !compact) {
-    // Linear agents on the general path still need their right-hand sides.
-    for (size_t i = 0; i < N && f_true.size() < N; ++i) {
-      const LinearAgent* a = &true_linear[i];
-      f_true.push_back([a](const double* x, const double* u, double* dx) {
-        const Eigen::Index n = a->A.rows(), k = a->B.cols();
-        Eigen::Map<Eigen::VectorXd>(dx, n) = a->A * Eigen::Map<const Eigen::VectorXd>(x, n) + a->B * Eigen::Map<const Eigen::VectorXd>(u, k);
-      });
-    }
-  }
-  run.system_true = make_system(all_true_linear ? &true_linear : nullptr, std::move(f_true), &run.network_true);
-  if (have_learned) {
-    run.system_learned = make_system(all_learned_linear ? &learned_linear : nullptr, std::move(f_learned), &run.network_learned);
+      return [m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); };
+    }, &run.network_learned);
   }
   Eigen::VectorXd x0(static_cast<Eigen::Index>(N) * run.system_true.n);
   for (size_t i = 0; i < N; ++i) x0.segment(static_cast<Eigen::Index>(i) * run.system_true.n, run.system_true.n) = sc.agents[i].x0;
@@ -252,16 +256,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   LinearNetwork net(graph, n, k, graph.InDegrees() + pinning);
   net.SetInputMatrix(pop.B);
   Eigen::VectorXd x0(N * n);
-  std::vector<std::string> failures(static_cast<size_t>(ThreadCount()));
-  parallel_for(0, N, [&](std::int64_t i) {
-    try {
-      pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n);
-    } catch (const std::exception& e) {
-      failures[0] = e.what();
-    }
-  }, false, 4096);
-  for (const auto& f : failures)
-    if (!f.empty()) throw NumericalError(f);
+  ForEachAgent(N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n); }, false, 4096);
   run.seconds["agents"] = Since(t0);
 
   t0 = Clock::now();
@@ -289,28 +284,22 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
         LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
         for (Eigen::Index i = 0; i < N; ++i) mean.A += net.AgentA(i) / static_cast<double>(N);
         const Eigen::MatrixXd P = RiccatiSolution(mean, o.design, "mean of the agents");
-        net.SetGain(RiccatiGain(mean, P, o.design, d.coupling));
         d.K = {RiccatiGain(mean, P, o.design, d.coupling)};
+        net.SetGain(d.K[0]);
         std::vector<double> margins(static_cast<size_t>(N));
         parallel_for(0, N, [&](std::int64_t i) { margins[static_cast<size_t>(i)] = RiccatiMargin(agent(i), P, o.design, d.coupling, d.lambda); },
                      false, 4096);
         d.margin = *std::max_element(margins.begin(), margins.end());
       } else {
         std::vector<double> K(static_cast<size_t>(N * k * n)), margins(static_cast<size_t>(N));
-        std::vector<std::string> errors(static_cast<size_t>(N > 0 ? 1 : 0));
-        parallel_for(0, N, [&](std::int64_t i) {
-          try {
-            const LinearAgent a = agent(i);
-            const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
-            const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d.coupling);
-            for (int r = 0; r < k; ++r)
-              for (int c = 0; c < n; ++c) K[static_cast<size_t>((i * k + r) * n + c)] = Ki(r, c);
-            margins[static_cast<size_t>(i)] = RiccatiMargin(a, P, o.design, d.coupling, d.lambda);
-          } catch (const std::exception& e) {
-            errors[0] = e.what();
-          }
+        ForEachAgent(N, [&](std::int64_t i) {
+          const LinearAgent a = agent(i);
+          const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
+          const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d.coupling);
+          for (int r = 0; r < k; ++r)
+            for (int c = 0; c < n; ++c) K[static_cast<size_t>((i * k + r) * n + c)] = Ki(r, c);
+          margins[static_cast<size_t>(i)] = RiccatiMargin(a, P, o.design, d.coupling, d.lambda);
         }, true, 256);
-        if (!errors[0].empty()) throw InputError(errors[0]);
         d.margin = *std::max_element(margins.begin(), margins.end());
         for (Eigen::Index i = 0; i < std::min<Eigen::Index>(N, 1000); ++i) {
           d.K.push_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(K.data() + i * k * n, k, n));
@@ -388,9 +377,10 @@ std::string ControlRunResult::Problem() const {
   for (const auto* side : {&true_run, &learned_run}) {
     const bool is_true = side == &true_run;
     const auto& m = is_true ? metrics_true : metrics_learned;
-    if (LooksUnstable(is_true ? verify_true : verify_learned, *side, m, is_true ? system_true : system_learned)) {
+    const auto& verify = is_true ? verify_true : verify_learned;
+    if (LooksUnstable(verify, *side, m, is_true ? system_true : system_learned)) {
       return fmt::format("{} dynamics: {}, and the disagreement grew {:.3g}x over the run: the closed loop looks unstable",
-                         is_true ? "true" : "learned", verify_true.message, m.disagreement_ratio);
+                         is_true ? "true" : "learned", verify.message, m.disagreement_ratio);
     }
   }
   return "";

@@ -247,17 +247,13 @@ nlohmann::json Scenario::ToJson() const {
   j["inputs_schedule"] = segs;
   if (population) {
     const auto& p = *population;
-    auto rows = [](const Eigen::MatrixXd& M) {
-      nlohmann::json r = nlohmann::json::array();
-      for (Eigen::Index i = 0; i < M.rows(); ++i) {
-        r[static_cast<size_t>(i)] = nlohmann::json::array();
-        for (Eigen::Index c = 0; c < M.cols(); ++c) r[static_cast<size_t>(i)].push_back(M(i, c));
-      }
-      return r;
-    };
+    AgentDynamics base;  // the base agent's matrices in the agents' own JSON form, as FromJson reads them
+    base.A = p.A;
+    base.B = p.B;
+    const nlohmann::json jb = base.ToJson();
     j["states"] = state_names;
     j["inputs"] = input_names;
-    j["population"] = {{"count", p.count}, {"A", rows(p.A)},           {"B", rows(p.B)},
+    j["population"] = {{"count", p.count}, {"A", jb["A"]}, {"B", jb["B"]},
                        {"spread", p.spread}, {"seed", p.seed}, {"x0_amplitude", p.x0_amplitude}};
     return j;
   }

@@ -21,6 +21,15 @@ constexpr std::int64_t kPrefetch = 16;
 constexpr int kPrefetchEntries = 96;
 }  // namespace
 
+namespace {
+// M's entries row after row: the layout the kernels read.
+std::vector<double> RowMajorValues(const Eigen::Ref<const Eigen::MatrixXd>& M) {
+  std::vector<double> v(static_cast<size_t>(M.size()));
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(v.data(), M.rows(), M.cols()) = M;
+  return v;
+}
+}  // namespace
+
 Integrator ParseIntegrator(const std::string& name) {
   if (name == "rk4") return Integrator::kRk4;
   if (name == "dp45") return Integrator::kDormandPrince45;
@@ -54,9 +63,7 @@ LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<
 
 void LinearNetwork::SetInputMatrix(const Eigen::Ref<const Eigen::MatrixXd>& B) {
   if (B.rows() != n_ || B.cols() != k_) throw InputError(fmt::format("B is {} x {}, expected {} x {}", B.rows(), B.cols(), n_, k_));
-  B_.resize(static_cast<size_t>(n_ * k_));
-  for (int r = 0; r < n_; ++r)
-    for (int c = 0; c < k_; ++c) B_[static_cast<size_t>(r * k_ + c)] = B(r, c);
+  B_ = RowMajorValues(B);
   common_B_ = true;
 }
 
@@ -68,9 +75,7 @@ void LinearNetwork::SetInputMatrices(std::vector<double> B) {
 
 void LinearNetwork::SetGain(const Eigen::Ref<const Eigen::MatrixXd>& K) {
   if (K.rows() != k_ || K.cols() != n_) throw InputError(fmt::format("K is {} x {}, expected {} x {}", K.rows(), K.cols(), k_, n_));
-  K_.resize(static_cast<size_t>(k_ * n_));
-  for (int r = 0; r < k_; ++r)
-    for (int c = 0; c < n_; ++c) K_[static_cast<size_t>(r * n_ + c)] = K(r, c);
+  K_ = RowMajorValues(K);
   common_K_ = true;
 }
 
@@ -262,31 +267,31 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
     if (a.A.rows() != n || a.A.cols() != n || a.B.rows() != n || a.B.cols() != k) {
       throw InputError(fmt::format("agent {} has {} states and {} inputs, agent 0 has {} and {}", i, a.A.rows(), a.B.cols(), n, k));
     }
-    for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) net.A()[static_cast<size_t>((i * n + r) * n + c)] = a.A(r, c);
+    const std::vector<double> Ai = RowMajorValues(a.A);
+    std::copy(Ai.begin(), Ai.end(), net.A().begin() + i * n * n);
     same_B &= a.B == agents[0].B;
     if (coupled) same_K &= design.K[static_cast<size_t>(i)] == design.K[0];
   }
-  auto flat = [&](auto&& matrix_of, Eigen::Index rows, Eigen::Index cols) {
-    std::vector<double> v(static_cast<size_t>(N * rows * cols));
+  // Per-agent blocks, row-major, agent after agent.
+  auto flat = [&](auto&& matrix_of) {
+    std::vector<double> v;
     for (Eigen::Index i = 0; i < N; ++i) {
-      const Eigen::MatrixXd M = matrix_of(i);
-      for (Eigen::Index r = 0; r < rows; ++r)
-        for (Eigen::Index c = 0; c < cols; ++c) v[static_cast<size_t>((i * rows + r) * cols + c)] = M(r, c);
+      const std::vector<double> block = RowMajorValues(matrix_of(i));
+      v.insert(v.end(), block.begin(), block.end());
     }
     return v;
   };
   if (same_B) {
     net.SetInputMatrix(agents[0].B);
   } else {
-    net.SetInputMatrices(flat([&](Eigen::Index i) { return agents[static_cast<size_t>(i)].B; }, n, k));
+    net.SetInputMatrices(flat([&](Eigen::Index i) { return agents[static_cast<size_t>(i)].B; }));
   }
   if (!coupled) {
     net.SetGain(Eigen::MatrixXd::Zero(k, n));
   } else if (same_K) {
     net.SetGain(design.K[0]);
   } else {
-    net.SetGains(flat([&](Eigen::Index i) { return design.K[static_cast<size_t>(i)]; }, k, n));
+    net.SetGains(flat([&](Eigen::Index i) { return design.K[static_cast<size_t>(i)]; }));
   }
   if (coupled && (tracking || ff)) {
     // The protocol's affine part u0_i (see the header).

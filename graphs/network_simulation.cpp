@@ -378,6 +378,9 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   double* YA = ya.data();
   double* YB = yb.data();
   const double rtol = o.rtol, atol = o.atol;
+  // Per-block sums of the scaled squared error, filled by the stage-7 pass.
+  std::vector<double> err_partial(static_cast<size_t>((rhs.num_agents() + kBlock - 1) / kBlock));
+  const std::int64_t per_block = kBlock * rhs.values_per_agent();
   auto rms = [&](auto&& g) { return std::sqrt(Reduce(M, 0.0, g, std::plus<>()) / static_cast<double>(M)); };
 
   // k1 = f(y0), then Hairer's initial step (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm,
@@ -427,10 +430,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
       }
       // Stage 7 at the new solution (FSAL), with the error estimate in the same pass.
       double* ynew = in;
-      std::vector<double> err_partial;
-      const std::int64_t blocks = (rhs.num_agents() + kBlock - 1) / kBlock;
-      err_partial.assign(static_cast<size_t>(blocks), 0.0);
-      const std::int64_t per_block = kBlock * rhs.values_per_agent();
+      std::fill(err_partial.begin(), err_partial.end(), 0.0);
       const double effort_new = Stage(rhs, ynew, partial, [&](std::int64_t p, double f) {
         K[6][p] = f;
         double e = 0;
