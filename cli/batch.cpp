@@ -99,7 +99,7 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
   model.Save(r->model);
   r->status = BatchStatus::kOk;
   r->active_terms = model.NumActiveTerms();
-  r->residual = MaxOrNone(summary.stlsq.residual_rms);
+  r->residual = MaxOrNone(summary.residual_rms);
   r->validation_error = validation;
 }
 

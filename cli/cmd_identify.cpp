@@ -52,6 +52,34 @@ Command AddSimulateCommand(CLI::App& app) {
   };
 }
 
+namespace {
+
+void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary& summary) {
+  if (options.sg_window == 0 && !summary.sg_selection.message.empty()) fmt::print("# {}\n", summary.sg_selection.message);
+  if (options.formulation == Formulation::kWeak) {
+    fmt::print("# weak form: {} windows of {} samples ({:g} s), stride {}, test function order {}\n", summary.weak.windows,
+               summary.weak.window, summary.weak.window_seconds, summary.weak.stride, summary.weak.test_order);
+  }
+  if (options.alpha_path >= 2 && summary.path.best >= 0) {
+    const auto& best = summary.path.points[static_cast<size_t>(summary.path.best)];
+    fmt::print("# alpha path: {} alphas from {:.4g}; least BIC at alpha {:.4g} ({} active terms)\n",
+               summary.path.points.size(), summary.path.alpha_max, best.alpha, best.total_active);
+  }
+  if (options.use_ensemble) {
+    fmt::print("# ensemble: {} replicates ({} failed), terms kept at inclusion >= {:g}\n", summary.ensemble.replicates_ok,
+               summary.ensemble.replicates_failed, options.ensemble.inclusion_threshold);
+  }
+  if (options.refine) {
+    const auto& r = summary.refinement;
+    fmt::print("# trajectory refinement: {} ({} segments, {} iterations); trajectory rms [{:.4g}] -> [{:.4g}]; noise std "
+               "{:.4g}{}{}\n",
+               ToString(r.status), r.segments, r.iterations, fmt::join(r.rms_before, ", "), fmt::join(r.rms_after, ", "),
+               r.noise_std, r.pruned_terms.empty() ? "" : "; pruned ", fmt::join(r.pruned_terms, ", "));
+  }
+}
+
+}  // namespace
+
 Command AddIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
   auto o = std::make_shared<IdentifyCliOptions>();
@@ -86,10 +114,11 @@ Command AddIdentifyCommand(CLI::App& app) {
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    PrintIdentifySummary(options, summary);
     fmt::print("# {} samples, {} rows in {} segments ({} input jumps), {} active terms, {}; residual rms [{}]; "
                "{:.3f} s{} -> {}\n",
                summary.samples, summary.rows_used, summary.segments, summary.input_jumps, model.NumActiveTerms(),
-               summary.stlsq.message, fmt::join(summary.stlsq.residual_rms, ", "), seconds, how, *out);
+               summary.message, fmt::join(summary.residual_rms, ", "), seconds, how, *out);
     return 0;
   };
 }

@@ -47,8 +47,50 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   } else {
     throw InputError(fmt::format("--target {}: expected dynamics or inputs", target));
   }
-  o.sg_window = sg_window;
-  o.sg_order = sg_order;
+  const auto integer = [](const std::string& option, const std::string& value) {
+    int v = 0;
+    const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
+    if (r.ec != std::errc() || r.ptr != value.data() + value.size()) {
+      throw InputError(fmt::format("{} {}: expected auto or an integer", option, value));
+    }
+    return v;
+  };
+  if (sg_window == "auto") {
+    if (sg_order != "auto") throw InputError(fmt::format("--sg-order {}: give --sg-window too (auto chooses both)", sg_order));
+    o.sg_window = 0;
+  } else {
+    o.sg_window = integer("--sg-window", sg_window);
+    if (o.sg_window == 0) throw InputError("--sg-window 0: expected auto, 1 (no smoothing) or an odd number >= 3");
+    o.sg_order = sg_order == "auto" ? 3 : integer("--sg-order", sg_order);
+    if (o.sg_window > 1 && sg_order == "auto") o.sg_order = std::min(3, o.sg_window - 1);
+  }
+  // The refinement keeps its start's pattern, so it starts from the formulation that gets the
+  // pattern right at the highest noise (the weak form); otherwise the paper's.
+  o.formulation = formulation == "auto" ? (refine == "trajectory" ? Formulation::kWeak : Formulation::kStrong)
+                                        : ParseFormulation(formulation);
+  o.weak.window = weak_window;
+  o.weak.stride = weak_stride;
+  o.weak.test_order = weak_test_order;
+  o.optimizer = ParseSparseOptimizer(optimizer);
+  o.penalized.alpha = alpha;
+  o.penalized.l1_ratio = l1_ratio;
+  o.penalized.normalize_columns = normalize;
+  o.alpha_path = alpha_path;
+  o.use_ensemble = ensemble;
+  o.ensemble.replicates = ensemble_replicates;
+  o.ensemble.blocks = ensemble_blocks;
+  o.ensemble.dropout = ensemble_dropout;
+  o.ensemble.inclusion_threshold = ensemble_inclusion;
+  o.ensemble.seed = ensemble_seed;
+  if (refine == "trajectory") {
+    o.refine = true;
+  } else if (refine != "none") {
+    throw InputError(fmt::format("--refine {}: expected none or trajectory", refine));
+  }
+  o.refinement.segment_samples = refine_segment;
+  o.refinement.stride = refine_stride;
+  o.refinement.prune = !refine_no_prune;
+  o.refinement.threshold = threshold;
   o.derivative = ParseDerivativeMethod(derivative);
   o.split_at_input_jumps = !no_split;
   o.stlsq.threshold = threshold;
@@ -57,7 +99,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.stlsq.ridge = ridge;
   o.stlsq.backend = ParseLeastSquaresBackend(backend);
   std::string error;
-  if (!o.IsValid(&error)) throw InputError("--" + error);
+  if (!o.IsValid(&error)) throw InputError(error.rfind("--", 0) == 0 ? error : "--" + error);
   return o;
 }
 
@@ -72,8 +114,47 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_flag("--normalize-columns", o->normalize, "Threshold coefficients of unit-rms library columns");
   sub->add_option("--max-sweeps", o->max_sweeps, "Maximum threshold-and-refit sweeps")->capture_default_str();
   sub->add_option("--ridge", o->ridge, "Ridge weight of every least-squares fit")->capture_default_str();
-  sub->add_option("--sg-window", o->sg_window, "Savitzky-Golay window 2M+1 (1: no smoothing)")->capture_default_str();
-  sub->add_option("--sg-order", o->sg_order, "Savitzky-Golay polynomial order")->capture_default_str();
+  sub->add_option("--sg-window", o->sg_window,
+                  "Savitzky-Golay window 2M+1 (1: no smoothing; auto: window and order by generalized cross-validation)")
+      ->capture_default_str();
+  sub->add_option("--sg-order", o->sg_order, "Savitzky-Golay polynomial order (auto: 3 with a given window)")
+      ->capture_default_str();
+  sub->add_option("--formulation", o->formulation,
+                  "strong (regress on derivatives, eq. 7), weak (integrate against test functions over windows), or auto "
+                  "(weak with --refine trajectory, else strong)")
+      ->capture_default_str();
+  sub->add_option("--weak-window", o->weak_window, "Weak form: samples per window (0: automatic)")->capture_default_str();
+  sub->add_option("--weak-stride", o->weak_stride, "Weak form: samples between window starts (0: window / 4)")
+      ->capture_default_str();
+  sub->add_option("--weak-test-order", o->weak_test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
+      ->capture_default_str();
+  sub->add_option("--optimizer", o->optimizer, "Sparse regression: stlsq, lasso, adaptive-lasso, elastic-net, group-lasso")
+      ->capture_default_str();
+  sub->add_option("--alpha", o->alpha, "Penalty weight of the penalized optimizers")->capture_default_str();
+  sub->add_option("--l1-ratio", o->l1_ratio, "Elastic net: share of the l1 penalty, in [0, 1]")->capture_default_str();
+  sub->add_option("--alpha-path", o->alpha_path,
+                  "Penalized optimizers: fit N alphas from the smallest all-zero one down to 1e-4 of it, keep the least BIC (0: off)")
+      ->capture_default_str();
+  sub->add_flag("--ensemble", o->ensemble, "Bagging over row blocks (and term dropout) around the optimizer");
+  sub->add_option("--ensemble-replicates", o->ensemble_replicates, "Ensemble: replicates")->capture_default_str();
+  sub->add_option("--ensemble-blocks", o->ensemble_blocks, "Ensemble: row blocks for bagging (0 or 1: no bagging)")
+      ->capture_default_str();
+  sub->add_option("--ensemble-dropout", o->ensemble_dropout, "Ensemble: probability a term is left out of a replicate")
+      ->capture_default_str();
+  sub->add_option("--ensemble-inclusion", o->ensemble_inclusion,
+                  "Ensemble: keep terms selected in at least this fraction of the replicates")
+      ->capture_default_str();
+  sub->add_option("--ensemble-seed", o->ensemble_seed, "Ensemble: seed of the replicates")->capture_default_str();
+  sub->add_option("--refine", o->refine,
+                  "none, or trajectory: adjust the active coefficients to fit the simulated trajectory (output error, "
+                  "multiple shooting)")
+      ->capture_default_str();
+  sub->add_option("--refine-segment", o->refine_segment, "Trajectory refinement: samples per shooting segment")
+      ->capture_default_str();
+  sub->add_option("--refine-stride", o->refine_stride, "Trajectory refinement: compare every K-th sample")
+      ->capture_default_str();
+  sub->add_flag("--refine-no-prune", o->refine_no_prune,
+                "Trajectory refinement: keep terms whose refined coefficient falls below --threshold");
   sub->add_option("--derivative", o->derivative, "central (eq. 7 on the smoothed signal) or savgol")->capture_default_str();
   sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
       ->capture_default_str();

@@ -20,8 +20,25 @@ struct IdentifyCliOptions {
   bool normalize = false;
   int max_sweeps = StlsqOptions{}.max_sweeps;
   double ridge = 0;
-  int sg_window = IdentifyOptions{}.sg_window;
-  int sg_order = IdentifyOptions{}.sg_order;
+  std::string sg_window = "auto";  // "auto" or 2M+1
+  std::string sg_order = "auto";   // "auto" (3 with a given window) or N
+  std::string formulation = "auto";  // strong, weak, or auto: weak when refining, else strong
+  int weak_window = 0, weak_stride = 0;
+  int weak_test_order = WeakFormOptions{}.test_order;
+  std::string optimizer = "stlsq";
+  double alpha = PenalizedOptions{}.alpha;
+  double l1_ratio = PenalizedOptions{}.l1_ratio;
+  int alpha_path = 0;
+  bool ensemble = false;
+  int ensemble_replicates = EnsembleOptions{}.replicates;
+  int ensemble_blocks = EnsembleOptions{}.blocks;
+  double ensemble_dropout = EnsembleOptions{}.dropout;
+  double ensemble_inclusion = EnsembleOptions{}.inclusion_threshold;
+  std::uint64_t ensemble_seed = EnsembleOptions{}.seed;
+  std::string refine = "none";
+  Eigen::Index refine_segment = TrajectoryRefinementOptions{}.segment_samples;
+  Eigen::Index refine_stride = TrajectoryRefinementOptions{}.stride;
+  bool refine_no_prune = false;
   std::string derivative = "central";
   std::string backend = "reduced";
   bool no_split = false;

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 
@@ -211,6 +212,60 @@ Eigen::MatrixXd SparseQrFactorR(const Eigen::SparseMatrix<double>& A) {
   cholmod_l_free_sparse(&R, &chol.cc);
   if (E) cholmod_l_free(static_cast<size_t>(A.cols()), sizeof(SuiteSparse_long), E, &chol.cc);
   return dense;
+}
+
+}  // namespace mfdc
+
+namespace mfdc {
+
+Eigen::MatrixXd LeastSquaresStandardErrors(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, std::int64_t rows,
+                                           const Eigen::Ref<const Eigen::MatrixXd>& gamma, Eigen::MatrixXd* refit) {
+  assert(R.rows() == R.cols() && gamma.rows() == p && R.cols() == p + gamma.cols());
+  const Eigen::Index n = gamma.cols();
+  Eigen::MatrixXd se = Eigen::MatrixXd::Zero(p, n);
+  if (refit) *refit = Eigen::MatrixXd::Zero(p, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    std::vector<int> active;
+    for (int j = 0; j < p; ++j)
+      if (gamma(j, k) != 0) active.push_back(j);
+    const auto s = static_cast<Eigen::Index>(active.size());
+    if (s == 0) continue;
+    // Rows of [R_S | R_y] below p + k are zero, so the first p + k + 1 rows carry the whole problem.
+    const Eigen::Index r = p + k + 1;
+    Eigen::MatrixXd A(r, s);
+    for (Eigen::Index c = 0; c < s; ++c) A.col(c) = R.col(active[static_cast<size_t>(c)]).head(r);
+    const Eigen::VectorXd y = R.col(p + k).head(r);
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(A);
+    const Eigen::MatrixXd Rs = qr.matrixQR().topRows(s).triangularView<Eigen::Upper>();
+    const double smallest = Rs.diagonal().cwiseAbs().minCoeff(), largest = Rs.diagonal().cwiseAbs().maxCoeff();
+    if (rows <= s || !(smallest > 1e-14 * largest)) {
+      for (int j : active) se(j, k) = std::numeric_limits<double>::infinity();
+      continue;
+    }
+    const Eigen::VectorXd qty = qr.householderQ().transpose() * y;
+    const Eigen::VectorXd g = Rs.triangularView<Eigen::Upper>().solve(qty.head(s));
+    const double rss = qty.tail(r - s).squaredNorm();
+    const double sigma2 = rss / static_cast<double>(rows - s);
+    // diag((Rs^T Rs)^-1) = squared row norms of Rs^-1.
+    const Eigen::MatrixXd inv = Rs.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(s, s));
+    for (Eigen::Index c = 0; c < s; ++c) {
+      const int j = active[static_cast<size_t>(c)];
+      se(j, k) = std::sqrt(sigma2 * inv.row(c).squaredNorm());
+      if (refit) (*refit)(j, k) = g[c];
+    }
+  }
+  return se;
+}
+
+Eigen::VectorXd ResidualRms(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, std::int64_t rows,
+                            const Eigen::Ref<const Eigen::MatrixXd>& gamma) {
+  assert(gamma.rows() == p && R.cols() == p + gamma.cols());
+  Eigen::VectorXd rms(gamma.cols());
+  for (Eigen::Index k = 0; k < gamma.cols(); ++k) {
+    const Eigen::VectorXd r = R.leftCols(p) * gamma.col(k) - R.col(p + k);
+    rms[k] = std::sqrt(r.squaredNorm() / static_cast<double>(std::max<std::int64_t>(rows, 1)));
+  }
+  return rms;
 }
 
 }  // namespace mfdc

@@ -64,3 +64,25 @@ Eigen::VectorXd SolveLeastSquaresSparse(const Eigen::SparseMatrix<double>& A,
 Eigen::MatrixXd SparseQrFactorR(const Eigen::SparseMatrix<double>& A);
 
 }  // namespace mfdc
+
+namespace mfdc {
+
+/// Nominal standard errors of a least-squares refit on a fixed support, from the triangular factor
+/// R ((p + n) x (p + n)) of [Theta | Y] over `rows` rows (StreamingQr): for target k with active
+/// terms S (the non-zeros of gamma.col(k)), the ordinary least-squares fit g_S of y_k on Theta_S has
+///   Cov(g_S) = sigma_k^2 (Theta_S^T Theta_S)^-1,  sigma_k^2 = ||Theta_S g_S - y_k||^2 / (rows - |S|),
+/// both computed on R exactly. Returns p x n (zero for inactive terms). "Nominal": it assumes
+/// independent residuals of equal variance; residuals of a smoothed, differentiated log are
+/// correlated over the filter's window, so these understate the spread (a block bootstrap does
+/// not). The refit's coefficients are written to *refit when given (p x n). Targets with
+/// rows <= |S| or a singular Theta_S get infinite errors.
+Eigen::MatrixXd LeastSquaresStandardErrors(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, std::int64_t rows,
+                                           const Eigen::Ref<const Eigen::MatrixXd>& gamma,
+                                           Eigen::MatrixXd* refit = nullptr);
+
+/// Per target k, sqrt(||Theta g_k - y_k||^2 / rows) computed on the factor R ((p + n) square) of
+/// [Theta | Y]: ||R.leftCols(p) g_k - R.col(p + k)||.
+Eigen::VectorXd ResidualRms(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, std::int64_t rows,
+                            const Eigen::Ref<const Eigen::MatrixXd>& gamma);
+
+}  // namespace mfdc

@@ -26,14 +26,57 @@ DerivativeMethod ParseDerivativeMethod(const std::string& name) {
   throw InputError(fmt::format("--derivative {}: expected central or savgol", name));
 }
 
+Formulation ParseFormulation(const std::string& name) {
+  if (name == "strong") return Formulation::kStrong;
+  if (name == "weak") return Formulation::kWeak;
+  throw InputError(fmt::format("--formulation {}: expected strong, weak or auto", name));
+}
+
+std::string ToString(Formulation formulation) { return formulation == Formulation::kWeak ? "weak" : "strong"; }
+
+SparseOptimizer ParseSparseOptimizer(const std::string& name) {
+  if (name == "stlsq") return SparseOptimizer::kStlsq;
+  if (name == "lasso") return SparseOptimizer::kLasso;
+  if (name == "adaptive-lasso") return SparseOptimizer::kAdaptiveLasso;
+  if (name == "elastic-net") return SparseOptimizer::kElasticNet;
+  if (name == "group-lasso") return SparseOptimizer::kGroupLasso;
+  throw InputError(fmt::format(
+      "--optimizer {}: expected one of stlsq, lasso, adaptive-lasso, elastic-net, group-lasso", name));
+}
+
+std::string ToString(SparseOptimizer optimizer) {
+  switch (optimizer) {
+    case SparseOptimizer::kStlsq: return "stlsq";
+    case SparseOptimizer::kLasso: return "lasso";
+    case SparseOptimizer::kAdaptiveLasso: return "adaptive-lasso";
+    case SparseOptimizer::kElasticNet: return "elastic-net";
+    case SparseOptimizer::kGroupLasso: return "group-lasso";
+  }
+  return "?";
+}
+
+namespace {
+
+PenalizedMethod ToPenalizedMethod(SparseOptimizer optimizer) {
+  switch (optimizer) {
+    case SparseOptimizer::kAdaptiveLasso: return PenalizedMethod::kAdaptiveLasso;
+    case SparseOptimizer::kElasticNet: return PenalizedMethod::kElasticNet;
+    case SparseOptimizer::kGroupLasso: return PenalizedMethod::kGroupLasso;
+    default: return PenalizedMethod::kLasso;
+  }
+}
+
+}  // namespace
+
 bool IdentifyOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
     return false;
   };
-  if (sg_window != 1 && (sg_window < 3 || sg_window % 2 == 0)) {
-    return fail(fmt::format("sg-window = {}: expected 1 (no smoothing) or an odd number >= 3", sg_window));
+  if (sg_window != 0 && sg_window != 1 && (sg_window < 3 || sg_window % 2 == 0)) {
+    return fail(fmt::format("sg-window = {}: expected auto, 1 (no smoothing) or an odd number >= 3", sg_window));
   }
+  if (sg_window == 0 && !sg_selection.IsValid(error)) return false;
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
     return fail(fmt::format("sg-order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
@@ -42,7 +85,37 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   }
   if (!(jump_ratio > 1)) return fail(fmt::format("jump_ratio = {}: expected > 1", jump_ratio));
   if (block_rows < 1) return fail(fmt::format("block_rows = {}: expected >= 1", block_rows));
-  return stlsq.IsValid(error);
+  if (!stlsq.IsValid(error)) return false;
+  const bool reduced = stlsq.backend == LeastSquaresBackend::kReduced;
+  const bool dynamics = target == RegressionTarget::kStateDerivatives;
+  if (formulation == Formulation::kWeak) {
+    if (!weak.IsValid(error)) return false;
+    if (!dynamics) return fail("formulation weak: identifies dynamics only (--target dynamics)");
+    if (!reduced) return fail(fmt::format("formulation weak works on the reduced factor; got --backend {}", ToString(stlsq.backend)));
+  }
+  if (optimizer != SparseOptimizer::kStlsq) {
+    PenalizedOptions p = penalized;
+    p.method = ToPenalizedMethod(optimizer);
+    if (!p.IsValid(error)) return false;
+    if (!reduced) {
+      return fail(fmt::format("optimizer {} works on the reduced factor; got --backend {}", ToString(optimizer),
+                              ToString(stlsq.backend)));
+    }
+  }
+  if (alpha_path != 0 && alpha_path < 2) return fail(fmt::format("alpha-path = {}: expected 0 (off) or >= 2", alpha_path));
+  if (alpha_path != 0 && optimizer == SparseOptimizer::kStlsq) {
+    return fail("alpha-path needs a penalized --optimizer (lasso, adaptive-lasso, elastic-net, group-lasso)");
+  }
+  if (use_ensemble) {
+    if (!ensemble.IsValid(error)) return false;
+    if (!reduced) return fail(fmt::format("the ensemble works on the reduced factor; got --backend {}", ToString(stlsq.backend)));
+    if (alpha_path != 0) return fail("alpha-path and the ensemble cannot be combined");
+  }
+  if (refine) {
+    if (!refinement.IsValid(error)) return false;
+    if (!dynamics) return fail("refine trajectory: refines dynamics only (--target dynamics)");
+  }
+  return true;
 }
 
 IdentificationColumns SelectIdentificationColumns(const std::string& path, const std::vector<std::string>& names,
@@ -162,7 +235,9 @@ struct IdentificationStream::State {
   std::vector<Eigen::MatrixXd> gathered_x, gathered_u, gathered_y;  // dense and sparse backends
   bool finished = false;
 
-  bool reduced() const { return options.stlsq.backend == LeastSquaresBackend::kReduced; }
+  // Rows are folded into one factor as they come; otherwise gathered (the dense and sparse
+  // backends, and the ensemble, which cuts the rows into blocks once their number is known).
+  bool reduced() const { return options.stlsq.backend == LeastSquaresBackend::kReduced && !options.use_ensemble; }
 
   // Plans the pieces now computable; at the end of the data every remaining row.
   void Plan(bool end) {
@@ -367,6 +442,14 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error);
   if (!(h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", source, h));
+  // Identify and IdentifyCsvLogStreaming resolve or refuse these before streaming.
+  if (options.sg_window == 0) {
+    throw InputError(fmt::format("{}: the automatic Savitzky-Golay window must be chosen before streaming "
+                                 "(ResolveSavitzkyGolay)", source));
+  }
+  if (options.formulation != Formulation::kStrong || options.refine) {
+    throw InputError(fmt::format("{}: the stream forms the strong regression only (no weak form, no refinement)", source));
+  }
   State& s = *s_;
   s.options = options;
   s.source = std::move(source);
@@ -447,6 +530,146 @@ void IdentificationStream::Append(const Eigen::Ref<const Eigen::MatrixXd>& X, co
   s.Hold(x, u, base);
 }
 
+namespace {
+
+// The chosen optimizer (with its path or ensemble) on the factor R of [Theta | Y] over `rows`
+// rows; `blocks` holds the row-block factors when the ensemble is on. Writes Gamma and the
+// optimizer's part of the summary (message, residual rms); false with the reason otherwise.
+bool Regress(const IdentifyOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::Index rows,
+             const RowBlockFactors* blocks, const std::vector<std::string>& names, Eigen::MatrixXd* gamma,
+             IdentifySummary* summary) {
+  PenalizedOptions penalized = options.penalized;
+  penalized.method = ToPenalizedMethod(options.optimizer);
+  const bool stlsq = options.optimizer == SparseOptimizer::kStlsq;
+  if (options.use_ensemble) {
+    ReducedOptimizer fit = stlsq ? MakeStlsqOptimizer(options.stlsq)
+                                 : ReducedOptimizer([penalized](const Eigen::Ref<const Eigen::MatrixXd>& r, int pp,
+                                                                Eigen::Index m, Eigen::MatrixXd* g, std::string* message) {
+                                     PenalizedSummary ps;
+                                     const bool ok = PenalizedRegressionReduced(penalized, r, pp, m, g, &ps);
+                                     if (!ok && message) *message = ps.message;
+                                     return ok;
+                                   });
+    const bool ok = FitEnsemble(options.ensemble, *blocks, p, fit, gamma, &summary->ensemble);
+    summary->message = summary->ensemble.message;
+    return ok;
+  }
+  if (stlsq) {
+    const bool ok = StlsqReduced(options.stlsq, R, p, rows, gamma, &summary->stlsq, names);
+    summary->message = summary->stlsq.message;
+    return ok;
+  }
+  if (options.alpha_path >= 2) {
+    const bool ok = PenalizedPath(penalized, R, p, rows, options.alpha_path, &summary->path, names);
+    summary->message = summary->path.message;
+    if (ok) *gamma = summary->path.best_gamma;
+    return ok;
+  }
+  const bool ok = PenalizedRegressionReduced(penalized, R, p, rows, gamma, &summary->penalized, names);
+  summary->message = summary->penalized.message;
+  return ok;
+}
+
+std::string RegressionStatus(const IdentifyOptions& options, const IdentifySummary& summary) {
+  if (options.use_ensemble) return "ensemble";
+  if (options.optimizer == SparseOptimizer::kStlsq) {
+    return summary.stlsq.status == StlsqSummary::Status::kConverged ? "converged" : "max-sweeps";
+  }
+  const auto status = options.alpha_path >= 2 ? summary.path.status : summary.penalized.status;
+  return status == PenalizedSummary::Status::kConverged ? "converged" : "max-iterations";
+}
+
+nlohmann::json PerTerm(const CandidateLibrary& library, const std::vector<std::string>& targets,
+                       const Eigen::MatrixXd& values, const Eigen::MatrixXd& gamma) {
+  nlohmann::json j = nlohmann::json::object();
+  for (Eigen::Index k = 0; k < values.cols(); ++k) {
+    nlohmann::json t = nlohmann::json::object();
+    for (int r = 0; r < library.size(); ++r)
+      if (gamma(r, k) != 0) t[library.term(r).name] = values(r, k);
+    j[targets[static_cast<size_t>(k)]] = std::move(t);
+  }
+  return j;
+}
+
+// The model and its fit record from Gamma and the summary.
+void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLibrary& library,
+                const std::vector<std::string>& inputs, const Eigen::MatrixXd& gamma, double h,
+                const IdentifySummary& summary, SparseModel* model) {
+  *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, library, inputs,
+                       gamma);
+  const auto& targets = model->targets();
+  const auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  model->fit = {{"samples", summary.samples},
+                {"rows", summary.rows_used},
+                {"sample_time", h},
+                {"input_jumps", summary.input_jumps},
+                {"segments", summary.segments},
+                {"status", RegressionStatus(options, summary)},
+                {"residual_rms", vec(summary.residual_rms)}};
+  if (options.optimizer == SparseOptimizer::kStlsq && !options.use_ensemble) {
+    model->fit["sweeps"] = summary.stlsq.sweeps;
+    model->fit["condition_number"] = summary.stlsq.condition_number;
+  }
+  if (summary.standard_errors.size() > 0) {
+    model->fit["standard_errors"] = PerTerm(library, targets, summary.standard_errors, gamma);
+    model->fit["standard_errors_kind"] = options.refine ? "output-error" : "nominal-least-squares";
+  }
+  if (options.alpha_path >= 2 && !summary.path.points.empty()) {
+    nlohmann::json path = nlohmann::json::array();
+    for (const auto& point : summary.path.points) {
+      path.push_back({{"alpha", point.alpha}, {"active_terms", point.total_active}, {"residual_rms", vec(point.residual_rms)},
+                      {"aic", point.total_aic}, {"bic", point.total_bic}});
+    }
+    model->fit["alpha_path"] = std::move(path);
+    model->fit["alpha"] = summary.path.points[static_cast<size_t>(summary.path.best)].alpha;
+  }
+  if (options.use_ensemble) {
+    model->fit["ensemble"] = {
+        {"replicates_ok", summary.ensemble.replicates_ok},
+        {"replicates_failed", summary.ensemble.replicates_failed},
+        {"inclusion_threshold", options.ensemble.inclusion_threshold},
+        {"inclusion_probability", PerTerm(library, targets, summary.ensemble.inclusion_probability,
+                                          (summary.ensemble.inclusion_probability.array() > 0).cast<double>().matrix())},
+        {"coefficient_std", PerTerm(library, targets, summary.ensemble.coefficient_std,
+                                    (summary.ensemble.inclusion_probability.array() > 0).cast<double>().matrix())}};
+  }
+  if (options.formulation == Formulation::kWeak) {
+    model->fit["weak_windows"] = summary.weak.windows;
+  }
+  model->options = {{"library", options.library},
+                    {"target", dynamics ? "dynamics" : "inputs"},
+                    {"formulation", ToString(options.formulation)},
+                    {"optimizer", ToString(options.optimizer)},
+                    {"threshold", options.stlsq.threshold},
+                    {"normalize_columns", options.stlsq.normalize_columns},
+                    {"max_sweeps", options.stlsq.max_sweeps},
+                    {"ridge", options.stlsq.ridge},
+                    {"sg_window", summary.sg_window},
+                    {"sg_order", summary.sg_order},
+                    {"sg_automatic", false},  // Identify and the streaming path say when it was
+                    {"derivative", options.derivative == DerivativeMethod::kCentralDifference ? "central" : "savgol"},
+                    {"split_at_input_jumps", options.split_at_input_jumps},
+                    {"backend", ToString(options.stlsq.backend)}};
+  if (options.optimizer != SparseOptimizer::kStlsq) {
+    if (options.alpha_path < 2) model->options["alpha"] = options.penalized.alpha;
+    if (options.optimizer == SparseOptimizer::kElasticNet) model->options["l1_ratio"] = options.penalized.l1_ratio;
+    model->options["alpha_path"] = options.alpha_path;
+  }
+  if (options.formulation == Formulation::kWeak) {
+    model->options["weak_window"] = summary.weak.window;
+    model->options["weak_stride"] = summary.weak.stride;
+    model->options["weak_test_order"] = summary.weak.test_order;
+  }
+  if (options.use_ensemble) {
+    model->options["ensemble_replicates"] = options.ensemble.replicates;
+    model->options["ensemble_blocks"] = options.ensemble.blocks;
+    model->options["ensemble_dropout"] = options.ensemble.dropout;
+    model->options["ensemble_seed"] = options.ensemble.seed;
+  }
+}
+
+}  // namespace
+
 bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) {
   State& s = *s_;
   assert(!s.finished);
@@ -481,8 +704,10 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   auto t0 = Clock::now();
   Eigen::MatrixXd gamma;
   bool ok;
+  Eigen::MatrixXd R;  // factor of [Theta | Y], for the errors and residuals of any backend
   if (s.reduced()) {
-    ok = StlsqReduced(s.options.stlsq, s.qr.R(), s.p, rows, &gamma, &summary->stlsq, s.names);
+    ok = Regress(s.options, s.qr.R(), s.p, rows, nullptr, s.names, &gamma, summary);
+    R = s.qr.R();
   } else {
     auto concat = [&](std::vector<Eigen::MatrixXd>& parts, Eigen::Index cols) {
       Eigen::MatrixXd all(rows, cols);
@@ -497,68 +722,186 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
     const Eigen::MatrixXd xs = concat(s.gathered_x, s.n);
     const Eigen::MatrixXd us = concat(s.gathered_u, dynamics ? s.k : 0);
     const Eigen::MatrixXd ys = concat(s.gathered_y, s.targets);
+    // Folds the library rows [Theta | Y] into `sink` (StreamingQr or RowBlockFactors) a block at a time.
+    auto fold = [&](auto& sink) {
+      Eigen::MatrixXd block(s.options.block_rows, s.p + s.targets);
+      for (Eigen::Index r = 0; r < rows; r += s.options.block_rows) {
+        const Eigen::Index nb = std::min<Eigen::Index>(s.options.block_rows, rows - r);
+        auto b = block.topRows(nb);
+        s.library.EvaluateRows(xs, us, r, b.leftCols(s.p));
+        b.rightCols(s.targets) = ys.middleRows(r, nb);
+        sink.AddRows(b);
+      }
+    };
     const auto t1 = Clock::now();
-    if (s.options.stlsq.backend == LeastSquaresBackend::kDense) {
-      const Eigen::MatrixXd theta = s.library.EvaluateDense(xs, us);
+    if (s.options.use_ensemble) {
+      RowBlockFactors blocks(s.p + s.targets, std::max(1, s.options.ensemble.blocks), rows);
+      fold(blocks);
+      R = blocks.Full().R();
       t0 = Clock::now();
       summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
-      ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+      ok = Regress(s.options, R, s.p, rows, &blocks, s.names, &gamma, summary);
     } else {
-      const Eigen::SparseMatrix<double> theta = s.library.EvaluateSparse(xs, us);
-      t0 = Clock::now();
-      summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
-      ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+      StreamingQr qr(s.p + s.targets);
+      fold(qr);
+      R = qr.R();
+      if (s.options.stlsq.backend == LeastSquaresBackend::kDense) {
+        const Eigen::MatrixXd theta = s.library.EvaluateDense(xs, us);
+        t0 = Clock::now();
+        summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
+        ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+      } else {
+        const Eigen::SparseMatrix<double> theta = s.library.EvaluateSparse(xs, us);
+        t0 = Clock::now();
+        summary->seconds_library += std::chrono::duration<double>(t0 - t1).count();
+        ok = Stlsq(s.options.stlsq, theta, ys, &gamma, &summary->stlsq, s.names);
+      }
+      summary->message = summary->stlsq.message;
     }
   }
   summary->seconds_regression = std::chrono::duration<double>(Clock::now() - t0).count();
   summary->ok = ok;
   if (!ok) {
-    summary->message = fmt::format("{}: {}", s.source, summary->stlsq.message);
+    summary->message = fmt::format("{}: {}", s.source, summary->message);
     return false;
   }
-  summary->message = summary->stlsq.message;
-  const IdentifyOptions& options = s.options;
-  *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, s.library, s.inputs,
-                       gamma);
-  model->fit = {{"samples", m},
-                {"rows", rows},
-                {"sample_time", s.h},
-                {"input_jumps", summary->input_jumps},
-                {"segments", summary->segments},
-                {"sweeps", summary->stlsq.sweeps},
-                {"status", summary->stlsq.status == StlsqSummary::Status::kConverged ? "converged" : "max-sweeps"},
-                {"condition_number", summary->stlsq.condition_number},
-                {"residual_rms", std::vector<double>(summary->stlsq.residual_rms.data(),
-                                                     summary->stlsq.residual_rms.data() + summary->stlsq.residual_rms.size())}};
-  model->options = {{"library", options.library},
-                    {"target", dynamics ? "dynamics" : "inputs"},
-                    {"threshold", options.stlsq.threshold},
-                    {"normalize_columns", options.stlsq.normalize_columns},
-                    {"max_sweeps", options.stlsq.max_sweeps},
-                    {"ridge", options.stlsq.ridge},
-                    {"sg_window", options.sg_window},
-                    {"sg_order", options.sg_order},
-                    {"derivative", options.derivative == DerivativeMethod::kCentralDifference ? "central" : "savgol"},
-                    {"split_at_input_jumps", options.split_at_input_jumps},
-                    {"backend", ToString(options.stlsq.backend)}};
+  summary->sg_window = s.options.sg_window;
+  summary->sg_order = s.options.sg_order;
+  summary->residual_rms = ResidualRms(R, s.p, rows, gamma);
+  summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
+  BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
   return true;
 }
 
-bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
+void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection) {
+  if (options->sg_window != 0) return;
+  SavitzkyGolaySelectionOptions o = options->sg_selection;
+  if (options->split_at_input_jumps && U.cols() > 0 && o.segment_starts.empty()) {
+    o.segment_starts = FindInputJumps(U.topRows(std::min<Eigen::Index>(U.rows(), kSavitzkyGolaySelectionRows)),
+                                      options->jump_ratio);
+  }
+  const Eigen::Index rows = std::min<Eigen::Index>(X.rows(), kSavitzkyGolaySelectionRows);
+  if (!o.segment_starts.empty()) {
+    std::erase_if(o.segment_starts, [&](Eigen::Index j) { return j >= rows; });
+  }
+  *selection = SelectSavitzkyGolay(X.topRows(rows), o);
+  options->sg_window = selection->window;
+  options->sg_order = selection->order;
+  // The derivative of the fitted polynomial needs order >= 1.
+  if (options->derivative == DerivativeMethod::kSavitzkyGolay) options->sg_order = std::max(options->sg_order, 1);
+}
+
+bool Identify(const IdentifyOptions& given, const IdentificationData& data, SparseModel* model,
               IdentifySummary* summary) {
+  using Clock = std::chrono::steady_clock;
   *summary = IdentifySummary{};
   std::string error;
-  if (!options.IsValid(&error)) throw InputError(error);
+  if (!given.IsValid(&error)) throw InputError(error);
   const Eigen::Index m = data.X.rows();
   if (data.U.rows() != m) {
     throw InputError(fmt::format("{}: {} state samples but {} input samples", data.source, m, data.U.rows()));
   }
-  CheckIdentificationData(options, data.source, m, data.h, data.U.cols());
-  Eigen::VectorXd max_abs(data.U.cols());
-  for (Eigen::Index c = 0; c < data.U.cols(); ++c) max_abs[c] = data.U.col(c).cwiseAbs().maxCoeff();
-  IdentificationStream stream(options, data.source, data.h, data.states, data.inputs, max_abs);
-  stream.Append(data.X, data.U);
-  return stream.Finish(model, summary);
+  IdentifyOptions options = given;
+  SavitzkyGolaySelection selection;
+  if (options.formulation == Formulation::kStrong && options.sg_window == 0) {
+    if (m < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", data.source, m));
+    const auto t0 = Clock::now();
+    ResolveSavitzkyGolay(&options, data.X, data.U, &selection);
+    summary->seconds_smoothing += std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+  if (options.formulation == Formulation::kStrong) {
+    CheckIdentificationData(options, data.source, m, data.h, data.U.cols());
+    Eigen::VectorXd max_abs(data.U.cols());
+    for (Eigen::Index c = 0; c < data.U.cols(); ++c) max_abs[c] = data.U.col(c).cwiseAbs().maxCoeff();
+    IdentifyOptions streamed = options;
+    streamed.refine = false;  // done below, on the data the stream does not keep
+    IdentificationStream stream(streamed, data.source, data.h, data.states, data.inputs, max_abs);
+    stream.Append(data.X, data.U);
+    const double selecting = summary->seconds_smoothing;
+    if (!stream.Finish(model, summary)) return false;
+    summary->seconds_smoothing += selecting;
+    summary->sg_selection = std::move(selection);
+    if (given.sg_window == 0) {
+      model->options["sg_automatic"] = true;
+      model->options["sg_selection"] = summary->sg_selection.message;
+    }
+  } else {
+    // Weak form: the rows are windows of the whole data (solvers/weak_form.h); no smoothing and no
+    // cut at input jumps (the integrals do not differentiate the data).
+    if (!(data.h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", data.source, data.h));
+    const CandidateLibrary library = CandidateLibrary::FromSpec(options.library, data.states, data.inputs);
+    const int p = library.size();
+    const auto n = static_cast<int>(data.X.cols());
+    summary->samples = m;
+    const auto t0 = Clock::now();
+    const Eigen::MatrixXd rows = WeakFormRows(options.weak, library, data.X, data.U, data.h, &summary->weak);
+    summary->rows_used = rows.rows();
+    summary->segments = 1;
+    const auto t1 = Clock::now();
+    summary->seconds_library = std::chrono::duration<double>(t1 - t0).count();
+    if (!summary->weak.ok()) {
+      summary->message = fmt::format("{}: {}", data.source, summary->weak.message);
+      return false;
+    }
+    Eigen::MatrixXd gamma;
+    Eigen::MatrixXd R;
+    bool ok;
+    if (options.use_ensemble) {
+      RowBlockFactors blocks(p + n, std::max(1, options.ensemble.blocks), rows.rows());
+      blocks.AddRows(rows);
+      R = blocks.Full().R();
+      ok = Regress(options, R, p, rows.rows(), &blocks, library.Names(), &gamma, summary);
+    } else {
+      StreamingQr qr(p + n);
+      qr.AddRows(rows);
+      R = qr.R();
+      ok = Regress(options, R, p, rows.rows(), nullptr, library.Names(), &gamma, summary);
+    }
+    summary->seconds_regression = std::chrono::duration<double>(Clock::now() - t1).count();
+    summary->ok = ok;
+    if (!ok) {
+      summary->message = fmt::format("{}: {}", data.source, summary->message);
+      return false;
+    }
+    summary->residual_rms = ResidualRms(R, p, rows.rows(), gamma);
+    summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
+    BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
+  }
+  if (options.refine) {
+    TrajectoryRefinementOptions refinement = options.refinement;
+    const bool ok = RefineTrajectory(refinement, data, model, &summary->refinement);
+    summary->seconds_refinement = summary->refinement.seconds;
+    if (!ok) {
+      summary->ok = false;
+      summary->message = fmt::format("{}: trajectory refinement: {}", data.source, summary->refinement.message);
+      return false;
+    }
+    const auto& r = summary->refinement;
+    if (r.standard_errors.size() > 0) summary->standard_errors = r.standard_errors;
+    const auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+    nlohmann::json se = nlohmann::json::object();
+    for (Eigen::Index k = 0; k < model->coefficients().cols(); ++k) {
+      nlohmann::json t = nlohmann::json::object();
+      for (int j = 0; j < model->library().size(); ++j)
+        if (model->coefficients()(j, k) != 0 && r.standard_errors.size() > 0) t[model->library().term(j).name] = r.standard_errors(j, k);
+      se[model->targets()[static_cast<size_t>(k)]] = std::move(t);
+    }
+    model->fit["standard_errors"] = std::move(se);
+    model->fit["standard_errors_kind"] = r.standard_errors.size() > 0 ? "output-error" : "unavailable";
+    model->fit["refinement"] = {{"status", ToString(r.status)},
+                                {"message", r.message},
+                                {"iterations", r.iterations},
+                                {"segments", r.segments},
+                                {"rms_before", vec(r.rms_before)},
+                                {"rms_after", vec(r.rms_after)},
+                                {"noise_std", r.noise_std},
+                                {"pruned_terms", r.pruned_terms}};
+    model->options["refine"] = "trajectory";
+    model->options["refine_segment_samples"] = refinement.segment_samples;
+    model->options["refine_stride"] = refinement.stride;
+  }
+  return true;
 }
 
 Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationData& data, Eigen::MatrixXd* simulated) {

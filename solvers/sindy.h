@@ -15,8 +15,14 @@
 #include <vector>
 
 #include "core/csv_log.h"
+#include "core/savitzky_golay_selection.h"
 #include "core/sparse_model.h"
+#include "solvers/ensemble.h"
+#include "solvers/identification_data.h"
+#include "solvers/penalized_regression.h"
 #include "solvers/stlsq.h"
+#include "solvers/trajectory_refinement.h"
+#include "solvers/weak_form.h"
 
 namespace mfdc {
 
@@ -25,6 +31,27 @@ enum class DerivativeMethod {
   kSavitzkyGolay,      // the derivative of the fitted polynomial, directly
 };
 DerivativeMethod ParseDerivativeMethod(const std::string& name);  // "central" | "savgol"
+
+/// How the regression's rows are formed.
+enum class Formulation {
+  kStrong,  // rows are samples: Theta(x_i, u_i) Gamma = xdot_i with xdot from eq. (7) (the paper)
+  kWeak,    // rows are windows: the equation integrated against test functions (solvers/weak_form.h)
+};
+Formulation ParseFormulation(const std::string& name);  // "strong" | "weak"
+std::string ToString(Formulation formulation);
+
+/// Which sparse regression solves Xdot = Theta Gamma on the reduced problem.
+enum class SparseOptimizer {
+  kStlsq,          // Algorithm 1 (solvers/stlsq.h)
+  kLasso,          // the penalized family of solvers/penalized_regression.h
+  kAdaptiveLasso,
+  kElasticNet,
+  kGroupLasso,
+};
+/// "stlsq" | "lasso" | "adaptive-lasso" | "elastic-net" | "group-lasso"; throws InputError naming
+/// --optimizer and the valid names otherwise.
+SparseOptimizer ParseSparseOptimizer(const std::string& name);
+std::string ToString(SparseOptimizer optimizer);
 
 enum class RegressionTarget {
   kStateDerivatives,  // eq. (10)
@@ -35,16 +62,33 @@ struct IdentifyOptions {
   /// Library spec (CandidateLibrary::FromSpec). Default "paper", eq. (23).
   std::string library = "paper";
   RegressionTarget target = RegressionTarget::kStateDerivatives;
-  /// Savitzky-Golay window 2M+1 (1: no smoothing) and polynomial order. Default 11 and 3: on
-  /// clean data the filter then changes nothing the regression can see, and it removes
-  /// rounding-level noise.
+  /// Savitzky-Golay window 2M+1 (1: no smoothing; 0: chosen from the data by generalized
+  /// cross-validation, core/savitzky_golay_selection.h, order included) and polynomial order.
+  /// Default 11 and 3: on clean data the filter then changes nothing the regression can see, and
+  /// it removes rounding-level noise. (The command line's default is automatic.)
   int sg_window = 11;
   int sg_order = 3;
+  SavitzkyGolaySelectionOptions sg_selection;  // sg_window = 0
   DerivativeMethod derivative = DerivativeMethod::kCentralDifference;
   /// Cut the log into smooth segments at input jumps (see above). Default true.
   bool split_at_input_jumps = true;
   double jump_ratio = 20.0;  // FindInputJumps' ratio
+  Formulation formulation = Formulation::kStrong;
+  WeakFormOptions weak;  // kWeak
+  SparseOptimizer optimizer = SparseOptimizer::kStlsq;
   StlsqOptions stlsq;
+  /// kLasso ... kGroupLasso (penalized.method is set from `optimizer`).
+  PenalizedOptions penalized;
+  /// >= 2: fit a regularization path of that many alphas (PenalizedPath) and keep the one of least
+  /// BIC instead of penalized.alpha. 0: off.
+  int alpha_path = 0;
+  /// Bagging over row blocks and term dropout around the optimizer (solvers/ensemble.h).
+  bool use_ensemble = false;
+  EnsembleOptions ensemble;
+  /// Output-error refinement of the sparse model against the measured states
+  /// (solvers/trajectory_refinement.h); needs the data in memory (Identify, not the stream).
+  bool refine = false;
+  TrajectoryRefinementOptions refinement;
   /// Rows of the library evaluated at a time when streaming into the QR factor.
   int block_rows = 512;
 
@@ -54,7 +98,19 @@ struct IdentifyOptions {
 struct IdentifySummary {
   bool ok = false;
   std::string message;
-  StlsqSummary stlsq;
+  StlsqSummary stlsq;              // optimizer kStlsq (the ensemble's final refit otherwise)
+  PenalizedSummary penalized;      // a penalized optimizer at one alpha
+  PenalizedPathResult path;        // alpha_path >= 2
+  EnsembleSummary ensemble;        // use_ensemble
+  WeakFormSummary weak;            // Formulation::kWeak
+  SavitzkyGolaySelection sg_selection;  // sg_window = 0
+  TrajectoryRefinementSummary refinement;  // refine
+  int sg_window = 0, sg_order = 0;     // as used
+  /// Per target, sqrt(||Theta g - y||^2 / rows) of the final coefficients on the regression's rows.
+  Eigen::VectorXd residual_rms;
+  /// p x targets: nominal standard errors of the final coefficients (LeastSquaresStandardErrors
+  /// on the regression's factor; the refinement's own when refine is on).
+  Eigen::MatrixXd standard_errors;
   Eigen::Index samples = 0;      // samples in the data
   Eigen::Index rows_used = 0;    // regression rows
   Eigen::Index input_jumps = 0;  // switches found in the inputs
@@ -64,15 +120,7 @@ struct IdentifySummary {
   double seconds_library = 0;    // library evaluation + reduction to the QR factor
   double seconds_regression = 0; // Algorithm 1
   double seconds_reading = 0;    // reading the log (IdentifyCsvLogStreaming: every pass over it)
-};
-
-/// The data of one identification: uniformly sampled states and inputs with their names.
-struct IdentificationData {
-  std::string source;  // for messages (a file name)
-  double h = 0;
-  Eigen::MatrixXd X;   // m x n
-  Eigen::MatrixXd U;   // m x k
-  std::vector<std::string> states, inputs;
+  double seconds_refinement = 0; // output-error refinement
 };
 
 /// The columns of a log an identification uses: names and their indices in the log's header.
@@ -142,7 +190,21 @@ class IdentificationStream {
   std::unique_ptr<State> s_;
 };
 
-/// Runs the pipeline. Returns false with summary->message (and no model) on numerical trouble
+/// The automatic Savitzky-Golay choice looks at a log's first rows only (bounded memory and time
+/// for a log of any length; a sensor's noise does not change along its log), so a log read in
+/// blocks gets the same choice as in memory.
+constexpr Eigen::Index kSavitzkyGolaySelectionRows = Eigen::Index{1} << 19;
+
+/// Resolves an automatic Savitzky-Golay choice (options->sg_window == 0) on the first
+/// kSavitzkyGolaySelectionRows rows of the states X (m x n) and inputs U: segments cut at input
+/// jumps when options->split_at_input_jumps, then SelectSavitzkyGolay; writes the window and
+/// order into *options. No-op otherwise.
+void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection);
+
+/// Runs the pipeline: the automatic Savitzky-Golay choice when asked, the strong (through
+/// IdentificationStream) or weak formulation, the optimizer, and the trajectory refinement when
+/// asked. Returns false with summary->message (and no model) on numerical trouble
 /// (a rank-deficient library); throws InputError on bad options or too little data.
 bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
               IdentifySummary* summary);

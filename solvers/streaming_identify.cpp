@@ -22,6 +22,14 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
         ToString(options.stlsq.backend), ToString(options.stlsq.backend)));
   }
   if (!blocks.IsValid(&error)) throw InputError(error);
+  const auto needs_memory = [&](const char* what) {
+    return InputError(fmt::format("{}: {} needs the log in memory; drop --stream or raise --memory-budget above the "
+                                  "log's size",
+                                  path, what));
+  };
+  if (options.refine) throw needs_memory("--refine trajectory");
+  if (options.formulation == Formulation::kWeak) throw needs_memory("--formulation weak");
+  if (options.use_ensemble) throw needs_memory("the ensemble (its row blocks are cut once the rows are counted)");
 
   const auto start = Clock::now();
   CsvBlockReader reader(path, csv, blocks.block_bytes);
@@ -35,6 +43,10 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   Eigen::Index rows_used = 0;
   bool past_t_end = false;
   Eigen::VectorXd max_abs = Eigen::VectorXd::Zero(columns);
+  // The automatic Savitzky-Golay choice is made on the log's first kSelectionRows rows (bounded
+  // memory; the noise of a sensor does not change along its log).
+  constexpr Eigen::Index kSelectionRows = Eigen::Index{1} << 19;
+  Eigen::MatrixXd prefix(0, columns);
   const CsvLogScan scan = ScanCsvLog(
       reader,
       [&](const Eigen::MatrixXd& block, Eigen::Index) {
@@ -47,6 +59,11 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
         }
         if (rows == 0) return;
         max_abs = max_abs.cwiseMax(block.topRows(rows).cwiseAbs().colwise().maxCoeff().transpose());
+        if (options.sg_window == 0 && prefix.rows() < kSelectionRows) {
+          const Eigen::Index take = std::min(rows, kSelectionRows - prefix.rows());
+          prefix.conservativeResize(prefix.rows() + take, Eigen::NoChange);
+          prefix.bottomRows(take) = block.topRows(take);
+        }
         rows_used += rows;
       },
       blocks);
@@ -56,10 +73,20 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
       path, scan.names, time_index, selection.states, selection.inputs, selection.default_inputs);
   const auto k = static_cast<Eigen::Index>(selected.inputs.size());
   const auto n = static_cast<Eigen::Index>(selected.states.size());
-  CheckIdentificationData(options, path, rows_used, scan.step, k);
+  IdentifyOptions resolved = options;
+  SavitzkyGolaySelection sg_choice;
+  if (options.sg_window == 0) {
+    if (prefix.rows() < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", path, prefix.rows()));
+    Eigen::MatrixXd xs(prefix.rows(), n), us(prefix.rows(), k);
+    for (Eigen::Index c = 0; c < n; ++c) xs.col(c) = prefix.col(selected.state_columns[static_cast<size_t>(c)]);
+    for (Eigen::Index c = 0; c < k; ++c) us.col(c) = prefix.col(selected.input_columns[static_cast<size_t>(c)]);
+    prefix.resize(0, 0);
+    ResolveSavitzkyGolay(&resolved, xs, us, &sg_choice);
+  }
+  CheckIdentificationData(resolved, path, rows_used, scan.step, k);
   Eigen::VectorXd input_max_abs(k);
   for (Eigen::Index c = 0; c < k; ++c) input_max_abs[c] = max_abs[selected.input_columns[static_cast<size_t>(c)]];
-  IdentificationStream stream(options, path, scan.step, selected.states, selected.inputs, input_max_abs);
+  IdentificationStream stream(resolved, path, scan.step, selected.states, selected.inputs, input_max_abs);
 
   // Second pass: the selected columns of the rows used, a block at a time.
   reader.Rewind();
@@ -84,6 +111,11 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   }
   const bool ok = stream.Finish(model, summary);
   summary->seconds_reading = seconds_reading;
+  if (ok && options.sg_window == 0) {
+    model->options["sg_automatic"] = true;
+    model->options["sg_selection"] = sg_choice.message;
+    summary->sg_selection = std::move(sg_choice);
+  }
   if (stats) {
     stats->file_bytes = reader.file_bytes();
     stats->blocks = scan.blocks;

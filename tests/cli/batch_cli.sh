@@ -99,7 +99,7 @@ expect_failed() {  # LOG EXPECTED_SUBSTRING
 }
 expect_failed "$logs/token.csv" "token.csv:23:"
 expect_failed "$logs/token.csv" "expected a number in column 'x1', found 'abc'"
-expect_failed "$logs/few.csv" "fewer than the 11 the filter needs"
+expect_failed "$logs/few.csv" "only 7 usable samples for 13 library terms"
 expect_failed "$logs/constant.csv" "rank deficient"
 expect_failed "$odd" "$odd"
 field "$summary" "$logs/notes.txt" 2 >/dev/null && fail "notes.txt matched --glob '*.csv'" || ok

@@ -62,6 +62,50 @@ else
   pass=$((pass + 1))
 fi
 
+# Noisy log: the methods for noise agree with the truth far better than plain STLSQ on SG 11.
+jq '.noise = {"std": 0.01, "seed": 3}' "$tmp/scenario.json" >"$tmp/noisy.json"
+"$mfdc" simulate --scenario "$tmp/noisy.json" --out "$tmp/noisy" >/dev/null || { echo "FAIL simulate noisy"; exit 1; }
+# Largest |coefficient - truth| over the model's terms and the true ones (A = [-0.1 2; -2 -0.1], B = [1 0]).
+max_error() {
+  jq -r '.coefficients as $c
+    | {"x1": {"x1": -0.1, "x2": 2, "u": 1}, "x2": {"x1": -2, "x2": -0.1}} as $t
+    | [$t | keys[] as $k | ((($t[$k] | keys) + ($c[$k] // {} | keys)) | unique[]) as $term
+       | (($t[$k][$term] // 0) - ($c[$k][$term] // 0)) | fabs] | max' "$1"
+}
+run_method() {  # run_method NAME BOUND identify-options... : max error below BOUND, exact pattern
+  local name="$1" bound="$2"
+  shift 2
+  if ! "$mfdc" identify "$tmp/noisy/osc.csv" --t-end 10 "$@" --out "$tmp/$name.json" >"$tmp/out" 2>"$tmp/err"; then
+    echo "FAIL $name:"; cat "$tmp/err"; fails=$((fails + 1)); return
+  fi
+  local e terms
+  e=$(max_error "$tmp/$name.json")
+  terms=$(jq '[.coefficients[] | keys[]] | length' "$tmp/$name.json")
+  if awk -v e="$e" -v b="$bound" 'BEGIN { exit !(e < b) }' && [ "$terms" -eq 5 ]; then
+    pass=$((pass + 1))
+  else
+    echo "FAIL $name: max error $e (bound $bound), $terms terms (expected 5)"; cat "$tmp/out"; fails=$((fails + 1))
+  fi
+}
+run_method weak 2e-3 --formulation weak
+run_method refine 2e-3 --refine trajectory --refine-segment 2000
+run_method auto-sg 2e-2
+run_method lasso-path 5e-2 --optimizer adaptive-lasso --alpha-path 20
+run_method ensemble 2e-2 --ensemble --ensemble-replicates 40
+# The refinement records its status, the noise it sees and output-error standard errors.
+jq -e '.fit.refinement.status == "converged" and (.fit.refinement.noise_std > 0.009 and .fit.refinement.noise_std < 0.011)
+       and .fit.standard_errors_kind == "output-error" and (.fit.standard_errors.x1.x2 > 0)' "$tmp/refine.json" >/dev/null \
+  && pass=$((pass + 1)) || { echo "FAIL refine record:"; jq .fit "$tmp/refine.json"; fails=$((fails + 1)); }
+# The path records each alpha with its BIC; the ensemble each term's inclusion probability.
+jq -e '(.fit.alpha_path | length) == 20 and (.fit.alpha_path[0].active_terms == 0) and (.fit.alpha | type) == "number"' \
+  "$tmp/lasso-path.json" >/dev/null && pass=$((pass + 1)) || { echo "FAIL path record"; fails=$((fails + 1)); }
+jq -e '.fit.ensemble.inclusion_probability.x1.x2 == 1 and .fit.ensemble.replicates_ok == 40' "$tmp/ensemble.json" >/dev/null \
+  && pass=$((pass + 1)) || { echo "FAIL ensemble record:"; jq .fit.ensemble "$tmp/ensemble.json"; fails=$((fails + 1)); }
+# The automatic Savitzky-Golay choice is printed and recorded.
+"$mfdc" identify "$tmp/noisy/osc.csv" --t-end 10 --out "$tmp/auto.json" | grep -q "^# Savitzky-Golay by GCV: window" \
+  && jq -e '.options.sg_automatic == true and .options.sg_window > 11' "$tmp/auto.json" >/dev/null \
+  && pass=$((pass + 1)) || { echo "FAIL auto SG not printed or recorded"; fails=$((fails + 1)); }
+
 # Bad logs.
 head -200 "$log" >"$tmp/short.csv"
 cp "$tmp/short.csv" "$tmp/ragged.csv"; sed -i '17s/$/,3.5/' "$tmp/ragged.csv"
@@ -84,14 +128,27 @@ check empty "empty.csv" -- "$mfdc" identify "$tmp/empty.csv" --out "$tmp/model.j
 head -1 "$log" >"$tmp/header.csv"
 check header-only "header.csv" -- "$mfdc" identify "$tmp/header.csv" --out "$tmp/model.json"
 head -8 "$log" >"$tmp/few.csv"
-check too-few-samples "fewer than the 11 the filter needs" -- "$mfdc" identify "$tmp/few.csv" --out "$tmp/model.json"
+check too-few-samples "fewer than the 11 the filter needs" -- "$mfdc" identify "$tmp/few.csv" --sg-window 11 --out "$tmp/model.json"
+check too-few-samples-auto "only 7 usable samples for 13 library terms" -- "$mfdc" identify "$tmp/few.csv" --out "$tmp/model.json"
 check no-file "missing.csv" -- "$mfdc" identify "$tmp/missing.csv" --out "$tmp/model.json"
 # Numerical trouble is reported, not solved: a constant input is collinear with the constant term.
 awk -F, 'BEGIN { OFS = "," } NR == 1 { print; next } { $4 = 0.5; print }' "$log" >"$tmp/constant.csv"
 check rank-deficient "rank deficient" -- "$mfdc" identify "$tmp/constant.csv" --out "$tmp/model.json"
 # Bad options name the option and the value.
 check sg-window "sg-window = 10" -- "$mfdc" identify "$log" --sg-window 10 --out "$tmp/model.json"
-check sg-order "sg-order = 11" -- "$mfdc" identify "$log" --sg-order 11 --out "$tmp/model.json"
+check sg-order "sg-order = 11" -- "$mfdc" identify "$log" --sg-window 11 --sg-order 11 --out "$tmp/model.json"
+check sg-order-alone "--sg-order 2: give --sg-window too" -- "$mfdc" identify "$log" --sg-order 2 --out "$tmp/model.json"
+check sg-window-word "--sg-window wide: expected auto or an integer" -- "$mfdc" identify "$log" --sg-window wide --out "$tmp/model.json"
+check optimizer "--optimizer ridge: expected one of stlsq, lasso" -- "$mfdc" identify "$log" --optimizer ridge --out "$tmp/model.json"
+check alpha "--alpha must be >= 0, got -1" -- "$mfdc" identify "$log" --optimizer lasso --alpha -1 --out "$tmp/model.json"
+check l1-ratio "--l1-ratio must be in [0, 1], got 1.5" -- "$mfdc" identify "$log" --optimizer elastic-net --l1-ratio 1.5 --out "$tmp/model.json"
+check alpha-path "alpha-path = 1: expected 0 (off) or >= 2" -- "$mfdc" identify "$log" --optimizer lasso --alpha-path 1 --out "$tmp/model.json"
+check alpha-path-stlsq "alpha-path needs a penalized --optimizer" -- "$mfdc" identify "$log" --alpha-path 10 --out "$tmp/model.json"
+check formulation "--formulation integral: expected strong, weak or auto" -- "$mfdc" identify "$log" --formulation integral --out "$tmp/model.json"
+check weak-window "--weak-window = 3" -- "$mfdc" identify "$log" --formulation weak --weak-window 3 --out "$tmp/model.json"
+check refine "--refine simulation: expected none or trajectory" -- "$mfdc" identify "$log" --refine simulation --out "$tmp/model.json"
+check ensemble "ensemble-replicates = 0" -- "$mfdc" identify "$log" --ensemble --ensemble-replicates 0 --out "$tmp/model.json"
+check stream-refine "--refine trajectory needs the log in memory" -- "$mfdc" identify "$log" --stream --refine trajectory --out "$tmp/model.json"
 check backend "--backend lapack" -- "$mfdc" identify "$log" --backend lapack --out "$tmp/model.json"
 check library "'cubic' is unknown" -- "$mfdc" identify "$log" --library cubic --out "$tmp/model.json"
 check threshold "threshold = -1" -- "$mfdc" identify "$log" --threshold -1 --out "$tmp/model.json"

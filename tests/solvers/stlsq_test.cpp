@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <random>
 
 #include "core/candidate_library.h"
@@ -141,6 +142,67 @@ TEST(Stlsq, BadOptionsAreRefusedByName) {
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("max_sweeps = 0"), std::string::npos);
   EXPECT_THROW(ParseLeastSquaresBackend("lapack"), InputError);
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+// Standard errors on the factor equal the textbook formula on the full data, and over many noise
+// draws the spread of the refit coefficients matches them.
+TEST(LeastSquaresStandardErrors, EqualNormalEquationsAndMonteCarloSpread) {
+  const int m = 400, p = 8, n = 2;
+  const double noise = 0.3;
+  const SparseSystem base = MakeSystem(m, p, n, 0.0, 5);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0, noise);
+  Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(p, n), sum2 = Eigen::MatrixXd::Zero(p, n), se_mean = sum;
+  const int draws = 300;
+  for (int d = 0; d < draws; ++d) {
+    Eigen::MatrixXd Y = base.theta * base.gamma;
+    for (int i = 0; i < m; ++i)
+      for (int k = 0; k < n; ++k) Y(i, k) += g(rng);
+    Eigen::MatrixXd A(m, p + n);
+    A << base.theta, Y;
+    StreamingQr qr(p + n);
+    qr.AddRows(A);
+    Eigen::MatrixXd refit;
+    const Eigen::MatrixXd se = LeastSquaresStandardErrors(qr.R(), p, m, base.gamma, &refit);
+    if (d == 0) {
+      // Direct: restrict to each target's support, normal equations on the full data.
+      for (int k = 0; k < n; ++k) {
+        std::vector<int> S;
+        for (int j = 0; j < p; ++j)
+          if (base.gamma(j, k) != 0) S.push_back(j);
+        Eigen::MatrixXd TS(m, S.size());
+        for (size_t c = 0; c < S.size(); ++c) TS.col(static_cast<Eigen::Index>(c)) = base.theta.col(S[c]);
+        const Eigen::MatrixXd G = TS.transpose() * TS;
+        const Eigen::VectorXd gs = G.ldlt().solve(TS.transpose() * Y.col(k));
+        const double s2 = (TS * gs - Y.col(k)).squaredNorm() / (m - static_cast<double>(S.size()));
+        const Eigen::MatrixXd cov = s2 * G.inverse();
+        for (size_t c = 0; c < S.size(); ++c) {
+          const auto cc = static_cast<Eigen::Index>(c);
+          EXPECT_NEAR(refit(S[c], k), gs[cc], 1e-12);
+          EXPECT_NEAR(se(S[c], k), std::sqrt(cov(cc, cc)), 1e-12 * std::sqrt(cov(cc, cc)));
+        }
+        for (int j = 0; j < p; ++j)
+          if (base.gamma(j, k) == 0) EXPECT_EQ(se(j, k), 0.0);
+      }
+    }
+    sum += refit;
+    sum2 += refit.cwiseProduct(refit);
+    se_mean += se / draws;
+  }
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < p; ++j) {
+      if (base.gamma(j, k) == 0) continue;
+      const double mean = sum(j, k) / draws;
+      const double spread = std::sqrt(sum2(j, k) / draws - mean * mean);
+      EXPECT_NEAR(mean, base.gamma(j, k), 4 * se_mean(j, k) / std::sqrt(draws));
+      EXPECT_NEAR(spread / se_mean(j, k), 1.0, 0.15) << "term " << j << " target " << k;
+    }
 }
 
 }  // namespace

@@ -1,0 +1,127 @@
+#pragma once
+// Output-error refinement of an identified sparse model: starting from a model of eq. (10)
+// (typically Algorithm 1's), adjust its ACTIVE coefficients so that the model's simulated
+// trajectory matches the measured states, instead of the derivative-regression fit of eq. (10).
+// The regression sees noise amplified by differentiation; the trajectory error sees the raw
+// measurement noise, so on noisy logs this is the (Gaussian) maximum-likelihood estimate of the
+// coefficients given the sparsity pattern.
+//
+// Model and simulation. f(x, u) = Gamma^T theta(x, u) over the active terms only, simulated as
+// the logs are produced (core/scenario.h SimulateAgent, SparseModel::Simulate): one classical RK4
+// step of length h per sample with the input held at its sample value (zero-order hold),
+//   x_{i+1} = Phi(x_i, u_i; gamma),  Phi = the RK4 map of dx/dt = f(x, u_i) over [t_i, t_i + h].
+//
+// Multiple shooting. The samples 0..m-1 are split into S segments of about `segment_samples`
+// samples, boundaries a_0 = 0 < a_1 < ... < a_S = m - 1 (evenly spread). Parameters: the active
+// coefficients gamma (P values, shared by every segment) and each segment's initial state s_k
+// (n values, initialized from the measured X(a_k)). Segment k simulates
+//   x_k(a_k) = s_k,  x_k(i + 1) = Phi(x_k(i), U(i); gamma),  i = a_k .. a_{k+1} - 1,
+// and the problem solved is
+//   min over gamma, s_0..s_{S-1} of
+//     sum_k sum_{i in I_k} ||x_k(i) - X(i)||^2  +  sum_{k < S-1} w^2 ||x_k(a_{k+1}) - s_{k+1}||^2,
+// where I_k = {a_k, a_k + stride, ...} below a_{k+1} (the last segment also covers sample m-1
+// when the stride reaches it) and w is the continuity weight. The second sum makes the segments
+// one trajectory in the limit w -> infinity (single shooting); a finite w is the same estimate
+// as a model with a small jump of std sigma / w allowed at each boundary. Short segments keep
+// the problem almost linear in the parameters and keep a poor starting model from diverging.
+// Every state is weighted alike (equal measurement noise on each state, as in the scenarios).
+//
+// Solution: Levenberg-Marquardt (Ceres), one residual block per segment over the blocks
+// (gamma, s_k, s_{k+1}); exact Jacobians of the discrete RK4 map by forward sensitivity through
+// the four stages (dPhi/dx needs df/dx = Gamma^T dtheta/dx, dPhi/dgamma needs df/dgamma = theta),
+// so the iteration converges to the exact optimum of the discrete problem.
+//
+// Pruning (optional): after convergence, coefficients with |gamma| < threshold are removed and the
+// fit repeated, until none is removed (at most max_prune_rounds refits); the pattern otherwise
+// stays the starting model's (no term is ever added).
+//
+// Standard errors: with J the Jacobian of all residuals at the optimum, r of them in total and
+// q = P + S n parameters, sigma^2 = RSS / (r - q) and cov = sigma^2 (J^T J)^-1; the standard
+// error of each coefficient is the square root of the diagonal of the gamma block of cov (the
+// segment states marginalized). sqrt(sigma^2) estimates the measurement noise std.
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "core/sparse_model.h"
+#include "solvers/identification_data.h"
+
+namespace mfdc {
+
+struct TrajectoryRefinementOptions {
+  /// Samples per shooting segment (about; the segments are spread evenly). Default 20000: 1 s of
+  /// the paper's logs (h = 5e-5), a third of the oscillators' period. Must be >= 2.
+  Eigen::Index segment_samples = 20000;
+  /// Compare every stride-th sample of a segment only (the simulation still steps every
+  /// sample). Default 1 (every sample). Must be >= 1 and < segment_samples.
+  Eigen::Index stride = 1;
+  /// w of the continuity residuals w (x_k(a_{k+1}) - s_{k+1}). 0 (default): automatic,
+  /// w = 10 sqrt(compared samples per segment), so a boundary jump costs 100 times more than the
+  /// data of a segment can pay for moving its initial state (continuity holds to well below the
+  /// statistical error of the s_k). Must be >= 0.
+  double continuity_weight = 0;
+  /// Levenberg-Marquardt iterations per fit. Default 100.
+  int max_iterations = 100;
+  /// Convergence when the relative decrease of the cost in an iteration is below this. Default
+  /// 1e-12 (the coefficients are then converged to far below their standard errors).
+  double function_tolerance = 1e-12;
+  /// Remove coefficients with |gamma| < threshold after convergence and refit. Default true.
+  bool prune = true;
+  /// Pruning threshold. Default 0.05, Algorithm 1's default lambda.
+  double threshold = 0.05;
+  /// At most this many prune-and-refit rounds. Default 5.
+  int max_prune_rounds = 5;
+  /// Threads for evaluating the segments; 0 (default): ThreadCount() of core/parallel_for.h.
+  int num_threads = 0;
+  /// A segment's simulation has diverged when a state leaves divergence_factor (1 + max |X|).
+  /// Default 1e3.
+  double divergence_factor = 1e3;
+
+  /// False with *error naming the option and its value when an option is out of range.
+  bool IsValid(std::string* error) const;
+};
+
+struct TrajectoryRefinementSummary {
+  enum class Status {
+    kConverged,      // the last fit converged; the model holds the refined coefficients
+    kNoConvergence,  // max_iterations reached; the model holds the last (best) iterate
+    kDiverged,       // the starting model's simulation blew up on a segment; model untouched
+    kFailed,         // the solver failed (e.g. no active term, non-finite values); model untouched
+  };
+  Status status = Status::kFailed;
+  std::string message;
+  int iterations = 0;   // Levenberg-Marquardt iterations, every round
+  int fits = 0;         // fits run (1 + refits after pruning)
+  Eigen::Index segments = 0;
+  Eigen::Index residuals = 0;   // r of the last fit (data and continuity)
+  Eigen::Index parameters = 0;  // q = P + S n of the last fit
+  double continuity_weight = 0;  // w used
+  double initial_cost = 0;  // 1/2 of the objective above at the start (first fit)
+  double final_cost = 0;    // at the end (last fit)
+  /// Per state, sqrt(mean over compared samples of (x_k(i) - X(i))^2): before with the starting
+  /// model and s_k = X(a_k), after with the refined model and the fitted s_k.
+  Eigen::VectorXd rms_before, rms_after;
+  /// sqrt(sigma^2), the estimated measurement noise std.
+  double noise_std = 0;
+  /// Removed coefficients, as "dx1/dt: x1^3".
+  std::vector<std::string> pruned_terms;
+  /// p x n like SparseModel::coefficients(): the standard error of each active coefficient, 0 for
+  /// inactive ones. Empty when J^T J is singular at the optimum (said in the message).
+  Eigen::MatrixXd standard_errors;
+  double seconds = 0;
+
+  bool ok() const { return status == Status::kConverged || status == Status::kNoConvergence; }
+};
+
+std::string ToString(TrajectoryRefinementSummary::Status status);
+
+/// Refines *model (a kDynamics model over the data's states and inputs) on the data as above.
+/// Returns summary->ok(): true when *model now holds the refined coefficients (same library,
+/// fit and options; pattern the starting one minus pruned terms), false (model untouched) when
+/// the start diverges or the solver fails. Throws InputError for bad options (naming the option)
+/// or data that do not match the model.
+bool RefineTrajectory(const TrajectoryRefinementOptions& options, const IdentificationData& data, SparseModel* model,
+                      TrajectoryRefinementSummary* summary);
+
+}  // namespace mfdc
