@@ -16,6 +16,12 @@ option(MFDC_NATIVE "Optimize for the build machine's CPU (-march=native)" ON)
 option(MFDC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MFDC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(MFDC_BUILD_BENCH "Build the Google Benchmark suite" ON)
+# Unity builds compile each target's sources a few at a time in one translation unit, so Eigen,
+# Ceres, nlohmann/json and CLI11 are parsed once per batch instead of once per file: a clean build
+# (and CI) takes about half as long on two cores. File-local names must therefore be unique
+# within a target.
+option(MFDC_UNITY_BUILD "Build each target as unity batches" ON)
+set(CMAKE_UNITY_BUILD ${MFDC_UNITY_BUILD})
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(SuiteSparseQR REQUIRED)          # cmake/FindSuiteSparseQR.cmake: SPQR + CHOLMOD
@@ -38,7 +44,10 @@ endif()
 add_library(mfdc_warnings INTERFACE)
 target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
                                               # GCC 12 false positives inside Eigen's AVX-512 kernels
-                                              -Wno-maybe-uninitialized)
+                                              -Wno-maybe-uninitialized
+                                              # a unity batch #includes .cpp files, whose file-local
+                                              # types GCC then takes for a header's
+                                              -Wno-subobject-linkage)
 if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
   target_compile_options(mfdc_warnings INTERFACE -march=native)
 endif()

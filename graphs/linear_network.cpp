@@ -13,9 +13,7 @@
 namespace mfdc {
 
 namespace {
-// Agents per parallel block: large enough that a block's start costs nothing, small enough that
-// its stage values stay in L1/L2 between the evaluation and the integrator's arithmetic.
-constexpr std::int64_t kBlock = 2048;
+constexpr std::int64_t kBlock = kNetworkBlockAgents;
 // Agents between a neighbour-state prefetch and its use (about a memory latency of work).
 constexpr std::int64_t kPrefetch = 16;
 constexpr int kPrefetchEntries = 96;

@@ -29,6 +29,11 @@
 
 namespace mfdc {
 
+/// Agents per parallel block of the closed loop's evaluation and of the integrators fused behind
+/// it: large enough that a block's start costs nothing, small enough that a block's stage values
+/// stay in L1/L2 between the evaluation and the integrator's arithmetic.
+inline constexpr std::int64_t kNetworkBlockAgents = 2048;
+
 class LinearNetwork {
  public:
   /// A network of `num_agents` agents with n states and k inputs on `graph` (kept by reference:

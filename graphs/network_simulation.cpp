@@ -161,9 +161,9 @@ struct LinearRhs {
   int values_per_agent() const { return net.n(); }
 };
 
-// Agents per parallel block of the integrators (see kBlock in linear_network.cpp): each block's
-// derivatives stay in cache between the evaluation and the stage arithmetic fused behind it.
-constexpr std::int64_t kBlock = 2048;
+// Agents per parallel block of the integrators: each block's derivatives stay in cache between
+// the evaluation and the stage arithmetic fused behind it.
+constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 
 // One pass over the network: f(input) block by block, then op(index, f at index) on each of the
 // block's state values. Returns the sum over blocks (in block order, so the result does not
@@ -171,19 +171,19 @@ constexpr std::int64_t kBlock = 2048;
 template <typename Rhs, typename Op>
 double Stage(const Rhs& rhs, const double* input, std::vector<double>& partial, Op&& op) {
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
-  const std::int64_t blocks = (N + kBlock - 1) / kBlock;
+  const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(blocks), 0.0);
   parallel_for(
       0, blocks,
       [&](std::int64_t b) {
         thread_local std::vector<double> f;
-        const std::int64_t begin = b * kBlock, end = std::min(N, begin + kBlock);
+        const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
         f.resize(static_cast<size_t>((end - begin) * stride));
         partial[static_cast<size_t>(b)] = rhs.EvaluateBlock(input, begin, end, f.data());
         const std::int64_t offset = begin * stride;
         for (std::int64_t p = 0; p < (end - begin) * stride; ++p) op(offset + p, f[static_cast<size_t>(p)]);
       },
-      false, kSerialBelow / kBlock + 1);
+      false, kSerialBelow / kIntegratorBlock + 1);
   double sum = 0;
   for (double v : partial) sum += v;
   return sum;
@@ -192,7 +192,7 @@ double Stage(const Rhs& rhs, const double* input, std::vector<double>& partial, 
 // Block-ordered parallel reduction of g(index) over [0, size) with `combine` (sum or max).
 template <typename G, typename Combine>
 double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
-  const std::int64_t chunk = kBlock * 4;
+  const std::int64_t chunk = kIntegratorBlock * 4;
   const std::int64_t blocks = (size + chunk - 1) / chunk;
   std::vector<double> partial(static_cast<size_t>(blocks), init);
   parallel_for(
@@ -211,7 +211,7 @@ double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
 // g(index) for every index of [0, size), in parallel blocks.
 template <typename G>
 void ForEach(std::int64_t size, G&& g) {
-  const std::int64_t chunk = kBlock * 4;
+  const std::int64_t chunk = kIntegratorBlock * 4;
   parallel_for(
       0, (size + chunk - 1) / chunk,
       [&](std::int64_t b) {
@@ -242,7 +242,7 @@ struct Recorder {
     // Pass 1, per block and state: sum, min, max and the r-weighted sum; pass 2 the squared
     // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
     // agents agree to many digits).
-    const std::int64_t chunk = kBlock * 4, blocks = (N + chunk - 1) / chunk;
+    const std::int64_t chunk = kIntegratorBlock * 4, blocks = (N + chunk - 1) / chunk;
     std::vector<double> part(static_cast<size_t>(blocks * n * 4));
     parallel_for(0, blocks, [&](std::int64_t b) {
       double* p = part.data() + b * n * 4;
@@ -379,8 +379,8 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   double* YB = yb.data();
   const double rtol = o.rtol, atol = o.atol;
   // Per-block sums of the scaled squared error, filled by the stage-7 pass.
-  std::vector<double> err_partial(static_cast<size_t>((rhs.num_agents() + kBlock - 1) / kBlock));
-  const std::int64_t per_block = kBlock * rhs.values_per_agent();
+  std::vector<double> err_partial(static_cast<size_t>((rhs.num_agents() + kIntegratorBlock - 1) / kIntegratorBlock));
+  const std::int64_t per_block = kIntegratorBlock * rhs.values_per_agent();
   auto rms = [&](auto&& g) { return std::sqrt(Reduce(M, 0.0, g, std::plus<>()) / static_cast<double>(M)); };
 
   // k1 = f(y0), then Hairer's initial step (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm,

@@ -54,8 +54,9 @@ struct EnsembleOptions {
   /// Number of replicates (ensemble-replicates). Default 100.
   int replicates = 100;
   /// Row blocks the data is cut into for bagging (ensemble-blocks); 0 or 1: no bagging, every
-  /// replicate sees all rows (only dropout varies). Default 20. MakeRowBlockFactors uses it;
-  /// FitEnsemble bags over the blocks it is given whenever blocks >= 2.
+  /// replicate sees all rows (only dropout varies). Default 20. The caller cuts the rows with it
+  /// (RowBlockFactors(cols, blocks, m) or MakeRowBlockFactors(A, blocks)); FitEnsemble bags, when
+  /// blocks >= 2, over all the blocks it is given (drawing as many as there are).
   int blocks = 20;
   /// Probability that a term is left out of a replicate, independently per term
   /// (ensemble-dropout), in [0, 1). Default 0: no dropout.

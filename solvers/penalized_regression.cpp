@@ -492,6 +492,16 @@ int GroupActiveSet(const Reduced& red, double alpha, double tol, int max_iterati
   *converged = false;
   int iterations = 0;
   auto gradient = [&]() -> Eigen::MatrixXd { return red.R11.transpose() * (red.R11 * X - red.R12) / md; };
+  // Largest norm of the objective's gradient over the non-zero rows of M.
+  auto ActiveViolation = [&](const Eigen::MatrixXd& M) {
+    const Eigen::MatrixXd Q = red.R11.transpose() * (red.R11 * M - red.R12) / md;
+    double v = 0;
+    for (int j = 0; j < p; ++j) {
+      const double norm = M.row(j).norm();
+      if (norm > 0) v = std::max(v, (Q.row(j) + w / norm * M.row(j)).norm());
+    }
+    return v;
+  };
   while (iterations < max_iterations) {
     // Newton on the active rows.
     double active_violation = 0;
@@ -548,7 +558,19 @@ int GroupActiveSet(const Reduced& red, double alpha, double tol, int max_iterati
         const double f = GroupObjective(red, w, candidate);
         if (f < f_best) f_best = f, best = candidate;
       }
-      if (!(f_best < f0)) break;  // no further decrease: at the optimum up to rounding
+      if (!(f_best < f0)) {
+        // Within rounding of the optimum the objective stops decreasing measurably before the
+        // gradient is small (how soon depends on the arithmetic, e.g. with or without FMA); a
+        // full Newton step that does not raise the objective beyond rounding and halves the
+        // active rows' gradient is still progress.
+        const Eigen::MatrixXd full = X + D;
+        const double f_full = GroupObjective(red, w, full);
+        if (f_full <= f0 + 1e-13 * std::abs(f0) && ActiveViolation(full) < 0.5 * active_violation) {
+          X = full;
+          continue;
+        }
+        break;  // at the optimum up to rounding
+      }
       X = best;
     }
     // Zero rows: add the worst violator by its exact block step.

@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include "tests/test_support.h"
 #include <unistd.h>
 
 #include <bit>
@@ -20,28 +22,8 @@
 namespace mfdc {
 namespace {
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            (std::string("mfdc_blocks_") + info->name() + "_" + std::to_string(::getpid()));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& text) const {
-    const std::string file = (path_ / name).string();
-    std::ofstream(file, std::ios::binary) << text;
-    return file;
-  }
+using test::TempDir;
 
- private:
-  std::filesystem::path path_;
-};
 
 // t, x, u rows with a uniform step, 17 significant digits as the writer produces them.
 std::string LogText(int rows, const std::string& line_end = "\n", double step = 1e-3) {
@@ -92,7 +74,7 @@ std::string ScanError(const std::string& file, std::size_t block_bytes, const Cs
 }
 
 TEST(CsvBlockReader, BlocksConcatenateToTheWholeFileBitForBit) {
-  TempDir dir;
+  TempDir dir("mfdc_blocks_");
   const std::vector<std::pair<std::string, std::string>> variants = {
       {"lf.csv", LogText(700)},
       {"crlf.csv", LogText(700, "\r\n")},
@@ -130,7 +112,7 @@ TEST(CsvBlockReader, BlocksConcatenateToTheWholeFileBitForBit) {
 // Each bad log is refused by the scan with the whole-file reader's message, including which of
 // several errors wins: a bad row anywhere before a time going back, before a non-uniform step.
 TEST(CsvBlockReader, ScanRefusesEveryBadLogAsTheWholeFileReaderDoes) {
-  TempDir dir;
+  TempDir dir("mfdc_blocks_");
   std::vector<std::string> lines;
   {
     const std::string text = LogText(400);
@@ -184,7 +166,7 @@ TEST(CsvBlockReader, ScanRefusesEveryBadLogAsTheWholeFileReaderDoes) {
 // Jittered time stamps: every step distinct, so the median comes from the radix passes when the
 // table is small; the step, and the refusal of a gap judged against that median, are unchanged.
 TEST(CsvBlockReader, MedianStepByRadixPassesEqualsTheExactOne) {
-  TempDir dir;
+  TempDir dir("mfdc_blocks_");
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> jitter(-2e-7, 2e-7);
   std::string text = "t,x\n";
@@ -217,7 +199,7 @@ TEST(CsvBlockReader, MedianStepByRadixPassesEqualsTheExactOne) {
 }
 
 TEST(CsvBlockReader, RefusesFoldersPipesAndBadOptions) {
-  TempDir dir;
+  TempDir dir("mfdc_blocks_");
   const std::string folder = std::filesystem::temp_directory_path().string();
   EXPECT_THROW(CsvBlockReader(folder, {}), InputError);
   try {

@@ -3,6 +3,8 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include "tests/test_support.h"
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -26,6 +28,8 @@
 namespace mfdc {
 namespace {
 
+using test::TempDir;
+
 // The message of the InputError that parsing `text` throws, or a test failure when none is thrown.
 std::string ParseError(const std::string& text, const CsvReadOptions& options = {}) {
   try {
@@ -46,24 +50,6 @@ CsvReadOptions NoTime() {
 std::uint64_t Bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
 // A fresh folder under the system temporary folder, removed at the end of the test.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() /
-            (std::string("mfdc_csv_") + info->name() + "_" + std::to_string(::getpid()));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
 
 // ---------------------------------------------------------------------------------------------
 // Accepted variants
@@ -429,7 +415,7 @@ TEST(CsvLog, OptionsValidity) {
 // Files
 
 TEST(CsvLog, ReadMissingFileNamesIt) {
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("absent.csv");
   try {
     ReadCsvLog(path);
@@ -446,7 +432,7 @@ TEST(CsvLog, ReadMissingFileNamesIt) {
 }
 
 TEST(CsvLog, ReadFileReportsItsPath) {
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("bad.csv");
   {
     std::ofstream out(path, std::ios::binary);
@@ -462,7 +448,7 @@ TEST(CsvLog, ReadFileReportsItsPath) {
 }
 
 TEST(CsvLog, WriteReadRoundTripIsBitExact) {
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   std::mt19937_64 rng(20240611);
   const Eigen::Index rows = 2000;
   Eigen::MatrixXd values(rows, 4);
@@ -515,7 +501,7 @@ TEST(CsvLog, WriteReadRoundTripIsBitExact) {
 }
 
 TEST(CsvLog, WriteRefusesWhatCannotBeReadBack) {
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("out.csv");
   Eigen::MatrixXd values(2, 2);
   values << 0, 1, 1, 2;
@@ -631,7 +617,7 @@ void ExpectBitIdentical(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& ex
 TEST(CsvLogParallel, LargeFileIsBitIdenticalOnOneTwoAndThreeThreads) {
   const GeneratedLog& generated = LargeLog();
   ASSERT_GT(generated.text.size(), std::size_t{4} << 20);  // well above the sequential threshold
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("large.csv");
   {
     std::ofstream out(path, std::ios::binary);
@@ -657,7 +643,7 @@ TEST(CsvLogParallel, LargeFileIsBitIdenticalOnOneTwoAndThreeThreads) {
 
 TEST(CsvLogParallel, ErrorDeepInSecondHalfHasItsLineNumber) {
   const GeneratedLog& generated = LargeLog();
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("bad.csv");
   {
     std::ofstream out(path, std::ios::binary);
@@ -772,7 +758,7 @@ TEST(CsvLogParallel, MinBytesPerThreadMustBePositive) {
 // Reading files: mapped regular files, empty files, pipes.
 
 TEST(CsvLog, ReadEmptyFileIsRefusedAsEmpty) {
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("empty.csv");
   { std::ofstream out(path, std::ios::binary); }
   try {
@@ -786,7 +772,7 @@ TEST(CsvLog, ReadEmptyFileIsRefusedAsEmpty) {
 TEST(CsvLog, ReadFromPipe) {
   // A FIFO cannot be mapped: the reader falls back to reading it. The writer is a child process
   // (the read blocks until it opens the FIFO), writing more than one pipe buffer.
-  TempDir dir;
+  TempDir dir("mfdc_csv_");
   const std::string path = dir.File("log.fifo");
   ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0) << std::strerror(errno);
   std::string text = "t,x\n";

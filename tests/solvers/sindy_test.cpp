@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/test_support.h"
+
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -15,15 +17,10 @@
 namespace mfdc {
 namespace {
 
+using test::AgentDataUpTo;
+
 Scenario PaperScenario() { return Scenario::Load(std::string(MFDC_DATA_DIR) + "/paper/scenario.json"); }
 
-IdentificationData AgentData(const Scenario& sc, int a, double t_end) {
-  const Eigen::MatrixXd log = SimulateAgent(sc, a);
-  const auto& agent = sc.agents[static_cast<size_t>(a)];
-  const Eigen::Index n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
-  const Eigen::Index m = std::min<Eigen::Index>(log.rows(), std::llround(t_end / sc.sample_time) + 1);
-  return {agent.name, sc.sample_time, log.block(0, 1, m, n), log.block(0, 1 + n, m, k), agent.states, agent.inputs};
-}
 
 // Largest |learned - true| over every term of the library and whether the patterns agree.
 std::pair<double, bool> CompareToTruth(const SparseModel& model, const AgentDynamics& truth) {
@@ -61,7 +58,7 @@ TEST(Identify, PaperCaseReachesTruthTo1e6AndBeatsTableI) {
   const auto paper = PaperTable();
   ASSERT_EQ(paper.size(), 15u);
   for (int a = 0; a < 3; ++a) {
-    const auto data = AgentData(sc, a, sc.identification_t_end);
+    const auto data = AgentDataUpTo(sc, a, sc.identification_t_end);
     ASSERT_EQ(data.X.rows(), 500001);
     SparseModel model;
     IdentifySummary summary;
@@ -85,7 +82,7 @@ TEST(Identify, PaperCaseReachesTruthTo1e6AndBeatsTableI) {
 
 TEST(Identify, SplittingAtInputJumpsIsWhatMakesTheFitExact) {
   const Scenario sc = PaperScenario();
-  const auto data = AgentData(sc, 0, 5.0);
+  const auto data = AgentDataUpTo(sc, 0, 5.0);
   IdentifyOptions split, straddle;
   straddle.split_at_input_jumps = false;
   SparseModel a, b;
@@ -100,7 +97,7 @@ TEST(Identify, SplittingAtInputJumpsIsWhatMakesTheFitExact) {
 
 TEST(Identify, DenseSparseQrAndReducedBackendsAgree) {
   const Scenario sc = PaperScenario();
-  const auto data = AgentData(sc, 1, 4.0);
+  const auto data = AgentDataUpTo(sc, 1, 4.0);
   std::vector<Eigen::MatrixXd> gammas;
   for (auto backend : {LeastSquaresBackend::kReduced, LeastSquaresBackend::kDense, LeastSquaresBackend::kSparseQr}) {
     IdentifyOptions o;
@@ -130,7 +127,7 @@ SparseModel ExpectRecovered(const std::string& agent_json, const std::string& li
   o.library = library;
   SparseModel model;
   IdentifySummary summary;
-  EXPECT_TRUE(Identify(o, AgentData(sc, 0, 40), &model, &summary)) << summary.message;
+  EXPECT_TRUE(Identify(o, AgentDataUpTo(sc, 0, 40), &model, &summary)) << summary.message;
   const auto [worst, pattern] = CompareToTruth(model, sc.agents[0].dynamics);
   EXPECT_TRUE(pattern) << model.Equations();
   EXPECT_LT(worst, 1e-3) << model.Equations();
@@ -188,7 +185,7 @@ TEST(Identify, ConstantInputIsReportedAsRankDeficient) {
     "inputs_schedule": [{"type": "step", "t_start": 0, "t_end": 10, "value": 0.7}],
     "agents": [{"name": "osc", "model": "linear", "A": [[-0.1, 2], [-2, -0.1]], "B": [[1], [0]], "x0": [1, 0]}]})";
   const Scenario sc = Scenario::FromJson(nlohmann::json::parse(text), "test");
-  const auto data = AgentData(sc, 0, 10);
+  const auto data = AgentDataUpTo(sc, 0, 10);
   SparseModel model;
   IdentifySummary summary;
   EXPECT_FALSE(Identify(IdentifyOptions{}, data, &model, &summary));
@@ -211,12 +208,12 @@ TEST(Identify, TooFewSamplesForTheFilterIsRefused) {
 
 TEST(Identify, ModelSimulatesItselfAndValidationErrorIsTiny) {
   const Scenario sc = PaperScenario();
-  const auto train = AgentData(sc, 2, 5.0);
+  const auto train = AgentDataUpTo(sc, 2, 5.0);
   SparseModel model;
   IdentifySummary summary;
   ASSERT_TRUE(Identify(IdentifyOptions{}, train, &model, &summary));
   // Validate on a longer stretch than the training one.
-  const auto all = AgentData(sc, 2, 10.0);
+  const auto all = AgentDataUpTo(sc, 2, 10.0);
   const Eigen::VectorXd rmse = SimulationRmse(model, all);
   EXPECT_LT(rmse.maxCoeff(), 1e-6);
   // A deliberately wrong model is visibly worse.
@@ -241,7 +238,7 @@ TEST(Identify, NoisyPaperCaseKeepsPatternWithin1e3) {
   IdentifyOptions o;
   o.sg_window = 201;
   for (int a = 0; a < 3; ++a) {
-    const auto data = AgentData(sc, a, sc.identification_t_end);
+    const auto data = AgentDataUpTo(sc, a, sc.identification_t_end);
     SparseModel model;
     IdentifySummary summary;
     ASSERT_TRUE(Identify(o, data, &model, &summary)) << summary.message;

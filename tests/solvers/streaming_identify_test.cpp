@@ -5,6 +5,8 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include "tests/test_support.h"
 #include <unistd.h>
 
 #include <algorithm>
@@ -24,14 +26,10 @@
 namespace mfdc {
 namespace {
 
+using test::AgentData;
+
 Scenario SmallScenario() { return Scenario::Load(std::string(MFDC_TEST_DATA_DIR) + "/small_scenario.json"); }
 
-IdentificationData AgentData(const Scenario& sc, int a, Eigen::Index rows = 0) {
-  const Eigen::MatrixXd log = SimulateAgent(sc, a);
-  const auto& agent = sc.agents[static_cast<size_t>(a)];
-  const Eigen::Index m = rows > 0 ? std::min(rows, log.rows()) : log.rows();
-  return {agent.name, sc.sample_time, log.block(0, 1, m, 2), log.block(0, 3, m, 1), agent.states, agent.inputs};
-}
 
 Eigen::VectorXd MaxAbs(const Eigen::MatrixXd& U) {
   Eigen::VectorXd v(U.cols());

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/test_support.h"
+
 #include <cmath>
 
 #include "core/error.h"
@@ -14,6 +16,8 @@
 namespace mfdc {
 namespace {
 
+using test::AgentDataUpTo;
+
 Scenario SmallScenario(double noise_std, std::uint64_t seed) {
   Scenario sc = Scenario::Load(std::string(MFDC_TEST_DATA_DIR) + "/small_scenario.json");
   sc.noise_std = noise_std;
@@ -21,13 +25,6 @@ Scenario SmallScenario(double noise_std, std::uint64_t seed) {
   return sc;
 }
 
-IdentificationData AgentData(const Scenario& sc, int a, double t_end) {
-  const Eigen::Index m = std::llround(t_end / sc.sample_time) + 1;
-  const Eigen::MatrixXd log = SimulateAgent(sc, a, m);
-  const auto& agent = sc.agents[static_cast<size_t>(a)];
-  const Eigen::Index n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs();
-  return {agent.name, sc.sample_time, log.block(0, 1, m, n), log.block(0, 1 + n, m, k), agent.states, agent.inputs};
-}
 
 // The paper library's model with the given coefficients {target: {term: value}}.
 SparseModel ModelFrom(const nlohmann::json& coefficients) {
@@ -65,7 +62,7 @@ TrajectoryRefinementOptions SmallOptions() {
 
 TEST(RefineTrajectory, NoiseFreeConvergesToTheTruthFromAPerturbedStart) {
   const Scenario sc = SmallScenario(0, 1);
-  const auto data = AgentData(sc, 1, 10);
+  const auto data = AgentDataUpTo(sc, 1, 10);
   SparseModel model = ModelFrom({{"x1", {{"x1", -0.25}, {"x2", 2.8}, {"u", 1.1}}}, {"x2", {{"x1", -2.1}, {"x2", -0.3}}}});
   TrajectoryRefinementSummary summary;
   ASSERT_TRUE(RefineTrajectory(SmallOptions(), data, &model, &summary)) << summary.message;
@@ -82,7 +79,7 @@ TEST(RefineTrajectory, NoiseFreeConvergesToTheTruthFromAPerturbedStart) {
 TEST(RefineTrajectory, NoisyStlsqStartIsImprovedManyTimesOverWithTheExactPattern) {
   const double sigma = 1e-2;
   const Scenario sc = SmallScenario(sigma, 7);
-  const auto data = AgentData(sc, 0, 10);
+  const auto data = AgentDataUpTo(sc, 0, 10);
   SparseModel model;
   IdentifySummary id;
   ASSERT_TRUE(Identify(IdentifyOptions{}, data, &model, &id)) << id.message;
@@ -122,7 +119,7 @@ TEST(RefineTrajectory, NoisyStlsqStartIsImprovedManyTimesOverWithTheExactPattern
 
 TEST(RefineTrajectory, PrunesAPlantedSpuriousTermAndKeepsItWhenPruningIsOff) {
   const Scenario sc = SmallScenario(1e-3, 3);
-  const auto data = AgentData(sc, 2, 10);
+  const auto data = AgentDataUpTo(sc, 2, 10);
   const nlohmann::json start = {{"x1", {{"x1", -0.16}, {"x2", 1.02}, {"u", 0.97}, {"x1^3", 0.3}}},
                                 {"x2", {{"x1", -0.98}, {"x2", -0.2}, {"x1*x2", -0.2}}}};
   SparseModel model = ModelFrom(start);
@@ -155,7 +152,7 @@ TEST(RefineTrajectory, StandardErrorsMatchTheMonteCarloSpread) {
   o.stride = 2;
   for (int seed = 1; seed <= seeds; ++seed) {
     const Scenario sc = SmallScenario(sigma, static_cast<std::uint64_t>(seed));
-    const auto data = AgentData(sc, 0, 5);
+    const auto data = AgentDataUpTo(sc, 0, 5);
     SparseModel model = ModelFrom(Truth(sc, 0));
     TrajectoryRefinementSummary summary;
     ASSERT_TRUE(RefineTrajectory(o, data, &model, &summary)) << summary.message;
@@ -186,7 +183,7 @@ TEST(RefineTrajectory, StandardErrorsMatchTheMonteCarloSpread) {
 
 TEST(RefineTrajectory, DivergingStartIsAStatusAndLeavesTheModelUntouched) {
   const Scenario sc = SmallScenario(1e-3, 1);
-  const auto data = AgentData(sc, 0, 10);
+  const auto data = AgentDataUpTo(sc, 0, 10);
   SparseModel model = ModelFrom({{"x1", {{"x1", 5.0}, {"x1^3", 20.0}}}, {"x2", {{"x2", 1.0}}}});
   const Eigen::MatrixXd before = model.coefficients();
   TrajectoryRefinementSummary summary;
@@ -200,7 +197,7 @@ TEST(RefineTrajectory, DivergingStartIsAStatusAndLeavesTheModelUntouched) {
 
 TEST(RefineTrajectory, RefusesBadOptionsAndMismatchedData) {
   const Scenario sc = SmallScenario(0, 1);
-  const auto data = AgentData(sc, 0, 1);
+  const auto data = AgentDataUpTo(sc, 0, 1);
   SparseModel model = ModelFrom(Truth(sc, 0));
   TrajectoryRefinementSummary summary;
   auto message = [&](const TrajectoryRefinementOptions& o) {

@@ -1,0 +1,59 @@
+#pragma once
+// Helpers shared by the GoogleTest files: a per-test scratch folder and a scenario agent's log as
+// identification data.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "core/scenario.h"
+#include "solvers/identification_data.h"
+
+namespace mfdc::test {
+
+/// A scratch folder named after the running test (and the process), removed with its contents.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& prefix = "mfdc_") {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = std::filesystem::temp_directory_path() / (prefix + info->name() + "_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  /// The path of `name` inside the folder.
+  std::string File(const std::string& name) const { return (path_ / name).string(); }
+  /// Writes `text` (bytes as given) to `name` and returns its path.
+  std::string Write(const std::string& name, const std::string& text) const {
+    const std::string file = File(name);
+    std::ofstream(file, std::ios::binary) << text;
+    return file;
+  }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// The first `rows` samples (0: all) of agent `a`'s simulated log as identification data.
+inline IdentificationData AgentData(const Scenario& sc, int a, Eigen::Index rows = 0) {
+  const Eigen::MatrixXd log = SimulateAgent(sc, a, rows > 0 ? rows : -1);
+  const auto& agent = sc.agents[static_cast<size_t>(a)];
+  const Eigen::Index n = agent.dynamics.num_states(), k = agent.dynamics.num_inputs(), m = log.rows();
+  return {agent.name, sc.sample_time, log.block(0, 1, m, n), log.block(0, 1 + n, m, k), agent.states, agent.inputs};
+}
+
+/// Agent `a`'s simulated log over 0 .. t_end as identification data.
+inline IdentificationData AgentDataUpTo(const Scenario& sc, int a, double t_end) {
+  return AgentData(sc, a, std::llround(t_end / sc.sample_time) + 1);
+}
+
+}  // namespace mfdc::test
