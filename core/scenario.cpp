@@ -11,6 +11,7 @@
 #include <set>
 
 #include "core/atomic_file.h"
+#include "core/counter_random.h"
 #include "core/error.h"
 #include "core/integrators.h"
 
@@ -18,13 +19,8 @@ namespace mfdc {
 
 namespace {
 
-// splitmix64: a counter-based generator, so random inputs can be evaluated at any sample.
-std::uint64_t Mix(std::uint64_t z) {
-  z += 0x9e3779b97f4a7c15ULL;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
+// Random inputs come from a counter-based generator, so they can be evaluated at any sample.
+constexpr auto Mix = SplitMix64;
 
 double Uniform(std::uint64_t seed, std::uint64_t agent, std::uint64_t input, std::uint64_t index) {
   const std::uint64_t h = Mix(Mix(Mix(Mix(seed) ^ agent) ^ (input + 0x51ed27ULL)) ^ index);

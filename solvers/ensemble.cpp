@@ -8,6 +8,7 @@
 #include <exception>
 #include <utility>
 
+#include "core/counter_random.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 
@@ -15,14 +16,9 @@ namespace mfdc {
 
 namespace {
 
-// splitmix64 finalizer: the replicates' random numbers are Mix of (seed, replicate, counter), so
-// each replicate's stream is fixed by its index whatever thread runs it.
-std::uint64_t Mix(std::uint64_t z) {
-  z += 0x9e3779b97f4a7c15ULL;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
+// The replicates' random numbers are SplitMix64 of (seed, replicate, counter), so each
+// replicate's stream is fixed by its index whatever thread runs it.
+constexpr auto Mix = SplitMix64;
 
 class ReplicateStream {
  public:

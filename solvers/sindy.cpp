@@ -579,6 +579,8 @@ std::string RegressionStatus(const IdentifyOptions& options, const IdentifySumma
   return status == PenalizedSummary::Status::kConverged ? "converged" : "max-iterations";
 }
 
+std::vector<double> ToVector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
 nlohmann::json PerTerm(const CandidateLibrary& library, const std::vector<std::string>& targets,
                        const Eigen::MatrixXd& values, const Eigen::MatrixXd& gamma) {
   nlohmann::json j = nlohmann::json::object();
@@ -598,14 +600,13 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
   *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, library, inputs,
                        gamma);
   const auto& targets = model->targets();
-  const auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
   model->fit = {{"samples", summary.samples},
                 {"rows", summary.rows_used},
                 {"sample_time", h},
                 {"input_jumps", summary.input_jumps},
                 {"segments", summary.segments},
                 {"status", RegressionStatus(options, summary)},
-                {"residual_rms", vec(summary.residual_rms)}};
+                {"residual_rms", ToVector(summary.residual_rms)}};
   if (options.optimizer == SparseOptimizer::kStlsq && !options.use_ensemble) {
     model->fit["sweeps"] = summary.stlsq.sweeps;
     model->fit["condition_number"] = summary.stlsq.condition_number;
@@ -617,21 +618,21 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
   if (options.alpha_path >= 2 && !summary.path.points.empty()) {
     nlohmann::json path = nlohmann::json::array();
     for (const auto& point : summary.path.points) {
-      path.push_back({{"alpha", point.alpha}, {"active_terms", point.total_active}, {"residual_rms", vec(point.residual_rms)},
+      path.push_back({{"alpha", point.alpha}, {"active_terms", point.total_active}, {"residual_rms", ToVector(point.residual_rms)},
                       {"aic", point.total_aic}, {"bic", point.total_bic}});
     }
     model->fit["alpha_path"] = std::move(path);
     model->fit["alpha"] = summary.path.points[static_cast<size_t>(summary.path.best)].alpha;
   }
   if (options.use_ensemble) {
+    // Every term some replicate selected, kept or not.
+    const Eigen::MatrixXd selected = (summary.ensemble.inclusion_probability.array() > 0).cast<double>();
     model->fit["ensemble"] = {
         {"replicates_ok", summary.ensemble.replicates_ok},
         {"replicates_failed", summary.ensemble.replicates_failed},
         {"inclusion_threshold", options.ensemble.inclusion_threshold},
-        {"inclusion_probability", PerTerm(library, targets, summary.ensemble.inclusion_probability,
-                                          (summary.ensemble.inclusion_probability.array() > 0).cast<double>().matrix())},
-        {"coefficient_std", PerTerm(library, targets, summary.ensemble.coefficient_std,
-                                    (summary.ensemble.inclusion_probability.array() > 0).cast<double>().matrix())}};
+        {"inclusion_probability", PerTerm(library, targets, summary.ensemble.inclusion_probability, selected)},
+        {"coefficient_std", PerTerm(library, targets, summary.ensemble.coefficient_std, selected)}};
   }
   if (options.formulation == Formulation::kWeak) {
     model->fit["weak_windows"] = summary.weak.windows;
@@ -879,22 +880,19 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     }
     const auto& r = summary->refinement;
     if (r.standard_errors.size() > 0) summary->standard_errors = r.standard_errors;
-    const auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
-    nlohmann::json se = nlohmann::json::object();
-    for (Eigen::Index k = 0; k < model->coefficients().cols(); ++k) {
-      nlohmann::json t = nlohmann::json::object();
-      for (int j = 0; j < model->library().size(); ++j)
-        if (model->coefficients()(j, k) != 0 && r.standard_errors.size() > 0) t[model->library().term(j).name] = r.standard_errors(j, k);
-      se[model->targets()[static_cast<size_t>(k)]] = std::move(t);
+    if (r.standard_errors.size() > 0) {
+      model->fit["standard_errors"] = PerTerm(model->library(), model->targets(), r.standard_errors, model->coefficients());
+      model->fit["standard_errors_kind"] = "output-error";
+    } else {
+      model->fit.erase("standard_errors");  // the regression's no longer describe these coefficients
+      model->fit["standard_errors_kind"] = "unavailable";
     }
-    model->fit["standard_errors"] = std::move(se);
-    model->fit["standard_errors_kind"] = r.standard_errors.size() > 0 ? "output-error" : "unavailable";
     model->fit["refinement"] = {{"status", ToString(r.status)},
                                 {"message", r.message},
                                 {"iterations", r.iterations},
                                 {"segments", r.segments},
-                                {"rms_before", vec(r.rms_before)},
-                                {"rms_after", vec(r.rms_after)},
+                                {"rms_before", ToVector(r.rms_before)},
+                                {"rms_after", ToVector(r.rms_after)},
                                 {"noise_std", r.noise_std},
                                 {"pruned_terms", r.pruned_terms}};
     model->options["refine"] = "trajectory";
