@@ -17,5 +17,6 @@ Command AddPaperCommand(CLI::App& app);
 Command AddScenarioCommand(CLI::App& app);
 Command AddControlCommand(CLI::App& app);
 Command AddBatchCommand(CLI::App& app);
+Command AddNetworkIdentifyCommand(CLI::App& app);
 
 }  // namespace mfdc::cli

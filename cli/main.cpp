@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddScenarioCommand);
   add(mfdc::cli::AddControlCommand);
   add(mfdc::cli::AddBatchCommand);
+  add(mfdc::cli::AddNetworkIdentifyCommand);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

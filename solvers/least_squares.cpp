@@ -269,3 +269,55 @@ Eigen::VectorXd ResidualRms(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, s
 }
 
 }  // namespace mfdc
+
+namespace mfdc {
+
+SparseQrSolution SolveSparseQrRankRevealing(const Eigen::SparseMatrix<double>& A,
+                                            const Eigen::Ref<const Eigen::VectorXd>& b, double tolerance) {
+  if (b.size() != A.rows()) throw InputError(fmt::format("least squares: {} right-hand side values for {} rows", b.size(), A.rows()));
+  const auto n = static_cast<SuiteSparse_long>(A.cols());
+  Cholmod chol;
+  CholmodSparseView a(A);
+  Eigen::VectorXd bb = b;
+  cholmod_dense bd{};
+  bd.nrow = static_cast<size_t>(bb.size());
+  bd.ncol = 1;
+  bd.nzmax = static_cast<size_t>(bb.size());
+  bd.d = static_cast<size_t>(bb.size());
+  bd.x = bb.data();
+  bd.xtype = CHOLMOD_REAL;
+  bd.dtype = CHOLMOD_DOUBLE;
+  cholmod_dense* C = nullptr;
+  cholmod_sparse* R = nullptr;
+  SuiteSparse_long* E = nullptr;
+  const SuiteSparse_long rank = SuiteSparseQR<double>(SPQR_ORDERING_DEFAULT, tolerance < 0 ? SPQR_DEFAULT_TOL : tolerance,
+                                                      n, &a.view, &bd, &C, &R, &E, &chol.cc);
+  if (rank < 0 || R == nullptr || C == nullptr) {
+    throw NumericalError(fmt::format("SuiteSparseQR failed (status {})", chol.cc.status));
+  }
+  SparseQrSolution out;
+  out.rank = rank;
+  auto column = [&](SuiteSparse_long k) { return E ? E[k] : k; };
+  for (SuiteSparse_long k = rank; k < n; ++k) out.dead.push_back(column(k));
+  // Back substitution on the live columns: R(0:r, 0:r) is upper triangular (SPQR's squeezed R).
+  const auto* p = static_cast<const SuiteSparse_long*>(R->p);
+  const auto* ri = static_cast<const SuiteSparse_long*>(R->i);
+  const auto* rx = static_cast<const double*>(R->x);
+  Eigen::VectorXd y = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(C->x), rank);
+  for (SuiteSparse_long k = rank - 1; k >= 0; --k) {
+    double diagonal = 0;
+    for (SuiteSparse_long q = p[k]; q < p[k + 1]; ++q)
+      if (ri[q] == k) diagonal = rx[q];
+    y[k] /= diagonal;
+    for (SuiteSparse_long q = p[k]; q < p[k + 1]; ++q)
+      if (ri[q] < k) y[ri[q]] -= rx[q] * y[k];
+  }
+  out.x = Eigen::VectorXd::Zero(A.cols());
+  for (SuiteSparse_long k = 0; k < rank; ++k) out.x[column(k)] = y[k];
+  cholmod_l_free_dense(&C, &chol.cc);
+  cholmod_l_free_sparse(&R, &chol.cc);
+  if (E) cholmod_l_free(static_cast<size_t>(n), sizeof(SuiteSparse_long), E, &chol.cc);
+  return out;
+}
+
+}  // namespace mfdc

@@ -86,3 +86,20 @@ Eigen::VectorXd ResidualRms(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, s
                             const Eigen::Ref<const Eigen::MatrixXd>& gamma);
 
 }  // namespace mfdc
+
+namespace mfdc {
+
+/// Rank-revealing least squares by SuiteSparseQR: A E = Q R with SPQR's fill-reducing and
+/// rank-revealing column order E, columns whose remaining norm falls below `tolerance` declared
+/// dead (moved to the end of E; SPQR's default tolerance 20 (m + n) eps max_j ||A_j|| when
+/// tolerance < 0). x is the basic solution: R(1:r, 1:r) \ (Q^T b)(1:r) on the r live columns,
+/// zero on the dead ones.
+struct SparseQrSolution {
+  Eigen::VectorXd x;                 // A.cols()
+  Eigen::Index rank = 0;             // SPQR's estimate
+  std::vector<Eigen::Index> dead;    // columns of A declared dependent (empty at full rank)
+};
+SparseQrSolution SolveSparseQrRankRevealing(const Eigen::SparseMatrix<double>& A,
+                                            const Eigen::Ref<const Eigen::VectorXd>& b, double tolerance = -1);
+
+}  // namespace mfdc

@@ -1,0 +1,273 @@
+// mfdc network-identify: the agents and the graph of a coupled network from one log per agent
+// (graphs/network_identification.h).
+#include <fmt/format.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli/commands.h"
+#include "cli/options.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "graphs/edge_list.h"
+#include "graphs/network_identification.h"
+
+namespace mfdc::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+double PeakRssMib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // Linux reports KiB
+}
+
+// "g11,g12;g21,g22": rows separated by ';', entries by ','.
+Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) {
+  std::vector<std::vector<double>> rows;
+  std::string row;
+  std::stringstream in(text);
+  while (std::getline(in, row, ';')) {
+    std::vector<double> values;
+    for (const auto& item : SplitList(row)) {
+      size_t used = 0;
+      double v = 0;
+      try {
+        v = std::stod(item, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != item.size() || used == 0 || !std::isfinite(v)) {
+        throw InputError(fmt::format("{} {}: '{}' is not a number (expected rows 'g11,g12;g21,g22')", option, text, item));
+      }
+      values.push_back(v);
+    }
+    rows.push_back(std::move(values));
+  }
+  if (rows.empty() || rows[0].empty()) throw InputError(fmt::format("{} '{}': expected rows 'g11,g12;g21,g22'", option, text));
+  Eigen::MatrixXd G(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
+  for (size_t r = 0; r < rows.size(); ++r) {
+    if (rows[r].size() != rows[0].size()) {
+      throw InputError(fmt::format("{} {}: row {} has {} entries, row 1 has {}", option, text, r + 1, rows[r].size(), rows[0].size()));
+    }
+    for (size_t c = 0; c < rows[r].size(); ++c) G(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c];
+  }
+  return G;
+}
+
+Eigen::MatrixXd JsonMatrix(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_array() || j.empty() || !j[0].is_array()) throw InputError(fmt::format("{}: expected a matrix (an array of rows)", where));
+  Eigen::MatrixXd M(static_cast<Eigen::Index>(j.size()), static_cast<Eigen::Index>(j[0].size()));
+  for (size_t r = 0; r < j.size(); ++r) {
+    if (!j[r].is_array() || j[r].size() != j[0].size()) throw InputError(fmt::format("{}: row {} has the wrong length", where, r + 1));
+    for (size_t c = 0; c < j[r].size(); ++c) {
+      if (!j[r][c].is_number()) throw InputError(fmt::format("{}: entry ({}, {}) is not a number", where, r + 1, c + 1));
+      M(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = j[r][c].get<double>();
+    }
+  }
+  return M;
+}
+
+nlohmann::json ReadJson(const std::string& path) {
+  try {
+    return nlohmann::json::parse(ReadWholeFile(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
+  }
+}
+
+// Inner couplings from network.json: one n x n matrix, or a list of one per agent.
+std::vector<Eigen::MatrixXd> InnerCouplings(const nlohmann::json& network, const std::string& path) {
+  if (!network.contains("inner_coupling")) {
+    throw InputError(fmt::format("{}: no \"inner_coupling\"; give --coupling 'g11,g12;g21,g22'", path));
+  }
+  const auto& j = network["inner_coupling"];
+  std::vector<Eigen::MatrixXd> out;
+  if (j.is_array() && !j.empty() && j[0].is_array() && !j[0].empty() && j[0][0].is_array()) {
+    for (size_t i = 0; i < j.size(); ++i) out.push_back(JsonMatrix(j[i], fmt::format("{}: inner_coupling[{}]", path, i)));
+  } else {
+    out.push_back(JsonMatrix(j, path + ": inner_coupling"));
+  }
+  return out;
+}
+
+std::vector<Edge> EdgesOf(const Graph& g) {
+  std::vector<Edge> edges;
+  const auto& adj = g.adjacency();
+  for (Eigen::Index i = 0; i < adj.outerSize(); ++i)
+    for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) edges.push_back({it.col(), i, it.value()});
+  return edges;
+}
+
+// max over agents, equations and library terms of |identified - true| with the true model
+// dx_i = A_i x_i + B_i e_i (every other term zero).
+double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohmann::json& truth, const std::string& path) {
+  if (!truth.is_array() || truth.size() != models.size()) {
+    throw InputError(fmt::format("{}: \"true_dynamics\" lists {} agents, the logs {}", path, truth.size(), models.size()));
+  }
+  double worst = 0;
+  for (size_t i = 0; i < models.size(); ++i) {
+    const Eigen::MatrixXd A = JsonMatrix(truth[i].at("A"), fmt::format("{}: true_dynamics[{}].A", path, i));
+    const Eigen::MatrixXd B = JsonMatrix(truth[i].at("B"), fmt::format("{}: true_dynamics[{}].B", path, i));
+    const SparseModel& m = models[i];
+    const auto n = static_cast<int>(m.states().size());
+    for (int k = 0; k < m.library().size(); ++k) {
+      const Term& term = m.library().term(k);
+      for (int r = 0; r < n; ++r) {
+        double expected = 0;
+        if (term.kind == Term::Kind::kMonomial && term.Degree() == 1) {
+          const auto v = static_cast<Eigen::Index>(std::find(term.exponents.begin(), term.exponents.end(), 1) - term.exponents.begin());
+          expected = v < n ? A(r, v) : B(r, v - n);
+        }
+        worst = std::max(worst, std::abs(m.coefficients()(k, r) - expected));
+      }
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+Command AddNetworkIdentifyCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("network-identify", "Identify the agents and the graph of a coupled network from its agents' logs");
+  struct Args {
+    std::string logs, out, candidates = "all", shared, truth, coupling = "auto", library = "paper", inputs, solver = "spqr";
+    std::string sg_window = "auto", sg_order = "auto";
+    bool symmetric = false;
+    double threshold = 0.05, coupling_threshold = 0.05;
+    int max_sweeps = 10;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("--logs", a->logs, "Folder of agent_<i>.csv logs (t, states, external input), e.g. from control --logs")->required();
+  sub->add_option("--candidates", a->candidates, "Possible neighbours: all, knn:K (by index distance) or an edge-list CSV")
+      ->capture_default_str();
+  sub->add_flag("--symmetric", a->symmetric, "One weight per undirected edge, a_ij = a_ji");
+  sub->add_option("--shared", a->shared, "Terms (comma-separated) with one coefficient per equation for all agents");
+  sub->add_option("--truth", a->truth, "True graph (from,to,weight; directed) for precision, recall and weight errors");
+  sub->add_option("--coupling", a->coupling,
+                  "Inner coupling G (rows ';', entries ','), e.g. '0.5,0.2;0,0'; auto: LOGS/network.json")
+      ->capture_default_str();
+  sub->add_option("--library", a->library, "The agents' own library (as identify's)")->capture_default_str();
+  sub->add_option("--inputs", a->inputs, "External input columns (default: e, e<digits> or u...)");
+  sub->add_option("--sg-window", a->sg_window, "Savitzky-Golay window 2M+1 (1: none; auto: by GCV per agent)")->capture_default_str();
+  sub->add_option("--sg-order", a->sg_order, "Savitzky-Golay order (auto: 3 with a given window)")->capture_default_str();
+  sub->add_option("--threshold", a->threshold, "Algorithm 1's threshold on the agents' coefficients")->capture_default_str();
+  sub->add_option("--coupling-threshold", a->coupling_threshold, "Algorithm 1's threshold on the graph's weights")->capture_default_str();
+  sub->add_option("--max-sweeps", a->max_sweeps, "Threshold-and-refit sweeps")->capture_default_str();
+  sub->add_option("--solver", a->solver, "spqr (SuiteSparseQR) or dense (Householder QR of the same system)")->capture_default_str();
+  sub->add_option("--out", a->out, "Output folder: graph.csv, agent_<i>.json, network_metrics.json")->required();
+  return [=] {
+    using Clock = std::chrono::steady_clock;
+    const auto start = Clock::now();
+    auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+    NetworkIdentifyOptions o;
+    o.candidates = a->candidates;
+    o.symmetric = a->symmetric;
+    o.shared = SplitList(a->shared);
+    o.library = a->library;
+    o.threshold = a->threshold;
+    o.coupling_threshold = a->coupling_threshold;
+    o.max_sweeps = a->max_sweeps;
+    o.solver = ParseJointSolver(a->solver);
+    {
+      // The Savitzky-Golay options as identify parses them.
+      IdentifyCliOptions sg;
+      sg.sg_window = a->sg_window;
+      sg.sg_order = a->sg_order;
+      const IdentifyOptions io = sg.Resolve();
+      o.sg_window = io.sg_window;
+      o.sg_order = io.sg_order;
+    }
+    const std::string network_json = (fs::path(a->logs) / "network.json").string();
+    nlohmann::json network;
+    if (fs::exists(network_json)) network = ReadJson(network_json);
+    if (a->coupling == "auto") {
+      if (network.is_null()) {
+        throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));
+      }
+      o.inner_coupling = InnerCouplings(network, network_json);
+    } else {
+      o.inner_coupling = {ParseMatrix(a->coupling, "--coupling")};
+    }
+    std::string error;
+    if (!o.IsValid(&error)) throw InputError(error);
+
+    auto t0 = Clock::now();
+    const NetworkLogs logs = ReadNetworkLogs(a->logs, SplitList(a->inputs));
+    const double seconds_read = since(t0);
+    const auto N = static_cast<Eigen::Index>(logs.agents.size());
+    std::vector<Edge> truth;
+    if (!a->truth.empty()) truth = EdgesOf(ReadEdgeList(a->truth, N, {}, /*directed=*/true));
+
+    NetworkIdentification result;
+    const bool ok = IdentifyNetwork(o, logs, &result);
+    nlohmann::json metrics;
+    metrics["status"] = ok ? "ok" : "rank_deficient";
+    metrics["message"] = result.message;
+    metrics["agents"] = N;
+    metrics["samples"] = logs.t.size();
+    metrics["candidates"] = a->candidates;
+    metrics["symmetric"] = a->symmetric;
+    metrics["shared"] = o.shared;
+    metrics["solver"] = a->solver;
+    const auto& s = result.regression;
+    metrics["unknowns"] = s.unknowns;
+    metrics["compressed_rows"] = s.rows;
+    metrics["data_rows"] = s.data_rows;
+    metrics["nonzeros"] = s.nonzeros;
+    metrics["sweeps"] = s.sweeps;
+    metrics["rank"] = s.rank;
+    metrics["precision"] = nullptr;
+    metrics["recall"] = nullptr;
+    metrics["weight_max_error"] = nullptr;
+    metrics["weight_rms_error"] = nullptr;
+    metrics["agent_coefficient_max_error"] = nullptr;
+    metrics["edges_recovered"] = result.edges.size();
+    if (ok && !a->truth.empty()) {
+      const EdgeRecovery e = CompareEdges(result.edges, truth);
+      metrics["precision"] = e.precision;
+      metrics["recall"] = e.recall;
+      metrics["weight_max_error"] = e.weight_max_error;
+      metrics["weight_rms_error"] = e.weight_rms_error;
+      metrics["true_edges"] = e.true_edges;
+      metrics["correct_edges"] = e.correct_edges;
+    }
+    if (ok && network.contains("true_dynamics")) {
+      metrics["agent_coefficient_max_error"] = CoefficientMaxError(result.models, network["true_dynamics"], network_json);
+    }
+    fs::create_directories(a->out);
+    if (ok) {
+      std::string graph = "from,to,weight\n";
+      for (const Edge& e : result.edges) graph += fmt::format("{},{},{:.17g}\n", e.from, e.to, e.weight);
+      for (Eigen::Index i = 0; i < N; ++i) result.models[static_cast<size_t>(i)].Save((fs::path(a->out) / fmt::format("agent_{}.json", i)).string());
+      WriteFileAtomically((fs::path(a->out) / "graph.csv").string(), graph);
+    }
+    metrics["seconds"] = {{"read", seconds_read},
+                          {"prepare", result.seconds_prepare},
+                          {"compress", result.seconds_compress},
+                          {"solve", result.seconds_solve},
+                          {"first_sweep", s.seconds_first_sweep},
+                          {"total", since(start)}};
+    metrics["peak_rss_mib"] = PeakRssMib();
+    WriteFileAtomically((fs::path(a->out) / "network_metrics.json").string(), metrics.dump(2) + "\n");
+    if (!ok) throw NumericalError(fmt::format("{}: {}", a->logs, result.message));
+    auto number = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.6g}", v.get<double>()); };
+    fmt::print("{} agents, {} unknowns: {}\n", N, s.unknowns, result.message);
+    fmt::print("{} edges recovered; precision {}, recall {}, weight max error {}, agent coefficient max error {}\n",
+               result.edges.size(), number(metrics["precision"]), number(metrics["recall"]), number(metrics["weight_max_error"]),
+               number(metrics["agent_coefficient_max_error"]));
+    fmt::print("{:.2f} s (read {:.2f}, prepare {:.2f}, compress {:.2f}, solve {:.2f}), peak {:.0f} MiB; wrote {}/graph.csv, "
+               "{}/agent_<i>.json, {}/network_metrics.json\n",
+               since(start), seconds_read, result.seconds_prepare, result.seconds_compress, result.seconds_solve, PeakRssMib(), a->out,
+               a->out, a->out);
+    return 0;
+  };
+}
+
+}  // namespace mfdc::cli
