@@ -87,6 +87,11 @@ Command AddControlCommand(CLI::App& app) {
     double rtol = 1e-6, atol = 1e-9;
     std::uint64_t seed = 1;
     long every = 0;
+    // Excitation and identification logs.
+    double excitation = 0, log_noise = 0;
+    int excitation_components = 8;
+    std::string excitation_band = "0.2,6", logs;
+    std::uint64_t excitation_seed = 1, log_noise_seed = 1;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--scenario", a->scenario, "Scenario JSON (true dynamics, initial states, input for identification)")->required();
@@ -114,6 +119,17 @@ Command AddControlCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--every", a->every, "Record every K-th step (0: about 20,000 samples)")->capture_default_str();
   sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();
+  sub->add_option("--excitation", a->excitation,
+                  "RMS of a seeded multisine added to every agent's input (true and learned runs; 0: none)")
+      ->capture_default_str();
+  sub->add_option("--excitation-seed", a->excitation_seed, "Seed of the excitation's frequencies and phases")->capture_default_str();
+  sub->add_option("--excitation-components", a->excitation_components, "Sines per agent and input")->capture_default_str();
+  sub->add_option("--excitation-band", a->excitation_band, "Frequency band MIN,MAX [rad/s] (log-uniform)")->capture_default_str();
+  sub->add_option("--logs", a->logs,
+                  "Folder for identification logs of the true run: agent_<i>.csv (t, states, e), graph.csv, network.json "
+                  "(needs --excitation)");
+  sub->add_option("--log-noise", a->log_noise, "Std of Gaussian noise on the logged states")->capture_default_str();
+  sub->add_option("--log-noise-seed", a->log_noise_seed, "Seed of the log noise")->capture_default_str();
   sub->add_option("--out", a->out, "Output folder")->required();
   return [=] {
     using Clock = std::chrono::steady_clock;
@@ -150,19 +166,53 @@ Command AddControlCommand(CLI::App& app) {
     }
     std::string error;
     if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
+    o.excitation.amplitude = a->excitation;
+    o.excitation.seed = a->excitation_seed;
+    o.excitation.components = a->excitation_components;
+    {
+      const auto band = ParseNumbers(a->excitation_band, "--excitation-band");
+      if (band.size() != 2) {
+        throw InputError(fmt::format("--excitation-band {}: expected MIN,MAX in rad/s", a->excitation_band));
+      }
+      o.excitation.min_frequency = band[0];
+      o.excitation.max_frequency = band[1];
+    }
+    if (!o.excitation.IsValid(&error)) throw InputError("--" + error);
+    const bool logs = !a->logs.empty();
+    if (logs && !o.excitation.enabled()) {
+      throw InputError(fmt::format("--logs {} needs --excitation AMP > 0: without an external input the closed loop's logs do "
+                                   "not identify the network",
+                                   a->logs));
+    }
+    NetworkLogOptions log_options;
+    log_options.noise_std = a->log_noise;
+    log_options.noise_seed = a->log_noise_seed;
+    if (!log_options.IsValid(&error)) throw InputError("--" + error);
+    if (logs && o.protocol.integral) {
+      throw InputError("--logs with --integral: integral action adds states the logs' closed-loop model does not describe");
+    }
     const auto steps = static_cast<Eigen::Index>(std::llround(a->t_end / a->step));
 
     auto t0 = Clock::now();
     const Scenario sc = Scenario::Load(a->scenario);
     const double t_scenario = since(t0);
     const Eigen::Index N = sc.NumAgents();
-    o.simulation.record_states = a->trajectories == "all" || (a->trajectories == "auto" && N <= 1000);
+    // What trajectories.csv holds; the logs need every agent's states whatever it holds.
+    const bool per_agent_trajectories = a->trajectories == "all" || (a->trajectories == "auto" && N <= 1000);
+    o.simulation.record_states = per_agent_trajectories || logs;
+    Eigen::Index trajectory_stride = 1;
     const auto n_states = static_cast<Eigen::Index>(sc.agents.empty() ? sc.state_names.size() : sc.agents[0].states.size());
     if (o.simulation.integrator == Integrator::kRk4) {
       // Default decimation: at most 20,000 samples and about 4 million recorded values, so the
       // trajectories of a large network stay a file one can open.
-      const Eigen::Index values_per_sample = o.simulation.record_states ? 2 * N * (n_states + 1) : 6 * n_states;
+      const Eigen::Index values_per_sample = per_agent_trajectories ? 2 * N * (n_states + 1) : 6 * n_states;
       o.simulation.record_every = a->every > 0 ? a->every : std::max<Eigen::Index>({1, steps / 20000, steps * values_per_sample / 4000000});
+      if (logs && a->every <= 0) {
+        // The logs keep up to 20,000 samples; trajectories.csv keeps its own decimation.
+        const Eigen::Index file_every = o.simulation.record_every;
+        o.simulation.record_every = std::max<Eigen::Index>(1, steps / 20000);
+        trajectory_stride = std::max<Eigen::Index>(1, file_every / o.simulation.record_every);
+      }
     } else {
       o.simulation.record_every = a->every > 0 ? a->every : 1;  // adaptive steps are few and long
     }
@@ -196,8 +246,13 @@ Command AddControlCommand(CLI::App& app) {
     nlohmann::json metrics;
     {
       t0 = Clock::now();
-      WriteTrajectories((fs::path(a->out) / "trajectories.csv").string(), run, sc);
+      WriteTrajectories((fs::path(a->out) / "trajectories.csv").string(), run, sc, trajectory_stride, per_agent_trajectories);
       run.seconds["write"] = since(t0);
+      if (logs) {
+        t0 = Clock::now();
+        WriteNetworkLogs(a->logs, log_options, run, sc, graph, o.simulation);
+        run.seconds["logs"] = since(t0);
+      }
       run.seconds["total"] = since(t_start);
       metrics = run.Metrics(graph, sc);
     }
@@ -214,6 +269,10 @@ Command AddControlCommand(CLI::App& app) {
     }
     fmt::print("; learned vs true max |dx| {}\nwrote {}/metrics.json, {}/trajectories.csv\n", number(run.learned_vs_true_max_abs),
                a->out, a->out);
+    if (logs) {
+      fmt::print("wrote {}/agent_<i>.csv for {} agents ({} rows each), {}/graph.csv, {}/network.json\n", a->logs, N,
+                 run.true_run.t.size(), a->logs, a->logs);
+    }
     if (!run.ok()) throw NumericalError(run.Problem());
     return 0;
   };

@@ -7,8 +7,11 @@
 #include <chrono>
 #include <functional>
 #include <filesystem>
+#include <iterator>
+#include <numbers>
 
 #include "core/atomic_file.h"
+#include "core/counter_random.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "graphs/laplacian_spectrum.h"
@@ -184,6 +187,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
     s.design = run.design;
     s.protocol = o.protocol;
     s.controlled = ControlledStates(design_models[0].B);
+    s.excitation = o.excitation;
     if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
       // The steady state each agent must hold, from the model the design used: what the agent knows.
       for (const auto& a : design_models) {
@@ -350,6 +354,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   s.protocol = o.protocol;
   s.controlled = ControlledStates(pop.B);
   s.linear = run.network_true.get();
+  s.excitation = o.excitation;
   t0 = Clock::now();
   SimulateSide(o, s, x0, &run.true_run, &run.metrics_true);
   run.seconds["simulate"] = Since(t0);
@@ -446,7 +451,8 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   return j;
 }
 
-void WriteTrajectories(const std::string& path, const ControlRunResult& run, const Scenario& sc) {
+void WriteTrajectories(const std::string& path, const ControlRunResult& run, const Scenario& sc, Eigen::Index row_stride,
+                       bool per_agent) {
   const auto& tt = run.true_run;
   const auto& tl = run.learned_run;
   const Eigen::Index R = std::max(tt.t.size(), tl.t.size());
@@ -454,6 +460,8 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
   const Eigen::Index n = run.system_true.n, k = run.system_true.k;
   const auto N = static_cast<Eigen::Index>(sc.NumAgents());
   const std::vector<std::string>& state_names = sc.agents.empty() ? sc.state_names : sc.agents[0].states;
+  const Eigen::Index stride = std::max<Eigen::Index>(1, row_stride);
+  auto all_states = [&](const NetworkTrajectory& tr) { return per_agent && tr.x.rows() == tr.t.size(); };
   WriteFileAtomically(path, [&](std::ostream& out) {
     std::string line = "t";
     if (tt.t.size()) line += ",disagreement.true";
@@ -461,7 +469,7 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
     for (const auto* tr : {&tt, &tl}) {
       if (tr->t.size() == 0) continue;
       const char* which = tr == &tt ? "true" : "learned";
-      if (tr->x.rows() == tr->t.size()) {
+      if (all_states(*tr)) {
         for (Eigen::Index i = 0; i < N; ++i) {
           const auto& a = sc.agents[static_cast<size_t>(i)];
           for (const auto& s : a.states) line += fmt::format(",{}.{}.{}", a.name, s, which);
@@ -474,6 +482,7 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
     }
     out << line << '\n';
     for (Eigen::Index r = 0; r < R; ++r) {
+      if (r % stride != 0 && r + 1 != R) continue;
       line = fmt::format("{:.10g}", t[r]);
       for (const auto* tr : {&tt, &tl}) {
         if (tr->t.size() == 0) continue;
@@ -481,7 +490,7 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
       }
       for (const auto* tr : {&tt, &tl}) {
         if (tr->t.size() == 0) continue;
-        if (tr->x.rows() == tr->t.size()) {
+        if (all_states(*tr)) {
           for (Eigen::Index i = 0; i < N; ++i) {
             for (Eigen::Index c = 0; c < n; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->x(r, i * n + c)) : ",";
             for (Eigen::Index c = 0; c < k; ++c) line += r < tr->t.size() ? fmt::format(",{:.10g}", tr->u(r, i * k + c)) : ",";
@@ -494,6 +503,154 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
       out << line;
     }
   });
+}
+
+bool NetworkLogOptions::IsValid(std::string* error) const {
+  if (!(noise_std >= 0 && std::isfinite(noise_std))) {
+    if (error) *error = fmt::format("log-noise {}: expected a finite standard deviation >= 0", noise_std);
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+// A standard normal number, a pure function of (seed, agent, sample, state): Box-Muller on two
+// counter-based uniforms.
+double LogNoise(std::uint64_t seed, Eigen::Index agent, Eigen::Index sample, Eigen::Index state) {
+  std::uint64_t z = SplitMix64(seed);
+  z = SplitMix64(z ^ static_cast<std::uint64_t>(agent));
+  z = SplitMix64(z ^ static_cast<std::uint64_t>(sample));
+  z = SplitMix64(z ^ static_cast<std::uint64_t>(state));
+  const double u1 = static_cast<double>((SplitMix64(z ^ 1) >> 11) + 1) * 0x1.0p-53;  // (0, 1]
+  const double u2 = static_cast<double>(SplitMix64(z ^ 2) >> 11) * 0x1.0p-53;      // [0, 1)
+  return std::sqrt(-2 * std::log(u1)) * std::cos(2 * std::numbers::pi * u2);
+}
+
+nlohmann::json NestedRows(const Eigen::Ref<const Eigen::MatrixXd>& M) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < M.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < M.cols(); ++c) row.push_back(M(r, c) + 0.0);  // + 0: no "-0"
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+const char* ProtocolName(Protocol p) {
+  switch (p) {
+    case Protocol::kNone: return "none";
+    case Protocol::kConsensus: return "consensus";
+    case Protocol::kTracking: return "tracking";
+  }
+  return "?";
+}
+
+}  // namespace
+
+void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,
+                      const Graph& graph, const NetworkSimulationOptions& simulation) {
+  namespace fs = std::filesystem;
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("--" + error);
+  const NetworkSystem& s = run.system_true;
+  const NetworkTrajectory& tr = run.true_run;
+  const Eigen::Index N = graph.num_nodes(), n = s.n, k = s.k, R = tr.t.size();
+  if (!s.excitation.enabled()) throw InputError("--logs needs --excitation AMP > 0");
+  if (R == 0 || tr.x.rows() != R || tr.x.cols() != N * n) {
+    throw InputError("--logs needs the true run with every agent's states recorded");
+  }
+  const std::vector<std::string>& states = sc.agents.empty() ? sc.state_names : sc.agents[0].states;
+  std::vector<std::string> inputs;
+  for (Eigen::Index r = 0; r < k; ++r) inputs.push_back(k == 1 ? std::string("e") : fmt::format("e{}", r + 1));
+  fs::create_directories(dir);
+
+  // Per agent: the linear model and gain the simulation used.
+  auto agent_model = [&](Eigen::Index i, Eigen::MatrixXd* A, Eigen::MatrixXd* B, Eigen::MatrixXd* K) {
+    if (run.network_true) {
+      *A = run.network_true->AgentA(i);
+      *B = run.network_true->AgentB(i);
+      *K = run.network_true->AgentK(i);
+      return true;
+    }
+    const AgentDynamics& d = sc.agents[static_cast<size_t>(i)].dynamics;
+    *K = s.protocol.protocol == Protocol::kNone ? Eigen::MatrixXd::Zero(k, n)
+                                                : s.design.K[s.design.K.size() == 1 ? 0 : static_cast<size_t>(i)];
+    if (d.type != AgentDynamics::Type::kLinear) return false;
+    *A = d.A;
+    *B = d.B;
+    return true;
+  };
+
+  // The agents' logs, in parallel: each file is formatted in memory, then written atomically.
+  const MultisineTable excitation(s.excitation, N, static_cast<int>(k));
+  ForEachAgent(N, [&](std::int64_t i) {
+    const std::vector<std::string>& names =
+        i < static_cast<std::int64_t>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].states : states;
+    fmt::memory_buffer buf;
+    fmt::format_to(std::back_inserter(buf), "t,{},{}\n", fmt::join(names, ","), fmt::join(inputs, ","));
+    double e[16];
+    for (Eigen::Index r = 0; r < R; ++r) {
+      fmt::format_to(std::back_inserter(buf), "{:.17g}", tr.t[r]);
+      for (Eigen::Index c = 0; c < n; ++c) {
+        double v = tr.x(r, i * n + c);
+        if (options.noise_std > 0) v += options.noise_std * LogNoise(options.noise_seed, i, r, c);
+        fmt::format_to(std::back_inserter(buf), ",{:.17g}", v);
+      }
+      excitation.Values(i, tr.t[r], e);
+      for (Eigen::Index q = 0; q < k; ++q) fmt::format_to(std::back_inserter(buf), ",{:.17g}", e[q]);
+      buf.push_back('\n');
+    }
+    WriteFileAtomically((fs::path(dir) / fmt::format("agent_{}.csv", i)).string(), std::string(buf.data(), buf.size()));
+  }, /*dynamic=*/false, 2);
+
+  // The graph: row i of the adjacency lists the agents i hears, a_ij = weight of the edge j -> i.
+  WriteFileAtomically((fs::path(dir) / "graph.csv").string(), [&](std::ostream& out) {
+    fmt::memory_buffer buf;
+    fmt::format_to(std::back_inserter(buf), "from,to,weight\n");
+    const auto& adj = graph.adjacency();
+    for (Eigen::Index i = 0; i < adj.outerSize(); ++i)
+      for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) {
+        if (it.value() != 0) fmt::format_to(std::back_inserter(buf), "{},{},{:.17g}\n", it.col(), i, it.value());
+      }
+    out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  });
+
+  nlohmann::json j;
+  j["agents"] = N;
+  j["states"] = states;
+  j["inputs"] = inputs;
+  // Rows are every record_every-th step of h (the last row closes the run); dp45's are not uniform.
+  if (simulation.integrator == Integrator::kRk4) {
+    const auto steps = static_cast<double>(std::llround(simulation.t_end / simulation.step));
+    j["sample_time"] = simulation.t_end / steps * static_cast<double>(simulation.record_every);
+  } else {
+    j["sample_time"] = nullptr;
+  }
+  j["excitation"] = {{"type", "multisine"},
+                     {"amplitude", s.excitation.amplitude},
+                     {"components", s.excitation.components},
+                     {"band", {s.excitation.min_frequency, s.excitation.max_frequency}},
+                     {"seed", s.excitation.seed}};
+  j["noise"] = {{"std", options.noise_std}, {"seed", options.noise_seed}};
+  j["protocol"] = ProtocolName(s.protocol.protocol);
+  if (s.protocol.protocol == Protocol::kTracking) {
+    j["tracking"] = {{"leaders", s.protocol.leaders}, {"reference", s.protocol.reference}, {"feedforward", s.protocol.feedforward}};
+  }
+  nlohmann::json coupling = nlohmann::json::array(), truth = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < N; ++i) {
+    Eigen::MatrixXd A, B, K;
+    if (agent_model(i, &A, &B, &K)) {
+      coupling.push_back(NestedRows(B * K));
+      truth.push_back({{"A", NestedRows(A)}, {"B", NestedRows(B)}});
+    } else {
+      coupling.push_back(nullptr);
+      truth.push_back(nullptr);
+    }
+  }
+  j["inner_coupling"] = std::move(coupling);
+  j["true_dynamics"] = std::move(truth);
+  WriteFileAtomically((fs::path(dir) / "network.json").string(), j.dump(1) + "\n");
 }
 
 }  // namespace mfdc::cli

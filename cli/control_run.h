@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "core/excitation.h"
 #include "core/scenario.h"
 #include "core/sparse_model.h"
 #include "graphs/consensus_design.h"
@@ -22,6 +23,9 @@ struct ControlRunOptions {
   GainDesignOptions design;
   NetworkSimulationOptions simulation;
   bool simulate_true = true, simulate_learned = true;
+  /// External input added to every agent's input in both runs (true and learned); default
+  /// amplitude 0: none.
+  MultisineExcitation excitation;
 };
 
 struct ControlRunResult {
@@ -58,7 +62,34 @@ ControlRunResult RunControl(const ControlRunOptions& options, const Scenario& sc
 ControlRunResult RunPopulationControl(const ControlRunOptions& options, const Scenario& scenario, const Graph& graph);
 
 /// Writes DIR/trajectories.csv: t, the disagreement, then each agent's states and inputs (true,
-/// then learned) or, when the states were not recorded, their mean, min and max over agents.
-void WriteTrajectories(const std::string& path, const ControlRunResult& run, const Scenario& scenario);
+/// then learned) or, when the states were not recorded or `per_agent` is false, their mean, min
+/// and max over agents. Only every row_stride-th record (and the last) is written.
+void WriteTrajectories(const std::string& path, const ControlRunResult& run, const Scenario& scenario,
+                       Eigen::Index row_stride = 1, bool per_agent = true);
+
+struct NetworkLogOptions {
+  /// Standard deviation of the Gaussian noise added to the logged states (not to t or e), drawn
+  /// counter-based per (seed, agent, sample, state) so the logs reproduce. Default 0.
+  double noise_std = 0;
+  std::uint64_t noise_seed = 1;  // default 1
+  bool IsValid(std::string* error) const;
+};
+
+/// The true run's closed-loop logs for network identification, written atomically into `dir`
+/// (created when missing; existing files replaced), the agents' files in parallel:
+///   agent_<i>.csv  i = 0..N-1: t, the agent's states (plus noise), e (e1, e2, .. for several
+///                  inputs): one row per recorded sample, values "{:.17g}"; e is the excitation
+///                  e_i(t) the simulation added, not the protocol's input.
+///   graph.csv      from,to,weight: one line per a_ij != 0 (from j, to i), agents 0..N-1, i.e. an
+///                  edge list ReadEdgeList(path, N, {}, /*directed=*/true) reads back.
+///   network.json   agents, states, inputs, sample_time (time between rows; null for dp45),
+///                  excitation, noise, protocol, inner_coupling (per agent Gamma_i = B_i K_i,
+///                  n x n, the gain as simulated, coupling included) and true_dynamics (per agent
+///                  {"A", "B"}, null for a nonlinear agent), nested row-major arrays, so that the
+///                  consensus closed loop is dx_i = A_i x_i + B_i e_i(t) + sum_j a_ij Gamma_i (x_j - x_i).
+/// Needs the true run's states of every agent (NetworkSimulationOptions::record_states) and an
+/// excitation; throws InputError otherwise.
+void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run,
+                      const Scenario& scenario, const Graph& graph, const NetworkSimulationOptions& simulation);
 
 }  // namespace mfdc::cli

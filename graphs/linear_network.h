@@ -70,6 +70,8 @@ class LinearNetwork {
   Eigen::MatrixXd AgentA(Eigen::Index i) const;
   Eigen::MatrixXd AgentB(Eigen::Index i) const;
   Eigen::MatrixXd AgentK(Eigen::Index i) const;
+  /// B_i, row-major n x k, without a copy (the common B when it is shared).
+  const double* InputMatrix(Eigen::Index i) const { return B_.data() + (common_B_ ? 0 : i * n_ * k_); }
 
   /// Bytes one right-hand-side evaluation must move at least: the adjacency pattern (and weights
   /// when not all 1), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the

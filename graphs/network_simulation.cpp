@@ -4,6 +4,7 @@
 
 #include <cassert>
 #include <cmath>
+#include <memory>
 
 #include "core/error.h"
 #include "core/large_buffer.h"
@@ -42,6 +43,7 @@ struct NetworkRhs {
   const int* inner = nullptr;
   const double* weight = nullptr;
   std::vector<double> diagonal, gains, x_star, u_star;
+  const MultisineTable* excitation = nullptr;  // the external input e_i(t), or null
 
   explicit NetworkRhs(const NetworkSystem& sys)
       : s(sys),
@@ -113,14 +115,25 @@ struct NetworkRhs {
     }
   }
 
-  // f of agents [begin, end) into dx (contiguous, stride values per agent); returns sum |u_i|^2.
-  double EvaluateBlock(const double* y, std::int64_t begin, std::int64_t end, double* dx) const {
+  // f at time t of agents [begin, end) into dx (contiguous, stride values per agent); returns
+  // sum |u_i|^2 of the protocol's inputs (the excitation, when there is one, is added after).
+  double EvaluateBlock(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
+    // Decided once per block: the unexcited loop has no trace of the excitation.
+    return excitation != nullptr ? EvaluateAgents<true>(y, t, begin, end, dx) : EvaluateAgents<false>(y, t, begin, end, dx);
+  }
+  template <bool kExcited>
+  double EvaluateAgents(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
     double effort = 0;
     const auto& adj = s.graph->adjacency();
     for (std::int64_t i = begin; i < end; ++i) {
       double u[16], e[64];
       Input(y, i, u, e);
       for (Eigen::Index r = 0; r < k; ++r) effort += u[r] * u[r];
+      if constexpr (kExcited) {
+        double ex[16];
+        excitation->Values(i, t, ex);
+        for (Eigen::Index r = 0; r < k; ++r) u[r] += ex[r];
+      }
       const double* xi = y + i * stride;
       double* dxi = dx + (i - begin) * stride;
       s.f[static_cast<size_t>(i)](xi, u, dxi);
@@ -150,11 +163,28 @@ struct NetworkRhs {
   int values_per_agent() const { return static_cast<int>(stride); }
 };
 
-// The linear closed loop behind the same interface.
+// The linear closed loop behind the same interface; the excitation adds B_i e_i(t) to each
+// agent's derivative in a second pass over the block (decided per block).
 struct LinearRhs {
   const LinearNetwork& net;
-  double EvaluateBlock(const double* y, std::int64_t begin, std::int64_t end, double* dx) const {
-    return net.EvaluateBlock(y, begin, end, dx);
+  const MultisineTable* excitation = nullptr;
+  double EvaluateBlock(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
+    const double effort = net.EvaluateBlock(y, begin, end, dx);
+    if (excitation != nullptr) {
+      const int n = net.n(), k = net.k();
+      double ex[16];
+      for (std::int64_t i = begin; i < end; ++i) {
+        excitation->Values(i, t, ex);
+        const double* B = net.InputMatrix(i);
+        double* out = dx + (i - begin) * n;
+        for (int r = 0; r < n; ++r) {
+          double v = 0;
+          for (int q = 0; q < k; ++q) v += B[r * k + q] * ex[q];
+          out[r] += v;
+        }
+      }
+    }
+    return effort;
   }
   void Inputs(const double* y, double* u) const { net.Inputs(y, u); }
   Eigen::Index num_agents() const { return net.num_agents(); }
@@ -165,11 +195,11 @@ struct LinearRhs {
 // the evaluation and the stage arithmetic fused behind it.
 constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 
-// One pass over the network: f(input) block by block, then op(index, f at index) on each of the
-// block's state values. Returns the sum over blocks (in block order, so the result does not
+// One pass over the network: f(time, input) block by block, then op(index, f at index) on each of
+// the block's state values. Returns the sum over blocks (in block order, so the result does not
 // depend on the thread count) of the evaluation's sum |u_i|^2.
 template <typename Rhs, typename Op>
-double Stage(const Rhs& rhs, const double* input, std::vector<double>& partial, Op&& op) {
+double Stage(const Rhs& rhs, double time, const double* input, std::vector<double>& partial, Op&& op) {
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(blocks), 0.0);
@@ -179,7 +209,7 @@ double Stage(const Rhs& rhs, const double* input, std::vector<double>& partial, 
         thread_local std::vector<double> f;
         const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
         f.resize(static_cast<size_t>((end - begin) * stride));
-        partial[static_cast<size_t>(b)] = rhs.EvaluateBlock(input, begin, end, f.data());
+        partial[static_cast<size_t>(b)] = rhs.EvaluateBlock(input, time, begin, end, f.data());
         const std::int64_t offset = begin * stride;
         for (std::int64_t p = 0; p < (end - begin) * stride; ++p) op(offset + p, f[static_cast<size_t>(p)]);
       },
@@ -328,25 +358,26 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   std::vector<double> partial;
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
-    const double effort = Stage(rhs, Y, partial, [&](std::int64_t p, double f) {
+    // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
+    const double t0 = static_cast<double>(step) * h, t_half = t0 + 0.5 * h, t1 = static_cast<double>(step + 1) * h;
+    const double effort = Stage(rhs, t0, Y, partial, [&](std::int64_t p, double f) {
       A[p] = Y[p] + 0.5 * h * f;
       S[p] = Y[p] + (h / 6.0) * f;
     });
-    Stage(rhs, A, partial, [&](std::int64_t p, double f) {
+    Stage(rhs, t_half, A, partial, [&](std::int64_t p, double f) {
       B[p] = Y[p] + 0.5 * h * f;
       S[p] += (h / 3.0) * f;
     });
-    Stage(rhs, B, partial, [&](std::int64_t p, double f) {
+    Stage(rhs, t_half, B, partial, [&](std::int64_t p, double f) {
       A[p] = Y[p] + h * f;
       S[p] += (h / 3.0) * f;
     });
-    Stage(rhs, A, partial, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; });
+    Stage(rhs, t1, A, partial, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; });
     out->control_effort += h * effort;
     out->steps = step + 1;
     out->evaluations += 4;
-    const double t = static_cast<double>(step + 1) * h;
-    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t, out)) return;
-    if ((step + 1) % o.record_every == 0 || step + 1 == steps) rec.Record(t, Y, rhs);
+    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t1, out)) return;
+    if ((step + 1) % o.record_every == 0 || step + 1 == steps) rec.Record(t1, Y, rhs);
   }
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
 }
@@ -363,6 +394,8 @@ constexpr double kA[7][6] = {
 };
 // e = b - b_hat, b_hat the embedded 4th-order weights (5179/57600, 0, 7571/16695, 393/640,
 // -92097/339200, 187/2100, 1/40).
+// c: the stage times t + c_s h.
+constexpr double kC[7] = {0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1, 1};
 constexpr double kE[7] = {71.0 / 57600, 0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525, -1.0 / 40};
 
 template <typename Rhs>
@@ -385,7 +418,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
 
   // k1 = f(y0), then Hairer's initial step (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm,
   // refined by an estimate of the second derivative from one Euler step.
-  double effort_now = Stage(rhs, Y, partial, [&](std::int64_t p, double f) { K[0][p] = f; });
+  double effort_now = Stage(rhs, 0.0, Y, partial, [&](std::int64_t p, double f) { K[0][p] = f; });
   out->evaluations = 1;
   rec.Record(0.0, Y, rhs);
   auto scale0 = [&](std::int64_t p) { return atol + rtol * std::abs(Y[p]); };
@@ -393,7 +426,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   const double d1 = rms([&](std::int64_t p) { return std::pow(K[0][p] / scale0(p), 2); });
   const double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
   ForEach(M, [&](std::int64_t p) { YA[p] = Y[p] + h0 * K[0][p]; });
-  Stage(rhs, YA, partial, [&](std::int64_t p, double f) { YB[p] = f; });
+  Stage(rhs, h0, YA, partial, [&](std::int64_t p, double f) { YB[p] = f; });
   out->evaluations += 2;
   const double d2 = rms([&](std::int64_t p) { return std::pow((YB[p] - K[0][p]) / scale0(p), 2); }) / h0;
   const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? std::max(1e-6, h0 * 1e-3) : std::pow(0.01 / std::max(d1, d2), 1.0 / 5);
@@ -420,7 +453,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
       double* next = YB;
       for (int s = 1; s < 6; ++s) {
         const double* a = kA[s + 1];
-        Stage(rhs, in, partial, [&](std::int64_t p, double f) {
+        Stage(rhs, t + kC[s] * h, in, partial, [&](std::int64_t p, double f) {
           K[s][p] = f;
           double v = a[s] * f;
           for (int l = 0; l < s; ++l) v += a[l] * K[l][p];
@@ -431,7 +464,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
       // Stage 7 at the new solution (FSAL), with the error estimate in the same pass.
       double* ynew = in;
       std::fill(err_partial.begin(), err_partial.end(), 0.0);
-      const double effort_new = Stage(rhs, ynew, partial, [&](std::int64_t p, double f) {
+      const double effort_new = Stage(rhs, t + kC[6] * h, ynew, partial, [&](std::int64_t p, double f) {
         K[6][p] = f;
         double e = 0;
         for (int l = 0; l < 7; ++l) e += kE[l] * K[l][p];
@@ -508,16 +541,23 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
   if (x0.size() != N * n) {
     throw InputError(fmt::format("{} initial values for {} agents of {} states", x0.size(), N, n));
   }
+  // The excitation's frequencies and phases, drawn once for the run (N k C pairs).
+  std::unique_ptr<MultisineTable> excitation;
+  if (system.excitation.enabled()) {
+    if (!system.excitation.IsValid(&error)) throw InputError("--" + error);
+    excitation = std::make_unique<MultisineTable>(system.excitation, N, system.k);
+  }
   if (system.linear != nullptr) {
     if (system.linear->num_agents() != N || system.linear->n() != n || system.linear->k() != system.k) {
       throw InputError("the linear network does not match the network system's graph and sizes");
     }
-    return Integrate(options, system, LinearRhs{*system.linear}, x0);
+    return Integrate(options, system, LinearRhs{*system.linear, excitation.get()}, x0);
   }
   if (static_cast<Eigen::Index>(system.f.size()) != N) {
     throw InputError(fmt::format("{} agent models for {} graph nodes", system.f.size(), N));
   }
-  const NetworkRhs rhs(system);
+  NetworkRhs rhs(system);
+  rhs.excitation = excitation.get();
   Eigen::VectorXd y = Eigen::VectorXd::Zero(N * rhs.stride);
   for (Eigen::Index i = 0; i < N; ++i) y.segment(i * rhs.stride, n) = x0.segment(i * n, n);
   return Integrate(options, system, rhs, y);

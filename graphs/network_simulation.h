@@ -4,12 +4,18 @@
 // from its neighbours' states through the graph's sparse adjacency (no dense N x N anywhere),
 // integrated as one system by fixed-step RK4 or adaptive Dormand-Prince 5(4) (linear_network.h
 // states both). Linear agents take the compact LinearNetwork path; both share the integrators.
+//
+// An optional external excitation (core/excitation.h) is added to every agent's input:
+// dx_i/dt = f_i(x_i, u_i + e_i(t)), for linear agents A_i x_i + B_i (u_i + e_i(t)). The stage
+// times reach the right-hand side (rk4: t, t + h/2, t + h/2, t + h; dp45: t + c_s h with
+// c = 0, 1/5, 3/10, 4/5, 8/9, 1, 1), and an unexcited run does no per-agent work for it.
 
 #include <Eigen/Core>
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "core/excitation.h"
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
 #include "graphs/linear_network.h"
@@ -33,11 +39,12 @@ struct NetworkSimulationOptions {
 struct NetworkTrajectory {
   Eigen::VectorXd t;  // recorded times
   Eigen::MatrixXd x;  // recorded samples x (N n), agent i's states in columns i n .. i n + n - 1
-  Eigen::MatrixXd u;  // recorded samples x (N k)  (both empty unless record_states)
+  Eigen::MatrixXd u;  // recorded samples x (N k)  (both empty unless record_states): the protocol's
+                      // input u_i, without the excitation
   Eigen::MatrixXd summary;  // recorded samples x 3n: mean, min and max over agents of each state
   Eigen::VectorXd disagreement;  // consensus: ||eta(t)||_2, eta_i = x_i - sum_j r_j x_j (eqs.
                                  // 16-17); tracking: sqrt(sum_i |C x_i - x_0|^2)
-  double control_effort = 0;  // integral of sum_i |u_i|^2 dt
+  double control_effort = 0;  // integral of sum_i |u_i|^2 dt (the protocol's inputs)
   Eigen::Index steps = 0, rejected_steps = 0, evaluations = 0;  // evaluations: right-hand sides of the whole network
   bool diverged = false;
   std::string message;
@@ -55,6 +62,9 @@ struct NetworkSystem {
   ProtocolOptions protocol;
   std::vector<int> controlled;                  // the controlled variables C
   std::vector<Eigen::VectorXd> x_star, u_star;  // feedforward steady states (empty when off)
+  /// External input added to every agent's input, u_i + e_i(t) (default amplitude 0: none).
+  /// Its frequencies and phases are drawn once per SimulateNetwork call (N k C pairs).
+  MultisineExcitation excitation;
 };
 
 /// x0: the agents' initial states, agent after agent (N n).

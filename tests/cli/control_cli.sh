@@ -117,5 +117,72 @@ else
   fail "unstable population: exit $rc"; cat "$tmp/err"
 fi
 
+# Identification logs of an excited closed loop: one log per agent (t, states, the excitation e),
+# the graph as a directed edge list and the network's description; reproducible on any thread
+# count, the noise on the states only and of the asked size; bad options refused.
+logs_run() {  # logs_run DIR NOISE [extra env]
+  "$mfdc" control --scenario "$tmp/pop.json" --graph ws:k=4,p=0.1 --seed 2 --dynamics true --gain 0.5,0.05 --t-end 20 \
+    --step 0.01 --excitation 1 --excitation-seed 3 --log-noise "$2" --log-noise-seed 4 --logs "$1" --out "$1.out" >"$tmp/stdout" 2>"$tmp/err"
+}
+if logs_run "$tmp/logs" 1e-3; then
+  n_logs=$(ls "$tmp/logs"/agent_*.csv | wc -l)
+  [ "$n_logs" -eq 40 ] && pass=$((pass + 1)) || fail "logs: $n_logs agent logs, expected 40"
+  [ "$(head -1 "$tmp/logs/agent_0.csv")" = "t,x1,x2,e" ] && pass=$((pass + 1)) || fail "logs header: $(head -1 "$tmp/logs/agent_0.csv")"
+  rows=$(wc -l <"$tmp/logs/agent_39.csv")
+  [ "$rows" -eq 2002 ] && pass=$((pass + 1)) || fail "logs: agent_39.csv has $rows lines, expected 2002"
+  edges=$(jq .graph.edges "$tmp/logs.out/metrics.json")
+  lines=$(($(wc -l <"$tmp/logs/graph.csv") - 1))
+  [ "$(head -1 "$tmp/logs/graph.csv")" = "from,to,weight" ] && [ "$lines" -eq $((2 * edges)) ] && pass=$((pass + 1)) ||
+    fail "graph.csv: $lines arcs for $edges undirected edges"
+  if jq -e '.agents == 40 and .states == ["x1", "x2"] and .inputs == ["e"] and (.sample_time - 0.01 | fabs) < 1e-12 and
+      .excitation.amplitude == 1 and .excitation.seed == 3 and .noise.std == 0.001 and .protocol == "consensus" and
+      (.inner_coupling | length) == 40 and .inner_coupling[0] == [[0.5, 0.05], [0, 0]] and
+      (.true_dynamics | length) == 40 and .true_dynamics[5].B == [[1], [0]] and (.true_dynamics[5].A | length) == 2' \
+      "$tmp/logs/network.json" >/dev/null; then
+    pass=$((pass + 1))
+  else
+    fail "network.json:"; jq -c '{agents, states, inputs, sample_time, excitation, noise, protocol, c0: .inner_coupling[0]}' "$tmp/logs/network.json"
+  fi
+  # The excitation column: RMS near the amplitude (20 s of 8 sines down to 0.2 rad/s: loosely).
+  rms=$(awk -F, 'NR > 1 { s += $4 * $4; n++ } END { print sqrt(s / n) }' "$tmp/logs/agent_7.csv")
+  awk -v r="$rms" 'BEGIN { exit !(r > 0.5 && r < 1.5) }' && pass=$((pass + 1)) || fail "logs: excitation RMS $rms"
+  # Same seeds on one thread: the same files; without noise: states differ by noise of std 1e-3.
+  OMP_NUM_THREADS=1 logs_run "$tmp/logs1" 1e-3 || fail "logs rerun"
+  cmp -s "$tmp/logs/agent_7.csv" "$tmp/logs1/agent_7.csv" && cmp -s "$tmp/logs/network.json" "$tmp/logs1/network.json" &&
+    pass=$((pass + 1)) || fail "logs differ between runs"
+  logs_run "$tmp/logs0" 0 || fail "logs without noise"
+  std=$(paste -d, "$tmp/logs/agent_7.csv" "$tmp/logs0/agent_7.csv" | awk -F, 'NR > 1 { d = $2 - $6; s += d * d; n++; if ($1 != $5 || $4 != $8) bad = 1 }
+    END { print (bad ? -1 : sqrt(s / n)) }')
+  awk -v s="$std" 'BEGIN { exit !(s > 0.8e-3 && s < 1.2e-3) }' && pass=$((pass + 1)) || fail "log noise std $std (-1: t or e changed)"
+  # An existing folder is fine: the files are replaced.
+  logs_run "$tmp/logs" 1e-3 && cmp -s "$tmp/logs/agent_7.csv" "$tmp/logs1/agent_7.csv" && pass=$((pass + 1)) || fail "logs into an existing folder"
+else
+  fail "logs run:"; cat "$tmp/err"
+fi
+# A compact population (RunPopulationControl, the LinearNetwork path): every agent's log although
+# trajectories.csv keeps its summary.
+if "$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --dynamics true --gain 1,0 --t-end 0.2 --step 0.02 \
+    --excitation 0.5 --logs "$tmp/biglogs" --out "$tmp/bigout" >"$tmp/stdout" 2>"$tmp/err"; then
+  n_logs=$(find "$tmp/biglogs" -name 'agent_*.csv' | wc -l)
+  rows=$(wc -l <"$tmp/biglogs/agent_29999.csv")
+  lines=$(($(wc -l <"$tmp/biglogs/graph.csv") - 1))
+  edges=$(jq .graph.edges "$tmp/bigout/metrics.json")
+  if [ "$n_logs" -eq 30000 ] && [ "$rows" -eq 12 ] && [ "$lines" -eq $((2 * edges)) ] &&
+      head -1 "$tmp/bigout/trajectories.csv" | grep -q '^t,disagreement.true,x1.mean.true' &&
+      jq -e '.agents == 30000 and (.true_dynamics | length) == 30000 and .inner_coupling[29999] == [[1, 0], [0, 0]]' "$tmp/biglogs/network.json" >/dev/null; then
+    pass=$((pass + 1))
+  else
+    fail "population logs: $n_logs logs, $rows lines, $lines arcs for $edges edges"
+  fi
+else
+  fail "population logs run:"; cat "$tmp/err"
+fi
+check logs-without-excitation "--excitation" -- "$mfdc" control --scenario "$scenario" --logs "$tmp/out/logs" --out "$tmp/out"
+grep -qF -- "--logs" "$tmp/err" && pass=$((pass + 1)) || fail "logs-without-excitation: the message does not name --logs"
+check excitation-negative "--excitation -1" -- "$mfdc" control --scenario "$scenario" --excitation -1 --logs "$tmp/out/l" --out "$tmp/out"
+check excitation-nan "--excitation nan" -- "$mfdc" control --scenario "$scenario" --excitation nan --out "$tmp/out"
+check excitation-band "--excitation-band 3,1" -- "$mfdc" control --scenario "$scenario" --excitation 1 --excitation-band 3,1 --out "$tmp/out"
+check log-noise "--log-noise -1" -- "$mfdc" control --scenario "$scenario" --excitation 1 --log-noise -1 --logs "$tmp/out/l" --out "$tmp/out"
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]
