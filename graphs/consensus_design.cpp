@@ -1,12 +1,12 @@
 #include "graphs/consensus_design.h"
 
 #include <Spectra/GenEigsSolver.h>
-#include <Spectra/MatOp/SparseGenMatProd.h>
 #include <fmt/format.h>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 #include "graphs/laplacian_spectrum.h"
@@ -275,38 +275,104 @@ Eigen::SparseMatrix<double> ClosedLoopMatrix(const Graph& graph,
   return A;
 }
 
-ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
-                                        Eigen::Index dense_max) {
+namespace {
+
+// Spectra's operator concept over a function y = A x.
+struct FunctionOperator {
+  using Scalar = double;
+  Eigen::Index dim;
+  const std::function<void(const double*, double*)>& apply;
+  Eigen::Index rows() const { return dim; }
+  Eigen::Index cols() const { return dim; }
+  void perform_op(const double* x, double* y) const { apply(x, y); }
+};
+
+}  // namespace
+
+ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double*, double*)>& apply,
+                                                const ArnoldiOptions& o) {
   ClosedLoopVerification v;
-  const Eigen::Index dim = A_cl.rows();
-  if (dim <= dense_max) {
-    Eigen::EigenSolver<Eigen::MatrixXd> es(Eigen::MatrixXd(A_cl), false);
-    if (es.info() != Eigen::Success)
-      throw NumericalError("closed-loop eigenvalues: the dense eigensolver did not converge");
+  if (dim <= o.dense_max) {
+    Eigen::MatrixXd M(dim, dim);
+    Eigen::VectorXd e = Eigen::VectorXd::Zero(dim);
+    for (Eigen::Index c = 0; c < dim; ++c) {
+      e[c] = 1;
+      apply(e.data(), M.col(c).data());
+      e[c] = 0;
+    }
+    Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
+    if (es.info() != Eigen::Success) throw NumericalError("closed-loop eigenvalues: the dense eigensolver did not converge");
     v.rightmost_real = es.eigenvalues().real().maxCoeff();
     v.method = "dense";
   } else {
-    Spectra::SparseGenMatProd<double> op(A_cl);
-    const Eigen::Index nev = 4, ncv = 40;
-    Spectra::GenEigsSolver<Spectra::SparseGenMatProd<double>> solver(op, nev, ncv);
+    FunctionOperator op{dim, apply};
+    const Eigen::Index ncv = std::min(o.ncv, dim - 1), nev = std::min(o.nev, ncv - 2);
+    Spectra::GenEigsSolver<FunctionOperator> solver(op, nev, ncv);
     solver.init();
-    solver.compute(Spectra::SortRule::LargestReal, 5000, 1e-10);
-    if (solver.info() != Spectra::CompInfo::Successful) {
-      throw NumericalError(fmt::format(
-          "closed-loop eigenvalues: Arnoldi (Spectra) did not converge on the {} x {} closed loop",
-          dim, dim));
+    solver.compute(Spectra::SortRule::LargestReal, o.max_restarts, o.tolerance);
+    // Spectra's Ritz values are checked against the operator itself: a pair (lambda, v) counts
+    // only when ||A v - lambda v|| <= 1e-6 max(1, |lambda|) ||v||. On tightly clustered spectra
+    // (large heterogeneous networks) the implicitly restarted Arnoldi can report as converged
+    // values that are no eigenvalues at all, far outside the operator's numerical range.
+    const Eigen::VectorXcd ritz = solver.eigenvalues();
+    const Eigen::MatrixXcd vectors = ritz.size() ? solver.eigenvectors() : Eigen::MatrixXcd();
+    Eigen::VectorXd re(dim), im(dim), are(dim), aim(dim);
+    double rightmost = -std::numeric_limits<double>::infinity(), worst_residual = 0;
+    Eigen::Index verified = 0;
+    for (Eigen::Index k = 0; k < ritz.size(); ++k) {
+      re = vectors.col(k).real();
+      im = vectors.col(k).imag();
+      apply(re.data(), are.data());
+      apply(im.data(), aim.data());
+      const double lr = ritz[k].real(), li = ritz[k].imag();
+      const double residual = std::sqrt((are - lr * re + li * im).squaredNorm() + (aim - lr * im - li * re).squaredNorm());
+      const double scale = std::max(1.0, std::abs(ritz[k])) * vectors.col(k).norm();
+      worst_residual = std::max(worst_residual, residual / scale);
+      if (residual <= 1e-6 * scale) {
+        rightmost = std::max(rightmost, lr);
+        ++verified;
+      }
     }
-    v.rightmost_real = solver.eigenvalues().real().maxCoeff();
-    v.method = "arnoldi";
+    const bool converged = solver.info() == Spectra::CompInfo::Successful;
+    if (converged && verified == ritz.size() && verified > 0) {
+      v.rightmost_real = rightmost;
+      v.method = "arnoldi";
+    } else {
+      // Not converged, or Ritz values that fail the check: report what was verified, and call the
+      // loop unstable only if a verified eigenvalue lies to the right of the axis.
+      v.rightmost_real = verified ? rightmost : std::numeric_limits<double>::quiet_NaN();
+      v.method = "arnoldi-unconverged";
+      v.decay_rate = -v.rightmost_real;
+      v.stable = !(v.rightmost_real >= 0);
+      const std::string why = converged ? fmt::format("Arnoldi's Ritz values fail the residual check (worst relative "
+                                                      "residual {:.3g})",
+                                                      worst_residual)
+                                        : fmt::format("Arnoldi did not converge in {} restarts", o.max_restarts);
+      v.message = fmt::format("closed loop not verified: {} on {} states ({} operator products); {}", why, dim,
+                              solver.num_operations(),
+                              verified ? fmt::format("rightmost verified eigenvalue real part {:.6g}", v.rightmost_real)
+                                       : std::string("no eigenvalue verified"));
+      return v;
+    }
   }
   v.decay_rate = -v.rightmost_real;
   v.stable = v.rightmost_real < 0;
-  v.message = v.stable
-                  ? fmt::format("closed loop stable: rightmost eigenvalue real part {:.6g} ({})",
-                                v.rightmost_real, v.method)
-                  : fmt::format("closed loop UNSTABLE: rightmost eigenvalue real part {:.6g} ({})",
-                                v.rightmost_real, v.method);
+  v.message = fmt::format("closed loop {}: rightmost eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
+                          v.rightmost_real, v.method);
   return v;
+}
+
+ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl, Eigen::Index dense_max) {
+  ArnoldiOptions o;
+  o.ncv = 40;
+  o.max_restarts = 5000;
+  o.tolerance = 1e-10;
+  o.dense_max = dense_max;
+  return VerifyClosedLoopOperator(
+      A_cl.rows(), [&](const double* x, double* y) {
+        Eigen::Map<Eigen::VectorXd>(y, A_cl.rows()) = A_cl * Eigen::Map<const Eigen::VectorXd>(x, A_cl.cols());
+      },
+      o);
 }
 
 }  // namespace mfdc

@@ -24,6 +24,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -111,11 +112,32 @@ struct ClosedLoopVerification {
   bool stable = false;
   double rightmost_real = 0;  // max Re(lambda(A_cl))
   double decay_rate = 0;      // -rightmost_real
-  std::string method;         // "dense" or "arnoldi"
+  std::string method;         // "dense", "arnoldi" or "arnoldi-unconverged"
   std::string message;
 };
 
-/// All eigenvalues (dense, up to dense_max states) or the rightmost few (Arnoldi, Spectra) of A_cl.
+struct ArnoldiOptions {
+  /// Eigenvalues wanted and Krylov dimension (ncv vectors of N n values are stored: at N = 1e6,
+  /// n = 2, each is 16 MB). Defaults 4 and 20.
+  Eigen::Index nev = 4, ncv = 20;
+  /// Restarts before giving up, and the relative accuracy of the Ritz values. Defaults 300, 1e-8.
+  Eigen::Index max_restarts = 300;
+  double tolerance = 1e-8;
+  /// Closed loops of at most this many states get all their eigenvalues (dense). Default 800.
+  Eigen::Index dense_max = 800;
+};
+
+/// The rightmost eigenvalue of a closed loop given as the operator y = A x on dim states (a
+/// stored matrix and the matrix-free network share this one path): all eigenvalues of the
+/// assembled matrix below options.dense_max states, else Arnoldi (Spectra, SortRule::LargestReal).
+/// Each Ritz pair is checked on the operator (relative residual <= 1e-6); when Arnoldi does not
+/// converge or a pair fails the check, the method is "arnoldi-unconverged", `stable` is false only
+/// if a verified eigenvalue lies in the right half plane, and the message says the check is
+/// inconclusive.
+ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double* x, double* y)>& apply,
+                                                const ArnoldiOptions& options);
+
+/// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, 5000 restarts, 1e-10).
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
                                         Eigen::Index dense_max = 800);
 

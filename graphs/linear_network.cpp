@@ -1,11 +1,11 @@
 #include "graphs/linear_network.h"
 
-#include <Spectra/GenEigsSolver.h>
 #include <fmt/format.h>
 
 #include <Eigen/Eigenvalues>
 
 #include <cassert>
+#include <complex>
 
 #include "core/error.h"
 #include "core/parallel_for.h"
@@ -314,61 +314,9 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
   return net;
 }
 
-namespace {
-// Spectra's operator concept over the network.
-struct NetworkOperator {
-  using Scalar = double;
-  const LinearNetwork& net;
-  Eigen::Index rows() const { return net.rows(); }
-  Eigen::Index cols() const { return net.cols(); }
-  void perform_op(const double* x, double* y) const { net.perform_op(x, y); }
-};
-}  // namespace
-
 ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& net, const ArnoldiOptions& o) {
-  ClosedLoopVerification v;
-  const Eigen::Index dim = net.rows();
-  if (dim <= o.dense_max) {
-    Eigen::MatrixXd M(dim, dim);
-    Eigen::VectorXd e = Eigen::VectorXd::Zero(dim);
-    for (Eigen::Index c = 0; c < dim; ++c) {
-      e[c] = 1;
-      net.perform_op(e.data(), M.col(c).data());
-      e[c] = 0;
-    }
-    Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
-    if (es.info() != Eigen::Success) throw NumericalError("closed-loop eigenvalues: the dense eigensolver did not converge");
-    v.rightmost_real = es.eigenvalues().real().maxCoeff();
-    v.method = "dense";
-  } else {
-    NetworkOperator op{net};
-    const Eigen::Index ncv = std::min(o.ncv, dim - 1), nev = std::min(o.nev, ncv - 2);
-    Spectra::GenEigsSolver<NetworkOperator> solver(op, nev, ncv);
-    solver.init();
-    solver.compute(Spectra::SortRule::LargestReal, o.max_restarts, o.tolerance);
-    if (solver.info() == Spectra::CompInfo::Successful) {
-      v.rightmost_real = solver.eigenvalues().real().maxCoeff();
-      v.method = "arnoldi";
-    } else {
-      // Not converged: the Ritz values are only estimates. Report them, and call the loop
-      // unstable only if one is already to the right of the axis.
-      const Eigen::VectorXcd ritz = solver.eigenvalues();
-      v.rightmost_real = ritz.size() ? ritz.real().maxCoeff() : std::numeric_limits<double>::quiet_NaN();
-      v.method = "arnoldi-unconverged";
-      v.decay_rate = -v.rightmost_real;
-      v.stable = !(v.rightmost_real >= 0);
-      v.message = fmt::format("closed loop not verified: Arnoldi did not converge in {} restarts on {} states ({} operator products); {}",
-                              o.max_restarts, dim, solver.num_operations(),
-                              ritz.size() ? fmt::format("rightmost converged Ritz value {:.6g}", v.rightmost_real)
-                                          : std::string("no Ritz value converged"));
-      return v;
-    }
-  }
-  v.decay_rate = -v.rightmost_real;
-  v.stable = v.rightmost_real < 0;
-  v.message = fmt::format("closed loop {}: rightmost eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
-                          v.rightmost_real, v.method);
-  return v;
+  return VerifyClosedLoopOperator(
+      net.rows(), [&](const double* x, double* y) { net.perform_op(x, y); }, o);
 }
 
 }  // namespace mfdc

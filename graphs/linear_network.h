@@ -108,21 +108,9 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
                                 const ProtocolOptions& protocol, const std::vector<Eigen::VectorXd>& x_star = {},
                                 const std::vector<Eigen::VectorXd>& u_star = {});
 
-struct ArnoldiOptions {
-  /// Eigenvalues wanted and Krylov dimension (ncv vectors of N n values are stored: at N = 1e6,
-  /// n = 2, each is 16 MB). Defaults 4 and 20.
-  Eigen::Index nev = 4, ncv = 20;
-  /// Restarts before giving up, and the relative accuracy of the Ritz values. Defaults 300, 1e-8.
-  Eigen::Index max_restarts = 300;
-  double tolerance = 1e-8;
-  /// Closed loops of at most this many states get all their eigenvalues (dense). Default 800.
-  Eigen::Index dense_max = 800;
-};
 
 /// The rightmost eigenvalue of the closed loop's linear part, matrix-free (no stored A_cl):
-/// dense below options.dense_max states, else Arnoldi (Spectra) with SortRule::LargestReal. When
-/// Arnoldi does not converge, `stable` is false only if a Ritz value already lies in the right
-/// half plane, and the message says the check is inconclusive (method "arnoldi-unconverged").
+/// VerifyClosedLoopOperator (graphs/consensus_design.h) on perform_op.
 ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const ArnoldiOptions& options = {});
 
 enum class Integrator { kRk4, kDormandPrince45 };

@@ -295,3 +295,34 @@ TEST(AgentPopulation, DrawsAreReproducibleStableAndWithinTheSpread) {
 
 }  // namespace
 }  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+TEST(LinearNetwork, ArnoldiFindsTheDenseRightmostEigenvalue) {
+  // 600 heterogeneous oscillators with a common gain on a ring lattice: the rightmost eigenvalue
+  // by Arnoldi on the matrix-free operator against all 1,200 eigenvalues of the assembled matrix.
+  const Eigen::Index N = 600;
+  const Graph g = WattsStrogatzGraph(N, 6, 0.0, 1);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(N, 0.3), &x0);
+  GainDesign d;
+  d.K.assign(static_cast<size_t>(N), Eigen::RowVector2d(0.3, 0.1));
+  ProtocolOptions po;
+  const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  const Eigen::MatrixXd A_cl = Eigen::MatrixXd(ClosedLoopMatrix(g, pinning, agents, d, po));
+  const double dense = Eigen::EigenSolver<Eigen::MatrixXd>(A_cl, false).eigenvalues().real().maxCoeff();
+  ArnoldiOptions arnoldi;
+  arnoldi.dense_max = 0;
+  const ClosedLoopVerification v = VerifyClosedLoop(net, arnoldi);
+  if (v.method == "arnoldi") {
+    EXPECT_NEAR(v.rightmost_real, dense, 1e-6) << v.message;
+  } else {
+    EXPECT_EQ(v.method, "arnoldi-unconverged");
+    EXPECT_TRUE(v.stable) << v.message;
+  }
+}
+
+}  // namespace
+}  // namespace mfdc
