@@ -156,6 +156,19 @@ struct CholmodSparseView {
   }
 };
 
+// A cholmod view (no copy) of a vector.
+cholmod_dense CholmodDenseView(Eigen::VectorXd& v) {
+  cholmod_dense d{};
+  d.nrow = static_cast<size_t>(v.size());
+  d.ncol = 1;
+  d.nzmax = static_cast<size_t>(v.size());
+  d.d = static_cast<size_t>(v.size());
+  d.x = v.data();
+  d.xtype = CHOLMOD_REAL;
+  d.dtype = CHOLMOD_DOUBLE;
+  return d;
+}
+
 Eigen::SparseMatrix<double> WithRidgeRows(const Eigen::SparseMatrix<double>& A, double ridge) {
   if (ridge <= 0) return A;
   Eigen::SparseMatrix<double> Aa(A.rows() + A.cols(), A.cols());
@@ -177,14 +190,7 @@ Eigen::VectorXd SolveLeastSquaresSparse(const Eigen::SparseMatrix<double>& A,
   ba.head(b.size()) = b;
   Cholmod chol;
   CholmodSparseView a(Aa);
-  cholmod_dense bd{};
-  bd.nrow = static_cast<size_t>(ba.size());
-  bd.ncol = 1;
-  bd.nzmax = static_cast<size_t>(ba.size());
-  bd.d = static_cast<size_t>(ba.size());
-  bd.x = ba.data();
-  bd.xtype = CHOLMOD_REAL;
-  bd.dtype = CHOLMOD_DOUBLE;
+  cholmod_dense bd = CholmodDenseView(ba);
   cholmod_dense* x = SuiteSparseQR<double>(SPQR_ORDERING_DEFAULT, SPQR_DEFAULT_TOL, &a.view, &bd, &chol.cc);
   if (x == nullptr) throw NumericalError(fmt::format("SuiteSparseQR failed (status {})", chol.cc.status));
   Eigen::VectorXd result = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), A.cols());
@@ -279,14 +285,7 @@ SparseQrSolution SolveSparseQrRankRevealing(const Eigen::SparseMatrix<double>& A
   Cholmod chol;
   CholmodSparseView a(A);
   Eigen::VectorXd bb = b;
-  cholmod_dense bd{};
-  bd.nrow = static_cast<size_t>(bb.size());
-  bd.ncol = 1;
-  bd.nzmax = static_cast<size_t>(bb.size());
-  bd.d = static_cast<size_t>(bb.size());
-  bd.x = bb.data();
-  bd.xtype = CHOLMOD_REAL;
-  bd.dtype = CHOLMOD_DOUBLE;
+  cholmod_dense bd = CholmodDenseView(bb);
   cholmod_dense* C = nullptr;
   cholmod_sparse* R = nullptr;
   SuiteSparse_long* E = nullptr;

@@ -5,23 +5,7 @@
 set -u
 mfdc="$1"
 root="$2"
-tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-pass=0
-fail() { echo "FAIL $*"; fails=$((fails + 1)); }
-ok() { pass=$((pass + 1)); }
-check() {  # check NAME EXPECTED_SUBSTRING -- command...   (exit 1, one line on stderr, no $tmp/none)
-  local name="$1" want="$2"
-  shift 3
-  "$@" >"$tmp/stdout" 2>"$tmp/err"
-  local rc=$?
-  if [ "$rc" -ne 1 ]; then fail "$name: exit code $rc, expected 1"; return; fi
-  if ! grep -qF -- "$want" "$tmp/err"; then fail "$name: stderr lacks '$want':"; cat "$tmp/err"; return; fi
-  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then fail "$name: expected a one-line message:"; cat "$tmp/err"; return; fi
-  if [ -e "$tmp/none" ]; then fail "$name: output was written"; rm -rf "$tmp/none"; return; fi
-  ok
-}
+source "$(dirname "$0")/cli_checks.bash"
 # summary.csv as tab-separated fields, RFC 4180 quoting undone.
 fields() {
   awk '{

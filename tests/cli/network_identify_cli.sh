@@ -5,23 +5,7 @@
 # line naming the file or option; a rank-deficient candidate set reported, with no graph written.
 set -u
 mfdc="$1"
-tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-pass=0
-fail() { echo "FAIL $*"; fails=$((fails + 1)); }
-ok() { pass=$((pass + 1)); }
-check() {  # check NAME EXPECTED_SUBSTRING -- command...   (exit 1, one line on stderr, no $tmp/none)
-  local name="$1" want="$2"
-  shift 3
-  "$@" >"$tmp/stdout" 2>"$tmp/err"
-  local rc=$?
-  if [ "$rc" -ne 1 ]; then fail "$name: exit code $rc, expected 1"; return; fi
-  if ! grep -qF -- "$want" "$tmp/err"; then fail "$name: stderr lacks '$want':"; cat "$tmp/err"; return; fi
-  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then fail "$name: expected a one-line message:"; cat "$tmp/err"; return; fi
-  if [ -e "$tmp/none" ]; then fail "$name: output was written"; rm -rf "$tmp/none"; return; fi
-  ok
-}
+source "$(dirname "$0")/cli_checks.bash"
 metric() { jq -r ".$2" "$1/network_metrics.json"; }
 below() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a != "null" && a + 0 < b + 0) }'; }
 
