@@ -61,7 +61,7 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # Layers, each a library that links only the layers below it:
-#   core <- solvers <- graphs <- cli
+#   core <- solvers <- graphs <- (distributed, with MPI) <- cli
 # mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp.
 function(mfdc_layer name)
   cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
@@ -77,10 +77,32 @@ mfdc_layer(solvers PUBLIC_DEPS mfdc_core
                    PRIVATE_DEPS SuiteSparse::SPQR SuiteSparse::CHOLMOD Ceres::ceres DSDP::DSDP LAPACK::LAPACK)
 mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS Spectra::Spectra SuiteSparse::CHOLMOD)
 
+# MPI, optional: the distributed layer (distributed/, between graphs and the command line), on by
+# default when an MPI implementation is found. Without it every command still runs as one process.
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
+  set(MFDC_MPI_DEFAULT ON)
+else()
+  set(MFDC_MPI_DEFAULT OFF)
+endif()
+option(MFDC_MPI "Build the MPI layer (batch and network simulation over ranks)" ${MFDC_MPI_DEFAULT})
+if(MFDC_MPI)
+  if(NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "MFDC_MPI=ON but no MPI was found (Debian: libopenmpi-dev openmpi-bin)")
+  endif()
+  mfdc_layer(distributed PUBLIC_DEPS mfdc_graphs PRIVATE_DEPS MPI::MPI_CXX)
+  set(MFDC_CLI_LAYER mfdc_distributed)
+else()
+  set(MFDC_CLI_LAYER mfdc_graphs)
+endif()
+
 file(GLOB MFDC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(mfdc ${MFDC_CLI_SOURCES})
-target_link_libraries(mfdc PRIVATE mfdc_graphs CLI11::CLI11 mfdc_warnings)
+target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
 target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+if(MFDC_MPI)
+  target_compile_definitions(mfdc PRIVATE MFDC_HAVE_MPI=1)
+endif()
 
 if(MFDC_BUILD_TESTS)
   enable_testing()

@@ -6,8 +6,30 @@
 
 #include "cli/commands.h"
 #include "core/error.h"
+#ifdef MFDC_HAVE_MPI
+#include "distributed/mpi_context.h"
+#endif
+
+namespace {
+
+// MPI for the whole run when a launcher started this process (distributed/mpi_context.h).
+struct MpiRun {
+  MpiRun(int* argc, char*** argv) {
+#ifdef MFDC_HAVE_MPI
+    mfdc::MpiContext::Initialize(argc, argv);
+#endif
+  }
+  ~MpiRun() {
+#ifdef MFDC_HAVE_MPI
+    mfdc::MpiContext::Finalize();
+#endif
+  }
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
+  const MpiRun mpi(&argc, &argv);
   CLI::App app{"mfdc: sparse identification of agent dynamics and distributed consensus control"};
   app.require_subcommand(1);
   std::map<CLI::App*, mfdc::cli::Command> commands;

@@ -21,3 +21,35 @@ foreach(script ${cli_tests})
   add_test(NAME cli.${name} COMMAND bash ${script} $<TARGET_FILE:mfdc> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli.${name} PROPERTIES TIMEOUT 900)
 endforeach()
+
+# The distributed layer's tests run as one program on 2 ranks (oversubscribed: a 2-core machine
+# may have other work; as root Open MPI needs to be told). LeakSanitizer is off for them: the MPI
+# library keeps allocations until exit.
+if(MFDC_MPI)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/distributed/*.cpp)
+  add_executable(distributed_tests ${sources})
+  target_link_libraries(distributed_tests PRIVATE mfdc_distributed GTest::gtest mfdc_warnings)
+  target_compile_definitions(distributed_tests PRIVATE
+    MFDC_TEST_DATA_DIR="${MFDC_TEST_DATA_DIR}" MFDC_DATA_DIR="${MFDC_DATA_DIR}")
+  set(MFDC_MPIEXEC_FLAGS --oversubscribe)
+  execute_process(COMMAND id -u OUTPUT_VARIABLE MFDC_UID OUTPUT_STRIP_TRAILING_WHITESPACE)
+  if(MFDC_UID STREQUAL "0")
+    list(APPEND MFDC_MPIEXEC_FLAGS --allow-run-as-root)
+  endif()
+  add_test(NAME distributed.mpi2
+           COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} 2 ${MFDC_MPIEXEC_FLAGS} $<TARGET_FILE:distributed_tests>)
+  set_tests_properties(distributed.mpi2 PROPERTIES TIMEOUT 600
+                       ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0;OMP_NUM_THREADS=1")
+endif()
+# Command-line runs over 2 ranks (scripts in tests/distributed/, registered only with MPI):
+#   bash SCRIPT <mfdc> <repo> <mpiexec> <flags...>
+if(MFDC_MPI)
+  file(GLOB mpi_cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/distributed/*.sh)
+  foreach(script ${mpi_cli_tests})
+    get_filename_component(name ${script} NAME_WE)
+    add_test(NAME distributed.${name}
+             COMMAND bash ${script} $<TARGET_FILE:mfdc> ${PROJECT_SOURCE_DIR} ${MPIEXEC_EXECUTABLE} ${MFDC_MPIEXEC_FLAGS})
+    set_tests_properties(distributed.${name} PROPERTIES TIMEOUT 900
+                         ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0;OMP_NUM_THREADS=1")
+  endforeach()
+endif()
