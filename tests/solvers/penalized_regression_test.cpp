@@ -255,7 +255,9 @@ TEST(PenalizedPath, AlphaMaxZeroesEverythingAndOneTermEntersBelowIt) {
     // adaptive lasso exactly; the elastic net's ridge part also keeps the correlated x2^3).
     const Eigen::MatrixXd& best = path.points[static_cast<size_t>(path.best)].gamma;
     for (int j : {1, 2, 3}) EXPECT_NE(best(j, 0), 0) << ToString(method);
-    if (method != PenalizedMethod::kElasticNet) EXPECT_EQ((best.array() != 0).count(), 3) << ToString(method);
+    if (method != PenalizedMethod::kElasticNet) {
+      EXPECT_EQ((best.array() != 0).count(), 3) << ToString(method);
+    }
     // Just below alpha_max exactly one term is in.
     o.alpha = path.alpha_max * (1 - 1e-3);
     Eigen::MatrixXd gamma;
