@@ -159,10 +159,27 @@ std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string
   return logs;
 }
 
-std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const BatchOptions& options,
-                                     const BatchProgress& progress) {
+std::string BatchModelPath(const std::string& out_dir, const std::string& log) {
+  return (fs::path(out_dir) / fs::path(log).stem()).string() + ".json";
+}
+
+void CheckBatch(const std::vector<std::string>& logs, const BatchOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error);
+  static_cast<void>(options.identify.Resolve());
+  std::map<std::string, size_t> by_model;
+  for (size_t i = 0; i < logs.size(); ++i) {
+    const auto [it, inserted] = by_model.emplace(BatchModelPath(options.out_dir, logs[i]), i);
+    if (!inserted) {
+      throw InputError(fmt::format("{} and {} would both write the model {}: rename one of them", logs[it->second],
+                                   logs[i], it->first));
+    }
+  }
+}
+
+std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const BatchOptions& options,
+                                     const BatchProgress& progress) {
+  CheckBatch(logs, options);
   ResolvedBatch b;
   b.identify = options.identify.Resolve();
   b.csv = options.identify.CsvOptions();
@@ -173,15 +190,9 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
   b.force = options.force;
 
   std::vector<BatchLogResult> results(logs.size());
-  std::map<std::string, size_t> by_model;
   for (size_t i = 0; i < logs.size(); ++i) {
     results[i].log = logs[i];
-    results[i].model = (fs::path(options.out_dir) / fs::path(logs[i]).stem()).string() + ".json";
-    const auto [it, inserted] = by_model.emplace(results[i].model, i);
-    if (!inserted) {
-      throw InputError(fmt::format("{} and {} would both write the model {}: rename one of them", logs[it->second],
-                                   logs[i], results[i].model));
-    }
+    results[i].model = BatchModelPath(options.out_dir, logs[i]);
   }
 
   std::mutex progress_mutex;

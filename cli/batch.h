@@ -8,6 +8,9 @@
 // (CSV parsing, smoothing, the QR reduction) then runs serially on its log's thread. The models
 // are those `mfdc identify` writes on as many threads (tests/cli/batch_cli.sh compares them byte
 // for byte, on short logs and on one long enough to be reduced in several row ranges).
+//
+// Under mpirun the logs are also split over the ranks, `jobs` threads each (cli/batch_distributed.h);
+// the models and the summary are those of one process.
 
 #include <cstddef>
 #include <functional>
@@ -74,9 +77,16 @@ using BatchProgress = std::function<void(const BatchLogResult& result, std::size
 /// not a readable folder or nothing matches.
 std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string& glob, const std::string& exclude = "");
 
+/// The model a log's identification writes: out_dir/<log stem>.json.
+std::string BatchModelPath(const std::string& out_dir, const std::string& log);
+
+/// The checks RunBatch makes before it reads any log: throws InputError on invalid options
+/// (BatchOptions::IsValid, IdentifyCliOptions::Resolve) or when two logs share a stem (their
+/// models would overwrite each other). Reads no file.
+void CheckBatch(const std::vector<std::string>& logs, const BatchOptions& options);
+
 /// Identifies every log (see the top of this file) and returns one result per log, in the order
-/// given. Throws InputError, before any log is read, on invalid options or when two logs share a
-/// stem (their models would overwrite each other); never for a bad log. Models are written with
+/// given. Throws InputError, before any log is read, when CheckBatch does; never for a bad log. Models are written with
 /// SparseModel::Save (atomically: a temporary in out_dir renamed into place).
 std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const BatchOptions& options,
                                      const BatchProgress& progress = {});

@@ -1,16 +1,25 @@
-// mfdc batch: every log of a folder identified in parallel, one model per log and a summary.
+// mfdc batch: every log of a folder identified in parallel, one model per log and a summary; under
+// mpirun, over the ranks too (cli/batch_distributed.h).
 #include <fmt/format.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include "cli/batch.h"
 #include "cli/commands.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#ifdef MFDC_HAVE_MPI
+#include "cli/batch_distributed.h"
+#include "distributed/mpi_context.h"
+#endif
 
 namespace mfdc::cli {
 
@@ -57,6 +66,24 @@ class BatchProgressDisplay {
   std::size_t failed_ = 0, skipped_ = 0;
 };
 
+// Writes the summary, prints the totals; the exit code: 1 when a log failed.
+int FinishBatch(const std::vector<BatchLogResult>& results, const std::string& summary_path,
+                std::chrono::steady_clock::time_point t0, const std::string& workers) {
+  WriteFileAtomically(summary_path, BatchSummaryCsv(results));
+  std::size_t ok = 0, failed = 0, skipped = 0;
+  for (const auto& r : results) {
+    ok += r.status == BatchStatus::kOk;
+    failed += r.status == BatchStatus::kFailed;
+    skipped += r.status == BatchStatus::kSkipped;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fmt::print("{} logs: {} ok, {} skipped, {} failed; {:.2f} s on {} -> {}\n", results.size(), ok, skipped, failed, seconds,
+             workers, summary_path);
+  if (failed == 0) return 0;
+  fmt::print(stderr, "mfdc: error: {} of {} logs failed (see {})\n", failed, results.size(), summary_path);
+  return 1;
+}
+
 }  // namespace
 
 Command AddBatchCommand(CLI::App& app) {
@@ -72,26 +99,44 @@ Command AddBatchCommand(CLI::App& app) {
   sub->add_option("--out", o->out_dir, "Folder for <log stem>.json models and summary.csv")->required();
   return [=] {
     const auto t0 = std::chrono::steady_clock::now();
-    std::string error;
-    if (!o->IsValid(&error)) throw InputError(error);
     const std::string summary_path = (std::filesystem::path(o->out_dir) / "summary.csv").string();
-    const std::vector<std::string> logs = ListBatchLogs(*dir, *glob, summary_path);
+    // Everything that can refuse the run before a log is read.
+    const auto list = [&] {
+      std::string error;
+      if (!o->IsValid(&error)) throw InputError(error);
+      std::vector<std::string> logs = ListBatchLogs(*dir, *glob, summary_path);
+      CheckBatch(logs, *o);
+      return logs;
+    };
+#ifdef MFDC_HAVE_MPI
+    if (MpiContext::Active() && MpiContext::Size() > 1) {
+      // Rank 0 lists, reports and writes the summary; a refusal is its one message and exit code
+      // 1 on every rank (cli/batch_distributed.h).
+      const std::optional<BatchWork> work = ShareBatchWork(list);
+      if (!work) return 1;
+      const bool root = MpiContext::Rank() == 0;
+      BatchProgressDisplay display;
+      const std::vector<BatchLogResult> results = RunBatchOverRanks(
+          *work, *o, [&](const BatchLogResult& r, std::size_t done, std::size_t total) { display.Report(r, done, total); });
+      int code = 1;
+      std::exception_ptr error;
+      if (root) {
+        try {
+          code = FinishBatch(results, summary_path, t0, fmt::format("{} ranks x {} threads", MpiContext::Size(), o->jobs));
+        } catch (...) {
+          error = std::current_exception();
+        }
+      }
+      code = ShareExitCode(code);
+      if (error) std::rethrow_exception(error);
+      return code;
+    }
+#endif
+    const std::vector<std::string> logs = list();
     BatchProgressDisplay display;
     const std::vector<BatchLogResult> results =
         RunBatch(logs, *o, [&](const BatchLogResult& r, std::size_t done, std::size_t total) { display.Report(r, done, total); });
-    WriteFileAtomically(summary_path, BatchSummaryCsv(results));
-    std::size_t ok = 0, failed = 0, skipped = 0;
-    for (const auto& r : results) {
-      ok += r.status == BatchStatus::kOk;
-      failed += r.status == BatchStatus::kFailed;
-      skipped += r.status == BatchStatus::kSkipped;
-    }
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    fmt::print("{} logs: {} ok, {} skipped, {} failed; {:.2f} s on {} threads -> {}\n", results.size(), ok, skipped, failed,
-               seconds, o->jobs, summary_path);
-    if (failed == 0) return 0;
-    fmt::print(stderr, "mfdc: error: {} of {} logs failed (see {})\n", failed, results.size(), summary_path);
-    return 1;
+    return FinishBatch(results, summary_path, t0, fmt::format("{} threads", o->jobs));
   };
 }
 

@@ -12,6 +12,10 @@
 #include "core/error.h"
 #include "graphs/graph_spec.h"
 #include "graphs/linear_network.h"
+#ifdef MFDC_HAVE_MPI
+#include "cli/control_distributed.h"
+#include "distributed/mpi_context.h"
+#endif
 
 #ifndef MFDC_DATA_DIR
 #define MFDC_DATA_DIR "data"
@@ -132,6 +136,18 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--log-noise-seed", a->log_noise_seed, "Seed of the log noise")->capture_default_str();
   sub->add_option("--out", a->out, "Output folder")->required();
   return [=] {
+#ifdef MFDC_HAVE_MPI
+    if (MpiContext::Active() && MpiContext::Size() > 1) {
+      // Over MPI ranks: the population's closed loop split by agents (cli/control_distributed.h).
+      DistributedControlRequest r;
+      r.scenario = a->scenario, r.models = a->models, r.graph = a->graph, r.protocol = a->protocol, r.design = a->design;
+      r.gain = a->gain, r.out = a->out, r.dynamics = a->dynamics, r.integrator = a->integrator;
+      r.trajectories = a->trajectories, r.logs = a->logs, r.t_end = a->t_end, r.step = a->step;
+      r.excitation = a->excitation, r.every = a->every, r.seed = a->seed, r.feedforward = a->feedforward;
+      r.integral = a->integral, r.common_gain = a->common_gain;
+      return RunDistributedControl(r);
+    }
+#endif
     using Clock = std::chrono::steady_clock;
     const auto t_start = Clock::now();
     auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };

@@ -26,6 +26,15 @@ struct MpiRun {
   }
 };
 
+// Under MPI every rank parses the same command line: rank 0 alone reports a parse error.
+bool ReportsParseErrors() {
+#ifdef MFDC_HAVE_MPI
+  return mfdc::MpiContext::Rank() == 0;
+#else
+  return true;
+#endif
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -49,11 +58,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
+    return ReportsParseErrors() ? app.exit(e) : 0;
   } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
+    return ReportsParseErrors() ? app.exit(e) : 0;
   } catch (const CLI::ParseError& e) {
-    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    if (ReportsParseErrors()) fmt::print(stderr, "mfdc: error: {}\n", e.what());
     return 1;
   }
   try {

@@ -75,7 +75,9 @@ TEST(Identify, PaperCaseReachesTruthTo1e6AndBeatsTableI) {
         const double p = it == paper.end() ? 0.0 : it->second;
         const double m = model.Coefficient(eq, term), t = truth[eq].value(term, 0.0);
         EXPECT_EQ(p != 0.0, m != 0.0) << data.source << " " << eq << " " << term;
-        if (p != 0.0) EXPECT_LT(std::abs(m - t), std::abs(p - t)) << data.source << " " << eq << " " << term;
+        if (p != 0.0) {
+          EXPECT_LT(std::abs(m - t), std::abs(p - t)) << data.source << " " << eq << " " << term;
+        }
       }
   }
 }

@@ -187,8 +187,11 @@ TEST(LeastSquaresStandardErrors, EqualNormalEquationsAndMonteCarloSpread) {
           EXPECT_NEAR(refit(S[c], k), gs[cc], 1e-12);
           EXPECT_NEAR(se(S[c], k), std::sqrt(cov(cc, cc)), 1e-12 * std::sqrt(cov(cc, cc)));
         }
-        for (int j = 0; j < p; ++j)
-          if (base.gamma(j, k) == 0) EXPECT_EQ(se(j, k), 0.0);
+        for (int j = 0; j < p; ++j) {
+          if (base.gamma(j, k) == 0) {
+            EXPECT_EQ(se(j, k), 0.0);
+          }
+        }
       }
     }
     sum += refit;

@@ -1,0 +1,218 @@
+#include "cli/control_distributed.h"
+
+#include <fmt/format.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <optional>
+
+#include "cli/control_run.h"
+#include "cli/options.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "distributed/distributed_network.h"
+#include "distributed/mpi_context.h"
+#include "distributed/partition.h"
+#include "graphs/graph_spec.h"
+
+namespace mfdc::cli {
+
+namespace {
+
+double DistributedSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::vector<double> ParseGainEntries(const std::string& s) {
+  std::vector<double> v;
+  for (const auto& item : SplitList(s)) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InputError(fmt::format("--gain {}: expected comma-separated numbers, found '{}'", s, item));
+    }
+  }
+  return v;
+}
+
+// The options the distributed run cannot honour, refused alike on every rank (they depend on the
+// command line only).
+void RefuseUnsupported(const DistributedControlRequest& r) {
+  const std::string under = fmt::format("under MPI ({} ranks)", MpiContext::Size());
+  auto refuse = [&](const std::string& what, const std::string& instead) {
+    throw InputError(fmt::format("{} is not available {}: {}", what, under, instead));
+  };
+  if (r.dynamics != "true") refuse(fmt::format("--dynamics {}", r.dynamics), "a population runs with --dynamics true");
+  if (!r.models.empty()) refuse("--models", "learned models need the single-process run");
+  if (r.protocol != "consensus" && r.protocol != "none") refuse(fmt::format("--protocol {}", r.protocol), "use consensus or none");
+  if (r.gain.empty() && r.protocol != "none") {
+    refuse(fmt::format("--design {}", r.design), "give one common gain with --gain K1,K2,...");
+  }
+  if (r.common_gain) refuse("--common-gain", "give the gain with --gain");
+  if (r.feedforward) refuse("--feedforward", "it belongs to tracking, which needs the single-process run");
+  if (r.integral) refuse("--integral", "integral action needs the single-process run");
+  if (r.excitation != 0) refuse(fmt::format("--excitation {}", r.excitation), "the distributed run has no external input");
+  if (!r.logs.empty()) refuse("--logs", "identification logs need the single-process run");
+  if (r.integrator != "rk4") refuse(fmt::format("--integrator {}", r.integrator), "use rk4 (dp45 needs a global error norm)");
+  if (r.trajectories == "all") refuse("--trajectories all", "the distributed run records summary statistics (--trajectories summary)");
+  if (r.trajectories != "summary" && r.trajectories != "auto") {
+    throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", r.trajectories));
+  }
+}
+
+double PeakRssMegabytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // kilobytes on Linux
+}
+
+int Run(const DistributedControlRequest& r) {
+  using Clock = std::chrono::steady_clock;
+  const auto t_start = Clock::now();
+  const int ranks = MpiContext::Size(), rank = MpiContext::Rank();
+  RefuseUnsupported(r);
+  ControlRunOptions o;
+  o.protocol.protocol = ParseProtocol(r.protocol);
+  o.simulation.t_end = r.t_end;
+  o.simulation.step = r.step;
+  o.simulation.integrator = ParseIntegrator(r.integrator);
+  o.simulation.record_states = false;
+  std::string error;
+  if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
+  if (r.every < 0) throw InputError(fmt::format("--every {}: expected >= 0", r.every));
+  const auto steps = static_cast<Eigen::Index>(std::llround(r.t_end / r.step));
+
+  auto t0 = Clock::now();
+  const Scenario sc = Scenario::Load(r.scenario);
+  nlohmann::json seconds = nlohmann::json::object();
+  seconds["scenario"] = DistributedSince(t0);
+  if (!sc.population) {
+    throw InputError(fmt::format("{}: explicit agents are not available under MPI ({} ranks): the distributed run takes a "
+                                 "population (mfdc scenario --agents N)",
+                                 r.scenario, ranks));
+  }
+  const AgentPopulation& pop = *sc.population;
+  const Eigen::Index N = pop.count;
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(k, n);
+  if (o.protocol.protocol != Protocol::kNone) {
+    const auto g = ParseGainEntries(r.gain);
+    if (static_cast<Eigen::Index>(g.size()) != n * k) {
+      throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", g.size(), n * k, k, n));
+    }
+    K = Eigen::Map<const Eigen::MatrixXd>(g.data(), n, k).transpose();
+  }
+  // Default decimation as the single-process run's summary: at most 20,000 samples.
+  o.simulation.record_every = r.every > 0 ? r.every : std::max<Eigen::Index>({1, steps / 20000, steps * 6 * n / 4000000});
+
+  // Every rank builds the (seeded, identical) graph, keeps its own rows and drops the rest.
+  t0 = Clock::now();
+  auto graph = std::make_unique<Graph>(MakeGraph(r.graph, N, r.seed));
+  seconds["graph"] = DistributedSince(t0);
+  const Eigen::Index num_edges = graph->NumEdges();
+  const bool directed = graph->directed();
+  t0 = Clock::now();
+  const Partition partition = PartitionContiguous(*graph, ranks);
+  const std::int64_t cut = CutEdges(*graph, partition);
+  DistributedNetwork network(*graph, partition, pop, K);
+  graph.reset();
+  seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
+  const std::int64_t halo_bytes = network.HaloBytesPerStep(), state_bytes = network.StateBytes();
+
+  const DistributedRun dr = SimulateDistributed(o.simulation, network);
+  seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
+  seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
+  seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
+  const double rss_max = MpiContext::AllreduceMax(PeakRssMegabytes());
+  const double rss_sum = MpiContext::AllreduceSum(PeakRssMegabytes());
+
+  // The single-process run's result, filled with what the distributed run knows.
+  ControlRunResult run;
+  run.design.r = Eigen::VectorXd();
+  run.design.condition_met = true;
+  if (o.protocol.protocol != Protocol::kNone) {
+    run.design.K = {K};
+    run.design.message = "given gain";
+  } else {
+    run.design.message = "open loop: no gains";
+  }
+  run.verify_true.stable = true;
+  run.verify_true.method = "unavailable-mpi";
+  run.verify_true.message = "closed-loop eigenvalues: not available under MPI (run single-process to verify)";
+  run.verify_learned = run.verify_true;
+  run.system_true.n = n;
+  run.system_true.k = k;
+  run.system_true.protocol = o.protocol;
+  run.system_true.controlled = ControlledStates(pop.B);
+  run.true_run = dr.trajectory;
+  run.metrics_true = ComputeMetrics(run.true_run, run.system_true);
+  run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
+
+  std::string write_error;
+  if (rank == 0) {
+    namespace fs = std::filesystem;
+    try {
+      t0 = Clock::now();
+      WriteTrajectories((fs::path(r.out) / "trajectories.csv").string(), run, sc, 1, /*per_agent=*/false);
+      seconds["write"] = DistributedSince(t0);
+      seconds["total"] = DistributedSince(t_start);
+      run.seconds = seconds;
+      nlohmann::json metrics = run.Metrics(network.local_network().graph(), sc);
+      metrics["graph"] = {{"nodes", N}, {"edges", num_edges}, {"directed", directed}};
+      metrics["feasible"] = nullptr;  // unverified: no eigenvalue check over ranks
+      metrics["closed_loop_stable"] = nullptr;
+      metrics["decay_rate_eig"] = nullptr;
+      metrics["decay_rate_eig_learned"] = nullptr;
+      metrics["margin"] = nullptr;
+      metrics["graph_eigenvalue"] = nullptr;
+      metrics["verify"] = {{"available", false}, {"reason", "the closed-loop eigenvalue check runs single-process only"}};
+      metrics["mpi"] = {{"ranks", ranks},
+                        {"cut_edges", cut},
+                        {"halo_bytes_per_step", halo_bytes},
+                        {"state_bytes", state_bytes},
+                        {"halo_fraction", static_cast<double>(halo_bytes) / static_cast<double>(state_bytes)},
+                        {"partition", partition.offsets},
+                        {"peak_rss_mb_max", rss_max},
+                        {"peak_rss_mb_total", rss_sum}};
+      metrics["protocol"] = r.protocol;
+      metrics["design"] = r.protocol == "none" ? "none" : "given";
+      metrics["status"] = run.ok() ? "ok" : run.Problem();
+      WriteFileAtomically((fs::path(r.out) / "metrics.json").string(), metrics.dump(2) + "\n");
+      auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };
+      fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
+      fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues n/a, fit {}; settling time {} s\n",
+                 run.metrics_true.disagreement_ratio, number(run.metrics_true.decay_rate_fit),
+                 number(run.metrics_true.settling_time));
+      fmt::print("mpi: {} ranks, {} cut edges, halo {} bytes per step ({:.1f} % of the state's {} bytes), {:.3g} s per step, "
+                 "peak RSS {:.0f} MB per rank (max)\n",
+                 ranks, cut, halo_bytes, 100.0 * static_cast<double>(halo_bytes) / static_cast<double>(state_bytes),
+                 state_bytes, seconds["per_step"].get<double>(), rss_max);
+      fmt::print("wrote {}/metrics.json, {}/trajectories.csv\n", r.out, r.out);
+    } catch (const std::exception& e) {
+      write_error = e.what();
+    }
+  }
+  write_error = FirstErrorOnAnyRank(write_error);
+  if (!write_error.empty()) throw InputError(write_error);
+  if (!run.ok()) throw NumericalError(run.Problem());
+  return 0;
+}
+
+}  // namespace
+
+int RunDistributedControl(const DistributedControlRequest& request) {
+  try {
+    return Run(request);
+  } catch (const std::exception& e) {
+    // Every rank meets the same error (each is decided from the command line, the scenario file
+    // or a reduced value), so rank 0 alone reports it.
+    if (MpiContext::Rank() == 0) fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace mfdc::cli

@@ -1,0 +1,33 @@
+#pragma once
+// `mfdc control` over MPI ranks (mpirun -n P mfdc control ..., P > 1): the closed loop of a seeded
+// population (core/scenario.h) under consensus with one given gain, each rank simulating its block
+// of agents (distributed/distributed_network.h). Rank 0 alone prints and writes DIR/metrics.json
+// (the keys of the single-process run, where they make sense, plus "mpi" and "verify") and
+// DIR/trajectories.csv in summary form (mean, min, max of each state over all agents).
+//
+// Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major), --protocol consensus or
+// none, --integrator rk4, undirected graphs. Anything else (explicit agents, learned dynamics,
+// gain design, tracking, feedforward, integral action, excitation, logs, dp45, per-agent
+// trajectories) is refused on every rank alike before any collective: one line on rank 0's
+// stderr, exit code 1 on every rank.
+
+#include <cstdint>
+#include <string>
+
+namespace mfdc::cli {
+
+/// The options of `mfdc control` as given on the command line (defaults as there).
+struct DistributedControlRequest {
+  std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
+  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs;
+  double t_end = 60, step = 1e-3, excitation = 0;
+  long every = 0;
+  std::uint64_t seed = 1;
+  bool feedforward = false, integral = false, common_gain = false;
+};
+
+/// Runs the request on every rank (collective); returns the exit code (0 or 1, the same on every
+/// rank). Errors are reported on rank 0's stderr, never thrown.
+int RunDistributedControl(const DistributedControlRequest& request);
+
+}  // namespace mfdc::cli

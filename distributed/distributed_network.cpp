@@ -1,0 +1,259 @@
+#include "distributed/distributed_network.h"
+
+#include <fmt/format.h>
+#include <mpi.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/parallel_for.h"
+#include "distributed/mpi_context.h"
+
+namespace mfdc {
+
+namespace {
+
+// Agents per parallel block of a stage (as the single-process integrators), and blocks of
+// interior work between two looks at the halo transfers in flight.
+constexpr std::int64_t kStageBlock = kNetworkBlockAgents;
+constexpr std::int64_t kBlocksPerProgress = 8;
+// Below this many blocks a range runs on the calling thread.
+constexpr std::int64_t kSerialBlocks = 17;
+
+double SecondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// f of local agents [begin, end) block by block, then op(value index, f at it) on each value
+// of the block while it is in cache. Returns sum |u_i|^2 (block order).
+template <typename Op>
+double EvaluateRange(const LinearNetwork& net, const double* x, std::int64_t begin, std::int64_t end, Op& op) {
+  const int n = net.n();
+  const std::int64_t blocks = (end - begin + kStageBlock - 1) / kStageBlock;
+  if (blocks <= 0) return 0.0;
+  std::vector<double> partial(static_cast<size_t>(blocks), 0.0);
+  parallel_for(
+      0, blocks,
+      [&](std::int64_t b) {
+        thread_local std::vector<double> f;
+        const std::int64_t lo = begin + b * kStageBlock, hi = std::min(end, lo + kStageBlock);
+        f.resize(static_cast<size_t>((hi - lo) * n));
+        partial[static_cast<size_t>(b)] = net.EvaluateBlock(x, lo, hi, f.data());
+        const std::int64_t offset = lo * n;
+        for (std::int64_t p = 0; p < (hi - lo) * n; ++p) op(offset + p, f[static_cast<size_t>(p)]);
+      },
+      false, kSerialBlocks);
+  double sum = 0;
+  for (double v : partial) sum += v;
+  return sum;
+}
+
+// One RK4 stage on the stage state x (local numbering): exchange x's halo while the interior
+// agents are evaluated, then the boundary agents.
+template <typename Op>
+double DistributedStage(const LinearNetwork& net, HaloExchange& halo, double* x, Op&& op, double* seconds_wait) {
+  halo.Start(x);
+  const std::int64_t interior = halo.num_interior(), chunk = kStageBlock * kBlocksPerProgress;
+  double effort = 0;
+  for (std::int64_t lo = 0; lo < interior; lo += chunk) {
+    effort += EvaluateRange(net, x, lo, std::min(interior, lo + chunk), op);
+    halo.Progress();
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  halo.Finish();
+  *seconds_wait += SecondsSince(t0);
+  effort += EvaluateRange(net, x, interior, halo.num_owned(), op);
+  return effort;
+}
+
+// The summary record over all ranks: per state mean, min, max; the disagreement around the mean.
+// Returns max |x| over all agents (HUGE_VAL when a value is not finite).
+double RecordSummary(double t, const double* y, std::int64_t owned, int n, std::int64_t N, NetworkTrajectory* out,
+                     std::vector<double>* summary) {
+  std::vector<double> sum(static_cast<size_t>(n), 0.0), extremes(static_cast<size_t>(2 * n + 1), HUGE_VAL);
+  double max_abs = 0;
+  for (std::int64_t i = 0; i < owned; ++i)
+    for (int c = 0; c < n; ++c) {
+      const double v = y[i * n + c];
+      sum[static_cast<size_t>(c)] += v;
+      extremes[static_cast<size_t>(c)] = std::min(extremes[static_cast<size_t>(c)], v);
+      extremes[static_cast<size_t>(n + c)] = std::min(extremes[static_cast<size_t>(n + c)], -v);
+      max_abs = std::isfinite(v) ? std::max(max_abs, std::abs(v)) : HUGE_VAL;
+    }
+  extremes[static_cast<size_t>(2 * n)] = -max_abs;
+  MpiContext::AllreduceSum(&sum);
+  MpiContext::AllreduceMin(&extremes);
+  double squares = 0;
+  for (std::int64_t i = 0; i < owned; ++i)
+    for (int c = 0; c < n; ++c) {
+      const double d = y[i * n + c] - sum[static_cast<size_t>(c)] / static_cast<double>(N);
+      squares += d * d;
+    }
+  squares = MpiContext::AllreduceSum(squares);
+  for (int c = 0; c < n; ++c) {
+    summary->push_back(sum[static_cast<size_t>(c)] / static_cast<double>(N));
+    summary->push_back(extremes[static_cast<size_t>(c)]);
+    summary->push_back(-extremes[static_cast<size_t>(n + c)]);
+  }
+  const auto R = out->t.size();
+  out->t.conservativeResize(R + 1);
+  out->t[R] = t;
+  out->disagreement.conservativeResize(R + 1);
+  out->disagreement[R] = std::sqrt(squares);
+  return -extremes[static_cast<size_t>(2 * n)];
+}
+
+}  // namespace
+
+DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& pop,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& K)
+    : partition_(partition) {
+  const std::int64_t N = graph.num_nodes();
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  if (pop.count != N) throw InputError(fmt::format("the graph has {} nodes but the population {} agents", N, pop.count));
+  if (graph.directed()) {
+    throw InputError("a directed graph: the distributed run measures the disagreement around the plain mean (r = 1/N), "
+                     "which holds for undirected graphs only");
+  }
+  if (K.rows() != k || K.cols() != n) {
+    throw InputError(fmt::format("the gain is {} x {}, expected {} x {} (inputs x states)", K.rows(), K.cols(), k, n));
+  }
+  halo_ = std::make_unique<HaloExchange>(graph, partition, n);
+  const Graph& local = halo_->local_graph();
+  network_ = std::make_unique<LinearNetwork>(local, n, k, local.InDegrees());
+  network_->SetInputMatrix(pop.B);
+  network_->SetGain(K);
+  // The owned agents' draws, in parallel straight into the local arrays (the halo's stay zero).
+  const std::int64_t owned = halo_->num_owned();
+  x0_ = Eigen::VectorXd::Zero(halo_->num_local() * n);
+  const auto& l2g = halo_->local_to_global();
+  std::atomic<std::int64_t> first_failed(owned);
+  parallel_for(0, owned, [&](std::int64_t l) {
+    try {
+      pop.Draw(l2g[static_cast<size_t>(l)], network_->A().data() + l * n * n, x0_.data() + l * n);
+    } catch (const std::exception&) {
+      std::int64_t seen = first_failed.load();
+      while (l < seen && !first_failed.compare_exchange_weak(seen, l)) {
+      }
+    }
+  }, false, 4096);
+  std::string error;
+  if (first_failed.load() < owned) {
+    try {
+      pop.Draw(l2g[static_cast<size_t>(first_failed.load())], network_->A().data(), x0_.data());
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  error = FirstErrorOnAnyRank(error);
+  if (!error.empty()) throw NumericalError(error);
+}
+
+DistributedNetwork::~DistributedNetwork() = default;
+
+std::int64_t DistributedNetwork::HaloBytesPerStep() const { return 4 * halo_->TotalBytesPerExchange(); }
+
+DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const DistributedNetwork& network) {
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError("--" + error);
+  if (o.integrator != Integrator::kRk4) {
+    throw InputError("--integrator dp45 is not available over MPI ranks (its step control needs a global error norm): use rk4");
+  }
+  if (o.record_states) throw InputError("the distributed run records summary statistics only, not every agent's states");
+  const auto t_start = std::chrono::steady_clock::now();
+  const LinearNetwork& net = network.local_network();
+  HaloExchange& halo = network.halo();
+  const int n = net.n();
+  const std::int64_t owned = halo.num_owned(), N = network.num_agents();
+  const auto size = static_cast<size_t>(halo.num_local() * n);
+  std::vector<double> y(network.initial_state().data(), network.initial_state().data() + size), ya(size, 0.0), yb(size, 0.0),
+      acc(static_cast<size_t>(owned * n));
+  double* Y = y.data();
+  double* A = ya.data();
+  double* B = yb.data();
+  double* S = acc.data();
+  DistributedRun run;
+  NetworkTrajectory& out = run.trajectory;
+  std::vector<double> summary;
+  auto record = [&](double t) {
+    const double max_abs = RecordSummary(t, Y, owned, n, N, &out, &summary);
+    if (max_abs <= o.divergence_bound) return false;
+    out.diverged = true;
+    out.message = std::isfinite(max_abs)
+                      ? fmt::format("the network diverged by t = {:.6g} s (max |x| {:.3g} > {:.3g})", t, max_abs, o.divergence_bound)
+                      : fmt::format("the network diverged by t = {:.6g} s (a state is not finite)", t);
+    return true;
+  };
+
+  // The classical RK4 step of graphs/network_simulation.cpp, fused the same way: A and B hold the
+  // stage states, S the running y + h/6 (k1 + 2 k2 + 2 k3); the last stage writes y in place.
+  const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
+  const double h = o.t_end / static_cast<double>(steps);
+  double effort_local = 0;
+  bool stopped = record(0.0);
+  for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
+    const double t1 = static_cast<double>(step + 1) * h;
+    const double effort = DistributedStage(net, halo, Y, [&](std::int64_t p, double f) {
+      A[p] = Y[p] + 0.5 * h * f;
+      S[p] = Y[p] + (h / 6.0) * f;
+    }, &run.seconds_wait);
+    DistributedStage(net, halo, A, [&](std::int64_t p, double f) {
+      B[p] = Y[p] + 0.5 * h * f;
+      S[p] += (h / 3.0) * f;
+    }, &run.seconds_wait);
+    DistributedStage(net, halo, B, [&](std::int64_t p, double f) {
+      A[p] = Y[p] + h * f;
+      S[p] += (h / 3.0) * f;
+    }, &run.seconds_wait);
+    DistributedStage(net, halo, A, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; }, &run.seconds_wait);
+    effort_local += h * effort;
+    out.steps = step + 1;
+    out.evaluations += 4;
+    if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1);
+  }
+  if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
+  out.control_effort = MpiContext::AllreduceSum(effort_local);
+  const auto R = out.t.size();
+  out.summary = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(summary.data(), R, 3 * n);
+  const std::int64_t begin = network.partition().Begin(MpiContext::Rank());
+  run.final_owned.resize(owned * n);
+  const auto& l2g = halo.local_to_global();
+  for (std::int64_t l = 0; l < owned; ++l)
+    for (int c = 0; c < n; ++c) run.final_owned[(l2g[static_cast<size_t>(l)] - begin) * n + c] = Y[l * n + c];
+  run.seconds = SecondsSince(t_start);
+  return run;
+}
+
+Eigen::VectorXd GatherToRoot(const Eigen::VectorXd& owned) {
+  if (!MpiContext::Active()) return owned;
+  const int P = MpiContext::Size();
+  const int count = static_cast<int>(owned.size());
+  std::vector<int> counts(static_cast<size_t>(P)), offsets(static_cast<size_t>(P), 0);
+  MPI_Gather(&count, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  Eigen::VectorXd all;
+  if (MpiContext::Rank() == 0) {
+    for (int r = 1; r < P; ++r) offsets[static_cast<size_t>(r)] = offsets[static_cast<size_t>(r) - 1] + counts[static_cast<size_t>(r) - 1];
+    all.resize(offsets.back() + counts.back());
+  }
+  MPI_Gatherv(owned.data(), count, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  return all;
+}
+
+std::string FirstErrorOnAnyRank(const std::string& mine) {
+  if (!MpiContext::Active()) return mine;
+  // A flag first: the common case (no error anywhere) moves no strings.
+  if (MpiContext::AllreduceMax(static_cast<std::int64_t>(!mine.empty())) == 0) return "";
+  std::string first;
+  for (const auto& m : MpiContext::GatherToRoot(mine)) {
+    if (!m.empty()) {
+      first = m;
+      break;
+    }
+  }
+  return MpiContext::Broadcast(first);
+}
+
+}  // namespace mfdc

@@ -1,0 +1,88 @@
+#pragma once
+// The closed loop of a seeded population (core/scenario.h AgentPopulation) under the consensus
+// protocol with one common gain, simulated over MPI ranks: each rank holds only its block of
+// agents (distributed/partition.h), its rows of the graph and the halo of neighbour states
+// (distributed/halo_exchange.h).
+//
+// For owned agent i: dx_i/dt = A_i x_i + B K (sum_j a_ij x_j - d_i x_i), A_i drawn by
+// AgentPopulation::Draw for the owned agents only, B and K common (linear_network.h's closed loop
+// on the rank's local graph: owned rows, halo columns). Fixed-step RK4 (the classical tableau, the
+// stage arithmetic of graphs/network_simulation.cpp), each stage
+//   start the halo exchange of the stage state, evaluate the interior agents,
+//   finish the exchange, evaluate the boundary agents,
+// so the transfers overlap the interior work. Per step: 4 exchanges, no collective. The records
+// are summary statistics reduced over ranks: per state the mean, min and max over all N agents,
+// and the disagreement ||eta||_2 = sqrt(sum_i |x_i - xbar|^2) with xbar = (1/N) sum_i x_i
+// (eqs. 16-17 with r = 1/N, the undirected graphs' left eigenvector); 3 allreduces per record.
+// Divergence (|x| above the bound or not finite) is checked at the records.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/scenario.h"
+#include "distributed/halo_exchange.h"
+#include "distributed/partition.h"
+#include "graphs/graph.h"
+#include "graphs/linear_network.h"
+#include "graphs/network_simulation.h"
+
+namespace mfdc {
+
+class DistributedNetwork {
+ public:
+  /// This rank's part of the closed loop of `population` on `graph` (undirected, unit or
+  /// weighted) with gain K (k x n) common to all agents (K = 0: the open loop). Collective;
+  /// `graph` is needed during construction only. Throws InputError (on every rank) for sizes that
+  /// do not match, NumericalError when an agent cannot be drawn (FirstErrorOnAnyRank).
+  DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& population,
+                     const Eigen::Ref<const Eigen::MatrixXd>& K);
+  ~DistributedNetwork();
+
+  const Partition& partition() const { return partition_; }
+  HaloExchange& halo() const { return *halo_; }
+  /// The closed loop on the local graph (num_local agents; the halo agents' rows are empty).
+  const LinearNetwork& local_network() const { return *network_; }
+  /// Initial local state (num_local n values; the halo part zero until an exchange).
+  const Eigen::VectorXd& initial_state() const { return x0_; }
+  std::int64_t num_agents() const { return partition_.num_agents(); }
+  int n() const { return network_->n(); }
+
+  /// Bytes all ranks send per RK4 step (4 exchanges) and the bytes of the whole network state
+  /// (N n doubles). Collective.
+  std::int64_t HaloBytesPerStep() const;
+  std::int64_t StateBytes() const { return num_agents() * n() * static_cast<std::int64_t>(sizeof(double)); }
+
+ private:
+  Partition partition_;
+  std::unique_ptr<HaloExchange> halo_;
+  std::unique_ptr<LinearNetwork> network_;
+  Eigen::VectorXd x0_;
+};
+
+struct DistributedRun {
+  /// t, summary (R x 3n: mean, min, max of each state), disagreement, control_effort (reduced
+  /// over ranks), steps, evaluations, diverged, message; x and u stay empty.
+  NetworkTrajectory trajectory;
+  /// The rank's owned agents' final states, in global order (Size(rank) n values).
+  Eigen::VectorXd final_owned;
+  double seconds = 0;        // wall time of the integration on this rank
+  double seconds_wait = 0;   // of which waiting for halo exchanges to finish
+};
+
+/// Integrates the distributed closed loop from its initial state. Options as
+/// NetworkSimulationOptions (record_every in steps; record_states must be false: there are no
+/// per-agent records). Collective. Throws InputError (every rank alike) for invalid options,
+/// dp45 (its global error norm is not implemented over ranks) or record_states.
+DistributedRun SimulateDistributed(const NetworkSimulationOptions& options, const DistributedNetwork& network);
+
+/// Every rank's `owned` (its block's values in global order), concatenated in rank order on
+/// rank 0 (the whole network's vector); empty on the other ranks. Collective.
+Eigen::VectorXd GatherToRoot(const Eigen::VectorXd& owned);
+
+/// The first non-empty message over ranks (rank order), the same on every rank; empty when no
+/// rank has one. Collective: lets every rank agree to stop when one met an error.
+std::string FirstErrorOnAnyRank(const std::string& mine);
+
+}  // namespace mfdc

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# `mfdc control` over 2 MPI ranks against the same command in one process: a population of 500
+# agents on a small world under consensus with a given gain (rk4). The summary statistics in
+# trajectories.csv agree to the 10 digits the file keeps; metrics.json reports the MPI figures;
+# what the distributed run does not support is refused with one line on stderr and exit code 1.
+#   bash control_mpi.sh <mfdc> <repo> <mpiexec> <mpiexec flags...>
+set -u
+mfdc="$1"
+root="$2"
+mpiexec="$3"
+shift 3
+mpi=("$mpiexec" -n 2 --quiet "$@")
+source "$root/tests/cli/cli_checks.bash"
+
+"$mfdc" scenario --agents 500 --spread 0.3 --seed 5 --base "$root/tests/data/small_scenario.json" --out "$tmp/pop.json" >/dev/null ||
+  fail "scenario"
+run=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 --gain 0.3,0.1 --dynamics true --integrator rk4
+     --t-end 2 --step 1e-3 --every 50 --trajectories summary)
+"$mfdc" "${run[@]}" --out "$tmp/single" >"$tmp/single.out" 2>"$tmp/single.err" || { fail "single process:"; cat "$tmp/single.err"; }
+"${mpi[@]}" "$mfdc" "${run[@]}" --out "$tmp/mpi" >"$tmp/mpi.out" 2>"$tmp/mpi.err" || { fail "2 ranks:"; cat "$tmp/mpi.err"; }
+
+a="$tmp/single/trajectories.csv"
+b="$tmp/mpi/trajectories.csv"
+if [ -f "$a" ] && [ -f "$b" ]; then
+  if [ "$(head -1 "$a")" != "$(head -1 "$b")" ]; then fail "headers differ: $(head -1 "$a") vs $(head -1 "$b")"; else ok; fi
+  if [ "$(wc -l <"$a")" -ne 42 ] || [ "$(wc -l <"$b")" -ne 42 ]; then
+    fail "rows: $(wc -l <"$a") and $(wc -l <"$b"), expected 42 (header, t = 0 and every 50th of 2000 steps)"
+  else
+    ok
+  fi
+  # Every value, the final row's summary statistics included, equal to the file's 10 digits
+  # (a relative 1e-9 allows a last-digit rounding flip).
+  worst=$(paste -d, "$a" "$b" | awk -F, 'NR > 1 { h = NF / 2; for (c = 1; c <= h; ++c) { x = $c; y = $(c + h);
+      d = x - y; if (d < 0) d = -d; s = (x < 0 ? -x : x); if (s < 1e-300) s = 1e-300; if (d / s > w) w = d / s } }
+      END { printf "%.3g", w + 0 }')
+  awk -v w="$worst" 'BEGIN { exit !(w <= 1e-9) }' && ok || fail "2 ranks vs single process: max relative difference $worst"
+  last_a=$(tail -1 "$a")
+  last_b=$(tail -1 "$b")
+  [ "$last_a" = "$last_b" ] && ok || echo "note: final rows differ in the last digit: $last_a / $last_b"
+else
+  fail "trajectories.csv missing"
+fi
+m="$tmp/mpi/metrics.json"
+if [ -f "$m" ]; then
+  for key in ranks cut_edges halo_bytes_per_step state_bytes halo_fraction verify disagreement_ratio decay_rate_fit control_effort; do
+    grep -q "\"$key\":" "$m" && ok || fail "metrics.json lacks $key"
+  done
+  grep -q '"ranks": 2' "$m" && ok || fail "metrics.json: ranks is not 2"
+  grep -q '"state_bytes": 8000' "$m" && ok || fail "metrics.json: state_bytes is not 500 x 2 x 8"
+  grep -q '"available": false' "$m" && ok || fail "metrics.json: verify not reported unavailable"
+fi
+# Rank 0 alone prints.
+[ "$(grep -c '^wrote ' "$tmp/mpi.out")" -eq 1 ] && ok || { fail "2 ranks: expected one 'wrote' line:"; cat "$tmp/mpi.out"; }
+
+# Refusals: one line from rank 0, exit code 1 on every rank, nothing written.
+base=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --gain 0.3,0.1 --t-end 0.1 --out "$tmp/none")
+check both "--dynamics both" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics both
+check dp45 "--integrator dp45" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --integrator dp45
+check design "--design riccati" -- "${mpi[@]}" "$mfdc" control --scenario "$tmp/pop.json" --dynamics true --t-end 0.1 --out "$tmp/none"
+check tracking "--protocol tracking" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --protocol tracking
+check all "--trajectories all" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --trajectories all
+check excitation "--excitation" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --excitation 0.1
+check explicit "explicit agents" -- "${mpi[@]}" "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --dynamics true \
+  --gain 0.3,0.1 --t-end 0.1 --out "$tmp/none"
+"$mfdc" scenario --agents 1 --base "$root/tests/data/small_scenario.json" --out "$tmp/one.json" >/dev/null || fail "scenario 1"
+check ranks "2 ranks for 1 agents" -- "${mpi[@]}" "$mfdc" control --scenario "$tmp/one.json" --graph path --dynamics true \
+  --gain 0.3,0.1 --t-end 0.1 --out "$tmp/none"
+
+echo "control_mpi: $pass passed, $fails failed"
+[ "$fails" -eq 0 ]
