@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/integrators.h"
 #include "core/parallel_for.h"
 #include "distributed/mpi_context.h"
 
@@ -188,27 +189,16 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     return true;
   };
 
-  // The classical RK4 step of graphs/network_simulation.cpp, fused the same way: A and B hold the
-  // stage states, S the running y + h/6 (k1 + 2 k2 + 2 k3); the last stage writes y in place.
+  // The fused RK4 step of core/integrators.h, each stage a distributed one.
   const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
   const double h = o.t_end / static_cast<double>(steps);
   double effort_local = 0;
   bool stopped = record(0.0);
   for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
     const double t1 = static_cast<double>(step + 1) * h;
-    const double effort = DistributedStage(net, halo, Y, [&](std::int64_t p, double f) {
-      A[p] = Y[p] + 0.5 * h * f;
-      S[p] = Y[p] + (h / 6.0) * f;
-    }, &run.seconds_wait);
-    DistributedStage(net, halo, A, [&](std::int64_t p, double f) {
-      B[p] = Y[p] + 0.5 * h * f;
-      S[p] += (h / 3.0) * f;
-    }, &run.seconds_wait);
-    DistributedStage(net, halo, B, [&](std::int64_t p, double f) {
-      A[p] = Y[p] + h * f;
-      S[p] += (h / 3.0) * f;
-    }, &run.seconds_wait);
-    DistributedStage(net, halo, A, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; }, &run.seconds_wait);
+    const double effort = FusedRk4Step(static_cast<double>(step) * h, t1, Y, A, B, S, [&](double, double* input, auto&& op) {
+      return DistributedStage(net, halo, input, op, &run.seconds_wait);
+    });
     effort_local += h * effort;
     out.steps = step + 1;
     out.evaluations += 4;

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "core/error.h"
+#include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
 
@@ -359,20 +360,10 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
     // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
-    const double t0 = static_cast<double>(step) * h, t_half = t0 + 0.5 * h, t1 = static_cast<double>(step + 1) * h;
-    const double effort = Stage(rhs, t0, Y, partial, [&](std::int64_t p, double f) {
-      A[p] = Y[p] + 0.5 * h * f;
-      S[p] = Y[p] + (h / 6.0) * f;
+    const double t0 = static_cast<double>(step) * h, t1 = static_cast<double>(step + 1) * h;
+    const double effort = FusedRk4Step(t0, t1, Y, A, B, S, [&](double time, const double* input, auto&& op) {
+      return Stage(rhs, time, input, partial, op);
     });
-    Stage(rhs, t_half, A, partial, [&](std::int64_t p, double f) {
-      B[p] = Y[p] + 0.5 * h * f;
-      S[p] += (h / 3.0) * f;
-    });
-    Stage(rhs, t_half, B, partial, [&](std::int64_t p, double f) {
-      A[p] = Y[p] + h * f;
-      S[p] += (h / 3.0) * f;
-    });
-    Stage(rhs, t1, A, partial, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; });
     out->control_effort += h * effort;
     out->steps = step + 1;
     out->evaluations += 4;
