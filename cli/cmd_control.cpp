@@ -23,24 +23,6 @@
 
 namespace mfdc::cli {
 
-namespace {
-
-std::vector<double> ParseNumbers(const std::string& s, const std::string& option) {
-  std::vector<double> v;
-  for (const auto& item : SplitList(s)) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError(fmt::format("{} {}: expected comma-separated numbers, found '{}'", option, s, item));
-    }
-  }
-  return v;
-}
-
-}  // namespace
-
 Command AddScenarioCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("scenario", "Write a heterogeneous population of damped oscillators");
   auto agents = std::make_shared<long>(0);
@@ -159,7 +141,7 @@ Command AddControlCommand(CLI::App& app) {
     o.protocol.integral_gain = a->integral_gain;
     o.protocol.leaders = {a->leader};
     if (!a->gain.empty()) {
-      const auto g = ParseNumbers(a->gain, "--gain");
+      const auto g = ParseNumberList(a->gain, "--gain");
       o.design.method = GainDesignMethod::kGiven;
       o.design.given_gain = Eigen::Map<const Eigen::RowVectorXd>(g.data(), static_cast<Eigen::Index>(g.size()));
     } else {
@@ -186,7 +168,7 @@ Command AddControlCommand(CLI::App& app) {
     o.excitation.seed = a->excitation_seed;
     o.excitation.components = a->excitation_components;
     {
-      const auto band = ParseNumbers(a->excitation_band, "--excitation-band");
+      const auto band = ParseNumberList(a->excitation_band, "--excitation-band");
       if (band.size() != 2) {
         throw InputError(fmt::format("--excitation-band {}: expected MIN,MAX in rad/s", a->excitation_band));
       }

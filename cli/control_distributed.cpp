@@ -25,19 +25,6 @@ double DistributedSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-std::vector<double> ParseGainEntries(const std::string& s) {
-  std::vector<double> v;
-  for (const auto& item : SplitList(s)) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError(fmt::format("--gain {}: expected comma-separated numbers, found '{}'", s, item));
-    }
-  }
-  return v;
-}
 
 // The options the distributed run cannot honour, refused alike on every rank (they depend on the
 // command line only).
@@ -100,7 +87,7 @@ int Run(const DistributedControlRequest& r) {
   const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
   Eigen::MatrixXd K = Eigen::MatrixXd::Zero(k, n);
   if (o.protocol.protocol != Protocol::kNone) {
-    const auto g = ParseGainEntries(r.gain);
+    const auto g = ParseNumberList(r.gain, "--gain");
     if (static_cast<Eigen::Index>(g.size()) != n * k) {
       throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", g.size(), n * k, k, n));
     }

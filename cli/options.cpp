@@ -6,10 +6,25 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <stdexcept>
 
 #include "core/error.h"
 
 namespace mfdc::cli {
+
+std::vector<double> ParseNumberList(const std::string& s, const std::string& option) {
+  std::vector<double> v;
+  for (const auto& item : SplitList(s)) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InputError(fmt::format("{} {}: expected comma-separated numbers, found '{}'", option, s, item));
+    }
+  }
+  return v;
+}
 
 std::vector<std::string> SplitList(const std::string& s) {
   std::vector<std::string> out;

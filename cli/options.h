@@ -79,4 +79,8 @@ std::uint64_t ParseByteSize(const std::string& option, const std::string& value)
 /// Comma-separated items, blanks trimmed, empty items dropped.
 std::vector<std::string> SplitList(const std::string& s);
 
+/// Comma-separated finite numbers (SplitList's items); throws InputError naming `option`, the
+/// value and the offending item.
+std::vector<double> ParseNumberList(const std::string& s, const std::string& option);
+
 }  // namespace mfdc::cli

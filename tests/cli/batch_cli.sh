@@ -6,23 +6,6 @@ set -u
 mfdc="$1"
 root="$2"
 source "$(dirname "$0")/cli_checks.bash"
-# summary.csv as tab-separated fields, RFC 4180 quoting undone.
-fields() {
-  awk '{
-    out = ""; f = ""; q = 0; n = length($0)
-    for (i = 1; i <= n; i++) {
-      c = substr($0, i, 1)
-      if (q) {
-        if (c == "\"") { if (substr($0, i + 1, 1) == "\"") { f = f c; i++ } else q = 0 } else f = f c
-      } else if (c == "\"") q = 1
-      else if (c == ",") { out = out f "\t"; f = "" }
-      else f = f c
-    }
-    print out f
-  }' "$1"
-}
-# The summary field COLUMN (1-based) of the row whose log is LOG.
-field() { fields "$1" | awk -F'\t' -v want="$2" -v c="$3" '$1 == want { print $c; found = 1 } END { exit !found }'; }
 
 logs="$tmp/logs"
 "$mfdc" simulate --scenario "$root/tests/data/small_scenario.json" --out "$logs" >/dev/null || { echo "FAIL simulate"; exit 1; }

@@ -1,8 +1,9 @@
-# Shared by the CLI test scripts that source it (not a test itself: ctest runs tests/cli/*.sh).
+# Shared by the CLI test scripts that source it (not a test itself: ctest runs tests/cli/*.sh and,
+# with MPI, tests/distributed/*.sh).
 # A scratch folder $tmp removed on exit, pass/fail counters, and
 #   check NAME EXPECTED_SUBSTRING -- command...
 # which expects exit code 1, a one-line message on stderr containing the substring, and nothing
-# written to $tmp/none.
+# written to $tmp/none; and summary.csv helpers for the batch tests.
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 fails=0
@@ -20,3 +21,21 @@ check() {
   if [ -e "$tmp/none" ]; then fail "$name: output was written"; rm -rf "$tmp/none"; return; fi
   ok
 }
+
+# summary.csv as tab-separated fields, RFC 4180 quoting undone.
+fields() {
+  awk '{
+    out = ""; f = ""; q = 0; n = length($0)
+    for (i = 1; i <= n; i++) {
+      c = substr($0, i, 1)
+      if (q) {
+        if (c == "\"") { if (substr($0, i + 1, 1) == "\"") { f = f c; i++ } else q = 0 } else f = f c
+      } else if (c == "\"") q = 1
+      else if (c == ",") { out = out f "\t"; f = "" }
+      else f = f c
+    }
+    print out f
+  }' "$1"
+}
+# The summary field COLUMN (1-based) of the row whose log is LOG: field FILE LOG COLUMN.
+field() { fields "$1" | awk -F'\t' -v want="$2" -v c="$3" '$1 == want { print $c; found = 1 } END { exit !found }'; }

@@ -12,24 +12,8 @@ shift 3
 # --quiet: Open MPI's own notice that a rank exited non-zero would add lines to stderr.
 mpi=("$mpiexec" -n 2 --quiet "$@")
 source "$root/tests/cli/cli_checks.bash"
-# summary.csv as tab-separated fields, RFC 4180 quoting undone.
-fields() {
-  awk '{
-    out = ""; f = ""; q = 0; n = length($0)
-    for (i = 1; i <= n; i++) {
-      c = substr($0, i, 1)
-      if (q) {
-        if (c == "\"") { if (substr($0, i + 1, 1) == "\"") { f = f c; i++ } else q = 0 } else f = f c
-      } else if (c == "\"") q = 1
-      else if (c == ",") { out = out f "\t"; f = "" }
-      else f = f c
-    }
-    print out f
-  }' "$1"
-}
 # The summary without its seconds column (the 6th), which differs from run to run.
 timeless() { fields "$1" | awk -F'\t' 'BEGIN { OFS = "\t" } { $6 = ""; print }'; }
-field() { fields "$1" | awk -F'\t' -v want="$2" -v c="$3" '$1 == want { print $c; found = 1 } END { exit !found }'; }
 now() { date +%s.%N; }
 
 logs="$tmp/logs"
