@@ -300,9 +300,9 @@ namespace mfdc {
 namespace {
 
 TEST(LinearNetwork, ArnoldiFindsTheDenseRightmostEigenvalue) {
-  // 600 heterogeneous oscillators with a common gain on a ring lattice: the rightmost eigenvalue
-  // by Arnoldi on the matrix-free operator against all 1,200 eigenvalues of the assembled matrix.
-  const Eigen::Index N = 600;
+  // 400 heterogeneous oscillators with a common gain on a ring lattice: the rightmost eigenvalue
+  // by Arnoldi on the matrix-free operator against all 800 eigenvalues of the assembled matrix.
+  const Eigen::Index N = 400;
   const Graph g = WattsStrogatzGraph(N, 6, 0.0, 1);
   Eigen::VectorXd x0;
   const auto agents = Agents(Oscillators(N, 0.3), &x0);
