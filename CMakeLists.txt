@@ -97,6 +97,9 @@ else()
 endif()
 
 file(GLOB MFDC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+if(NOT MFDC_MPI)
+  list(FILTER MFDC_CLI_SOURCES EXCLUDE REGEX "_distributed\\.cpp$")  # the commands' MPI paths
+endif()
 add_executable(mfdc ${MFDC_CLI_SOURCES})
 target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
 target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
