@@ -1,7 +1,6 @@
 // mfdc network-identify: the agents and the graph of a coupled network from one log per agent
 // (graphs/network_identification.h).
 #include <fmt/format.h>
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cmath>
@@ -13,6 +12,7 @@
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_matrix.h"
 #include "graphs/edge_list.h"
 #include "graphs/network_identification.h"
 
@@ -22,34 +22,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-double PeakRssMib() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // Linux reports KiB
-}
-
 // "g11,g12;g21,g22": rows separated by ';', entries by ','.
 Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) {
   std::vector<std::vector<double>> rows;
   std::string row;
   std::stringstream in(text);
-  while (std::getline(in, row, ';')) {
-    std::vector<double> values;
-    for (const auto& item : SplitList(row)) {
-      size_t used = 0;
-      double v = 0;
-      try {
-        v = std::stod(item, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != item.size() || used == 0 || !std::isfinite(v)) {
-        throw InputError(fmt::format("{} {}: '{}' is not a number (expected rows 'g11,g12;g21,g22')", option, text, item));
-      }
-      values.push_back(v);
-    }
-    rows.push_back(std::move(values));
-  }
+  while (std::getline(in, row, ';')) rows.push_back(ParseNumberList(row, option));
   if (rows.empty() || rows[0].empty()) throw InputError(fmt::format("{} '{}': expected rows 'g11,g12;g21,g22'", option, text));
   Eigen::MatrixXd G(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
   for (size_t r = 0; r < rows.size(); ++r) {
@@ -59,19 +37,6 @@ Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) 
     for (size_t c = 0; c < rows[r].size(); ++c) G(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c];
   }
   return G;
-}
-
-Eigen::MatrixXd JsonMatrix(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_array() || j.empty() || !j[0].is_array()) throw InputError(fmt::format("{}: expected a matrix (an array of rows)", where));
-  Eigen::MatrixXd M(static_cast<Eigen::Index>(j.size()), static_cast<Eigen::Index>(j[0].size()));
-  for (size_t r = 0; r < j.size(); ++r) {
-    if (!j[r].is_array() || j[r].size() != j[0].size()) throw InputError(fmt::format("{}: row {} has the wrong length", where, r + 1));
-    for (size_t c = 0; c < j[r].size(); ++c) {
-      if (!j[r][c].is_number()) throw InputError(fmt::format("{}: entry ({}, {}) is not a number", where, r + 1, c + 1));
-      M(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = j[r][c].get<double>();
-    }
-  }
-  return M;
 }
 
 nlohmann::json ReadJson(const std::string& path) {
@@ -90,19 +55,11 @@ std::vector<Eigen::MatrixXd> InnerCouplings(const nlohmann::json& network, const
   const auto& j = network["inner_coupling"];
   std::vector<Eigen::MatrixXd> out;
   if (j.is_array() && !j.empty() && j[0].is_array() && !j[0].empty() && j[0][0].is_array()) {
-    for (size_t i = 0; i < j.size(); ++i) out.push_back(JsonMatrix(j[i], fmt::format("{}: inner_coupling[{}]", path, i)));
+    for (size_t i = 0; i < j.size(); ++i) out.push_back(MatrixFromJson(j[i], fmt::format("{}: inner_coupling[{}]", path, i)));
   } else {
-    out.push_back(JsonMatrix(j, path + ": inner_coupling"));
+    out.push_back(MatrixFromJson(j, path + ": inner_coupling"));
   }
   return out;
-}
-
-std::vector<Edge> EdgesOf(const Graph& g) {
-  std::vector<Edge> edges;
-  const auto& adj = g.adjacency();
-  for (Eigen::Index i = 0; i < adj.outerSize(); ++i)
-    for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) edges.push_back({it.col(), i, it.value()});
-  return edges;
 }
 
 // max over agents, equations and library terms of |identified - true| with the true model
@@ -113,8 +70,8 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
   }
   double worst = 0;
   for (size_t i = 0; i < models.size(); ++i) {
-    const Eigen::MatrixXd A = JsonMatrix(truth[i].at("A"), fmt::format("{}: true_dynamics[{}].A", path, i));
-    const Eigen::MatrixXd B = JsonMatrix(truth[i].at("B"), fmt::format("{}: true_dynamics[{}].B", path, i));
+    const Eigen::MatrixXd A = MatrixFromJson(truth[i].at("A"), fmt::format("{}: true_dynamics[{}].A", path, i));
+    const Eigen::MatrixXd B = MatrixFromJson(truth[i].at("B"), fmt::format("{}: true_dynamics[{}].B", path, i));
     const SparseModel& m = models[i];
     const auto n = static_cast<int>(m.states().size());
     for (int k = 0; k < m.library().size(); ++k) {
@@ -203,7 +160,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     const double seconds_read = since(t0);
     const auto N = static_cast<Eigen::Index>(logs.agents.size());
     std::vector<Edge> truth;
-    if (!a->truth.empty()) truth = EdgesOf(ReadEdgeList(a->truth, N, {}, /*directed=*/true));
+    if (!a->truth.empty()) truth = ReadEdgeList(a->truth, N, {}, /*directed=*/true).Edges();
 
     NetworkIdentification result;
     const bool ok = IdentifyNetwork(o, logs, &result);
@@ -254,7 +211,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
                           {"solve", result.seconds_solve},
                           {"first_sweep", s.seconds_first_sweep},
                           {"total", since(start)}};
-    metrics["peak_rss_mib"] = PeakRssMib();
+    metrics["peak_rss_mib"] = PeakResidentMib();
     WriteFileAtomically((fs::path(a->out) / "network_metrics.json").string(), metrics.dump(2) + "\n");
     if (!ok) throw NumericalError(fmt::format("{}: {}", a->logs, result.message));
     auto number = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.6g}", v.get<double>()); };
@@ -264,7 +221,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
                number(metrics["agent_coefficient_max_error"]));
     fmt::print("{:.2f} s (read {:.2f}, prepare {:.2f}, compress {:.2f}, solve {:.2f}), peak {:.0f} MiB; wrote {}/graph.csv, "
                "{}/agent_<i>.json, {}/network_metrics.json\n",
-               since(start), seconds_read, result.seconds_prepare, result.seconds_compress, result.seconds_solve, PeakRssMib(), a->out,
+               since(start), seconds_read, result.seconds_prepare, result.seconds_compress, result.seconds_solve, PeakResidentMib(), a->out,
                a->out, a->out);
     return 0;
   };

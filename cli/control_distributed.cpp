@@ -1,7 +1,6 @@
 #include "cli/control_distributed.h"
 
 #include <fmt/format.h>
-#include <sys/resource.h>
 
 #include <chrono>
 #include <filesystem>
@@ -49,12 +48,6 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   if (r.trajectories != "summary" && r.trajectories != "auto") {
     throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", r.trajectories));
   }
-}
-
-double PeakRssMegabytes() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // kilobytes on Linux
 }
 
 int Run(const DistributedControlRequest& r) {
@@ -114,8 +107,8 @@ int Run(const DistributedControlRequest& r) {
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
   seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
   seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
-  const double rss_max = MpiContext::AllreduceMax(PeakRssMegabytes());
-  const double rss_sum = MpiContext::AllreduceSum(PeakRssMegabytes());
+  const double rss_max = MpiContext::AllreduceMax(PeakResidentMib());
+  const double rss_sum = MpiContext::AllreduceSum(PeakResidentMib());
 
   // The single-process run's result, filled with what the distributed run knows.
   ControlRunResult run;

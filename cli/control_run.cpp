@@ -13,6 +13,7 @@
 #include "core/atomic_file.h"
 #include "core/counter_random.h"
 #include "core/error.h"
+#include "core/json_matrix.h"
 #include "core/parallel_for.h"
 #include "graphs/laplacian_spectrum.h"
 
@@ -92,24 +93,6 @@ namespace {
 
 std::string AgentName(const Scenario& sc, Eigen::Index i) {
   return i < static_cast<Eigen::Index>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].name : fmt::format("agent{}", i);
-}
-
-// body(i) for every agent in parallel. When some throw, the lowest such agent is run again on
-// the calling thread afterwards, so its exception (and message) reaches the caller whatever the
-// thread count, and no two threads write one error slot.
-template <typename Body>
-void ForEachAgent(std::int64_t N, Body&& body, bool dynamic, std::int64_t serial_below) {
-  std::atomic<std::int64_t> first_failed(N);
-  parallel_for(0, N, [&](std::int64_t i) {
-    try {
-      body(i);
-    } catch (const std::exception&) {
-      std::int64_t seen = first_failed.load();
-      while (i < seen && !first_failed.compare_exchange_weak(seen, i)) {
-      }
-    }
-  }, dynamic, serial_below);
-  if (first_failed.load() < N) body(first_failed.load());
 }
 
 // Simulates one side (true or learned) and fills its trajectory and metrics.
@@ -260,7 +243,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   LinearNetwork net(graph, n, k, graph.InDegrees() + pinning);
   net.SetInputMatrix(pop.B);
   Eigen::VectorXd x0(N * n);
-  ForEachAgent(N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n); }, false, 4096);
+  parallel_for_rethrowing(0, N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n); }, false, 4096);
   run.seconds["agents"] = Since(t0);
 
   t0 = Clock::now();
@@ -296,7 +279,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
         d.margin = *std::max_element(margins.begin(), margins.end());
       } else {
         std::vector<double> K(static_cast<size_t>(N * k * n)), margins(static_cast<size_t>(N));
-        ForEachAgent(N, [&](std::int64_t i) {
+        parallel_for_rethrowing(0, N, [&](std::int64_t i) {
           const LinearAgent a = agent(i);
           const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
           const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d.coupling);
@@ -527,16 +510,6 @@ double LogNoise(std::uint64_t seed, Eigen::Index agent, Eigen::Index sample, Eig
   return std::sqrt(-2 * std::log(u1)) * std::cos(2 * std::numbers::pi * u2);
 }
 
-nlohmann::json NestedRows(const Eigen::Ref<const Eigen::MatrixXd>& M) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index r = 0; r < M.rows(); ++r) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index c = 0; c < M.cols(); ++c) row.push_back(M(r, c) + 0.0);  // + 0: no "-0"
-    rows.push_back(std::move(row));
-  }
-  return rows;
-}
-
 const char* ProtocolName(Protocol p) {
   switch (p) {
     case Protocol::kNone: return "none";
@@ -584,7 +557,7 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
 
   // The agents' logs, in parallel: each file is formatted in memory, then written atomically.
   const MultisineTable excitation(s.excitation, N, static_cast<int>(k));
-  ForEachAgent(N, [&](std::int64_t i) {
+  parallel_for_rethrowing(0, N, [&](std::int64_t i) {
     const std::vector<std::string>& names =
         i < static_cast<std::int64_t>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].states : states;
     fmt::memory_buffer buf;
@@ -641,8 +614,8 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
   for (Eigen::Index i = 0; i < N; ++i) {
     Eigen::MatrixXd A, B, K;
     if (agent_model(i, &A, &B, &K)) {
-      coupling.push_back(NestedRows(B * K));
-      truth.push_back({{"A", NestedRows(A)}, {"B", NestedRows(B)}});
+      coupling.push_back(MatrixToJson(B * K));
+      truth.push_back({{"A", MatrixToJson(A)}, {"B", MatrixToJson(B)}});
     } else {
       coupling.push_back(nullptr);
       truth.push_back(nullptr);

@@ -1,6 +1,7 @@
 #include "cli/options.h"
 
 #include <fmt/format.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 
 #include <cctype>
@@ -11,6 +12,12 @@
 #include "core/error.h"
 
 namespace mfdc::cli {
+
+double PeakResidentMib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;
+}
 
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option) {
   std::vector<double> v;

@@ -79,6 +79,9 @@ std::uint64_t ParseByteSize(const std::string& option, const std::string& value)
 /// Comma-separated items, blanks trimmed, empty items dropped.
 std::vector<std::string> SplitList(const std::string& s);
 
+/// The process's peak resident set so far, in MiB (getrusage's ru_maxrss, KiB on Linux).
+double PeakResidentMib();
+
 /// Comma-separated finite numbers (SplitList's items); throws InputError naming `option`, the
 /// value and the offending item.
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option);

@@ -2,6 +2,7 @@
 // The one place where mfdc threads: a parallel loop over [begin, end) on OpenMP. Everything else
 // calls this, so the threading policy (and a future non-OpenMP backend) lives here.
 
+#include <atomic>
 #include <cstdint>
 #include <type_traits>
 
@@ -26,6 +27,26 @@ template <typename Body>
 void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false, std::int64_t serial_below = 2) {
   auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
   detail::ParallelForImpl(begin, end, dynamic, serial_below, const_cast<void*>(static_cast<const void*>(&body)), call);
+}
+
+/// parallel_for over a body that may throw: every i runs; when some throw, the lowest such i is run
+/// again on the calling thread afterwards, so its exception (and message) reaches the caller
+/// whatever the thread count, and no two threads write one error slot. The body must give the
+/// same result when run twice for an index that throws.
+template <typename Body>
+void parallel_for_rethrowing(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false,
+                             std::int64_t serial_below = 2) {
+  std::atomic<std::int64_t> first_failed(end);
+  parallel_for(begin, end, [&](std::int64_t i) {
+    try {
+      body(i);
+    } catch (...) {
+      std::int64_t seen = first_failed.load();
+      while (i < seen && !first_failed.compare_exchange_weak(seen, i)) {
+      }
+    }
+  }, dynamic, serial_below);
+  if (first_failed.load() < end) body(first_failed.load());
 }
 
 }  // namespace mfdc

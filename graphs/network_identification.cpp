@@ -13,6 +13,7 @@
 #include "core/csv_log.h"
 #include "core/error.h"
 #include "core/input_jumps.h"
+#include "core/json_matrix.h"
 #include "core/parallel_for.h"
 #include "core/savitzky_golay.h"
 #include "graphs/edge_list.h"
@@ -22,25 +23,6 @@
 namespace mfdc {
 
 namespace {
-
-// body(i) for i in [0, count) in parallel; the exception of the lowest failing index is rethrown
-// (whatever the thread count, the same one).
-template <typename Body>
-void ForEachAgentOrThrow(Eigen::Index count, Body&& body) {
-  std::vector<std::exception_ptr> failure(static_cast<size_t>(count));
-  parallel_for(
-      0, count,
-      [&](std::int64_t i) {
-        try {
-          body(static_cast<Eigen::Index>(i));
-        } catch (...) {
-          failure[static_cast<size_t>(i)] = std::current_exception();
-        }
-      },
-      /*dynamic=*/true);
-  for (auto& f : failure)
-    if (f) std::rethrow_exception(f);
-}
 
 bool IsExcitationName(const std::string& name) {
   if (name.empty()) return false;
@@ -77,11 +59,11 @@ NetworkLogs ReadNetworkLogs(const std::string& dir, const std::vector<std::strin
   NetworkLogs out;
   out.agents.resize(static_cast<size_t>(N));
   std::vector<Log> logs(static_cast<size_t>(N));
-  ForEachAgentOrThrow(N, [&](Eigen::Index i) {
+  parallel_for_rethrowing(0, N, [&](std::int64_t i) {
     CsvReadOptions read;
     read.min_bytes_per_thread = std::size_t{1} << 40;  // one thread per log: the logs are the parallel work
-    logs[static_cast<size_t>(i)] = ReadCsvLog(files[i], read);
-  });
+    logs[static_cast<size_t>(i)] = ReadCsvLog(files.at(i), read);
+  }, /*dynamic=*/true);
   const Log& first = logs[0];
   std::vector<std::string> in = inputs;
   if (in.empty()) {
@@ -252,7 +234,7 @@ NetworkRegression::NetworkRegression(const NetworkIdentifyOptions& options, cons
 
   // Smoothing and derivatives per agent, on its own smooth segments (cut at input jumps), as in
   // identify; the library on the smoothed states.
-  ForEachAgentOrThrow(N, [&](Eigen::Index i) {
+  parallel_for_rethrowing(0, N, [&](std::int64_t i) {
     const IdentificationData& d = logs.agents[static_cast<size_t>(i)];
     if (d.X.cols() != n_ || d.U.cols() != static_cast<Eigen::Index>(first.inputs.size())) {
       throw InputError(fmt::format("{}: {} states and {} inputs, but {} has {} and {}", d.source, d.X.cols(), d.U.cols(),
@@ -299,7 +281,7 @@ NetworkRegression::NetworkRegression(const NetworkIdentifyOptions& options, cons
       throw InputError(fmt::format("{}: no smooth stretch of at least {} samples (the Savitzky-Golay window)", d.source, needed));
     }
     a.u = d.U;
-  });
+  }, /*dynamic=*/true);
 }
 
 std::string NetworkRegression::UnknownName(Eigen::Index g) const {
@@ -339,42 +321,20 @@ const Eigen::MatrixXd& NetworkRegression::InnerCoupling(Eigen::Index i) const {
   return coupling_.size() == 1 ? coupling_[0] : coupling_[static_cast<size_t>(i)];
 }
 
-void NetworkRegression::AgentRows(Eigen::Index i, Eigen::MatrixXd* L, Eigen::VectorXd* y,
-                                  std::vector<Eigen::Index>* columns) const {
-  const Agent& a = agents_[static_cast<size_t>(i)];
-  columns->clear();
-  const Eigen::MatrixXd theta = library_.EvaluateDense(a.xs, a.u);
+std::vector<Eigen::Index> NetworkRegression::LocalColumns(Eigen::Index i) const {
+  std::vector<Eigen::Index> columns;
   for (int r = 0; r < n_; ++r)
-    for (int k = 0; k < p_; ++k) columns->push_back(CoefficientUnknown(i, k, r));
-  for (Eigen::Index w : a.weight_unknowns) columns->push_back(w);
-  const auto T = static_cast<Eigen::Index>(a.samples.size());
-  const Eigen::Index c = static_cast<Eigen::Index>(columns->size());
-  L->setZero(T * n_, c);
-  y->resize(T * n_);
-  const Eigen::MatrixXd& G = InnerCoupling(i);
-  const Eigen::Index wb = static_cast<Eigen::Index>(n_) * p_;
-  for (Eigen::Index s = 0; s < T; ++s) {
-    const Eigen::Index t = a.samples[static_cast<size_t>(s)];
-    for (int r = 0; r < n_; ++r) {
-      const Eigen::Index row = r * T + s;
-      L->row(row).segment(r * p_, p_) = theta.row(t);
-      (*y)[row] = a.dx(t, r);
-    }
-    for (size_t q = 0; q < a.candidates.size(); ++q) {
-      const Agent& b = agents_[static_cast<size_t>(a.candidates[q])];
-      const Eigen::VectorXd coupling = G * (b.xs.row(t) - a.xs.row(t)).transpose();
-      for (int r = 0; r < n_; ++r) (*L)(r * T + s, wb + static_cast<Eigen::Index>(q)) = coupling[r];
-    }
-  }
+    for (int k = 0; k < p_; ++k) columns.push_back(CoefficientUnknown(i, k, r));
+  const auto& w = agents_[static_cast<size_t>(i)].weight_unknowns;
+  columns.insert(columns.end(), w.begin(), w.end());
+  return columns;
 }
 
 JointBlock NetworkRegression::CompressedBlock(Eigen::Index i) const {
   // The rows are formed and folded a chunk at a time: the factor is all that stays.
   const Agent& a = agents_[static_cast<size_t>(i)];
   JointBlock block;
-  for (int r = 0; r < n_; ++r)
-    for (int k = 0; k < p_; ++k) block.columns.push_back(CoefficientUnknown(i, k, r));
-  for (Eigen::Index w : a.weight_unknowns) block.columns.push_back(w);
+  block.columns = LocalColumns(i);
   const auto c = static_cast<Eigen::Index>(block.columns.size());
   const Eigen::Index wb = static_cast<Eigen::Index>(n_) * p_;
   const Eigen::MatrixXd& G = InnerCoupling(i);
@@ -415,7 +375,7 @@ JointBlock NetworkRegression::CompressedBlock(Eigen::Index i) const {
 
 std::vector<JointBlock> NetworkRegression::CompressedBlocks() const {
   std::vector<JointBlock> blocks(agents_.size());
-  ForEachAgentOrThrow(num_agents(), [&](Eigen::Index i) { blocks[static_cast<size_t>(i)] = CompressedBlock(i); });
+  parallel_for_rethrowing(0, num_agents(), [&](std::int64_t i) { blocks[static_cast<size_t>(i)] = CompressedBlock(i); }, /*dynamic=*/true);
   return blocks;
 }
 
@@ -430,14 +390,12 @@ void NetworkRegression::FullSystem(Eigen::SparseMatrix<double>* A, Eigen::Vector
   std::vector<std::vector<std::pair<Eigen::Index, Eigen::Index>>> at(static_cast<size_t>(unknowns_));
   std::vector<std::vector<Eigen::Index>> local(static_cast<size_t>(N));
   std::vector<Eigen::MatrixXd> theta(static_cast<size_t>(N));
-  ForEachAgentOrThrow(N, [&](Eigen::Index i) {
+  parallel_for_rethrowing(0, N, [&](std::int64_t i) {
     theta[static_cast<size_t>(i)] = library_.EvaluateDense(agents_[static_cast<size_t>(i)].xs, agents_[static_cast<size_t>(i)].u);
-  });
+  }, /*dynamic=*/true);
   for (Eigen::Index i = 0; i < N; ++i) {
     auto& cols = local[static_cast<size_t>(i)];
-    for (int r = 0; r < n_; ++r)
-      for (int k = 0; k < p_; ++k) cols.push_back(CoefficientUnknown(i, k, r));
-    for (Eigen::Index w : agents_[static_cast<size_t>(i)].weight_unknowns) cols.push_back(w);
+    cols = LocalColumns(i);
     for (size_t l = 0; l < cols.size(); ++l) at[static_cast<size_t>(cols[l])].emplace_back(i, static_cast<Eigen::Index>(l));
   }
   std::vector<int> outer{0};
@@ -523,15 +481,8 @@ bool IdentifyNetwork(const NetworkIdentifyOptions& options, const NetworkLogs& l
       coupling.push_back({{"from", cand[q]}, {"weight", w}});
       result->edges.push_back({cand[q], i, w});
     }
-    const Eigen::MatrixXd& G = problem.InnerCoupling(i);
-    nlohmann::json g = nlohmann::json::array();
-    for (Eigen::Index r = 0; r < G.rows(); ++r) {
-      std::vector<double> row(static_cast<size_t>(G.cols()));
-      for (Eigen::Index c = 0; c < G.cols(); ++c) row[static_cast<size_t>(c)] = G(r, c);
-      g.push_back(row);
-    }
     model.fit["coupling"] = coupling;
-    model.fit["inner_coupling"] = g;
+    model.fit["inner_coupling"] = MatrixToJson(problem.InnerCoupling(i));
     model.fit["candidates"] = cand.size();
     model.fit["sg_window"] = problem.SavitzkyGolay(i).first;
     model.fit["sg_order"] = problem.SavitzkyGolay(i).second;

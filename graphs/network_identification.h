@@ -115,9 +115,6 @@ class NetworkRegression {
   /// Savitzky-Golay window and order used for agent i.
   std::pair<int, int> SavitzkyGolay(Eigen::Index i) const { return agents_[static_cast<size_t>(i)].sg; }
 
-  /// Agent i's rows in full: L (rows x c) and y over its local unknowns `columns` (global ids).
-  /// Rows are equation-major: equation r's samples, then equation r+1's.
-  void AgentRows(Eigen::Index i, Eigen::MatrixXd* L, Eigen::VectorXd* y, std::vector<Eigen::Index>* columns) const;
   /// Agent i's block reduced to its triangular factor (StreamingQr over its rows a chunk at a time).
   JointBlock CompressedBlock(Eigen::Index i) const;
   /// Every agent's compressed block (in parallel).
@@ -128,6 +125,9 @@ class NetworkRegression {
   void FullSystem(Eigen::SparseMatrix<double>* A, Eigen::VectorXd* b) const;
 
  private:
+  // Agent i's local unknowns, in its block's column order: every term in equation 0, then in
+  // equation 1, ..., then its weights.
+  std::vector<Eigen::Index> LocalColumns(Eigen::Index i) const;
   struct Agent {
     Eigen::MatrixXd xs, dx, u;              // smoothed states, derivatives (m x n), inputs (m x k)
     std::vector<Eigen::Index> samples;      // rows used
