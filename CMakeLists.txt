@@ -16,6 +16,7 @@ option(MFDC_NATIVE "Optimize for the build machine's CPU (-march=native)" ON)
 option(MFDC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MFDC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(MFDC_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(MFDC_BUILD_CLI "Build the command-line program (and its tests); CI's sanitizer pass builds the layers only" ON)
 # Unity builds compile each target's sources a few at a time in one translation unit, so Eigen,
 # Ceres, nlohmann/json and CLI11 are parsed once per batch instead of once per file: a clean build
 # (and CI) takes about half as long on two cores. File-local names must therefore be unique
@@ -90,7 +91,9 @@ if(MFDC_MPI)
   if(NOT MPI_CXX_FOUND)
     message(FATAL_ERROR "MFDC_MPI=ON but no MPI was found (Debian: libopenmpi-dev openmpi-bin)")
   endif()
-  mfdc_layer(distributed PUBLIC_DEPS mfdc_graphs PRIVATE_DEPS MPI::MPI_CXX)
+  # The graph partitioner of the distributed layer (Debian: libmetis-dev).
+  find_package(METIS REQUIRED)
+  mfdc_layer(distributed PUBLIC_DEPS mfdc_graphs PRIVATE_DEPS MPI::MPI_CXX METIS::METIS)
   set(MFDC_CLI_LAYER mfdc_distributed)
 else()
   set(MFDC_CLI_LAYER mfdc_graphs)
@@ -100,11 +103,13 @@ file(GLOB MFDC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.c
 if(NOT MFDC_MPI)
   list(FILTER MFDC_CLI_SOURCES EXCLUDE REGEX "_distributed\\.cpp$")  # the commands' MPI paths
 endif()
-add_executable(mfdc ${MFDC_CLI_SOURCES})
-target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
-target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-if(MFDC_MPI)
-  target_compile_definitions(mfdc PRIVATE MFDC_HAVE_MPI=1)
+if(MFDC_BUILD_CLI)
+  add_executable(mfdc ${MFDC_CLI_SOURCES})
+  target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
+  target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  if(MFDC_MPI)
+    target_compile_definitions(mfdc PRIVATE MFDC_HAVE_MPI=1)
+  endif()
 endif()
 
 if(MFDC_BUILD_TESTS)

@@ -69,7 +69,7 @@ Command AddControlCommand(CLI::App& app) {
     long leader = 0;
     double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_gain = 0.5;
     bool feedforward = false, integral = false, common_gain = false;
-    std::string dynamics = "both", integrator = "rk4", trajectories = "auto";
+    std::string dynamics = "both", integrator = "rk4", trajectories = "auto", partition = "auto";
     double rtol = 1e-6, atol = 1e-9;
     std::uint64_t seed = 1;
     long every = 0;
@@ -105,6 +105,11 @@ Command AddControlCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--every", a->every, "Record every K-th step (0: about 20,000 samples)")->capture_default_str();
   sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();
+  sub->add_option("--partition", a->partition,
+                  "Under MPI: how agents are split over ranks: contiguous (index blocks), metis (graph partitioner) or auto "
+                  "(contiguous for path, ring, grid and ws graphs, metis otherwise)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "contiguous", "metis"}));
   sub->add_option("--excitation", a->excitation,
                   "RMS of a seeded multisine added to every agent's input (true and learned runs; 0: none)")
       ->capture_default_str();
@@ -126,7 +131,8 @@ Command AddControlCommand(CLI::App& app) {
       r.gain = a->gain, r.out = a->out, r.dynamics = a->dynamics, r.integrator = a->integrator;
       r.trajectories = a->trajectories, r.logs = a->logs, r.t_end = a->t_end, r.step = a->step;
       r.excitation = a->excitation, r.every = a->every, r.seed = a->seed, r.feedforward = a->feedforward;
-      r.integral = a->integral, r.common_gain = a->common_gain;
+      r.integral = a->integral, r.common_gain = a->common_gain, r.rtol = a->rtol, r.atol = a->atol;
+      r.partition = a->partition;
       return RunDistributedControl(r);
     }
 #endif

@@ -43,7 +43,6 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   if (r.integral) refuse("--integral", "integral action needs the single-process run");
   if (r.excitation != 0) refuse(fmt::format("--excitation {}", r.excitation), "the distributed run has no external input");
   if (!r.logs.empty()) refuse("--logs", "identification logs need the single-process run");
-  if (r.integrator != "rk4") refuse(fmt::format("--integrator {}", r.integrator), "use rk4 (dp45 needs a global error norm)");
   if (r.trajectories == "all") refuse("--trajectories all", "the distributed run records summary statistics (--trajectories summary)");
   if (r.trajectories != "summary" && r.trajectories != "auto") {
     throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", r.trajectories));
@@ -60,6 +59,8 @@ int Run(const DistributedControlRequest& r) {
   o.simulation.t_end = r.t_end;
   o.simulation.step = r.step;
   o.simulation.integrator = ParseIntegrator(r.integrator);
+  o.simulation.rtol = r.rtol;
+  o.simulation.atol = r.atol;
   o.simulation.record_states = false;
   std::string error;
   if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
@@ -86,8 +87,13 @@ int Run(const DistributedControlRequest& r) {
     }
     K = Eigen::Map<const Eigen::MatrixXd>(g.data(), n, k).transpose();
   }
-  // Default decimation as the single-process run's summary: at most 20,000 samples.
-  o.simulation.record_every = r.every > 0 ? r.every : std::max<Eigen::Index>({1, steps / 20000, steps * 6 * n / 4000000});
+  // Default decimation as the single-process run's summary: at most 20,000 samples (rk4), every
+  // accepted step (dp45: they are few and long).
+  if (r.every > 0) {
+    o.simulation.record_every = r.every;
+  } else if (o.simulation.integrator == Integrator::kRk4) {
+    o.simulation.record_every = std::max<Eigen::Index>({1, steps / 20000, steps * 6 * n / 4000000});
+  }
 
   // Every rank builds the (seeded, identical) graph, keeps its own rows and drops the rest.
   t0 = Clock::now();
@@ -96,12 +102,23 @@ int Run(const DistributedControlRequest& r) {
   const Eigen::Index num_edges = graph->NumEdges();
   const bool directed = graph->directed();
   t0 = Clock::now();
-  const Partition partition = PartitionContiguous(*graph, ranks);
+  // Index blocks where the numbering is local (lattices and small worlds before rewiring), the
+  // graph partitioner where it says nothing (then the graph is renumbered rank by rank).
+  const bool local_numbering = r.graph == "path" || r.graph == "ring" || r.graph.rfind("grid:", 0) == 0 ||
+                               r.graph.rfind("ws:", 0) == 0;
+  const std::string method = r.partition == "auto" ? (local_numbering ? "contiguous" : "metis") : r.partition;
+  const Partition partition = method == "metis" ? PartitionMetis(*graph, ranks) : PartitionContiguous(*graph, ranks);
+  if (!partition.order.empty()) *graph = RenumberedGraph(*graph, partition.order);
+  seconds["partition"] = MpiContext::AllreduceMax(DistributedSince(t0));
+  t0 = Clock::now();
   const std::int64_t cut = CutEdges(*graph, partition);
   DistributedNetwork network(*graph, partition, pop, K);
   graph.reset();
   seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
-  const std::int64_t halo_bytes = network.HaloBytesPerStep(), state_bytes = network.StateBytes();
+  // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt.
+  const int exchanges = o.simulation.integrator == Integrator::kRk4 ? 4 : 6;
+  const std::int64_t halo_exchange = network.HaloBytesPerExchange(), state_bytes = network.StateBytes();
+  const std::int64_t halo_bytes = exchanges * halo_exchange;
 
   const DistributedRun dr = SimulateDistributed(o.simulation, network);
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
@@ -152,10 +169,15 @@ int Run(const DistributedControlRequest& r) {
       metrics["verify"] = {{"available", false}, {"reason", "the closed-loop eigenvalue check runs single-process only"}};
       metrics["mpi"] = {{"ranks", ranks},
                         {"cut_edges", cut},
+                        {"halo_bytes_per_exchange", halo_exchange},
+                        {"halo_values_per_agent", network.halo().values_per_halo_agent()},
+                        {"exchanges_per_step", exchanges},
                         {"halo_bytes_per_step", halo_bytes},
                         {"state_bytes", state_bytes},
-                        {"halo_fraction", static_cast<double>(halo_bytes) / static_cast<double>(state_bytes)},
+                        {"halo_fraction", static_cast<double>(halo_exchange) / static_cast<double>(state_bytes)},
+                        {"halo_fraction_per_step", static_cast<double>(halo_bytes) / static_cast<double>(state_bytes)},
                         {"partition", partition.offsets},
+                        {"partition_method", method},
                         {"peak_rss_mb_max", rss_max},
                         {"peak_rss_mb_total", rss_sum}};
       metrics["protocol"] = r.protocol;
@@ -167,10 +189,11 @@ int Run(const DistributedControlRequest& r) {
       fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues n/a, fit {}; settling time {} s\n",
                  run.metrics_true.disagreement_ratio, number(run.metrics_true.decay_rate_fit),
                  number(run.metrics_true.settling_time));
-      fmt::print("mpi: {} ranks, {} cut edges, halo {} bytes per step ({:.1f} % of the state's {} bytes), {:.3g} s per step, "
-                 "peak RSS {:.0f} MB per rank (max)\n",
-                 ranks, cut, halo_bytes, 100.0 * static_cast<double>(halo_bytes) / static_cast<double>(state_bytes),
-                 state_bytes, seconds["per_step"].get<double>(), rss_max);
+      fmt::print("mpi: {} ranks ({} partition), {} cut edges, halo {} bytes per exchange ({:.1f} % of the state's {} bytes; {} value{} per "
+                 "halo agent), {} per step ({} exchanges), {:.3g} s per step, peak RSS {:.0f} MB per rank (max)\n",
+                 ranks, method, cut, halo_exchange, 100.0 * static_cast<double>(halo_exchange) / static_cast<double>(state_bytes),
+                 state_bytes, network.halo().values_per_halo_agent(), network.halo().values_per_halo_agent() == 1 ? "" : "s",
+                 halo_bytes, exchanges, seconds["per_step"].get<double>(), rss_max);
       fmt::print("wrote {}/metrics.json, {}/trajectories.csv\n", r.out, r.out);
     } catch (const std::exception& e) {
       write_error = e.what();

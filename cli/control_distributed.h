@@ -6,8 +6,9 @@
 // DIR/trajectories.csv in summary form (mean, min, max of each state over all agents).
 //
 // Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major), --protocol consensus or
-// none, --integrator rk4, undirected graphs. Anything else (explicit agents, learned dynamics,
-// gain design, tracking, feedforward, integral action, excitation, logs, dp45, per-agent
+// none, --integrator rk4 or dp45 (--rtol, --atol), undirected graphs, --partition contiguous, metis
+// or auto. Anything else (explicit agents, learned dynamics,
+// gain design, tracking, feedforward, integral action, excitation, logs, per-agent
 // trajectories) is refused on every rank alike before any collective: one line on rank 0's
 // stderr, exit code 1 on every rank.
 
@@ -19,8 +20,8 @@ namespace mfdc::cli {
 /// The options of `mfdc control` as given on the command line (defaults as there).
 struct DistributedControlRequest {
   std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
-  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs;
-  double t_end = 60, step = 1e-3, excitation = 0;
+  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto";
+  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9;
   long every = 0;
   std::uint64_t seed = 1;
   bool feedforward = false, integral = false, common_gain = false;

@@ -1,8 +1,10 @@
 #pragma once
-// Fixed-step integrators shared by the true-dynamics simulator and the learned models.
+// Fixed-step integrators shared by the true-dynamics simulator and the learned models, and the
+// fused stage contract of the large-network integrators (FusedRk4Step; core/dormand_prince.h).
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <type_traits>
 
 namespace mfdc {
 
@@ -34,20 +36,41 @@ void Rk4Step(const Rhs& f, const double* u, double dt, int substeps, Vector& x, 
   }
 }
 
+/// What one pass of a fused stage reports: `effort`, what the evaluation itself returns (e.g. the
+/// protocol's sum |u_i|^2), and `op`, the sum of the op's return values when it returns a double
+/// (0 when it returns nothing), both summed in a fixed block order whatever the thread count.
+struct StageSums {
+  double effort = 0;
+  double op = 0;
+};
+
+/// op(offset + p, f[p]) for p in [0, count); returns the sum of op's values, or 0 when op returns
+/// nothing. The body of every fused stage's per-block loop.
+template <typename Op>
+double ApplyStageOp(Op& op, std::int64_t offset, const double* f, std::int64_t count) {
+  if constexpr (std::is_void_v<std::invoke_result_t<Op&, std::int64_t, double>>) {
+    for (std::int64_t p = 0; p < count; ++p) op(offset + p, f[p]);
+    return 0.0;
+  } else {
+    double sum = 0;
+    for (std::int64_t p = 0; p < count; ++p) sum += op(offset + p, f[p]);
+    return sum;
+  }
+}
+
 /// One classical RK4 step from t0 to t1 = t0 + h over a state stored flat, fused for large
 /// systems: no stage derivative is stored. stage(t, input, op) evaluates f at the stage state
 /// `input` (time t) and calls op(index, f[index]) for every index while that value is in cache;
-/// it returns what the evaluation reports (e.g. the control effort), which is returned for the
-/// first stage. A and B hold the stage states, S the running y + h/6 (k1 + 2 k2 + 2 k3) until the
-/// last stage writes Y in place (that stage reads A only). `input` is writable: a distributed
-/// stage fills in the halo part of it.
+/// it returns StageSums, whose effort is returned for the first stage. A and B hold the stage
+/// states, S the running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes Y in place (that
+/// stage reads A only). `input` is writable: a distributed stage fills in the halo part of it.
 template <typename Stage>
 double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, double* S, Stage&& stage) {
   const double h = t1 - t0, t_half = t0 + 0.5 * h;
   const double first = stage(t0, Y, [&](std::int64_t p, double f) {
     A[p] = Y[p] + 0.5 * h * f;
     S[p] = Y[p] + (h / 6.0) * f;
-  });
+  }).effort;
   stage(t_half, A, [&](std::int64_t p, double f) {
     B[p] = Y[p] + 0.5 * h * f;
     S[p] += (h / 3.0) * f;

@@ -7,8 +7,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 
 #include "core/error.h"
+#include "core/dormand_prince.h"
 #include "core/integrators.h"
 #include "core/parallel_for.h"
 #include "distributed/mpi_context.h"
@@ -29,45 +31,52 @@ double SecondsSince(std::chrono::steady_clock::time_point t0) {
 }
 
 // f of local agents [begin, end) block by block, then op(value index, f at it) on each value
-// of the block while it is in cache. Returns sum |u_i|^2 (block order).
+// of the block while it is in cache. Returns sum |u_i|^2 and the sum of op's values (block order).
 template <typename Op>
-double EvaluateRange(const LinearNetwork& net, const double* x, std::int64_t begin, std::int64_t end, Op& op) {
+StageSums EvaluateRange(const DistributedNetwork& net, const double* x, std::int64_t begin, std::int64_t end, Op& op) {
   const int n = net.n();
   const std::int64_t blocks = (end - begin + kStageBlock - 1) / kStageBlock;
-  if (blocks <= 0) return 0.0;
-  std::vector<double> partial(static_cast<size_t>(blocks), 0.0);
+  if (blocks <= 0) return {};
+  std::vector<double> partial(static_cast<size_t>(2 * blocks), 0.0);
   parallel_for(
       0, blocks,
       [&](std::int64_t b) {
         thread_local std::vector<double> f;
         const std::int64_t lo = begin + b * kStageBlock, hi = std::min(end, lo + kStageBlock);
         f.resize(static_cast<size_t>((hi - lo) * n));
-        partial[static_cast<size_t>(b)] = net.EvaluateBlock(x, lo, hi, f.data());
-        const std::int64_t offset = lo * n;
-        for (std::int64_t p = 0; p < (hi - lo) * n; ++p) op(offset + p, f[static_cast<size_t>(p)]);
+        partial[static_cast<size_t>(2 * b)] = net.EvaluateAgents(x, lo, hi, f.data());
+        partial[static_cast<size_t>(2 * b + 1)] = ApplyStageOp(op, lo * n, f.data(), (hi - lo) * n);
       },
       false, kSerialBlocks);
-  double sum = 0;
-  for (double v : partial) sum += v;
-  return sum;
+  StageSums sums;
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    sums.effort += partial[static_cast<size_t>(2 * b)];
+    sums.op += partial[static_cast<size_t>(2 * b + 1)];
+  }
+  return sums;
 }
 
-// One RK4 stage on the stage state x (local numbering): exchange x's halo while the interior
-// agents are evaluated, then the boundary agents.
+// One stage (of RK4 or DP45) on the stage state x (local numbering): exchange x's halo while
+// the interior agents are evaluated, then the boundary agents.
 template <typename Op>
-double DistributedStage(const LinearNetwork& net, HaloExchange& halo, double* x, Op&& op, double* seconds_wait) {
+StageSums DistributedStage(const DistributedNetwork& net, double* x, Op&& op, double* seconds_wait) {
+  HaloExchange& halo = net.halo();
   halo.Start(x);
   const std::int64_t interior = halo.num_interior(), chunk = kStageBlock * kBlocksPerProgress;
-  double effort = 0;
+  StageSums sums;
+  auto add = [&sums](const StageSums& s) {
+    sums.effort += s.effort;
+    sums.op += s.op;
+  };
   for (std::int64_t lo = 0; lo < interior; lo += chunk) {
-    effort += EvaluateRange(net, x, lo, std::min(interior, lo + chunk), op);
+    add(EvaluateRange(net, x, lo, std::min(interior, lo + chunk), op));
     halo.Progress();
   }
   const auto t0 = std::chrono::steady_clock::now();
   halo.Finish();
   *seconds_wait += SecondsSince(t0);
-  effort += EvaluateRange(net, x, interior, halo.num_owned(), op);
-  return effort;
+  add(EvaluateRange(net, x, interior, halo.num_owned(), op));
+  return sums;
 }
 
 // The summary record over all ranks: per state mean, min, max; the disagreement around the mean.
@@ -107,6 +116,29 @@ double RecordSummary(double t, const double* y, std::int64_t owned, int n, std::
   return -extremes[static_cast<size_t>(2 * n)];
 }
 
+// The distributed network behind core/dormand_prince.h's operations: stages exchange halos, sums
+// run over the owned values and are then summed over the ranks (one allreduce each).
+struct DistributedDp45Ops {
+  const DistributedNetwork& net;
+  std::int64_t owned_values;
+  double* seconds_wait;
+  std::function<bool(double, const double*, Eigen::Index)> on_accept;
+  template <typename Op>
+  StageSums stage(double, double* input, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
+  template <typename G>
+  void for_each(G&& g) {
+    parallel_for(0, owned_values, [&](std::int64_t p) { g(p); }, false, kStageBlock * kSerialBlocks * net.n());
+  }
+  template <typename G>
+  double sum(G&& g) {
+    double local = 0;  // serial: the order, hence the value, does not depend on the thread count
+    for (std::int64_t p = 0; p < owned_values; ++p) local += g(p);
+    return global(local);
+  }
+  double global(double v) { return MpiContext::AllreduceSum(v); }
+  bool accept(double t, const double* y, Eigen::Index accepted) { return on_accept(t, y, accepted); }
+};
+
 }  // namespace
 
 DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& pop,
@@ -122,19 +154,26 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
   if (K.rows() != k || K.cols() != n) {
     throw InputError(fmt::format("the gain is {} x {}, expected {} x {} (inputs x states)", K.rows(), K.cols(), k, n));
   }
-  halo_ = std::make_unique<HaloExchange>(graph, partition, n);
+  // Neighbours on other ranks send K x_j when that is fewer values than x_j.
+  projected_ = k < n;
+  halo_ = std::make_unique<HaloExchange>(graph, partition, n, projected_ ? Eigen::MatrixXd(K) : Eigen::MatrixXd());
   const Graph& local = halo_->local_graph();
-  network_ = std::make_unique<LinearNetwork>(local, n, k, local.InDegrees());
+  degree_ = local.InDegrees();
+  network_ = std::make_unique<LinearNetwork>(local, n, k, degree_);
+  K_.resize(static_cast<size_t>(k * n));
+  B_.resize(static_cast<size_t>(n * k));
+  for (int r = 0; r < k; ++r)
+    for (int c = 0; c < n; ++c) K_[static_cast<size_t>(r * n + c)] = K(r, c), B_[static_cast<size_t>(c * k + r)] = pop.B(c, r);
   network_->SetInputMatrix(pop.B);
   network_->SetGain(K);
   // The owned agents' draws, in parallel straight into the local arrays (the halo's stay zero).
   const std::int64_t owned = halo_->num_owned();
-  x0_ = Eigen::VectorXd::Zero(halo_->num_local() * n);
+  x0_ = Eigen::VectorXd::Zero(halo_->local_size());
   const auto& l2g = halo_->local_to_global();
   std::atomic<std::int64_t> first_failed(owned);
   parallel_for(0, owned, [&](std::int64_t l) {
     try {
-      pop.Draw(l2g[static_cast<size_t>(l)], network_->A().data() + l * n * n, x0_.data() + l * n);
+      pop.Draw(partition.Original(l2g[static_cast<size_t>(l)]), network_->A().data() + l * n * n, x0_.data() + l * n);
     } catch (const std::exception&) {
       std::int64_t seen = first_failed.load();
       while (l < seen && !first_failed.compare_exchange_weak(seen, l)) {
@@ -144,7 +183,7 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
   std::string error;
   if (first_failed.load() < owned) {
     try {
-      pop.Draw(l2g[static_cast<size_t>(first_failed.load())], network_->A().data(), x0_.data());
+      pop.Draw(partition.Original(l2g[static_cast<size_t>(first_failed.load())]), network_->A().data(), x0_.data());
     } catch (const std::exception& e) {
       error = e.what();
     }
@@ -155,31 +194,63 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
 
 DistributedNetwork::~DistributedNetwork() = default;
 
-std::int64_t DistributedNetwork::HaloBytesPerStep() const { return 4 * halo_->TotalBytesPerExchange(); }
+std::int64_t DistributedNetwork::HaloBytesPerExchange() const { return halo_->TotalBytesPerExchange(); }
+
+double DistributedNetwork::EvaluateAgents(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
+  if (!projected_ || begin < halo_->num_interior()) return network_->EvaluateBlock(x, begin, end, dx);
+  const int n = network_->n(), k = network_->k();
+  const auto& adj = halo_->local_graph().adjacency();
+  const int* outer = adj.outerIndexPtr();
+  const int* inner = adj.innerIndexPtr();
+  const double* weight = adj.valuePtr();
+  const std::int64_t owned = halo_->num_owned();
+  const double* z = x + halo_->halo_offset();  // K x_j of the halo agents, k values each
+  const double* A = network_->A().data();
+  double effort = 0;
+  for (std::int64_t i = begin; i < end; ++i) {
+    const double* xi = x + i * n;
+    double e[64], u[16];
+    for (int c = 0; c < n; ++c) e[c] = -degree_[i] * xi[c];
+    for (int r = 0; r < k; ++r) u[r] = 0;
+    for (int p = outer[i]; p < outer[i + 1]; ++p) {
+      const std::int64_t j = inner[p];
+      if (j < owned) {
+        for (int c = 0; c < n; ++c) e[c] += weight[p] * x[j * n + c];
+      } else {
+        for (int r = 0; r < k; ++r) u[r] += weight[p] * z[(j - owned) * k + r];
+      }
+    }
+    for (int r = 0; r < k; ++r) {
+      for (int c = 0; c < n; ++c) u[r] += K_[static_cast<size_t>(r * n + c)] * e[c];
+      effort += u[r] * u[r];
+    }
+    const double* Ai = A + i * n * n;
+    double* out = dx + (i - begin) * n;
+    for (int r = 0; r < n; ++r) {
+      double v = 0;
+      for (int c = 0; c < n; ++c) v += Ai[r * n + c] * xi[c];
+      for (int q = 0; q < k; ++q) v += B_[static_cast<size_t>(r * k + q)] * u[q];
+      out[r] = v;
+    }
+  }
+  return effort;
+}
 
 DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const DistributedNetwork& network) {
   std::string error;
   if (!o.IsValid(&error)) throw InputError("--" + error);
-  if (o.integrator != Integrator::kRk4) {
-    throw InputError("--integrator dp45 is not available over MPI ranks (its step control needs a global error norm): use rk4");
-  }
   if (o.record_states) throw InputError("the distributed run records summary statistics only, not every agent's states");
   const auto t_start = std::chrono::steady_clock::now();
-  const LinearNetwork& net = network.local_network();
-  HaloExchange& halo = network.halo();
-  const int n = net.n();
+  const HaloExchange& halo = network.halo();
+  const int n = network.n();
   const std::int64_t owned = halo.num_owned(), N = network.num_agents();
-  const auto size = static_cast<size_t>(halo.num_local() * n);
-  std::vector<double> y(network.initial_state().data(), network.initial_state().data() + size), ya(size, 0.0), yb(size, 0.0),
-      acc(static_cast<size_t>(owned * n));
-  double* Y = y.data();
-  double* A = ya.data();
-  double* B = yb.data();
-  double* S = acc.data();
+  const auto size = static_cast<size_t>(halo.local_size());
+  // Stage states hold the halo too; the other buffers only the owned values.
+  std::vector<double> y(network.initial_state().data(), network.initial_state().data() + size), ya(size, 0.0), yb(size, 0.0);
   DistributedRun run;
   NetworkTrajectory& out = run.trajectory;
   std::vector<double> summary;
-  auto record = [&](double t) {
+  auto record = [&](double t, const double* Y) {
     const double max_abs = RecordSummary(t, Y, owned, n, N, &out, &summary);
     if (max_abs <= o.divergence_bound) return false;
     out.diverged = true;
@@ -189,22 +260,58 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     return true;
   };
 
-  // The fused RK4 step of core/integrators.h, each stage a distributed one.
-  const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
-  const double h = o.t_end / static_cast<double>(steps);
+  const double* final_state = y.data();
   double effort_local = 0;
-  bool stopped = record(0.0);
-  for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
-    const double t1 = static_cast<double>(step + 1) * h;
-    const double effort = FusedRk4Step(static_cast<double>(step) * h, t1, Y, A, B, S, [&](double, double* input, auto&& op) {
-      return DistributedStage(net, halo, input, op, &run.seconds_wait);
-    });
-    effort_local += h * effort;
-    out.steps = step + 1;
-    out.evaluations += 4;
-    if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1);
+  if (o.integrator == Integrator::kRk4) {
+    // The fused RK4 step of core/integrators.h, each stage a distributed one.
+    std::vector<double> acc(static_cast<size_t>(owned * n));
+    double* Y = y.data();
+    const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
+    const double h = o.t_end / static_cast<double>(steps);
+    bool stopped = record(0.0, Y);
+    for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
+      const double t1 = static_cast<double>(step + 1) * h;
+      const double effort = FusedRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), acc.data(),
+                                         [&](double, double* input, auto&& op) {
+                                           return DistributedStage(network, input, op, &run.seconds_wait);
+                                         });
+      effort_local += h * effort;
+      out.steps = step + 1;
+      out.evaluations += 4;
+      if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
+    }
+    if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
+  } else {
+    // Dormand-Prince 5(4) with the error norm over all N n values (one allreduce per attempt);
+    // every rank computes the same norm, hence the same steps. Divergence is checked at the
+    // records (and a non-finite error norm at every attempt).
+    std::vector<std::vector<double>> kv(7, std::vector<double>(static_cast<size_t>(owned * n)));
+    double* K[7];
+    for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
+    DistributedDp45Ops ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
+                             out.steps = accepted;
+                             return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
+                           }};
+    record(0.0, y.data());
+    const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(N) * n};
+    const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
+    final_state = r.y;
+    effort_local = r.effort;
+    out.evaluations = r.evaluations;
+    out.rejected_steps = r.rejected;
+    if (r.status == Dp45Outcome::Status::kDone) {
+      out.message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g} over {} ranks",
+                                r.accepted, r.rejected, r.evaluations, o.rtol, o.atol, MpiContext::Size());
+    } else if (r.status == Dp45Outcome::Status::kNotFinite) {
+      out.diverged = true;
+      out.message = fmt::format("the network diverged by t = {:.6g} s (the error estimate is not finite)", r.t);
+    } else if (r.status == Dp45Outcome::Status::kStepTooSmall) {
+      out.diverged = true;
+      out.message = fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for "
+                                "rtol {:g}, atol {:g}, or diverging)",
+                                r.h, r.t, o.rtol, o.atol);
+    }
   }
-  if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
   out.control_effort = MpiContext::AllreduceSum(effort_local);
   const auto R = out.t.size();
   out.summary = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(summary.data(), R, 3 * n);
@@ -212,7 +319,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
   run.final_owned.resize(owned * n);
   const auto& l2g = halo.local_to_global();
   for (std::int64_t l = 0; l < owned; ++l)
-    for (int c = 0; c < n; ++c) run.final_owned[(l2g[static_cast<size_t>(l)] - begin) * n + c] = Y[l * n + c];
+    for (int c = 0; c < n; ++c) run.final_owned[(l2g[static_cast<size_t>(l)] - begin) * n + c] = final_state[l * n + c];
   run.seconds = SecondsSince(t_start);
   return run;
 }

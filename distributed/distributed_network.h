@@ -1,16 +1,20 @@
 #pragma once
 // The closed loop of a seeded population (core/scenario.h AgentPopulation) under the consensus
 // protocol with one common gain, simulated over MPI ranks: each rank holds only its block of
-// agents (distributed/partition.h), its rows of the graph and the halo of neighbour states
-// (distributed/halo_exchange.h).
+// agents (distributed/partition.h), its rows of the graph and the halo of what its agents need of
+// their neighbours on other ranks (distributed/halo_exchange.h): K x_j, k values per agent, when
+// the gain has fewer rows than states (the paper's oscillators: one of two), else x_j.
 //
 // For owned agent i: dx_i/dt = A_i x_i + B K (sum_j a_ij x_j - d_i x_i), A_i drawn by
 // AgentPopulation::Draw for the owned agents only, B and K common (linear_network.h's closed loop
-// on the rank's local graph: owned rows, halo columns). Fixed-step RK4 (the classical tableau, the
-// stage arithmetic of graphs/network_simulation.cpp), each stage
+// on the rank's local graph: owned rows, halo columns). Fixed-step RK4 (core/integrators.h
+// FusedRk4Step) or adaptive Dormand-Prince 5(4) (core/dormand_prince.h, the driver the
+// single-process network uses, its error norm summed over all ranks: one allreduce per attempted
+// step, so every rank takes the same steps), each stage
 //   start the halo exchange of the stage state, evaluate the interior agents,
 //   finish the exchange, evaluate the boundary agents,
-// so the transfers overlap the interior work. Per step: 4 exchanges, no collective. The records
+// so the transfers overlap the interior work. RK4 per step: 4 exchanges, no collective; DP45 per
+// attempted step: 6 exchanges and one allreduce. The records
 // are summary statistics reduced over ranks: per state the mean, min and max over all N agents,
 // and the disagreement ||eta||_2 = sqrt(sum_i |x_i - xbar|^2) with xbar = (1/N) sum_i x_i
 // (eqs. 16-17 with r = 1/N, the undirected graphs' left eigenvector); 3 allreduces per record.
@@ -44,14 +48,22 @@ class DistributedNetwork {
   HaloExchange& halo() const { return *halo_; }
   /// The closed loop on the local graph (num_local agents; the halo agents' rows are empty).
   const LinearNetwork& local_network() const { return *network_; }
-  /// Initial local state (num_local n values; the halo part zero until an exchange).
+  /// Initial local state (HaloExchange::local_size() values; the halo part zero until an exchange).
   const Eigen::VectorXd& initial_state() const { return x0_; }
   std::int64_t num_agents() const { return partition_.num_agents(); }
   int n() const { return network_->n(); }
 
-  /// Bytes all ranks send per RK4 step (4 exchanges) and the bytes of the whole network state
-  /// (N n doubles). Collective.
-  std::int64_t HaloBytesPerStep() const;
+  /// f of owned local agents [begin, end) into dx (n values each); returns sum |u_i|^2. A range
+  /// lies within the interior agents (neighbours' states all owned: LinearNetwork's kernel) or
+  /// within the boundary agents, which with a projected halo (k < n) take K x_j of their halo
+  /// neighbours j: u_i = sum_{j owned} a_ij K x_j + sum_{j halo} a_ij z_j - d_i K x_i.
+  double EvaluateAgents(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// Whether the halo carries K x_j (k values per agent) rather than x_j (n values).
+  bool projected_halo() const { return projected_; }
+
+  /// Bytes all ranks send per exchange (one per right-hand side: 4 per RK4 step, 6 per DP45
+  /// attempt) and the bytes of the whole network state (N n doubles). Collective.
+  std::int64_t HaloBytesPerExchange() const;
   std::int64_t StateBytes() const { return num_agents() * n() * static_cast<std::int64_t>(sizeof(double)); }
 
  private:
@@ -59,6 +71,9 @@ class DistributedNetwork {
   std::unique_ptr<HaloExchange> halo_;
   std::unique_ptr<LinearNetwork> network_;
   Eigen::VectorXd x0_;
+  bool projected_ = false;
+  std::vector<double> K_, B_;  // the common gain (k x n) and input matrix (n x k), row-major
+  Eigen::VectorXd degree_;     // d_i of the local rows
 };
 
 struct DistributedRun {
@@ -72,9 +87,9 @@ struct DistributedRun {
 };
 
 /// Integrates the distributed closed loop from its initial state. Options as
-/// NetworkSimulationOptions (record_every in steps; record_states must be false: there are no
-/// per-agent records). Collective. Throws InputError (every rank alike) for invalid options,
-/// dp45 (its global error norm is not implemented over ranks) or record_states.
+/// NetworkSimulationOptions (record_every in accepted steps; record_states must be false: there
+/// are no per-agent records). Collective. Throws InputError (every rank alike) for invalid options
+/// or record_states.
 DistributedRun SimulateDistributed(const NetworkSimulationOptions& options, const DistributedNetwork& network);
 
 /// Every rank's `owned` (its block's values in global order), concatenated in rank order on

@@ -14,14 +14,25 @@ struct HaloExchange::Requests {
   std::vector<MPI_Request> pending;
 };
 
-HaloExchange::HaloExchange(const Graph& graph, const Partition& partition, int values_per_agent)
-    : n_(values_per_agent), requests_(std::make_unique<Requests>()) {
+HaloExchange::HaloExchange(const Graph& graph, const Partition& partition, int values_per_agent,
+                           const Eigen::Ref<const Eigen::MatrixXd>& projection)
+    : n_(values_per_agent), m_(values_per_agent), requests_(std::make_unique<Requests>()) {
   const int P = MpiContext::Size(), rank = MpiContext::Rank();
   if (partition.num_ranks() != P || partition.num_agents() != graph.num_nodes()) {
     throw InputError(fmt::format("a partition of {} agents over {} ranks for a graph of {} agents on {} ranks",
                                  partition.num_agents(), partition.num_ranks(), graph.num_nodes(), P));
   }
   if (values_per_agent < 1) throw InputError(fmt::format("{} values per agent: expected at least 1", values_per_agent));
+  if (projection.size() > 0) {
+    if (projection.cols() != values_per_agent) {
+      throw InputError(fmt::format("a halo projection of {} x {} for agents of {} values: expected {} columns",
+                                   projection.rows(), projection.cols(), values_per_agent, values_per_agent));
+    }
+    m_ = static_cast<int>(projection.rows());
+    projection_.resize(static_cast<size_t>(projection.size()));
+    for (Eigen::Index r = 0; r < projection.rows(); ++r)
+      for (Eigen::Index c = 0; c < projection.cols(); ++c) projection_[static_cast<size_t>(r * projection.cols() + c)] = projection(r, c);
+  }
   const std::int64_t begin = partition.Begin(rank), end = partition.End(rank), owned = end - begin;
   const auto& adj = graph.adjacency();
   const int* outer = adj.outerIndexPtr();
@@ -95,7 +106,7 @@ HaloExchange::HaloExchange(const Graph& graph, const Partition& partition, int v
     neighbors_.push_back(std::move(nb));
   }
   send_buffers_.resize(neighbors_.size());
-  for (size_t q = 0; q < neighbors_.size(); ++q) send_buffers_[q].resize(neighbors_[q].send.size() * static_cast<size_t>(n_));
+  for (size_t q = 0; q < neighbors_.size(); ++q) send_buffers_[q].resize(neighbors_[q].send.size() * static_cast<size_t>(m_));
 
   // The owned rows in local numbering (a_{to,from}: local agent `to` listens to `from`).
   std::vector<Edge> edges;
@@ -117,7 +128,7 @@ void HaloExchange::Start(double* x) {
     const Neighbor& nb = neighbors_[q];
     if (nb.recv_count > 0) {
       pending.emplace_back();
-      MPI_Irecv(x + nb.recv_begin * n_, static_cast<int>(nb.recv_count * n_), MPI_DOUBLE, nb.rank, 0, MPI_COMM_WORLD,
+      MPI_Irecv(x + halo_offset() + (nb.recv_begin - num_owned_) * m_, static_cast<int>(nb.recv_count * m_), MPI_DOUBLE, nb.rank, 0, MPI_COMM_WORLD,
                 &pending.back());
     }
   }
@@ -127,7 +138,16 @@ void HaloExchange::Start(double* x) {
     double* buf = send_buffers_[q].data();
     for (size_t s = 0; s < nb.send.size(); ++s) {
       const double* xs = x + nb.send[s] * n_;
-      for (int c = 0; c < n_; ++c) buf[s * static_cast<size_t>(n_) + static_cast<size_t>(c)] = xs[c];
+      double* out = buf + s * static_cast<size_t>(m_);
+      if (projection_.empty()) {
+        for (int c = 0; c < n_; ++c) out[c] = xs[c];
+      } else {
+        for (int r = 0; r < m_; ++r) {
+          double v = 0;
+          for (int c = 0; c < n_; ++c) v += projection_[static_cast<size_t>(r * n_ + c)] * xs[c];
+          out[r] = v;
+        }
+      }
     }
     pending.emplace_back();
     MPI_Isend(buf, static_cast<int>(send_buffers_[q].size()), MPI_DOUBLE, nb.rank, 0, MPI_COMM_WORLD, &pending.back());
@@ -151,7 +171,7 @@ void HaloExchange::Finish() {
 std::int64_t HaloExchange::BytesSentPerExchange() const {
   std::int64_t agents = 0;
   for (const auto& nb : neighbors_) agents += static_cast<std::int64_t>(nb.send.size());
-  return agents * n_ * static_cast<std::int64_t>(sizeof(double));
+  return agents * m_ * static_cast<std::int64_t>(sizeof(double));
 }
 
 std::int64_t HaloExchange::TotalBytesPerExchange() const { return MpiContext::AllreduceSum(BytesSentPerExchange()); }

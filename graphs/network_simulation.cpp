@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "core/error.h"
+#include "core/dormand_prince.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
@@ -197,27 +198,29 @@ struct LinearRhs {
 constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 
 // One pass over the network: f(time, input) block by block, then op(index, f at index) on each of
-// the block's state values. Returns the sum over blocks (in block order, so the result does not
-// depend on the thread count) of the evaluation's sum |u_i|^2.
+// the block's state values. Returns the sums over blocks (in block order, so they do not depend on
+// the thread count) of the evaluation's sum |u_i|^2 and of op's values (core/integrators.h).
 template <typename Rhs, typename Op>
-double Stage(const Rhs& rhs, double time, const double* input, std::vector<double>& partial, Op&& op) {
+StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<double>& partial, Op&& op) {
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
-  partial.assign(static_cast<size_t>(blocks), 0.0);
+  partial.assign(static_cast<size_t>(2 * blocks), 0.0);
   parallel_for(
       0, blocks,
       [&](std::int64_t b) {
         thread_local std::vector<double> f;
         const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
         f.resize(static_cast<size_t>((end - begin) * stride));
-        partial[static_cast<size_t>(b)] = rhs.EvaluateBlock(input, time, begin, end, f.data());
-        const std::int64_t offset = begin * stride;
-        for (std::int64_t p = 0; p < (end - begin) * stride; ++p) op(offset + p, f[static_cast<size_t>(p)]);
+        partial[static_cast<size_t>(2 * b)] = rhs.EvaluateBlock(input, time, begin, end, f.data());
+        partial[static_cast<size_t>(2 * b + 1)] = ApplyStageOp(op, begin * stride, f.data(), (end - begin) * stride);
       },
       false, kSerialBelow / kIntegratorBlock + 1);
-  double sum = 0;
-  for (double v : partial) sum += v;
-  return sum;
+  StageSums sums;
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    sums.effort += partial[static_cast<size_t>(2 * b)];
+    sums.op += partial[static_cast<size_t>(2 * b + 1)];
+  }
+  return sums;
 }
 
 // Block-ordered parallel reduction of g(index) over [0, size) with `combine` (sum or max).
@@ -373,136 +376,64 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
 }
 
-// Dormand-Prince 5(4) coefficients (Dormand & Prince 1980; Hairer, Norsett & Wanner, Table II.5.2).
-constexpr double kA[7][6] = {
-    {0, 0, 0, 0, 0, 0},
-    {1.0 / 5, 0, 0, 0, 0, 0},
-    {3.0 / 40, 9.0 / 40, 0, 0, 0, 0},
-    {44.0 / 45, -56.0 / 15, 32.0 / 9, 0, 0, 0},
-    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729, 0, 0},
-    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656, 0},
-    {35.0 / 384, 0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84},  // = b (5th order)
+// The network in this process behind core/dormand_prince.h's operations.
+template <typename Rhs>
+struct LocalDp45Ops {
+  const Rhs& rhs;
+  std::vector<double>& partial;
+  std::int64_t M;
+  const NetworkSimulationOptions& o;
+  Recorder& rec;
+  NetworkTrajectory* out;
+  template <typename Op>
+  StageSums stage(double t, const double* input, Op&& op) { return Stage(rhs, t, input, partial, op); }
+  template <typename G>
+  void for_each(G&& g) { ForEach(M, g); }
+  template <typename G>
+  double sum(G&& g) { return Reduce(M, 0.0, g, std::plus<>()); }
+  double global(double v) { return v; }
+  bool accept(double t, const double* Y, Eigen::Index accepted) {
+    out->steps = accepted;
+    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t, out)) return true;
+    if (accepted % o.record_every == 0 || t >= o.t_end) rec.Record(t, Y, rhs);
+    return false;
+  }
 };
-// e = b - b_hat, b_hat the embedded 4th-order weights (5179/57600, 0, 7571/16695, 393/640,
-// -92097/339200, 187/2100, 1/40).
-// c: the stage times t + c_s h.
-constexpr double kC[7] = {0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1, 1};
-constexpr double kE[7] = {71.0 / 57600, 0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525, -1.0 / 40};
 
+// Adaptive Dormand-Prince 5(4) (core/dormand_prince.h) on the whole network in this process.
 template <typename Rhs>
 void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer& y, Recorder& rec, NetworkTrajectory* out) {
-  const auto M = static_cast<Eigen::Index>(y.size());
+  const auto M = static_cast<std::int64_t>(y.size());
   std::vector<LargeBuffer> kv;
   for (int s = 0; s < 7; ++s) kv.emplace_back(y.size());
   LargeBuffer ya(y.size()), yb(y.size());
-  std::vector<double> partial;
-  double* Y = y.data();
   double* K[7];
   for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
-  double* YA = ya.data();
-  double* YB = yb.data();
-  const double rtol = o.rtol, atol = o.atol;
-  // Per-block sums of the scaled squared error, filled by the stage-7 pass.
-  std::vector<double> err_partial(static_cast<size_t>((rhs.num_agents() + kIntegratorBlock - 1) / kIntegratorBlock));
-  const std::int64_t per_block = kIntegratorBlock * rhs.values_per_agent();
-  auto rms = [&](auto&& g) { return std::sqrt(Reduce(M, 0.0, g, std::plus<>()) / static_cast<double>(M)); };
-
-  // k1 = f(y0), then Hairer's initial step (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm,
-  // refined by an estimate of the second derivative from one Euler step.
-  double effort_now = Stage(rhs, 0.0, Y, partial, [&](std::int64_t p, double f) { K[0][p] = f; });
-  out->evaluations = 1;
-  rec.Record(0.0, Y, rhs);
-  auto scale0 = [&](std::int64_t p) { return atol + rtol * std::abs(Y[p]); };
-  const double d0 = rms([&](std::int64_t p) { return std::pow(Y[p] / scale0(p), 2); });
-  const double d1 = rms([&](std::int64_t p) { return std::pow(K[0][p] / scale0(p), 2); });
-  const double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-  ForEach(M, [&](std::int64_t p) { YA[p] = Y[p] + h0 * K[0][p]; });
-  Stage(rhs, h0, YA, partial, [&](std::int64_t p, double f) { YB[p] = f; });
-  out->evaluations += 2;
-  const double d2 = rms([&](std::int64_t p) { return std::pow((YB[p] - K[0][p]) / scale0(p), 2); }) / h0;
-  const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? std::max(1e-6, h0 * 1e-3) : std::pow(0.01 / std::max(d1, d2), 1.0 / 5);
-  double h = std::min({100 * h0, h1, o.t_end});
-
-  double t = 0;
-  Eigen::Index accepted = 0;
-  while (t < o.t_end) {
-    const bool last = t + h >= o.t_end * (1 - 1e-14);
-    if (last) h = o.t_end - t;
-    if (!(h > 16 * std::numeric_limits<double>::epsilon() * std::max(1.0, t))) {
+  std::vector<double> partial;
+  LocalDp45Ops<Rhs> ops{rhs, partial, M, o, rec, out};
+  rec.Record(0.0, y.data(), rhs);
+  const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(M)};
+  const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
+  out->evaluations = r.evaluations;
+  out->rejected_steps = r.rejected;
+  out->control_effort = r.effort;
+  switch (r.status) {
+    case Dp45Outcome::Status::kDone:
+      out->message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g}", r.accepted,
+                                 r.rejected, r.evaluations, o.rtol, o.atol);
+      break;
+    case Dp45Outcome::Status::kStopped:  // the record said why
+      break;
+    case Dp45Outcome::Status::kNotFinite:
+      Diverged(HUGE_VAL, o.divergence_bound, r.t, out);
+      break;
+    case Dp45Outcome::Status::kStepTooSmall:
       out->diverged = true;
       out->message = fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for "
                                  "rtol {:g}, atol {:g}, or diverging)",
-                                 h, t, rtol, atol);
-      return;
-    }
-    bool rejected = false;
-    for (;;) {
-      ForEach(M, [&](std::int64_t p) { YA[p] = Y[p] + h * kA[1][0] * K[0][p]; });
-      // Stages 2..6: k_s from the stage state, and the next stage state from it while the
-      // agent's values are in cache. The stage states alternate between YA and YB.
-      double* in = YA;
-      double* next = YB;
-      for (int s = 1; s < 6; ++s) {
-        const double* a = kA[s + 1];
-        Stage(rhs, t + kC[s] * h, in, partial, [&](std::int64_t p, double f) {
-          K[s][p] = f;
-          double v = a[s] * f;
-          for (int l = 0; l < s; ++l) v += a[l] * K[l][p];
-          next[p] = Y[p] + h * v;
-        });
-        std::swap(in, next);
-      }
-      // Stage 7 at the new solution (FSAL), with the error estimate in the same pass.
-      double* ynew = in;
-      std::fill(err_partial.begin(), err_partial.end(), 0.0);
-      const double effort_new = Stage(rhs, t + kC[6] * h, ynew, partial, [&](std::int64_t p, double f) {
-        K[6][p] = f;
-        double e = 0;
-        for (int l = 0; l < 7; ++l) e += kE[l] * K[l][p];
-        e *= h;
-        const double sc = atol + rtol * std::max(std::abs(Y[p]), std::abs(ynew[p]));
-        err_partial[static_cast<size_t>(p / per_block)] += (e / sc) * (e / sc);
-      });
-      out->evaluations += 6;
-      double err2 = 0;
-      for (double v : err_partial) err2 += v;
-      const double err = std::sqrt(err2 / static_cast<double>(M));
-      if (!std::isfinite(err)) {
-        Diverged(HUGE_VAL, o.divergence_bound, t + h, out);
-        return;
-      }
-      if (err <= 1) {
-        double factor = err == 0 ? 10.0 : std::min(10.0, 0.9 * std::pow(err, -0.2));
-        if (rejected) factor = std::min(1.0, factor);
-        out->control_effort += h * effort_now;
-        effort_now = effort_new;
-        t = last ? o.t_end : t + h;
-        // Accept: the new solution becomes y, its derivative the next k1.
-        if (ynew == YA) {
-          std::swap(y, ya);
-        } else {
-          std::swap(y, yb);
-        }
-        Y = y.data();
-        YA = ya.data();
-        YB = yb.data();
-        std::swap(kv[0], kv[6]);
-        K[0] = kv[0].data();
-        K[6] = kv[6].data();
-        h *= factor;
-        break;
-      }
-      rejected = true;
-      ++out->rejected_steps;
-      h *= std::max(0.2, 0.9 * std::pow(err, -0.2));
-    }
-    ++accepted;
-    out->steps = accepted;
-    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t, out)) return;
-    if (accepted % o.record_every == 0 || t >= o.t_end) rec.Record(t, Y, rhs);
+                                 r.h, r.t, o.rtol, o.atol);
+      break;
   }
-  out->message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g}", accepted,
-                             out->rejected_steps, out->evaluations, rtol, atol);
 }
 
 template <typename Rhs>

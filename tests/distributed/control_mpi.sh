@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `mfdc control` over 2 MPI ranks against the same command in one process: a population of 500
-# agents on a small world under consensus with a given gain (rk4). The summary statistics in
-# trajectories.csv agree to the 10 digits the file keeps; metrics.json reports the MPI figures;
+# agents on a small world under consensus with a given gain. With rk4 the summary statistics in
+# trajectories.csv agree to the 10 digits the file keeps, with dp45 (global error norm) far
+# inside the tolerance; metrics.json reports the MPI figures;
 # what the distributed run does not support is refused with one line on stderr and exit code 1.
 #   bash control_mpi.sh <mfdc> <repo> <mpiexec> <mpiexec flags...>
 set -u
@@ -42,20 +43,42 @@ else
 fi
 m="$tmp/mpi/metrics.json"
 if [ -f "$m" ]; then
-  for key in ranks cut_edges halo_bytes_per_step state_bytes halo_fraction verify disagreement_ratio decay_rate_fit control_effort; do
+  for key in ranks cut_edges halo_bytes_per_exchange halo_bytes_per_step state_bytes halo_fraction verify disagreement_ratio decay_rate_fit control_effort; do
     grep -q "\"$key\":" "$m" && ok || fail "metrics.json lacks $key"
   done
   grep -q '"ranks": 2' "$m" && ok || fail "metrics.json: ranks is not 2"
   grep -q '"state_bytes": 8000' "$m" && ok || fail "metrics.json: state_bytes is not 500 x 2 x 8"
   grep -q '"available": false' "$m" && ok || fail "metrics.json: verify not reported unavailable"
+  # The halo carries K x_j, one value per agent; rk4 exchanges it 4 times per step.
+  grep -q '"halo_values_per_agent": 1' "$m" && ok || fail "metrics.json: halo_values_per_agent is not 1"
+  grep -q '"exchanges_per_step": 4' "$m" && ok || fail "metrics.json: exchanges_per_step is not 4"
 fi
+# Adaptive DP45 over the ranks: the error norm is global, so both take the same steps and
+# agree far inside the tolerance.
+dp=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 --gain 0.3,0.1 --dynamics true --integrator dp45
+    --rtol 1e-8 --atol 1e-11 --t-end 2 --every 1 --trajectories summary)
+"$mfdc" "${dp[@]}" --out "$tmp/dp_single" >/dev/null 2>"$tmp/dp_single.err" || { fail "dp45 single:"; cat "$tmp/dp_single.err"; }
+"${mpi[@]}" "$mfdc" "${dp[@]}" --out "$tmp/dp_mpi" >"$tmp/dp_mpi.out" 2>"$tmp/dp_mpi.err" || { fail "dp45 2 ranks:"; cat "$tmp/dp_mpi.err"; }
+a="$tmp/dp_single/trajectories.csv"
+b="$tmp/dp_mpi/trajectories.csv"
+if [ -f "$a" ] && [ -f "$b" ]; then
+  [ "$(wc -l <"$a")" -eq "$(wc -l <"$b")" ] && [ "$(wc -l <"$a")" -gt 10 ] && ok ||
+    fail "dp45 rows: $(wc -l <"$a") single, $(wc -l <"$b") over 2 ranks"
+  worst=$(paste -d, <(tail -1 "$a") <(tail -1 "$b") | awk -F, '{ h = NF / 2; for (c = 2; c <= h; ++c) {
+      d = $c - $(c + h); if (d < 0) d = -d; s = $c < 0 ? -$c : $c; if (d > w) w = d; if (s > m) m = s } }
+      END { printf "%.3g", w / m }')
+  awk -v w="$worst" 'BEGIN { exit !(w <= 1e-8) }' && ok || fail "dp45: final rows differ by $worst (relative to the largest value)"
+  grep -q '"exchanges_per_step": 6' "$tmp/dp_mpi/metrics.json" && ok || fail "dp45 metrics.json: exchanges_per_step is not 6"
+else
+  fail "dp45 trajectories.csv missing"
+fi
+
 # Rank 0 alone prints.
 [ "$(grep -c '^wrote ' "$tmp/mpi.out")" -eq 1 ] && ok || { fail "2 ranks: expected one 'wrote' line:"; cat "$tmp/mpi.out"; }
 
 # Refusals: one line from rank 0, exit code 1 on every rank, nothing written.
 base=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --gain 0.3,0.1 --t-end 0.1 --out "$tmp/none")
 check both "--dynamics both" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics both
-check dp45 "--integrator dp45" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --integrator dp45
 check design "--design riccati" -- "${mpi[@]}" "$mfdc" control --scenario "$tmp/pop.json" --dynamics true --t-end 0.1 --out "$tmp/none"
 check tracking "--protocol tracking" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --protocol tracking
 check all "--trajectories all" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --trajectories all

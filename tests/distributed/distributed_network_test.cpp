@@ -55,8 +55,9 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   const Partition partition = PartitionContiguous(graph, MpiContext::Size());
   const DistributedNetwork net(graph, partition, pop, K);
   EXPECT_EQ(net.StateBytes(), 2000 * 2 * 8);
-  // 4 exchanges of two doubles per halo agent, over all ranks.
-  EXPECT_EQ(net.HaloBytesPerStep(), 4 * MpiContext::AllreduceSum(net.halo().num_halo() * 16));
+  // One double per halo agent and exchange (K x_j: the gain has one row), over all ranks.
+  EXPECT_TRUE(net.projected_halo());
+  EXPECT_EQ(net.HaloBytesPerExchange(), MpiContext::AllreduceSum(net.halo().num_halo() * 8));
   const DistributedRun run = SimulateDistributed(o, net);
   const Eigen::VectorXd all = GatherToRoot(run.final_owned);
 
@@ -81,17 +82,88 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   }
 }
 
-TEST(DistributedNetwork, RefusesDp45PerAgentRecordsAndMoreRanksThanAgents) {
+TEST(DistributedNetwork, MetisPartitionOfARandomGraphEqualsTheSingleProcessRun) {
+  const AgentPopulation pop = Oscillators(1500, 9);
+  const Graph graph = MakeGraph("er:p=0.004", pop.count, 3);
+  const Eigen::MatrixXd K = (Eigen::MatrixXd(1, 2) << 0.3, 0.1).finished();
+  const Partition partition = PartitionMetis(graph, MpiContext::Size());
+  const Graph renumbered = partition.order.empty() ? graph : RenumberedGraph(graph, partition.order);
+  NetworkSimulationOptions o;
+  o.t_end = 0.2;
+  o.step = 1e-3;
+  o.record_every = 50;
+  o.record_states = false;
+  const DistributedNetwork net(renumbered, partition, pop, K);
+  const DistributedRun run = SimulateDistributed(o, net);
+  const Eigen::VectorXd all = GatherToRoot(run.final_owned);
+  o.record_states = true;
+  const NetworkTrajectory single = SingleProcess(graph, pop, K, o);
+  EXPECT_LT(RelativeDifference(run.trajectory.summary, single.summary), 1e-12);
+  EXPECT_LT(RelativeDifference(run.trajectory.disagreement, single.disagreement), 1e-12);
+  if (MpiContext::Rank() == 0) {
+    // Position g of the gathered state is agent order[g].
+    ASSERT_EQ(all.size(), 3000);
+    Eigen::VectorXd by_agent(3000);
+    for (Eigen::Index g = 0; g < 1500; ++g) by_agent.segment<2>(2 * partition.Original(g)) = all.segment<2>(2 * g);
+    EXPECT_LT(RelativeDifference(by_agent, single.x.row(single.x.rows() - 1).transpose()), 1e-12);
+  }
+}
+
+
+TEST(DistributedNetwork, Dp45OverRanksTakesTheSingleProcessStepsAndMeetsItsTolerance) {
+  const AgentPopulation pop = Oscillators(3000, 7);
+  const Graph graph = MakeGraph("ws:k=6,p=0.1", pop.count, 5);
+  const Eigen::MatrixXd K = (Eigen::MatrixXd(1, 2) << 0.5, 0.2).finished();
+  NetworkSimulationOptions o;
+  o.t_end = 2;
+  o.integrator = Integrator::kDormandPrince45;
+  o.rtol = 1e-7;
+  o.atol = 1e-10;
+  o.record_states = false;
+  const DistributedNetwork net(graph, PartitionContiguous(graph, MpiContext::Size()), pop, K);
+  const DistributedRun run = SimulateDistributed(o, net);
+  const Eigen::VectorXd all = GatherToRoot(run.final_owned);
+  const NetworkTrajectory& d = run.trajectory;
+  EXPECT_FALSE(d.diverged) << d.message;
+
+  o.record_states = true;
+  const NetworkTrajectory single = SingleProcess(graph, pop, K, o);
+  // The global error norm differs from the single process's only in the order of its sums, so
+  // the ranks accept and reject the same steps.
+  EXPECT_EQ(d.steps, single.steps);
+  EXPECT_EQ(d.rejected_steps, single.rejected_steps);
+  EXPECT_EQ(d.evaluations, single.evaluations);
+  EXPECT_GT(d.steps, 10);
+  ASSERT_EQ(d.t.size(), single.t.size());
+  // The step sizes follow the last digits of the error norm (h ~ err^(-1/5)): the times drift
+  // apart by about 1e-11, the solutions by far less than the tolerance.
+  EXPECT_LT(RelativeDifference(d.t, single.t), 1e-9);
+  EXPECT_LT(RelativeDifference(d.summary, single.summary), 1e-9);
+  EXPECT_NEAR(d.control_effort, single.control_effort, 1e-10 * single.control_effort);
+
+  // Both meet the tolerance: against fixed-step RK4 at h = 2e-4 (error ~1e-13 here).
+  NetworkSimulationOptions fine;
+  fine.t_end = o.t_end;
+  fine.step = 2e-4;
+  fine.record_every = 10000;
+  const NetworkTrajectory reference = SingleProcess(graph, pop, K, fine);
+  if (MpiContext::Rank() == 0) {
+    ASSERT_EQ(all.size(), 6000);
+    const Eigen::VectorXd single_final = single.x.row(single.x.rows() - 1).transpose();
+    EXPECT_LT(RelativeDifference(all, single_final), 1e-10);
+    const Eigen::VectorXd exact = reference.x.row(reference.x.rows() - 1).transpose();
+    EXPECT_LT(RelativeDifference(all, exact), 1e-5);
+    EXPECT_GT(RelativeDifference(all, exact), 0.0);
+  }
+}
+
+TEST(DistributedNetwork, RefusesPerAgentRecordsAndMoreRanksThanAgents) {
   const AgentPopulation pop = Oscillators(50, 1);
   const Graph graph = MakeGraph("ring", 50, 1);
   const Eigen::MatrixXd K = (Eigen::MatrixXd(1, 2) << 0.3, 0.1).finished();
   const DistributedNetwork net(graph, PartitionContiguous(graph, MpiContext::Size()), pop, K);
   NetworkSimulationOptions o;
   o.t_end = 0.1;
-  o.record_states = false;
-  o.integrator = Integrator::kDormandPrince45;
-  EXPECT_THROW(SimulateDistributed(o, net), InputError);
-  o.integrator = Integrator::kRk4;
   o.record_states = true;
   EXPECT_THROW(SimulateDistributed(o, net), InputError);
   // One agent cannot be split over two ranks.

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 
+#include "core/error.h"
 #include "distributed/mpi_context.h"
 #include "graphs/graph_spec.h"
 
@@ -16,7 +17,7 @@ double Tag(std::int64_t g, int c) { return 1000.0 * static_cast<double>(c + 1) +
 // Fills the owned part of a local state with the tags, runs one exchange, and returns the state.
 std::vector<double> ExchangeTags(HaloExchange& halo) {
   const int n = halo.values_per_agent();
-  std::vector<double> x(static_cast<size_t>(halo.num_local() * n), -1.0);
+  std::vector<double> x(static_cast<size_t>(halo.local_size()), -1.0);
   for (std::int64_t l = 0; l < halo.num_owned(); ++l)
     for (int c = 0; c < n; ++c) x[static_cast<size_t>(l * n + c)] = Tag(halo.local_to_global()[static_cast<size_t>(l)], c);
   halo.Start(x.data());
@@ -86,6 +87,35 @@ TEST(HaloExchange, SmallWorldHaloHoldsEveryOutsideNeighbourAndRowsMatch) {
       for (Graph::Adjacency::InnerIterator it(local, l); it; ++it) EXPECT_LT(it.col(), halo.num_owned());
     }
   }
+}
+
+TEST(HaloExchange, ProjectedHaloCarriesPxOfEachNeighbourInPlaceOfItsStates) {
+  const Graph g = MakeGraph("ws:k=4,p=0.3", 300, 3);
+  const Partition p = PartitionContiguous(g, MpiContext::Size());
+  const Eigen::MatrixXd P = (Eigen::MatrixXd(2, 3) << 1, -2, 0.5, 0, 3, -1).finished();
+  HaloExchange halo(g, p, 3, P);
+  HaloExchange plain(g, p, 3);
+  EXPECT_EQ(halo.values_per_halo_agent(), 2);
+  EXPECT_EQ(halo.halo_offset(), 3 * halo.num_owned());
+  EXPECT_EQ(halo.local_size(), 3 * halo.num_owned() + 2 * halo.num_halo());
+  // Two of three values per halo agent: two thirds of the plain exchange's bytes.
+  EXPECT_EQ(3 * halo.BytesSentPerExchange(), 2 * plain.BytesSentPerExchange());
+  if (MpiContext::Size() > 1) {
+    EXPECT_GT(halo.num_halo(), 0);
+  }
+  const std::vector<double> x = ExchangeTags(halo);
+  const auto& l2g = halo.local_to_global();
+  for (std::int64_t h = 0; h < halo.num_halo(); ++h) {
+    const std::int64_t j = l2g[static_cast<size_t>(halo.num_owned() + h)];
+    for (int r = 0; r < 2; ++r) {
+      const double expected = P(r, 0) * Tag(j, 0) + P(r, 1) * Tag(j, 1) + P(r, 2) * Tag(j, 2);
+      EXPECT_DOUBLE_EQ(x[static_cast<size_t>(halo.halo_offset() + 2 * h + r)], expected) << "halo agent " << j;
+    }
+  }
+  // The owned part is untouched.
+  for (std::int64_t l = 0; l < halo.num_owned(); ++l)
+    EXPECT_EQ(x[static_cast<size_t>(3 * l + 1)], Tag(l2g[static_cast<size_t>(l)], 1));
+  EXPECT_THROW(HaloExchange(g, p, 2, P), InputError);
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "core/error.h"
 #include "graphs/graph_generators.h"
 #include "graphs/graph_spec.h"
@@ -79,6 +81,51 @@ TEST(Partition, RefusesMoreRanksThanAgents) {
     EXPECT_NE(std::string(e.what()).find("5 ranks for 3 agents"), std::string::npos) << e.what();
   }
   EXPECT_THROW(PartitionContiguous(path, 0), InputError);
+}
+
+// A ring whose agents carry shuffled numbers: index blocks cut about half its edges, the graph
+// partitioner finds the two arcs (a handful of cut edges).
+TEST(Partition, MetisFindsTheArcsOfAShuffledRing) {
+  const std::int64_t N = 1000;
+  std::vector<std::int64_t> label(static_cast<size_t>(N));
+  for (std::int64_t i = 0; i < N; ++i) label[static_cast<size_t>(i)] = i;
+  std::uint64_t s = 12345;
+  for (std::int64_t i = N - 1; i > 0; --i) {  // Fisher-Yates with a fixed LCG
+    s = s * 6364136223846793005ULL + 1442695040888963407ULL;
+    std::swap(label[static_cast<size_t>(i)], label[static_cast<size_t>((s >> 33) % static_cast<std::uint64_t>(i + 1))]);
+  }
+  std::vector<Edge> edges;
+  for (std::int64_t i = 0; i < N; ++i) edges.push_back({label[static_cast<size_t>(i)], label[static_cast<size_t>((i + 1) % N)], 1.0});
+  const Graph shuffled = Graph::FromEdges(N, edges, false);
+  for (int ranks : {2, 4}) {
+    const Partition metis = PartitionMetis(shuffled, ranks);
+    ExpectCovers(metis, N, ranks);
+    // `order` is a permutation of the agents.
+    ASSERT_EQ(metis.order.size(), static_cast<size_t>(N));
+    std::vector<std::int64_t> sorted = metis.order;
+    std::sort(sorted.begin(), sorted.end());
+    for (std::int64_t i = 0; i < N; ++i) ASSERT_EQ(sorted[static_cast<size_t>(i)], i);
+    const Graph renumbered = RenumberedGraph(shuffled, metis.order);
+    const std::int64_t cut = CutEdges(renumbered, metis);
+    const std::int64_t blocks_cut = CutEdges(shuffled, PartitionContiguous(shuffled, ranks));
+    EXPECT_LE(cut, 4 * ranks) << ranks << " ranks";
+    EXPECT_GT(blocks_cut, N / 4) << ranks << " ranks";
+    // Balanced: every part within 5 % of N / ranks (all agents cost 3).
+    for (int r = 0; r < ranks; ++r) EXPECT_NEAR(static_cast<double>(metis.Size(r)), static_cast<double>(N) / ranks, 0.05 * N / ranks);
+    // The renumbered graph has the same edges: position g hears what agent order[g] heard.
+    for (std::int64_t g = 0; g < N; ++g) {
+      std::vector<std::int64_t> a, b;
+      for (Graph::Adjacency::InnerIterator it(renumbered.adjacency(), g); it; ++it) a.push_back(metis.Original(it.col()));
+      for (Graph::Adjacency::InnerIterator it(shuffled.adjacency(), metis.Original(g)); it; ++it) b.push_back(it.col());
+      std::sort(a.begin(), a.end());
+      ASSERT_EQ(a, b) << "position " << g;
+    }
+  }
+  EXPECT_TRUE(PartitionMetis(shuffled, 1).order.empty());
+  EXPECT_THROW(PartitionMetis(shuffled, 1001), InputError);
+  EXPECT_THROW(RenumberedGraph(shuffled, {0, 1, 2}), InputError);
+  std::vector<std::int64_t> repeated(static_cast<size_t>(N), 0);
+  EXPECT_THROW(RenumberedGraph(shuffled, repeated), InputError);
 }
 
 }  // namespace
