@@ -166,6 +166,19 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
     for (int c = 0; c < n; ++c) K_[static_cast<size_t>(r * n + c)] = K(r, c), B_[static_cast<size_t>(c * k + r)] = pop.B(c, r);
   network_->SetInputMatrix(pop.B);
   network_->SetGain(K);
+  // Boundary rows: owned neighbours first, then halo ones (columns sorted, halo numbered last);
+  // where the halo ones start, so the kernel runs two loops without a test per neighbour.
+  {
+    const auto& adj = local.adjacency();
+    const int* outer = adj.outerIndexPtr();
+    const int* inner = adj.innerIndexPtr();
+    const std::int64_t interior = halo_->num_interior(), owned_agents = halo_->num_owned();
+    halo_start_.resize(static_cast<size_t>(owned_agents - interior));
+    for (std::int64_t i = interior; i < owned_agents; ++i)
+      halo_start_[static_cast<size_t>(i - interior)] =
+          static_cast<int>(std::lower_bound(inner + outer[i], inner + outer[i + 1], static_cast<int>(owned_agents)) - inner);
+    unit_weights_ = std::all_of(adj.valuePtr(), adj.valuePtr() + adj.nonZeros(), [](double w) { return w == 1.0; });
+  }
   // The owned agents' draws, in parallel straight into the local arrays (the halo's stay zero).
   const std::int64_t owned = halo_->num_owned();
   x0_ = Eigen::VectorXd::Zero(halo_->local_size());
@@ -198,27 +211,87 @@ std::int64_t DistributedNetwork::HaloBytesPerExchange() const { return halo_->To
 
 double DistributedNetwork::EvaluateAgents(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
   if (!projected_ || begin < halo_->num_interior()) return network_->EvaluateBlock(x, begin, end, dx);
-  const int n = network_->n(), k = network_->k();
+  // The paper's oscillators with sizes known at compile time: the loops unroll.
+  if (network_->n() == 2 && network_->k() == 1) {
+    return unit_weights_ ? EvaluateBoundaryPairs(x, begin, end, dx) : EvaluateBoundary<2, 1>(x, begin, end, dx);
+  }
+  return EvaluateBoundary<0, 0>(x, begin, end, dx);
+}
+
+// The paper's oscillators (two states, one input, unit weights, B and K common) at the boundary:
+// as LinearNetwork's pair kernel, each owned neighbour's states one 16-byte load, then the halo
+// neighbours' K x_j; d_i the row length. Entries kPrefetchEntries ahead are requested early.
+double DistributedNetwork::EvaluateBoundaryPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
+  typedef double Pair __attribute__((vector_size(16)));
+  const Pair* X = reinterpret_cast<const Pair*>(x);
+  const auto& adj = halo_->local_graph().adjacency();
+  const int* outer = adj.outerIndexPtr();
+  const int* inner = adj.innerIndexPtr();
+  const std::int64_t owned = halo_->num_owned(), interior = halo_->num_interior();
+  const double* z = x + halo_->halo_offset() - owned;  // z[j]: K x_j of halo agent j (k = 1)
+  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
+  const double* A = network_->A().data();
+  constexpr int kPrefetchEntries = 96;
+  const int last = outer[end];
+  double effort = 0;
+  int p = outer[begin];
+  for (std::int64_t i = begin; i < end; ++i) {
+    const int split = halo_start_[static_cast<size_t>(i - interior)], p_end = outer[i + 1];
+    const double d = static_cast<double>(p_end - p);
+    Pair sum = {0, 0};
+    for (; p < split; ++p) {
+      if (p + kPrefetchEntries < last) __builtin_prefetch(X + inner[p + kPrefetchEntries]);
+      sum += X[inner[p]];
+    }
+    double u = 0;
+    for (; p < p_end; ++p) u += z[inner[p]];
+    const Pair xi = X[i];
+    const Pair e = sum - d * xi;
+    u += k0 * e[0] + k1 * e[1];
+    effort += u * u;
+    const double* Ai = A + 4 * i;
+    dx[2 * (i - begin)] = Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u;
+    dx[2 * (i - begin) + 1] = Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u;
+  }
+  return effort;
+}
+
+
+template <int kN, int kK>
+double DistributedNetwork::EvaluateBoundary(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
+  const int n = kN > 0 ? kN : network_->n(), k = kK > 0 ? kK : network_->k();
   const auto& adj = halo_->local_graph().adjacency();
   const int* outer = adj.outerIndexPtr();
   const int* inner = adj.innerIndexPtr();
   const double* weight = adj.valuePtr();
-  const std::int64_t owned = halo_->num_owned();
+  const std::int64_t owned = halo_->num_owned(), interior = halo_->num_interior();
   const double* z = x + halo_->halo_offset();  // K x_j of the halo agents, k values each
   const double* A = network_->A().data();
   double effort = 0;
+  // As LinearNetwork's kernels: the neighbours of the agent 16 ahead are requested now (the
+  // rewired edges point anywhere; without this each such load waits out a memory latency).
+  constexpr std::int64_t kAhead = 16;
   for (std::int64_t i = begin; i < end; ++i) {
+    if (i + kAhead < end) {
+      for (int p = outer[i + kAhead]; p < outer[i + kAhead + 1]; ++p) {
+        const std::int64_t j = inner[p];
+        __builtin_prefetch(j < owned ? x + j * n : z + (j - owned) * k);
+      }
+    }
     const double* xi = x + i * n;
-    double e[64], u[16];
+    double e[kN > 0 ? kN : 64], u[kK > 0 ? kK : 16];
     for (int c = 0; c < n; ++c) e[c] = -degree_[i] * xi[c];
     for (int r = 0; r < k; ++r) u[r] = 0;
-    for (int p = outer[i]; p < outer[i + 1]; ++p) {
-      const std::int64_t j = inner[p];
-      if (j < owned) {
-        for (int c = 0; c < n; ++c) e[c] += weight[p] * x[j * n + c];
-      } else {
-        for (int r = 0; r < k; ++r) u[r] += weight[p] * z[(j - owned) * k + r];
-      }
+    const int split = halo_start_[static_cast<size_t>(i - interior)];
+    for (int p = outer[i]; p < split; ++p) {
+      const double* xj = x + static_cast<std::int64_t>(inner[p]) * n;
+      const double w = weight[p];
+      for (int c = 0; c < n; ++c) e[c] += w * xj[c];
+    }
+    for (int p = split; p < outer[i + 1]; ++p) {
+      const double* zj = z + (static_cast<std::int64_t>(inner[p]) - owned) * k;
+      const double w = weight[p];
+      for (int r = 0; r < k; ++r) u[r] += w * zj[r];
     }
     for (int r = 0; r < k; ++r) {
       for (int c = 0; c < n; ++c) u[r] += K_[static_cast<size_t>(r * n + c)] * e[c];

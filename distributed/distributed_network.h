@@ -71,9 +71,15 @@ class DistributedNetwork {
   std::unique_ptr<HaloExchange> halo_;
   std::unique_ptr<LinearNetwork> network_;
   Eigen::VectorXd x0_;
+  template <int kN, int kK>
+  double EvaluateBoundary(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+  double EvaluateBoundaryPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+
   bool projected_ = false;
   std::vector<double> K_, B_;  // the common gain (k x n) and input matrix (n x k), row-major
   Eigen::VectorXd degree_;     // d_i of the local rows
+  std::vector<int> halo_start_;  // per boundary agent: the first adjacency entry of a halo agent
+  bool unit_weights_ = false;
 };
 
 struct DistributedRun {

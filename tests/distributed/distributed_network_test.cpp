@@ -82,9 +82,12 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   }
 }
 
-TEST(DistributedNetwork, MetisPartitionOfARandomGraphEqualsTheSingleProcessRun) {
+TEST(DistributedNetwork, MetisPartitionOfAWeightedRandomGraphEqualsTheSingleProcessRun) {
   const AgentPopulation pop = Oscillators(1500, 9);
-  const Graph graph = MakeGraph("er:p=0.004", pop.count, 3);
+  // Weights 0.5 .. 1.4: the boundary agents take the general (weighted) kernel.
+  std::vector<Edge> edges = MakeGraph("er:p=0.004", pop.count, 3).Edges();
+  for (size_t e = 0; e < edges.size(); ++e) edges[e].weight = 0.5 + 0.1 * static_cast<double>(e % 10);
+  const Graph graph = Graph::FromEdges(pop.count, edges, false);
   const Eigen::MatrixXd K = (Eigen::MatrixXd(1, 2) << 0.3, 0.1).finished();
   const Partition partition = PartitionMetis(graph, MpiContext::Size());
   const Graph renumbered = partition.order.empty() ? graph : RenumberedGraph(graph, partition.order);
