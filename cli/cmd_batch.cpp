@@ -94,7 +94,8 @@ Command AddBatchCommand(CLI::App& app) {
   sub->add_option("dir", *dir, "Folder of CSV logs")->required();
   sub->add_option("--glob", *glob, "Which files of the folder are logs (shell pattern)")->capture_default_str();
   AddIdentifyOptions(sub, &o->identify);
-  sub->add_option("--jobs", o->jobs, "Logs identified at once (default: the cores)")->capture_default_str();
+  auto* jobs = sub->add_option("--jobs", o->jobs, "Logs identified at once (default: the cores; under MPI the cores / the ranks on the node)")
+                   ->capture_default_str();
   sub->add_flag("--force", o->force, "Identify logs again even when their model is newer than the log");
   sub->add_option("--out", o->out_dir, "Folder for <log stem>.json models and summary.csv")->required();
   return [=] {
@@ -110,6 +111,9 @@ Command AddBatchCommand(CLI::App& app) {
     };
 #ifdef MFDC_HAVE_MPI
     if (MpiContext::Active() && MpiContext::Size() > 1) {
+      // Ranks sharing a node share its cores: by default each takes its part of them.
+      const int on_node = MpiContext::RanksOnThisNode();
+      if (jobs->count() == 0) o->jobs = std::max(1, o->jobs / on_node);
       // Rank 0 lists, reports and writes the summary; a refusal is its one message and exit code
       // 1 on every rank (cli/batch_distributed.h).
       const std::optional<BatchWork> work = ShareBatchWork(list);

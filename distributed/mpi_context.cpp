@@ -98,6 +98,16 @@ std::string MpiContext::Broadcast(const std::string& from_root) {
   return s;
 }
 
+int MpiContext::RanksOnThisNode() {
+  if (!g_active) return 1;
+  MPI_Comm node;
+  MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, 0, MPI_INFO_NULL, &node);
+  int size = 1;
+  MPI_Comm_size(node, &size);
+  MPI_Comm_free(&node);
+  return size;
+}
+
 void MpiContext::Barrier() {
   if (g_active) MPI_Barrier(MPI_COMM_WORLD);
 }

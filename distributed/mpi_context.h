@@ -38,6 +38,8 @@ class MpiContext {
   static std::vector<std::string> GatherToRoot(const std::string& mine);
   /// Rank 0's string on every rank.
   static std::string Broadcast(const std::string& from_root);
+  /// Ranks that share this node (its memory and cores); 1 when not Active. Collective.
+  static int RanksOnThisNode();
   static void Barrier();
   /// Aborts every rank with a message (for errors one rank meets that the others would wait on).
   [[noreturn]] static void Abort(const std::string& message, int code = 1);

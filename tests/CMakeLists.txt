@@ -4,7 +4,9 @@ include(GoogleTest)
 set(MFDC_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 set(MFDC_DATA_DIR "${PROJECT_SOURCE_DIR}/data")
 
-foreach(layer core solvers graphs)
+# MFDC_TEST_LAYERS: the layers whose suites are built and registered (CI's sanitizer pass: core).
+set(MFDC_TEST_LAYERS "core;solvers;graphs" CACHE STRING "Layers whose GoogleTest suites are built")
+foreach(layer ${MFDC_TEST_LAYERS})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*.cpp)
   if(sources)
     add_executable(${layer}_tests ${sources})

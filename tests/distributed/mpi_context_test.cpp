@@ -21,6 +21,8 @@ TEST(MpiContext, TwoRanksReduceGatherAndBroadcast) {
     EXPECT_TRUE(all.empty());
   }
   EXPECT_EQ(MpiContext::Broadcast(r == 0 ? "from root" : "ignored"), "from root");
+  // ctest starts both ranks on this machine.
+  EXPECT_EQ(MpiContext::RanksOnThisNode(), 2);
 }
 
 }  // namespace
