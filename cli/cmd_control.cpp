@@ -69,7 +69,7 @@ Command AddControlCommand(CLI::App& app) {
     long leader = 0;
     double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_gain = 0.5;
     bool feedforward = false, integral = false, common_gain = false;
-    std::string dynamics = "both", integrator = "rk4", trajectories = "auto", partition = "auto";
+    std::string dynamics = "both", integrator = "rk4", trajectories = "auto", partition = "auto", halo = "projected";
     double rtol = 1e-6, atol = 1e-9;
     std::uint64_t seed = 1;
     long every = 0;
@@ -110,6 +110,10 @@ Command AddControlCommand(CLI::App& app) {
                   "(contiguous for path, ring, grid and ws graphs, metis otherwise)")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "contiguous", "metis"}));
+  sub->add_option("--halo", a->halo,
+                  "Under MPI: what ranks exchange of a neighbour: projected (K x_j, k values) or states (x_j, n values)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"projected", "states"}));
   sub->add_option("--excitation", a->excitation,
                   "RMS of a seeded multisine added to every agent's input (true and learned runs; 0: none)")
       ->capture_default_str();
@@ -132,7 +136,7 @@ Command AddControlCommand(CLI::App& app) {
       r.trajectories = a->trajectories, r.logs = a->logs, r.t_end = a->t_end, r.step = a->step;
       r.excitation = a->excitation, r.every = a->every, r.seed = a->seed, r.feedforward = a->feedforward;
       r.integral = a->integral, r.common_gain = a->common_gain, r.rtol = a->rtol, r.atol = a->atol;
-      r.partition = a->partition;
+      r.partition = a->partition, r.halo = a->halo;
       return RunDistributedControl(r);
     }
 #endif

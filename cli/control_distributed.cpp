@@ -112,7 +112,7 @@ int Run(const DistributedControlRequest& r) {
   seconds["partition"] = MpiContext::AllreduceMax(DistributedSince(t0));
   t0 = Clock::now();
   const std::int64_t cut = CutEdges(*graph, partition);
-  DistributedNetwork network(*graph, partition, pop, K);
+  DistributedNetwork network(*graph, partition, pop, K, r.halo == "states" ? HaloContent::kStates : HaloContent::kProjected);
   graph.reset();
   seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
   // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt.

@@ -7,7 +7,7 @@
 //
 // Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major), --protocol consensus or
 // none, --integrator rk4 or dp45 (--rtol, --atol), undirected graphs, --partition contiguous, metis
-// or auto. Anything else (explicit agents, learned dynamics,
+// or auto, --halo projected or states. Anything else (explicit agents, learned dynamics,
 // gain design, tracking, feedforward, integral action, excitation, logs, per-agent
 // trajectories) is refused on every rank alike before any collective: one line on rank 0's
 // stderr, exit code 1 on every rank.
@@ -20,7 +20,7 @@ namespace mfdc::cli {
 /// The options of `mfdc control` as given on the command line (defaults as there).
 struct DistributedControlRequest {
   std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
-  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto";
+  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto", halo = "projected";
   double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9;
   long every = 0;
   std::uint64_t seed = 1;

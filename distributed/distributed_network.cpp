@@ -142,7 +142,7 @@ struct DistributedDp45Ops {
 }  // namespace
 
 DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& pop,
-                                       const Eigen::Ref<const Eigen::MatrixXd>& K)
+                                       const Eigen::Ref<const Eigen::MatrixXd>& K, HaloContent halo)
     : partition_(partition) {
   const std::int64_t N = graph.num_nodes();
   const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
@@ -155,7 +155,7 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
     throw InputError(fmt::format("the gain is {} x {}, expected {} x {} (inputs x states)", K.rows(), K.cols(), k, n));
   }
   // Neighbours on other ranks send K x_j when that is fewer values than x_j.
-  projected_ = k < n;
+  projected_ = halo == HaloContent::kProjected && k < n;
   halo_ = std::make_unique<HaloExchange>(graph, partition, n, projected_ ? Eigen::MatrixXd(K) : Eigen::MatrixXd());
   const Graph& local = halo_->local_graph();
   degree_ = local.InDegrees();
@@ -240,7 +240,8 @@ double DistributedNetwork::EvaluateBoundaryPairs(const double* x, std::int64_t b
     const double d = static_cast<double>(p_end - p);
     Pair sum = {0, 0};
     for (; p < split; ++p) {
-      if (p + kPrefetchEntries < last) __builtin_prefetch(X + inner[p + kPrefetchEntries]);
+      // Halo entries ahead are not requested: their K x_j is in the small, cached halo part.
+      if (p + kPrefetchEntries < last && inner[p + kPrefetchEntries] < owned) __builtin_prefetch(X + inner[p + kPrefetchEntries]);
       sum += X[inner[p]];
     }
     double u = 0;

@@ -34,14 +34,20 @@
 
 namespace mfdc {
 
+/// What the halo carries of each neighbour on another rank: K x_j (k values: fewer bytes when the
+/// gain has fewer rows than states) or its states x_j (n values: on one shared-memory node the
+/// simpler boundary kernel makes a step about 15 % faster; see README, Over MPI ranks).
+enum class HaloContent { kProjected, kStates };
+
 class DistributedNetwork {
  public:
   /// This rank's part of the closed loop of `population` on `graph` (undirected, unit or
   /// weighted) with gain K (k x n) common to all agents (K = 0: the open loop). Collective;
-  /// `graph` is needed during construction only. Throws InputError (on every rank) for sizes that
-  /// do not match, NumericalError when an agent cannot be drawn (FirstErrorOnAnyRank).
+  /// `graph` is needed during construction only. `halo`: kProjected takes effect when k < n.
+  /// Throws InputError (on every rank) for sizes that do not match, NumericalError when an agent
+  /// cannot be drawn (FirstErrorOnAnyRank).
   DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& population,
-                     const Eigen::Ref<const Eigen::MatrixXd>& K);
+                     const Eigen::Ref<const Eigen::MatrixXd>& K, HaloContent halo = HaloContent::kProjected);
   ~DistributedNetwork();
 
   const Partition& partition() const { return partition_; }

@@ -74,6 +74,15 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   EXPECT_NEAR(d.control_effort, single.control_effort, 1e-12 * single.control_effort);
   // The consensus protocol did something: the disagreement fell over the run.
   EXPECT_LT(d.disagreement[d.t.size() - 1], 0.9 * d.disagreement[0]);
+  // The halo of whole states: twice the bytes, the same trajectory.
+  o.record_states = false;
+  const DistributedNetwork states(graph, partition, pop, K, HaloContent::kStates);
+  EXPECT_FALSE(states.projected_halo());
+  EXPECT_EQ(states.HaloBytesPerExchange(), 2 * net.HaloBytesPerExchange());
+  const DistributedRun run_states = SimulateDistributed(o, states);
+  EXPECT_LT(RelativeDifference(run_states.trajectory.summary, single.summary), 1e-12);
+  const Eigen::VectorXd all_states = GatherToRoot(run_states.final_owned);
+  if (MpiContext::Rank() == 0) EXPECT_LT(RelativeDifference(all_states, all), 1e-12);
   if (MpiContext::Rank() == 0) {
     ASSERT_EQ(all.size(), 4000);
     EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-12);
