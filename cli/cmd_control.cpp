@@ -136,7 +136,7 @@ Command AddControlCommand(CLI::App& app) {
       r.trajectories = a->trajectories, r.logs = a->logs, r.t_end = a->t_end, r.step = a->step;
       r.excitation = a->excitation, r.every = a->every, r.seed = a->seed, r.feedforward = a->feedforward;
       r.integral = a->integral, r.common_gain = a->common_gain, r.rtol = a->rtol, r.atol = a->atol;
-      r.partition = a->partition, r.halo = a->halo;
+      r.partition = a->partition, r.halo = a->halo, r.coupling_factor = a->coupling_factor;
       return RunDistributedControl(r);
     }
 #endif

@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -15,6 +17,7 @@
 #include "distributed/mpi_context.h"
 #include "distributed/partition.h"
 #include "graphs/graph_spec.h"
+#include "graphs/laplacian_spectrum.h"
 
 namespace mfdc::cli {
 
@@ -35,10 +38,9 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   if (r.dynamics != "true") refuse(fmt::format("--dynamics {}", r.dynamics), "a population runs with --dynamics true");
   if (!r.models.empty()) refuse("--models", "learned models need the single-process run");
   if (r.protocol != "consensus" && r.protocol != "none") refuse(fmt::format("--protocol {}", r.protocol), "use consensus or none");
-  if (r.gain.empty() && r.protocol != "none") {
-    refuse(fmt::format("--design {}", r.design), "give one common gain with --gain K1,K2,...");
+  if (r.gain.empty() && r.protocol != "none" && r.design != "riccati") {
+    refuse(fmt::format("--design {}", r.design), "the LMI design needs the single-process run (use riccati or --gain)");
   }
-  if (r.common_gain) refuse("--common-gain", "give the gain with --gain");
   if (r.feedforward) refuse("--feedforward", "it belongs to tracking, which needs the single-process run");
   if (r.integral) refuse("--integral", "integral action needs the single-process run");
   if (r.excitation != 0) refuse(fmt::format("--excitation {}", r.excitation), "the distributed run has no external input");
@@ -80,7 +82,8 @@ int Run(const DistributedControlRequest& r) {
   const Eigen::Index N = pop.count;
   const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
   Eigen::MatrixXd K = Eigen::MatrixXd::Zero(k, n);
-  if (o.protocol.protocol != Protocol::kNone) {
+  const bool design = o.protocol.protocol != Protocol::kNone && r.gain.empty();
+  if (o.protocol.protocol != Protocol::kNone && !design) {
     const auto g = ParseNumberList(r.gain, "--gain");
     if (static_cast<Eigen::Index>(g.size()) != n * k) {
       throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", g.size(), n * k, k, n));
@@ -107,12 +110,75 @@ int Run(const DistributedControlRequest& r) {
   const bool local_numbering = r.graph == "path" || r.graph == "ring" || r.graph.rfind("grid:", 0) == 0 ||
                                r.graph.rfind("ws:", 0) == 0;
   const std::string method = r.partition == "auto" ? (local_numbering ? "contiguous" : "metis") : r.partition;
+  // The Riccati design (as the single-process run's): lambda_2 on rank 0 from the whole graph
+  // every rank holds at this point (Lanczos, graphs/laplacian_spectrum.h), c = factor / (2
+  // lambda_2), and each agent's P_i, K_i = c R^-1 B^T P_i and margin on its owning rank.
+  GainDesign d;
+  GainDesignOptions design_options;
+  design_options.coupling_factor = r.coupling_factor;
+  design_options.common_gain = r.common_gain;
+  if (design) {
+    const auto t_design = Clock::now();
+    std::string spectrum_error;
+    double lambda = 0;
+    if (rank == 0) {
+      try {
+        lambda = ComputeLaplacianSpectrum(*graph).beta;
+        if (!(lambda > 0)) spectrum_error = fmt::format("the graph is disconnected (lambda_2 = {:.3g}): consensus cannot be designed", lambda);
+      } catch (const std::exception& e) {
+        spectrum_error = e.what();
+      }
+    }
+    spectrum_error = FirstErrorOnAnyRank(spectrum_error);
+    if (!spectrum_error.empty()) throw NumericalError(spectrum_error);
+    d.lambda = MpiContext::AllreduceSum(rank == 0 ? lambda : 0.0);
+    d.coupling = r.coupling_factor / (2 * d.lambda);
+    seconds["spectrum"] = MpiContext::AllreduceMax(DistributedSince(t_design));
+  }
   const Partition partition = method == "metis" ? PartitionMetis(*graph, ranks) : PartitionContiguous(*graph, ranks);
   if (!partition.order.empty()) *graph = RenumberedGraph(*graph, partition.order);
   seconds["partition"] = MpiContext::AllreduceMax(DistributedSince(t0));
   t0 = Clock::now();
   const std::int64_t cut = CutEdges(*graph, partition);
-  DistributedNetwork network(*graph, partition, pop, K, r.halo == "states" ? HaloContent::kStates : HaloContent::kProjected);
+  std::atomic<double> margin_max(-HUGE_VAL);
+  auto record_margin = [&](double m) {
+    double seen = margin_max.load();
+    while (m > seen && !margin_max.compare_exchange_weak(seen, m)) {
+    }
+  };
+  if (design && r.common_gain) {
+    // One P from the mean of all N agents' A_i: each rank sums its own draws.
+    LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
+    std::vector<double> sum(static_cast<size_t>(n * n), 0.0), A(static_cast<size_t>(n * n)), x0(static_cast<size_t>(n));
+    for (std::int64_t g = partition.Begin(rank); g < partition.End(rank); ++g) {
+      pop.Draw(partition.Original(g), A.data(), x0.data());
+      for (size_t q = 0; q < sum.size(); ++q) sum[q] += A[q];
+    }
+    MpiContext::AllreduceSum(&sum);
+    mean.A = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(sum.data(), n, n) /
+             static_cast<double>(N);
+    const Eigen::MatrixXd P = RiccatiSolution(mean, design_options, "mean of the agents");
+    K = RiccatiGain(mean, P, design_options, d.coupling);
+    for (std::int64_t g = partition.Begin(rank); g < partition.End(rank); ++g) {
+      pop.Draw(partition.Original(g), A.data(), x0.data());
+      const LinearAgent a{Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(A.data(), n, n), pop.B};
+      record_margin(RiccatiMargin(a, P, design_options, d.coupling, d.lambda));
+    }
+  }
+  const HaloContent halo = r.halo == "states" ? HaloContent::kStates : HaloContent::kProjected;
+  const DistributedNetwork::PerAgentGains per_agent{[&](std::int64_t agent, const Eigen::Ref<const Eigen::MatrixXd>& A) {
+    const LinearAgent a{A, pop.B};
+    const Eigen::MatrixXd P = RiccatiSolution(a, design_options, fmt::format("agent {}", agent));
+    record_margin(RiccatiMargin(a, P, design_options, d.coupling, d.lambda));
+    return RiccatiGain(a, P, design_options, d.coupling);
+  }};
+  DistributedNetwork network = design && !r.common_gain ? DistributedNetwork(*graph, partition, pop, per_agent)
+                                                        : DistributedNetwork(*graph, partition, pop, K, halo);
+  if (design) {
+    d.margin = MpiContext::AllreduceMax(margin_max.load());
+    d.condition_met = d.margin < 0;
+    d.message = RiccatiMessage(design_options, d.coupling, d.lambda);
+  }
   graph.reset();
   seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
   // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt.
@@ -129,12 +195,17 @@ int Run(const DistributedControlRequest& r) {
 
   // The single-process run's result, filled with what the distributed run knows.
   ControlRunResult run;
+  run.design = d;
   run.design.r = Eigen::VectorXd();
-  run.design.condition_met = true;
-  if (o.protocol.protocol != Protocol::kNone) {
+  if (design) {
+    if (r.common_gain) run.design.K = {K};
+    if (!r.common_gain) run.design.message += ", each on its owning rank";
+  } else if (o.protocol.protocol != Protocol::kNone) {
+    run.design.condition_met = true;
     run.design.K = {K};
     run.design.message = "given gain";
   } else {
+    run.design.condition_met = true;
     run.design.message = "open loop: no gains";
   }
   run.verify_true.stable = true;
@@ -164,8 +235,10 @@ int Run(const DistributedControlRequest& r) {
       metrics["closed_loop_stable"] = nullptr;
       metrics["decay_rate_eig"] = nullptr;
       metrics["decay_rate_eig_learned"] = nullptr;
-      metrics["margin"] = nullptr;
-      metrics["graph_eigenvalue"] = nullptr;
+      if (!design) {
+        metrics["margin"] = nullptr;
+        metrics["graph_eigenvalue"] = nullptr;
+      }
       metrics["verify"] = {{"available", false}, {"reason", "the closed-loop eigenvalue check runs single-process only"}};
       metrics["mpi"] = {{"ranks", ranks},
                         {"cut_edges", cut},
@@ -181,7 +254,7 @@ int Run(const DistributedControlRequest& r) {
                         {"peak_rss_mb_max", rss_max},
                         {"peak_rss_mb_total", rss_sum}};
       metrics["protocol"] = r.protocol;
-      metrics["design"] = r.protocol == "none" ? "none" : "given";
+      metrics["design"] = r.protocol == "none" ? "none" : design ? (r.common_gain ? "riccati-common" : "riccati") : "given";
       metrics["status"] = run.ok() ? "ok" : run.Problem();
       WriteFileAtomically((fs::path(r.out) / "metrics.json").string(), metrics.dump(2) + "\n");
       auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };

@@ -1,15 +1,16 @@
 #pragma once
 // `mfdc control` over MPI ranks (mpirun -n P mfdc control ..., P > 1): the closed loop of a seeded
-// population (core/scenario.h) under consensus with one given gain, each rank simulating its block
-// of agents (distributed/distributed_network.h). Rank 0 alone prints and writes DIR/metrics.json
+// population (core/scenario.h) under consensus, each rank simulating its block of agents
+// (distributed/distributed_network.h). Rank 0 alone prints and writes DIR/metrics.json
 // (the keys of the single-process run, where they make sense, plus "mpi" and "verify") and
 // DIR/trajectories.csv in summary form (mean, min, max of each state over all agents).
 //
-// Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major), --protocol consensus or
-// none, --integrator rk4 or dp45 (--rtol, --atol), undirected graphs, --partition contiguous, metis
-// or auto, --halo projected or states. Anything else (explicit agents, learned dynamics,
-// gain design, tracking, feedforward, integral action, excitation, logs, per-agent
-// trajectories) is refused on every rank alike before any collective: one line on rank 0's
+// Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major) or --design riccati
+// (lambda_2 on rank 0, each agent's gain on its owning rank; --common-gain, --coupling-factor),
+// --protocol consensus or none, --integrator rk4 or dp45 (--rtol, --atol), undirected graphs,
+// --partition contiguous, metis or auto, --halo projected or states. Anything else (explicit
+// agents, learned dynamics, the LMI design, tracking, feedforward, integral action, excitation,
+// logs, per-agent trajectories) is refused on every rank alike before any collective: one line on rank 0's
 // stderr, exit code 1 on every rank.
 
 #include <cstdint>
@@ -21,7 +22,7 @@ namespace mfdc::cli {
 struct DistributedControlRequest {
   std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
   std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto", halo = "projected";
-  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9;
+  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9, coupling_factor = 1.0;
   long every = 0;
   std::uint64_t seed = 1;
   bool feedforward = false, integral = false, common_gain = false;

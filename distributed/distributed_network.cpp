@@ -4,7 +4,6 @@
 #include <mpi.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -144,6 +143,20 @@ struct DistributedDp45Ops {
 DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& pop,
                                        const Eigen::Ref<const Eigen::MatrixXd>& K, HaloContent halo)
     : partition_(partition) {
+  const Eigen::MatrixXd common = K;
+  Build(graph, pop, &common, nullptr, halo);
+}
+
+DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& pop,
+                                       const PerAgentGains& gains)
+    : partition_(partition) {
+  Build(graph, pop, nullptr, &gains.gain_of, HaloContent::kStates);
+}
+
+void DistributedNetwork::Build(const Graph& graph, const AgentPopulation& pop, const Eigen::MatrixXd* common_K,
+                               const AgentGainFunction* gain_of, HaloContent halo) {
+  const Partition& partition = partition_;
+  const Eigen::MatrixXd K = common_K != nullptr ? *common_K : Eigen::MatrixXd::Zero(pop.B.cols(), pop.A.rows());
   const std::int64_t N = graph.num_nodes();
   const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
   if (pop.count != N) throw InputError(fmt::format("the graph has {} nodes but the population {} agents", N, pop.count));
@@ -154,8 +167,8 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
   if (K.rows() != k || K.cols() != n) {
     throw InputError(fmt::format("the gain is {} x {}, expected {} x {} (inputs x states)", K.rows(), K.cols(), k, n));
   }
-  // Neighbours on other ranks send K x_j when that is fewer values than x_j.
-  projected_ = halo == HaloContent::kProjected && k < n;
+  // Neighbours on other ranks send K x_j when that is fewer values than x_j (one common gain).
+  projected_ = common_K != nullptr && halo == HaloContent::kProjected && k < n;
   halo_ = std::make_unique<HaloExchange>(graph, partition, n, projected_ ? Eigen::MatrixXd(K) : Eigen::MatrixXd());
   const Graph& local = halo_->local_graph();
   degree_ = local.InDegrees();
@@ -183,24 +196,26 @@ DistributedNetwork::DistributedNetwork(const Graph& graph, const Partition& part
   const std::int64_t owned = halo_->num_owned();
   x0_ = Eigen::VectorXd::Zero(halo_->local_size());
   const auto& l2g = halo_->local_to_global();
-  std::atomic<std::int64_t> first_failed(owned);
-  parallel_for(0, owned, [&](std::int64_t l) {
-    try {
-      pop.Draw(partition.Original(l2g[static_cast<size_t>(l)]), network_->A().data() + l * n * n, x0_.data() + l * n);
-    } catch (const std::exception&) {
-      std::int64_t seen = first_failed.load();
-      while (l < seen && !first_failed.compare_exchange_weak(seen, l)) {
-      }
-    }
-  }, false, 4096);
+  // Per-agent gains: owned rows from gain_of right after each draw, the halo rows zero.
+  std::vector<double> gains(gain_of != nullptr ? static_cast<size_t>(halo_->num_local() * k * n) : 0, 0.0);
   std::string error;
-  if (first_failed.load() < owned) {
-    try {
-      pop.Draw(partition.Original(l2g[static_cast<size_t>(first_failed.load())]), network_->A().data(), x0_.data());
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
+  try {
+    parallel_for_rethrowing(0, owned, [&](std::int64_t l) {
+      const std::int64_t agent = partition.Original(l2g[static_cast<size_t>(l)]);
+      double* A = network_->A().data() + l * n * n;
+      pop.Draw(agent, A, x0_.data() + l * n);
+      if (gain_of == nullptr) return;
+      const Eigen::MatrixXd Ki = (*gain_of)(agent, Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(A, n, n));
+      if (Ki.rows() != k || Ki.cols() != n) {
+        throw InputError(fmt::format("agent {}: a gain of {} x {}, expected {} x {}", agent, Ki.rows(), Ki.cols(), k, n));
+      }
+      for (int r = 0; r < k; ++r)
+        for (int c = 0; c < n; ++c) gains[static_cast<size_t>((l * k + r) * n + c)] = Ki(r, c);
+    }, false, gain_of != nullptr ? 256 : 4096);
+  } catch (const std::exception& e) {
+    error = e.what();
   }
+  if (gain_of != nullptr) network_->SetGains(std::move(gains));
   error = FirstErrorOnAnyRank(error);
   if (!error.empty()) throw NumericalError(error);
 }

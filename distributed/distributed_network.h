@@ -22,6 +22,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -48,6 +49,17 @@ class DistributedNetwork {
   /// cannot be drawn (FirstErrorOnAnyRank).
   DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& population,
                      const Eigen::Ref<const Eigen::MatrixXd>& K, HaloContent halo = HaloContent::kProjected);
+  /// Per-agent gains K_i = gain_of(agent, A_i) (k x n; `agent` in the original numbering), called
+  /// on the owning rank right after each owned agent's draw, from several threads at once. The
+  /// halo then carries states. An exception of gain_of (an agent that is not stabilizable, say)
+  /// becomes an error on every rank as for the draws: InputError and NumericalError alike are
+  /// reported as NumericalError with the message of the lowest failing agent of the first rank.
+  using AgentGainFunction = std::function<Eigen::MatrixXd(std::int64_t agent, const Eigen::Ref<const Eigen::MatrixXd>& A)>;
+  struct PerAgentGains {
+    AgentGainFunction gain_of;
+  };
+  DistributedNetwork(const Graph& graph, const Partition& partition, const AgentPopulation& population,
+                     const PerAgentGains& gains);
   ~DistributedNetwork();
 
   const Partition& partition() const { return partition_; }
@@ -77,6 +89,8 @@ class DistributedNetwork {
   std::unique_ptr<HaloExchange> halo_;
   std::unique_ptr<LinearNetwork> network_;
   Eigen::VectorXd x0_;
+  void Build(const Graph& graph, const AgentPopulation& pop, const Eigen::MatrixXd* common_K,
+             const AgentGainFunction* gain_of, HaloContent halo);
   template <int kN, int kK>
   double EvaluateBoundary(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
   double EvaluateBoundaryPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;

@@ -73,13 +73,31 @@ else
   fail "dp45 trajectories.csv missing"
 fi
 
+# The Riccati design over the ranks (lambda_2 on rank 0, each agent's gain on its rank; then
+# with one gain from the mean agent): the same design and trajectories as one process.
+for extra in "" "--common-gain"; do
+  rd=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 --dynamics true --t-end 1 --step 1e-3 --every 100
+      --trajectories summary $extra)
+  "$mfdc" "${rd[@]}" --out "$tmp/rd_single" >/dev/null 2>"$tmp/rd.err" || { fail "riccati $extra single:"; cat "$tmp/rd.err"; }
+  "${mpi[@]}" "$mfdc" "${rd[@]}" --out "$tmp/rd_mpi" >/dev/null 2>"$tmp/rd.err" || { fail "riccati $extra 2 ranks:"; cat "$tmp/rd.err"; }
+  [ "$(tail -1 "$tmp/rd_single/trajectories.csv")" = "$(tail -1 "$tmp/rd_mpi/trajectories.csv")" ] && ok ||
+    fail "riccati $extra: final rows differ: $(tail -1 "$tmp/rd_single/trajectories.csv") / $(tail -1 "$tmp/rd_mpi/trajectories.csv")"
+  for key in graph_eigenvalue margin design_condition_met; do
+    a=$(jq -r ".$key" "$tmp/rd_single/metrics.json")
+    b=$(jq -r ".$key" "$tmp/rd_mpi/metrics.json")
+    awk -v a="$a" -v b="$b" 'BEGIN { if (a == b) exit 0; d = a - b; if (d < 0) d = -d; exit !(d <= 1e-12 * (a < 0 ? -a : a)) }' && ok ||
+      fail "riccati $extra: $key $a single, $b over 2 ranks"
+  done
+done
+
 # Rank 0 alone prints.
 [ "$(grep -c '^wrote ' "$tmp/mpi.out")" -eq 1 ] && ok || { fail "2 ranks: expected one 'wrote' line:"; cat "$tmp/mpi.out"; }
 
 # Refusals: one line from rank 0, exit code 1 on every rank, nothing written.
 base=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --gain 0.3,0.1 --t-end 0.1 --out "$tmp/none")
 check both "--dynamics both" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics both
-check design "--design riccati" -- "${mpi[@]}" "$mfdc" control --scenario "$tmp/pop.json" --dynamics true --t-end 0.1 --out "$tmp/none"
+check design "--design paper16" -- "${mpi[@]}" "$mfdc" control --scenario "$tmp/pop.json" --dynamics true --design paper16 \
+  --t-end 0.1 --out "$tmp/none"
 check tracking "--protocol tracking" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --protocol tracking
 check all "--trajectories all" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --trajectories all
 check excitation "--excitation" -- "${mpi[@]}" "$mfdc" "${base[@]}" --dynamics true --excitation 0.1

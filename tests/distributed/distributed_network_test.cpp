@@ -122,6 +122,65 @@ TEST(DistributedNetwork, MetisPartitionOfAWeightedRandomGraphEqualsTheSingleProc
 }
 
 
+TEST(DistributedNetwork, PerAgentGainsFromTheOwningRankEqualTheSingleProcessRun) {
+  const AgentPopulation pop = Oscillators(1200, 11);
+  const Graph graph = MakeGraph("ws:k=4,p=0.2", pop.count, 6);
+  // A gain that depends on the agent's own A_i, as a per-agent design does.
+  auto gain_of = [](std::int64_t, const Eigen::Ref<const Eigen::MatrixXd>& A) {
+    return Eigen::MatrixXd((Eigen::MatrixXd(1, 2) << 0.3 + 0.5 * A(0, 1) / 2.0, 0.1 - A(1, 1)).finished());
+  };
+  const DistributedNetwork net(graph, PartitionContiguous(graph, MpiContext::Size()), pop,
+                               DistributedNetwork::PerAgentGains{gain_of});
+  EXPECT_FALSE(net.projected_halo());
+  NetworkSimulationOptions o;
+  o.t_end = 0.2;
+  o.step = 1e-3;
+  o.record_every = 40;
+  o.record_states = false;
+  const DistributedRun run = SimulateDistributed(o, net);
+  const Eigen::VectorXd all = GatherToRoot(run.final_owned);
+
+  const Eigen::Index N = pop.count;
+  LinearNetwork single_net(graph, 2, 1, graph.InDegrees());
+  single_net.SetInputMatrix(pop.B);
+  Eigen::VectorXd x0(2 * N);
+  std::vector<double> K(static_cast<size_t>(2 * N));
+  for (Eigen::Index i = 0; i < N; ++i) {
+    pop.Draw(i, single_net.A().data() + 4 * i, x0.data() + 2 * i);
+    const Eigen::MatrixXd Ki = gain_of(i, single_net.AgentA(i));
+    K[static_cast<size_t>(2 * i)] = Ki(0, 0);
+    K[static_cast<size_t>(2 * i + 1)] = Ki(0, 1);
+  }
+  single_net.SetGains(K);
+  NetworkSystem s;
+  s.graph = &graph;
+  s.pinning = Eigen::VectorXd::Zero(N);
+  s.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
+  s.n = 2;
+  s.k = 1;
+  s.linear = &single_net;
+  s.protocol.protocol = Protocol::kConsensus;
+  o.record_states = true;
+  const NetworkTrajectory single = SimulateNetwork(o, s, x0);
+  EXPECT_LT(RelativeDifference(run.trajectory.summary, single.summary), 1e-12);
+  EXPECT_NEAR(run.trajectory.control_effort, single.control_effort, 1e-12 * single.control_effort);
+  if (MpiContext::Rank() == 0) {
+    EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-12);
+  }
+  // A failing gain on one agent fails the construction on every rank, naming it.
+  auto failing = [&](std::int64_t agent, const Eigen::Ref<const Eigen::MatrixXd>& A) -> Eigen::MatrixXd {
+    if (agent == 700) throw InputError("agent 700 is not stabilizable");
+    return gain_of(agent, A);
+  };
+  try {
+    DistributedNetwork(graph, PartitionContiguous(graph, MpiContext::Size()), pop, DistributedNetwork::PerAgentGains{failing});
+    ADD_FAILURE() << "no error";
+  } catch (const NumericalError& e) {
+    EXPECT_NE(std::string(e.what()).find("agent 700"), std::string::npos) << e.what();
+  }
+}
+
+
 TEST(DistributedNetwork, Dp45OverRanksTakesTheSingleProcessStepsAndMeetsItsTolerance) {
   const AgentPopulation pop = Oscillators(3000, 7);
   const Graph graph = MakeGraph("ws:k=6,p=0.1", pop.count, 5);
