@@ -10,9 +10,11 @@
 //                          graphs/linear_network.h), so scripts/bench can set the time against
 //                          the triad's bandwidth.
 //   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
+//   BM_NeighbourGather/k   the neighbour sums alone: of x_j (k = 0) or of z_j = K x_j (k = 1).
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <vector>
 
 #include "core/large_buffer.h"
@@ -141,4 +143,49 @@ void BM_NetworkEvaluation(benchmark::State& state) {
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * b.net.BytesPerEvaluation()));
 }
 BENCHMARK(BM_NetworkEvaluation)->Args({1'000'000, 0})->Args({1'000'000, 10})->Unit(benchmark::kMillisecond)->UseRealTime();
+}  // namespace
+
+namespace {
+// The neighbour sums of one right-hand side alone, on the baseline's graph (10^6 agents): of the
+// states x_j (16 bytes per neighbour, arg 0: what the network kernel gathers) against the
+// projections z_j = K x_j (8 bytes, arg 1: what a formulation that keeps z beside x would
+// gather; with a common gain u_i = sum_j z_j - d_i z_i). The random gathers of the rewired edges
+// dominate both; the difference says what keeping z would gain before the cost of writing it.
+void BM_NeighbourGather(benchmark::State& state) {
+  const bool projected = state.range(0) == 1;
+  const BaselineNetwork b(1'000'000);
+  const Eigen::Index N = b.graph.num_nodes();
+  const auto& adj = b.graph.adjacency();
+  const int* outer = adj.outerIndexPtr();
+  const int* inner = adj.innerIndexPtr();
+  std::vector<double> z(static_cast<size_t>(N)), e(static_cast<size_t>(2 * N));
+  for (Eigen::Index i = 0; i < N; ++i) z[static_cast<size_t>(i)] = 0.5 * b.x0[2 * i] + 0.2 * b.x0[2 * i + 1];
+  typedef double Pair __attribute__((vector_size(16)));
+  const Pair* X = reinterpret_cast<const Pair*>(b.x0.data());
+  const int nnz = outer[N];
+  for (auto _ : state) {
+    mfdc::parallel_for(0, (N + 2047) / 2048, [&](std::int64_t blk) {
+      for (std::int64_t i = blk * 2048; i < std::min<std::int64_t>(N, (blk + 1) * 2048); ++i) {
+        if (projected) {
+          double sum = 0;
+          for (int p = outer[i]; p < outer[i + 1]; ++p) {
+            if (p + 96 < nnz) __builtin_prefetch(z.data() + inner[p + 96]);
+            sum += z[static_cast<size_t>(inner[p])];
+          }
+          e[static_cast<size_t>(i)] = sum;
+        } else {
+          Pair sum = {0, 0};
+          for (int p = outer[i]; p < outer[i + 1]; ++p) {
+            if (p + 96 < nnz) __builtin_prefetch(X + inner[p + 96]);
+            sum += X[inner[p]];
+          }
+          e[static_cast<size_t>(2 * i)] = sum[0];
+          e[static_cast<size_t>(2 * i + 1)] = sum[1];
+        }
+      }
+    });
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_NeighbourGather)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 }  // namespace
