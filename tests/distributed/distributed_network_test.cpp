@@ -23,15 +23,26 @@ double RelativeDifference(const Eigen::Ref<const Eigen::MatrixXd>& a, const Eige
   return (a - b).cwiseAbs().maxCoeff() / std::max(1e-300, b.cwiseAbs().maxCoeff());
 }
 
-// The same closed loop in one process: every agent drawn, SimulateNetwork's fused RK4.
+// The same closed loop in one process: every agent drawn, SimulateNetwork's integrators. Gain K
+// common to all agents, or with `gain_of` agent i's K_i = gain_of(i, A_i).
 NetworkTrajectory SingleProcess(const Graph& graph, const AgentPopulation& pop, const Eigen::MatrixXd& K,
-                                const NetworkSimulationOptions& o) {
+                                const NetworkSimulationOptions& o,
+                                const DistributedNetwork::AgentGainFunction& gain_of = nullptr) {
   const Eigen::Index N = pop.count;
   LinearNetwork net(graph, 2, 1, graph.InDegrees());
   net.SetInputMatrix(pop.B);
   net.SetGain(K);
   Eigen::VectorXd x0(2 * N);
   for (Eigen::Index i = 0; i < N; ++i) pop.Draw(i, net.A().data() + 4 * i, x0.data() + 2 * i);
+  if (gain_of) {
+    std::vector<double> gains(static_cast<size_t>(2 * N));
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const Eigen::MatrixXd Ki = gain_of(i, net.AgentA(i));
+      gains[static_cast<size_t>(2 * i)] = Ki(0, 0);
+      gains[static_cast<size_t>(2 * i + 1)] = Ki(0, 1);
+    }
+    net.SetGains(std::move(gains));
+  }
   NetworkSystem s;
   s.graph = &graph;
   s.pinning = Eigen::VectorXd::Zero(N);
@@ -140,28 +151,8 @@ TEST(DistributedNetwork, PerAgentGainsFromTheOwningRankEqualTheSingleProcessRun)
   const DistributedRun run = SimulateDistributed(o, net);
   const Eigen::VectorXd all = GatherToRoot(run.final_owned);
 
-  const Eigen::Index N = pop.count;
-  LinearNetwork single_net(graph, 2, 1, graph.InDegrees());
-  single_net.SetInputMatrix(pop.B);
-  Eigen::VectorXd x0(2 * N);
-  std::vector<double> K(static_cast<size_t>(2 * N));
-  for (Eigen::Index i = 0; i < N; ++i) {
-    pop.Draw(i, single_net.A().data() + 4 * i, x0.data() + 2 * i);
-    const Eigen::MatrixXd Ki = gain_of(i, single_net.AgentA(i));
-    K[static_cast<size_t>(2 * i)] = Ki(0, 0);
-    K[static_cast<size_t>(2 * i + 1)] = Ki(0, 1);
-  }
-  single_net.SetGains(K);
-  NetworkSystem s;
-  s.graph = &graph;
-  s.pinning = Eigen::VectorXd::Zero(N);
-  s.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
-  s.n = 2;
-  s.k = 1;
-  s.linear = &single_net;
-  s.protocol.protocol = Protocol::kConsensus;
   o.record_states = true;
-  const NetworkTrajectory single = SimulateNetwork(o, s, x0);
+  const NetworkTrajectory single = SingleProcess(graph, pop, Eigen::MatrixXd::Zero(1, 2), o, gain_of);
   EXPECT_LT(RelativeDifference(run.trajectory.summary, single.summary), 1e-12);
   EXPECT_NEAR(run.trajectory.control_effort, single.control_effort, 1e-12 * single.control_effort);
   if (MpiContext::Rank() == 0) {
