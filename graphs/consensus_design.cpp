@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "graphs/laplacian_spectrum.h"
+#include "solvers/dense_eigenvalues.h"
 #include "solvers/lmi.h"
 #include "solvers/riccati.h"
 
@@ -300,9 +301,7 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       apply(e.data(), M.col(c).data());
       e[c] = 0;
     }
-    Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
-    if (es.info() != Eigen::Success) throw NumericalError("closed-loop eigenvalues: the dense eigensolver did not converge");
-    v.rightmost_real = es.eigenvalues().real().maxCoeff();
+    v.rightmost_real = DenseEigenvalues(M).real().maxCoeff();
     v.method = "dense";
   } else {
     FunctionOperator op{dim, apply};

@@ -123,8 +123,9 @@ struct ArnoldiOptions {
   /// Restarts before giving up, and the relative accuracy of the Ritz values. Defaults 300, 1e-8.
   Eigen::Index max_restarts = 300;
   double tolerance = 1e-8;
-  /// Closed loops of at most this many states get all their eigenvalues (dense). Default 800.
-  Eigen::Index dense_max = 800;
+  /// Closed loops of at most this many states get all their eigenvalues (dense, LAPACK dgeev:
+  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores). Default 2000.
+  Eigen::Index dense_max = 2000;
 };
 
 /// The rightmost eigenvalue of a closed loop given as the operator y = A x on dim states (a
@@ -139,6 +140,6 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
 
 /// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, 5000 restarts, 1e-10).
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
-                                        Eigen::Index dense_max = 800);
+                                        Eigen::Index dense_max = 2000);
 
 }  // namespace mfdc
