@@ -1,14 +1,17 @@
 // Riccati and (16)-LMI solve times. Baseline for the paper oscillator: scipy 1.10's
-// solve_continuous_are takes about 214 us per call on the reference machine.
+// solve_continuous_are takes about 214 us per call on the reference machine. Also the dense
+// eigenvalues of the closed-loop check (LAPACK against Eigen).
 
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
 
+#include "solvers/dense_eigenvalues.h"
 #include "solvers/lmi.h"
 #include "solvers/riccati.h"
 
@@ -82,4 +85,27 @@ void BM_Paper16LmiOscillators(benchmark::State& state) {
 }
 BENCHMARK(BM_Paper16LmiOscillators)->Unit(benchmark::kMillisecond);
 
+}  // namespace
+
+namespace {
+// All eigenvalues of a dense n x n matrix, the closed-loop check of small networks
+// (graphs/consensus_design.h): LAPACK dgeev (arg 0, solvers/dense_eigenvalues.h) against Eigen's
+// EigenSolver (arg 1), which the check used before.
+void BM_DenseEigenvalues(benchmark::State& state) {
+  const bool eigen = state.range(0) == 1;
+  const Eigen::Index n = state.range(1);
+  const Eigen::MatrixXd A = Eigen::MatrixXd::Random(n, n);
+  for (auto _ : state) {
+    if (eigen) {
+      Eigen::EigenSolver<Eigen::MatrixXd> es(A, false);
+      benchmark::DoNotOptimize(es.eigenvalues().data());
+    } else {
+      const Eigen::VectorXcd lambda = mfdc::DenseEigenvalues(A);
+      benchmark::DoNotOptimize(lambda.data());
+    }
+  }
+}
+BENCHMARK(BM_DenseEigenvalues)
+    ->Args({0, 800})->Args({0, 1600})->Args({0, 2400})->Args({1, 800})->Args({1, 1600})
+    ->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 }  // namespace

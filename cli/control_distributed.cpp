@@ -13,6 +13,7 @@
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/parallel_for.h"
 #include "distributed/distributed_network.h"
 #include "distributed/mpi_context.h"
 #include "distributed/partition.h"
@@ -146,8 +147,10 @@ int Run(const DistributedControlRequest& r) {
     while (m > seen && !margin_max.compare_exchange_weak(seen, m)) {
     }
   };
+  Eigen::MatrixXd P_mean;
   if (design && r.common_gain) {
-    // One P from the mean of all N agents' A_i: each rank sums its own draws.
+    // One P from the mean of all N agents' A_i: each rank sums its own draws (the gain is needed
+    // before the network is built, to project its halo).
     LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
     std::vector<double> sum(static_cast<size_t>(n * n), 0.0), A(static_cast<size_t>(n * n)), x0(static_cast<size_t>(n));
     for (std::int64_t g = partition.Begin(rank); g < partition.End(rank); ++g) {
@@ -157,13 +160,8 @@ int Run(const DistributedControlRequest& r) {
     MpiContext::AllreduceSum(&sum);
     mean.A = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(sum.data(), n, n) /
              static_cast<double>(N);
-    const Eigen::MatrixXd P = RiccatiSolution(mean, design_options, "mean of the agents");
-    K = RiccatiGain(mean, P, design_options, d.coupling);
-    for (std::int64_t g = partition.Begin(rank); g < partition.End(rank); ++g) {
-      pop.Draw(partition.Original(g), A.data(), x0.data());
-      const LinearAgent a{Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(A.data(), n, n), pop.B};
-      record_margin(RiccatiMargin(a, P, design_options, d.coupling, d.lambda));
-    }
+    P_mean = RiccatiSolution(mean, design_options, "mean of the agents");
+    K = RiccatiGain(mean, P_mean, design_options, d.coupling);
   }
   const HaloContent halo = r.halo == "states" ? HaloContent::kStates : HaloContent::kProjected;
   const DistributedNetwork::PerAgentGains per_agent{[&](std::int64_t agent, const Eigen::Ref<const Eigen::MatrixXd>& A) {
@@ -174,6 +172,13 @@ int Run(const DistributedControlRequest& r) {
   }};
   DistributedNetwork network = design && !r.common_gain ? DistributedNetwork(*graph, partition, pop, per_agent)
                                                         : DistributedNetwork(*graph, partition, pop, K, halo);
+  if (design && r.common_gain) {
+    // Each agent's margin under the common P, from the A_i the network drew.
+    const LinearNetwork& local = network.local_network();
+    parallel_for(0, network.halo().num_owned(), [&](std::int64_t l) {
+      record_margin(RiccatiMargin(LinearAgent{local.AgentA(l), pop.B}, P_mean, design_options, d.coupling, d.lambda));
+    }, false, 4096);
+  }
   if (design) {
     d.margin = MpiContext::AllreduceMax(margin_max.load());
     d.condition_met = d.margin < 0;

@@ -15,11 +15,14 @@
 // The first step is Hairer's (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm, refined by an
 // estimate of the second derivative from one Euler step.
 
+#include <fmt/format.h>
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <utility>
 
 #include "core/integrators.h"
@@ -58,6 +61,13 @@ struct Dp45Outcome {
   double effort = 0;  // integral of the stages' reported effort over the accepted steps (this process's part)
   double* y = nullptr;  // which of the buffers holds the solution at t
 };
+
+/// What a run that ended with kStepTooSmall says (one wording for one process and for ranks).
+inline std::string Dp45StepTooSmallMessage(const Dp45Outcome& r, const Dp45Settings& s) {
+  return fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for rtol {:g}, atol {:g}, "
+                     "or diverging)",
+                     r.h, r.t, s.rtol, s.atol);
+}
 
 /// Integrates from t = 0 to settings.t_end. Buffers: Y (the initial state, then the solution),
 /// K[0..6] (stage derivatives) and YA, YB (stage states), each of the system's local size; the

@@ -173,15 +173,12 @@ void DistributedNetwork::Build(const Graph& graph, const AgentPopulation& pop, c
   const Graph& local = halo_->local_graph();
   degree_ = local.InDegrees();
   network_ = std::make_unique<LinearNetwork>(local, n, k, degree_);
-  K_.resize(static_cast<size_t>(k * n));
-  B_.resize(static_cast<size_t>(n * k));
-  for (int r = 0; r < k; ++r)
-    for (int c = 0; c < n; ++c) K_[static_cast<size_t>(r * n + c)] = K(r, c), B_[static_cast<size_t>(c * k + r)] = pop.B(c, r);
   network_->SetInputMatrix(pop.B);
   network_->SetGain(K);
   // Boundary rows: owned neighbours first, then halo ones (columns sorted, halo numbered last);
-  // where the halo ones start, so the kernel runs two loops without a test per neighbour.
-  {
+  // where the halo ones start, so the projected halo's kernel runs two loops without a test per
+  // neighbour.
+  if (projected_) {
     const auto& adj = local.adjacency();
     const int* outer = adj.outerIndexPtr();
     const int* inner = adj.innerIndexPtr();
@@ -190,7 +187,6 @@ void DistributedNetwork::Build(const Graph& graph, const AgentPopulation& pop, c
     for (std::int64_t i = interior; i < owned_agents; ++i)
       halo_start_[static_cast<size_t>(i - interior)] =
           static_cast<int>(std::lower_bound(inner + outer[i], inner + outer[i + 1], static_cast<int>(owned_agents)) - inner);
-    unit_weights_ = std::all_of(adj.valuePtr(), adj.valuePtr() + adj.nonZeros(), [](double w) { return w == 1.0; });
   }
   // The owned agents' draws, in parallel straight into the local arrays (the halo's stay zero).
   const std::int64_t owned = halo_->num_owned();
@@ -228,7 +224,7 @@ double DistributedNetwork::EvaluateAgents(const double* x, std::int64_t begin, s
   if (!projected_ || begin < halo_->num_interior()) return network_->EvaluateBlock(x, begin, end, dx);
   // The paper's oscillators with sizes known at compile time: the loops unroll.
   if (network_->n() == 2 && network_->k() == 1) {
-    return unit_weights_ ? EvaluateBoundaryPairs(x, begin, end, dx) : EvaluateBoundary<2, 1>(x, begin, end, dx);
+    return network_->unit_weights() ? EvaluateBoundaryPairs(x, begin, end, dx) : EvaluateBoundary<2, 1>(x, begin, end, dx);
   }
   return EvaluateBoundary<0, 0>(x, begin, end, dx);
 }
@@ -244,7 +240,9 @@ double DistributedNetwork::EvaluateBoundaryPairs(const double* x, std::int64_t b
   const int* inner = adj.innerIndexPtr();
   const std::int64_t owned = halo_->num_owned(), interior = halo_->num_interior();
   const double* z = x + halo_->halo_offset() - owned;  // z[j]: K x_j of halo agent j (k = 1)
-  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
+  const double* K = network_->GainMatrix(0);
+  const double* B = network_->InputMatrix(0);
+  const double k0 = K[0], k1 = K[1], b0 = B[0], b1 = B[1];
   const double* A = network_->A().data();
   constexpr int kPrefetchEntries = 96;
   const int last = outer[end];
@@ -272,7 +270,6 @@ double DistributedNetwork::EvaluateBoundaryPairs(const double* x, std::int64_t b
   return effort;
 }
 
-
 template <int kN, int kK>
 double DistributedNetwork::EvaluateBoundary(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
   const int n = kN > 0 ? kN : network_->n(), k = kK > 0 ? kK : network_->k();
@@ -283,6 +280,8 @@ double DistributedNetwork::EvaluateBoundary(const double* x, std::int64_t begin,
   const std::int64_t owned = halo_->num_owned(), interior = halo_->num_interior();
   const double* z = x + halo_->halo_offset();  // K x_j of the halo agents, k values each
   const double* A = network_->A().data();
+  const double* K = network_->GainMatrix(0);  // common: the halo is projected only then
+  const double* B = network_->InputMatrix(0);
   double effort = 0;
   // As LinearNetwork's kernels: the neighbours of the agent 16 ahead are requested now (the
   // rewired edges point anywhere; without this each such load waits out a memory latency).
@@ -310,7 +309,7 @@ double DistributedNetwork::EvaluateBoundary(const double* x, std::int64_t begin,
       for (int r = 0; r < k; ++r) u[r] += w * zj[r];
     }
     for (int r = 0; r < k; ++r) {
-      for (int c = 0; c < n; ++c) u[r] += K_[static_cast<size_t>(r * n + c)] * e[c];
+      for (int c = 0; c < n; ++c) u[r] += K[r * n + c] * e[c];
       effort += u[r] * u[r];
     }
     const double* Ai = A + i * n * n;
@@ -318,7 +317,7 @@ double DistributedNetwork::EvaluateBoundary(const double* x, std::int64_t begin,
     for (int r = 0; r < n; ++r) {
       double v = 0;
       for (int c = 0; c < n; ++c) v += Ai[r * n + c] * xi[c];
-      for (int q = 0; q < k; ++q) v += B_[static_cast<size_t>(r * k + q)] * u[q];
+      for (int q = 0; q < k; ++q) v += B[r * k + q] * u[q];
       out[r] = v;
     }
   }
@@ -396,9 +395,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       out.message = fmt::format("the network diverged by t = {:.6g} s (the error estimate is not finite)", r.t);
     } else if (r.status == Dp45Outcome::Status::kStepTooSmall) {
       out.diverged = true;
-      out.message = fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for "
-                                "rtol {:g}, atol {:g}, or diverging)",
-                                r.h, r.t, o.rtol, o.atol);
+      out.message = Dp45StepTooSmallMessage(r, settings);
     }
   }
   out.control_effort = MpiContext::AllreduceSum(effort_local);

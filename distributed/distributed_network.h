@@ -96,10 +96,8 @@ class DistributedNetwork {
   double EvaluateBoundaryPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
 
   bool projected_ = false;
-  std::vector<double> K_, B_;  // the common gain (k x n) and input matrix (n x k), row-major
-  Eigen::VectorXd degree_;     // d_i of the local rows
-  std::vector<int> halo_start_;  // per boundary agent: the first adjacency entry of a halo agent
-  bool unit_weights_ = false;
+  Eigen::VectorXd degree_;       // d_i of the local rows
+  std::vector<int> halo_start_;  // projected halo, per boundary agent: its first halo entry
 };
 
 struct DistributedRun {

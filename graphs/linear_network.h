@@ -72,6 +72,10 @@ class LinearNetwork {
   Eigen::MatrixXd AgentK(Eigen::Index i) const;
   /// B_i, row-major n x k, without a copy (the common B when it is shared).
   const double* InputMatrix(Eigen::Index i) const { return B_.data() + (common_B_ ? 0 : i * n_ * k_); }
+  /// K_i, row-major k x n, without a copy (the common K when it is shared).
+  const double* GainMatrix(Eigen::Index i) const { return K_.data() + (common_K_ ? 0 : i * n_ * k_); }
+  /// Whether every adjacency weight is 1 (the kernels then read the pattern alone).
+  bool unit_weights() const { return weight_ == nullptr; }
 
   /// Bytes one right-hand-side evaluation must move at least: the adjacency pattern (and weights
   /// when not all 1), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the

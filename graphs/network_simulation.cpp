@@ -429,9 +429,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
       break;
     case Dp45Outcome::Status::kStepTooSmall:
       out->diverged = true;
-      out->message = fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for "
-                                 "rtol {:g}, atol {:g}, or diverging)",
-                                 r.h, r.t, o.rtol, o.atol);
+      out->message = Dp45StepTooSmallMessage(r, settings);
       break;
   }
 }

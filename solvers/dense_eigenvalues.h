@@ -1,9 +1,8 @@
 #pragma once
 // All eigenvalues of a dense real square matrix by LAPACK's dgeev (balancing, Hessenberg
 // reduction, the shifted QR algorithm; no eigenvectors). The closed-loop check takes it for the
-// networks small enough to assemble (graphs/consensus_design.h): on 2 cores it runs a 1,600 x
-// 1,600 matrix in about 1 s and 2,400 x 2,400 in about 3 s, where Eigen's EigenSolver needs 13.5 s
-// and 39 s.
+// networks small enough to assemble (graphs/consensus_design.h). On 2 cores a random 1,600 x 1,600
+// matrix takes 3.0 s where Eigen's EigenSolver takes 14.0 s (BM_DenseEigenvalues).
 
 #include <Eigen/Core>
 
