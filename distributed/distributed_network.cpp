@@ -172,7 +172,8 @@ void DistributedNetwork::Build(const Graph& graph, const AgentPopulation& pop, c
   halo_ = std::make_unique<HaloExchange>(graph, partition, n, projected_ ? Eigen::MatrixXd(K) : Eigen::MatrixXd());
   const Graph& local = halo_->local_graph();
   degree_ = local.InDegrees();
-  network_ = std::make_unique<LinearNetwork>(local, n, k, degree_);
+  // By rows: the boundary kernels read the same rows, and the near/far gather knows no halo.
+  network_ = std::make_unique<LinearNetwork>(local, n, k, degree_, NeighbourLayout::kRows);
   network_->SetInputMatrix(pop.B);
   network_->SetGain(K);
   // Boundary rows: owned neighbours first, then halo ones (columns sorted, halo numbered last);

@@ -34,7 +34,8 @@ Integrator ParseIntegrator(const std::string& name) {
   throw InputError(fmt::format("--integrator {}: expected rk4 or dp45", name));
 }
 
-LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning)
+LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
+                             NeighbourLayout layout)
     : graph_(&graph), N_(graph.num_nodes()), n_(n), k_(k) {
   if (n < 1 || k < 1 || n > 64 || k > 16) {
     throw InputError(fmt::format("a network agent with {} states and {} inputs: expected 1..64 states and 1..16 inputs", n, k));
@@ -54,6 +55,10 @@ LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<
   bool from_pattern = unit;
   for (Eigen::Index i = 0; i < N_ && from_pattern; ++i) from_pattern = degree_[static_cast<size_t>(i)] == outer_[i + 1] - outer_[i];
   if (from_pattern) degree_.clear();
+  const bool servable = n == 2 && k == 1 && unit && from_pattern;
+  if (layout == NeighbourLayout::kNearFar || (layout == NeighbourLayout::kAuto && N_ >= kNearFarMinAgents)) {
+    if (servable && NearFarAdjacency::Applicable(adj)) layout_ = std::make_shared<NearFarAdjacency>(adj, kBlock);
+  }
   A_.assign(static_cast<size_t>(N_ * n * n), 0.0);
   B_.assign(static_cast<size_t>(n * k), 0.0);
   K_.assign(static_cast<size_t>(k * n), 0.0);
@@ -177,11 +182,87 @@ double LinearNetwork::EvaluateBlock(const double* x, std::int64_t begin, std::in
   return EvaluateBlockN<0, 0>(x, begin, end, dx, true);
 }
 
+namespace {
+typedef double StatePair __attribute__((vector_size(16)));
+// The sum of kW slots' states as a balanced tree: no chain of kW dependent additions.
+template <int kW>
+inline StatePair SumSlots(const StatePair* xi, const std::int16_t* o) {
+  if constexpr (kW == 1) {
+    return xi[o[0]];
+  } else {
+    return SumSlots<kW / 2>(xi, o) + SumSlots<kW - kW / 2>(xi, o + kW / 2);
+  }
+}
+}  // namespace
+
+bool LinearNetwork::near_far() const {
+  return layout_ != nullptr && common_B_ && common_K_ && u0_.empty();
+}
+
+void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
+  assert(near_far());
+  const double k0 = K_[0], k1 = K_[1];
+  layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
+}
+
+// The plain pairs of EvaluatePlainPairs on the near/far layout: the block's far values summed
+// into a table first, then each agent's kW near slots.
+template <int kW>
+double LinearNetwork::EvaluateNearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end,
+                                           double* dx) const {
+  const NearFarAdjacency& g = *layout_;
+  assert(begin % kBlock == 0 && end - begin <= kBlock && end <= N_);
+  const std::int64_t b = begin / kBlock;
+  double far_sum[kBlock];
+  for (std::int64_t i = 0; i < end - begin; ++i) far_sum[i] = 0;
+  const std::uint16_t* target = g.far_target();
+  for (std::int64_t q = g.block_start(b); q < g.block_start(b + 1); ++q) far_sum[target[q]] += far[q];
+  const StatePair* X = reinterpret_cast<const StatePair*>(x);
+  const std::int16_t* offsets = g.offsets();
+  const std::uint8_t* self = g.self_weight();
+  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
+  const double* A = A_.data();
+  double effort = 0;
+  for (std::int64_t i = begin; i < end; ++i) {
+    const StatePair xi = X[i];
+    const StatePair e = SumSlots<kW>(X + i, offsets + i * kW) - static_cast<double>(self[i]) * xi;
+    const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
+    effort += u * u;
+    const double* Ai = A + 4 * i;
+    dx[2 * (i - begin)] = Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u;
+    dx[2 * (i - begin) + 1] = Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u;
+  }
+  return effort;
+}
+
+double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const {
+  if (far == nullptr) return EvaluateBlock(x, begin, end, dx);
+  assert(near_far());
+  switch (layout_->width()) {
+    case 1: return EvaluateNearFarPairs<1>(x, far, begin, end, dx);
+    case 2: return EvaluateNearFarPairs<2>(x, far, begin, end, dx);
+    case 3: return EvaluateNearFarPairs<3>(x, far, begin, end, dx);
+    case 4: return EvaluateNearFarPairs<4>(x, far, begin, end, dx);
+    case 5: return EvaluateNearFarPairs<5>(x, far, begin, end, dx);
+    case 6: return EvaluateNearFarPairs<6>(x, far, begin, end, dx);
+    case 7: return EvaluateNearFarPairs<7>(x, far, begin, end, dx);
+    default: static_assert(NearFarAdjacency::kMaxWidth == 8); return EvaluateNearFarPairs<8>(x, far, begin, end, dx);
+  }
+}
+
 void LinearNetwork::Apply(const double* x, double* dx) const {
   const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
+  std::unique_lock<std::mutex> lock(*far_mutex_, std::defer_lock);
+  const double* far = nullptr;
+  if (near_far()) {
+    lock.lock();
+    far_scratch_.resize(static_cast<size_t>(far_values()));
+    PrepareEvaluation(x, far_scratch_.data());
+    far = far_scratch_.data();
+  }
   parallel_for(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * kBlock, end = std::min<std::int64_t>(N_, begin + kBlock);
-    EvaluateBlock(x, begin, end, dx + begin * n_);
+    EvaluateBlock(x, far, begin, end, dx + begin * n_);
   }, false, 4);
 }
 
@@ -236,6 +317,10 @@ Eigen::MatrixXd LinearNetwork::AgentK(Eigen::Index i) const {
 double LinearNetwork::BytesPerEvaluation() const {
   const double N = static_cast<double>(N_), nnz = static_cast<double>(outer_[N_]);
   double bytes = 4.0 * (N + 1) + 4.0 * nnz + (weight_ ? 8.0 * nnz : 0.0);  // pattern (+ weights)
+  if (near_far()) {
+    // The layout's indices, each far value written and read, the state read by their gather.
+    bytes = layout_->IndexBytes() + 16.0 * static_cast<double>(layout_->far_entries()) + 8.0 * N * n_;
+  }
   if (!degree_.empty()) bytes += 8.0 * N;                                  // d_i
   bytes += 8.0 * N * n_ * n_;                                             // A_i
   if (!common_B_) bytes += 8.0 * N * n_ * k_;

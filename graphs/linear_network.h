@@ -24,8 +24,12 @@
 #include <string>
 #include <vector>
 
+#include <memory>
+#include <mutex>
+
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
+#include "graphs/near_far_adjacency.h"
 
 namespace mfdc {
 
@@ -34,11 +38,19 @@ namespace mfdc {
 /// stay in L1/L2 between the evaluation and the integrator's arithmetic.
 inline constexpr std::int64_t kNetworkBlockAgents = 2048;
 
+/// How the kernels read the graph: by compressed rows, or in the near/far layout of
+/// graphs/near_far_adjacency.h (the two-state, one-input agents with a common B and K on a
+/// unit-weight graph; kAuto takes it from kNearFarMinAgents agents on, where the rows no longer fit
+/// in cache).
+enum class NeighbourLayout { kAuto, kRows, kNearFar };
+inline constexpr std::int64_t kNearFarMinAgents = 65536;
+
 class LinearNetwork {
  public:
   /// A network of `num_agents` agents with n states and k inputs on `graph` (kept by reference:
   /// it must outlive the network). `degree_plus_pinning` is d_i + g_i (length N).
-  LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning);
+  LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
+                NeighbourLayout layout = NeighbourLayout::kAuto);
 
   /// A_i, row-major, agent after agent (N n^2 values).
   std::vector<double>& A() { return A_; }
@@ -78,14 +90,32 @@ class LinearNetwork {
   bool unit_weights() const { return weight_ == nullptr; }
 
   /// Bytes one right-hand-side evaluation must move at least: the adjacency pattern (and weights
-  /// when not all 1), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the
+  /// when not all 1; on the near/far path its index bytes, the far values written and read, and
+  /// the state read once more by their gather), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the
   /// derivative written once.
   double BytesPerEvaluation() const;
 
   /// f of agents [begin, end) into dx (their (end - begin) n values, contiguous), reading the
   /// network state x (N n). Returns sum_i |u_i|^2 over those agents (for the control effort).
-  /// The integrators call this block by block and fuse their stage arithmetic behind it.
+  /// The integrators call this block by block and fuse their stage arithmetic behind it. This
+  /// one reads the graph by rows whatever the layout; the next two are the near/far path.
   double EvaluateBlock(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
+
+  /// Whether evaluations take the near/far path (graphs/near_far_adjacency.h): the layout was
+  /// built and the agents are the plain ones it serves (two states, one input, common B and K, no
+  /// offsets). Then an evaluation of x is PrepareEvaluation(x, far) once, and EvaluateBlock(x,
+  /// far, ...) on blocks of kNetworkBlockAgents agents that start at multiples of it.
+  bool near_far() const;
+  /// Values PrepareEvaluation writes (far neighbour entries; 0 unless near_far()).
+  std::int64_t far_values() const { return near_far() ? layout_->far_entries() : 0; }
+  /// z_j = K x_j of every far neighbour entry, in the layout's slot order, into far (far_values()).
+  void PrepareEvaluation(const double* x, double* far) const;
+  /// EvaluateBlock on the near/far path when far is PrepareEvaluation's output for this x, by rows
+  /// when far is null. With a common gain u_i = K (sum_near x_j - d_i x_i) + sum_far z_j: the
+  /// same u as by rows, its sum in another order.
+  double EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// The near/far layout, or null when the graph is read by rows.
+  const NearFarAdjacency* near_far_layout() const { return layout_.get(); }
   /// Values per agent in the state vector (n).
   int stride() const { return n_; }
 
@@ -99,6 +129,12 @@ class LinearNetwork {
   std::vector<double> degree_;  // empty when d_i is the pattern's row length (unit weights, no pinning)
   std::vector<double> A_, B_, K_, u0_;
   bool common_B_ = true, common_K_ = true;
+  std::shared_ptr<const NearFarAdjacency> layout_;  // null: by rows
+  // Apply's far values (Apply is const and may be called from several threads: one at a time).
+  mutable std::vector<double> far_scratch_;
+  mutable std::unique_ptr<std::mutex> far_mutex_ = std::make_unique<std::mutex>();
+  template <int kW>
+  double EvaluateNearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
   double EvaluatePlainPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
   template <int kN, int kK>
   double EvaluateBlockN(const double* x, std::int64_t begin, std::int64_t end, double* dx, bool affine) const;

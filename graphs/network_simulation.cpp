@@ -161,6 +161,7 @@ struct NetworkRhs {
         },
         false, kSerialBelow);
   }
+  void Prepare(const double*) const {}
   Eigen::Index num_agents() const { return N; }
   int values_per_agent() const { return static_cast<int>(stride); }
 };
@@ -170,8 +171,13 @@ struct NetworkRhs {
 struct LinearRhs {
   const LinearNetwork& net;
   const MultisineTable* excitation = nullptr;
+  LargeBuffer* far = nullptr;  // the far neighbours' values of the pass under way (far_values())
+  // Before each pass over y: the near/far layout's gather (graphs/near_far_adjacency.h).
+  void Prepare(const double* y) const {
+    if (net.near_far()) net.PrepareEvaluation(y, far->data());
+  }
   double EvaluateBlock(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
-    const double effort = net.EvaluateBlock(y, begin, end, dx);
+    const double effort = net.EvaluateBlock(y, net.near_far() ? far->data() : nullptr, begin, end, dx);
     if (excitation != nullptr) {
       const int n = net.n(), k = net.k();
       double ex[16];
@@ -205,6 +211,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<do
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
+  rhs.Prepare(input);
   parallel_for(
       0, blocks,
       [&](std::int64_t b) {
@@ -471,7 +478,8 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
     if (system.linear->num_agents() != N || system.linear->n() != n || system.linear->k() != system.k) {
       throw InputError("the linear network does not match the network system's graph and sizes");
     }
-    return Integrate(options, system, LinearRhs{*system.linear, excitation.get()}, x0);
+    LargeBuffer far(static_cast<size_t>(system.linear->far_values()));
+    return Integrate(options, system, LinearRhs{*system.linear, excitation.get(), &far}, x0);
   }
   if (static_cast<Eigen::Index>(system.f.size()) != N) {
     throw InputError(fmt::format("{} agent models for {} graph nodes", system.f.size(), N));

@@ -1,0 +1,105 @@
+#include "graphs/near_far_adjacency.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cassert>
+#include <limits>
+
+#include "core/error.h"
+
+namespace mfdc {
+
+namespace {
+// The costs that choose the width, in bytes moved per evaluation (see the header).
+constexpr double kSlotCost = 2 + 4;
+constexpr double kFarCost = 4 + 4 + 2 + 8 + 8 + 16;
+}  // namespace
+
+bool NearFarAdjacency::Applicable(const Graph::Adjacency& adj) {
+  const double* w = adj.valuePtr();
+  for (Eigen::Index p = 0; p < adj.nonZeros(); ++p) {
+    if (w[p] != 1.0) return false;
+  }
+  const int* outer = adj.outerIndexPtr();
+  for (Eigen::Index i = 0; i < adj.rows(); ++i) {
+    if (outer[i + 1] - outer[i] + kMaxWidth > 255) return false;
+  }
+  return adj.nonZeros() < std::numeric_limits<std::int32_t>::max();
+}
+
+NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t block) : N_(adj.rows()), block_(block) {
+  if (block < 1 || block > 65536) throw InputError(fmt::format("near/far adjacency: block = {}: expected 1..65536", block));
+  if (!Applicable(adj)) throw InputError("near/far adjacency: expected unit weights and degrees below 248");
+  assert(adj.isCompressed());
+  const int* outer = adj.outerIndexPtr();
+  const int* inner = adj.innerIndexPtr();
+  auto near = [&](std::int64_t i, std::int64_t j) { return std::abs(j - i) <= kNearReach; };
+
+  // Width: the fewest bytes over the rows' near counts.
+  std::vector<std::int64_t> rows_with(65, 0);  // rows_with[c]: rows with c near entries (c capped at 64)
+  for (std::int64_t i = 0; i < N_; ++i) {
+    int c = 0;
+    for (int p = outer[i]; p < outer[i + 1]; ++p) c += near(i, inner[p]);
+    ++rows_with[static_cast<size_t>(std::min(c, 64))];
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (int w = 1; w <= kMaxWidth; ++w) {
+    double overflow = 0;
+    for (int c = w + 1; c <= 64; ++c) overflow += static_cast<double>(rows_with[static_cast<size_t>(c)]) * (c - w);
+    const double cost = kSlotCost * static_cast<double>(N_) * w + kFarCost * overflow;
+    if (cost < best) best = cost, width_ = w;
+  }
+
+  // The near table, and the far entries in row order.
+  offsets_.assign(static_cast<size_t>(N_ * width_), 0);
+  self_weight_.resize(static_cast<size_t>(N_));
+  std::vector<std::int32_t> row_source, row_target;
+  for (std::int64_t i = 0; i < N_; ++i) {
+    int used = 0;
+    for (int p = outer[i]; p < outer[i + 1]; ++p) {
+      const std::int64_t j = inner[p];
+      if (used < width_ && near(i, j)) {
+        offsets_[static_cast<size_t>(i * width_ + used++)] = static_cast<std::int16_t>(j - i);
+      } else {
+        row_source.push_back(static_cast<std::int32_t>(j));
+        row_target.push_back(static_cast<std::int32_t>(i));
+      }
+    }
+    self_weight_[static_cast<size_t>(i)] = static_cast<std::uint8_t>(outer[i + 1] - outer[i] + width_ - used);
+  }
+
+  // Source order by a counting sort (stable: one source's entries keep their row order).
+  const std::int64_t M = static_cast<std::int64_t>(row_source.size());
+  std::vector<std::int64_t> start(static_cast<size_t>(N_ + 1), 0);
+  for (std::int32_t j : row_source) ++start[static_cast<size_t>(j) + 1];
+  for (std::int64_t j = 0; j < N_; ++j) start[static_cast<size_t>(j + 1)] += start[static_cast<size_t>(j)];
+  far_source_.resize(static_cast<size_t>(M));
+  std::vector<std::int32_t> source_order_target(static_cast<size_t>(M));
+  for (std::int64_t q = 0; q < M; ++q) {
+    const std::int64_t at = start[static_cast<size_t>(row_source[static_cast<size_t>(q)])]++;
+    far_source_[static_cast<size_t>(at)] = row_source[static_cast<size_t>(q)];
+    source_order_target[static_cast<size_t>(at)] = row_target[static_cast<size_t>(q)];
+  }
+  // Slots: grouped by the destination's block, in source order within a block (stable again).
+  const std::int64_t blocks = (N_ + block_ - 1) / block_;
+  block_start_.assign(static_cast<size_t>(blocks + 1), 0);
+  for (std::int32_t i : source_order_target) ++block_start_[static_cast<size_t>(i / block_ + 1)];
+  for (std::int64_t b = 0; b < blocks; ++b) block_start_[static_cast<size_t>(b + 1)] += block_start_[static_cast<size_t>(b)];
+  std::vector<std::int64_t> next(block_start_.begin(), block_start_.end() - 1);
+  far_slot_.resize(static_cast<size_t>(M));
+  far_target_.resize(static_cast<size_t>(M));
+  for (std::int64_t q = 0; q < M; ++q) {
+    const std::int64_t i = source_order_target[static_cast<size_t>(q)], b = i / block_;
+    const std::int64_t slot = next[static_cast<size_t>(b)]++;
+    far_slot_[static_cast<size_t>(q)] = static_cast<std::int32_t>(slot);
+    far_target_[static_cast<size_t>(slot)] = static_cast<std::uint16_t>(i - b * block_);
+  }
+}
+
+double NearFarAdjacency::IndexBytes() const {
+  return static_cast<double>(N_) * (2.0 * width_ + 1.0) + static_cast<double>(far_entries()) * (4 + 4 + 2) +
+         8.0 * static_cast<double>(block_start_.size());
+}
+
+}  // namespace mfdc
