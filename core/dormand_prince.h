@@ -114,22 +114,37 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
       // cache. The stage states alternate between YA and YB.
       double* in = YA;
       double* next = YB;
-      for (int st = 1; st < 6; ++st) {
+      // One stage with its index fixed at compile time: the sum over the earlier stages is
+      // unrolled and reads each K_l through a local pointer (same order of operations as a loop).
+      auto run_stage = [&](auto index) {
+        constexpr int st = decltype(index)::value;
         const double* a = T::a[st + 1];
-        ops.stage(t + T::c[st] * h, in, [&](std::int64_t p, double f) {
-          K[st][p] = f;
+        double* Ks = K[st];
+        const double* Kl[st];
+        for (int l = 0; l < st; ++l) Kl[l] = K[l];
+        double* to = next;
+        ops.stage(t + T::c[st] * h, in, [&, Ks, to](std::int64_t p, double f) {
+          Ks[p] = f;
           double v = a[st] * f;
-          for (int l = 0; l < st; ++l) v += a[l] * K[l][p];
-          next[p] = Y[p] + h * v;
+          for (int l = 0; l < st; ++l) v += a[l] * Kl[l][p];
+          to[p] = Y[p] + h * v;
         });
         std::swap(in, next);
-      }
+      };
+      run_stage(std::integral_constant<int, 1>{});
+      run_stage(std::integral_constant<int, 2>{});
+      run_stage(std::integral_constant<int, 3>{});
+      run_stage(std::integral_constant<int, 4>{});
+      run_stage(std::integral_constant<int, 5>{});
       // Stage 7 at the new solution (first same as last), the error estimate in the same pass.
       double* ynew = in;
+      const double* Ke[7];
+      for (int l = 0; l < 7; ++l) Ke[l] = K[l];
+      double* K6 = K[6];
       const StageSums last_stage = ops.stage(t + T::c[6] * h, ynew, [&](std::int64_t p, double f) {
-        K[6][p] = f;
+        K6[p] = f;
         double e = 0;
-        for (int l = 0; l < 7; ++l) e += T::e[l] * K[l][p];
+        for (int l = 0; l < 7; ++l) e += T::e[l] * Ke[l][p];
         e *= h;
         const double sc = atol + rtol * std::max(std::abs(Y[p]), std::abs(ynew[p]));
         return (e / sc) * (e / sc);

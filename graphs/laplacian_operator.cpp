@@ -13,6 +13,8 @@ namespace mfdc {
 namespace {
 // Rows per parallel task: large enough that the per-task call is noise next to the row work.
 constexpr Eigen::Index kRowsPerTask = 16384;
+// Rows per block of the near/far layout (its far values are summed in a table of this size).
+constexpr std::int64_t kRowsPerBlock = 4096;
 }  // namespace
 
 LaplacianOperator::LaplacianOperator(const Graph& graph, const Eigen::VectorXd& pinning)
@@ -22,6 +24,11 @@ LaplacianOperator::LaplacianOperator(const Graph& graph, const Eigen::VectorXd& 
       off_diagonal_scale_(-1.0) {
   assert(pinning.size() == 0 || pinning.size() == size_);
   if (pinning.size() == size_) diagonal_ += pinning;
+  if (size_ >= kNearFarMinAgents && NearFarAdjacency::Applicable(graph.adjacency())) {
+    layout_ = std::make_shared<NearFarAdjacency>(graph.adjacency(), kRowsPerBlock);
+    // What the layout's self weights leave of the diagonal: the pinning.
+    pinning_ = pinning.size() == size_ ? pinning : Eigen::VectorXd::Zero(size_);
+  }
 }
 
 LaplacianOperator::LaplacianOperator(Eigen::SparseMatrix<double, Eigen::RowMajor> matrix)
@@ -30,7 +37,37 @@ LaplacianOperator::LaplacianOperator(Eigen::SparseMatrix<double, Eigen::RowMajor
   stored_.makeCompressed();
 }
 
+void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
+  const NearFarAdjacency& g = *layout_;
+  std::lock_guard<std::mutex> lock(*far_mutex_);
+  far_.resize(static_cast<size_t>(g.far_entries()));
+  g.Gather([&](std::int64_t j) { return x[j]; }, far_.data());
+  const std::int64_t blocks = (size_ + kRowsPerBlock - 1) / kRowsPerBlock;
+  WithWidth(g.width(), [&](auto width) {
+    constexpr int kW = decltype(width)::value;
+    parallel_for(0, blocks, [&](std::int64_t b) {
+      const std::int64_t begin = b * kRowsPerBlock, end = std::min<std::int64_t>(size_, begin + kRowsPerBlock);
+      double far_sum[kRowsPerBlock];
+      for (std::int64_t i = 0; i < end - begin; ++i) far_sum[i] = 0;
+      const std::uint16_t* target = g.far_target();
+      for (std::int64_t q = g.block_start(b); q < g.block_start(b + 1); ++q) far_sum[target[q]] += far_[static_cast<size_t>(q)];
+      const std::int16_t* patterns = g.patterns();
+      const std::uint8_t* pattern = g.row_pattern();
+      const std::uint8_t* self = g.self_weight();
+      const double* pin = pinning_.data();
+      for (std::int64_t i = begin; i < end; ++i) {
+        const double near = SumSlots<kW>(x + i, patterns + kW * pattern[i]);
+        y[i] = (static_cast<double>(self[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
+      }
+    }, false, 4);
+  });
+}
+
 void LaplacianOperator::perform_op(const double* x_in, double* y_out) const {
+  if (layout_ != nullptr) {
+    NearFarProduct(x_in, y_out);
+    return;
+  }
   const Graph::Adjacency& r = Rows();
   const int* outer = r.outerIndexPtr();
   const int* inner = r.innerIndexPtr();

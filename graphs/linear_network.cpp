@@ -184,15 +184,6 @@ double LinearNetwork::EvaluateBlock(const double* x, std::int64_t begin, std::in
 
 namespace {
 typedef double StatePair __attribute__((vector_size(16)));
-// The sum of kW slots' states as a balanced tree: no chain of kW dependent additions.
-template <int kW>
-inline StatePair SumSlots(const StatePair* xi, const std::int16_t* o) {
-  if constexpr (kW == 1) {
-    return xi[o[0]];
-  } else {
-    return SumSlots<kW / 2>(xi, o) + SumSlots<kW - kW / 2>(xi, o + kW / 2);
-  }
-}
 }  // namespace
 
 bool LinearNetwork::near_far() const {
@@ -218,14 +209,15 @@ double LinearNetwork::EvaluateNearFarPairs(const double* x, const double* far, s
   const std::uint16_t* target = g.far_target();
   for (std::int64_t q = g.block_start(b); q < g.block_start(b + 1); ++q) far_sum[target[q]] += far[q];
   const StatePair* X = reinterpret_cast<const StatePair*>(x);
-  const std::int16_t* offsets = g.offsets();
+  const std::int16_t* patterns = g.patterns();
+  const std::uint8_t* pattern = g.row_pattern();
   const std::uint8_t* self = g.self_weight();
   const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
   const double* A = A_.data();
   double effort = 0;
   for (std::int64_t i = begin; i < end; ++i) {
     const StatePair xi = X[i];
-    const StatePair e = SumSlots<kW>(X + i, offsets + i * kW) - static_cast<double>(self[i]) * xi;
+    const StatePair e = SumSlots<kW>(X + i, patterns + kW * pattern[i]) - static_cast<double>(self[i]) * xi;
     const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
     effort += u * u;
     const double* Ai = A + 4 * i;
@@ -238,16 +230,7 @@ double LinearNetwork::EvaluateNearFarPairs(const double* x, const double* far, s
 double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const {
   if (far == nullptr) return EvaluateBlock(x, begin, end, dx);
   assert(near_far());
-  switch (layout_->width()) {
-    case 1: return EvaluateNearFarPairs<1>(x, far, begin, end, dx);
-    case 2: return EvaluateNearFarPairs<2>(x, far, begin, end, dx);
-    case 3: return EvaluateNearFarPairs<3>(x, far, begin, end, dx);
-    case 4: return EvaluateNearFarPairs<4>(x, far, begin, end, dx);
-    case 5: return EvaluateNearFarPairs<5>(x, far, begin, end, dx);
-    case 6: return EvaluateNearFarPairs<6>(x, far, begin, end, dx);
-    case 7: return EvaluateNearFarPairs<7>(x, far, begin, end, dx);
-    default: static_assert(NearFarAdjacency::kMaxWidth == 8); return EvaluateNearFarPairs<8>(x, far, begin, end, dx);
-  }
+  return WithWidth(layout_->width(), [&](auto width) { return EvaluateNearFarPairs<decltype(width)::value>(x, far, begin, end, dx); });
 }
 
 void LinearNetwork::Apply(const double* x, double* dx) const {

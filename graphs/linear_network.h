@@ -43,7 +43,6 @@ inline constexpr std::int64_t kNetworkBlockAgents = 2048;
 /// unit-weight graph; kAuto takes it from kNearFarMinAgents agents on, where the rows no longer fit
 /// in cache).
 enum class NeighbourLayout { kAuto, kRows, kNearFar };
-inline constexpr std::int64_t kNearFarMinAgents = 65536;
 
 class LinearNetwork {
  public:

@@ -3,8 +3,10 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <limits>
+#include <map>
 
 #include "core/error.h"
 
@@ -12,7 +14,7 @@ namespace mfdc {
 
 namespace {
 // The costs that choose the width, in bytes moved per evaluation (see the header).
-constexpr double kSlotCost = 2 + 4;
+constexpr double kSlotCost = 4;
 constexpr double kFarCost = 4 + 4 + 2 + 8 + 8 + 16;
 }  // namespace
 
@@ -51,21 +53,75 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
     if (cost < best) best = cost, width_ = w;
   }
 
-  // The near table, and the far entries in row order.
-  offsets_.assign(static_cast<size_t>(N_ * width_), 0);
+  // Each row's near slots, its pattern: its `width` nearest entries within reach (in column
+  // order). The kMaxPatterns - 1 commonest patterns (ties by the pattern's values) form the
+  // dictionary after the empty one, id 0.
+  using Pattern = std::array<std::int16_t, kMaxWidth>;
+  auto pattern_of = [&](std::int64_t i) {
+    std::array<std::int64_t, 64> near_offsets;
+    int count = 0;
+    for (int p = outer[i]; p < outer[i + 1] && count < 64; ++p) {
+      if (near(i, inner[p])) near_offsets[static_cast<size_t>(count++)] = inner[p] - i;
+    }
+    const int used = std::min(count, width_);
+    std::partial_sort(near_offsets.begin(), near_offsets.begin() + used, near_offsets.begin() + count,
+                      [](std::int64_t a, std::int64_t b) { return std::abs(a) != std::abs(b) ? std::abs(a) < std::abs(b) : a < b; });
+    std::sort(near_offsets.begin(), near_offsets.begin() + used);
+    Pattern slots{};
+    for (int s = 0; s < used; ++s) slots[static_cast<size_t>(s)] = static_cast<std::int16_t>(near_offsets[static_cast<size_t>(s)]);
+    return slots;
+  };
+  std::map<Pattern, std::int64_t> counts;
+  for (std::int64_t i = 0; i < N_; ++i) ++counts[pattern_of(i)];
+  std::vector<std::pair<std::int64_t, Pattern>> by_count;
+  for (const auto& [slots, count] : counts) {
+    if (slots != Pattern{}) by_count.emplace_back(-count, slots);
+  }
+  std::sort(by_count.begin(), by_count.end());
+  if (static_cast<int>(by_count.size()) > kMaxPatterns - 1) by_count.resize(kMaxPatterns - 1);
+  std::map<Pattern, int> id_of{{Pattern{}, 0}};
+  patterns_.assign(static_cast<size_t>(width_), 0);
+  for (const auto& entry : by_count) {
+    id_of.emplace(entry.second, static_cast<int>(id_of.size()));
+    patterns_.insert(patterns_.end(), entry.second.begin(), entry.second.begin() + width_);
+  }
+
+  // A row whose pattern is not in the dictionary takes the one with the most slots among those
+  // whose offsets are all its own (at worst the empty one).
+  auto contained = [&](std::int64_t i, const std::int16_t* slots) {
+    int used = 0;
+    for (int p = outer[i]; p < outer[i + 1] && used < width_ && slots[used] != 0; ++p) used += inner[p] - i == slots[used];
+    return used == width_ || slots[used] == 0;
+  };
+  auto filled = [&](const std::int16_t* slots) { return static_cast<int>(std::count_if(slots, slots + width_, [](std::int16_t o) { return o != 0; })); };
+
+  // Each row's pattern id and self weight, and the far entries in row order: the entries outside
+  // the row's pattern (all of a row whose pattern is not in the dictionary).
+  row_pattern_.resize(static_cast<size_t>(N_));
   self_weight_.resize(static_cast<size_t>(N_));
   std::vector<std::int32_t> row_source, row_target;
   for (std::int64_t i = 0; i < N_; ++i) {
+    const auto found = id_of.find(pattern_of(i));
+    int id = found == id_of.end() ? 0 : found->second;
+    if (found == id_of.end()) {
+      for (int c = 1; c < num_patterns(); ++c) {
+        const std::int16_t* candidate = patterns_.data() + static_cast<std::int64_t>(c) * width_;
+        if (filled(candidate) > filled(patterns_.data() + static_cast<std::int64_t>(id) * width_) && contained(i, candidate)) id = c;
+      }
+    }
+    const std::int16_t* slots = patterns_.data() + static_cast<std::int64_t>(id) * width_;
     int used = 0;
     for (int p = outer[i]; p < outer[i + 1]; ++p) {
       const std::int64_t j = inner[p];
-      if (used < width_ && near(i, j)) {
-        offsets_[static_cast<size_t>(i * width_ + used++)] = static_cast<std::int16_t>(j - i);
+      if (used < width_ && slots[used] != 0 && j - i == slots[used]) {
+        ++used;
       } else {
         row_source.push_back(static_cast<std::int32_t>(j));
         row_target.push_back(static_cast<std::int32_t>(i));
       }
     }
+    assert(used == width_ || slots[used] == 0);
+    row_pattern_[static_cast<size_t>(i)] = static_cast<std::uint8_t>(id);
     self_weight_[static_cast<size_t>(i)] = static_cast<std::uint8_t>(outer[i + 1] - outer[i] + width_ - used);
   }
 
@@ -98,7 +154,7 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
 }
 
 double NearFarAdjacency::IndexBytes() const {
-  return static_cast<double>(N_) * (2.0 * width_ + 1.0) + static_cast<double>(far_entries()) * (4 + 4 + 2) +
+  return 2.0 * static_cast<double>(N_) + static_cast<double>(far_entries()) * (4 + 4 + 2) +
          8.0 * static_cast<double>(block_start_.size());
 }
 

@@ -5,12 +5,16 @@
 // and the rewired edges point anywhere, so each of them is a load that waits out a memory latency.
 // On 10^6 agents the row kernel takes 5-7 ms per evaluation where this layout takes about 2.5.
 //
-// Near entries, |j - i| <= kNearReach and at most `width` per row, go into a table of `width`
-// int16 offsets j - i per agent. A row with fewer fills its other slots with 0, the agent itself,
-// and self_weight_i = d_i + (the unused slots) corrects for them:
-//   sum_j a_ij x_j - d_i x_i = sum_{slots s} x_{i + o_is} - self_weight_i x_i + (the far part).
-// Each slot is one load from a window of the state that is in cache, and every row has the same
-// length: the sum is branch-free.
+// Near entries, |j - i| <= kNearReach and at most `width` per row, are a row's pattern: its
+// `width` offsets j - i in column order, a row with fewer filling its other slots with 0, the
+// agent itself; self_weight_i = d_i + (the unused slots) corrects for them:
+//   sum_j a_ij x_j - d_i x_i = sum_{slots s} x_{i + o_s} - self_weight_i x_i + (the far part).
+// The rows of a lattice, a grid or a small world share few patterns (a ring lattice one, a
+// Watts-Strogatz graph the subsets of its lattice's), so a row stores a one-byte id into a
+// dictionary of the kMaxPatterns commonest (id 0 is the empty pattern: a row whose pattern is not
+// in the dictionary has all its entries far). Each slot is one load from a window of the state
+// that is in cache, and every row has the same length: the sum is branch-free, and the graph
+// costs two bytes per agent plus its far entries.
 //
 // Far entries (the rest) are grouped by the evaluation block of their destination i (`block`
 // agents, the block of the integrators' passes) and, within a block, by source j. Gather(v, far)
@@ -20,17 +24,20 @@
 // block's first agent). The far values' sum is in slot order, fixed by the graph: the same for
 // any thread count.
 //
-// Width: the one of 1..kMaxWidth with the fewest bytes, a slot costing its 2-byte offset (and its
-// load) and an entry that does not fit costing a far entry's 4 + 4 + 2 index bytes and its value
+// Width: the one of 1..kMaxWidth with the fewest bytes, a slot costing about a load and an entry that does not fit costing a far entry's 4 + 4 + 2 index bytes and its value
 // written and read.
 
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "core/parallel_for.h"
 #include "graphs/graph.h"
 
 namespace mfdc {
+
+/// Agents from which the kernels take this layout by default: below, the rows fit in cache.
+inline constexpr std::int64_t kNearFarMinAgents = 65536;
 
 class NearFarAdjacency {
  public:
@@ -50,8 +57,15 @@ class NearFarAdjacency {
   std::int64_t num_agents() const { return N_; }
   int width() const { return width_; }
   std::int64_t block() const { return block_; }
-  /// width offsets j - i per agent, agent after agent (N width).
-  const std::int16_t* offsets() const { return offsets_.data(); }
+  static constexpr int kMaxPatterns = 256;
+  /// The dictionary of row patterns: width offsets j - i each, pattern after pattern (pattern 0
+  /// all zero).
+  const std::int16_t* patterns() const { return patterns_.data(); }
+  int num_patterns() const { return static_cast<int>(patterns_.size()) / width_; }
+  /// Each agent's pattern id (N).
+  const std::uint8_t* row_pattern() const { return row_pattern_.data(); }
+  /// Agent i's width offsets.
+  const std::int16_t* offsets(std::int64_t i) const { return patterns_.data() + row_pattern_[static_cast<size_t>(i)] * width_; }
   /// d_i plus the agent's unused slots (N).
   const std::uint8_t* self_weight() const { return self_weight_.data(); }
   std::int64_t far_entries() const { return static_cast<std::int64_t>(far_target_.size()); }
@@ -59,7 +73,7 @@ class NearFarAdjacency {
   std::int64_t block_start(std::int64_t b) const { return block_start_[static_cast<size_t>(b)]; }
   /// Destination of each slot, relative to its block's first agent (far_entries()).
   const std::uint16_t* far_target() const { return far_target_.data(); }
-  /// Bytes one evaluation reads of this layout: the offsets and self weights, and per far entry
+  /// Bytes one evaluation reads of this layout: the pattern ids and self weights, and per far entry
   /// its source, slot and target indices.
   double IndexBytes() const;
 
@@ -76,12 +90,41 @@ class NearFarAdjacency {
  private:
   std::int64_t N_, block_;
   int width_ = 1;
-  std::vector<std::int16_t> offsets_;
+  std::vector<std::int16_t> patterns_;
+  std::vector<std::uint8_t> row_pattern_;
   std::vector<std::uint8_t> self_weight_;
   // In source order: each far entry's source j and its slot.
   std::vector<std::int32_t> far_source_, far_slot_;
   std::vector<std::uint16_t> far_target_;
   std::vector<std::int64_t> block_start_;
 };
+
+/// The sum of agent i's kW slots, sum_s xi[o_s] (xi points at agent i's value), as a balanced
+/// tree: no chain of kW dependent additions. T: a double, or a vector type holding one agent's
+/// values.
+template <int kW, typename T>
+inline T SumSlots(const T* xi, const std::int16_t* o) {
+  if constexpr (kW == 1) {
+    return xi[o[0]];
+  } else {
+    return SumSlots<kW / 2>(xi, o) + SumSlots<kW - kW / 2>(xi, o + kW / 2);
+  }
+}
+
+/// f(std::integral_constant<int, width>{}) for width in 1..kMaxWidth: kernels with the width
+/// fixed at compile time.
+template <typename F>
+decltype(auto) WithWidth(int width, F&& f) {
+  switch (width) {
+    case 1: return f(std::integral_constant<int, 1>{});
+    case 2: return f(std::integral_constant<int, 2>{});
+    case 3: return f(std::integral_constant<int, 3>{});
+    case 4: return f(std::integral_constant<int, 4>{});
+    case 5: return f(std::integral_constant<int, 5>{});
+    case 6: return f(std::integral_constant<int, 6>{});
+    case 7: return f(std::integral_constant<int, 7>{});
+    default: static_assert(NearFarAdjacency::kMaxWidth == 8); return f(std::integral_constant<int, 8>{});
+  }
+}
 
 }  // namespace mfdc

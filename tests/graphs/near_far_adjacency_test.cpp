@@ -11,6 +11,7 @@
 #include "core/large_buffer.h"
 #include "core/scenario.h"
 #include "graphs/graph_generators.h"
+#include "graphs/laplacian_operator.h"
 #include "graphs/linear_network.h"
 #include "graphs/near_far_adjacency.h"
 #include "graphs/network_simulation.h"
@@ -29,7 +30,7 @@ void ExpectRowsRebuilt(const Graph& g, const NearFarAdjacency& L) {
   std::vector<int> unused(static_cast<size_t>(N), 0);
   for (Eigen::Index i = 0; i < N; ++i) {
     for (int s = 0; s < L.width(); ++s) {
-      const int o = L.offsets()[i * L.width() + s];
+      const int o = L.offsets(i)[s];
       if (o == 0) {
         ++unused[static_cast<size_t>(i)];
       } else {
@@ -63,6 +64,8 @@ TEST(NearFarAdjacency, RebuildsEveryRowOfRingGridSmallWorldAndRandomGraphs) {
   const Graph ring = WattsStrogatzGraph(5000, 6, 0.0, 1);
   const NearFarAdjacency ring_layout(ring.adjacency(), 512);
   EXPECT_EQ(ring_layout.width(), 6);
+  // The empty pattern, -3 -2 -1 1 2 3, and the six rows at the seam, each its own.
+  EXPECT_EQ(ring_layout.num_patterns(), 8);
   EXPECT_EQ(ring_layout.far_entries(), 0);  // 5,000 agents: even the seam (0, 4999) is within reach
   ExpectRowsRebuilt(ring, ring_layout);
 
@@ -178,6 +181,33 @@ TEST(NearFarAdjacency, PerAgentGainsOrWeightsKeepTheRowKernel) {
   const Graph weighted = Graph::FromEdges(4, {{0, 1, 2.0}, {1, 2, 1.0}, {2, 3, 1.0}}, false);
   const Oscillators w(weighted, NeighbourLayout::kNearFar);
   EXPECT_FALSE(w.net.near_far());
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+// The matrix-free Laplacian with a leader's pinning through the layout against the stored
+// L + diag(a_0), on a small world and on a graph that is nearly all far.
+TEST(NearFarAdjacency, LaplacianProductEqualsTheStoredLaplacian) {
+  for (const Graph& g : {WattsStrogatzGraph(200000, 6, 0.1, 5), ErdosRenyiGraph(100000, 6e-5, 8)}) {
+    const Eigen::Index N = g.num_nodes();
+    Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
+    pinning[7] = 2.5;
+    pinning[N - 3] = 1.0;
+    const LaplacianOperator matrix_free(g, pinning);
+    ASSERT_TRUE(matrix_free.near_far());
+    Eigen::SparseMatrix<double, Eigen::RowMajor> M = g.Laplacian();
+    for (Eigen::Index i : {Eigen::Index{7}, N - 3}) M.coeffRef(i, i) += pinning[i];
+    const LaplacianOperator stored(M);
+    ASSERT_FALSE(stored.near_far());
+    Eigen::VectorXd x = Eigen::VectorXd::Random(N), y_free(N), y_stored(N);
+    matrix_free.perform_op(x.data(), y_free.data());
+    stored.perform_op(x.data(), y_stored.data());
+    EXPECT_LT((y_free - y_stored).lpNorm<Eigen::Infinity>(), 1e-13 * y_stored.lpNorm<Eigen::Infinity>());
+  }
 }
 
 }  // namespace
