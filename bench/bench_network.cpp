@@ -10,7 +10,10 @@
 //                          graphs/linear_network.h), so scripts/bench can set the time against
 //                          the triad's bandwidth.
 //   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
-//   BM_NeighbourGather/k   the neighbour sums alone: of x_j (k = 0) or of z_j = K x_j (k = 1).
+//   BM_NetworkEvaluation   one right-hand side of 10^6 agents, on the ring lattice or the small
+//                          world, with the graph read by rows or in the near/far layout.
+//   BM_NeighbourGather/k   the row layout's neighbour sums alone: of x_j (k = 0) or of z_j = K x_j
+//                          (k = 1), the latency-bound gathers that the near/far layout avoids.
 
 #include <benchmark/benchmark.h>
 
@@ -55,8 +58,8 @@ struct BaselineNetwork {
   Eigen::VectorXd x0;
   mfdc::NetworkSystem system;
 
-  explicit BaselineNetwork(Eigen::Index N, double rewire = 0.1)
-      : graph(mfdc::WattsStrogatzGraph(N, 6, rewire, 42)), net(graph, 2, 1, graph.InDegrees()), x0(2 * N) {
+  explicit BaselineNetwork(Eigen::Index N, double rewire = 0.1, mfdc::NeighbourLayout layout = mfdc::NeighbourLayout::kAuto)
+      : graph(mfdc::WattsStrogatzGraph(N, 6, rewire, 42)), net(graph, 2, 1, graph.InDegrees(), layout), x0(2 * N) {
     mfdc::AgentPopulation pop;
     pop.count = N;
     pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
@@ -131,8 +134,10 @@ namespace {
 // One right-hand-side evaluation f(x) of the whole network (the unit the step repeats 4 times).
 void BM_NetworkEvaluation(benchmark::State& state) {
   // Second argument: the rewiring probability in percent (0: a ring lattice, every neighbour
-  // within three places, so the gathers hit cache; 10: the baseline's graph).
-  const BaselineNetwork b(state.range(0), static_cast<double>(state.range(1)) / 100);
+  // within three places, so the gathers hit cache; 10: the baseline's graph). Third: the layout
+  // (0: by rows, 1: near/far, graphs/near_far_adjacency.h, what the simulator takes at this size).
+  const BaselineNetwork b(state.range(0), static_cast<double>(state.range(1)) / 100,
+                          state.range(2) == 0 ? mfdc::NeighbourLayout::kRows : mfdc::NeighbourLayout::kNearFar);
   mfdc::LargeBuffer x(static_cast<size_t>(b.x0.size())), dx(static_cast<size_t>(b.x0.size()));
   std::copy(b.x0.data(), b.x0.data() + b.x0.size(), x.data());
   for (auto _ : state) {
@@ -142,12 +147,18 @@ void BM_NetworkEvaluation(benchmark::State& state) {
   state.counters["model_bytes"] = b.net.BytesPerEvaluation();
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * b.net.BytesPerEvaluation()));
 }
-BENCHMARK(BM_NetworkEvaluation)->Args({1'000'000, 0})->Args({1'000'000, 10})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_NetworkEvaluation)
+    ->Args({1'000'000, 0, 0})
+    ->Args({1'000'000, 0, 1})
+    ->Args({1'000'000, 10, 0})
+    ->Args({1'000'000, 10, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 }  // namespace
 
 namespace {
 // The neighbour sums of one right-hand side alone, on the baseline's graph (10^6 agents): of the
-// states x_j (16 bytes per neighbour, arg 0: what the network kernel gathers) against the
+// states x_j (16 bytes per neighbour, arg 0: what the row kernel gathers) against the
 // projections z_j = K x_j (8 bytes, arg 1: what a formulation that keeps z beside x would
 // gather; with a common gain u_i = sum_j z_j - d_i z_i). The random gathers of the rewired edges
 // dominate both; the difference says what keeping z would gain before the cost of writing it.
