@@ -21,11 +21,10 @@
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <string>
-#include <vector>
-
 #include <memory>
 #include <mutex>
+#include <string>
+#include <vector>
 
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
@@ -90,8 +89,8 @@ class LinearNetwork {
 
   /// Bytes one right-hand-side evaluation must move at least: the adjacency pattern (and weights
   /// when not all 1; on the near/far path its index bytes, the far values written and read, and
-  /// the state read once more by their gather), d_i, A_i (and B_i, K_i, u0_i when per agent), the state read once and the
-  /// derivative written once.
+  /// the state read once more by their gather), d_i, A_i (and B_i, K_i, u0_i when per agent),
+  /// the state read once and the derivative written once.
   double BytesPerEvaluation() const;
 
   /// f of agents [begin, end) into dx (their (end - begin) n values, contiguous), reading the

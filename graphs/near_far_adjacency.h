@@ -3,7 +3,8 @@
 // where compressed rows are slow for two reasons. The rows have uneven lengths (3 to 11 on a
 // Watts-Strogatz graph, k = 6, p = 0.1), so the end of each row's loop is a mispredicted branch;
 // and the rewired edges point anywhere, so each of them is a load that waits out a memory latency.
-// On 10^6 agents the row kernel takes 5-7 ms per evaluation where this layout takes about 2.5.
+// On 10^6 agents one right-hand side takes 5-7 ms by rows and about 2.5-2.8 ms in this layout
+// (bench: --benchmark_filter=NetworkEvaluation).
 //
 // Near entries, |j - i| <= kNearReach and at most `width` per row, are a row's pattern: its
 // `width` offsets j - i in column order, a row with fewer filling its other slots with 0, the

@@ -161,7 +161,7 @@ struct NetworkRhs {
         },
         false, kSerialBelow);
   }
-  void Prepare(const double*) const {}
+  void Prepare(const double*) const {}  // nothing is gathered ahead of a pass
   Eigen::Index num_agents() const { return N; }
   int values_per_agent() const { return static_cast<int>(stride); }
 };
