@@ -48,9 +48,7 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
     parallel_for(0, blocks, [&](std::int64_t b) {
       const std::int64_t begin = b * kRowsPerBlock, end = std::min<std::int64_t>(size_, begin + kRowsPerBlock);
       double far_sum[kRowsPerBlock];
-      for (std::int64_t i = 0; i < end - begin; ++i) far_sum[i] = 0;
-      const std::uint16_t* target = g.far_target();
-      for (std::int64_t q = g.block_start(b); q < g.block_start(b + 1); ++q) far_sum[target[q]] += far_[static_cast<size_t>(q)];
+      g.SumFarOfBlock(b, far_.data(), far_sum);
       const std::int16_t* patterns = g.patterns();
       const std::uint8_t* pattern = g.row_pattern();
       const std::uint8_t* self = g.self_weight();

@@ -205,9 +205,7 @@ double LinearNetwork::EvaluateNearFarPairs(const double* x, const double* far, s
   assert(begin % kBlock == 0 && end - begin <= kBlock && end <= N_);
   const std::int64_t b = begin / kBlock;
   double far_sum[kBlock];
-  for (std::int64_t i = 0; i < end - begin; ++i) far_sum[i] = 0;
-  const std::uint16_t* target = g.far_target();
-  for (std::int64_t q = g.block_start(b); q < g.block_start(b + 1); ++q) far_sum[target[q]] += far[q];
+  g.SumFarOfBlock(b, far, far_sum);
   const StatePair* X = reinterpret_cast<const StatePair*>(x);
   const std::int16_t* patterns = g.patterns();
   const std::uint8_t* pattern = g.row_pattern();

@@ -112,8 +112,6 @@ class LinearNetwork {
   /// when far is null. With a common gain u_i = K (sum_near x_j - d_i x_i) + sum_far z_j: the
   /// same u as by rows, its sum in another order.
   double EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
-  /// The near/far layout, or null when the graph is read by rows.
-  const NearFarAdjacency* near_far_layout() const { return layout_.get(); }
   /// Values per agent in the state vector (n).
   int stride() const { return n_; }
 

@@ -53,9 +53,7 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
     if (cost < best) best = cost, width_ = w;
   }
 
-  // Each row's near slots, its pattern: its `width` nearest entries within reach (in column
-  // order). The kMaxPatterns - 1 commonest patterns (ties by the pattern's values) form the
-  // dictionary after the empty one, id 0.
+  // A row's near slots, its pattern: its `width` nearest entries within reach (in column order).
   using Pattern = std::array<std::int16_t, kMaxWidth>;
   auto pattern_of = [&](std::int64_t i) {
     std::array<std::int64_t, 64> near_offsets;
@@ -71,19 +69,32 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
     for (int s = 0; s < used; ++s) slots[static_cast<size_t>(s)] = static_cast<std::int16_t>(near_offsets[static_cast<size_t>(s)]);
     return slots;
   };
-  std::map<Pattern, std::int64_t> counts;
-  for (std::int64_t i = 0; i < N_; ++i) ++counts[pattern_of(i)];
+  // Each row's pattern, computed once (the map's nodes stay put: a row keeps a pointer to its
+  // own). The kMaxPatterns - 1 commonest patterns (ties by the pattern's values) get ids after
+  // the empty one, id 0; the others keep id -1.
+  struct Entry {
+    std::int64_t count = 0;
+    int id = -1;
+  };
+  std::map<Pattern, Entry> seen{{Pattern{}, Entry{0, 0}}};
+  std::vector<const std::pair<const Pattern, Entry>*> row_entry(static_cast<size_t>(N_));
+  for (std::int64_t i = 0; i < N_; ++i) {
+    auto& node = *seen.try_emplace(pattern_of(i)).first;
+    ++node.second.count;
+    row_entry[static_cast<size_t>(i)] = &node;
+  }
   std::vector<std::pair<std::int64_t, Pattern>> by_count;
-  for (const auto& [slots, count] : counts) {
-    if (slots != Pattern{}) by_count.emplace_back(-count, slots);
+  for (const auto& [slots, entry] : seen) {
+    if (slots != Pattern{}) by_count.emplace_back(-entry.count, slots);
   }
   std::sort(by_count.begin(), by_count.end());
   if (static_cast<int>(by_count.size()) > kMaxPatterns - 1) by_count.resize(kMaxPatterns - 1);
-  std::map<Pattern, int> id_of{{Pattern{}, 0}};
   patterns_.assign(static_cast<size_t>(width_), 0);
-  for (const auto& entry : by_count) {
-    id_of.emplace(entry.second, static_cast<int>(id_of.size()));
-    patterns_.insert(patterns_.end(), entry.second.begin(), entry.second.begin() + width_);
+  std::vector<int> slots_used{0};  // per pattern id: its non-zero slots
+  for (const auto& [minus_count, slots] : by_count) {
+    seen[slots].id = static_cast<int>(slots_used.size());
+    patterns_.insert(patterns_.end(), slots.begin(), slots.begin() + width_);
+    slots_used.push_back(static_cast<int>(std::count_if(slots.begin(), slots.end(), [](std::int16_t o) { return o != 0; })));
   }
 
   // A row whose pattern is not in the dictionary takes the one with the most slots among those
@@ -93,7 +104,6 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
     for (int p = outer[i]; p < outer[i + 1] && used < width_ && slots[used] != 0; ++p) used += inner[p] - i == slots[used];
     return used == width_ || slots[used] == 0;
   };
-  auto filled = [&](const std::int16_t* slots) { return static_cast<int>(std::count_if(slots, slots + width_, [](std::int16_t o) { return o != 0; })); };
 
   // Each row's pattern id and self weight, and the far entries in row order: the entries outside
   // the row's pattern (all of a row whose pattern is not in the dictionary).
@@ -101,12 +111,14 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   self_weight_.resize(static_cast<size_t>(N_));
   std::vector<std::int32_t> row_source, row_target;
   for (std::int64_t i = 0; i < N_; ++i) {
-    const auto found = id_of.find(pattern_of(i));
-    int id = found == id_of.end() ? 0 : found->second;
-    if (found == id_of.end()) {
+    int id = row_entry[static_cast<size_t>(i)]->second.id;
+    if (id < 0) {
+      id = 0;
       for (int c = 1; c < num_patterns(); ++c) {
-        const std::int16_t* candidate = patterns_.data() + static_cast<std::int64_t>(c) * width_;
-        if (filled(candidate) > filled(patterns_.data() + static_cast<std::int64_t>(id) * width_) && contained(i, candidate)) id = c;
+        if (slots_used[static_cast<size_t>(c)] > slots_used[static_cast<size_t>(id)] &&
+            contained(i, patterns_.data() + static_cast<std::int64_t>(c) * width_)) {
+          id = c;
+        }
       }
     }
     const std::int16_t* slots = patterns_.data() + static_cast<std::int64_t>(id) * width_;

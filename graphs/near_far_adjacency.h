@@ -74,6 +74,14 @@ class NearFarAdjacency {
   std::int64_t block_start(std::int64_t b) const { return block_start_[static_cast<size_t>(b)]; }
   /// Destination of each slot, relative to its block's first agent (far_entries()).
   const std::uint16_t* far_target() const { return far_target_.data(); }
+  /// sums[i - b block()] = the sum of far[slot] over block b's slots whose target is agent i, for
+  /// the block's agents (sums holds block() values), in slot order.
+  void SumFarOfBlock(std::int64_t b, const double* far, double* sums) const {
+    const std::int64_t agents = std::min(block_, N_ - b * block_);
+    for (std::int64_t i = 0; i < agents; ++i) sums[i] = 0;
+    const std::uint16_t* target = far_target_.data();
+    for (std::int64_t q = block_start(b); q < block_start(b + 1); ++q) sums[target[q]] += far[q];
+  }
   /// Bytes one evaluation reads of this layout: the pattern ids and self weights, and per far entry
   /// its source, slot and target indices.
   double IndexBytes() const;
