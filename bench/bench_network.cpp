@@ -10,6 +10,8 @@
 //                          graphs/linear_network.h), so scripts/bench can set the time against
 //                          the triad's bandwidth.
 //   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
+//   BM_NetworkTaylor       the same 30 s with the adaptive Taylor series (core/taylor_integrator.h).
+//   BM_NetworkFinalStateError   both final states against Dormand-Prince at rtol 1e-10.
 //   BM_NetworkEvaluation   one right-hand side of 10^6 agents, on the ring lattice or the small
 //                          world, with the graph read by rows or in the near/far layout.
 //   BM_NeighbourGather/k   the row layout's neighbour sums alone: of x_j (k = 0) or of z_j = K x_j
@@ -93,12 +95,13 @@ void BM_NetworkRk4Step(benchmark::State& state) {
   const double state_steps = static_cast<double>(state.iterations()) * steps * 2.0 * static_cast<double>(N);
   state.counters["ns_per_state_step"] =
       benchmark::Counter(state_steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  // Per step: 4 passes over the pattern and A_i (P), and 17 state-vector streams S: stage 1
-  // gathers y and writes two stage vectors, stages 2-3 gather, read y, write one and update the
-  // accumulator, stage 4 gathers, reads the accumulator and writes y, the divergence check reads y.
+  // Per step (the Horner form of core/integrators.h, which this linear network takes): 4 passes
+  // over the pattern, A_i and the far values with their gather (P), and 11 state-vector streams S:
+  // pass 1 reads y and writes w1, passes 2-3 read the last w and y and write the next, pass 4
+  // reads w3 and y and writes y in place (the divergence test is part of it).
   const double S = 16.0 * static_cast<double>(N);
   const double P = b.net.BytesPerEvaluation() - 2 * S;
-  state.counters["model_bytes_per_step"] = 4 * P + 17 * S;
+  state.counters["model_bytes_per_step"] = 4 * P + 11 * S;
   state.counters["steps"] = benchmark::Counter(static_cast<double>(state.iterations()) * steps, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_NetworkRk4Step)
@@ -127,6 +130,57 @@ void BM_NetworkDp45(benchmark::State& state) {
   state.counters["evaluations"] = static_cast<double>(evaluations);
 }
 BENCHMARK(BM_NetworkDp45)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+
+void BM_NetworkTaylor(benchmark::State& state) {
+  const BaselineNetwork b(state.range(0));
+  mfdc::NetworkSimulationOptions o;
+  o.integrator = mfdc::Integrator::kTaylor;
+  o.t_end = 30;
+  o.rtol = 1e-6;
+  o.atol = 1e-9;
+  o.record_every = 1000000;
+  o.record_states = false;
+  mfdc::NetworkTrajectory tr;
+  for (auto _ : state) {
+    tr = mfdc::SimulateNetwork(o, b.system, b.x0);
+    benchmark::DoNotOptimize(tr.disagreement.data());
+  }
+  state.counters["evaluations"] = static_cast<double>(tr.evaluations);
+  state.counters["steps"] = static_cast<double>(tr.steps);
+  state.SetLabel(tr.message);
+}
+BENCHMARK(BM_NetworkTaylor)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+
+// The final states of the two adaptive integrators at rtol 1e-6 (atol 1e-9) after 30 s of the
+// N = 1e6 network, against Dormand-Prince at rtol 1e-10 (atol 1e-13): the counters are the
+// largest error in units of the tolerance, max_p |y_p - ref_p| / (1e-9 + 1e-6 |ref_p|), and the
+// relative 2-norm error |y - ref| / |ref|. Not a timing (one iteration; the reference takes about
+// a minute).
+void BM_NetworkFinalStateError(benchmark::State& state) {
+  const BaselineNetwork b(state.range(0));
+  mfdc::NetworkSimulationOptions o;
+  o.t_end = 30;
+  o.record_every = 1000000;
+  o.record_states = true;
+  auto final_state = [&](mfdc::Integrator integrator, double rtol, double atol) {
+    o.integrator = integrator;
+    o.rtol = rtol;
+    o.atol = atol;
+    const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
+    return Eigen::VectorXd(tr.x.bottomRows(1).transpose());
+  };
+  for (auto _ : state) {
+    const Eigen::VectorXd ref = final_state(mfdc::Integrator::kDormandPrince45, 1e-10, 1e-13);
+    const Eigen::VectorXd dp = final_state(mfdc::Integrator::kDormandPrince45, 1e-6, 1e-9);
+    const Eigen::VectorXd ty = final_state(mfdc::Integrator::kTaylor, 1e-6, 1e-9);
+    const Eigen::ArrayXd scale = 1e-9 + 1e-6 * ref.array().abs();
+    state.counters["dp45_max_in_tol"] = ((dp - ref).array().abs() / scale).maxCoeff();
+    state.counters["taylor_max_in_tol"] = ((ty - ref).array().abs() / scale).maxCoeff();
+    state.counters["dp45_rel"] = (dp - ref).norm() / ref.norm();
+    state.counters["taylor_rel"] = (ty - ref).norm() / ref.norm();
+  }
+}
+BENCHMARK(BM_NetworkFinalStateError)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
 }  // namespace
 

@@ -70,7 +70,7 @@ Command AddControlCommand(CLI::App& app) {
     double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_gain = 0.5;
     bool feedforward = false, integral = false, common_gain = false;
     std::string dynamics = "both", integrator = "rk4", trajectories = "auto", partition = "auto", halo = "projected";
-    double rtol = 1e-6, atol = 1e-9;
+    double rtol = 1e-6, atol = 1e-9, max_step = 0;
     std::uint64_t seed = 1;
     long every = 0;
     // Excitation and identification logs.
@@ -96,10 +96,14 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--integral-gain", a->integral_gain, "Bandwidth of the integral loop [1/s]: k_I = gain / (static gain of the agent)")->capture_default_str();
   sub->add_option("--dynamics", a->dynamics, "true, learned or both")->capture_default_str();
   sub->add_option("--t-end", a->t_end, "Simulated time [s]")->capture_default_str();
-  sub->add_option("--integrator", a->integrator, "rk4 (fixed step) or dp45 (Dormand-Prince 5(4), adaptive)")->capture_default_str();
+  sub->add_option("--integrator", a->integrator,
+                  "rk4 (fixed step), dp45 (Dormand-Prince 5(4), adaptive) or taylor (adaptive Taylor series of the linear "
+                  "closed loop: linear agents without --excitation)")
+      ->capture_default_str();
   sub->add_option("--step", a->step, "rk4: the step [s]")->capture_default_str();
-  sub->add_option("--rtol", a->rtol, "dp45: relative tolerance")->capture_default_str();
-  sub->add_option("--atol", a->atol, "dp45: absolute tolerance")->capture_default_str();
+  sub->add_option("--rtol", a->rtol, "dp45, taylor: relative tolerance")->capture_default_str();
+  sub->add_option("--atol", a->atol, "dp45, taylor: absolute tolerance")->capture_default_str();
+  sub->add_option("--max-step", a->max_step, "dp45, taylor: the longest step [s] (0: no bound)")->capture_default_str();
   sub->add_option("--trajectories", a->trajectories,
                   "all (every agent's states and inputs), summary (mean, min, max over agents) or auto (all up to 1000 agents)")
       ->capture_default_str();
@@ -136,6 +140,7 @@ Command AddControlCommand(CLI::App& app) {
       r.trajectories = a->trajectories, r.logs = a->logs, r.t_end = a->t_end, r.step = a->step;
       r.excitation = a->excitation, r.every = a->every, r.seed = a->seed, r.feedforward = a->feedforward;
       r.integral = a->integral, r.common_gain = a->common_gain, r.rtol = a->rtol, r.atol = a->atol;
+      r.max_step = a->max_step;
       r.partition = a->partition, r.halo = a->halo, r.coupling_factor = a->coupling_factor;
       return RunDistributedControl(r);
     }
@@ -169,6 +174,7 @@ Command AddControlCommand(CLI::App& app) {
     o.simulation.integrator = ParseIntegrator(a->integrator);
     o.simulation.rtol = a->rtol;
     o.simulation.atol = a->atol;
+    o.simulation.max_step = a->max_step;
     if (a->trajectories != "all" && a->trajectories != "summary" && a->trajectories != "auto") {
       throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", a->trajectories));
     }
@@ -186,6 +192,12 @@ Command AddControlCommand(CLI::App& app) {
       o.excitation.max_frequency = band[1];
     }
     if (!o.excitation.IsValid(&error)) throw InputError("--" + error);
+    if (o.simulation.integrator == Integrator::kTaylor && (o.excitation.enabled() || a->integral)) {
+      // Refused before any identification or design: the series needs an autonomous linear loop.
+      throw InputError(fmt::format("--integrator taylor takes the linear closed loop without a time-dependent input: {} "
+                                   "(use rk4 or dp45)",
+                                   a->integral ? "--integral adds states it does not take" : "--excitation is given"));
+    }
     const bool logs = !a->logs.empty();
     if (logs && !o.excitation.enabled()) {
       throw InputError(fmt::format("--logs {} needs --excitation AMP > 0: without an external input the closed loop's logs do "

@@ -44,6 +44,8 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   }
   if (r.feedforward) refuse("--feedforward", "it belongs to tracking, which needs the single-process run");
   if (r.integral) refuse("--integral", "integral action needs the single-process run");
+  if (r.integrator == "taylor") refuse("--integrator taylor", "the distributed run integrates with rk4 or dp45");
+  if (r.max_step != 0) refuse(fmt::format("--max-step {}", r.max_step), "the distributed dp45 takes the steps its controller chooses");
   if (r.excitation != 0) refuse(fmt::format("--excitation {}", r.excitation), "the distributed run has no external input");
   if (!r.logs.empty()) refuse("--logs", "identification logs need the single-process run");
   if (r.trajectories == "all") refuse("--trajectories all", "the distributed run records summary statistics (--trajectories summary)");

@@ -22,7 +22,7 @@ namespace mfdc::cli {
 struct DistributedControlRequest {
   std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
   std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto", halo = "projected";
-  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9, coupling_factor = 1.0;
+  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9, max_step = 0, coupling_factor = 1.0;
   long every = 0;
   std::uint64_t seed = 1;
   bool feedforward = false, integral = false, common_gain = false;

@@ -50,6 +50,7 @@ struct Dp45Settings {
   double t_end = 1;
   double rtol = 1e-6, atol = 1e-9;
   double global_size = 1;  // M: the number of values of the whole system (over all ranks)
+  double max_step = HUGE_VAL;  // no step longer than this
 };
 
 struct Dp45Outcome {
@@ -97,7 +98,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
   out.evaluations = 2;
   const double d2 = rms([&](std::int64_t p) { return std::pow((YB[p] - K[0][p]) / scale0(p), 2); }) / h0;
   const double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? std::max(1e-6, h0 * 1e-3) : std::pow(0.01 / std::max(d1, d2), 1.0 / 5);
-  double h = std::min({100 * h0, h1, s.t_end});
+  double h = std::min({100 * h0, h1, s.t_end, s.max_step});
 
   double t = 0;
   while (t < s.t_end) {
@@ -172,7 +173,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
           std::swap(Y, YB);
         }
         std::swap(K[0], K[6]);
-        h *= factor;
+        h = std::min(h * factor, s.max_step);
         break;
       }
       rejected = true;

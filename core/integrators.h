@@ -83,4 +83,29 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
   return first;
 }
 
+/// The classical RK4 step of an autonomous affine system f(y) = M y + c in Horner form. For such
+/// f the four stages of FusedRk4Step combine to
+///   y_new = y + h f(w3),  w3 = y + (h/2) f(w2),  w2 = y + (h/3) f(w1),  w1 = y + (h/4) f(y),
+/// that is y_new = T(hM) y + h (I + hM/2 + (hM)^2/6 + (hM)^3/24) c with T(z) = 1 + z + z^2/2 +
+/// z^3/6 + z^4/24, the same step in exact arithmetic. Each pass reads y and one stage vector and
+/// writes one; no accumulator is kept, and the last pass updates Y in place (it reads A only):
+/// 11 state-vector streams a step where FusedRk4Step moves 16. A and B hold the stage vectors.
+/// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
+/// test, say, so the new state is not read once more). Returns the first stage's effort and the
+/// sum of check. Not for a time-dependent f: the stages' times are not those of RK4.
+template <typename Stage, typename Check>
+StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, Stage&& stage, Check&& check) {
+  const double h = t1 - t0;
+  StageSums sums;
+  sums.effort = stage(t0, Y, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.25 * h * f; }).effort;
+  stage(t0, A, [&](std::int64_t p, double f) { B[p] = Y[p] + (h / 3.0) * f; });
+  stage(t0, B, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.5 * h * f; });
+  sums.op = stage(t0, A, [&](std::int64_t p, double f) {
+    const double v = Y[p] + h * f;
+    Y[p] = v;
+    return check(p, v);
+  }).op;
+  return sums;
+}
+
 }  // namespace mfdc

@@ -4,7 +4,9 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <complex>
 
 #include "core/error.h"
@@ -31,7 +33,8 @@ std::vector<double> RowMajorValues(const Eigen::Ref<const Eigen::MatrixXd>& M) {
 Integrator ParseIntegrator(const std::string& name) {
   if (name == "rk4") return Integrator::kRk4;
   if (name == "dp45") return Integrator::kDormandPrince45;
-  throw InputError(fmt::format("--integrator {}: expected rk4 or dp45", name));
+  if (name == "taylor") return Integrator::kTaylor;
+  throw InputError(fmt::format("--integrator {}: expected rk4, dp45 or taylor", name));
 }
 
 LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
@@ -247,6 +250,14 @@ void LinearNetwork::Apply(const double* x, double* dx) const {
   }, false, 4);
 }
 
+double LinearNetwork::EvaluateLinearBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end,
+                                          double* dx) const {
+  if (u0_.empty()) return EvaluateBlock(x, far, begin, end, dx);
+  assert(far == nullptr);  // offsets keep the network on the rows (near_far())
+  if (n_ == 2 && k_ == 1) return EvaluateBlockN<2, 1>(x, begin, end, dx, false);
+  return EvaluateBlockN<0, 0>(x, begin, end, dx, false);
+}
+
 void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
   if (u0_.empty()) {  // f is linear already: its fastest kernel serves
     Apply(x_in, y_out);
@@ -255,12 +266,43 @@ void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
   const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
   parallel_for(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * kBlock, end = std::min<std::int64_t>(N_, begin + kBlock);
-    if (n_ == 2 && k_ == 1) {
-      EvaluateBlockN<2, 1>(x_in, begin, end, y_out + begin * n_, false);
-    } else {
-      EvaluateBlockN<0, 0>(x_in, begin, end, y_out + begin * n_, false);
-    }
+    EvaluateLinearBlock(x_in, nullptr, begin, end, y_out + begin * n_);
   }, false, 4);
+}
+
+double LinearNetwork::InfinityNormBound() const {
+  const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
+  std::vector<double> block_max(static_cast<size_t>(blocks), 0.0);
+  parallel_for(0, blocks, [&](std::int64_t b) {
+    std::vector<double> BK(static_cast<size_t>(n_ * n_));
+    double m = 0;
+    for (std::int64_t i = b * kBlock; i < std::min<std::int64_t>(N_, (b + 1) * kBlock); ++i) {
+      if (i == b * kBlock || !common_B_ || !common_K_) {
+        const double* B = InputMatrix(i);
+        const double* K = GainMatrix(i);
+        for (int r = 0; r < n_; ++r)
+          for (int c = 0; c < n_; ++c) {
+            double v = 0;
+            for (int q = 0; q < k_; ++q) v += B[r * k_ + q] * K[q * n_ + c];
+            BK[static_cast<size_t>(r * n_ + c)] = v;
+          }
+      }
+      double neighbours = 0;  // sum_j |a_ij|
+      for (int p = outer_[i]; p < outer_[i + 1]; ++p) neighbours += weight_ ? std::abs(weight_[p]) : 1.0;
+      const double d = degree_.empty() ? static_cast<double>(outer_[i + 1] - outer_[i]) : degree_[static_cast<size_t>(i)];
+      const double* A = A_.data() + i * n_ * n_;
+      for (int r = 0; r < n_; ++r) {
+        double row = 0;
+        for (int c = 0; c < n_; ++c) {
+          const double bk = BK[static_cast<size_t>(r * n_ + c)];
+          row += std::abs(A[r * n_ + c] - d * bk) + neighbours * std::abs(bk);
+        }
+        m = std::max(m, row);
+      }
+    }
+    block_max[static_cast<size_t>(b)] = m;
+  }, false, 4);
+  return *std::max_element(block_max.begin(), block_max.end());
 }
 
 void LinearNetwork::Inputs(const double* x, double* u) const {

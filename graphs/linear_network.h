@@ -112,6 +112,13 @@ class LinearNetwork {
   /// when far is null. With a common gain u_i = K (sum_near x_j - d_i x_i) + sum_far z_j: the
   /// same u as by rows, its sum in another order.
   double EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// EvaluateBlock(x, far, ...) of the linear part alone, M x without the offsets u0_i (equal to
+  /// it when there are none; the Taylor integrator's terms after the first).
+  double EvaluateLinearBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// An upper bound R >= ||M||_inf of the closed loop's linear part M (the largest row sum of
+  /// |M_pq|): for agent i and state r, sum_c |A_i - d_i B_i K_i|_rc + (sum_j |a_ij|) sum_c
+  /// |B_i K_i|_rc. It sets the Taylor integrator's step (core/taylor_integrator.h).
+  double InfinityNormBound() const;
   /// Values per agent in the state vector (n).
   int stride() const { return n_; }
 
@@ -149,7 +156,9 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
 /// VerifyClosedLoopOperator (graphs/consensus_design.h) on perform_op.
 ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const ArnoldiOptions& options = {});
 
-enum class Integrator { kRk4, kDormandPrince45 };
-Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45
+/// rk4 and dp45 take any agents; taylor (core/taylor_integrator.h) linear agents without an
+/// external input, whose closed loop is the autonomous affine system it needs.
+enum class Integrator { kRk4, kDormandPrince45, kTaylor };
+Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
 
 }  // namespace mfdc

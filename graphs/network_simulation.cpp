@@ -5,9 +5,12 @@
 #include <cassert>
 #include <cmath>
 #include <memory>
+#include <string>
+#include <type_traits>
 
 #include "core/error.h"
 #include "core/dormand_prince.h"
+#include "core/taylor_integrator.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
@@ -26,6 +29,7 @@ bool NetworkSimulationOptions::IsValid(std::string* error) const {
   if (record_every < 1) return fail(fmt::format("every = {}: expected >= 1", record_every));
   if (!(rtol > 0 && rtol < 1)) return fail(fmt::format("rtol = {}: expected a number in (0, 1)", rtol));
   if (!(atol > 0 && std::isfinite(atol))) return fail(fmt::format("atol = {}: expected a finite number > 0", atol));
+  if (!(max_step >= 0 && std::isfinite(max_step))) return fail(fmt::format("max-step = {}: expected a finite number >= 0 (0: no bound)", max_step));
   return true;
 }
 
@@ -172,11 +176,13 @@ struct LinearRhs {
   const LinearNetwork& net;
   const MultisineTable* excitation = nullptr;
   LargeBuffer* far = nullptr;  // the far neighbours' values of the pass under way (far_values())
+  bool linear_part = false;    // evaluate M x alone, without the offsets u0_i (the Taylor terms)
   // Before each pass over y: the near/far layout's gather (graphs/near_far_adjacency.h).
   void Prepare(const double* y) const {
     if (net.near_far()) net.PrepareEvaluation(y, far->data());
   }
   double EvaluateBlock(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
+    if (linear_part) return net.EvaluateLinearBlock(y, net.near_far() ? far->data() : nullptr, begin, end, dx);
     const double effort = net.EvaluateBlock(y, net.near_far() ? far->data() : nullptr, begin, end, dx);
     if (excitation != nullptr) {
       const int n = net.n(), k = net.k();
@@ -353,7 +359,9 @@ bool Diverged(double max_abs, double bound, double t, NetworkTrajectory* out) {
   return true;
 }
 
-// Classical RK4, fused: no stage derivative is stored. ya/yb hold the stage states, acc the
+// Classical RK4, fused: no stage derivative is stored. On the linear closed loop without an
+// external input (an autonomous affine f) the step takes the Horner form of core/integrators.h,
+// whose last pass also tests for divergence; otherwise ya/yb hold the stage states, acc the
 // running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes y itself (the stage-4 pass
 // gathers ya only, so y may be overwritten in place).
 template <typename Rhs>
@@ -361,39 +369,55 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
   const double h = o.t_end / static_cast<double>(steps);
   const auto M = static_cast<Eigen::Index>(y.size());
-  LargeBuffer ya(y.size()), yb(y.size()), acc(y.size());
+  const bool horner = std::is_same_v<Rhs, LinearRhs> && rhs.excitation == nullptr;
+  LargeBuffer ya(y.size()), yb(y.size()), acc(horner ? 0 : y.size());
   double* Y = y.data();
   double* A = ya.data();
   double* B = yb.data();
   double* S = acc.data();
   std::vector<double> partial;
+  auto stage = [&](double time, const double* input, auto&& op) { return Stage(rhs, time, input, partial, op); };
+  const double bound = o.divergence_bound;
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
     // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
     const double t0 = static_cast<double>(step) * h, t1 = static_cast<double>(step + 1) * h;
-    const double effort = FusedRk4Step(t0, t1, Y, A, B, S, [&](double time, const double* input, auto&& op) {
-      return Stage(rhs, time, input, partial, op);
-    });
+    double effort = 0;
+    bool beyond = false;  // some |y_p| > bound or not finite
+    if (horner) {
+      const StageSums sums = HornerRk4Step(t0, t1, Y, A, B, stage, [bound](std::int64_t, double v) {
+        return std::abs(v) <= bound ? 0.0 : 1.0;  // a NaN fails the test too
+      });
+      effort = sums.effort;
+      beyond = sums.op > 0;
+    } else {
+      effort = FusedRk4Step(t0, t1, Y, A, B, S, stage);
+      beyond = MaxAbs(Y, M) > bound;
+    }
     out->control_effort += h * effort;
     out->steps = step + 1;
     out->evaluations += 4;
-    if (Diverged(MaxAbs(Y, M), o.divergence_bound, t1, out)) return;
+    if (beyond && Diverged(MaxAbs(Y, M), bound, t1, out)) return;
     if ((step + 1) % o.record_every == 0 || step + 1 == steps) rec.Record(t1, Y, rhs);
   }
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
 }
 
-// The network in this process behind core/dormand_prince.h's operations.
+// The network in this process behind the fused drivers' operations (core/dormand_prince.h,
+// core/taylor_integrator.h).
 template <typename Rhs>
-struct LocalDp45Ops {
+struct LocalOps {
   const Rhs& rhs;
   std::vector<double>& partial;
   std::int64_t M;
   const NetworkSimulationOptions& o;
   Recorder& rec;
   NetworkTrajectory* out;
+  const Rhs* linear = nullptr;  // the linear part of rhs (Taylor)
   template <typename Op>
   StageSums stage(double t, const double* input, Op&& op) { return Stage(rhs, t, input, partial, op); }
+  template <typename Op>
+  StageSums linear_stage(const double* input, Op&& op) { return Stage(*linear, 0.0, input, partial, op); }
   template <typename G>
   void for_each(G&& g) { ForEach(M, g); }
   template <typename G>
@@ -417,9 +441,9 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   double* K[7];
   for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
   std::vector<double> partial;
-  LocalDp45Ops<Rhs> ops{rhs, partial, M, o, rec, out};
+  LocalOps<Rhs> ops{rhs, partial, M, o, rec, out};
   rec.Record(0.0, y.data(), rhs);
-  const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(M)};
+  const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(M), o.max_step > 0 ? o.max_step : HUGE_VAL};
   const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
@@ -441,6 +465,50 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   }
 }
 
+// The adaptive Taylor integrator (core/taylor_integrator.h) on the linear closed loop in this
+// process: terms after the first are M v, the network's evaluation without its offsets.
+void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, LargeBuffer& y, Recorder& rec,
+                     NetworkTrajectory* out) {
+  const auto M = static_cast<std::int64_t>(y.size());
+  LargeBuffer sum(y.size()), v0(y.size()), v1(y.size());
+  LinearRhs linear = rhs;
+  linear.linear_part = true;
+  std::vector<double> partial;
+  LocalOps<LinearRhs> ops{rhs, partial, M, o, rec, out, &linear};
+  rec.Record(0.0, y.data(), rhs);
+  TaylorSettings settings;
+  settings.t_end = o.t_end;
+  settings.rtol = o.rtol;
+  settings.atol = o.atol;
+  settings.global_size = static_cast<double>(M);
+  settings.norm_bound = rhs.net.InfinityNormBound();
+  if (o.max_step > 0) settings.max_step = o.max_step;
+  std::string error;
+  if (!settings.IsValid(&error)) throw InputError(error);
+  const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
+  out->evaluations = r.evaluations;
+  out->rejected_steps = r.rejected;
+  out->control_effort = r.effort;
+  switch (r.status) {
+    case TaylorOutcome::Status::kDone:
+      out->message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), "
+                                 "rtol {:g}, atol {:g}",
+                                 r.accepted, r.h, r.rejected, r.evaluations, r.min_terms, r.max_terms, o.rtol, o.atol);
+      break;
+    case TaylorOutcome::Status::kStopped:  // the record said why
+      break;
+    case TaylorOutcome::Status::kNotFinite:
+      Diverged(HUGE_VAL, o.divergence_bound, r.t, out);
+      break;
+    case TaylorOutcome::Status::kStepTooSmall:
+      out->diverged = true;
+      out->message = fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging in {} "
+                                 "terms (rtol {:g}, atol {:g})",
+                                 r.h, r.t, settings.max_terms, o.rtol, o.atol);
+      break;
+  }
+}
+
 template <typename Rhs>
 NetworkTrajectory Integrate(const NetworkSimulationOptions& o, const NetworkSystem& system, const Rhs& rhs,
                             const Eigen::Ref<const Eigen::VectorXd>& y0) {
@@ -450,8 +518,10 @@ NetworkTrajectory Integrate(const NetworkSimulationOptions& o, const NetworkSyst
   Recorder rec{system, o, rhs.num_agents(), system.n, system.k, rhs.values_per_agent(), {}, {}, {}, {}, {}, {}};
   if (o.integrator == Integrator::kRk4) {
     IntegrateRk4(o, rhs, y, rec, &out);
-  } else {
+  } else if (o.integrator == Integrator::kDormandPrince45) {
     IntegrateDp45(o, rhs, y, rec, &out);
+  } else if constexpr (std::is_same_v<Rhs, LinearRhs>) {
+    IntegrateTaylor(o, rhs, y, rec, &out);  // SimulateNetwork refused it for other agents
   }
   rec.Finish(&out);
   return out;
@@ -467,6 +537,18 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
   const Eigen::Index N = system.graph->num_nodes(), n = system.n;
   if (x0.size() != N * n) {
     throw InputError(fmt::format("{} initial values for {} agents of {} states", x0.size(), N, n));
+  }
+  if (options.integrator == Integrator::kTaylor) {
+    // Its series is that of an autonomous affine system: a linear closed loop, no input in time.
+    if (system.linear == nullptr) {
+      throw InputError("--integrator taylor needs linear agents (the compact linear closed loop); these agents are "
+                       "nonlinear or take integral action: use rk4 or dp45");
+    }
+    if (system.excitation.enabled()) {
+      throw InputError(fmt::format("--integrator taylor takes no external input (--excitation {:g} is time-dependent): use "
+                                   "rk4 or dp45",
+                                   system.excitation.amplitude));
+    }
   }
   // The excitation's frequencies and phases, drawn once for the run (N k C pairs).
   std::unique_ptr<MultisineTable> excitation;

@@ -27,9 +27,11 @@ using AgentRhs = std::function<void(const double* x, const double* u, double* dx
 
 struct NetworkSimulationOptions {
   double t_end = 60;              // seconds
-  Integrator integrator = Integrator::kRk4;
+  Integrator integrator = Integrator::kRk4;  // rk4 | dp45 | taylor (graphs/linear_network.h)
   double step = 1e-3;             // rk4: the step
-  double rtol = 1e-6, atol = 1e-9;  // dp45: relative and absolute error tolerances
+  double rtol = 1e-6, atol = 1e-9;  // dp45, taylor: relative and absolute error tolerances
+  double max_step = 0;            // dp45, taylor: the longest step (0: no bound); a finer record, a
+                                  // closer control effort (integrated over the steps)
   Eigen::Index record_every = 1;  // record every k-th (accepted) step (trajectories and disagreement)
   bool record_states = true;      // record every agent's states and inputs, else summary statistics only
   double divergence_bound = 1e8;  // |x| above this (or non-finite) stops the run as diverged

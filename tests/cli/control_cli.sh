@@ -79,7 +79,7 @@ check nonlinear-true "--dynamics true designs on the true models" -- "$mfdc" con
 size=$(wc -c <"$tmp/big.json")
 if [ "$size" -gt 4096 ]; then fail "a 30000-agent population takes $size bytes"; else pass=$((pass + 1)); fi
 check population-learned "--dynamics true" -- "$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --out "$tmp/out"
-for integ in rk4 dp45; do
+for integ in rk4 dp45 taylor; do
   if "$mfdc" control --scenario "$tmp/big.json" --graph ws:k=6,p=0.1 --dynamics true --gain 1,0 --integrator $integ --step 0.02 \
       --t-end 10 --out "$tmp/pop_$integ" >"$tmp/stdout" 2>"$tmp/err"; then
     pass=$((pass + 1))
@@ -104,6 +104,17 @@ if awk -v a="$rk4_mean" -v b="$dp45_mean" 'BEGIN { d = a - b; if (d < 0) d = -d;
 else
   fail "rk4 and dp45 final mean x1 differ: $rk4_mean vs $dp45_mean"
 fi
+taylor_mean=$(tail -1 "$tmp/pop_taylor/trajectories.csv" | cut -d, -f3)
+if awk -v a="$taylor_mean" -v b="$dp45_mean" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d < 1e-6) }'; then
+  pass=$((pass + 1))
+else
+  fail "taylor and dp45 final mean x1 differ: $taylor_mean vs $dp45_mean"
+fi
+jq -e '.simulation.true.message | test("^taylor: [0-9]+ steps")' "$tmp/pop_taylor/metrics.json" >/dev/null && pass=$((pass + 1)) ||
+  fail "taylor message: $(jq .simulation.true.message "$tmp/pop_taylor/metrics.json")"
+check taylor-excitation "--integrator taylor takes the linear closed loop without a time-dependent input" -- \
+  "$mfdc" control --scenario "$tmp/big.json" --dynamics true --gain 1,0 --integrator taylor --excitation 0.5 --out "$tmp/out"
+check max-step "max-step = -1" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --max-step -1 --out "$tmp/out"
 
 # The baseline's gain [0.5 0.2] destabilises the modes with lambda > 11.5 (det(A - lambda B K) =
 # 4.01 - 0.35 lambda for the nominal agent): a large network's unconverged Arnoldi check cannot

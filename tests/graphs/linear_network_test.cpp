@@ -174,6 +174,105 @@ TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
   }
 }
 
+TEST(NetworkIntegrators, TaylorReachesTheMatrixExponential) {
+  // The adaptive Taylor series on the same network: its global error follows the tolerance, with
+  // fewer evaluations than Dormand-Prince at the same tolerance (its step is set by ||A_cl||, not
+  // by the order of a pair).
+  const Graph g = WattsStrogatzGraph(30, 4, 0.3, 5);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(30, 0.3), &x0);
+  GainDesign d;
+  d.K.assign(30, Eigen::RowVector2d(1.0, 0.1));
+  ProtocolOptions po;
+  const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(30);
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  const Eigen::MatrixXd A_cl(ClosedLoopMatrix(g, pinning, agents, d, po));
+  // The bound is the assembled matrix's infinity norm itself (no cancellation in any row here).
+  EXPECT_NEAR(net.InfinityNormBound(), A_cl.cwiseAbs().rowwise().sum().maxCoeff(), 1e-12);
+  const double T = 20;
+  const Eigen::VectorXd exact = (A_cl * T).exp() * x0;
+  const NetworkSystem s = System(g, net, po, pinning);
+  NetworkSimulationOptions o;
+  o.t_end = T;
+  o.record_states = true;
+  o.record_every = 1000000;
+  double previous = HUGE_VAL;
+  for (const double tol : {1e-4, 1e-6, 1e-8, 1e-10}) {
+    o.rtol = tol;
+    o.atol = tol * 1e-3;
+    o.integrator = Integrator::kTaylor;
+    const NetworkTrajectory a = SimulateNetwork(o, s, x0);
+    ASSERT_FALSE(a.diverged) << a.message;
+    EXPECT_DOUBLE_EQ(a.t[a.t.size() - 1], T);
+    const double e = (a.x.row(a.t.size() - 1).transpose() - exact).cwiseAbs().maxCoeff();
+    EXPECT_LT(e, 10 * tol * exact.cwiseAbs().maxCoeff()) << "rtol " << tol << ": " << a.message;
+    EXPECT_LT(e, previous) << "rtol " << tol;
+    previous = e;
+    o.integrator = Integrator::kDormandPrince45;
+    const NetworkTrajectory b = SimulateNetwork(o, s, x0);
+    EXPECT_LT(a.evaluations, b.evaluations) << "rtol " << tol << ": " << a.message << "; " << b.message;
+  }
+}
+
+TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
+  // Tracking a leader: f = M x + c with the reference in c. Taylor's first term takes f, the later
+  // ones M alone. The final state against Dormand-Prince at a tight tolerance; the control effort
+  // (trapezoidal over the steps) against RK4's left-point sum on the same grid with its
+  // Euler-Maclaurin end correction (the trapezoidal sum of that grid); the general per-agent path
+  // refuses the integrator.
+  const Graph g = WattsStrogatzGraph(40, 4, 0.2, 2);
+  Eigen::VectorXd x0;
+  const auto agents = Agents(Oscillators(40, 0.3), &x0);
+  ProtocolOptions po;
+  po.protocol = Protocol::kTracking;
+  po.reference = 0.7;
+  const Eigen::VectorXd pinning = LeaderPinning(40, {0});
+  const GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(40, "a"));
+  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  NetworkSystem s = System(g, net, po, pinning);
+  s.design = d;
+  NetworkSimulationOptions o;
+  o.t_end = 10;
+  o.record_every = 1000000;
+  o.integrator = Integrator::kDormandPrince45;
+  o.rtol = 1e-11;
+  o.atol = 1e-14;
+  const NetworkTrajectory ref = SimulateNetwork(o, s, x0);
+  o.integrator = Integrator::kTaylor;
+  o.rtol = 1e-8;
+  o.atol = 1e-11;
+  const NetworkTrajectory a = SimulateNetwork(o, s, x0);
+  ASSERT_FALSE(a.diverged) << a.message;
+  EXPECT_LT((a.x.bottomRows(1) - ref.x.bottomRows(1)).cwiseAbs().maxCoeff(), 1e-7) << a.message;
+  EXPECT_GT(a.steps, 2);  // several steps, each starting from the affine f
+
+  o.max_step = 1e-4;
+  const NetworkTrajectory fine = SimulateNetwork(o, s, x0);
+  NetworkSimulationOptions r4 = o;
+  r4.integrator = Integrator::kRk4;
+  r4.step = 1e-4;
+  const NetworkTrajectory rk = SimulateNetwork(r4, s, x0);
+  const double e0 = rk.u.row(0).squaredNorm(), eT = rk.u.bottomRows(1).squaredNorm();
+  const double trapezoid = rk.control_effort + 0.5 * r4.step * (eT - e0);
+  EXPECT_NEAR(fine.control_effort, trapezoid, 1e-7 * trapezoid) << fine.message;
+  EXPECT_GT(std::abs(rk.control_effort - trapezoid), 1e-5 * trapezoid);  // the correction matters at this size
+
+  NetworkSystem general = s;
+  general.linear = nullptr;
+  for (const auto& ag : agents) {
+    general.f.push_back([A = Eigen::Matrix2d(ag.A), B = Eigen::Vector2d(ag.B)](const double* x, const double* u, double* dx) {
+      Eigen::Map<Eigen::Vector2d> out(dx);
+      out = A * Eigen::Map<const Eigen::Vector2d>(x) + B * u[0];
+    });
+  }
+  try {
+    SimulateNetwork(o, general, x0);
+    ADD_FAILURE() << "taylor on nonlinear agents ran";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--integrator taylor needs linear agents"), std::string::npos) << e.what();
+  }
+}
+
 TEST(NetworkIntegrators, CompactPathEqualsGeneralPath) {
   // The fused kernel of LinearNetwork and the per-agent evaluators of the general path step the
   // same system: trajectories equal to rounding, for RK4 and for Dormand-Prince (same steps).
@@ -229,11 +328,15 @@ TEST(NetworkIntegrators, DivergenceIsReportedNotHidden) {
   const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
   NetworkSimulationOptions o;
   o.t_end = 200;
-  o.integrator = Integrator::kDormandPrince45;
-  const NetworkTrajectory tr = SimulateNetwork(o, System(g, net, po, pinning), x0);
-  EXPECT_TRUE(tr.diverged);
-  EXPECT_NE(tr.message.find("diverged"), std::string::npos) << tr.message;
-  EXPECT_TRUE(tr.disagreement.allFinite());
+  o.step = 0.01;
+  for (const Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor}) {
+    o.integrator = integrator;
+    const NetworkTrajectory tr = SimulateNetwork(o, System(g, net, po, pinning), x0);
+    EXPECT_TRUE(tr.diverged) << tr.message;
+    EXPECT_NE(tr.message.find("diverged"), std::string::npos) << tr.message;
+    EXPECT_TRUE(tr.disagreement.allFinite());
+    EXPECT_TRUE(tr.summary.allFinite());
+  }
 }
 
 TEST(NetworkIntegrators, HundredThousandAgentsReachConsensus) {

@@ -159,7 +159,7 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
     by_rows.net.perform_op(by_rows.x0.data(), y_rows.data());
     near_far.net.perform_op(near_far.x0.data(), y_near_far.data());
     EXPECT_LT((y_rows - y_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * y_rows.lpNorm<Eigen::Infinity>());
-    for (Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45}) {
+    for (Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor}) {
       const NetworkTrajectory a = Simulate(g, by_rows.net, by_rows.x0, integrator);
       const NetworkTrajectory b = Simulate(g, near_far.net, near_far.x0, integrator);
       ASSERT_FALSE(a.diverged) << a.message;

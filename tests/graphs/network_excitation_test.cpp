@@ -186,6 +186,22 @@ TEST(NetworkExcitation, DormandPrinceAgreesWithRk4) {
   }
 }
 
+TEST(NetworkExcitation, TaylorRefusesTheTimeDependentInput) {
+  // Its series is that of an autonomous system: with e_i(t) it would integrate the wrong one.
+  const ExcitedCase c = MakeCase(4, 2, 1);
+  const LinearNetwork net = ClosedLoopNetwork(c.graph, Eigen::VectorXd::Zero(4), c.agents, c.design, c.protocol);
+  NetworkSimulationOptions o;
+  o.t_end = 1;
+  o.integrator = Integrator::kTaylor;
+  try {
+    SimulateNetwork(o, CompactSystem(c, net), c.x0);
+    FAIL() << "expected InputError";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("--integrator taylor takes no external input (--excitation 0.8"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(NetworkExcitation, InvalidExcitationIsRefused) {
   const ExcitedCase c = MakeCase(4, 2, 1);
   const LinearNetwork net = ClosedLoopNetwork(c.graph, Eigen::VectorXd::Zero(4), c.agents, c.design, c.protocol);
