@@ -251,9 +251,16 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   d.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
   d.condition_met = true;
   if (coupled) {
-    const LaplacianSpectrum spectrum = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
-    d.lambda = tracking ? spectrum.pinned_min_eigenvalue : spectrum.beta;
-    if (spectrum.r.size() == N) d.r = spectrum.r;
+    // A given gain skips the design, and with it the spectrum unless a directed graph's consensus
+    // needs its left eigenvector r (for eta); graph_eigenvalue is then null, as over MPI ranks.
+    const bool given = o.design.method == GainDesignMethod::kGiven;
+    if (!given || (graph.directed() && !tracking)) {
+      const LaplacianSpectrum spectrum = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
+      d.lambda = tracking ? spectrum.pinned_min_eigenvalue : spectrum.beta;
+      if (spectrum.r.size() == N) d.r = spectrum.r;
+    } else {
+      d.lambda = std::numeric_limits<double>::quiet_NaN();
+    }
     auto agent = [&](Eigen::Index i) {
       return LinearAgent{net.AgentA(i), pop.B};
     };
@@ -323,6 +330,10 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
     arnoldi.nev = 3;
     arnoldi.max_restarts = 10;
   }
+  // From 10^6 states on, 3 restarts: no million-agent population tried converged in 10 (spread 0.3
+  // and 0, gains [0.5 0.2] and [1 0], on ws:k=6,p=0.1), and 10 cost about twice the simulation
+  // with --integrator taylor.
+  if (net.rows() >= 1000000) arnoldi.max_restarts = 3;
   run.verify_true = VerifyClosedLoop(net, arnoldi);
   run.verify_learned = run.verify_true;
   run.seconds["verify"] = Since(t0);
@@ -406,7 +417,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["learned_vs_true_max_abs"] = FiniteOrNull(learned_vs_true_max_abs);
   j["control_effort"] = FiniteOrNull(true_run.control_effort);
   j["coupling"] = design.coupling;
-  j["graph_eigenvalue"] = design.lambda;
+  j["graph_eigenvalue"] = FiniteOrNull(design.lambda);
   j["design_message"] = design.message;
   j["verification"] = {{"true", verify_true.message}, {"learned", verify_learned.message}};
   j["graph"] = {{"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};

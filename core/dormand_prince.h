@@ -11,7 +11,8 @@
 //   err = sqrt( (1/M) sum_p (e_p / (atol + rtol max(|y_p|, |y_new,p|)))^2 ),
 //   e = h sum_s E_s k_s,  E = b - b_hat,
 // over all M values of the system is at most 1; the next step is h min(10, 0.9 err^(-1/5))
-// (no growth right after a rejection; a rejected step shrinks by max(0.2, 0.9 err^(-1/5))).
+// (no growth right after a rejection; a rejected step shrinks by max(0.2, 0.9 err^(-1/5))). No step
+// is longer than Dp45Settings::max_step.
 // The first step is Hairer's (II.4): h0 = 0.01 |y0| / |f0| in the scaled norm, refined by an
 // estimate of the second derivative from one Euler step.
 

@@ -16,8 +16,8 @@
 // whose series has not converged within max_terms is rejected and halved; the step grows back by
 // 2 per accepted step. Unlike an explicit Runge-Kutta pair, whose step the fastest modes bound to
 // its small stability region, the step here is the same for any tolerance and the tolerance only
-// sets the number of terms: at rtol 1e-6 on the 10^6-agent network of bench/bench_network.cpp a
-// few hundred passes where Dormand-Prince takes 1,496 evaluations, each pass moving about half the
+// sets the number of terms: 30 s of the 10^6-agent network of bench/bench_network.cpp at rtol 1e-6
+// take 516 passes where Dormand-Prince takes 1,496 evaluations, and each pass moves about half the
 // bytes of a Dormand-Prince stage (one term read, one written, the sum updated).
 
 #include <fmt/format.h>

@@ -12,12 +12,16 @@
 // [x_1; x_2; ...; x_N] (N n), the layout of SimulateNetwork.
 //
 // Integrators (one pass over the graph per stage, the stage arithmetic fused into it):
-//   rk4   classical fixed step. Per step it moves 4 x (the pattern, A_i, the gathered stage state,
-//         one stage state written, the accumulator updated) and no stage derivative is stored.
+//   rk4   classical fixed step, without an excitation in the Horner form of core/integrators.h
+//         (f is affine): per step 4 x (the pattern, A_i, the gathered stage vector, y read, one
+//         stage vector written), no stage derivative and no accumulator stored.
 //   dp45  Dormand-Prince 5(4) (Dormand & Prince 1980) with FSAL, the error of the embedded 4th
 //         order solution in the RMS norm sqrt(mean((err / (atol + rtol max(|y_n|, |y_n+1|)))^2)),
 //         step factor 0.9 err^-1/5 clamped to [0.2, 10] (no growth right after a rejection) and
 //         Hairer's initial step: the same controller as scipy's solve_ivp(method="RK45").
+//   taylor  the Taylor series of the exact solution, term by term, with h = 12 / InfinityNormBound()
+//         (core/taylor_integrator.h): per term the pattern, A_i, one term read, one written and
+//         the partial sum updated.
 
 #include <Eigen/Core>
 #include <cstdint>

@@ -2,8 +2,10 @@
 // Closed-loop simulation of a whole network under the protocols of consensus_design.h: every
 // agent's own (true or learned, possibly nonlinear) dynamics dx_i/dt = f_i(x_i, u_i), with u_i
 // from its neighbours' states through the graph's sparse adjacency (no dense N x N anywhere),
-// integrated as one system by fixed-step RK4 or adaptive Dormand-Prince 5(4) (linear_network.h
-// states both). Linear agents take the compact LinearNetwork path; both share the integrators.
+// integrated as one system by fixed-step RK4, adaptive Dormand-Prince 5(4) or, for linear agents
+// without an external input, the adaptive Taylor series of core/taylor_integrator.h
+// (linear_network.h states them). Linear agents take the compact LinearNetwork path; both paths
+// share RK4 and Dormand-Prince.
 //
 // An optional external excitation (core/excitation.h) is added to every agent's input:
 // dx_i/dt = f_i(x_i, u_i + e_i(t)), for linear agents A_i x_i + B_i (u_i + e_i(t)). The stage

@@ -130,7 +130,7 @@ TEST(LinearNetwork, FeedforwardOffsetsHoldTheSteadyState) {
   for (int i = 0; i < 12; ++i) EXPECT_NEAR(x_star[2 * i], 0.7, 1e-12);
 }
 
-// Final state of a small network against exp(A_cl t) x0, for both integrators.
+// Final state of a small network against exp(A_cl t) x0, for the three integrators.
 TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
   const Graph g = WattsStrogatzGraph(30, 4, 0.3, 5);
   Eigen::VectorXd x0;
@@ -148,10 +148,11 @@ TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
   o.t_end = T;
   o.record_states = true;
   o.record_every = 1000000;
-  auto final_error = [&](const NetworkSimulationOptions& opt) {
+  auto final_error = [&](const NetworkSimulationOptions& opt, Eigen::Index* evaluations = nullptr) {
     const NetworkTrajectory tr = SimulateNetwork(opt, s, x0);
     EXPECT_FALSE(tr.diverged) << tr.message;
     EXPECT_DOUBLE_EQ(tr.t[tr.t.size() - 1], T);
+    if (evaluations) *evaluations = tr.evaluations;
     return (tr.x.row(tr.t.size() - 1).transpose() - exact).cwiseAbs().maxCoeff();
   };
   // RK4: halving the step divides the error by about 2^4.
@@ -172,47 +173,26 @@ TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
     EXPECT_LT(e, previous);
     previous = e;
   }
-}
-
-TEST(NetworkIntegrators, TaylorReachesTheMatrixExponential) {
-  // The adaptive Taylor series on the same network: its global error follows the tolerance, with
-  // fewer evaluations than Dormand-Prince at the same tolerance (its step is set by ||A_cl||, not
-  // by the order of a pair).
-  const Graph g = WattsStrogatzGraph(30, 4, 0.3, 5);
-  Eigen::VectorXd x0;
-  const auto agents = Agents(Oscillators(30, 0.3), &x0);
-  GainDesign d;
-  d.K.assign(30, Eigen::RowVector2d(1.0, 0.1));
-  ProtocolOptions po;
-  const Eigen::VectorXd pinning = Eigen::VectorXd::Zero(30);
-  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
-  const Eigen::MatrixXd A_cl(ClosedLoopMatrix(g, pinning, agents, d, po));
-  // The bound is the assembled matrix's infinity norm itself (no cancellation in any row here).
+  // Taylor: the global error follows the tolerance too, with fewer evaluations than
+  // Dormand-Prince at each (its step is set by ||A_cl||, not by the order of a pair). Its norm
+  // bound is the assembled matrix's infinity norm itself (no row has a cancellation here).
   EXPECT_NEAR(net.InfinityNormBound(), A_cl.cwiseAbs().rowwise().sum().maxCoeff(), 1e-12);
-  const double T = 20;
-  const Eigen::VectorXd exact = (A_cl * T).exp() * x0;
-  const NetworkSystem s = System(g, net, po, pinning);
-  NetworkSimulationOptions o;
-  o.t_end = T;
-  o.record_states = true;
-  o.record_every = 1000000;
-  double previous = HUGE_VAL;
+  previous = HUGE_VAL;
   for (const double tol : {1e-4, 1e-6, 1e-8, 1e-10}) {
     o.rtol = tol;
     o.atol = tol * 1e-3;
     o.integrator = Integrator::kTaylor;
-    const NetworkTrajectory a = SimulateNetwork(o, s, x0);
-    ASSERT_FALSE(a.diverged) << a.message;
-    EXPECT_DOUBLE_EQ(a.t[a.t.size() - 1], T);
-    const double e = (a.x.row(a.t.size() - 1).transpose() - exact).cwiseAbs().maxCoeff();
-    EXPECT_LT(e, 10 * tol * exact.cwiseAbs().maxCoeff()) << "rtol " << tol << ": " << a.message;
+    Eigen::Index taylor = 0, dp45 = 0;
+    const double e = final_error(o, &taylor);
+    EXPECT_LT(e, 10 * tol * exact.cwiseAbs().maxCoeff()) << "rtol " << tol;
     EXPECT_LT(e, previous) << "rtol " << tol;
     previous = e;
     o.integrator = Integrator::kDormandPrince45;
-    const NetworkTrajectory b = SimulateNetwork(o, s, x0);
-    EXPECT_LT(a.evaluations, b.evaluations) << "rtol " << tol << ": " << a.message << "; " << b.message;
+    final_error(o, &dp45);
+    EXPECT_LT(taylor, dp45) << "rtol " << tol;
   }
 }
+
 
 TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
   // Tracking a leader: f = M x + c with the reference in c. Taylor's first term takes f, the later
