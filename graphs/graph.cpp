@@ -3,14 +3,18 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cassert>
 #include <climits>
 #include <cmath>
 #include <cstdint>
 #include <tuple>
+#include <utility>
+#include <vector>
 #include <unordered_set>
 
 #include "core/error.h"
+#include "core/parallel_for.h"
 
 namespace mfdc {
 
@@ -172,23 +176,63 @@ Graph Graph::FromEdges(Index num_nodes, const std::vector<Edge>& edges, bool dir
     }
   }
 
-  std::vector<Eigen::Triplet<double, int>> triplets;
-  triplets.reserve(stored);
-  for (const Edge& e : edges) {
-    triplets.emplace_back(static_cast<int>(e.to), static_cast<int>(e.from), e.weight);
-    if (!directed)
-      triplets.emplace_back(static_cast<int>(e.from), static_cast<int>(e.to), e.weight);
-  }
+  // The rows built directly (count, prefix sum, fill, sort each row by column): no triplet list
+  // and no column-major copy, whose allocations dominated the build of a million-node graph.
   Graph g;
   g.num_nodes_ = num_nodes;
   g.directed_ = directed;
   g.names_ = std::move(names);
   g.adjacency_.resize(num_nodes, num_nodes);
-  bool has_duplicate = false;
-  g.adjacency_.setFromTriplets(triplets.begin(), triplets.end(), [&](double a, double) {
-    has_duplicate = true;
-    return a;
-  });
+  g.adjacency_.resizeNonZeros(static_cast<Index>(stored));
+  int* outer = g.adjacency_.outerIndexPtr();
+  int* inner = g.adjacency_.innerIndexPtr();
+  double* value = g.adjacency_.valuePtr();
+  std::fill(outer, outer + num_nodes + 1, 0);
+  for (const Edge& e : edges) {
+    ++outer[e.to + 1];
+    if (!directed) ++outer[e.from + 1];
+  }
+  for (Index i = 0; i < num_nodes; ++i) outer[i + 1] += outer[i];
+  {
+    std::vector<int> next(outer, outer + num_nodes);
+    for (const Edge& e : edges) {  // a_ij = weight in row i = to, column j = from (and mirrored)
+      int p = next[static_cast<std::size_t>(e.to)]++;
+      inner[p] = static_cast<int>(e.from);
+      value[p] = e.weight;
+      if (!directed) {
+        p = next[static_cast<std::size_t>(e.from)]++;
+        inner[p] = static_cast<int>(e.to);
+        value[p] = e.weight;
+      }
+    }
+  }
+  std::atomic<bool> has_duplicate{false};
+  parallel_for(0, num_nodes, [&](std::int64_t i) {
+    if (outer[i + 1] - outer[i] > 32) {  // a hub: sort pairs (insertion sort would be quadratic)
+      std::vector<std::pair<int, double>> row;
+      for (int p = outer[i]; p < outer[i + 1]; ++p) row.emplace_back(inner[p], value[p]);
+      std::sort(row.begin(), row.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      for (std::size_t q = 0; q < row.size(); ++q) {
+        inner[outer[i] + static_cast<int>(q)] = row[q].first;
+        value[outer[i] + static_cast<int>(q)] = row[q].second;
+        if (q > 0 && row[q - 1].first == row[q].first) has_duplicate = true;
+      }
+      return;
+    }
+    // Insertion sort: short rows, mostly in order already.
+    for (int p = outer[i] + 1; p < outer[i + 1]; ++p) {
+      const int c = inner[p];
+      const double w = value[p];
+      int q = p;
+      for (; q > outer[i] && inner[q - 1] > c; --q) {
+        inner[q] = inner[q - 1];
+        value[q] = value[q - 1];
+      }
+      inner[q] = c;
+      value[q] = w;
+      if (q > outer[i] && inner[q - 1] == c) has_duplicate = true;
+    }
+  }, false, 4096);
   if (has_duplicate) {
     // Rare error path: find which input edge repeats which, for the message.
     const auto dup = FindDuplicateEdge(edges, directed);

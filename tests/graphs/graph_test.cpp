@@ -4,7 +4,12 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <algorithm>
 #include <limits>
+#include <random>
+#include <set>
+#include <utility>
+#include <vector>
 #include <string>
 
 #include "core/error.h"
@@ -21,6 +26,47 @@ std::string InputErrorMessage(F&& f) {
   }
   ADD_FAILURE() << "expected InputError";
   return {};
+}
+
+TEST(Graph, RowsEqualEigensTripletAssembly) {
+  using Index = Eigen::Index;
+  // The rows built by counting and sorting against Eigen's setFromTriplets on the same edges, in
+  // shuffled order, with hubs of a few hundred neighbours (the sort of long rows) and weights.
+  std::mt19937_64 rng(7);
+  const Index n = 2000;
+  std::vector<Edge> edges;
+  std::set<std::pair<Index, Index>> seen;
+  auto add = [&](Index u, Index v) {
+    if (u == v || !seen.insert({std::min(u, v), std::max(u, v)}).second) return;
+    edges.push_back({u, v, 0.5 + static_cast<double>(rng() % 1000) / 1000});
+  };
+  for (Index u = 0; u < n; ++u) add(u, static_cast<Index>(rng() % n));
+  for (Index hub : {3, 977}) {
+    for (int j = 0; j < 400; ++j) add(hub, static_cast<Index>(rng() % n));
+  }
+  std::shuffle(edges.begin(), edges.end(), rng);
+  for (const bool directed : {false, true}) {
+    const Graph g = Graph::FromEdges(n, edges, directed);
+    std::vector<Eigen::Triplet<double>> t;
+    for (const Edge& e : edges) {
+      t.emplace_back(static_cast<int>(e.to), static_cast<int>(e.from), e.weight);
+      if (!directed) t.emplace_back(static_cast<int>(e.from), static_cast<int>(e.to), e.weight);
+    }
+    Graph::Adjacency reference(n, n);
+    reference.setFromTriplets(t.begin(), t.end());
+    ASSERT_EQ(g.adjacency().nonZeros(), reference.nonZeros());
+    if (!directed) EXPECT_GT(g.adjacency().outerIndexPtr()[4] - g.adjacency().outerIndexPtr()[3], 300);  // a long row
+    for (Index i = 0; i <= n; ++i) ASSERT_EQ(g.adjacency().outerIndexPtr()[i], reference.outerIndexPtr()[i]) << i;
+    for (Index p = 0; p < reference.nonZeros(); ++p) {
+      ASSERT_EQ(g.adjacency().innerIndexPtr()[p], reference.innerIndexPtr()[p]) << p;
+      ASSERT_EQ(g.adjacency().valuePtr()[p], reference.valuePtr()[p]) << p;
+    }
+  }
+  // A repeated edge in a hub's long row is found as in a short one.
+  std::vector<Edge> repeated = edges;
+  const Edge first = *std::find_if(edges.begin(), edges.end(), [](const Edge& e) { return e.from == 977 || e.to == 977; });
+  repeated.push_back(first);
+  EXPECT_THROW(Graph::FromEdges(n, repeated, false), InputError);
 }
 
 TEST(Graph, DirectedEdgeMeansToListensToFrom) {
