@@ -112,29 +112,12 @@ BENCHMARK(BM_NetworkRk4Step)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-void BM_NetworkDp45(benchmark::State& state) {
+// 30 s of the network to rtol 1e-6, atol 1e-9 with an adaptive integrator: the time to solution
+// set against scipy's solve_ivp (counters: evaluations, steps; label: the run's message).
+void ThirtySeconds(benchmark::State& state, mfdc::Integrator integrator) {
   const BaselineNetwork b(state.range(0));
   mfdc::NetworkSimulationOptions o;
-  o.integrator = mfdc::Integrator::kDormandPrince45;
-  o.t_end = 30;
-  o.rtol = 1e-6;
-  o.atol = 1e-9;
-  o.record_every = 1000000;
-  o.record_states = false;
-  Eigen::Index evaluations = 0;
-  for (auto _ : state) {
-    const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
-    evaluations = tr.evaluations;
-    benchmark::DoNotOptimize(tr.disagreement.data());
-  }
-  state.counters["evaluations"] = static_cast<double>(evaluations);
-}
-BENCHMARK(BM_NetworkDp45)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
-
-void BM_NetworkTaylor(benchmark::State& state) {
-  const BaselineNetwork b(state.range(0));
-  mfdc::NetworkSimulationOptions o;
-  o.integrator = mfdc::Integrator::kTaylor;
+  o.integrator = integrator;
   o.t_end = 30;
   o.rtol = 1e-6;
   o.atol = 1e-9;
@@ -149,6 +132,9 @@ void BM_NetworkTaylor(benchmark::State& state) {
   state.counters["steps"] = static_cast<double>(tr.steps);
   state.SetLabel(tr.message);
 }
+void BM_NetworkDp45(benchmark::State& state) { ThirtySeconds(state, mfdc::Integrator::kDormandPrince45); }
+BENCHMARK(BM_NetworkDp45)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+void BM_NetworkTaylor(benchmark::State& state) { ThirtySeconds(state, mfdc::Integrator::kTaylor); }
 BENCHMARK(BM_NetworkTaylor)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
 // The final states of the two adaptive integrators at rtol 1e-6 (atol 1e-9) after 30 s of the

@@ -53,6 +53,37 @@ NetworkSystem System(const Graph& g, const LinearNetwork& net, const ProtocolOpt
   return s;
 }
 
+// A leader-tracking network of 40 oscillators (f = M x + c, the reference in c) as the compact
+// linear network and as the general per-agent path of the same agents. Not copyable: the
+// network keeps a reference to the graph.
+struct TrackingCase {
+  Graph g = WattsStrogatzGraph(40, 4, 0.2, 2);
+  Eigen::VectorXd x0;
+  std::vector<LinearAgent> agents = Agents(Oscillators(40, 0.3), &x0);
+  ProtocolOptions po = [] {
+    ProtocolOptions p;
+    p.protocol = Protocol::kTracking;
+    return p;
+  }();
+  Eigen::VectorXd pinning = LeaderPinning(40, {0});
+  GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(40, "a"));
+  LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
+  NetworkSystem compact = System(g, net, po, pinning);
+  NetworkSystem general;
+  TrackingCase() {
+    compact.design = d;
+    general = compact;
+    general.linear = nullptr;
+    for (const auto& a : agents) {
+      general.f.push_back([A = Eigen::Matrix2d(a.A), B = Eigen::Vector2d(a.B)](const double* x, const double* u, double* dx) {
+        Eigen::Map<Eigen::Vector2d> out(dx);
+        out = A * Eigen::Map<const Eigen::Vector2d>(x) + B * u[0];
+      });
+    }
+  }
+  TrackingCase(const TrackingCase&) = delete;
+};
+
 TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
   const Graph g = WattsStrogatzGraph(60, 4, 0.2, 9);
   Eigen::VectorXd x0;
@@ -200,17 +231,9 @@ TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
   // (trapezoidal over the steps) against RK4's left-point sum on the same grid with its
   // Euler-Maclaurin end correction (the trapezoidal sum of that grid); the general per-agent path
   // refuses the integrator.
-  const Graph g = WattsStrogatzGraph(40, 4, 0.2, 2);
-  Eigen::VectorXd x0;
-  const auto agents = Agents(Oscillators(40, 0.3), &x0);
-  ProtocolOptions po;
-  po.protocol = Protocol::kTracking;
-  po.reference = 0.7;
-  const Eigen::VectorXd pinning = LeaderPinning(40, {0});
-  const GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(40, "a"));
-  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
-  NetworkSystem s = System(g, net, po, pinning);
-  s.design = d;
+  const TrackingCase c;
+  const NetworkSystem& s = c.compact;
+  const Eigen::VectorXd& x0 = c.x0;
   NetworkSimulationOptions o;
   o.t_end = 10;
   o.record_every = 1000000;
@@ -237,16 +260,8 @@ TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
   EXPECT_NEAR(fine.control_effort, trapezoid, 1e-7 * trapezoid) << fine.message;
   EXPECT_GT(std::abs(rk.control_effort - trapezoid), 1e-5 * trapezoid);  // the correction matters at this size
 
-  NetworkSystem general = s;
-  general.linear = nullptr;
-  for (const auto& ag : agents) {
-    general.f.push_back([A = Eigen::Matrix2d(ag.A), B = Eigen::Vector2d(ag.B)](const double* x, const double* u, double* dx) {
-      Eigen::Map<Eigen::Vector2d> out(dx);
-      out = A * Eigen::Map<const Eigen::Vector2d>(x) + B * u[0];
-    });
-  }
   try {
-    SimulateNetwork(o, general, x0);
+    SimulateNetwork(o, c.general, x0);
     ADD_FAILURE() << "taylor on nonlinear agents ran";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("--integrator taylor needs linear agents"), std::string::npos) << e.what();
@@ -256,24 +271,9 @@ TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
 TEST(NetworkIntegrators, CompactPathEqualsGeneralPath) {
   // The fused kernel of LinearNetwork and the per-agent evaluators of the general path step the
   // same system: trajectories equal to rounding, for RK4 and for Dormand-Prince (same steps).
-  const Graph g = WattsStrogatzGraph(40, 4, 0.2, 2);
-  Eigen::VectorXd x0;
-  const auto agents = Agents(Oscillators(40, 0.3), &x0);
-  ProtocolOptions po;
-  po.protocol = Protocol::kTracking;
-  const Eigen::VectorXd pinning = LeaderPinning(40, {0});
-  const GainDesign d = DesignGains(GainDesignOptions{}, po, g, pinning, agents, std::vector<std::string>(40, "a"));
-  const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
-  NetworkSystem compact = System(g, net, po, pinning);
-  compact.design = d;
-  NetworkSystem general = compact;
-  general.linear = nullptr;
-  for (const auto& a : agents) {
-    general.f.push_back([A = Eigen::Matrix2d(a.A), B = Eigen::Vector2d(a.B)](const double* x, const double* u, double* dx) {
-      Eigen::Map<Eigen::Vector2d> out(dx);
-      out = A * Eigen::Map<const Eigen::Vector2d>(x) + B * u[0];
-    });
-  }
+  const TrackingCase c;
+  const NetworkSystem &compact = c.compact, &general = c.general;
+  const Eigen::VectorXd& x0 = c.x0;
   for (const Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45}) {
     NetworkSimulationOptions o;
     o.integrator = integrator;
