@@ -103,7 +103,8 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--step", a->step, "rk4: the step [s]")->capture_default_str();
   sub->add_option("--rtol", a->rtol, "dp45, taylor: relative tolerance")->capture_default_str();
   sub->add_option("--atol", a->atol, "dp45, taylor: absolute tolerance")->capture_default_str();
-  sub->add_option("--max-step", a->max_step, "dp45, taylor: the longest step [s] (0: no bound)")->capture_default_str();
+  sub->add_option("--max-step", a->max_step, "dp45, taylor: the longest step [s], so records (one per step) are this dense (0: no bound)")
+      ->capture_default_str();
   sub->add_option("--trajectories", a->trajectories,
                   "all (every agent's states and inputs), summary (mean, min, max over agents) or auto (all up to 1000 agents)")
       ->capture_default_str();
