@@ -44,8 +44,6 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   }
   if (r.feedforward) refuse("--feedforward", "it belongs to tracking, which needs the single-process run");
   if (r.integral) refuse("--integral", "integral action needs the single-process run");
-  if (r.integrator == "taylor") refuse("--integrator taylor", "the distributed run integrates with rk4 or dp45");
-  if (r.max_step != 0) refuse(fmt::format("--max-step {}", r.max_step), "the distributed dp45 takes the steps its controller chooses");
   if (r.excitation != 0) refuse(fmt::format("--excitation {}", r.excitation), "the distributed run has no external input");
   if (!r.logs.empty()) refuse("--logs", "identification logs need the single-process run");
   if (r.trajectories == "all") refuse("--trajectories all", "the distributed run records summary statistics (--trajectories summary)");
@@ -66,6 +64,7 @@ int Run(const DistributedControlRequest& r) {
   o.simulation.integrator = ParseIntegrator(r.integrator);
   o.simulation.rtol = r.rtol;
   o.simulation.atol = r.atol;
+  o.simulation.max_step = r.max_step;
   o.simulation.record_states = false;
   std::string error;
   if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
@@ -188,12 +187,17 @@ int Run(const DistributedControlRequest& r) {
   }
   graph.reset();
   seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
-  // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt.
-  const int exchanges = o.simulation.integrator == Integrator::kRk4 ? 4 : 6;
-  const std::int64_t halo_exchange = network.HaloBytesPerExchange(), state_bytes = network.StateBytes();
-  const std::int64_t halo_bytes = exchanges * halo_exchange;
-
   const DistributedRun dr = SimulateDistributed(o.simulation, network);
+  // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt, one per Taylor term
+  // (their mean per step).
+  const double exchanges = o.simulation.integrator == Integrator::kRk4              ? 4.0
+                           : o.simulation.integrator == Integrator::kDormandPrince45 ? 6.0
+                                                                                    : static_cast<double>(dr.trajectory.evaluations) /
+                                                                                          static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
+  const std::int64_t halo_exchange = network.HaloBytesPerExchange(), state_bytes = network.StateBytes();
+  const auto halo_bytes = static_cast<std::int64_t>(std::llround(exchanges * static_cast<double>(halo_exchange)));
+  const nlohmann::json exchanges_json = o.simulation.integrator == Integrator::kTaylor ? nlohmann::json(exchanges)
+                                                                                        : nlohmann::json(std::llround(exchanges));
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
   seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
   seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
@@ -251,7 +255,7 @@ int Run(const DistributedControlRequest& r) {
                         {"cut_edges", cut},
                         {"halo_bytes_per_exchange", halo_exchange},
                         {"halo_values_per_agent", network.halo().values_per_halo_agent()},
-                        {"exchanges_per_step", exchanges},
+                        {"exchanges_per_step", exchanges_json},
                         {"halo_bytes_per_step", halo_bytes},
                         {"state_bytes", state_bytes},
                         {"halo_fraction", static_cast<double>(halo_exchange) / static_cast<double>(state_bytes)},
@@ -270,7 +274,7 @@ int Run(const DistributedControlRequest& r) {
                  run.metrics_true.disagreement_ratio, number(run.metrics_true.decay_rate_fit),
                  number(run.metrics_true.settling_time));
       fmt::print("mpi: {} ranks ({} partition), {} cut edges, halo {} bytes per exchange ({:.1f} % of the state's {} bytes; {} value{} per "
-                 "halo agent), {} per step ({} exchanges), {:.3g} s per step, peak RSS {:.0f} MB per rank (max)\n",
+                 "halo agent), {} per step ({:g} exchanges), {:.3g} s per step, peak RSS {:.0f} MB per rank (max)\n",
                  ranks, method, cut, halo_exchange, 100.0 * static_cast<double>(halo_exchange) / static_cast<double>(state_bytes),
                  state_bytes, network.halo().values_per_halo_agent(), network.halo().values_per_halo_agent() == 1 ? "" : "s",
                  halo_bytes, exchanges, seconds["per_step"].get<double>(), rss_max);

@@ -7,7 +7,7 @@
 //
 // Supported: --dynamics true, --gain K1,K2,.. (one k x n gain, row-major) or --design riccati
 // (lambda_2 on rank 0, each agent's gain on its owning rank; --common-gain, --coupling-factor),
-// --protocol consensus or none, --integrator rk4 or dp45 (--rtol, --atol), undirected graphs,
+// --protocol consensus or none, --integrator rk4, dp45 or taylor (--rtol, --atol, --max-step), undirected graphs,
 // --partition contiguous, metis or auto, --halo projected or states. Anything else (explicit
 // agents, learned dynamics, the LMI design, tracking, feedforward, integral action, excitation,
 // logs, per-agent trajectories) is refused on every rank alike before any collective: one line on rank 0's

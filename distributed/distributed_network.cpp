@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/dormand_prince.h"
+#include "core/taylor_integrator.h"
 #include "core/integrators.h"
 #include "core/parallel_for.h"
 #include "distributed/mpi_context.h"
@@ -124,6 +125,10 @@ struct DistributedDp45Ops {
   std::function<bool(double, const double*, Eigen::Index)> on_accept;
   template <typename Op>
   StageSums stage(double, double* input, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
+  // The Taylor terms after the first: the distributed run has no offsets (consensus or none, no
+  // feedforward), so the linear part is the stage itself.
+  template <typename Op>
+  StageSums linear_stage(double* input, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
   template <typename G>
   void for_each(G&& g) {
     parallel_for(0, owned_values, [&](std::int64_t p) { g(p); }, false, kStageBlock * kSerialBlocks * net.n());
@@ -370,6 +375,42 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
     }
     if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
+  } else if (o.integrator == Integrator::kTaylor) {
+    // The Taylor series of core/taylor_integrator.h: each term a distributed stage, the stopping
+    // norm over all N n values (one allreduce per term), so every rank takes the same terms; the
+    // step from the largest row sum over the ranks.
+    std::vector<double> sum(size, 0.0), v0(size, 0.0), v1(size, 0.0);
+    DistributedDp45Ops ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
+                             out.steps = accepted;
+                             return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
+                           }};
+    record(0.0, y.data());
+    TaylorSettings settings;
+    settings.t_end = o.t_end;
+    settings.rtol = o.rtol;
+    settings.atol = o.atol;
+    settings.global_size = static_cast<double>(N) * n;
+    settings.norm_bound = MpiContext::AllreduceMax(network.local_network().InfinityNormBound());
+    if (o.max_step > 0) settings.max_step = o.max_step;
+    if (!settings.IsValid(&error)) throw InputError(error);
+    const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
+    // The solution may end in `sum`, which this block frees: back into y.
+    if (r.y != y.data()) std::copy(r.y, r.y + owned * n, y.data());
+    effort_local = r.effort;
+    out.evaluations = r.evaluations;
+    out.rejected_steps = r.rejected;
+    if (r.status == TaylorOutcome::Status::kDone) {
+      out.message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), rtol "
+                                "{:g}, atol {:g} over {} ranks",
+                                r.accepted, r.h, r.rejected, r.evaluations, r.min_terms, r.max_terms, o.rtol, o.atol,
+                                MpiContext::Size());
+    } else if (r.status == TaylorOutcome::Status::kNotFinite) {
+      out.diverged = true;
+      out.message = fmt::format("the network diverged by t = {:.6g} s (a Taylor term is not finite)", r.t);
+    } else if (r.status == TaylorOutcome::Status::kStepTooSmall) {
+      out.diverged = true;
+      out.message = fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging", r.h, r.t);
+    }
   } else {
     // Dormand-Prince 5(4) with the error norm over all N n values (one allreduce per attempt);
     // every rank computes the same norm, hence the same steps. Divergence is checked at the
@@ -382,7 +423,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
                              return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
                            }};
     record(0.0, y.data());
-    const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(N) * n};
+    const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(N) * n, o.max_step > 0 ? o.max_step : HUGE_VAL};
     const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
     final_state = r.y;
     effort_local = r.effort;

@@ -53,25 +53,32 @@ if [ -f "$m" ]; then
   grep -q '"halo_values_per_agent": 1' "$m" && ok || fail "metrics.json: halo_values_per_agent is not 1"
   grep -q '"exchanges_per_step": 4' "$m" && ok || fail "metrics.json: exchanges_per_step is not 4"
 fi
-# Adaptive DP45 over the ranks: the error norm is global, so both take the same steps and
-# agree far inside the tolerance.
-dp=(control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 --gain 0.3,0.1 --dynamics true --integrator dp45
-    --rtol 1e-8 --atol 1e-11 --t-end 2 --every 1 --trajectories summary)
-"$mfdc" "${dp[@]}" --out "$tmp/dp_single" >/dev/null 2>"$tmp/dp_single.err" || { fail "dp45 single:"; cat "$tmp/dp_single.err"; }
-"${mpi[@]}" "$mfdc" "${dp[@]}" --out "$tmp/dp_mpi" >"$tmp/dp_mpi.out" 2>"$tmp/dp_mpi.err" || { fail "dp45 2 ranks:"; cat "$tmp/dp_mpi.err"; }
-a="$tmp/dp_single/trajectories.csv"
-b="$tmp/dp_mpi/trajectories.csv"
-if [ -f "$a" ] && [ -f "$b" ]; then
-  [ "$(wc -l <"$a")" -eq "$(wc -l <"$b")" ] && [ "$(wc -l <"$a")" -gt 10 ] && ok ||
-    fail "dp45 rows: $(wc -l <"$a") single, $(wc -l <"$b") over 2 ranks"
+# Adaptive integrators over the ranks: the error norm (dp45) or the stopping norm (taylor) is
+# global, so both runs take the same steps; the final rows agree far inside the tolerance.
+# adaptive NAME MIN_ROWS MAX_DIFF EXCHANGES_TEST ARGS...: one process and 2 ranks.
+adaptive() {
+  local name="$1" rows="$2" tol="$3" exchanges="$4"
+  shift 4
+  "$mfdc" "$@" --out "$tmp/${name}_single" >/dev/null 2>"$tmp/${name}_single.err" || { fail "$name single:"; cat "$tmp/${name}_single.err"; }
+  "${mpi[@]}" "$mfdc" "$@" --out "$tmp/${name}_mpi" >"$tmp/${name}_mpi.out" 2>"$tmp/${name}_mpi.err" || { fail "$name 2 ranks:"; cat "$tmp/${name}_mpi.err"; }
+  local a="$tmp/${name}_single/trajectories.csv" b="$tmp/${name}_mpi/trajectories.csv"
+  if [ ! -f "$a" ] || [ ! -f "$b" ]; then fail "$name trajectories.csv missing"; return; fi
+  [ "$(wc -l <"$a")" -eq "$(wc -l <"$b")" ] && [ "$(wc -l <"$a")" -gt "$rows" ] && ok ||
+    fail "$name rows: $(wc -l <"$a") single, $(wc -l <"$b") over 2 ranks"
+  local worst
   worst=$(paste -d, <(tail -1 "$a") <(tail -1 "$b") | awk -F, '{ h = NF / 2; for (c = 2; c <= h; ++c) {
       d = $c - $(c + h); if (d < 0) d = -d; s = $c < 0 ? -$c : $c; if (d > w) w = d; if (s > m) m = s } }
       END { printf "%.3g", w / m }')
-  awk -v w="$worst" 'BEGIN { exit !(w <= 1e-8) }' && ok || fail "dp45: final rows differ by $worst (relative to the largest value)"
-  grep -q '"exchanges_per_step": 6' "$tmp/dp_mpi/metrics.json" && ok || fail "dp45 metrics.json: exchanges_per_step is not 6"
-else
-  fail "dp45 trajectories.csv missing"
-fi
+  awk -v w="$worst" -v t="$tol" 'BEGIN { exit !(w <= t) }' && ok || fail "$name: final rows differ by $worst (relative to the largest value)"
+  jq -e "$exchanges" "$tmp/${name}_mpi/metrics.json" >/dev/null && ok ||
+    fail "$name metrics.json: $(jq -c '{e: .mpi.exchanges_per_step, m: .simulation.true.message}' "$tmp/${name}_mpi/metrics.json")"
+}
+adaptive dp45 10 1e-8 '.mpi.exchanges_per_step == 6' control --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 \
+  --gain 0.3,0.1 --dynamics true --integrator dp45 --rtol 1e-8 --atol 1e-11 --t-end 2 --every 1 --trajectories summary
+# Taylor: exchanges per step is the mean number of terms.
+adaptive taylor 20 1e-10 '.mpi.exchanges_per_step > 1 and (.simulation.true.message | test("^taylor: "))' control \
+  --scenario "$tmp/pop.json" --graph ws:k=6,p=0.1 --seed 2 --gain 0.3,0.1 --dynamics true --integrator taylor --rtol 1e-8 \
+  --atol 1e-11 --t-end 2 --max-step 0.1 --trajectories summary
 
 # The Riccati design over the ranks (lambda_2 on rank 0, each agent's gain on its rank; then
 # with one gain from the mean agent): the same design and trajectories as one process.

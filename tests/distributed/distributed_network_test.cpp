@@ -172,6 +172,41 @@ TEST(DistributedNetwork, PerAgentGainsFromTheOwningRankEqualTheSingleProcessRun)
 }
 
 
+TEST(DistributedNetwork, TaylorOverRanksTakesTheSingleProcessTerms) {
+  // The stopping norm is global (one allreduce per term) and the step comes from the largest row
+  // sum over the ranks, so the ranks sum the same terms as one process: the same steps and
+  // evaluations, the same solution to rounding.
+  const AgentPopulation pop = Oscillators(3000, 7);
+  const Graph graph = MakeGraph("ws:k=6,p=0.1", pop.count, 5);
+  const Eigen::MatrixXd K = (Eigen::MatrixXd(1, 2) << 0.5, 0.2).finished();
+  NetworkSimulationOptions o;
+  o.t_end = 5;
+  o.integrator = Integrator::kTaylor;
+  o.rtol = 1e-8;
+  o.atol = 1e-11;
+  o.record_states = false;
+  const DistributedNetwork net(graph, PartitionContiguous(graph, MpiContext::Size()), pop, K);
+  const DistributedRun run = SimulateDistributed(o, net);
+  const Eigen::VectorXd all = GatherToRoot(run.final_owned);
+  const NetworkTrajectory& d = run.trajectory;
+  ASSERT_FALSE(d.diverged) << d.message;
+  EXPECT_NE(d.message.find("taylor:"), std::string::npos) << d.message;
+
+  o.record_states = true;
+  const NetworkTrajectory single = SingleProcess(graph, pop, K, o);
+  EXPECT_EQ(d.steps, single.steps);
+  EXPECT_EQ(d.evaluations, single.evaluations);
+  EXPECT_GT(d.steps, 2);
+  ASSERT_EQ(d.t.size(), single.t.size());
+  EXPECT_LT(RelativeDifference(d.t, single.t), 1e-14);
+  EXPECT_LT(RelativeDifference(d.summary, single.summary), 1e-11);
+  EXPECT_NEAR(d.control_effort, single.control_effort, 1e-11 * single.control_effort);
+  if (MpiContext::Rank() == 0) {
+    ASSERT_EQ(all.size(), 6000);
+    EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-11);
+  }
+}
+
 TEST(DistributedNetwork, Dp45OverRanksTakesTheSingleProcessStepsAndMeetsItsTolerance) {
   const AgentPopulation pop = Oscillators(3000, 7);
   const Graph graph = MakeGraph("ws:k=6,p=0.1", pop.count, 5);
