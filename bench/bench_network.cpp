@@ -140,8 +140,8 @@ BENCHMARK(BM_NetworkTaylor)->Arg(1'000'000)->Unit(benchmark::kSecond)->UseRealTi
 // The final states of the two adaptive integrators at rtol 1e-6 (atol 1e-9) after 30 s of the
 // N = 1e6 network, against Dormand-Prince at rtol 1e-10 (atol 1e-13): the counters are the
 // largest error in units of the tolerance, max_p |y_p - ref_p| / (1e-9 + 1e-6 |ref_p|), and the
-// relative 2-norm error |y - ref| / |ref|. Not a timing (one iteration; the reference takes about
-// a minute).
+// relative 2-norm error |y - ref| / |ref|. Not a timing (one iteration of about two minutes, most
+// of it the reference).
 void BM_NetworkFinalStateError(benchmark::State& state) {
   const BaselineNetwork b(state.range(0));
   mfdc::NetworkSimulationOptions o;

@@ -189,15 +189,14 @@ int Run(const DistributedControlRequest& r) {
   seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
   const DistributedRun dr = SimulateDistributed(o.simulation, network);
   // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt, one per Taylor term
-  // (their mean per step).
-  const double exchanges = o.simulation.integrator == Integrator::kRk4              ? 4.0
-                           : o.simulation.integrator == Integrator::kDormandPrince45 ? 6.0
-                                                                                    : static_cast<double>(dr.trajectory.evaluations) /
-                                                                                          static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
+  // (their mean per step, the one figure that is not a whole number).
+  nlohmann::json exchanges = 4;
+  if (o.simulation.integrator == Integrator::kDormandPrince45) exchanges = 6;
+  if (o.simulation.integrator == Integrator::kTaylor) {
+    exchanges = static_cast<double>(dr.trajectory.evaluations) / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
+  }
   const std::int64_t halo_exchange = network.HaloBytesPerExchange(), state_bytes = network.StateBytes();
-  const auto halo_bytes = static_cast<std::int64_t>(std::llround(exchanges * static_cast<double>(halo_exchange)));
-  const nlohmann::json exchanges_json = o.simulation.integrator == Integrator::kTaylor ? nlohmann::json(exchanges)
-                                                                                        : nlohmann::json(std::llround(exchanges));
+  const auto halo_bytes = static_cast<std::int64_t>(std::llround(exchanges.get<double>() * static_cast<double>(halo_exchange)));
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
   seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
   seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
@@ -255,7 +254,7 @@ int Run(const DistributedControlRequest& r) {
                         {"cut_edges", cut},
                         {"halo_bytes_per_exchange", halo_exchange},
                         {"halo_values_per_agent", network.halo().values_per_halo_agent()},
-                        {"exchanges_per_step", exchanges_json},
+                        {"exchanges_per_step", exchanges},
                         {"halo_bytes_per_step", halo_bytes},
                         {"state_bytes", state_bytes},
                         {"halo_fraction", static_cast<double>(halo_exchange) / static_cast<double>(state_bytes)},
@@ -277,7 +276,7 @@ int Run(const DistributedControlRequest& r) {
                  "halo agent), {} per step ({:g} exchanges), {:.3g} s per step, peak RSS {:.0f} MB per rank (max)\n",
                  ranks, method, cut, halo_exchange, 100.0 * static_cast<double>(halo_exchange) / static_cast<double>(state_bytes),
                  state_bytes, network.halo().values_per_halo_agent(), network.halo().values_per_halo_agent() == 1 ? "" : "s",
-                 halo_bytes, exchanges, seconds["per_step"].get<double>(), rss_max);
+                 halo_bytes, exchanges.get<double>(), seconds["per_step"].get<double>(), rss_max);
       fmt::print("wrote {}/metrics.json, {}/trajectories.csv\n", r.out, r.out);
     } catch (const std::exception& e) {
       write_error = e.what();

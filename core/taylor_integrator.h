@@ -61,12 +61,19 @@ struct TaylorOutcome {
   enum class Status { kDone, kStopped, kStepTooSmall, kNotFinite };
   Status status = Status::kDone;
   double t = 0;  // the time reached (of the last accepted step)
-  double h = 0;  // the full step h = theta / R (or the failed step for kStepTooSmall)
+  double h = 0;  // the full step min(theta / R, max_step, t_end) (the failed one for kStepTooSmall)
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
   int min_terms = 0, max_terms = 0;  // terms of the accepted steps (evaluations per step)
   double effort = 0;  // trapezoidal integral of the stages' effort at the accepted steps' ends
   double* y = nullptr;  // which buffer holds the solution at t
 };
+
+/// What a run that ended with kStepTooSmall says (one wording for one process and for ranks).
+inline std::string TaylorStepTooSmallMessage(const TaylorOutcome& r, const TaylorSettings& s) {
+  return fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging in {} terms (rtol {:g}, "
+                     "atol {:g})",
+                     r.h, r.t, s.max_terms, s.rtol, s.atol);
+}
 
 /// Integrates from t = 0 to settings.t_end. Buffers: Y (the initial state, then the solution), S
 /// (the partial sums), V0, V1 (the last two terms), each of the system's size; the driver swaps Y
@@ -82,6 +89,11 @@ template <typename Ops>
 TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S, double* V0, double* V1, Ops& ops) {
   TaylorOutcome out;
   const double M = s.global_size, rtol = s.rtol, atol = s.atol;
+  // A term's contribution to the stopping norm: (v / (atol + rtol |partial sum|))^2.
+  auto scaled_square = [rtol, atol](double v, double sum) {
+    const double r = v / (atol + rtol * std::abs(sum));
+    return r * r;
+  };
   const double h_full = std::min(s.max_step, s.norm_bound > 0 ? std::min(s.t_end, s.theta / s.norm_bound) : s.t_end);
   out.h = h_full;
   double h = h_full;
@@ -106,8 +118,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
       const double v = h * f, sum = Y[p] + v;
       prev[p] = v;
       S[p] = sum;
-      const double r = v / (atol + rtol * std::abs(sum));
-      return r * r;
+      return scaled_square(v, sum);
     });
     if (pending) {
       out.effort += 0.5 * h_left * (effort_left + first.effort);
@@ -123,8 +134,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
         const double v = c * f, sum = S[p] + v;
         next[p] = v;
         S[p] = sum;
-        const double r = v / (atol + rtol * std::abs(sum));
-        return r * r;
+        return scaled_square(v, sum);
       });
       std::swap(prev, next);
       const double err = std::sqrt(ops.global(term.op) / M);

@@ -9,8 +9,6 @@
 #include <functional>
 
 #include "core/error.h"
-#include "core/dormand_prince.h"
-#include "core/taylor_integrator.h"
 #include "core/integrators.h"
 #include "core/parallel_for.h"
 #include "distributed/mpi_context.h"
@@ -116,9 +114,10 @@ double RecordSummary(double t, const double* y, std::int64_t owned, int n, std::
   return -extremes[static_cast<size_t>(2 * n)];
 }
 
-// The distributed network behind core/dormand_prince.h's operations: stages exchange halos, sums
-// run over the owned values and are then summed over the ranks (one allreduce each).
-struct DistributedDp45Ops {
+// The distributed network behind the adaptive drivers' operations (core/dormand_prince.h,
+// core/taylor_integrator.h): stages exchange halos, sums run over the owned values and are then
+// summed over the ranks (one allreduce each).
+struct DistributedOps {
   const DistributedNetwork& net;
   std::int64_t owned_values;
   double* seconds_wait;
@@ -356,6 +355,11 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
 
   const double* final_state = y.data();
   double effort_local = 0;
+  // The adaptive drivers' operations: a record every record_every accepted steps and at the end.
+  DistributedOps ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
+                       out.steps = accepted;
+                       return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
+                     }};
   if (o.integrator == Integrator::kRk4) {
     // The fused RK4 step of core/integrators.h, each stage a distributed one.
     std::vector<double> acc(static_cast<size_t>(owned * n));
@@ -380,19 +384,9 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // norm over all N n values (one allreduce per term), so every rank takes the same terms; the
     // step from the largest row sum over the ranks.
     std::vector<double> sum(size, 0.0), v0(size, 0.0), v1(size, 0.0);
-    DistributedDp45Ops ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
-                             out.steps = accepted;
-                             return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
-                           }};
     record(0.0, y.data());
-    TaylorSettings settings;
-    settings.t_end = o.t_end;
-    settings.rtol = o.rtol;
-    settings.atol = o.atol;
-    settings.global_size = static_cast<double>(N) * n;
-    settings.norm_bound = MpiContext::AllreduceMax(network.local_network().InfinityNormBound());
-    if (o.max_step > 0) settings.max_step = o.max_step;
-    if (!settings.IsValid(&error)) throw InputError(error);
+    const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(N) * n,
+                                                      MpiContext::AllreduceMax(network.local_network().InfinityNormBound()));
     const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
     // The solution may end in `sum`, which this block frees: back into y.
     if (r.y != y.data()) std::copy(r.y, r.y + owned * n, y.data());
@@ -409,7 +403,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       out.message = fmt::format("the network diverged by t = {:.6g} s (a Taylor term is not finite)", r.t);
     } else if (r.status == TaylorOutcome::Status::kStepTooSmall) {
       out.diverged = true;
-      out.message = fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging", r.h, r.t);
+      out.message = TaylorStepTooSmallMessage(r, settings);
     }
   } else {
     // Dormand-Prince 5(4) with the error norm over all N n values (one allreduce per attempt);
@@ -418,12 +412,8 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     std::vector<std::vector<double>> kv(7, std::vector<double>(static_cast<size_t>(owned * n)));
     double* K[7];
     for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
-    DistributedDp45Ops ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
-                             out.steps = accepted;
-                             return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
-                           }};
     record(0.0, y.data());
-    const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(N) * n, o.max_step > 0 ? o.max_step : HUGE_VAL};
+    const Dp45Settings settings = Dp45SettingsFor(o, static_cast<double>(N) * n);
     const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
     final_state = r.y;
     effort_local = r.effort;

@@ -9,8 +9,6 @@
 #include <type_traits>
 
 #include "core/error.h"
-#include "core/dormand_prince.h"
-#include "core/taylor_integrator.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
@@ -31,6 +29,23 @@ bool NetworkSimulationOptions::IsValid(std::string* error) const {
   if (!(atol > 0 && std::isfinite(atol))) return fail(fmt::format("atol = {}: expected a finite number > 0", atol));
   if (!(max_step >= 0 && std::isfinite(max_step))) return fail(fmt::format("max-step = {}: expected a finite number >= 0 (0: no bound)", max_step));
   return true;
+}
+
+Dp45Settings Dp45SettingsFor(const NetworkSimulationOptions& o, double global_size) {
+  return Dp45Settings{o.t_end, o.rtol, o.atol, global_size, o.max_step > 0 ? o.max_step : HUGE_VAL};
+}
+
+TaylorSettings TaylorSettingsFor(const NetworkSimulationOptions& o, double global_size, double norm_bound) {
+  TaylorSettings s;
+  s.t_end = o.t_end;
+  s.rtol = o.rtol;
+  s.atol = o.atol;
+  s.global_size = global_size;
+  s.norm_bound = norm_bound;
+  if (o.max_step > 0) s.max_step = o.max_step;
+  std::string error;
+  if (!s.IsValid(&error)) throw InputError(error);
+  return s;
 }
 
 namespace {
@@ -443,7 +458,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   std::vector<double> partial;
   LocalOps<Rhs> ops{rhs, partial, M, o, rec, out};
   rec.Record(0.0, y.data(), rhs);
-  const Dp45Settings settings{o.t_end, o.rtol, o.atol, static_cast<double>(M), o.max_step > 0 ? o.max_step : HUGE_VAL};
+  const Dp45Settings settings = Dp45SettingsFor(o, static_cast<double>(M));
   const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
@@ -476,15 +491,7 @@ void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, La
   std::vector<double> partial;
   LocalOps<LinearRhs> ops{rhs, partial, M, o, rec, out, &linear};
   rec.Record(0.0, y.data(), rhs);
-  TaylorSettings settings;
-  settings.t_end = o.t_end;
-  settings.rtol = o.rtol;
-  settings.atol = o.atol;
-  settings.global_size = static_cast<double>(M);
-  settings.norm_bound = rhs.net.InfinityNormBound();
-  if (o.max_step > 0) settings.max_step = o.max_step;
-  std::string error;
-  if (!settings.IsValid(&error)) throw InputError(error);
+  const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(M), rhs.net.InfinityNormBound());
   const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
@@ -502,9 +509,7 @@ void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, La
       break;
     case TaylorOutcome::Status::kStepTooSmall:
       out->diverged = true;
-      out->message = fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging in {} "
-                                 "terms (rtol {:g}, atol {:g})",
-                                 r.h, r.t, settings.max_terms, o.rtol, o.atol);
+      out->message = TaylorStepTooSmallMessage(r, settings);
       break;
   }
 }

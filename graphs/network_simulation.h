@@ -17,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "core/dormand_prince.h"
 #include "core/excitation.h"
+#include "core/taylor_integrator.h"
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
 #include "graphs/linear_network.h"
@@ -39,6 +41,13 @@ struct NetworkSimulationOptions {
   double divergence_bound = 1e8;  // |x| above this (or non-finite) stops the run as diverged
   bool IsValid(std::string* error) const;
 };
+
+/// The fused drivers' settings (core/dormand_prince.h, core/taylor_integrator.h) from these
+/// options, for a system of `global_size` values over all processes (max_step 0: no bound); the
+/// Taylor step from `norm_bound` >= ||A_cl||_inf. TaylorSettingsFor throws InputError when they
+/// are invalid.
+Dp45Settings Dp45SettingsFor(const NetworkSimulationOptions& o, double global_size);
+TaylorSettings TaylorSettingsFor(const NetworkSimulationOptions& o, double global_size, double norm_bound);
 
 struct NetworkTrajectory {
   Eigen::VectorXd t;  // recorded times

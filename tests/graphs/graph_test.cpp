@@ -55,7 +55,9 @@ TEST(Graph, RowsEqualEigensTripletAssembly) {
     Graph::Adjacency reference(n, n);
     reference.setFromTriplets(t.begin(), t.end());
     ASSERT_EQ(g.adjacency().nonZeros(), reference.nonZeros());
-    if (!directed) EXPECT_GT(g.adjacency().outerIndexPtr()[4] - g.adjacency().outerIndexPtr()[3], 300);  // a long row
+    if (!directed) {
+      EXPECT_GT(g.adjacency().outerIndexPtr()[4] - g.adjacency().outerIndexPtr()[3], 300);  // a long row
+    }
     for (Index i = 0; i <= n; ++i) ASSERT_EQ(g.adjacency().outerIndexPtr()[i], reference.outerIndexPtr()[i]) << i;
     for (Index p = 0; p < reference.nonZeros(); ++p) {
       ASSERT_EQ(g.adjacency().innerIndexPtr()[p], reference.innerIndexPtr()[p]) << p;
