@@ -127,7 +127,7 @@ struct DistributedOps {
   // The Taylor terms after the first: the distributed run has no offsets (consensus or none, no
   // feedforward), so the linear part is the stage itself.
   template <typename Op>
-  StageSums linear_stage(double* input, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
+  StageSums linear_stage(double* input, double*, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
   template <typename G>
   void for_each(G&& g) {
     parallel_for(0, owned_values, [&](std::int64_t p) { g(p); }, false, kStageBlock * kSerialBlocks * net.n());
