@@ -60,7 +60,8 @@ struct Dp45Outcome {
   double t = 0;  // the time reached (of the last accepted step)
   double h = 0;  // the step size at the end (of the failed attempt for kStepTooSmall)
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
-  double effort = 0;  // integral of the stages' reported effort over the accepted steps (this process's part)
+  double effort = 0;  // integral of the stages' reported effort over the accepted steps, by the
+                      // method's own weights (this process's part)
   double* y = nullptr;  // which of the buffers holds the solution at t
 };
 
@@ -116,6 +117,9 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
       // cache. The stage states alternate between YA and YB.
       double* in = YA;
       double* next = YB;
+      // The effort E(t) = int e dt as one more state of the method (it does not feed back, so the
+      // stages are the same): E += h sum_s b_s e_s, the 5th-order weights (b_7 = 0).
+      double effort_step = T::a[6][0] * effort_now;
       // One stage with its index fixed at compile time: the sum over the earlier stages is
       // unrolled and reads each K_l through a local pointer (same order of operations as a loop).
       auto run_stage = [&](auto index) {
@@ -125,12 +129,12 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
         const double* Kl[st];
         for (int l = 0; l < st; ++l) Kl[l] = K[l];
         double* to = next;
-        ops.stage(t + T::c[st] * h, in, [&, Ks, to](std::int64_t p, double f) {
+        effort_step += T::a[6][st] * ops.stage(t + T::c[st] * h, in, [&, Ks, to](std::int64_t p, double f) {
           Ks[p] = f;
           double v = a[st] * f;
           for (int l = 0; l < st; ++l) v += a[l] * Kl[l][p];
           to[p] = Y[p] + h * v;
-        });
+        }).effort;
         std::swap(in, next);
       };
       run_stage(std::integral_constant<int, 1>{});
@@ -163,7 +167,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
       if (err <= 1) {
         double factor = err == 0 ? 10.0 : std::min(10.0, 0.9 * std::pow(err, -0.2));
         if (rejected) factor = std::min(1.0, factor);
-        out.effort += h * effort_now;
+        out.effort += h * effort_step;
         effort_now = last_stage.effort;
         t = last ? s.t_end : t + h;
         // Accept: the new solution becomes y, its derivative the next k1; y's old buffer is a

@@ -61,26 +61,28 @@ double ApplyStageOp(Op& op, std::int64_t offset, const double* f, std::int64_t c
 /// One classical RK4 step from t0 to t1 = t0 + h over a state stored flat, fused for large
 /// systems: no stage derivative is stored. stage(t, input, op) evaluates f at the stage state
 /// `input` (time t) and calls op(index, f[index]) for every index while that value is in cache;
-/// it returns StageSums, whose effort is returned for the first stage. A and B hold the stage
+/// it returns StageSums. The step returns (e_1 + 2 e_2 + 2 e_3 + e_4) / 6 of the stages' efforts:
+/// h times it is RK4's step of the effort integral E(t) = int e dt taken as one more state, whose
+/// stages are the same (E does not feed back), so the effort is integrated to RK4's order. A and B hold the stage
 /// states, S the running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes Y in place (that
 /// stage reads A only). `input` is writable: a distributed stage fills in the halo part of it.
 template <typename Stage>
 double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, double* S, Stage&& stage) {
   const double h = t1 - t0, t_half = t0 + 0.5 * h;
-  const double first = stage(t0, Y, [&](std::int64_t p, double f) {
+  const double e1 = stage(t0, Y, [&](std::int64_t p, double f) {
     A[p] = Y[p] + 0.5 * h * f;
     S[p] = Y[p] + (h / 6.0) * f;
   }).effort;
-  stage(t_half, A, [&](std::int64_t p, double f) {
+  const double e2 = stage(t_half, A, [&](std::int64_t p, double f) {
     B[p] = Y[p] + 0.5 * h * f;
     S[p] += (h / 3.0) * f;
-  });
-  stage(t_half, B, [&](std::int64_t p, double f) {
+  }).effort;
+  const double e3 = stage(t_half, B, [&](std::int64_t p, double f) {
     A[p] = Y[p] + h * f;
     S[p] += (h / 3.0) * f;
-  });
-  stage(t1, A, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; });
-  return first;
+  }).effort;
+  const double e4 = stage(t1, A, [&](std::int64_t p, double f) { Y[p] = S[p] + (h / 6.0) * f; }).effort;
+  return (e1 + 2 * e2 + 2 * e3 + e4) / 6.0;
 }
 
 /// The classical RK4 step of an autonomous affine system f(y) = M y + c in Horner form. For such
@@ -93,8 +95,10 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
 /// stage(t, input, output, op) is FusedRk4Step's stage(t, input, op), told the array op writes
 /// (the next pass's input: Y, A, B, A, then Y for the next step).
 /// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
-/// test, say, so the new state is not read once more). Returns the first stage's effort and the
-/// sum of check. Not for a time-dependent f: the stages' times are not those of RK4.
+/// test, say, so the new state is not read once more). Returns the first stage's effort (the
+/// effort at y: the stage states are not RK4's, so they give no RK4 quadrature of it; a driver
+/// takes the trapezoid rule over the steps) and the sum of check. Not for a time-dependent f: the
+/// stages' times are not those of RK4.
 template <typename Stage, typename Check>
 StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, Stage&& stage, Check&& check) {
   const double h = t1 - t0;

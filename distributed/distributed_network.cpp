@@ -361,22 +361,29 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
                        return (accepted % o.record_every == 0 || t >= o.t_end) && record(t, Y);
                      }};
   if (o.integrator == Integrator::kRk4) {
-    // The fused RK4 step of core/integrators.h, each stage a distributed one.
-    std::vector<double> acc(static_cast<size_t>(owned * n));
+    // The Horner RK4 step of core/integrators.h (the distributed closed loop is autonomous and
+    // linear), each stage a distributed one; the effort by the trapezoid rule over the steps, as
+    // in one process.
     double* Y = y.data();
     const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
     const double h = o.t_end / static_cast<double>(steps);
+    auto stage = [&](double, double* input, double*, auto&& op) { return DistributedStage(network, input, op, &run.seconds_wait); };
     bool stopped = record(0.0, Y);
+    double effort_start = 0;
     for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
       const double t1 = static_cast<double>(step + 1) * h;
-      const double effort = FusedRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), acc.data(),
-                                         [&](double, double* input, auto&& op) {
-                                           return DistributedStage(network, input, op, &run.seconds_wait);
-                                         });
-      effort_local += h * effort;
+      const StageSums sums = HornerRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), stage,
+                                           [](std::int64_t, double) { return 0.0; });  // records test divergence
+      effort_local += h * sums.effort;
+      if (step == 0) effort_start = sums.effort;
       out.steps = step + 1;
       out.evaluations += 4;
       if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
+    }
+    if (!stopped && steps > 0) {
+      const double effort_end = stage(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
+      effort_local += 0.5 * h * (effort_end - effort_start);
+      ++out.evaluations;
     }
     if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
   } else if (o.integrator == Integrator::kTaylor) {

@@ -406,9 +406,10 @@ bool Diverged(double max_abs, double bound, double t, NetworkTrajectory* out) {
 
 // Classical RK4, fused: no stage derivative is stored. On the linear closed loop without an
 // external input (an autonomous affine f) the step takes the Horner form of core/integrators.h,
-// whose last pass also tests for divergence; otherwise ya/yb hold the stage states, acc the
-// running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes y itself (the stage-4 pass
-// gathers ya only, so y may be overwritten in place).
+// whose last pass also tests for divergence, and the effort takes the trapezoid rule over the
+// steps (second order: its stage states are not RK4's). Otherwise the effort takes the stages'
+// RK4 weights, ya/yb hold the stage states, acc the running y + h/6 (k1 + 2 k2 + 2 k3) until the
+// last stage writes y itself (the stage-4 pass gathers ya only, so y may be overwritten in place).
 template <typename Rhs>
 void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer& y, Recorder& rec, NetworkTrajectory* out) {
   const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
@@ -426,6 +427,7 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     return Stage(rhs, time, input, output, partial, op);
   };
   const double bound = o.divergence_bound;
+  double effort_start = 0;  // the effort at t = 0 (Horner's trapezoid)
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
     // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
@@ -443,10 +445,18 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
       beyond = MaxAbs(Y, M) > bound;
     }
     out->control_effort += h * effort;
+    if (step == 0) effort_start = effort;
     out->steps = step + 1;
     out->evaluations += 4;
     if (beyond && Diverged(MaxAbs(Y, M), bound, t1, out)) return;
     if ((step + 1) % o.record_every == 0 || step + 1 == steps) rec.Record(t1, Y, rhs);
+  }
+  if (horner && steps > 0) {
+    // The left-point sum h (e_0 + ... + e_{N-1}) becomes the trapezoidal one with e_N, the effort
+    // at the end: one more evaluation, its derivative unused.
+    const double effort_end = stage_into(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
+    out->control_effort += 0.5 * h * (effort_end - effort_start);
+    ++out->evaluations;
   }
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
 }

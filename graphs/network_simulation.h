@@ -34,8 +34,8 @@ struct NetworkSimulationOptions {
   Integrator integrator = Integrator::kRk4;  // rk4 | dp45 | taylor (graphs/linear_network.h)
   double step = 1e-3;             // rk4: the step
   double rtol = 1e-6, atol = 1e-9;  // dp45, taylor: relative and absolute error tolerances
-  double max_step = 0;            // dp45, taylor: the longest step (0: no bound); a finer record, a
-                                  // closer control effort (integrated over the steps)
+  double max_step = 0;            // dp45, taylor: the longest step (0: no bound); a finer record
+                                  // (and for taylor a closer control effort)
   Eigen::Index record_every = 1;  // record every k-th (accepted) step (trajectories and disagreement)
   bool record_states = true;      // record every agent's states and inputs, else summary statistics only
   double divergence_bound = 1e8;  // |x| above this (or non-finite) stops the run as diverged
@@ -57,7 +57,11 @@ struct NetworkTrajectory {
   Eigen::MatrixXd summary;  // recorded samples x 3n: mean, min and max over agents of each state
   Eigen::VectorXd disagreement;  // consensus: ||eta(t)||_2, eta_i = x_i - sum_j r_j x_j (eqs.
                                  // 16-17); tracking: sqrt(sum_i |C x_i - x_0|^2)
-  double control_effort = 0;  // integral of sum_i |u_i|^2 dt (the protocol's inputs)
+  double control_effort = 0;  // integral of sum_i |u_i|^2 dt (the protocol's inputs): by the
+                              // method's weights for dp45 and stage-form RK4, by the trapezoid
+                              // rule over the steps for Horner RK4 and taylor (one evaluation
+                              // more at the end, counted in evaluations); over the steps taken
+                              // when a run diverges
   Eigen::Index steps = 0, rejected_steps = 0, evaluations = 0;  // evaluations: right-hand sides of the whole network
   bool diverged = false;
   std::string message;

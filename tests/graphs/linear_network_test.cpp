@@ -84,6 +84,47 @@ struct TrackingCase {
   TrackingCase(const TrackingCase&) = delete;
 };
 
+// The exact control effort int_0^T sum_i |u_i|^2 dt of the compact closed loop dx/dt = M x + c,
+// u = C x + u0, by Van Loan's block exponential rather than any integrator: with z = [x; 1],
+// dz/dt = F z and u = G z, the integral is z0^T W z0 with W = int_0^T e^{F^T t} G^T G e^{F t} dt
+// = E22^T E12, where [[E11, E12], [0, E22]] = exp([[-F^T, G^T G], [0, F]] tau), for a short tau
+// (the -F^T block grows like the fastest decay, which overflows over all of T), then doubled:
+// W(2 tau) = W(tau) + e^{F^T tau} W(tau) e^{F tau}. M, c, C and u0 are read off the network by
+// evaluating it at 0 and at unit vectors.
+double ExactEffort(const LinearNetwork& net, const Eigen::VectorXd& x0, double T) {
+  const Eigen::Index m = x0.size(), k = net.num_agents() * net.k();
+  Eigen::MatrixXd F = Eigen::MatrixXd::Zero(m + 1, m + 1), G(k, m + 1);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(m), f(m), u(k);
+  for (Eigen::Index col = 0; col <= m; ++col) {
+    if (col < m) x[col] = 1;
+    net.Apply(x.data(), f.data());
+    net.Inputs(x.data(), u.data());
+    F.block(0, col, m, 1) = f;
+    G.col(col) = u;
+    if (col < m) x[col] = 0;
+  }
+  // Columns 0..m-1 so far hold f(e_j) = M e_j + c and u(e_j); column m holds c and u0.
+  for (Eigen::Index col = 0; col < m; ++col) {
+    F.block(0, col, m, 1) -= F.block(0, m, m, 1);
+    G.col(col) -= G.col(m);
+  }
+  const Eigen::Index q = m + 1;
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(2 * q, 2 * q);
+  H.topLeftCorner(q, q) = -F.transpose();
+  H.topRightCorner(q, q) = G.transpose() * G;
+  H.bottomRightCorner(q, q) = F;
+  const int doublings = std::max(0, static_cast<int>(std::ceil(std::log2(H.cwiseAbs().colwise().sum().maxCoeff() * T))));
+  const Eigen::MatrixXd E = (H * std::ldexp(T, -doublings)).exp();
+  Eigen::MatrixXd Phi = E.bottomRightCorner(q, q), W = Phi.transpose() * E.topRightCorner(q, q);
+  for (int d = 0; d < doublings; ++d) {
+    W += Phi.transpose() * W * Phi;
+    Phi = Phi * Phi;
+  }
+  Eigen::VectorXd z0(q);
+  z0 << x0, 1.0;
+  return z0.dot(W * z0);
+}
+
 TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
   const Graph g = WattsStrogatzGraph(60, 4, 0.2, 9);
   Eigen::VectorXd x0;
@@ -228,9 +269,8 @@ TEST(NetworkIntegrators, ReachTheMatrixExponentialAtTheirOrders) {
 TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
   // Tracking a leader: f = M x + c with the reference in c. Taylor's first term takes f, the later
   // ones M alone. The final state against Dormand-Prince at a tight tolerance; the control effort
-  // (trapezoidal over the steps) against RK4's left-point sum on the same grid with its
-  // Euler-Maclaurin end correction (the trapezoidal sum of that grid); the general per-agent path
-  // refuses the integrator.
+  // (trapezoidal over the steps) against Horner RK4's, trapezoidal on the same grid; the general
+  // per-agent path refuses the integrator.
   const TrackingCase c;
   const NetworkSystem& s = c.compact;
   const Eigen::VectorXd& x0 = c.x0;
@@ -255,10 +295,7 @@ TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
   r4.integrator = Integrator::kRk4;
   r4.step = 1e-4;
   const NetworkTrajectory rk = SimulateNetwork(r4, s, x0);
-  const double e0 = rk.u.row(0).squaredNorm(), eT = rk.u.bottomRows(1).squaredNorm();
-  const double trapezoid = rk.control_effort + 0.5 * r4.step * (eT - e0);
-  EXPECT_NEAR(fine.control_effort, trapezoid, 1e-7 * trapezoid) << fine.message;
-  EXPECT_GT(std::abs(rk.control_effort - trapezoid), 1e-5 * trapezoid);  // the correction matters at this size
+  EXPECT_NEAR(fine.control_effort, rk.control_effort, 1e-7 * rk.control_effort) << fine.message;
 
   try {
     SimulateNetwork(o, c.general, x0);
@@ -286,7 +323,8 @@ TEST(NetworkIntegrators, CompactPathEqualsGeneralPath) {
       ASSERT_EQ(a.t.size(), b.t.size());
       EXPECT_LT((a.x - b.x).cwiseAbs().maxCoeff(), 1e-12);
       EXPECT_LT((a.u - b.u).cwiseAbs().maxCoeff(), 1e-12);
-      EXPECT_NEAR(a.control_effort, b.control_effort, 1e-10 * a.control_effort);
+      // The efforts differ by method (Horner's trapezoid, the stage form's RK4 weights): both are
+      // checked against the exact effort in ControlEffortConvergesToTheExactIntegral.
       EXPECT_LT((a.summary - b.summary).cwiseAbs().maxCoeff(), 1e-12);
     } else {
       // Adaptive steps: rounding-level differences in the error estimate move the step sizes (the
@@ -295,6 +333,47 @@ TEST(NetworkIntegrators, CompactPathEqualsGeneralPath) {
       EXPECT_NEAR(static_cast<double>(a.steps), static_cast<double>(b.steps), 0.05 * static_cast<double>(a.steps));
     }
   }
+}
+
+TEST(NetworkIntegrators, ControlEffortConvergesToTheExactIntegral) {
+  // The tracking loop's effort int |u|^2 dt over 10 s against the exact value (ExactEffort). RK4
+  // in Horner form (the compact path) takes the trapezoid rule: second order, so halving the step
+  // divides the error by about 4. RK4 in stage form (the per-agent path) integrates the effort as
+  // one more state: fourth order, about 16. Dormand-Prince does the same with its 5th-order
+  // weights, so it meets its tolerance. Most of the effort is spent in the first fast transient,
+  // which is why the steps are short.
+  const TrackingCase c;
+  const double T = 10, exact = ExactEffort(c.net, c.x0, T);
+  ASSERT_GT(exact, 0);
+  NetworkSimulationOptions o;
+  o.t_end = T;
+  o.record_every = 1000000;
+  auto effort_error = [&](const NetworkSystem& s, Integrator integrator, double step) {
+    o.integrator = integrator;
+    o.step = step;
+    const NetworkTrajectory tr = SimulateNetwork(o, s, c.x0);
+    EXPECT_FALSE(tr.diverged) << tr.message;
+    return std::abs(tr.control_effort - exact) / exact;
+  };
+  const double horner_coarse = effort_error(c.compact, Integrator::kRk4, 1e-3);
+  const double horner_fine = effort_error(c.compact, Integrator::kRk4, 5e-4);
+  EXPECT_LT(horner_fine, 2.5e-3);
+  EXPECT_GT(horner_coarse / horner_fine, 3.5);
+  EXPECT_LT(horner_coarse / horner_fine, 4.5);
+  const double stages_coarse = effort_error(c.general, Integrator::kRk4, 1e-3);
+  const double stages_fine = effort_error(c.general, Integrator::kRk4, 5e-4);
+  EXPECT_LT(stages_fine, 2e-6);
+  EXPECT_GT(stages_coarse / stages_fine, 12.0);
+  EXPECT_LT(stages_coarse / stages_fine, 22.0);
+  o.rtol = 1e-10;
+  o.atol = 1e-13;
+  for (const NetworkSystem* s : {&c.compact, &c.general}) EXPECT_LT(effort_error(*s, Integrator::kDormandPrince45, 0.01), 1e-8);
+  o.integrator = Integrator::kTaylor;  // trapezoidal over its steps: as fine as --max-step makes them
+  o.rtol = 1e-12;
+  o.atol = 1e-15;
+  o.max_step = 5e-4;
+  const NetworkTrajectory taylor = SimulateNetwork(o, c.compact, c.x0);
+  EXPECT_NEAR(taylor.control_effort, exact, 1.1 * horner_fine * exact) << taylor.message;
 }
 
 TEST(NetworkIntegrators, DivergenceIsReportedNotHidden) {
