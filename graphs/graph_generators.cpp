@@ -44,53 +44,36 @@ void RequireProbability(const char* generator, double p) {
 
 Graph Build(Index n, const std::vector<Edge>& edges) { return Graph::FromEdges(n, edges, false); }
 
-// Set of undirected edges {u, v} with insertion and deletion, by open addressing with linear
-// probing; the rewiring loop of Watts-Strogatz does millions of membership tests, which a
-// node-based std::unordered_set makes several times slower.
+// Set of undirected edges {u, v}, insert-only, by open addressing with linear probing (kept at
+// most half full by doubling); the rewiring loop of Watts-Strogatz does millions of membership
+// tests, which a node-based std::unordered_set makes several times slower.
 class EdgeSet {
  public:
   explicit EdgeSet(std::size_t expected) {
     std::size_t capacity = 16;
     while (capacity < 2 * expected + 16) capacity *= 2;
     slots_.assign(capacity, kEmpty);
-    mask_ = capacity - 1;
   }
 
-  bool Contains(Index u, Index v) const {
-    const std::uint64_t key = Key(u, v);
-    for (std::size_t i = Hash(key) & mask_;; i = (i + 1) & mask_) {
-      if (slots_[i] == key) return true;
-      if (slots_[i] == kEmpty) return false;
-    }
-  }
+  bool Contains(Index u, Index v) const { return slots_[Find(Key(u, v))] != kEmpty; }
 
   void Insert(Index u, Index v) {
     const std::uint64_t key = Key(u, v);
-    std::size_t reuse = SIZE_MAX;
-    for (std::size_t i = Hash(key) & mask_;; i = (i + 1) & mask_) {
-      if (slots_[i] == key) return;
-      if (slots_[i] == kDeleted && reuse == SIZE_MAX) reuse = i;
-      if (slots_[i] == kEmpty) {
-        slots_[reuse != SIZE_MAX ? reuse : i] = key;
-        return;
-      }
+    std::size_t i = Find(key);
+    if (slots_[i] == key) return;
+    if (2 * (size_ + 1) > slots_.size()) {
+      std::vector<std::uint64_t> old(2 * slots_.size(), kEmpty);
+      old.swap(slots_);
+      for (std::uint64_t k : old)
+        if (k != kEmpty) slots_[Find(k)] = k;
+      i = Find(key);
     }
-  }
-
-  void Erase(Index u, Index v) {
-    const std::uint64_t key = Key(u, v);
-    for (std::size_t i = Hash(key) & mask_;; i = (i + 1) & mask_) {
-      if (slots_[i] == key) {
-        slots_[i] = kDeleted;
-        return;
-      }
-      if (slots_[i] == kEmpty) return;
-    }
+    slots_[i] = key;
+    ++size_;
   }
 
  private:
   static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
-  static constexpr std::uint64_t kDeleted = kEmpty - 1;
 
   static std::uint64_t Key(Index u, Index v) {
     if (u > v) std::swap(u, v);
@@ -105,9 +88,16 @@ class EdgeSet {
     x ^= x >> 31;
     return static_cast<std::size_t>(x);
   }
+  // The slot holding key, or the empty slot where it would go.
+  std::size_t Find(std::uint64_t key) const {
+    const std::size_t mask = slots_.size() - 1;
+    std::size_t i = Hash(key) & mask;
+    while (slots_[i] != key && slots_[i] != kEmpty) i = (i + 1) & mask;
+    return i;
+  }
 
   std::vector<std::uint64_t> slots_;
-  std::size_t mask_ = 0;
+  std::size_t size_ = 0;
 };
 
 }  // namespace
@@ -219,9 +209,18 @@ Graph WattsStrogatzGraph(Index n, Index k, double p, std::uint64_t seed) {
     for (Index u = 0; u < n; ++u) partner[static_cast<std::size_t>((d - 1) * n + u)] = (u + d) % n;
   }
   if (p > 0) {
-    EdgeSet present(num_edges);
-    for (std::size_t s = 0; s < num_edges; ++s)
-      present.Insert(static_cast<Index>(s % n), partner[s]);
+    // Each slot is visited once, so it loses its lattice partner at most once: an edge {a, b} is
+    // present if it is a lattice edge whose slot still holds it, or one of the rewired edges. Only
+    // those (about p n k / 2) need a set, not all n k / 2: a set of every edge costs a cache miss
+    // per insertion, most of the time of a million-node graph.
+    EdgeSet rewired(static_cast<std::size_t>(p * static_cast<double>(num_edges)) + 16);
+    auto lattice_slot_holds = [&](Index a, Index b) {  // slot (d, a) with b = a + d (mod n) holds b
+      const Index d = (b - a + n) % n;
+      return d >= 1 && d <= half && partner[static_cast<std::size_t>((d - 1) * n + a)] == b;
+    };
+    auto present = [&](Index a, Index b) {
+      return lattice_slot_holds(a, b) || lattice_slot_holds(b, a) || rewired.Contains(a, b);
+    };
     std::mt19937_64 rng(seed);
     for (Index d = 1; d <= half; ++d) {
       for (Index u = 0; u < n; ++u) {
@@ -230,10 +229,9 @@ Graph WattsStrogatzGraph(Index n, Index k, double p, std::uint64_t seed) {
         Index w;
         do {
           w = UniformBelow(rng, n);
-        } while (w == u || present.Contains(u, w));
+        } while (w == u || present(u, w));
         Index& v = partner[static_cast<std::size_t>((d - 1) * n + u)];
-        present.Erase(u, v);
-        present.Insert(u, w);
+        rewired.Insert(u, w);
         --degree[v];
         ++degree[w];
         v = w;

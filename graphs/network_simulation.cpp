@@ -180,7 +180,7 @@ struct NetworkRhs {
         },
         false, kSerialBelow);
   }
-  void Prepare(const double*, const double*) const {}  // nothing is gathered ahead of a pass
+  void Prepare(const double*) const {}  // nothing is gathered ahead of a pass
   void Written(const double*, std::int64_t) const {}
   void Finish(const double*) const {}
   Eigen::Index num_agents() const { return N; }
@@ -208,7 +208,7 @@ struct LinearRhs {
   InPassGather* in_pass = nullptr;
   // Before each pass from y: the near/far layout's gather (graphs/near_far_adjacency.h), unless
   // the last pass gathered y as it wrote it.
-  void Prepare(const double* y, const double*) const {
+  void Prepare(const double* y) const {
     if (net.near_far() && (in_pass == nullptr || y != in_pass->far_of)) net.PrepareEvaluation(y, far->data());
     if (in_pass != nullptr) in_pass->far_of = nullptr;
   }
@@ -260,7 +260,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
-  rhs.Prepare(input, output);
+  rhs.Prepare(input);
   parallel_for(
       0, blocks,
       [&](std::int64_t b) {
