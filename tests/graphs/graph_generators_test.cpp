@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 #include "core/error.h"
@@ -114,6 +115,29 @@ TEST(Generators, WattsStrogatzEdgeCountAndMeanDegree) {
   EXPECT_EQ(a(0, 3), 1.0);
   EXPECT_EQ(a(0, 17), 1.0);
   EXPECT_EQ(a(0, 4), 0.0);
+}
+
+TEST(Generators, WattsStrogatzGraphsStayTheSameForTheSameSeed) {
+  // A seed names a graph across versions (scenarios and scripts cite them): an FNV-1a hash of
+  // the adjacency pattern against the one the generator gave when it kept a set of every edge
+  // (before it kept only the rewired ones), for sparse, dense (every slot rewired, n = k + 1) and
+  // million-edge cases.
+  auto hash = [](const Graph& g) {
+    const auto& a = g.adjacency();
+    std::uint64_t h = 1469598103934665603ULL;
+    for (Eigen::Index i = 0; i < a.outerSize(); ++i)
+      for (int q = a.outerIndexPtr()[i]; q < a.outerIndexPtr()[i + 1]; ++q) {
+        h ^= static_cast<std::uint64_t>(i * 2654435761u) ^ static_cast<std::uint64_t>(a.innerIndexPtr()[q]);
+        h *= 1099511628211ULL;
+      }
+    return h;
+  };
+  EXPECT_EQ(hash(WattsStrogatzGraph(200, 6, 0.2, 5)), 0xbc84de7ee9bf137bULL);
+  EXPECT_EQ(hash(WattsStrogatzGraph(7, 6, 1.0, 1)), 0xcb242d08e44fe653ULL);
+  EXPECT_EQ(hash(WattsStrogatzGraph(9, 4, 0.9, 4)), 0xede163e47b49e4a1ULL);
+  EXPECT_EQ(hash(WattsStrogatzGraph(1000, 10, 1.0, 9)), 0x592de0e0da1416e9ULL);
+  EXPECT_EQ(hash(WattsStrogatzGraph(30, 28, 0.7, 8)), 0x3c26de860a3223cdULL);
+  EXPECT_EQ(hash(WattsStrogatzGraph(100000, 6, 0.1, 42)), 0xef1367a8cf5e3949ULL);
 }
 
 TEST(Generators, WattsStrogatzRewiresAboutAFractionP) {
