@@ -63,9 +63,10 @@ double ApplyStageOp(Op& op, std::int64_t offset, const double* f, std::int64_t c
 /// `input` (time t) and calls op(index, f[index]) for every index while that value is in cache;
 /// it returns StageSums. The step returns (e_1 + 2 e_2 + 2 e_3 + e_4) / 6 of the stages' efforts:
 /// h times it is RK4's step of the effort integral E(t) = int e dt taken as one more state, whose
-/// stages are the same (E does not feed back), so the effort is integrated to RK4's order. A and B hold the stage
-/// states, S the running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes Y in place (that
-/// stage reads A only). `input` is writable: a distributed stage fills in the halo part of it.
+/// stages are the same (E does not feed back), so the effort is integrated to RK4's order. A and
+/// B hold the stage states, S the running y + h/6 (k1 + 2 k2 + 2 k3) until the last stage writes
+/// Y in place (that stage reads A only). `input` is writable: a distributed stage fills in the
+/// halo part of it.
 template <typename Stage>
 double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, double* S, Stage&& stage) {
   const double h = t1 - t0, t_half = t0 + 0.5 * h;

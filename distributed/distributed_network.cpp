@@ -367,7 +367,9 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     double* Y = y.data();
     const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
     const double h = o.t_end / static_cast<double>(steps);
-    auto stage = [&](double, double* input, double*, auto&& op) { return DistributedStage(network, input, op, &run.seconds_wait); };
+    auto stage = [&](double, double* input, double*, auto&& op) {
+      return DistributedStage(network, input, op, &run.seconds_wait);
+    };
     bool stopped = record(0.0, Y);
     double effort_start = 0;
     for (Eigen::Index step = 0; step < steps && !stopped; ++step) {

@@ -145,7 +145,8 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   // Each evaluation block's sources, for GatherSourcesOfBlock.
   const std::int64_t blocks = (N_ + block_ - 1) / block_;
   source_block_start_.resize(static_cast<size_t>(blocks + 1));
-  for (std::int64_t b = 0; b <= blocks; ++b) source_block_start_[static_cast<size_t>(b)] = start[static_cast<size_t>(std::min(N_, b * block_))];
+  for (std::int64_t b = 0; b <= blocks; ++b)
+    source_block_start_[static_cast<size_t>(b)] = start[static_cast<size_t>(std::min(N_, b * block_))];
   far_source_.resize(static_cast<size_t>(M));
   std::vector<std::int32_t> source_order_target(static_cast<size_t>(M));
   for (std::int64_t q = 0; q < M; ++q) {

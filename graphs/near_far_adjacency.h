@@ -100,7 +100,8 @@ class NearFarAdjacency {
   /// (each slot has one source, so the blocks may run on different threads).
   template <typename Value>
   void GatherSourcesOfBlock(std::int64_t b, Value&& value, double* far) const {
-    for (std::int64_t q = source_block_start_[static_cast<size_t>(b)]; q < source_block_start_[static_cast<size_t>(b + 1)]; ++q)
+    const std::int64_t end = source_block_start_[static_cast<size_t>(b + 1)];
+    for (std::int64_t q = source_block_start_[static_cast<size_t>(b)]; q < end; ++q)
       far[far_slot_[static_cast<size_t>(q)]] = value(far_source_[static_cast<size_t>(q)]);
   }
 

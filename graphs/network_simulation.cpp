@@ -422,7 +422,9 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   double* B = yb.data();
   double* S = acc.data();
   std::vector<double> partial;
-  auto stage = [&](double time, const double* input, auto&& op) { return Stage(rhs, time, input, nullptr, partial, op); };
+  auto stage = [&](double time, const double* input, auto&& op) {
+    return Stage(rhs, time, input, nullptr, partial, op);
+  };
   auto stage_into = [&](double time, const double* input, const double* output, auto&& op) {
     return Stage(rhs, time, input, output, partial, op);
   };

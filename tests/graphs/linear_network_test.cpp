@@ -367,7 +367,8 @@ TEST(NetworkIntegrators, ControlEffortConvergesToTheExactIntegral) {
   EXPECT_LT(stages_coarse / stages_fine, 22.0);
   o.rtol = 1e-10;
   o.atol = 1e-13;
-  for (const NetworkSystem* s : {&c.compact, &c.general}) EXPECT_LT(effort_error(*s, Integrator::kDormandPrince45, 0.01), 1e-8);
+  for (const NetworkSystem* s : {&c.compact, &c.general})
+    EXPECT_LT(effort_error(*s, Integrator::kDormandPrince45, 0.01), 1e-8);
   o.integrator = Integrator::kTaylor;  // trapezoidal over its steps: as fine as --max-step makes them
   o.rtol = 1e-12;
   o.atol = 1e-15;
