@@ -199,12 +199,6 @@ void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
   layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
 }
 
-void LinearNetwork::PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const {
-  assert(near_far() && begin % kBlock == 0);
-  const double k0 = K_[0], k1 = K_[1];
-  layout_->GatherSourcesOfBlock(begin / kBlock, [&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
-}
-
 // The plain pairs of EvaluatePlainPairs on the near/far layout: the block's far values summed
 // into a table first, then each agent's kW near slots.
 template <int kW>
