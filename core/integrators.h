@@ -94,7 +94,7 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
 /// writes one; no accumulator is kept, and the last pass updates Y in place (it reads A only):
 /// 11 state-vector streams a step where FusedRk4Step moves 16. A and B hold the stage vectors.
 /// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
-/// test, say, so the new state is not read once more). Returns the first stage's effort (the
+/// test, say, so the new state is not read once more), or nothing (no sum is taken). Returns the first stage's effort (the
 /// effort at y: the stage states are not RK4's, so they give no RK4 quadrature of it; a driver
 /// takes the trapezoid rule over the steps) and the sum of check. Not for a time-dependent f: the
 /// stages' times are not those of RK4.

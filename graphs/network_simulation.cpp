@@ -406,13 +406,13 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
         return std::abs(v) <= bound ? 0.0 : 1.0;  // a NaN fails the test too
       });
       effort = sums.effort;
+      if (step == 0) effort_start = effort;
       beyond = sums.op > 0;
     } else {
       effort = FusedRk4Step(t0, t1, Y, A, B, S, stage);
       beyond = MaxAbs(Y, M) > bound;
     }
     out->control_effort += h * effort;
-    if (step == 0) effort_start = effort;
     out->steps = step + 1;
     out->evaluations += 4;
     if (beyond && Diverged(MaxAbs(Y, M), bound, t1, out)) return;

@@ -121,7 +121,7 @@ TEST(Generators, WattsStrogatzGraphsStayTheSameForTheSameSeed) {
   // A seed names a graph across versions (scenarios and scripts cite them): an FNV-1a hash of
   // the adjacency pattern against the one the generator gave when it kept a set of every edge
   // (before it kept only the rewired ones), for sparse, dense (every slot rewired, n = k + 1) and
-  // million-edge cases.
+  // 300,000-edge cases.
   auto hash = [](const Graph& g) {
     const auto& a = g.adjacency();
     std::uint64_t h = 1469598103934665603ULL;
