@@ -83,7 +83,10 @@ void BM_NetworkRk4Step(benchmark::State& state) {
   const Eigen::Index N = state.range(0);
   const BaselineNetwork b(N);
   mfdc::NetworkSimulationOptions o;
-  const int steps = 20;
+  // 100 steps a run: a run's set-up (its stage vectors allocated and first touched, the records at
+  // both ends, the trapezoid's end evaluation) is then a few per cent of the figure, not a step's
+  // worth of it, as it was with 20.
+  const int steps = 100;
   o.step = 1e-2;
   o.t_end = steps * o.step;
   o.record_every = steps;

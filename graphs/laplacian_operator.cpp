@@ -26,7 +26,7 @@ LaplacianOperator::LaplacianOperator(const Graph& graph, const Eigen::VectorXd& 
   if (pinning.size() == size_) diagonal_ += pinning;
   if (size_ >= kNearFarMinAgents && NearFarAdjacency::Applicable(graph.adjacency())) {
     layout_ = std::make_shared<NearFarAdjacency>(graph.adjacency(), kRowsPerBlock);
-    // What the layout's self weights leave of the diagonal: the pinning.
+    // What the layout's degrees leave of the diagonal: the pinning.
     pinning_ = pinning.size() == size_ ? pinning : Eigen::VectorXd::Zero(size_);
   }
 }
@@ -43,19 +43,29 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
   far_.resize(static_cast<size_t>(g.far_entries()));
   g.Gather([&](std::int64_t j) { return x[j]; }, far_.data());
   const std::int64_t blocks = (size_ + kRowsPerBlock - 1) / kRowsPerBlock;
-  WithWidth(g.width(), [&](auto width) {
-    constexpr int kW = decltype(width)::value;
+  WithOffsetCount(g.num_offsets(), [&](auto count) {
+    constexpr int kS = decltype(count)::value;
     parallel_for(0, blocks, [&](std::int64_t b) {
       const std::int64_t begin = b * kRowsPerBlock, end = std::min<std::int64_t>(size_, begin + kRowsPerBlock);
       double far_sum[kRowsPerBlock];
       g.SumFarOfBlock(b, far_.data(), far_sum);
-      const std::int16_t* patterns = g.patterns();
-      const std::uint8_t* pattern = g.row_pattern();
-      const std::uint8_t* self = g.self_weight();
+      std::int64_t offset[kS > 0 ? kS : 1];
+      for (int s = 0; s < kS; ++s) offset[s] = g.offsets()[s];
+      const std::uint8_t* mask = g.row_mask();
+      const std::uint8_t* degree = g.degree();
       const double* pin = pinning_.data();
+      const bool inside = g.StencilInside(begin, end - begin);
       for (std::int64_t i = begin; i < end; ++i) {
-        const double near = SumSlots<kW>(x + i, patterns + kW * pattern[i]);
-        y[i] = (static_cast<double>(self[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
+        double near = 0;
+        if (inside) {  // every read in range: each offset's state read, then selected without a branch
+          for (int s = 0; s < kS; ++s) {
+            const double v = x[i + offset[s]];
+            near += (mask[i] >> s & 1U) ? v : 0.0;
+          }
+        } else {
+          near = NearSum<kS>(x, i, g.offsets(), mask[i]);
+        }
+        y[i] = (static_cast<double>(degree[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
       }
     }, false, 4);
   });

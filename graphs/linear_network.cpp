@@ -8,6 +8,7 @@
 #include <cassert>
 #include <cmath>
 #include <complex>
+#include <cstring>
 
 #include "core/error.h"
 #include "core/parallel_for.h"
@@ -185,10 +186,6 @@ double LinearNetwork::EvaluateBlock(const double* x, std::int64_t begin, std::in
   return EvaluateBlockN<0, 0>(x, begin, end, dx, true);
 }
 
-namespace {
-typedef double StatePair __attribute__((vector_size(16)));
-}  // namespace
-
 bool LinearNetwork::near_far() const {
   return layout_ != nullptr && common_B_ && common_K_ && u0_.empty();
 }
@@ -199,39 +196,10 @@ void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
   layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
 }
 
-// The plain pairs of EvaluatePlainPairs on the near/far layout: the block's far values summed
-// into a table first, then each agent's kW near slots.
-template <int kW>
-double LinearNetwork::EvaluateNearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end,
-                                           double* dx) const {
-  const NearFarAdjacency& g = *layout_;
-  assert(begin % kBlock == 0 && end - begin <= kBlock && end <= N_);
-  const std::int64_t b = begin / kBlock;
-  double far_sum[kBlock];
-  g.SumFarOfBlock(b, far, far_sum);
-  const StatePair* X = reinterpret_cast<const StatePair*>(x);
-  const std::int16_t* patterns = g.patterns();
-  const std::uint8_t* pattern = g.row_pattern();
-  const std::uint8_t* self = g.self_weight();
-  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
-  const double* A = A_.data();
-  double effort = 0;
-  for (std::int64_t i = begin; i < end; ++i) {
-    const StatePair xi = X[i];
-    const StatePair e = SumSlots<kW>(X + i, patterns + kW * pattern[i]) - static_cast<double>(self[i]) * xi;
-    const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
-    effort += u * u;
-    const double* Ai = A + 4 * i;
-    dx[2 * (i - begin)] = Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u;
-    dx[2 * (i - begin) + 1] = Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u;
-  }
-  return effort;
-}
-
 double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const {
   if (far == nullptr) return EvaluateBlock(x, begin, end, dx);
-  assert(near_far());
-  return WithWidth(layout_->width(), [&](auto width) { return EvaluateNearFarPairs<decltype(width)::value>(x, far, begin, end, dx); });
+  double* out = dx - begin * n_;  // op's index is the network's
+  return EvaluateNearFarBlockWith(x, far, begin, end, [out](std::int64_t p, double f) { out[p] = f; }).effort;
 }
 
 void LinearNetwork::Apply(const double* x, double* dx) const {

@@ -24,12 +24,15 @@
 //         the partial sum updated.
 
 #include <Eigen/Core>
+#include <cassert>
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
 
+#include "core/integrators.h"
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
 #include "graphs/near_far_adjacency.h"
@@ -116,6 +119,16 @@ class LinearNetwork {
   /// when far is null. With a common gain u_i = K (sum_near x_j - d_i x_i) + sum_far z_j: the
   /// same u as by rows, its sum in another order.
   double EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
+  /// EvaluateBlock(x, far, begin, end, dx) on the near/far path (near_far(), far not null) with
+  /// the derivative handed to op(p, f_p) for each of the agents' state values p (the network's
+  /// index, begin n .. end n - 1) while it is in registers, instead of stored: the integrators'
+  /// stage arithmetic fused into the evaluation. Returns sum_i |u_i|^2 over the agents and the sum
+  /// of op's values (0 when it returns nothing; core/integrators.h's ApplyStageOp).
+  template <typename Op>
+  StageSums EvaluateNearFarBlockWith(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op&& op) const {
+    return WithOffsetCount(layout_->num_offsets(),
+                           [&](auto count) { return NearFarPairs<decltype(count)::value>(x, far, begin, end, op); });
+  }
   /// EvaluateBlock(x, far, ...) of the linear part alone, M x without the offsets u0_i (equal to
   /// it when there are none; the Taylor integrator's terms after the first).
   double EvaluateLinearBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
@@ -140,8 +153,8 @@ class LinearNetwork {
   // Apply's far values (Apply is const and may be called from several threads: one at a time).
   mutable std::vector<double> far_scratch_;
   mutable std::unique_ptr<std::mutex> far_mutex_ = std::make_unique<std::mutex>();
-  template <int kW>
-  double EvaluateNearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
+  template <int kS, typename Op>
+  StageSums NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const;
   double EvaluatePlainPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
   template <int kN, int kK>
   double EvaluateBlockN(const double* x, std::int64_t begin, std::int64_t end, double* dx, bool affine) const;
@@ -164,5 +177,85 @@ ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const Arno
 /// external input, whose closed loop is the autonomous affine system it needs.
 enum class Integrator { kRk4, kDormandPrince45, kTaylor };
 Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
+
+
+namespace linear_network_detail {
+typedef double StatePair __attribute__((vector_size(16)));
+// Four two-state agents (x_i1, x_i2, x_{i+1}1, ..., x_{i+3}2): one 512-bit vector, or two or four
+// narrower ones on machines without it.
+typedef double FourPairs __attribute__((vector_size(64)));
+typedef double FourValues __attribute__((vector_size(32)));
+typedef std::int64_t FourPairLanes __attribute__((vector_size(64)));
+}  // namespace linear_network_detail
+
+// The plain pairs (two states, one input, common B and K) on the near/far layout: the block's far
+// values summed into a table first, then four agents at a time, each of the kS stencil offsets
+// one load for all four agents' states, selected lane by lane by the agents' mask bits:
+//   e = sum_s m_s x_{i + o_s} - d_i x_i,  u = k0 e_1 + k1 e_2 + (far sum),  dx = A_i x_i + B u,
+// with A_i's diagonal and off-diagonal entries as two vectors. Rows whose stencil would read
+// outside the network, and a block's last agents, go one by one.
+template <int kS, typename Op>
+StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const {
+  using namespace linear_network_detail;
+  const NearFarAdjacency& g = *layout_;
+  assert(near_far() && far != nullptr && begin % kNetworkBlockAgents == 0 && end - begin <= kNetworkBlockAgents && end <= N_);
+  double far_sum[kNetworkBlockAgents];
+  g.SumFarOfBlock(begin / kNetworkBlockAgents, far, far_sum);
+  std::int64_t offset[kS > 0 ? kS : 1];
+  for (int s = 0; s < kS; ++s) offset[s] = g.offsets()[s];
+  const std::uint8_t* mask = g.row_mask();
+  const std::uint8_t* degree = g.degree();
+  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
+  const double* A = A_.data();
+  const FourPairs K = {k0, k1, k0, k1, k0, k1, k0, k1}, B = {b0, b1, b0, b1, b0, b1, b0, b1};
+  const FourPairLanes agent_byte = {0, 0, 8, 8, 16, 16, 24, 24};  // lane -> its agent's byte of a word
+  FourPairs squares{};  // u^2, each agent's in both of its lanes
+  StageSums sums;
+  for (std::int64_t i = begin; i < end;) {
+    if (i + 4 <= end && g.StencilInside(i, 4)) {
+      std::uint32_t mask_word, degree_word;
+      std::memcpy(&mask_word, mask + i, 4);
+      std::memcpy(&degree_word, degree + i, 4);
+      const FourPairLanes m = (FourPairLanes{} + static_cast<std::int64_t>(mask_word)) >> agent_byte;
+      const FourPairLanes d = ((FourPairLanes{} + static_cast<std::int64_t>(degree_word)) >> agent_byte) & 0xff;
+      FourPairs xi, a01, a23, xs;
+      std::memcpy(&xi, x + 2 * i, sizeof xi);
+      FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;
+      for (int s = 0; s < kS; ++s) {
+        std::memcpy(&xs, x + 2 * (i + offset[s]), sizeof xs);
+        e += (m & (std::int64_t{1} << s)) != 0 ? xs : FourPairs{};
+      }
+      const FourPairs ke = K * e;
+      FourValues f;
+      std::memcpy(&f, far_sum + (i - begin), sizeof f);
+      const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
+                          __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
+      squares += u * u;
+      std::memcpy(&a01, A + 4 * i, sizeof a01);
+      std::memcpy(&a23, A + 4 * i + 8, sizeof a23);
+      const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
+      const FourPairs off_diagonal = __builtin_shufflevector(a01, a23, 1, 2, 5, 6, 9, 10, 13, 14);
+      const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
+      alignas(64) double values[8];
+      std::memcpy(values, &dx, sizeof dx);
+      sums.op += ApplyStageOp(op, 2 * i, values, 8);
+      i += 4;
+    } else {
+      const StatePair* X = reinterpret_cast<const StatePair*>(x);
+      const StatePair xi = X[i];
+      const StatePair e = NearSum<kS>(X, i, g.offsets(), mask[i]) - static_cast<double>(degree[i]) * xi;
+      const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
+      sums.effort += u * u;
+      const double* Ai = A + 4 * i;
+      const double values[2] = {Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u, Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u};
+      sums.op += ApplyStageOp(op, 2 * i, values, 2);
+      ++i;
+    }
+  }
+  double lanes = 0;
+  for (int l = 0; l < 8; ++l) lanes += squares[l];
+  sums.effort += 0.5 * lanes;
+  return sums;
+}
 
 }  // namespace mfdc

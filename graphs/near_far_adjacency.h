@@ -3,19 +3,18 @@
 // where compressed rows are slow for two reasons. The rows have uneven lengths (3 to 11 on a
 // Watts-Strogatz graph, k = 6, p = 0.1), so the end of each row's loop is a mispredicted branch;
 // and the rewired edges point anywhere, so each of them is a load that waits out a memory latency.
-// On 10^6 agents one right-hand side takes 5-7 ms by rows and about 2.5-2.8 ms in this layout
-// (bench: --benchmark_filter=NetworkEvaluation).
 //
-// Near entries, |j - i| <= kNearReach and at most `width` per row, are a row's pattern: its
-// `width` offsets j - i in column order, a row with fewer filling its other slots with 0, the
-// agent itself; self_weight_i = d_i + (the unused slots) corrects for them:
-//   sum_j a_ij x_j - d_i x_i = sum_{slots s} x_{i + o_s} - self_weight_i x_i + (the far part).
-// The rows of a lattice, a grid or a small world share few patterns (a ring lattice one, a
-// Watts-Strogatz graph the subsets of its lattice's), so a row stores a one-byte id into a
-// dictionary of the kMaxPatterns commonest (id 0 is the empty pattern: a row whose pattern is not
-// in the dictionary has all its entries far). Each slot is one load from a window of the state
-// that is in cache, and every row has the same length: the sum is branch-free, and the graph
-// costs two bytes per agent plus its far entries.
+// Near entries are those at one of a few offsets o_s = j - i shared by the whole graph, its
+// stencil: the commonest offsets within kNearReach (a ring lattice's -k/2..k/2, a grid's -1, 1 and
+// -W, W; a Watts-Strogatz graph keeps its lattice's). A row stores which of them it has, one bit per
+// offset in one byte, and its degree d_i in another:
+//   sum_j a_ij x_j - d_i x_i = sum_s m_is x_{i + o_s} - d_i x_i + (the far part),  m_is in {0, 1}.
+// The sum has no branch and every row the same length, and a group of consecutive agents shares
+// its loads: for each offset, the states of agents i + o_s .. i + o_s + 3 are one contiguous
+// load, which the mask bits select lane by lane (graphs/linear_network.cpp's kernel takes four
+// two-state agents per 512-bit vector). The graph then costs two bytes per agent plus its far
+// entries. On 10^6 agents one right-hand side takes 5-7 ms by rows and about 2-3 ms in this layout
+// (bench: --benchmark_filter=NetworkEvaluation).
 //
 // Far entries (the rest) are grouped by the evaluation block of their destination i (`block`
 // agents, the block of the integrators' passes) and, within a block, by source j. Gather(v, far)
@@ -25,9 +24,11 @@
 // block's first agent). The far values' sum is in slot order, fixed by the graph: the same for
 // any thread count.
 //
-// Width: the one of 1..kMaxWidth with the fewest bytes, a slot costing about a load and an entry that does not fit costing a far entry's 4 + 4 + 2 index bytes and its value
-// written and read.
+// Stencil: an offset is kept when the entries it serves, each saving a far entry's 4 + 4 + 2 index
+// bytes and its value written and read, outweigh what it costs every agent (a quarter of a vector
+// load and a mask test), at most kMaxOffsets of them, the commonest first.
 
+#include <algorithm>
 #include <cstdint>
 #include <type_traits>
 #include <vector>
@@ -42,13 +43,13 @@ inline constexpr std::int64_t kNearFarMinAgents = 65536;
 
 class NearFarAdjacency {
  public:
-  static constexpr int kMaxWidth = 8;
-  /// Agents within this distance of i are near: their states are a window of 2 x 8192 agents
-  /// (256 KiB for two states) around agent i's, in cache while the pass moves along.
+  static constexpr int kMaxOffsets = 8;
+  /// Offsets up to this distance may be near: the states the stencil reads are then a window of
+  /// 2 x 8192 agents (256 KiB for two states) around agent i's, in cache while the pass moves on.
   static constexpr std::int64_t kNearReach = 8192;
 
-  /// Whether `adjacency` can be laid out so: every weight is 1 and d_i + kMaxWidth <= 255 (the
-  /// self weights are one byte).
+  /// Whether `adjacency` can be laid out so: every weight is 1 and every degree at most 255 (the
+  /// degrees are one byte).
   static bool Applicable(const Graph::Adjacency& adjacency);
 
   /// The layout of `adjacency` (Applicable must hold) for evaluation blocks of `block` agents
@@ -56,19 +57,19 @@ class NearFarAdjacency {
   NearFarAdjacency(const Graph::Adjacency& adjacency, std::int64_t block);
 
   std::int64_t num_agents() const { return N_; }
-  int width() const { return width_; }
   std::int64_t block() const { return block_; }
-  static constexpr int kMaxPatterns = 256;
-  /// The dictionary of row patterns: width offsets j - i each, pattern after pattern (pattern 0
-  /// all zero).
-  const std::int16_t* patterns() const { return patterns_.data(); }
-  int num_patterns() const { return static_cast<int>(patterns_.size()) / width_; }
-  /// Each agent's pattern id (N).
-  const std::uint8_t* row_pattern() const { return row_pattern_.data(); }
-  /// Agent i's width offsets.
-  const std::int16_t* offsets(std::int64_t i) const { return patterns_.data() + row_pattern_[static_cast<size_t>(i)] * width_; }
-  /// d_i plus the agent's unused slots (N).
-  const std::uint8_t* self_weight() const { return self_weight_.data(); }
+  /// The stencil: num_offsets() offsets j - i, ascending (none of them 0).
+  int num_offsets() const { return static_cast<int>(offsets_.size()); }
+  const std::int16_t* offsets() const { return offsets_.data(); }
+  /// Each agent's stencil bits (N): bit s set when a_{i, i + o_s} = 1.
+  const std::uint8_t* row_mask() const { return row_mask_.data(); }
+  /// Each agent's degree d_i = sum_j a_ij (N).
+  const std::uint8_t* degree() const { return degree_.data(); }
+  /// Whether agents [i, i + count) may read their stencil's states without a bounds check:
+  /// 0 <= i + o_s and i + count - 1 + o_s < N for every s.
+  bool StencilInside(std::int64_t i, std::int64_t count) const {
+    return offsets_.empty() || (i + offsets_.front() >= 0 && i + count - 1 + offsets_.back() < N_);
+  }
   std::int64_t far_entries() const { return static_cast<std::int64_t>(far_target_.size()); }
   /// Far entries of block b: slots [block_start(b), block_start(b + 1)).
   std::int64_t block_start(std::int64_t b) const { return block_start_[static_cast<size_t>(b)]; }
@@ -82,8 +83,8 @@ class NearFarAdjacency {
     const std::uint16_t* target = far_target_.data();
     for (std::int64_t q = block_start(b); q < block_start(b + 1); ++q) sums[target[q]] += far[q];
   }
-  /// Bytes one evaluation reads of this layout: the pattern ids and self weights, and per far entry
-  /// its source, slot and target indices.
+  /// Bytes one evaluation reads of this layout: the masks and degrees, and per far entry its
+  /// source, slot and target indices.
   double IndexBytes() const;
 
   /// far[slot] = value(j) for every far entry (i, j); far has far_entries() values. In parallel.
@@ -98,33 +99,35 @@ class NearFarAdjacency {
 
  private:
   std::int64_t N_, block_;
-  int width_ = 1;
-  std::vector<std::int16_t> patterns_;
-  std::vector<std::uint8_t> row_pattern_;
-  std::vector<std::uint8_t> self_weight_;
+  std::vector<std::int16_t> offsets_;
+  std::vector<std::uint8_t> row_mask_;
+  std::vector<std::uint8_t> degree_;
   // In source order: each far entry's source j and its slot.
   std::vector<std::int32_t> far_source_, far_slot_;
   std::vector<std::uint16_t> far_target_;
   std::vector<std::int64_t> block_start_;
 };
 
-/// The sum of agent i's kW slots, sum_s xi[o_s] (xi points at agent i's value), as a balanced
-/// tree: no chain of kW dependent additions. T: a double, or a vector type holding one agent's
-/// values.
-template <int kW, typename T>
-inline T SumSlots(const T* xi, const std::int16_t* o) {
-  if constexpr (kW == 1) {
-    return xi[o[0]];
-  } else {
-    return SumSlots<kW / 2>(xi, o) + SumSlots<kW - kW / 2>(xi, o + kW / 2);
+/// The near sum of agent i, sum_s m_is x[i + o_s] (x points at agent 0's value; T: a double, or a
+/// vector type holding one agent's values), for kS stencil offsets, one agent at a time: for the
+/// rows a vector kernel cannot take (near the network's ends, a block's last few agents).
+template <int kS, typename T>
+inline T NearSum(const T* x, std::int64_t i, const std::int16_t* o, unsigned mask) {
+  T sum{};
+  for (int s = 0; s < kS; ++s) {
+    // Read only where the bit is set: i + o_s may lie outside the network otherwise.
+    if (mask >> s & 1U) sum += x[i + o[s]];
   }
+  return sum;
 }
 
-/// f(std::integral_constant<int, width>{}) for width in 1..kMaxWidth: kernels with the width
+/// f(std::integral_constant<int, S>{}) for S in 0..kMaxOffsets: kernels with the stencil's size
 /// fixed at compile time.
 template <typename F>
-decltype(auto) WithWidth(int width, F&& f) {
-  switch (width) {
+decltype(auto) WithOffsetCount(int count, F&& f) {
+  static_assert(NearFarAdjacency::kMaxOffsets == 8);
+  switch (count) {
+    case 0: return f(std::integral_constant<int, 0>{});
     case 1: return f(std::integral_constant<int, 1>{});
     case 2: return f(std::integral_constant<int, 2>{});
     case 3: return f(std::integral_constant<int, 3>{});
@@ -132,7 +135,7 @@ decltype(auto) WithWidth(int width, F&& f) {
     case 5: return f(std::integral_constant<int, 5>{});
     case 6: return f(std::integral_constant<int, 6>{});
     case 7: return f(std::integral_constant<int, 7>{});
-    default: static_assert(NearFarAdjacency::kMaxWidth == 8); return f(std::integral_constant<int, 8>{});
+    default: return f(std::integral_constant<int, 8>{});
   }
 }
 

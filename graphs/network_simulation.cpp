@@ -215,6 +215,13 @@ struct LinearRhs {
     }
     return effort;
   }
+  // Whether EvaluateBlockWith serves: the near/far kernel, with the pass's op fused into it (no
+  // excitation is added afterwards; without offsets the linear part is all of f).
+  bool fused() const { return net.near_far() && excitation == nullptr; }
+  template <typename Op>
+  StageSums EvaluateBlockWith(const double* y, std::int64_t begin, std::int64_t end, Op& op) const {
+    return net.EvaluateNearFarBlockWith(y, far->data(), begin, end, op);
+  }
   void Inputs(const double* y, double* u) const { net.Inputs(y, u); }
   Eigen::Index num_agents() const { return net.num_agents(); }
   int values_per_agent() const { return net.n(); }
@@ -225,24 +232,41 @@ struct LinearRhs {
 constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 
 // One pass over the network: f(time, input) block by block, then op(index, f at index) on each of
-// the block's state values. Returns the sums over blocks (in block order, so they do not depend on
-// the thread count) of the evaluation's sum |u_i|^2 and of op's values (core/integrators.h).
+// the block's state values (fused into the evaluation where the Rhs can: rhs.fused()). Returns the
+// sums over blocks (in block order, so they do not depend on the thread count) of the
+// evaluation's sum |u_i|^2 and of op's values (core/integrators.h).
 template <typename Rhs, typename Op>
 StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<double>& partial, Op&& op) {
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
   rhs.Prepare(input);
-  parallel_for(
-      0, blocks,
-      [&](std::int64_t b) {
-        thread_local std::vector<double> f;
-        const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
-        f.resize(static_cast<size_t>((end - begin) * stride));
-        partial[static_cast<size_t>(2 * b)] = rhs.EvaluateBlock(input, time, begin, end, f.data());
-        partial[static_cast<size_t>(2 * b + 1)] = ApplyStageOp(op, begin * stride, f.data(), (end - begin) * stride);
-      },
-      false, kSerialBelow / kIntegratorBlock + 1);
+  auto each_block = [&](auto&& evaluate) {  // evaluate(begin, end) -> the block's StageSums
+    parallel_for(
+        0, blocks,
+        [&](std::int64_t b) {
+          const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
+          const StageSums block = evaluate(begin, end);
+          partial[static_cast<size_t>(2 * b)] = block.effort;
+          partial[static_cast<size_t>(2 * b + 1)] = block.op;
+        },
+        false, kSerialBelow / kIntegratorBlock + 1);
+  };
+  bool fused = false;
+  if constexpr (requires { rhs.fused(); }) {
+    fused = rhs.fused();
+    if (fused) each_block([&](std::int64_t begin, std::int64_t end) { return rhs.EvaluateBlockWith(input, begin, end, op); });
+  }
+  if (!fused) {
+    each_block([&](std::int64_t begin, std::int64_t end) {
+      thread_local std::vector<double> f;
+      f.resize(static_cast<size_t>((end - begin) * stride));
+      StageSums block;
+      block.effort = rhs.EvaluateBlock(input, time, begin, end, f.data());
+      block.op = ApplyStageOp(op, begin * stride, f.data(), (end - begin) * stride);
+      return block;
+    });
+  }
   StageSums sums;
   for (std::int64_t b = 0; b < blocks; ++b) {
     sums.effort += partial[static_cast<size_t>(2 * b)];

@@ -19,24 +19,26 @@
 namespace mfdc {
 namespace {
 
-// Rebuilds every row from the layout (near slots, then far slots with their gathered sources)
-// and compares it with the graph's row; checks the self weights.
+// Rebuilds every row from the layout (stencil entries by the masks, then far slots with their
+// gathered sources) and compares it with the graph's row; checks the degrees.
 void ExpectRowsRebuilt(const Graph& g, const NearFarAdjacency& L) {
   const auto& adj = g.adjacency();
   const Eigen::Index N = g.num_nodes();
+  ASSERT_LE(L.num_offsets(), NearFarAdjacency::kMaxOffsets);
+  for (int s = 0; s < L.num_offsets(); ++s) {
+    ASSERT_NE(L.offsets()[s], 0);
+    ASSERT_LE(std::abs(L.offsets()[s]), NearFarAdjacency::kNearReach);
+    if (s > 0) {
+      ASSERT_LT(L.offsets()[s - 1], L.offsets()[s]);
+    }
+  }
   std::vector<double> far(static_cast<size_t>(L.far_entries()));
   L.Gather([](std::int64_t j) { return static_cast<double>(j); }, far.data());
   std::vector<std::vector<std::int64_t>> rows(static_cast<size_t>(N));
-  std::vector<int> unused(static_cast<size_t>(N), 0);
   for (Eigen::Index i = 0; i < N; ++i) {
-    for (int s = 0; s < L.width(); ++s) {
-      const int o = L.offsets(i)[s];
-      if (o == 0) {
-        ++unused[static_cast<size_t>(i)];
-      } else {
-        ASSERT_LE(std::abs(o), NearFarAdjacency::kNearReach);
-        rows[static_cast<size_t>(i)].push_back(i + o);
-      }
+    ASSERT_LT(L.row_mask()[i], 1U << L.num_offsets()) << "row " << i;
+    for (int s = 0; s < L.num_offsets(); ++s) {
+      if (L.row_mask()[i] >> s & 1U) rows[static_cast<size_t>(i)].push_back(i + L.offsets()[s]);
     }
   }
   const std::int64_t blocks = (N + L.block() - 1) / L.block();
@@ -56,39 +58,40 @@ void ExpectRowsRebuilt(const Graph& g, const NearFarAdjacency& L) {
     auto& got = rows[static_cast<size_t>(i)];
     std::sort(got.begin(), got.end());
     ASSERT_EQ(got, expected) << "row " << i;
-    ASSERT_EQ(L.self_weight()[i], static_cast<int>(expected.size()) + unused[static_cast<size_t>(i)]) << "row " << i;
+    ASSERT_EQ(L.degree()[i], static_cast<int>(expected.size())) << "row " << i;
   }
 }
 
 TEST(NearFarAdjacency, RebuildsEveryRowOfRingGridSmallWorldAndRandomGraphs) {
   const Graph ring = WattsStrogatzGraph(5000, 6, 0.0, 1);
   const NearFarAdjacency ring_layout(ring.adjacency(), 512);
-  EXPECT_EQ(ring_layout.width(), 6);
-  // The empty pattern, -3 -2 -1 1 2 3, and the six rows at the seam, each its own.
-  EXPECT_EQ(ring_layout.num_patterns(), 8);
-  EXPECT_EQ(ring_layout.far_entries(), 0);  // 5,000 agents: even the seam (0, 4999) is within reach
+  EXPECT_EQ(std::vector<std::int16_t>(ring_layout.offsets(), ring_layout.offsets() + ring_layout.num_offsets()),
+            (std::vector<std::int16_t>{-3, -2, -1, 1, 2, 3}));
+  // The seam's six edges, (0, 4997) ... (2, 4999), are within reach but at offsets of their own
+  // (+-4997 .. 4999): each serves too few entries to join the stencil, so their 12 entries are far.
+  EXPECT_EQ(ring_layout.far_entries(), 12);
   ExpectRowsRebuilt(ring, ring_layout);
 
   const Graph grid = GridGraph(60, 70);
   const NearFarAdjacency grid_layout(grid.adjacency(), 1000);
-  EXPECT_EQ(grid_layout.width(), 4);
+  EXPECT_EQ(grid_layout.num_offsets(), 4);
   EXPECT_EQ(grid_layout.far_entries(), 0);
   ExpectRowsRebuilt(grid, grid_layout);
 
-  // 10 % rewired: about 0.1 x 3 N rewired edges, both their entries far unless the new end is
-  // near by chance.
+  // 10 % rewired: about 0.1 x 3 N rewired edges, both their entries far unless the new end lands
+  // at a lattice offset by chance.
   const Graph ws = WattsStrogatzGraph(100000, 6, 0.1, 7);
   const NearFarAdjacency ws_layout(ws.adjacency(), 2048);
-  EXPECT_EQ(ws_layout.width(), 6);
+  EXPECT_EQ(ws_layout.num_offsets(), 6);
   EXPECT_GT(ws_layout.far_entries(), 50000);
   EXPECT_LT(ws_layout.far_entries(), 70000);
   ExpectRowsRebuilt(ws, ws_layout);
 
-  // Erdos-Renyi: nothing is near but by chance; a narrow table.
+  // Erdos-Renyi: no offset is common; every entry is far.
   const Graph er = ErdosRenyiGraph(200000, 3e-5, 5);
   const NearFarAdjacency er_layout(er.adjacency(), 2048);
-  EXPECT_EQ(er_layout.width(), 1);
-  EXPECT_GT(er_layout.far_entries(), er.adjacency().nonZeros() * 0.8);
+  EXPECT_EQ(er_layout.num_offsets(), 0);
+  EXPECT_EQ(er_layout.far_entries(), er.adjacency().nonZeros());
   ExpectRowsRebuilt(er, er_layout);
 }
 
@@ -140,11 +143,12 @@ NetworkTrajectory Simulate(const Graph& g, const LinearNetwork& net, const Eigen
 
 TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
   // A grid of 30,000 agents has only near entries (its rows are 200 apart); the others have both.
+  // 30,001 agents: the last block ends in a group of fewer than four, taken one by one.
   struct Case {
     Graph g;
     bool far;
   };
-  for (const Case& c : {Case{WattsStrogatzGraph(30000, 6, 0.1, 3), true}, Case{GridGraph(150, 200), false},
+  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true}, Case{GridGraph(150, 200), false},
                         Case{ErdosRenyiGraph(100000, 6e-5, 2), true}}) {
     const Graph& g = c.g;
     const Oscillators by_rows(g, NeighbourLayout::kRows), near_far(g, NeighbourLayout::kNearFar);
