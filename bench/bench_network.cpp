@@ -99,11 +99,13 @@ void BM_NetworkRk4Step(benchmark::State& state) {
   state.counters["ns_per_state_step"] =
       benchmark::Counter(state_steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   // Per step (the Horner form of core/integrators.h, which this linear network takes): 4 passes
-  // over the pattern, A_i and the far values with their gather (P), and 11 state-vector streams S:
-  // pass 1 reads y and writes w1, passes 2-3 read the last w and y and write the next, pass 4
-  // reads w3 and y and writes y in place (the divergence test is part of it).
+  // over the pattern, A_i and the far values (P), and 11 state-vector streams S: pass 1 reads y
+  // and writes w1, passes 2-3 read the last w and y and write the next, pass 4 reads w3 and y and
+  // writes y in place (the divergence test is part of it). On the near/far layout each pass
+  // gathers the far values of what it writes as it writes them, so the state read of a separate
+  // gather (one S in BytesPerEvaluation) is not in P.
   const double S = 16.0 * static_cast<double>(N);
-  const double P = b.net.BytesPerEvaluation() - 2 * S;
+  const double P = b.net.BytesPerEvaluation() - 2 * S - (b.net.near_far() ? S : 0.0);
   state.counters["model_bytes_per_step"] = 4 * P + 11 * S;
   state.counters["steps"] = benchmark::Counter(static_cast<double>(state.iterations()) * steps, benchmark::Counter::kIsRate);
 }

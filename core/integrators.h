@@ -93,6 +93,8 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
 /// z^3/6 + z^4/24, the same step in exact arithmetic. Each pass reads y and one stage vector and
 /// writes one; no accumulator is kept, and the last pass updates Y in place (it reads A only):
 /// 11 state-vector streams a step where FusedRk4Step moves 16. A and B hold the stage vectors.
+/// stage(t, input, output, op) is FusedRk4Step's stage(t, input, op), told the array op writes
+/// (the next pass's input: Y, A, B, A, then Y for the next step).
 /// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
 /// test, say, so the new state is not read once more), or nothing (no sum is taken). Returns the first stage's effort (the
 /// effort at y: the stage states are not RK4's, so they give no RK4 quadrature of it; a driver
@@ -102,10 +104,10 @@ template <typename Stage, typename Check>
 StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, Stage&& stage, Check&& check) {
   const double h = t1 - t0;
   StageSums sums;
-  sums.effort = stage(t0, Y, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.25 * h * f; }).effort;
-  stage(t0, A, [&](std::int64_t p, double f) { B[p] = Y[p] + (h / 3.0) * f; });
-  stage(t0, B, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.5 * h * f; });
-  sums.op = stage(t0, A, [&](std::int64_t p, double f) {
+  sums.effort = stage(t0, Y, A, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.25 * h * f; }).effort;
+  stage(t0, A, B, [&](std::int64_t p, double f) { B[p] = Y[p] + (h / 3.0) * f; });
+  stage(t0, B, A, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.5 * h * f; });
+  sums.op = stage(t0, A, Y, [&](std::int64_t p, double f) {
     const double v = Y[p] + h * f;
     Y[p] = v;
     return check(p, v);

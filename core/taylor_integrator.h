@@ -80,7 +80,9 @@ inline std::string TaylorStepTooSmallMessage(const TaylorOutcome& r, const Taylo
 /// and S on every accepted step, so the solution ends in outcome.y. `ops` provides:
 ///   StageSums stage(double t, double* input, op)    f(input) = M input + c, op(p, f_p) for every
 ///       value p (op may return a double: the stage sums those in a fixed order);
-///   StageSums linear_stage(double* input, op)       the same with M input alone;
+///   StageSums linear_stage(double* input, double* output, op)   the same with M input alone;
+///       output is the array op writes, the next term's input (the network may then gather what
+///       the next pass needs of it during this one);
 ///   double global(double v)                         v summed over the processes (identity on one);
 ///   bool accept(double t, const double* y, Eigen::Index accepted)   after each accepted step;
 ///       true stops the run with status kStopped.
@@ -130,7 +132,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     while (finite && k < s.max_terms) {
       ++k;
       const double c = h / k;
-      const StageSums term = ops.linear_stage(prev, [&, c](std::int64_t p, double f) {
+      const StageSums term = ops.linear_stage(prev, next, [&, c](std::int64_t p, double f) {
         const double v = c * f, sum = S[p] + v;
         next[p] = v;
         S[p] = sum;

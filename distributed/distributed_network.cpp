@@ -127,7 +127,7 @@ struct DistributedOps {
   // The Taylor terms after the first: the distributed run has no offsets (consensus or none, no
   // feedforward), so the linear part is the stage itself.
   template <typename Op>
-  StageSums linear_stage(double* input, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
+  StageSums linear_stage(double* input, double*, Op&& op) { return DistributedStage(net, input, op, seconds_wait); }
   template <typename G>
   void for_each(G&& g) {
     parallel_for(0, owned_values, [&](std::int64_t p) { g(p); }, false, kStageBlock * kSerialBlocks * net.n());
@@ -367,7 +367,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     double* Y = y.data();
     const auto steps = static_cast<Eigen::Index>(std::llround(o.t_end / o.step));
     const double h = o.t_end / static_cast<double>(steps);
-    auto stage = [&](double, double* input, auto&& op) {
+    auto stage = [&](double, double* input, double*, auto&& op) {
       return DistributedStage(network, input, op, &run.seconds_wait);
     };
     bool stopped = record(0.0, Y);
@@ -383,7 +383,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
     }
     if (!stopped && steps > 0) {
-      const double effort_end = stage(o.t_end, Y, [](std::int64_t, double) {}).effort;
+      const double effort_end = stage(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
       effort_local += 0.5 * h * (effort_end - effort_start);
       ++out.evaluations;
     }

@@ -196,6 +196,12 @@ void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
   layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
 }
 
+void LinearNetwork::PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const {
+  assert(near_far() && begin % kBlock == 0);
+  const double k0 = K_[0], k1 = K_[1];
+  layout_->GatherSourcesOfBlock(begin / kBlock, [&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
+}
+
 double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const {
   if (far == nullptr) return EvaluateBlock(x, begin, end, dx);
   double* out = dx - begin * n_;  // op's index is the network's

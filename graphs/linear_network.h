@@ -115,6 +115,10 @@ class LinearNetwork {
   std::int64_t far_values() const { return near_far() ? layout_->far_entries() : 0; }
   /// z_j = K x_j of every far neighbour entry, in the layout's slot order, into far (far_values()).
   void PrepareEvaluation(const double* x, double* far) const;
+  /// PrepareEvaluation's values whose source is one of agents [begin, end) (a block of
+  /// kNetworkBlockAgents that starts at a multiple of it): a pass that writes x block by block
+  /// gathers each block as it goes, and the next pass needs no PrepareEvaluation.
+  void PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const;
   /// EvaluateBlock on the near/far path when far is PrepareEvaluation's output for this x, by rows
   /// when far is null. With a common gain u_i = K (sum_near x_j - d_i x_i) + sum_far z_j: the
   /// same u as by rows, its sum in another order.

@@ -87,6 +87,11 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   std::vector<std::int64_t> start(static_cast<size_t>(N_ + 1), 0);
   for (std::int32_t j : row_source) ++start[static_cast<size_t>(j) + 1];
   for (std::int64_t j = 0; j < N_; ++j) start[static_cast<size_t>(j + 1)] += start[static_cast<size_t>(j)];
+  // Each evaluation block's sources, for GatherSourcesOfBlock.
+  const std::int64_t blocks = (N_ + block_ - 1) / block_;
+  source_block_start_.resize(static_cast<size_t>(blocks + 1));
+  for (std::int64_t b = 0; b <= blocks; ++b)
+    source_block_start_[static_cast<size_t>(b)] = start[static_cast<size_t>(std::min(N_, b * block_))];
   far_source_.resize(static_cast<size_t>(M));
   std::vector<std::int32_t> source_order_target(static_cast<size_t>(M));
   for (std::int64_t q = 0; q < M; ++q) {
@@ -95,7 +100,6 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
     source_order_target[static_cast<size_t>(at)] = row_target[static_cast<size_t>(q)];
   }
   // Slots: grouped by the destination's block, in source order within a block (stable again).
-  const std::int64_t blocks = (N_ + block_ - 1) / block_;
   block_start_.assign(static_cast<size_t>(blocks + 1), 0);
   for (std::int32_t i : source_order_target) ++block_start_[static_cast<size_t>(i / block_ + 1)];
   for (std::int64_t b = 0; b < blocks; ++b) block_start_[static_cast<size_t>(b + 1)] += block_start_[static_cast<size_t>(b)];

@@ -96,6 +96,15 @@ class NearFarAdjacency {
       for (std::int64_t q = c * chunk; q < end; ++q) far[far_slot_[static_cast<size_t>(q)]] = value(far_source_[static_cast<size_t>(q)]);
     }, false, 4);
   }
+  /// Gather restricted to the far entries whose source j is one of evaluation block b's agents:
+  /// far[slot] = value(j) for them. Serial; for a pass that has just written that block's values
+  /// (each slot has one source, so the blocks may run on different threads).
+  template <typename Value>
+  void GatherSourcesOfBlock(std::int64_t b, Value&& value, double* far) const {
+    const std::int64_t end = source_block_start_[static_cast<size_t>(b + 1)];
+    for (std::int64_t q = source_block_start_[static_cast<size_t>(b)]; q < end; ++q)
+      far[far_slot_[static_cast<size_t>(q)]] = value(far_source_[static_cast<size_t>(q)]);
+  }
 
  private:
   std::int64_t N_, block_;
@@ -106,6 +115,8 @@ class NearFarAdjacency {
   std::vector<std::int32_t> far_source_, far_slot_;
   std::vector<std::uint16_t> far_target_;
   std::vector<std::int64_t> block_start_;
+  // Far entries whose source is in evaluation block b: [source_block_start_[b], [b + 1]).
+  std::vector<std::int64_t> source_block_start_;
 };
 
 /// The near sum of agent i, sum_s m_is x[i + o_s] (x points at agent 0's value; T: a double, or a

@@ -181,8 +181,18 @@ struct NetworkRhs {
         false, kSerialBelow);
   }
   void Prepare(const double*) const {}  // nothing is gathered ahead of a pass
+  void Written(const double*, std::int64_t) const {}
+  void Finish(const double*) const {}
   Eigen::Index num_agents() const { return N; }
   int values_per_agent() const { return static_cast<int>(stride); }
+};
+
+// The far values of the next pass's input, gathered by the pass that writes it (Stage's output):
+// next_far fills during the pass, then changes places with the current ones; far_of is the
+// array they belong to until the next pass starts.
+struct InPassGather {
+  LargeBuffer next_far;
+  const double* far_of = nullptr;
 };
 
 // The linear closed loop behind the same interface; the excitation adds B_i e_i(t) to each
@@ -192,9 +202,24 @@ struct LinearRhs {
   const MultisineTable* excitation = nullptr;
   LargeBuffer* far = nullptr;  // the far neighbours' values of the pass under way (far_values())
   bool linear_part = false;    // evaluate M x alone, without the offsets u0_i (the Taylor terms)
-  // Before each pass over y: the near/far layout's gather (graphs/near_far_adjacency.h).
+  // With it, a pass that writes the next pass's input gathers that input's far values block by
+  // block as it writes them, so the next pass does not read the whole state once more for its
+  // gather (one state stream less a pass). Shared by the copies of this struct.
+  InPassGather* in_pass = nullptr;
+  // Before each pass from y: the near/far layout's gather (graphs/near_far_adjacency.h), unless
+  // the last pass gathered y as it wrote it.
   void Prepare(const double* y) const {
-    if (net.near_far()) net.PrepareEvaluation(y, far->data());
+    if (net.near_far() && (in_pass == nullptr || y != in_pass->far_of)) net.PrepareEvaluation(y, far->data());
+    if (in_pass != nullptr) in_pass->far_of = nullptr;
+  }
+  // After the pass's op has written the block of output that starts at agent begin.
+  void Written(const double* output, std::int64_t begin) const {
+    if (output != nullptr && in_pass != nullptr) net.PrepareEvaluationOfBlock(output, begin, in_pass->next_far.data());
+  }
+  void Finish(const double* output) const {
+    if (output == nullptr || in_pass == nullptr) return;
+    std::swap(*far, in_pass->next_far);
+    in_pass->far_of = output;
   }
   double EvaluateBlock(const double* y, double t, std::int64_t begin, std::int64_t end, double* dx) const {
     if (linear_part) return net.EvaluateLinearBlock(y, net.near_far() ? far->data() : nullptr, begin, end, dx);
@@ -234,9 +259,12 @@ constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 // One pass over the network: f(time, input) block by block, then op(index, f at index) on each of
 // the block's state values (fused into the evaluation where the Rhs can: rhs.fused()). Returns the
 // sums over blocks (in block order, so they do not depend on the thread count) of the
-// evaluation's sum |u_i|^2 and of op's values (core/integrators.h).
+// evaluation's sum |u_i|^2 and of op's values (core/integrators.h). `output`: the array op writes
+// when it is the next pass's input (the near/far layout then gathers its far values during this
+// pass), else null.
 template <typename Rhs, typename Op>
-StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<double>& partial, Op&& op) {
+StageSums Stage(const Rhs& rhs, double time, const double* input, const double* output, std::vector<double>& partial,
+                Op&& op) {
   const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
   const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
@@ -249,6 +277,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<do
           const StageSums block = evaluate(begin, end);
           partial[static_cast<size_t>(2 * b)] = block.effort;
           partial[static_cast<size_t>(2 * b + 1)] = block.op;
+          rhs.Written(output, begin);
         },
         false, kSerialBelow / kIntegratorBlock + 1);
   };
@@ -267,6 +296,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, std::vector<do
       return block;
     });
   }
+  rhs.Finish(output);
   StageSums sums;
   for (std::int64_t b = 0; b < blocks; ++b) {
     sums.effort += partial[static_cast<size_t>(2 * b)];
@@ -416,7 +446,12 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   double* B = yb.data();
   double* S = acc.data();
   std::vector<double> partial;
-  auto stage = [&](double time, const double* input, auto&& op) { return Stage(rhs, time, input, partial, op); };
+  auto stage = [&](double time, const double* input, auto&& op) {
+    return Stage(rhs, time, input, nullptr, partial, op);
+  };
+  auto stage_into = [&](double time, const double* input, const double* output, auto&& op) {
+    return Stage(rhs, time, input, output, partial, op);
+  };
   const double bound = o.divergence_bound;
   double effort_start = 0;  // the effort at t = 0 (Horner's trapezoid)
   rec.Record(0.0, Y, rhs);
@@ -426,7 +461,7 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     double effort = 0;
     bool beyond = false;  // some |y_p| > bound or not finite
     if (horner) {
-      const StageSums sums = HornerRk4Step(t0, t1, Y, A, B, stage, [bound](std::int64_t, double v) {
+      const StageSums sums = HornerRk4Step(t0, t1, Y, A, B, stage_into, [bound](std::int64_t, double v) {
         return std::abs(v) <= bound ? 0.0 : 1.0;  // a NaN fails the test too
       });
       effort = sums.effort;
@@ -445,7 +480,7 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   if (horner && steps > 0) {
     // The left-point sum h (e_0 + ... + e_{N-1}) becomes the trapezoidal one with e_N, the effort
     // at the end: one more evaluation, its derivative unused.
-    const double effort_end = stage(o.t_end, Y, [](std::int64_t, double) {}).effort;
+    const double effort_end = stage_into(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
     out->control_effort += 0.5 * h * (effort_end - effort_start);
     ++out->evaluations;
   }
@@ -464,9 +499,11 @@ struct LocalOps {
   NetworkTrajectory* out;
   const Rhs* linear = nullptr;  // the linear part of rhs (Taylor)
   template <typename Op>
-  StageSums stage(double t, const double* input, Op&& op) { return Stage(rhs, t, input, partial, op); }
+  StageSums stage(double t, const double* input, Op&& op) { return Stage(rhs, t, input, nullptr, partial, op); }
   template <typename Op>
-  StageSums linear_stage(const double* input, Op&& op) { return Stage(*linear, 0.0, input, partial, op); }
+  StageSums linear_stage(const double* input, const double* output, Op&& op) {
+    return Stage(*linear, 0.0, input, output, partial, op);
+  }
   template <typename G>
   void for_each(G&& g) { ForEach(M, g); }
   template <typename G>
@@ -600,7 +637,13 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
       throw InputError("the linear network does not match the network system's graph and sizes");
     }
     LargeBuffer far(static_cast<size_t>(system.linear->far_values()));
-    return Integrate(options, system, LinearRhs{*system.linear, excitation.get(), &far}, x0);
+    // RK4's Horner passes and Taylor's terms write their successor's input (Stage's output).
+    const bool gather_in_pass = options.integrator != Integrator::kDormandPrince45 && excitation == nullptr &&
+                                system.linear->near_far();
+    InPassGather in_pass{LargeBuffer(gather_in_pass ? far.size() : 0)};
+    LinearRhs rhs{*system.linear, excitation.get(), &far};
+    if (gather_in_pass) rhs.in_pass = &in_pass;
+    return Integrate(options, system, rhs, x0);
   }
   if (static_cast<Eigen::Index>(system.f.size()) != N) {
     throw InputError(fmt::format("{} agent models for {} graph nodes", system.f.size(), N));
