@@ -93,7 +93,9 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   const DistributedRun run_states = SimulateDistributed(o, states);
   EXPECT_LT(RelativeDifference(run_states.trajectory.summary, single.summary), 1e-12);
   const Eigen::VectorXd all_states = GatherToRoot(run_states.final_owned);
-  if (MpiContext::Rank() == 0) EXPECT_LT(RelativeDifference(all_states, all), 1e-12);
+  if (MpiContext::Rank() == 0) {
+    EXPECT_LT(RelativeDifference(all_states, all), 1e-12);
+  }
   if (MpiContext::Rank() == 0) {
     ASSERT_EQ(all.size(), 4000);
     EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-12);
