@@ -4,6 +4,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <utility>
 
 #include "core/parallel_for.h"
@@ -11,6 +12,9 @@
 namespace mfdc {
 
 namespace {
+// Eight agents' values: one 512-bit vector (or narrower ones on machines without it).
+typedef double EightValues __attribute__((vector_size(64)));
+typedef std::int64_t EightLanes __attribute__((vector_size(64)));
 // Rows per parallel task: large enough that the per-task call is noise next to the row work.
 constexpr Eigen::Index kRowsPerTask = 16384;
 // Rows per block of the near/far layout (its far values are summed in a table of this size).
@@ -54,18 +58,32 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
       const std::uint8_t* mask = g.row_mask();
       const std::uint8_t* degree = g.degree();
       const double* pin = pinning_.data();
-      const bool inside = g.StencilInside(begin, end - begin);
-      for (std::int64_t i = begin; i < end; ++i) {
-        double near = 0;
-        if (inside) {  // every read in range: each offset's state read, then selected without a branch
+      const EightLanes agent_byte = {0, 8, 16, 24, 32, 40, 48, 56};  // lane -> its agent's byte of a word
+      for (std::int64_t i = begin; i < end;) {
+        if (i + 8 <= end && g.StencilInside(i, 8)) {
+          // Eight agents at a time, each offset one load, its lanes selected by the mask bits; the
+          // same sums, in the same order, as the one-by-one branch below.
+          std::uint64_t mask_word, degree_word;
+          std::memcpy(&mask_word, mask + i, 8);
+          std::memcpy(&degree_word, degree + i, 8);
+          const EightLanes m = (EightLanes{} + static_cast<std::int64_t>(mask_word)) >> agent_byte;
+          const EightLanes d = ((EightLanes{} + static_cast<std::int64_t>(degree_word)) >> agent_byte) & 0xff;
+          EightValues near{}, xs, xi, pi, fi;
           for (int s = 0; s < kS; ++s) {
-            const double v = x[i + offset[s]];
-            near += (mask[i] >> s & 1U) ? v : 0.0;
+            std::memcpy(&xs, x + i + offset[s], sizeof xs);
+            near += (m & (std::int64_t{1} << s)) != 0 ? xs : EightValues{};
           }
+          std::memcpy(&xi, x + i, sizeof xi);
+          std::memcpy(&pi, pin + i, sizeof pi);
+          std::memcpy(&fi, far_sum + (i - begin), sizeof fi);
+          const EightValues out = (__builtin_convertvector(d, EightValues) + pi) * xi - (near + fi);
+          std::memcpy(y + i, &out, sizeof out);
+          i += 8;
         } else {
-          near = NearSum<kS>(x, i, g.offsets(), mask[i]);
+          const double near = NearSum<kS>(x, i, g.offsets(), mask[i]);
+          y[i] = (static_cast<double>(degree[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
+          ++i;
         }
-        y[i] = (static_cast<double>(degree[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
       }
     }, false, 4);
   });

@@ -8,7 +8,6 @@
 #include <cassert>
 #include <cmath>
 #include <complex>
-#include <cstring>
 
 #include "core/error.h"
 #include "core/parallel_for.h"

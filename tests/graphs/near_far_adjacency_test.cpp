@@ -196,7 +196,8 @@ namespace {
 // The matrix-free Laplacian with a leader's pinning through the layout against the stored
 // L + diag(a_0), on a small world and on a graph that is nearly all far.
 TEST(NearFarAdjacency, LaplacianProductEqualsTheStoredLaplacian) {
-  for (const Graph& g : {WattsStrogatzGraph(200000, 6, 0.1, 5), ErdosRenyiGraph(100000, 6e-5, 8)}) {
+  // 200,003 agents: the last block ends in fewer than eight agents, taken one by one.
+  for (const Graph& g : {WattsStrogatzGraph(200003, 6, 0.1, 5), ErdosRenyiGraph(100000, 6e-5, 8)}) {
     const Eigen::Index N = g.num_nodes();
     Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
     pinning[7] = 2.5;
