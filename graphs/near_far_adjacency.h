@@ -11,10 +11,10 @@
 //   sum_j a_ij x_j - d_i x_i = sum_s m_is x_{i + o_s} - d_i x_i + (the far part),  m_is in {0, 1}.
 // The sum has no branch and every row the same length, and a group of consecutive agents shares
 // its loads: for each offset, the states of agents i + o_s .. i + o_s + 3 are one contiguous
-// load, which the mask bits select lane by lane (graphs/linear_network.cpp's kernel takes four
-// two-state agents per 512-bit vector). The graph then costs two bytes per agent plus its far
-// entries. On 10^6 agents one right-hand side takes 5-7 ms by rows and about 2-3 ms in this layout
-// (bench: --benchmark_filter=NetworkEvaluation).
+// load, which the mask bits select lane by lane (LinearNetwork's kernel in graphs/linear_network.h
+// takes four two-state agents per 512-bit vector, the Laplacian product eight agents). The graph
+// then costs two bytes per agent plus its far entries. On 10^6 agents one right-hand side takes
+// 5-7 ms by rows and about 2.4-3.3 ms in this layout (bench: --benchmark_filter=NetworkEvaluation).
 //
 // Far entries (the rest) are grouped by the evaluation block of their destination i (`block`
 // agents, the block of the integrators' passes) and, within a block, by source j. Gather(v, far)
