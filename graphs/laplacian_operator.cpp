@@ -63,11 +63,8 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
         if (i + 8 <= end && g.StencilInside(i, 8)) {
           // Eight agents at a time, each offset one load, its lanes selected by the mask bits; the
           // same sums, in the same order, as the one-by-one branch below.
-          std::uint64_t mask_word, degree_word;
-          std::memcpy(&mask_word, mask + i, 8);
-          std::memcpy(&degree_word, degree + i, 8);
-          const EightLanes m = (EightLanes{} + static_cast<std::int64_t>(mask_word)) >> agent_byte;
-          const EightLanes d = ((EightLanes{} + static_cast<std::int64_t>(degree_word)) >> agent_byte) & 0xff;
+          EightLanes m, d;
+          StencilLanes<8>(g, i, agent_byte, m, d);
           EightValues near{}, xs, xi, pi, fi;
           for (int s = 0; s < kS; ++s) {
             std::memcpy(&xs, x + i + offset[s], sizeof xs);

@@ -217,11 +217,8 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
   StageSums sums;
   for (std::int64_t i = begin; i < end;) {
     if (i + 4 <= end && g.StencilInside(i, 4)) {
-      std::uint32_t mask_word, degree_word;
-      std::memcpy(&mask_word, mask + i, 4);
-      std::memcpy(&degree_word, degree + i, 4);
-      const FourPairLanes m = (FourPairLanes{} + static_cast<std::int64_t>(mask_word)) >> agent_byte;
-      const FourPairLanes d = ((FourPairLanes{} + static_cast<std::int64_t>(degree_word)) >> agent_byte) & 0xff;
+      FourPairLanes m, d;
+      StencilLanes<4>(g, i, agent_byte, m, d);
       FourPairs xi, a01, a23, xs;
       std::memcpy(&xi, x + 2 * i, sizeof xi);
       FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;
