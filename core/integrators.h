@@ -96,10 +96,10 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
 /// stage(t, input, output, op) is FusedRk4Step's stage(t, input, op), told the array op writes
 /// (the next pass's input: Y, A, B, A, then Y for the next step).
 /// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
-/// test, say, so the new state is not read once more), or nothing (no sum is taken). Returns the first stage's effort (the
-/// effort at y: the stage states are not RK4's, so they give no RK4 quadrature of it; a driver
-/// takes the trapezoid rule over the steps) and the sum of check. Not for a time-dependent f: the
-/// stages' times are not those of RK4.
+/// test, say, so the new state is not read once more), or nothing (no sum is taken). Returns the
+/// first stage's effort (the effort at y: the stage states are not RK4's, so they give no RK4
+/// quadrature of it; a driver takes the trapezoid rule over the steps) and the sum of check. Not
+/// for a time-dependent f: the stages' times are not those of RK4.
 template <typename Stage, typename Check>
 StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, Stage&& stage, Check&& check) {
   const double h = t1 - t0;

@@ -59,29 +59,29 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
       const std::uint8_t* degree = g.degree();
       const double* pin = pinning_.data();
       const EightLanes agent_byte = {0, 8, 16, 24, 32, 40, 48, 56};  // lane -> its agent's byte of a word
-      for (std::int64_t i = begin; i < end;) {
-        if (i + 8 <= end && g.StencilInside(i, 8)) {
-          // Eight agents at a time, each offset one load, its lanes selected by the mask bits; the
-          // same sums, in the same order, as the one-by-one branch below.
-          EightLanes m, d;
-          StencilLanes<8>(g, i, agent_byte, m, d);
-          EightValues near{}, xs, xi, pi, fi;
-          for (int s = 0; s < kS; ++s) {
-            std::memcpy(&xs, x + i + offset[s], sizeof xs);
-            near += (m & (std::int64_t{1} << s)) != 0 ? xs : EightValues{};
-          }
-          std::memcpy(&xi, x + i, sizeof xi);
-          std::memcpy(&pi, pin + i, sizeof pi);
-          std::memcpy(&fi, far_sum + (i - begin), sizeof fi);
-          const EightValues out = (__builtin_convertvector(d, EightValues) + pi) * xi - (near + fi);
-          std::memcpy(y + i, &out, sizeof out);
-          i += 8;
-        } else {
-          const double near = NearSum<kS>(x, i, g.offsets(), mask[i]);
-          y[i] = (static_cast<double>(degree[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
-          ++i;
+      auto one_agent = [&](std::int64_t i) {
+        const double near = NearSum<kS>(x, i, g.offsets(), mask[i]);
+        y[i] = (static_cast<double>(degree[i]) + pin[i]) * x[i] - (near + far_sum[i - begin]);
+      };
+      const auto [lo, hi] = g.GroupSpan(begin, end, 8);
+      for (std::int64_t i = begin; i < lo; ++i) one_agent(i);
+      for (std::int64_t i = lo; i < hi; i += 8) {
+        // Eight agents at a time, each offset one load, its lanes selected by the mask bits; the
+        // same sums, in the same order, as one_agent.
+        EightLanes m, d;
+        StencilLanes<8>(g, i, agent_byte, m, d);
+        EightValues near{}, xs, xi, pi, fi;
+        for (int s = 0; s < kS; ++s) {
+          std::memcpy(&xs, x + i + offset[s], sizeof xs);
+          near += (m & (std::int64_t{1} << s)) != 0 ? xs : EightValues{};
         }
+        std::memcpy(&xi, x + i, sizeof xi);
+        std::memcpy(&pi, pin + i, sizeof pi);
+        std::memcpy(&fi, far_sum + (i - begin), sizeof fi);
+        const EightValues out = (__builtin_convertvector(d, EightValues) + pi) * xi - (near + fi);
+        std::memcpy(y + i, &out, sizeof out);
       }
+      for (std::int64_t i = hi; i < end; ++i) one_agent(i);
     }, false, 4);
   });
 }

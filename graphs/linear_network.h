@@ -182,7 +182,6 @@ ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const Arno
 enum class Integrator { kRk4, kDormandPrince45, kTaylor };
 Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
 
-
 namespace linear_network_detail {
 typedef double StatePair __attribute__((vector_size(16)));
 // Four two-state agents (x_i1, x_i2, x_{i+1}1, ..., x_{i+3}2): one 512-bit vector, or two or four
@@ -215,44 +214,44 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
   const FourPairLanes agent_byte = {0, 0, 8, 8, 16, 16, 24, 24};  // lane -> its agent's byte of a word
   FourPairs squares{};  // u^2, each agent's in both of its lanes
   StageSums sums;
-  for (std::int64_t i = begin; i < end;) {
-    if (i + 4 <= end && g.StencilInside(i, 4)) {
-      FourPairLanes m, d;
-      StencilLanes<4>(g, i, agent_byte, m, d);
-      FourPairs xi, a01, a23, xs;
-      std::memcpy(&xi, x + 2 * i, sizeof xi);
-      FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;
-      for (int s = 0; s < kS; ++s) {
-        std::memcpy(&xs, x + 2 * (i + offset[s]), sizeof xs);
-        e += (m & (std::int64_t{1} << s)) != 0 ? xs : FourPairs{};
-      }
-      const FourPairs ke = K * e;
-      FourValues f;
-      std::memcpy(&f, far_sum + (i - begin), sizeof f);
-      const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
-                          __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
-      squares += u * u;
-      std::memcpy(&a01, A + 4 * i, sizeof a01);
-      std::memcpy(&a23, A + 4 * i + 8, sizeof a23);
-      const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
-      const FourPairs off_diagonal = __builtin_shufflevector(a01, a23, 1, 2, 5, 6, 9, 10, 13, 14);
-      const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
-      alignas(64) double values[8];
-      std::memcpy(values, &dx, sizeof dx);
-      sums.op += ApplyStageOp(op, 2 * i, values, 8);
-      i += 4;
-    } else {
-      const StatePair* X = reinterpret_cast<const StatePair*>(x);
-      const StatePair xi = X[i];
-      const StatePair e = NearSum<kS>(X, i, g.offsets(), mask[i]) - static_cast<double>(degree[i]) * xi;
-      const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
-      sums.effort += u * u;
-      const double* Ai = A + 4 * i;
-      const double values[2] = {Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u, Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u};
-      sums.op += ApplyStageOp(op, 2 * i, values, 2);
-      ++i;
+  auto one_agent = [&](std::int64_t i) {
+    const StatePair* X = reinterpret_cast<const StatePair*>(x);
+    const StatePair xi = X[i];
+    const StatePair e = NearSum<kS>(X, i, g.offsets(), mask[i]) - static_cast<double>(degree[i]) * xi;
+    const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
+    sums.effort += u * u;
+    const double* Ai = A + 4 * i;
+    const double values[2] = {Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u, Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u};
+    sums.op += ApplyStageOp(op, 2 * i, values, 2);
+  };
+  const auto [lo, hi] = g.GroupSpan(begin, end, 4);
+  for (std::int64_t i = begin; i < lo; ++i) one_agent(i);
+  for (std::int64_t i = lo; i < hi; i += 4) {
+    FourPairLanes m, d;
+    StencilLanes<4>(g, i, agent_byte, m, d);
+    FourPairs xi, a01, a23, xs;
+    std::memcpy(&xi, x + 2 * i, sizeof xi);
+    FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;
+    for (int s = 0; s < kS; ++s) {
+      std::memcpy(&xs, x + 2 * (i + offset[s]), sizeof xs);
+      e += (m & (std::int64_t{1} << s)) != 0 ? xs : FourPairs{};
     }
+    const FourPairs ke = K * e;
+    FourValues f;
+    std::memcpy(&f, far_sum + (i - begin), sizeof f);
+    const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
+                        __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
+    squares += u * u;
+    std::memcpy(&a01, A + 4 * i, sizeof a01);
+    std::memcpy(&a23, A + 4 * i + 8, sizeof a23);
+    const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
+    const FourPairs off_diagonal = __builtin_shufflevector(a01, a23, 1, 2, 5, 6, 9, 10, 13, 14);
+    const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
+    alignas(64) double values[8];
+    std::memcpy(values, &dx, sizeof dx);
+    sums.op += ApplyStageOp(op, 2 * i, values, 8);
   }
+  for (std::int64_t i = hi; i < end; ++i) one_agent(i);
   double lanes = 0;
   for (int l = 0; l < 8; ++l) lanes += squares[l];
   sums.effort += 0.5 * lanes;

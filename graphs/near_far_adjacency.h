@@ -32,6 +32,7 @@
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "core/parallel_for.h"
@@ -66,10 +67,17 @@ class NearFarAdjacency {
   const std::uint8_t* row_mask() const { return row_mask_.data(); }
   /// Each agent's degree d_i = sum_j a_ij (N).
   const std::uint8_t* degree() const { return degree_.data(); }
-  /// Whether agents [i, i + count) may read their stencil's states without a bounds check:
-  /// 0 <= i + o_s and i + count - 1 + o_s < N for every s.
-  bool StencilInside(std::int64_t i, std::int64_t count) const {
-    return offsets_.empty() || (i + offsets_.front() >= 0 && i + count - 1 + offsets_.back() < N_);
+  /// The agents [lo, hi) of [begin, end) that groups of `count` consecutive agents, from lo on,
+  /// take without a bounds check (0 <= i + o_s and i + o_s < N for each of their agents i and
+  /// every s; hi - lo a multiple of count). The vector kernels take the agents before lo and from
+  /// hi on one by one.
+  std::pair<std::int64_t, std::int64_t> GroupSpan(std::int64_t begin, std::int64_t end, std::int64_t count) const {
+    std::int64_t lo = begin, hi = end;
+    if (!offsets_.empty()) {
+      lo = std::max(begin, -static_cast<std::int64_t>(offsets_.front()));
+      hi = std::min(end, N_ - offsets_.back());
+    }
+    return {lo, lo + std::max<std::int64_t>(0, hi - lo) / count * count};
   }
   std::int64_t far_entries() const { return static_cast<std::int64_t>(far_target_.size()); }
   /// Far entries of block b: slots [block_start(b), block_start(b + 1)).
