@@ -17,9 +17,9 @@ namespace mfdc {
 
 namespace {
 
-// Agents per parallel block of a stage (as the single-process integrators), and blocks of
+// Agents per parallel block of a stage (the single-process integrators' smallest), and blocks of
 // interior work between two looks at the halo transfers in flight.
-constexpr std::int64_t kStageBlock = kNetworkBlockAgents;
+constexpr std::int64_t kStageBlock = kMinNetworkBlockAgents;
 constexpr std::int64_t kBlocksPerProgress = 8;
 // Below this many blocks a range runs on the calling thread.
 constexpr std::int64_t kSerialBlocks = 17;

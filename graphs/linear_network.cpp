@@ -15,7 +15,6 @@
 namespace mfdc {
 
 namespace {
-constexpr std::int64_t kBlock = kNetworkBlockAgents;
 // Agents between a neighbour-state prefetch and its use (about a memory latency of work).
 constexpr std::int64_t kPrefetch = 16;
 constexpr int kPrefetchEntries = 96;
@@ -38,10 +37,14 @@ Integrator ParseIntegrator(const std::string& name) {
 }
 
 LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
-                             NeighbourLayout layout)
-    : graph_(&graph), N_(graph.num_nodes()), n_(n), k_(k) {
+                             NeighbourLayout layout, std::int64_t block_agents)
+    : graph_(&graph), N_(graph.num_nodes()), block_(block_agents == 0 ? NetworkBlockAgents(N_) : block_agents), n_(n), k_(k) {
   if (n < 1 || k < 1 || n > 64 || k > 16) {
     throw InputError(fmt::format("a network agent with {} states and {} inputs: expected 1..64 states and 1..16 inputs", n, k));
+  }
+  if (block_ < 1 || block_ > kMaxNetworkBlockAgents) {
+    throw InputError(fmt::format("network block of {} agents: expected 1..{} (0: by the network's size)", block_agents,
+                                 kMaxNetworkBlockAgents));
   }
   if (degree_plus_pinning.size() != N_) {
     throw InputError(fmt::format("{} degrees for a graph of {} nodes", degree_plus_pinning.size(), N_));
@@ -60,7 +63,7 @@ LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<
   if (from_pattern) degree_.clear();
   const bool servable = n == 2 && k == 1 && unit && from_pattern;
   if (layout == NeighbourLayout::kNearFar || (layout == NeighbourLayout::kAuto && N_ >= kNearFarMinAgents)) {
-    if (servable && NearFarAdjacency::Applicable(adj)) layout_ = std::make_shared<NearFarAdjacency>(adj, kBlock);
+    if (servable && NearFarAdjacency::Applicable(adj)) layout_ = std::make_shared<NearFarAdjacency>(adj, block_);
   }
   A_.assign(static_cast<size_t>(N_ * n * n), 0.0);
   B_.assign(static_cast<size_t>(n * k), 0.0);
@@ -196,9 +199,9 @@ void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
 }
 
 void LinearNetwork::PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const {
-  assert(near_far() && begin % kBlock == 0);
+  assert(near_far() && begin % block_ == 0);
   const double k0 = K_[0], k1 = K_[1];
-  layout_->GatherSourcesOfBlock(begin / kBlock, [&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
+  layout_->GatherSourcesOfBlock(begin / block_, [&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
 }
 
 double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const {
@@ -208,7 +211,7 @@ double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int
 }
 
 void LinearNetwork::Apply(const double* x, double* dx) const {
-  const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
+  const std::int64_t blocks = (N_ + block_ - 1) / block_;
   std::unique_lock<std::mutex> lock(*far_mutex_, std::defer_lock);
   const double* far = nullptr;
   if (near_far()) {
@@ -218,7 +221,7 @@ void LinearNetwork::Apply(const double* x, double* dx) const {
     far = far_scratch_.data();
   }
   parallel_for(0, blocks, [&](std::int64_t b) {
-    const std::int64_t begin = b * kBlock, end = std::min<std::int64_t>(N_, begin + kBlock);
+    const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
     EvaluateBlock(x, far, begin, end, dx + begin * n_);
   }, false, 4);
 }
@@ -236,21 +239,21 @@ void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
     Apply(x_in, y_out);
     return;
   }
-  const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
+  const std::int64_t blocks = (N_ + block_ - 1) / block_;
   parallel_for(0, blocks, [&](std::int64_t b) {
-    const std::int64_t begin = b * kBlock, end = std::min<std::int64_t>(N_, begin + kBlock);
+    const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
     EvaluateLinearBlock(x_in, nullptr, begin, end, y_out + begin * n_);
   }, false, 4);
 }
 
 double LinearNetwork::InfinityNormBound() const {
-  const std::int64_t blocks = (N_ + kBlock - 1) / kBlock;
+  const std::int64_t blocks = (N_ + block_ - 1) / block_;
   std::vector<double> block_max(static_cast<size_t>(blocks), 0.0);
   parallel_for(0, blocks, [&](std::int64_t b) {
     std::vector<double> BK(static_cast<size_t>(n_ * n_));
     double m = 0;
-    for (std::int64_t i = b * kBlock; i < std::min<std::int64_t>(N_, (b + 1) * kBlock); ++i) {
-      if (i == b * kBlock || !common_B_ || !common_K_) {
+    for (std::int64_t i = b * block_; i < std::min<std::int64_t>(N_, (b + 1) * block_); ++i) {
+      if (i == b * block_ || !common_B_ || !common_K_) {
         const double* B = InputMatrix(i);
         const double* K = GainMatrix(i);
         for (int r = 0; r < n_; ++r)

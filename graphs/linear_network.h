@@ -40,9 +40,18 @@
 namespace mfdc {
 
 /// Agents per parallel block of the closed loop's evaluation and of the integrators fused behind
-/// it: large enough that a block's start costs nothing, small enough that a block's stage values
-/// stay in L1/L2 between the evaluation and the integrator's arithmetic.
-inline constexpr std::int64_t kNetworkBlockAgents = 2048;
+/// it, for a network of N agents: 2048, doubled up to kMaxNetworkBlockAgents while the network
+/// keeps at least 64 blocks (so that a static split over the threads stays even). A block is
+/// large enough that its start costs nothing and small enough that its values stay in L2 between
+/// the evaluation and the pass's gather. Larger blocks help the near/far layout's gather: a block
+/// writes its far values into the slot runs of N / block destination blocks, so fewer and longer
+/// runs (bench: NetworkRk4Step/1000000, faster with 8192 than with 2048 or 16384).
+inline constexpr std::int64_t kMinNetworkBlockAgents = 2048, kMaxNetworkBlockAgents = 8192;
+constexpr std::int64_t NetworkBlockAgents(std::int64_t num_agents) {
+  std::int64_t block = kMinNetworkBlockAgents;
+  while (block < kMaxNetworkBlockAgents && num_agents >= 64 * 2 * block) block *= 2;
+  return block;
+}
 
 /// How the kernels read the graph: by compressed rows, or in the near/far layout of
 /// graphs/near_far_adjacency.h (the two-state, one-input agents with a common B and K on a
@@ -53,9 +62,10 @@ enum class NeighbourLayout { kAuto, kRows, kNearFar };
 class LinearNetwork {
  public:
   /// A network of `num_agents` agents with n states and k inputs on `graph` (kept by reference:
-  /// it must outlive the network). `degree_plus_pinning` is d_i + g_i (length N).
+  /// it must outlive the network). `degree_plus_pinning` is d_i + g_i (length N). `block_agents`:
+  /// the agents of an evaluation block (1..kMaxNetworkBlockAgents; 0: NetworkBlockAgents(N)).
   LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
-                NeighbourLayout layout = NeighbourLayout::kAuto);
+                NeighbourLayout layout = NeighbourLayout::kAuto, std::int64_t block_agents = 0);
 
   /// A_i, row-major, agent after agent (N n^2 values).
   std::vector<double>& A() { return A_; }
@@ -69,6 +79,9 @@ class LinearNetwork {
   void SetInputOffsets(std::vector<double> u0) { u0_ = std::move(u0); }
 
   Eigen::Index num_agents() const { return N_; }
+  /// Agents per evaluation block: the integrators' passes take blocks of this many agents, each
+  /// starting at a multiple of it.
+  std::int64_t block() const { return block_; }
   int n() const { return n_; }
   int k() const { return k_; }
   Eigen::Index rows() const { return N_ * n_; }
@@ -109,14 +122,14 @@ class LinearNetwork {
   /// Whether evaluations take the near/far path (graphs/near_far_adjacency.h): the layout was
   /// built and the agents are the plain ones it serves (two states, one input, common B and K, no
   /// offsets). Then an evaluation of x is PrepareEvaluation(x, far) once, and EvaluateBlock(x,
-  /// far, ...) on blocks of kNetworkBlockAgents agents that start at multiples of it.
+  /// far, ...) on blocks of block() agents that start at multiples of it.
   bool near_far() const;
   /// Values PrepareEvaluation writes (far neighbour entries; 0 unless near_far()).
   std::int64_t far_values() const { return near_far() ? layout_->far_entries() : 0; }
   /// z_j = K x_j of every far neighbour entry, in the layout's slot order, into far (far_values()).
   void PrepareEvaluation(const double* x, double* far) const;
   /// PrepareEvaluation's values whose source is one of agents [begin, end) (a block of
-  /// kNetworkBlockAgents that starts at a multiple of it): a pass that writes x block by block
+  /// block() agents that starts at a multiple of it): a pass that writes x block by block
   /// gathers each block as it goes, and the next pass needs no PrepareEvaluation.
   void PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const;
   /// EvaluateBlock on the near/far path when far is PrepareEvaluation's output for this x, by rows
@@ -146,6 +159,7 @@ class LinearNetwork {
  private:
   const Graph* graph_;
   Eigen::Index N_;
+  std::int64_t block_;
   int n_, k_;
   const int* outer_;
   const int* inner_;
@@ -201,9 +215,9 @@ template <int kS, typename Op>
 StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const {
   using namespace linear_network_detail;
   const NearFarAdjacency& g = *layout_;
-  assert(near_far() && far != nullptr && begin % kNetworkBlockAgents == 0 && end - begin <= kNetworkBlockAgents && end <= N_);
-  double far_sum[kNetworkBlockAgents];
-  g.SumFarOfBlock(begin / kNetworkBlockAgents, far, far_sum);
+  assert(near_far() && far != nullptr && begin % block_ == 0 && end - begin <= block_ && end <= N_);
+  double far_sum[kMaxNetworkBlockAgents];
+  g.SumFarOfBlock(begin / block_, far, far_sum);
   std::int64_t offset[kS > 0 ? kS : 1];
   for (int s = 0; s < kS; ++s) offset[s] = g.offsets()[s];
   const std::uint8_t* mask = g.row_mask();

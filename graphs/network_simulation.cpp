@@ -184,6 +184,7 @@ struct NetworkRhs {
   void Written(const double*, std::int64_t) const {}
   void Finish(const double*) const {}
   Eigen::Index num_agents() const { return N; }
+  std::int64_t block() const { return NetworkBlockAgents(N); }
   int values_per_agent() const { return static_cast<int>(stride); }
 };
 
@@ -249,14 +250,15 @@ struct LinearRhs {
   }
   void Inputs(const double* y, double* u) const { net.Inputs(y, u); }
   Eigen::Index num_agents() const { return net.num_agents(); }
+  std::int64_t block() const { return net.block(); }  // the near/far layout's blocks
   int values_per_agent() const { return net.n(); }
 };
 
-// Agents per parallel block of the integrators: each block's derivatives stay in cache between
-// the evaluation and the stage arithmetic fused behind it.
-constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
+// Values per parallel chunk of the integrators' reductions and elementwise passes.
+constexpr std::int64_t kChunk = 4 * kMinNetworkBlockAgents;
 
-// One pass over the network: f(time, input) block by block, then op(index, f at index) on each of
+// One pass over the network: f(time, input) block by block (rhs.block() agents each, the near/far
+// layout's blocks on that path), then op(index, f at index) on each of
 // the block's state values (fused into the evaluation where the Rhs can: rhs.fused()). Returns the
 // sums over blocks (in block order, so they do not depend on the thread count) of the
 // evaluation's sum |u_i|^2 and of op's values (core/integrators.h). `output`: the array op writes
@@ -265,21 +267,21 @@ constexpr std::int64_t kIntegratorBlock = kNetworkBlockAgents;
 template <typename Rhs, typename Op>
 StageSums Stage(const Rhs& rhs, double time, const double* input, const double* output, std::vector<double>& partial,
                 Op&& op) {
-  const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent();
-  const std::int64_t blocks = (N + kIntegratorBlock - 1) / kIntegratorBlock;
+  const std::int64_t N = rhs.num_agents(), stride = rhs.values_per_agent(), block = rhs.block();
+  const std::int64_t blocks = (N + block - 1) / block;
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
   rhs.Prepare(input);
   auto each_block = [&](auto&& evaluate) {  // evaluate(begin, end) -> the block's StageSums
     parallel_for(
         0, blocks,
         [&](std::int64_t b) {
-          const std::int64_t begin = b * kIntegratorBlock, end = std::min(N, begin + kIntegratorBlock);
-          const StageSums block = evaluate(begin, end);
-          partial[static_cast<size_t>(2 * b)] = block.effort;
-          partial[static_cast<size_t>(2 * b + 1)] = block.op;
+          const std::int64_t begin = b * block, end = std::min(N, begin + block);
+          const StageSums of_block = evaluate(begin, end);
+          partial[static_cast<size_t>(2 * b)] = of_block.effort;
+          partial[static_cast<size_t>(2 * b + 1)] = of_block.op;
           rhs.Written(output, begin);
         },
-        false, kSerialBelow / kIntegratorBlock + 1);
+        false, kSerialBelow / block + 1);
   };
   bool fused = false;
   if constexpr (requires { rhs.fused(); }) {
@@ -290,10 +292,10 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
     each_block([&](std::int64_t begin, std::int64_t end) {
       thread_local std::vector<double> f;
       f.resize(static_cast<size_t>((end - begin) * stride));
-      StageSums block;
-      block.effort = rhs.EvaluateBlock(input, time, begin, end, f.data());
-      block.op = ApplyStageOp(op, begin * stride, f.data(), (end - begin) * stride);
-      return block;
+      StageSums of_block;
+      of_block.effort = rhs.EvaluateBlock(input, time, begin, end, f.data());
+      of_block.op = ApplyStageOp(op, begin * stride, f.data(), (end - begin) * stride);
+      return of_block;
     });
   }
   rhs.Finish(output);
@@ -308,7 +310,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
 // Block-ordered parallel reduction of g(index) over [0, size) with `combine` (sum or max).
 template <typename G, typename Combine>
 double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
-  const std::int64_t chunk = kIntegratorBlock * 4;
+  const std::int64_t chunk = kChunk;
   const std::int64_t blocks = (size + chunk - 1) / chunk;
   std::vector<double> partial(static_cast<size_t>(blocks), init);
   parallel_for(
@@ -327,7 +329,7 @@ double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
 // g(index) for every index of [0, size), in parallel blocks.
 template <typename G>
 void ForEach(std::int64_t size, G&& g) {
-  const std::int64_t chunk = kIntegratorBlock * 4;
+  const std::int64_t chunk = kChunk;
   parallel_for(
       0, (size + chunk - 1) / chunk,
       [&](std::int64_t b) {
@@ -358,7 +360,7 @@ struct Recorder {
     // Pass 1, per block and state: sum, min, max and the r-weighted sum; pass 2 the squared
     // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
     // agents agree to many digits).
-    const std::int64_t chunk = kIntegratorBlock * 4, blocks = (N + chunk - 1) / chunk;
+    const std::int64_t chunk = kChunk, blocks = (N + chunk - 1) / chunk;
     std::vector<double> part(static_cast<size_t>(blocks * n * 4));
     parallel_for(0, blocks, [&](std::int64_t b) {
       double* p = part.data() + b * n * 4;

@@ -103,13 +103,25 @@ TEST(NearFarAdjacency, RefusesWeightsAndBadBlocks) {
   EXPECT_TRUE(NearFarAdjacency::Applicable(ring.adjacency()));
   EXPECT_THROW(NearFarAdjacency(ring.adjacency(), 0), InputError);
   EXPECT_THROW(NearFarAdjacency(ring.adjacency(), 70000), InputError);
+  EXPECT_THROW(LinearNetwork(ring, 2, 1, ring.InDegrees(), NeighbourLayout::kNearFar, kMaxNetworkBlockAgents + 1), InputError);
+  EXPECT_THROW(LinearNetwork(ring, 2, 1, ring.InDegrees(), NeighbourLayout::kNearFar, -1), InputError);
+}
+
+TEST(NearFarAdjacency, NetworkBlocksGrowWhileTheNetworkKeepsSixtyFourOfThem) {
+  EXPECT_EQ(NetworkBlockAgents(10), 2048);
+  EXPECT_EQ(NetworkBlockAgents(262143), 2048);
+  EXPECT_EQ(NetworkBlockAgents(262144), 4096);
+  EXPECT_EQ(NetworkBlockAgents(524288), 8192);
+  EXPECT_EQ(NetworkBlockAgents(1000000), 8192);
+  EXPECT_EQ(NetworkBlockAgents(std::int64_t{1} << 40), kMaxNetworkBlockAgents);
 }
 
 // The baseline's heterogeneous oscillators on `g`, laid out as asked.
 struct Oscillators {
   LinearNetwork net;
   Eigen::VectorXd x0;
-  Oscillators(const Graph& g, NeighbourLayout layout) : net(g, 2, 1, g.InDegrees(), layout), x0(2 * g.num_nodes()) {
+  Oscillators(const Graph& g, NeighbourLayout layout, std::int64_t block = 0)
+      : net(g, 2, 1, g.InDegrees(), layout, block), x0(2 * g.num_nodes()) {
     AgentPopulation pop;
     pop.count = g.num_nodes();
     pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
@@ -143,17 +155,21 @@ NetworkTrajectory Simulate(const Graph& g, const LinearNetwork& net, const Eigen
 
 TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
   // A grid of 30,000 agents has only near entries (its rows are 200 apart); the others have both.
-  // 30,001 agents: the last block ends in a group of fewer than four, taken one by one.
+  // 30,001 agents: the last block ends in a group of fewer than four, taken one by one. The small
+  // world also in blocks of the largest size (a network of these sizes takes the smallest).
   struct Case {
     Graph g;
     bool far;
+    std::int64_t block;
   };
-  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true}, Case{GridGraph(150, 200), false},
-                        Case{ErdosRenyiGraph(100000, 6e-5, 2), true}}) {
+  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, 0},
+                        Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, kMaxNetworkBlockAgents},
+                        Case{GridGraph(150, 200), false, 0}, Case{ErdosRenyiGraph(100000, 6e-5, 2), true, 0}}) {
     const Graph& g = c.g;
-    const Oscillators by_rows(g, NeighbourLayout::kRows), near_far(g, NeighbourLayout::kNearFar);
+    const Oscillators by_rows(g, NeighbourLayout::kRows), near_far(g, NeighbourLayout::kNearFar, c.block);
     ASSERT_FALSE(by_rows.net.near_far());
     ASSERT_TRUE(near_far.net.near_far());
+    ASSERT_EQ(near_far.net.block(), c.block == 0 ? kMinNetworkBlockAgents : c.block);
     EXPECT_EQ(near_far.net.far_values() > 0, c.far);
     const Eigen::Index M = by_rows.x0.size();
     Eigen::VectorXd f_rows(M), f_near_far(M), y_rows(M), y_near_far(M);
