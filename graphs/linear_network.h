@@ -215,7 +215,7 @@ template <int kS, typename Op>
 StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const {
   using namespace linear_network_detail;
   const NearFarAdjacency& g = *layout_;
-  assert(near_far() && far != nullptr && begin % block_ == 0 && end - begin <= block_ && end <= N_);
+  assert(near_far() && (far != nullptr || g.far_entries() == 0) && begin % block_ == 0 && end - begin <= block_ && end <= N_);
   double far_sum[kMaxNetworkBlockAgents];
   g.SumFarOfBlock(begin / block_, far, far_sum);
   std::int64_t offset[kS > 0 ? kS : 1];

@@ -15,7 +15,7 @@ namespace {
 // The costs that choose the stencil, in bytes moved (or their equivalent in work) per evaluation:
 // an entry left far, its indices and its value written and read; an offset, a quarter of a vector
 // load and a mask test for every agent.
-constexpr double kFarCost = 4 + 4 + 2 + 8 + 8 + 16;
+constexpr double kFarCost = 2 + 2 + 8 + 8 + 16;
 constexpr double kOffsetCost = 1;
 }  // namespace
 
@@ -87,16 +87,14 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   std::vector<std::int64_t> start(static_cast<size_t>(N_ + 1), 0);
   for (std::int32_t j : row_source) ++start[static_cast<size_t>(j) + 1];
   for (std::int64_t j = 0; j < N_; ++j) start[static_cast<size_t>(j + 1)] += start[static_cast<size_t>(j)];
-  // Each evaluation block's sources, for GatherSourcesOfBlock.
   const std::int64_t blocks = (N_ + block_ - 1) / block_;
-  source_block_start_.resize(static_cast<size_t>(blocks + 1));
+  std::vector<std::int64_t> source_block_start(static_cast<size_t>(blocks + 1));
   for (std::int64_t b = 0; b <= blocks; ++b)
-    source_block_start_[static_cast<size_t>(b)] = start[static_cast<size_t>(std::min(N_, b * block_))];
-  far_source_.resize(static_cast<size_t>(M));
-  std::vector<std::int32_t> source_order_target(static_cast<size_t>(M));
+    source_block_start[static_cast<size_t>(b)] = start[static_cast<size_t>(std::min(N_, b * block_))];
+  std::vector<std::int32_t> source_order_source(static_cast<size_t>(M)), source_order_target(static_cast<size_t>(M));
   for (std::int64_t q = 0; q < M; ++q) {
     const std::int64_t at = start[static_cast<size_t>(row_source[static_cast<size_t>(q)])]++;
-    far_source_[static_cast<size_t>(at)] = row_source[static_cast<size_t>(q)];
+    source_order_source[static_cast<size_t>(at)] = row_source[static_cast<size_t>(q)];
     source_order_target[static_cast<size_t>(at)] = row_target[static_cast<size_t>(q)];
   }
   // Slots: grouped by the destination's block, in source order within a block (stable again).
@@ -104,19 +102,53 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   for (std::int32_t i : source_order_target) ++block_start_[static_cast<size_t>(i / block_ + 1)];
   for (std::int64_t b = 0; b < blocks; ++b) block_start_[static_cast<size_t>(b + 1)] += block_start_[static_cast<size_t>(b)];
   std::vector<std::int64_t> next(block_start_.begin(), block_start_.end() - 1);
-  far_slot_.resize(static_cast<size_t>(M));
+  std::vector<std::int64_t> slot_of(static_cast<size_t>(M));
   far_target_.resize(static_cast<size_t>(M));
   for (std::int64_t q = 0; q < M; ++q) {
     const std::int64_t i = source_order_target[static_cast<size_t>(q)], b = i / block_;
     const std::int64_t slot = next[static_cast<size_t>(b)]++;
-    far_slot_[static_cast<size_t>(q)] = static_cast<std::int32_t>(slot);
+    slot_of[static_cast<size_t>(q)] = slot;
     far_target_[static_cast<size_t>(slot)] = static_cast<std::uint16_t>(i - b * block_);
+  }
+  // The gather's order: by source block, then destination block, then source (a counting sort of
+  // each source block's entries by destination block, stable). The entries of one source block
+  // for one destination block have consecutive slots (the slots are in source order within a
+  // destination block): one run, written front to back.
+  gather_source_.resize(static_cast<size_t>(M));
+  source_run_start_.assign(1, 0);
+  run_entry_.assign(1, 0);
+  run_slot_.clear();
+  std::vector<std::int64_t> per_destination(static_cast<size_t>(blocks + 1));
+  std::vector<std::int64_t> order;
+  for (std::int64_t sb = 0; sb < blocks; ++sb) {
+    const std::int64_t lo = source_block_start[static_cast<size_t>(sb)], hi = source_block_start[static_cast<size_t>(sb + 1)];
+    std::fill(per_destination.begin(), per_destination.end(), 0);
+    for (std::int64_t q = lo; q < hi; ++q) ++per_destination[static_cast<size_t>(source_order_target[static_cast<size_t>(q)] / block_ + 1)];
+    for (std::int64_t b = 0; b < blocks; ++b) per_destination[static_cast<size_t>(b + 1)] += per_destination[static_cast<size_t>(b)];
+    order.resize(static_cast<size_t>(hi - lo));
+    for (std::int64_t q = lo; q < hi; ++q) {
+      const std::int64_t b = source_order_target[static_cast<size_t>(q)] / block_;
+      order[static_cast<size_t>(per_destination[static_cast<size_t>(b)]++)] = q;
+    }
+    for (std::int64_t r = 0; r < hi - lo; ++r) {
+      const std::int64_t q = order[static_cast<size_t>(r)], g = lo + r;
+      gather_source_[static_cast<size_t>(g)] = static_cast<std::uint16_t>(source_order_source[static_cast<size_t>(q)] - sb * block_);
+      const bool new_run = r == 0 || source_order_target[static_cast<size_t>(q)] / block_ !=
+                                         source_order_target[static_cast<size_t>(order[static_cast<size_t>(r - 1)])] / block_;
+      if (new_run) {
+        if (r > 0) run_entry_.push_back(g);
+        run_slot_.push_back(slot_of[static_cast<size_t>(q)]);
+      }
+      assert(slot_of[static_cast<size_t>(q)] == run_slot_.back() + (g - run_entry_.back()));
+    }
+    if (hi > lo) run_entry_.push_back(hi);
+    source_run_start_.push_back(static_cast<std::int64_t>(run_slot_.size()));
   }
 }
 
 double NearFarAdjacency::IndexBytes() const {
-  return 2.0 * static_cast<double>(N_) + static_cast<double>(far_entries()) * (4 + 4 + 2) +
-         8.0 * static_cast<double>(block_start_.size());
+  return 2.0 * static_cast<double>(N_) + static_cast<double>(far_entries()) * (2 + 2) +
+         16.0 * static_cast<double>(run_slot_.size()) + 8.0 * static_cast<double>(block_start_.size() + source_run_start_.size());
 }
 
 }  // namespace mfdc

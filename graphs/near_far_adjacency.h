@@ -16,15 +16,16 @@
 // then costs two bytes per agent plus its far entries. On 10^6 agents one right-hand side takes
 // 5-7 ms by rows and about 2.4-3.3 ms in this layout (bench: --benchmark_filter=NetworkEvaluation).
 //
-// Far entries (the rest) are grouped by the evaluation block of their destination i (`block`
-// agents, the block of the integrators' passes) and, within a block, by source j. Gather(v, far)
-// writes v(j) for every far entry into its slot in source order: the state is read in order and
-// each block's slots are written one after the other, so no load waits on memory. A block's
-// evaluation then adds its far values into a table local to the block (far_target: i minus the
-// block's first agent). The far values' sum is in slot order, fixed by the graph: the same for
-// any thread count.
+// Far entries (the rest) have slots grouped by the evaluation block of their destination i
+// (`block` agents, the block of the integrators' passes) and, within a block, in source order.
+// Gather(v, far) writes v(j) into every far entry's slot source block by source block: a source
+// block's entries for one destination block have consecutive slots, so the block writes one run
+// front to back for each destination block (N / block runs), its state in cache, and an entry
+// costs a 2-byte source index. A block's evaluation then adds its far values into a table local
+// to the block (far_target: i minus the block's first agent, 2 bytes). The far values' sum is in
+// slot order, fixed by the graph: the same for any thread count.
 //
-// Stencil: an offset is kept when the entries it serves, each saving a far entry's 4 + 4 + 2 index
+// Stencil: an offset is kept when the entries it serves, each saving a far entry's 2 + 2 index
 // bytes and its value written and read, outweigh what it costs every agent (a quarter of a vector
 // load and a mask test), at most kMaxOffsets of them, the commonest first.
 
@@ -92,27 +93,28 @@ class NearFarAdjacency {
     const std::uint16_t* target = far_target_.data();
     for (std::int64_t q = block_start(b); q < block_start(b + 1); ++q) sums[target[q]] += far[q];
   }
-  /// Bytes one evaluation reads of this layout: the masks and degrees, and per far entry its
-  /// source, slot and target indices.
+  /// Bytes one evaluation reads of this layout: the masks and degrees, per far entry its source
+  /// and target indices, and the runs' and blocks' bounds.
   double IndexBytes() const;
 
   /// far[slot] = value(j) for every far entry (i, j); far has far_entries() values. In parallel.
   template <typename Value>
   void Gather(Value&& value, double* far) const {
-    const std::int64_t M = far_entries(), chunk = 1 << 15;
-    parallel_for(0, (M + chunk - 1) / chunk, [&](std::int64_t c) {
-      const std::int64_t end = std::min(M, (c + 1) * chunk);
-      for (std::int64_t q = c * chunk; q < end; ++q) far[far_slot_[static_cast<size_t>(q)]] = value(far_source_[static_cast<size_t>(q)]);
-    }, false, 4);
+    parallel_for(0, (N_ + block_ - 1) / block_, [&](std::int64_t b) { GatherSourcesOfBlock(b, value, far); }, false, 4);
   }
   /// Gather restricted to the far entries whose source j is one of evaluation block b's agents:
   /// far[slot] = value(j) for them. Serial; for a pass that has just written that block's values
-  /// (each slot has one source, so the blocks may run on different threads).
+  /// (each slot has one source, so the blocks may run on different threads). Run by run: the
+  /// block's entries for one destination block fill consecutive slots.
   template <typename Value>
   void GatherSourcesOfBlock(std::int64_t b, Value&& value, double* far) const {
-    const std::int64_t end = source_block_start_[static_cast<size_t>(b + 1)];
-    for (std::int64_t q = source_block_start_[static_cast<size_t>(b)]; q < end; ++q)
-      far[far_slot_[static_cast<size_t>(q)]] = value(far_source_[static_cast<size_t>(q)]);
+    const std::int64_t first = b * block_;
+    for (std::int64_t r = source_run_start_[static_cast<size_t>(b)]; r < source_run_start_[static_cast<size_t>(b + 1)]; ++r) {
+      double* to = far + run_slot_[static_cast<size_t>(r)];
+      const std::int64_t lo = run_entry_[static_cast<size_t>(r)], n = run_entry_[static_cast<size_t>(r + 1)] - lo;
+      const std::uint16_t* source = gather_source_.data() + lo;
+      for (std::int64_t q = 0; q < n; ++q) to[q] = value(first + source[q]);
+    }
   }
 
  private:
@@ -120,12 +122,14 @@ class NearFarAdjacency {
   std::vector<std::int16_t> offsets_;
   std::vector<std::uint8_t> row_mask_;
   std::vector<std::uint8_t> degree_;
-  // In source order: each far entry's source j and its slot.
-  std::vector<std::int32_t> far_source_, far_slot_;
   std::vector<std::uint16_t> far_target_;
   std::vector<std::int64_t> block_start_;
-  // Far entries whose source is in evaluation block b: [source_block_start_[b], [b + 1]).
-  std::vector<std::int64_t> source_block_start_;
+  // The gather's order (by source block, destination block, source): each entry's source j minus
+  // its block's first agent. Runs of entries with one source and one destination block: run r is
+  // entries [run_entry_[r], run_entry_[r + 1]), its slots from run_slot_[r] on; source block b's
+  // runs are [source_run_start_[b], source_run_start_[b + 1]).
+  std::vector<std::uint16_t> gather_source_;
+  std::vector<std::int64_t> run_entry_, run_slot_, source_run_start_;
 };
 
 /// The near sum of agent i, sum_s m_is x[i + o_s] (x points at agent 0's value; T: a double, or a
