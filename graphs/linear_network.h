@@ -55,8 +55,7 @@ constexpr std::int64_t NetworkBlockAgents(std::int64_t num_agents) {
 
 /// How the kernels read the graph: by compressed rows, or in the near/far layout of
 /// graphs/near_far_adjacency.h (the two-state, one-input agents with a common B and K on a
-/// unit-weight graph; kAuto takes it from kNearFarMinAgents agents on, where the rows no longer fit
-/// in cache).
+/// unit-weight graph; kAuto takes it from kNearFarMinAgents agents on).
 enum class NeighbourLayout { kAuto, kRows, kNearFar };
 
 class LinearNetwork {

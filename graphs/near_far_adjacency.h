@@ -41,8 +41,11 @@
 
 namespace mfdc {
 
-/// Agents from which the kernels take this layout by default: below, the rows fit in cache.
-inline constexpr std::int64_t kNearFarMinAgents = 65536;
+/// Agents from which the kernels take this layout by default. It is faster than the rows even
+/// when they fit in cache, for want of the rows' mispredicted loop ends (bench: NetworkRk4Step at
+/// 10^3 to 10^5 agents); below, a step is microseconds either way and the small networks of the
+/// paper's examples keep the rows' order of the sums.
+inline constexpr std::int64_t kNearFarMinAgents = 4096;
 
 class NearFarAdjacency {
  public:
