@@ -5,10 +5,12 @@
 //   BM_NetworkRk4Step/N    one fixed RK4 step of N heterogeneous oscillators (A_i = paper
 //                          oscillator 1 with each entry scaled by 1 + 0.3 U(-1, 1), B = [1 0]^T,
 //                          common gain K = [0.5 0.2]) on a Watts-Strogatz graph (k = 6, p = 0.1):
-//                          the scipy.sparse baseline's system. Counters: ns per state-step, and
-//                          the bytes the fused formulation must move per step (model_bytes, see
-//                          graphs/linear_network.h), so scripts/bench can set the time against
-//                          the triad's bandwidth.
+//                          the scipy.sparse baseline's system. Counters: ns per state-step, the
+//                          bytes the fused formulation must move per step (model_bytes, see
+//                          graphs/linear_network.h) and, from 10^5 agents on, the triad's
+//                          bandwidth measured between the runs (triad_bytes_per_second), so
+//                          scripts/bench can set the time against the bandwidth of the same
+//                          minutes.
 //   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
 //   BM_NetworkTaylor       the same 30 s with the adaptive Taylor series (core/taylor_integrator.h).
 //   BM_NetworkFinalStateError   both final states against Dormand-Prince at rtol 1e-10.
@@ -20,6 +22,8 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <chrono>
+#include <memory>
 #include <vector>
 
 #include "core/large_buffer.h"
@@ -31,24 +35,33 @@
 
 namespace {
 
-void BM_Triad(benchmark::State& state) {
-  mfdc::SetThreadCount(static_cast<int>(state.range(0)));
-  const std::int64_t n = std::int64_t{1} << 24;
-  mfdc::LargeBuffer a(n), b(n), c(n);
-  const std::int64_t chunk = 1 << 16;
-  mfdc::parallel_for(0, n / chunk, [&](std::int64_t k) {
-    for (std::int64_t i = k * chunk; i < (k + 1) * chunk; ++i) a[i] = 0, b[i] = 1, c[i] = 2;
-  });
-  for (auto _ : state) {
-    mfdc::parallel_for(0, n / chunk, [&](std::int64_t k) {
+// The triad a = b + 3 c on three arrays of 2^24 values (128 MiB each), first touched by the
+// threads that run it.
+struct Triad {
+  static constexpr std::int64_t kSize = std::int64_t{1} << 24, kChunk = 1 << 16;
+  mfdc::LargeBuffer a{kSize}, b{kSize}, c{kSize};
+  Triad() {
+    mfdc::parallel_for(0, kSize / kChunk, [&](std::int64_t k) {
+      for (std::int64_t i = k * kChunk; i < (k + 1) * kChunk; ++i) a[i] = 0, b[i] = 1, c[i] = 2;
+    });
+  }
+  void Run() {
+    mfdc::parallel_for(0, kSize / kChunk, [&](std::int64_t k) {
       double* pa = a.data();
       const double* pb = b.data();
       const double* pc = c.data();
-      for (std::int64_t i = k * chunk; i < (k + 1) * chunk; ++i) pa[i] = pb[i] + 3.0 * pc[i];
+      for (std::int64_t i = k * kChunk; i < (k + 1) * kChunk; ++i) pa[i] = pb[i] + 3.0 * pc[i];
     });
     benchmark::ClobberMemory();
   }
-  state.SetBytesProcessed(state.iterations() * n * 24);
+  static constexpr double kBytes = 24.0 * kSize;  // STREAM's count
+};
+
+void BM_Triad(benchmark::State& state) {
+  mfdc::SetThreadCount(static_cast<int>(state.range(0)));
+  Triad triad;
+  for (auto _ : state) triad.Run();
+  state.SetBytesProcessed(static_cast<std::int64_t>(static_cast<double>(state.iterations()) * Triad::kBytes));
   mfdc::SetThreadCount(0);
 }
 BENCHMARK(BM_Triad)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -91,10 +104,24 @@ void BM_NetworkRk4Step(benchmark::State& state) {
   o.t_end = steps * o.step;
   o.record_every = steps;
   o.record_states = false;
+  // From 10^5 agents on, three triads (untimed) before each run: the bandwidth of the same
+  // minutes as the runs, for scripts/bench's bound (the machine is shared, and its bandwidth
+  // moves within minutes; BM_Triad ran earlier).
+  std::unique_ptr<Triad> triad = N >= 100'000 ? std::make_unique<Triad>() : nullptr;
+  double triad_seconds = 0, triad_bytes = 0;
   for (auto _ : state) {
+    if (triad) {
+      state.PauseTiming();
+      const auto start = std::chrono::steady_clock::now();
+      for (int r = 0; r < 3; ++r) triad->Run();
+      triad_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      triad_bytes += 3 * Triad::kBytes;
+      state.ResumeTiming();
+    }
     const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
     benchmark::DoNotOptimize(tr.disagreement.data());
   }
+  if (triad) state.counters["triad_bytes_per_second"] = triad_bytes / triad_seconds;
   const double state_steps = static_cast<double>(state.iterations()) * steps * 2.0 * static_cast<double>(N);
   state.counters["ns_per_state_step"] =
       benchmark::Counter(state_steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
