@@ -3,7 +3,9 @@
 // fused stage contract of the large-network integrators (FusedRk4Step; core/dormand_prince.h).
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 namespace mfdc {
@@ -58,6 +60,52 @@ double ApplyStageOp(Op& op, std::int64_t offset, const double* f, std::int64_t c
   }
 }
 
+/// Eight consecutive values of a state vector in one vector (a GCC vector extension: one 512-bit
+/// register, or narrower ones): the width at which a vector kernel hands its values to a stage op
+/// that takes them (ApplyStageOp8), so the op's loads, arithmetic and stores are vectors too.
+typedef double StageLanes __attribute__((vector_size(64)));
+/// The value at p (T = double) or the eight from p on (T = StageLanes).
+template <typename T>
+T LoadLanes(const double* p) {
+  if constexpr (std::is_same_v<T, double>) {
+    return *p;
+  } else {
+    T v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+}
+inline void StoreLanes(double* p, double v) { *p = v; }
+inline void StoreLanes(double* p, const StageLanes& v) { std::memcpy(p, &v, sizeof v); }
+/// How many of the values are not within [-bound, bound] (NaN included).
+inline int CountBeyond(double v, double bound) { return std::abs(v) <= bound ? 0 : 1; }
+inline int CountBeyond(const StageLanes& v, double bound) {
+  const StageLanes a = v < 0 ? -v : v;
+  const auto within = a <= bound;  // -1 where within, 0 elsewhere (NaN)
+  int n = 8;
+  for (int l = 0; l < 8; ++l) n += static_cast<int>(within[l]);
+  return n;
+}
+
+/// op(offset, f) on the eight values f at once where op takes StageLanes (a generic stage op
+/// written with LoadLanes and StoreLanes, returning nothing or a count), else ApplyStageOp on them
+/// one by one. Returns op's sum.
+template <typename Op>
+double ApplyStageOp8(Op& op, std::int64_t offset, const StageLanes& f) {
+  if constexpr (std::is_invocable_v<Op&, std::int64_t, StageLanes>) {
+    if constexpr (std::is_void_v<std::invoke_result_t<Op&, std::int64_t, StageLanes>>) {
+      op(offset, f);
+      return 0.0;
+    } else {
+      return static_cast<double>(op(offset, f));
+    }
+  } else {
+    alignas(64) double values[8];
+    std::memcpy(values, &f, sizeof values);
+    return ApplyStageOp(op, offset, values, 8);
+  }
+}
+
 /// One classical RK4 step from t0 to t1 = t0 + h over a state stored flat, fused for large
 /// systems: no stage derivative is stored. stage(t, input, op) evaluates f at the stage state
 /// `input` (time t) and calls op(index, f[index]) for every index while that value is in cache;
@@ -95,8 +143,9 @@ double FusedRk4Step(double t0, double t1, double* Y, double* A, double* B, doubl
 /// 11 state-vector streams a step where FusedRk4Step moves 16. A and B hold the stage vectors.
 /// stage(t, input, output, op) is FusedRk4Step's stage(t, input, op), told the array op writes
 /// (the next pass's input: Y, A, B, A, then Y for the next step).
-/// `check(p, y_new_p)` returns a double summed over the values in the last pass (a divergence
-/// test, say, so the new state is not read once more), or nothing (no sum is taken). Returns the
+/// `check(p, y_new_p)` returns a count summed over the values in the last pass (CountBeyond a
+/// divergence bound, say, so the new state is not read once more), or nothing (no sum is taken);
+/// like the passes' ops it takes one value or eight (StageLanes, the eight from p on). Returns the
 /// first stage's effort (the effort at y: the stage states are not RK4's, so they give no RK4
 /// quadrature of it; a driver takes the trapezoid rule over the steps) and the sum of check. Not
 /// for a time-dependent f: the stages' times are not those of RK4.
@@ -104,12 +153,15 @@ template <typename Stage, typename Check>
 StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, Stage&& stage, Check&& check) {
   const double h = t1 - t0;
   StageSums sums;
-  sums.effort = stage(t0, Y, A, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.25 * h * f; }).effort;
-  stage(t0, A, B, [&](std::int64_t p, double f) { B[p] = Y[p] + (h / 3.0) * f; });
-  stage(t0, B, A, [&](std::int64_t p, double f) { A[p] = Y[p] + 0.5 * h * f; });
-  sums.op = stage(t0, A, Y, [&](std::int64_t p, double f) {
-    const double v = Y[p] + h * f;
-    Y[p] = v;
+  // The ops take one value (f a double) or eight (StageLanes): the same arithmetic either way.
+  sums.effort = stage(t0, Y, A, [&](std::int64_t p, auto f) {
+    StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + 0.25 * h * f);
+  }).effort;
+  stage(t0, A, B, [&](std::int64_t p, auto f) { StoreLanes(B + p, LoadLanes<decltype(f)>(Y + p) + (h / 3.0) * f); });
+  stage(t0, B, A, [&](std::int64_t p, auto f) { StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + 0.5 * h * f); });
+  sums.op = stage(t0, A, Y, [&](std::int64_t p, auto f) {
+    const auto v = LoadLanes<decltype(f)>(Y + p) + h * f;
+    StoreLanes(Y + p, v);
     return check(p, v);
   }).op;
   return sums;

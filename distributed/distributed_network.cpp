@@ -375,7 +375,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
       const double t1 = static_cast<double>(step + 1) * h;
       const StageSums sums = HornerRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), stage,
-                                           [](std::int64_t, double) {});  // records test divergence
+                                           [](std::int64_t, auto) {});  // records test divergence
       effort_local += h * sums.effort;
       if (step == 0) effort_start = sums.effort;
       out.steps = step + 1;

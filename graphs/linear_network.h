@@ -260,9 +260,7 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
     const FourPairs off_diagonal = __builtin_shufflevector(a01, a23, 1, 2, 5, 6, 9, 10, 13, 14);
     const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
-    alignas(64) double values[8];
-    std::memcpy(values, &dx, sizeof dx);
-    sums.op += ApplyStageOp(op, 2 * i, values, 8);
+    sums.op += ApplyStageOp8(op, 2 * i, dx);
   }
   for (std::int64_t i = hi; i < end; ++i) one_agent(i);
   double lanes = 0;

@@ -463,8 +463,8 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     double effort = 0;
     bool beyond = false;  // some |y_p| > bound or not finite
     if (horner) {
-      const StageSums sums = HornerRk4Step(t0, t1, Y, A, B, stage_into, [bound](std::int64_t, double v) {
-        return std::abs(v) <= bound ? 0.0 : 1.0;  // a NaN fails the test too
+      const StageSums sums = HornerRk4Step(t0, t1, Y, A, B, stage_into, [bound](std::int64_t, auto v) {
+        return CountBeyond(v, bound);  // a NaN fails the test too
       });
       effort = sums.effort;
       if (step == 0) effort_start = effort;
