@@ -27,6 +27,14 @@ json_number() { grep "\"$2\":" "$1" | head -1 | sed 's/.*: *\([-0-9.eE+]*\).*/\1
 
 scenario="$root/tests/data/small_scenario.json"
 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" --out "$tmp/pop.json" >/dev/null || fail "scenario"
+# The start-up restart onto huge-page malloc (cli/main.cpp) changes the pages only: turned off by
+# the tunable, or with other tunables set, the same command writes the same file.
+GLIBC_TUNABLES=glibc.malloc.hugetlb=0 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" \
+  --out "$tmp/pop_small_pages.json" >/dev/null || fail "scenario with glibc.malloc.hugetlb=0"
+GLIBC_TUNABLES=glibc.malloc.check=0 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" \
+  --out "$tmp/pop_other_tunable.json" >/dev/null || fail "scenario with another tunable set"
+cmp -s "$tmp/pop.json" "$tmp/pop_small_pages.json" || fail "scenario differs with glibc.malloc.hugetlb=0"
+cmp -s "$tmp/pop.json" "$tmp/pop_other_tunable.json" || fail "scenario differs with another tunable set"
 if "$mfdc" control --scenario "$tmp/pop.json" --graph ws:k=4,p=0.1 --seed 2 --protocol consensus --t-end 60 --out "$tmp/run" >"$tmp/stdout" 2>"$tmp/err"; then
   m="$tmp/run/metrics.json"
   grep -q '"feasible": true' "$m" || fail "consensus: not feasible"
