@@ -36,10 +36,13 @@ struct MpiRun {
 // about 3x and `verify` about 1.7x slower (README, Benchmarks). glibc's malloc asks for huge
 // pages when its tunable glibc.malloc.hugetlb is 1, which it reads only at start-up, so the
 // process starts itself once more with it set. Nothing happens when GLIBC_TUNABLES names the
-// tunable already (glibc.malloc.hugetlb=0 keeps 4 KiB pages) or the restart fails.
+// tunable already (glibc.malloc.hugetlb=0 keeps 4 KiB pages), under valgrind (the new image
+// would run outside it) or when the restart fails.
 void RestartWithHugePageMalloc(char** argv) {
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   if (tunables != nullptr && std::strstr(tunables, "glibc.malloc.hugetlb") != nullptr) return;
+  const char* preload = std::getenv("LD_PRELOAD");
+  if (preload != nullptr && std::strstr(preload, "vgpreload") != nullptr) return;
   std::string value = tunables != nullptr && *tunables != '\0' ? std::string(tunables) + ":" : std::string();
   value += "glibc.malloc.hugetlb=1";
   if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
