@@ -129,11 +129,13 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
         const double* Kl[st];
         for (int l = 0; l < st; ++l) Kl[l] = K[l];
         double* to = next;
-        effort_step += T::a[6][st] * ops.stage(t + T::c[st] * h, in, [&, Ks, to](std::int64_t p, double f) {
-          Ks[p] = f;
-          double v = a[st] * f;
-          for (int l = 0; l < st; ++l) v += a[l] * Kl[l][p];
-          to[p] = Y[p] + h * v;
+        // One value (f a double) or eight (StageLanes, core/integrators.h): the same arithmetic.
+        effort_step += T::a[6][st] * ops.stage(t + T::c[st] * h, in, [&, Ks, to](std::int64_t p, auto f) {
+          using V = decltype(f);
+          StoreLanes(Ks + p, f);
+          V v = a[st] * f;
+          for (int l = 0; l < st; ++l) v += a[l] * LoadLanes<V>(Kl[l] + p);
+          StoreLanes(to + p, LoadLanes<V>(Y + p) + h * v);
         }).effort;
         std::swap(in, next);
       };
