@@ -197,9 +197,9 @@ Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
 
 namespace linear_network_detail {
 typedef double StatePair __attribute__((vector_size(16)));
-// Four two-state agents (x_i1, x_i2, x_{i+1}1, ..., x_{i+3}2): one 512-bit vector, or two or four
-// narrower ones on machines without it.
-typedef double FourPairs __attribute__((vector_size(64)));
+// Four two-state agents (x_i1, x_i2, x_{i+1}1, ..., x_{i+3}2): the eight values a stage op takes
+// at once (core/integrators.h).
+using FourPairs = StageLanes;
 typedef double FourValues __attribute__((vector_size(32)));
 typedef std::int64_t FourPairLanes __attribute__((vector_size(64)));
 }  // namespace linear_network_detail

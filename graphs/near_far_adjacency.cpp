@@ -102,48 +102,40 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   for (std::int32_t i : source_order_target) ++block_start_[static_cast<size_t>(i / block_ + 1)];
   for (std::int64_t b = 0; b < blocks; ++b) block_start_[static_cast<size_t>(b + 1)] += block_start_[static_cast<size_t>(b)];
   std::vector<std::int64_t> next(block_start_.begin(), block_start_.end() - 1);
-  std::vector<std::int64_t> slot_of(static_cast<size_t>(M));
+  std::vector<std::int32_t> slot_source(static_cast<size_t>(M));
   far_target_.resize(static_cast<size_t>(M));
   for (std::int64_t q = 0; q < M; ++q) {
     const std::int64_t i = source_order_target[static_cast<size_t>(q)], b = i / block_;
     const std::int64_t slot = next[static_cast<size_t>(b)]++;
-    slot_of[static_cast<size_t>(q)] = slot;
+    slot_source[static_cast<size_t>(slot)] = source_order_source[static_cast<size_t>(q)];
     far_target_[static_cast<size_t>(slot)] = static_cast<std::uint16_t>(i - b * block_);
   }
-  // The gather's order: by source block, then destination block, then source (a counting sort of
-  // each source block's entries by destination block, stable). The entries of one source block
-  // for one destination block have consecutive slots (the slots are in source order within a
-  // destination block): one run, written front to back.
+  // The gather's order: each source block's slots in increasing order (a counting sort of the
+  // slots by their source's block, stable). Within a destination block the slots are in source
+  // order, so one source block's entries for one destination block are consecutive slots: runs
+  // of consecutive slots, each written front to back.
   gather_source_.resize(static_cast<size_t>(M));
+  std::vector<std::int64_t> gather_slot(static_cast<size_t>(M));
+  std::vector<std::int64_t> next_entry(source_block_start.begin(), source_block_start.end() - 1);
+  for (std::int64_t slot = 0; slot < M; ++slot) {
+    const std::int64_t j = slot_source[static_cast<size_t>(slot)], sb = j / block_;
+    const std::int64_t g = next_entry[static_cast<size_t>(sb)]++;
+    gather_slot[static_cast<size_t>(g)] = slot;
+    gather_source_[static_cast<size_t>(g)] = static_cast<std::uint16_t>(j - sb * block_);
+  }
   source_run_start_.assign(1, 0);
-  run_entry_.assign(1, 0);
+  run_entry_.clear();
   run_slot_.clear();
-  std::vector<std::int64_t> per_destination(static_cast<size_t>(blocks + 1));
-  std::vector<std::int64_t> order;
   for (std::int64_t sb = 0; sb < blocks; ++sb) {
-    const std::int64_t lo = source_block_start[static_cast<size_t>(sb)], hi = source_block_start[static_cast<size_t>(sb + 1)];
-    std::fill(per_destination.begin(), per_destination.end(), 0);
-    for (std::int64_t q = lo; q < hi; ++q) ++per_destination[static_cast<size_t>(source_order_target[static_cast<size_t>(q)] / block_ + 1)];
-    for (std::int64_t b = 0; b < blocks; ++b) per_destination[static_cast<size_t>(b + 1)] += per_destination[static_cast<size_t>(b)];
-    order.resize(static_cast<size_t>(hi - lo));
-    for (std::int64_t q = lo; q < hi; ++q) {
-      const std::int64_t b = source_order_target[static_cast<size_t>(q)] / block_;
-      order[static_cast<size_t>(per_destination[static_cast<size_t>(b)]++)] = q;
-    }
-    for (std::int64_t r = 0; r < hi - lo; ++r) {
-      const std::int64_t q = order[static_cast<size_t>(r)], g = lo + r;
-      gather_source_[static_cast<size_t>(g)] = static_cast<std::uint16_t>(source_order_source[static_cast<size_t>(q)] - sb * block_);
-      const bool new_run = r == 0 || source_order_target[static_cast<size_t>(q)] / block_ !=
-                                         source_order_target[static_cast<size_t>(order[static_cast<size_t>(r - 1)])] / block_;
-      if (new_run) {
-        if (r > 0) run_entry_.push_back(g);
-        run_slot_.push_back(slot_of[static_cast<size_t>(q)]);
+    for (std::int64_t g = source_block_start[static_cast<size_t>(sb)]; g < source_block_start[static_cast<size_t>(sb + 1)]; ++g) {
+      if (g == source_block_start[static_cast<size_t>(sb)] || gather_slot[static_cast<size_t>(g)] != gather_slot[static_cast<size_t>(g - 1)] + 1) {
+        run_entry_.push_back(g);
+        run_slot_.push_back(gather_slot[static_cast<size_t>(g)]);
       }
-      assert(slot_of[static_cast<size_t>(q)] == run_slot_.back() + (g - run_entry_.back()));
     }
-    if (hi > lo) run_entry_.push_back(hi);
     source_run_start_.push_back(static_cast<std::int64_t>(run_slot_.size()));
   }
+  run_entry_.push_back(M);
 }
 
 double NearFarAdjacency::IndexBytes() const {

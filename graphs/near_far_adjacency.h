@@ -127,10 +127,10 @@ class NearFarAdjacency {
   std::vector<std::uint8_t> degree_;
   std::vector<std::uint16_t> far_target_;
   std::vector<std::int64_t> block_start_;
-  // The gather's order (by source block, destination block, source): each entry's source j minus
-  // its block's first agent. Runs of entries with one source and one destination block: run r is
-  // entries [run_entry_[r], run_entry_[r + 1]), its slots from run_slot_[r] on; source block b's
-  // runs are [source_run_start_[b], source_run_start_[b + 1]).
+  // The gather's order (by source block, then slot): each entry's source j minus its block's
+  // first agent. Runs of one source block's entries with consecutive slots: run r is entries
+  // [run_entry_[r], run_entry_[r + 1]), its slots from run_slot_[r] on; source block b's runs are
+  // [source_run_start_[b], source_run_start_[b + 1]).
   std::vector<std::uint16_t> gather_source_;
   std::vector<std::int64_t> run_entry_, run_slot_, source_run_start_;
 };

@@ -95,8 +95,6 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   const Eigen::VectorXd all_states = GatherToRoot(run_states.final_owned);
   if (MpiContext::Rank() == 0) {
     EXPECT_LT(RelativeDifference(all_states, all), 1e-12);
-  }
-  if (MpiContext::Rank() == 0) {
     ASSERT_EQ(all.size(), 4000);
     EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-12);
   } else {

@@ -160,33 +160,39 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
   struct Case {
     Graph g;
     bool far;
-    std::int64_t block;
+    std::vector<std::int64_t> blocks;
   };
-  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, 0},
-                        Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, kMaxNetworkBlockAgents},
-                        Case{GridGraph(150, 200), false, 0}, Case{ErdosRenyiGraph(100000, 6e-5, 2), true, 0}}) {
+  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, {0, kMaxNetworkBlockAgents}},
+                        Case{GridGraph(150, 200), false, {0}}, Case{ErdosRenyiGraph(100000, 6e-5, 2), true, {0}}}) {
     const Graph& g = c.g;
-    const Oscillators by_rows(g, NeighbourLayout::kRows), near_far(g, NeighbourLayout::kNearFar, c.block);
+    const Oscillators by_rows(g, NeighbourLayout::kRows);
     ASSERT_FALSE(by_rows.net.near_far());
-    ASSERT_TRUE(near_far.net.near_far());
-    ASSERT_EQ(near_far.net.block(), c.block == 0 ? kMinNetworkBlockAgents : c.block);
-    EXPECT_EQ(near_far.net.far_values() > 0, c.far);
     const Eigen::Index M = by_rows.x0.size();
-    Eigen::VectorXd f_rows(M), f_near_far(M), y_rows(M), y_near_far(M);
+    Eigen::VectorXd f_rows(M), y_rows(M);
     by_rows.net.Apply(by_rows.x0.data(), f_rows.data());
-    near_far.net.Apply(near_far.x0.data(), f_near_far.data());
-    EXPECT_LT((f_rows - f_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * f_rows.lpNorm<Eigen::Infinity>());
     by_rows.net.perform_op(by_rows.x0.data(), y_rows.data());
-    near_far.net.perform_op(near_far.x0.data(), y_near_far.data());
-    EXPECT_LT((y_rows - y_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * y_rows.lpNorm<Eigen::Infinity>());
-    for (Integrator integrator : {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor}) {
-      const NetworkTrajectory a = Simulate(g, by_rows.net, by_rows.x0, integrator);
-      const NetworkTrajectory b = Simulate(g, near_far.net, near_far.x0, integrator);
-      ASSERT_FALSE(a.diverged) << a.message;
-      ASSERT_EQ(a.evaluations, b.evaluations);
-      const Eigen::Index last = a.t.size() - 1;
-      EXPECT_LT((a.x.row(last) - b.x.row(last)).lpNorm<Eigen::Infinity>(), 1e-11 * a.x.row(last).lpNorm<Eigen::Infinity>());
-      EXPECT_NEAR(a.control_effort, b.control_effort, 1e-11 * a.control_effort);
+    std::vector<NetworkTrajectory> rows_runs;
+    const Integrator integrators[] = {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor};
+    for (Integrator integrator : integrators) rows_runs.push_back(Simulate(g, by_rows.net, by_rows.x0, integrator));
+    for (std::int64_t block : c.blocks) {
+      const Oscillators near_far(g, NeighbourLayout::kNearFar, block);
+      ASSERT_TRUE(near_far.net.near_far());
+      ASSERT_EQ(near_far.net.block(), block == 0 ? kMinNetworkBlockAgents : block);
+      EXPECT_EQ(near_far.net.far_values() > 0, c.far);
+      Eigen::VectorXd f_near_far(M), y_near_far(M);
+      near_far.net.Apply(near_far.x0.data(), f_near_far.data());
+      EXPECT_LT((f_rows - f_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * f_rows.lpNorm<Eigen::Infinity>());
+      near_far.net.perform_op(near_far.x0.data(), y_near_far.data());
+      EXPECT_LT((y_rows - y_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * y_rows.lpNorm<Eigen::Infinity>());
+      for (size_t r = 0; r < rows_runs.size(); ++r) {
+        const NetworkTrajectory& a = rows_runs[r];
+        const NetworkTrajectory b = Simulate(g, near_far.net, near_far.x0, integrators[r]);
+        ASSERT_FALSE(a.diverged) << a.message;
+        ASSERT_EQ(a.evaluations, b.evaluations);
+        const Eigen::Index last = a.t.size() - 1;
+        EXPECT_LT((a.x.row(last) - b.x.row(last)).lpNorm<Eigen::Infinity>(), 1e-11 * a.x.row(last).lpNorm<Eigen::Infinity>());
+        EXPECT_NEAR(a.control_effort, b.control_effort, 1e-11 * a.control_effort);
+      }
     }
   }
 }
