@@ -14,7 +14,8 @@ int ThreadCount();
 void SetThreadCount(int n);
 
 namespace detail {
-void ParallelForImpl(std::int64_t begin, std::int64_t end, bool dynamic, std::int64_t serial_below, void* ctx,
+enum class Schedule { kStatic, kDynamic, kBalanced };
+void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, std::int64_t serial_below, void* ctx,
                       void (*call)(void*, std::int64_t));
 }
 
@@ -26,7 +27,22 @@ void ParallelForImpl(std::int64_t begin, std::int64_t end, bool dynamic, std::in
 template <typename Body>
 void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false, std::int64_t serial_below = 2) {
   auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
-  detail::ParallelForImpl(begin, end, dynamic, serial_below, const_cast<void*>(static_cast<const void*>(&body)), call);
+  detail::ParallelForImpl(begin, end, dynamic ? detail::Schedule::kDynamic : detail::Schedule::kStatic, serial_below,
+                          const_cast<void*>(static_cast<const void*>(&body)), call);
+}
+
+/// parallel_for for the passes of a large network, iterations of equal work that each stream
+/// memory: each thread takes a contiguous share front to back, as the static schedule does (so
+/// the prefetchers follow one stream per array), and a thread done with its share takes the
+/// others' last iterations, a 64th of a share at a time. A thread that the machine holds up then
+/// does not keep the others waiting at the loop's end (bench: NetworkRk4Step/1000000 and
+/// NetworkEvaluation, against the static schedule). Not for loops of many short calls: each call
+/// allocates the shares.
+template <typename Body>
+void parallel_for_balanced(std::int64_t begin, std::int64_t end, Body&& body, std::int64_t serial_below = 2) {
+  auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
+  detail::ParallelForImpl(begin, end, detail::Schedule::kBalanced, serial_below,
+                          const_cast<void*>(static_cast<const void*>(&body)), call);
 }
 
 /// parallel_for over a body that may throw: every i runs; when some throw, the lowest such i is run

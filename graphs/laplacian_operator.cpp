@@ -49,7 +49,7 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
   const std::int64_t blocks = (size_ + kRowsPerBlock - 1) / kRowsPerBlock;
   WithOffsetCount(g.num_offsets(), [&](auto count) {
     constexpr int kS = decltype(count)::value;
-    parallel_for(0, blocks, [&](std::int64_t b) {
+    parallel_for_balanced(0, blocks, [&](std::int64_t b) {
       const std::int64_t begin = b * kRowsPerBlock, end = std::min<std::int64_t>(size_, begin + kRowsPerBlock);
       double far_sum[kRowsPerBlock];
       g.SumFarOfBlock(b, far_.data(), far_sum);
@@ -82,7 +82,7 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
         std::memcpy(y + i, &out, sizeof out);
       }
       for (std::int64_t i = hi; i < end; ++i) one_agent(i);
-    }, false, 4);
+    }, 4);
   });
 }
 

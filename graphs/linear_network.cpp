@@ -220,10 +220,10 @@ void LinearNetwork::Apply(const double* x, double* dx) const {
     PrepareEvaluation(x, far_scratch_.data());
     far = far_scratch_.data();
   }
-  parallel_for(0, blocks, [&](std::int64_t b) {
+  parallel_for_balanced(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
     EvaluateBlock(x, far, begin, end, dx + begin * n_);
-  }, false, 4);
+  }, 4);
 }
 
 double LinearNetwork::EvaluateLinearBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end,
@@ -240,10 +240,10 @@ void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
     return;
   }
   const std::int64_t blocks = (N_ + block_ - 1) / block_;
-  parallel_for(0, blocks, [&](std::int64_t b) {
+  parallel_for_balanced(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
     EvaluateLinearBlock(x_in, nullptr, begin, end, y_out + begin * n_);
-  }, false, 4);
+  }, 4);
 }
 
 double LinearNetwork::InfinityNormBound() const {

@@ -272,7 +272,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
   partial.assign(static_cast<size_t>(2 * blocks), 0.0);
   rhs.Prepare(input);
   auto each_block = [&](auto&& evaluate) {  // evaluate(begin, end) -> the block's StageSums
-    parallel_for(
+    parallel_for_balanced(
         0, blocks,
         [&](std::int64_t b) {
           const std::int64_t begin = b * block, end = std::min(N, begin + block);
@@ -281,7 +281,7 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
           partial[static_cast<size_t>(2 * b + 1)] = of_block.op;
           rhs.Written(output, begin);
         },
-        false, kSerialBelow / block + 1);
+        kSerialBelow / block + 1);
   };
   bool fused = false;
   if constexpr (requires { rhs.fused(); }) {
