@@ -13,6 +13,15 @@ int ThreadCount();
 /// Sets the thread count for later parallel_for calls; n <= 0 restores the default.
 void SetThreadCount(int n);
 
+/// Sets the thread count for one scope and restores the default after (tests and benchmarks).
+class ThreadCountScope {
+ public:
+  explicit ThreadCountScope(int threads) { SetThreadCount(threads); }
+  ~ThreadCountScope() { SetThreadCount(0); }
+  ThreadCountScope(const ThreadCountScope&) = delete;
+  ThreadCountScope& operator=(const ThreadCountScope&) = delete;
+};
+
 namespace detail {
 enum class Schedule { kStatic, kDynamic, kBalanced };
 void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, std::int64_t serial_below, void* ctx,

@@ -519,15 +519,6 @@ TEST(CsvLog, WriteRefusesWhatCannotBeReadBack) {
 // ---------------------------------------------------------------------------------------------
 // Parallel parsing: the chunks must together give exactly the sequential result.
 
-// Sets the thread count of parallel_for for one scope and restores the default after.
-class ThreadCountScope {
- public:
-  explicit ThreadCountScope(int threads) { SetThreadCount(threads); }
-  ~ThreadCountScope() { SetThreadCount(0); }
-  ThreadCountScope(const ThreadCountScope&) = delete;
-  ThreadCountScope& operator=(const ThreadCountScope&) = delete;
-};
-
 // Each thread gets at least one byte: even a few lines are split into as many chunks as threads.
 CsvReadOptions SplitEverything(bool require_time = true) {
   CsvReadOptions options;
