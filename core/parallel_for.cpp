@@ -11,11 +11,11 @@ namespace mfdc {
 namespace {
 int g_threads = 0;  // 0: OpenMP's default
 
-// One thread's share of a balanced loop (parallel_for_balanced): the iterations [next, last) not yet taken, one
-// atomic word (next in the high 32 bits, last in the low 32, both relative to the loop's begin), so
-// that its owner, taking from the front, and a thief, taking from the back, never take the same
-// iterations. Both take `chunk` at a time (the last ones fewer): a 64th of a share, so that
-// loops over single agents do not pay an atomic operation each.
+// One thread's share of a balanced loop (parallel_for_balanced): the iterations [next, last) not
+// yet taken, one atomic word (next in the high 32 bits, last in the low 32, both relative to the
+// loop's begin), so that its owner, taking from the front, and a thief, taking from the back,
+// never take the same iterations. Both take `chunk` at a time (the last ones fewer): a 64th of a
+// share, so that loops over single agents do not pay an atomic operation each.
 struct alignas(64) Share {
   std::atomic<std::uint64_t> bounds;
 };
