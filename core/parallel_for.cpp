@@ -20,12 +20,14 @@ struct alignas(64) Share {
   std::atomic<std::uint64_t> bounds;
 };
 constexpr std::uint64_t kLow = 0xffffffffU;
+// Iterations not yet taken of a share whose bounds are b.
+std::uint64_t Left(std::uint64_t b) { return (b >> 32) < (b & kLow) ? (b & kLow) - (b >> 32) : 0; }
 
 // Takes the first min(chunk, left) iterations of share into [*lo, *hi); false when none are left.
 bool TakeFront(Share& share, std::uint64_t chunk, std::int64_t* lo, std::int64_t* hi) {
   std::uint64_t b = share.bounds.load(std::memory_order_relaxed);
-  while ((b >> 32) < (b & kLow)) {
-    const std::uint64_t take = std::min(chunk, (b & kLow) - (b >> 32));
+  while (Left(b) > 0) {
+    const std::uint64_t take = std::min(chunk, Left(b));
     if (share.bounds.compare_exchange_weak(b, b + (take << 32), std::memory_order_relaxed)) {
       *lo = static_cast<std::int64_t>(b >> 32);
       *hi = *lo + static_cast<std::int64_t>(take);
@@ -42,14 +44,13 @@ bool TakeBack(std::vector<Share>& shares, std::uint64_t chunk, std::int64_t* lo,
     Share* most = nullptr;
     std::uint64_t most_left = 0;
     for (Share& share : shares) {
-      const std::uint64_t b = share.bounds.load(std::memory_order_relaxed);
-      const std::uint64_t left = (b >> 32) < (b & kLow) ? (b & kLow) - (b >> 32) : 0;
+      const std::uint64_t left = Left(share.bounds.load(std::memory_order_relaxed));
       if (left > most_left) most_left = left, most = &share;
     }
     if (most == nullptr) return false;
     std::uint64_t b = most->bounds.load(std::memory_order_relaxed);
-    if ((b >> 32) >= (b & kLow)) continue;
-    const std::uint64_t take = std::min(chunk, (b & kLow) - (b >> 32));
+    if (Left(b) == 0) continue;
+    const std::uint64_t take = std::min(chunk, Left(b));
     if (most->bounds.compare_exchange_weak(b, b - take, std::memory_order_relaxed)) {
       *hi = static_cast<std::int64_t>(b & kLow);
       *lo = *hi - static_cast<std::int64_t>(take);

@@ -4,7 +4,6 @@
 
 #include <atomic>
 #include <cstdint>
-#include <type_traits>
 
 namespace mfdc {
 
@@ -26,7 +25,13 @@ namespace detail {
 enum class Schedule { kStatic, kDynamic, kBalanced };
 void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, std::int64_t serial_below, void* ctx,
                       void (*call)(void*, std::int64_t));
+// ParallelForImpl on a body of any type, through a plain function pointer.
+template <typename Body>
+void ParallelFor(std::int64_t begin, std::int64_t end, Schedule schedule, std::int64_t serial_below, Body& body) {
+  auto call = [](void* ctx, std::int64_t i) { (*static_cast<Body*>(ctx))(i); };
+  ParallelForImpl(begin, end, schedule, serial_below, const_cast<void*>(static_cast<const void*>(&body)), call);
 }
+}  // namespace detail
 
 /// Calls body(i) for every i in [begin, end), in parallel. `dynamic` schedules iterations one at a
 /// time (for uneven work such as logs of different sizes); otherwise contiguous blocks are used.
@@ -35,9 +40,7 @@ void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, st
 /// (catch and record them per index).
 template <typename Body>
 void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynamic = false, std::int64_t serial_below = 2) {
-  auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
-  detail::ParallelForImpl(begin, end, dynamic ? detail::Schedule::kDynamic : detail::Schedule::kStatic, serial_below,
-                          const_cast<void*>(static_cast<const void*>(&body)), call);
+  detail::ParallelFor(begin, end, dynamic ? detail::Schedule::kDynamic : detail::Schedule::kStatic, serial_below, body);
 }
 
 /// parallel_for for the passes of a large network, iterations of equal work that each stream
@@ -49,9 +52,7 @@ void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynami
 /// allocates the shares.
 template <typename Body>
 void parallel_for_balanced(std::int64_t begin, std::int64_t end, Body&& body, std::int64_t serial_below = 2) {
-  auto call = [](void* ctx, std::int64_t i) { (*static_cast<std::remove_reference_t<Body>*>(ctx))(i); };
-  detail::ParallelForImpl(begin, end, detail::Schedule::kBalanced, serial_below,
-                          const_cast<void*>(static_cast<const void*>(&body)), call);
+  detail::ParallelFor(begin, end, detail::Schedule::kBalanced, serial_below, body);
 }
 
 /// parallel_for over a body that may throw: every i runs; when some throw, the lowest such i is run

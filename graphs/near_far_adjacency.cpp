@@ -127,10 +127,12 @@ NearFarAdjacency::NearFarAdjacency(const Graph::Adjacency& adj, std::int64_t blo
   run_entry_.clear();
   run_slot_.clear();
   for (std::int64_t sb = 0; sb < blocks; ++sb) {
-    for (std::int64_t g = source_block_start[static_cast<size_t>(sb)]; g < source_block_start[static_cast<size_t>(sb + 1)]; ++g) {
-      if (g == source_block_start[static_cast<size_t>(sb)] || gather_slot[static_cast<size_t>(g)] != gather_slot[static_cast<size_t>(g - 1)] + 1) {
+    const std::int64_t first = source_block_start[static_cast<size_t>(sb)], last = source_block_start[static_cast<size_t>(sb + 1)];
+    for (std::int64_t g = first; g < last; ++g) {
+      const std::int64_t slot = gather_slot[static_cast<size_t>(g)];
+      if (g == first || slot != gather_slot[static_cast<size_t>(g - 1)] + 1) {  // a new run
         run_entry_.push_back(g);
-        run_slot_.push_back(gather_slot[static_cast<size_t>(g)]);
+        run_slot_.push_back(slot);
       }
     }
     source_run_start_.push_back(static_cast<std::int64_t>(run_slot_.size()));
