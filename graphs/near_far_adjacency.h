@@ -95,9 +95,9 @@ class NearFarAdjacency {
     for (std::int64_t i = 0; i < agents; ++i) sums[i] = 0;
     const std::uint16_t* target = far_target_.data();
     // A block's far values and targets are short streams (about 5,000 entries at 10^6 agents on a
-    // Watts-Strogatz graph, p = 0.1) that the hardware prefetchers barely start on, so the loads
-    // waited on memory that the passes' streams keep busy; 256 entries ahead (bench:
-    // NetworkRk4Step/1000000, in the README) they no longer do.
+    // Watts-Strogatz graph, p = 0.1) that the hardware prefetchers barely start on, so their loads
+    // wait on memory that the passes' streams keep busy. Asked for 256 entries ahead, the far sums
+    // take about 40 % less time (bench: NetworkRk4Step/1000000, README).
     const std::int64_t last = block_start(b + 1);
     std::int64_t q = block_start(b);
     for (; q + 8 <= last; q += 8) {
