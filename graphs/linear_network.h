@@ -255,6 +255,11 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
                         __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
     squares += u * u;
+    // A_i is the pass's largest stream (32 bytes an agent, in a std::vector: 4 KiB pages unless
+    // malloc was told to take huge ones), and the hardware prefetchers stop at a page's end. Its
+    // two lines 4 KiB ahead, asked for here, are there in time (bench: NetworkRk4Step/1000000).
+    __builtin_prefetch(A + 4 * i + 512);
+    __builtin_prefetch(A + 4 * i + 520);
     std::memcpy(&a01, A + 4 * i, sizeof a01);
     std::memcpy(&a23, A + 4 * i + 8, sizeof a23);
     const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
