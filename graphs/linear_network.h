@@ -256,8 +256,9 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
                         __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
     squares += u * u;
     // A_i is the pass's largest stream (32 bytes an agent, in a std::vector: 4 KiB pages unless
-    // malloc was told to take huge ones), and the hardware prefetchers stop at a page's end. Its
-    // two lines 4 KiB ahead, asked for here, are there in time (bench: NetworkRk4Step/1000000).
+    // malloc was told to take huge ones), and the hardware prefetchers do not keep ahead of it:
+    // they stop at a 4 KiB page's end, and with huge pages too the step gains from asking for its
+    // two lines 4 KiB ahead here (bench: NetworkRk4Step/1000000, README).
     __builtin_prefetch(A + 4 * i + 512);
     __builtin_prefetch(A + 4 * i + 520);
     std::memcpy(&a01, A + 4 * i, sizeof a01);
