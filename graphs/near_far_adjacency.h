@@ -94,15 +94,14 @@ class NearFarAdjacency {
     const std::int64_t agents = std::min(block_, N_ - b * block_);
     for (std::int64_t i = 0; i < agents; ++i) sums[i] = 0;
     const std::uint16_t* target = far_target_.data();
-    // A block's far values and targets are short streams (about 5,000 entries at 10^6 agents on a
-    // Watts-Strogatz graph, p = 0.1) that the hardware prefetchers barely start on, so their loads
-    // wait on memory that the passes' streams keep busy. Asked for 256 entries ahead, the far sums
-    // take about 40 % less time (bench: NetworkRk4Step/1000000, README).
+    // A block's far values are a short stream (about 5,000 entries at 10^6 agents on a
+    // Watts-Strogatz graph, p = 0.1) that the hardware prefetchers barely start on, so its loads
+    // wait on memory that the passes' streams keep busy. Asked for 256 entries ahead, a line per
+    // 8 entries, the far sums take about 40 % less time (bench: NetworkRk4Step/1000000, README).
     const std::int64_t last = block_start(b + 1);
     std::int64_t q = block_start(b);
     for (; q + 8 <= last; q += 8) {
       __builtin_prefetch(far + q + 256);
-      __builtin_prefetch(target + q + 256);
       for (int l = 0; l < 8; ++l) sums[target[q + l]] += far[q + l];
     }
     for (; q < last; ++q) sums[target[q]] += far[q];
