@@ -3,7 +3,9 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <span>
 #include <vector>
 
 namespace mfdc {
@@ -39,7 +41,7 @@ bool TakeFront(Share& share, std::uint64_t chunk, std::int64_t* lo, std::int64_t
 
 // Takes the last min(chunk, left) iterations of the share with the most left; false when all
 // shares are done.
-bool TakeBack(std::vector<Share>& shares, std::uint64_t chunk, std::int64_t* lo, std::int64_t* hi) {
+bool TakeBack(std::span<Share> shares, std::uint64_t chunk, std::int64_t* lo, std::int64_t* hi) {
   for (;;) {
     Share* most = nullptr;
     std::uint64_t most_left = 0;
@@ -82,7 +84,12 @@ void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, st
     for (std::int64_t i = begin; i < end; ++i) call(ctx, i);
     return;
   }
-  std::vector<Share> shares(static_cast<size_t>(threads));
+  // The shares on the stack for up to kStackShares threads, so that a loop costs no allocation.
+  constexpr int kStackShares = 16;
+  std::array<Share, kStackShares> on_stack;
+  std::vector<Share> on_heap(threads > kStackShares ? static_cast<size_t>(threads) : 0);
+  const std::span<Share> shares = threads > kStackShares ? std::span<Share>(on_heap)
+                                                         : std::span<Share>(on_stack.data(), static_cast<size_t>(threads));
   for (int t = 0; t < threads; ++t) {
     const auto lo = static_cast<std::uint64_t>(n * t / threads), hi = static_cast<std::uint64_t>(n * (t + 1) / threads);
     shares[static_cast<size_t>(t)].bounds.store(lo << 32 | hi, std::memory_order_relaxed);

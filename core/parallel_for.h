@@ -48,8 +48,8 @@ void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynami
 /// the prefetchers follow one stream per array), and a thread done with its share takes the
 /// others' last iterations, a 64th of a share at a time. A thread that the machine holds up then
 /// does not keep the others waiting at the loop's end (bench: NetworkRk4Step/1000000 and
-/// NetworkEvaluation, against the static schedule). Not for loops of many short calls: each call
-/// allocates the shares.
+/// NetworkEvaluation, against the static schedule). Its shares live on the stack for up to 16
+/// threads, so a call allocates nothing.
 template <typename Body>
 void parallel_for_balanced(std::int64_t begin, std::int64_t end, Body&& body, std::int64_t serial_below = 2) {
   detail::ParallelFor(begin, end, detail::Schedule::kBalanced, serial_below, body);

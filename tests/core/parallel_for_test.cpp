@@ -15,7 +15,8 @@ namespace mfdc {
 namespace {
 
 TEST(ParallelFor, EveryScheduleRunsEachIterationOnce) {
-  for (int threads : {1, 2, 3, 5}) {
+  // 20 threads: more than the balanced schedule keeps on the stack (its shares then on the heap).
+  for (int threads : {1, 2, 3, 5, 20}) {
     const ThreadCountScope scope(threads);
     for (std::int64_t n : {0, 1, 2, 3, 7, 64, 129, 1000, 100003}) {
       const std::int64_t begin = 11;
