@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <functional>
 #include <filesystem>
 #include <iterator>
@@ -442,6 +443,10 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["simulation"] = {{"true", simulation(true_run)}, {"learned", simulation(learned_run)}};
   if (design.integral_gain.size()) j["integral_gains_first"] = design.integral_gain.head(std::min<Eigen::Index>(design.integral_gain.size(), 10));
   j["seconds"] = seconds;
+  // What the timings depend on beyond the command line: the threads, and glibc's tunables as this
+  // process sees them (cli/main.cpp's restart adds glibc.malloc.hugetlb=1: huge-page malloc).
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  j["process"] = {{"threads", ThreadCount()}, {"glibc_tunables", tunables != nullptr ? tunables : ""}};
   return j;
 }
 

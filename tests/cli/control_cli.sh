@@ -35,6 +35,23 @@ GLIBC_TUNABLES=glibc.malloc.check=0 "$mfdc" scenario --agents 40 --spread 0.3 --
   --out "$tmp/pop_other_tunable.json" >/dev/null || fail "scenario with another tunable set"
 cmp -s "$tmp/pop.json" "$tmp/pop_small_pages.json" || fail "scenario differs with glibc.malloc.hugetlb=0"
 cmp -s "$tmp/pop.json" "$tmp/pop_other_tunable.json" || fail "scenario differs with another tunable set"
+# The restart itself, as metrics.json's process record shows it: huge-page malloc by default (the
+# tunables unset or empty), kept off by the tunable, and added to other tunables without dropping
+# them.
+for tunables in unset "" glibc.malloc.hugetlb=0 glibc.malloc.check=0; do
+  case "$tunables" in
+    unset | "") want=glibc.malloc.hugetlb=1 ;;
+    glibc.malloc.hugetlb=0) want=glibc.malloc.hugetlb=0 ;;
+    *) want=glibc.malloc.check=0:glibc.malloc.hugetlb=1 ;;
+  esac
+  run=(env GLIBC_TUNABLES="$tunables")
+  [ "$tunables" = unset ] && run=(env -u GLIBC_TUNABLES)
+  "${run[@]}" "$mfdc" control --scenario "$tmp/pop.json" --graph ring --dynamics true --gain 1,0 --t-end 1 \
+    --out "$tmp/tunables" >/dev/null 2>&1 || fail "control with GLIBC_TUNABLES $tunables"
+  seen=$(jq -r .process.glibc_tunables "$tmp/tunables/metrics.json")
+  if [ "$seen" = "$want" ]; then pass=$((pass + 1)); else fail "GLIBC_TUNABLES '$tunables': the process saw '$seen', not '$want'"; fi
+  rm -rf "$tmp/tunables"
+done
 if "$mfdc" control --scenario "$tmp/pop.json" --graph ws:k=4,p=0.1 --seed 2 --protocol consensus --t-end 60 --out "$tmp/run" >"$tmp/stdout" 2>"$tmp/err"; then
   m="$tmp/run/metrics.json"
   grep -q '"feasible": true' "$m" || fail "consensus: not feasible"
