@@ -3,6 +3,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 
 #include "cli/commands.h"
@@ -22,6 +23,11 @@
 #endif
 
 namespace mfdc::cli {
+
+namespace {
+// The control effort's estimated quadrature error, relative, above which `control` notes it.
+constexpr double kEffortErrorNote = 1e-3;
+}  // namespace
 
 Command AddScenarioCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("scenario", "Write a heterogeneous population of damped oscillators");
@@ -293,6 +299,14 @@ Command AddControlCommand(CLI::App& app) {
     if (logs) {
       fmt::print("wrote {}/agent_<i>.csv for {} agents ({} rows each), {}/graph.csv, {}/network.json\n", a->logs, N,
                  run.true_run.t.size(), a->logs, a->logs);
+    }
+    // The trapezoid rule over long steps (taylor's are seconds long) can be far off: say so.
+    const double effort = run.true_run.control_effort, effort_error = run.true_run.control_effort_error;
+    if (std::isfinite(effort_error) && effort_error > kEffortErrorNote * std::abs(effort)) {
+      fmt::print(stderr,
+                 "mfdc: note: control_effort {:.6g} takes the trapezoid rule over the integrator's steps, and its error is "
+                 "estimated at {:.2g} ({:.2g} %): --max-step (taylor) or --step (rk4) shortens them\n",
+                 effort, effort_error, 100 * effort_error / std::abs(effort));
     }
     if (!run.ok()) throw NumericalError(run.Problem());
     return 0;

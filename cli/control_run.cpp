@@ -417,6 +417,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["tracking_error_learned"] = tracking ? FiniteOrNull(metrics_learned.tracking_error) : nlohmann::json(nullptr);
   j["learned_vs_true_max_abs"] = FiniteOrNull(learned_vs_true_max_abs);
   j["control_effort"] = FiniteOrNull(true_run.control_effort);
+  j["control_effort_error"] = FiniteOrNull(true_run.control_effort_error);
   j["coupling"] = design.coupling;
   j["graph_eigenvalue"] = FiniteOrNull(design.lambda);
   j["design_message"] = design.message;

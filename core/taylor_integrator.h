@@ -31,6 +31,7 @@
 #include <utility>
 
 #include "core/integrators.h"
+#include "core/trapezoid_error.h"
 
 namespace mfdc {
 
@@ -65,6 +66,9 @@ struct TaylorOutcome {
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
   int min_terms = 0, max_terms = 0;  // terms of the accepted steps (evaluations per step)
   double effort = 0;  // trapezoidal integral of the stages' effort at the accepted steps' ends
+  // Its error estimated from the same ends (core/trapezoid_error.h); NaN when the run stopped
+  // early (its last step then takes the left-point rule).
+  double effort_error = 0;
   double* y = nullptr;  // which buffer holds the solution at t
 };
 
@@ -103,6 +107,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
   // The effort at the start of the last accepted step and its length, closed by the next pass at y.
   double effort_left = 0, h_left = 0;
   bool pending = false;
+  TrapezoidErrorEstimate effort_estimate;
   while (t < s.t_end) {
     const bool last = t + h >= s.t_end * (1 - 1e-14);
     if (last) h = s.t_end - t;
@@ -124,6 +129,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     });
     if (pending) {
       out.effort += 0.5 * h_left * (effort_left + first.effort);
+      effort_estimate.Add(h_left, effort_left, first.effort);
       pending = false;
     }
     double err_prev = std::sqrt(ops.global(first.op) / M);
@@ -175,6 +181,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     if (ops.accept(t, Y, out.accepted)) {
       out.status = TaylorOutcome::Status::kStopped;
       out.effort += h_left * effort_left;
+      out.effort_error = std::numeric_limits<double>::quiet_NaN();
       out.t = t;
       out.y = Y;
       return out;
@@ -184,8 +191,10 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     // The effort at the end: one more evaluation, its derivative unused.
     const StageSums end = ops.stage(t, Y, [](std::int64_t, double) {});
     out.effort += 0.5 * h_left * (effort_left + end.effort);
+    effort_estimate.Add(h_left, effort_left, end.effort);
     ++out.evaluations;
   }
+  out.effort_error = effort_estimate.Estimate();
   out.t = t;
   out.y = Y;
   return out;

@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
+#include "core/trapezoid_error.h"
 #include "core/parallel_for.h"
 
 namespace mfdc {
@@ -456,6 +457,8 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   };
   const double bound = o.divergence_bound;
   double effort_start = 0;  // the effort at t = 0 (Horner's trapezoid)
+  double effort_last = 0;   // the effort at the last step's start
+  TrapezoidErrorEstimate effort_estimate;
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
     // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
@@ -468,6 +471,8 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
       });
       effort = sums.effort;
       if (step == 0) effort_start = effort;
+      if (step > 0) effort_estimate.Add(h, effort_last, effort);
+      effort_last = effort;
       beyond = sums.op > 0;
     } else {
       effort = FusedRk4Step(t0, t1, Y, A, B, S, stage);
@@ -484,6 +489,8 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     // at the end: one more evaluation, its derivative unused.
     const double effort_end = stage_into(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
     out->control_effort += 0.5 * h * (effort_end - effort_start);
+    effort_estimate.Add(h, effort_last, effort_end);
+    out->control_effort_error = effort_estimate.Estimate();
     ++out->evaluations;
   }
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);
@@ -569,6 +576,7 @@ void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, La
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
   out->control_effort = r.effort;
+  out->control_effort_error = r.effort_error;
   switch (r.status) {
     case TaylorOutcome::Status::kDone:
       out->message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), "

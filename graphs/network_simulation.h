@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,10 @@ struct NetworkTrajectory {
                               // rule over the steps for Horner RK4 and taylor (one evaluation
                               // more at the end, counted in evaluations); over the steps taken
                               // when a run diverges
+  // Where the effort takes the trapezoid rule (Horner RK4, taylor): its error estimated from the
+  // same step ends, |T_2h - T_h| / 3 over pairs of steps (core/trapezoid_error.h). NaN where the
+  // method integrates it (dp45, stage-form RK4), over MPI ranks and when a run stops early.
+  double control_effort_error = std::numeric_limits<double>::quiet_NaN();
   Eigen::Index steps = 0, rejected_steps = 0, evaluations = 0;  // evaluations: right-hand sides of the whole network
   bool diverged = false;
   std::string message;

@@ -76,6 +76,41 @@ else
   fail "tracking run:"; cat "$tmp/err"
 fi
 
+# The control effort's quadrature error estimate (core/trapezoid_error.h), against the effort of
+# a Dormand-Prince run at rtol 1e-10 (the effort one more state of its error-controlled step): on
+# the steps of rk4 (1 ms) and taylor bounded to 10 ms it is the error within a factor of 2, and
+# below the note's 0.1 %; taylor's own steps (seconds) are noted on stderr.
+# Prints the effort and its estimate (nothing when the run fails: the checks below then fail).
+effort_run() {  # name, control's options
+  local name="$1"; shift
+  if "$mfdc" control --scenario "$root/data/paper/scenario.json" --protocol tracking --dynamics true --t-end 20 "$@" \
+      --out "$tmp/effort_$name" >/dev/null 2>"$tmp/effort_$name.err"; then
+    jq -r '"\(.control_effort) \(.control_effort_error)"' "$tmp/effort_$name/metrics.json"
+  fi
+}
+read -r effort_ref _ < <(effort_run ref --integrator dp45 --rtol 1e-10 --atol 1e-13)
+[ -n "$effort_ref" ] || { fail "effort reference run:"; cat "$tmp/effort_ref.err"; }
+effort_estimated() {  # name, control's options: the estimate is the error within a factor of 2
+  local name="$1" effort estimate
+  read -r effort estimate < <(effort_run "$@")
+  if awk -v e="$effort" -v r="$effort_ref" -v s="$estimate" \
+      'BEGIN { d = e - r; if (d < 0) d = -d; exit !(s > 0 && d / s > 0.5 && d / s < 2 && s < 1e-3 * e) }' &&
+      ! grep -q "note: control_effort" "$tmp/effort_$name.err"; then
+    pass=$((pass + 1))
+  else
+    fail "$name: effort $effort (estimated error $estimate) against $effort_ref"; cat "$tmp/effort_$name.err"
+  fi
+}
+effort_estimated rk4 --integrator rk4
+effort_estimated taylor_fine --integrator taylor --max-step 0.01
+read -r effort estimate < <(effort_run taylor --integrator taylor)
+if awk -v e="$effort" -v r="$effort_ref" -v s="$estimate" 'BEGIN { exit !(s > 0.01 * e && (e - r) > 0.01 * r) }' &&
+    grep -q "note: control_effort .* error is estimated at" "$tmp/effort_taylor.err"; then
+  pass=$((pass + 1))
+else
+  fail "taylor: effort $effort (estimated error $estimate) against $effort_ref, without the note"; cat "$tmp/effort_taylor.err"
+fi
+
 printf 'from,to\n0,1\n' >"$tmp/split.csv"
 check disconnected "disconnected" -- "$mfdc" control --scenario "$scenario" --graph "$tmp/split.csv" --out "$tmp/out"
 printf 'from,to\n0,1\n1,7\n' >"$tmp/unknown.csv"

@@ -1,0 +1,59 @@
+// TrapezoidErrorEstimate against the trapezoid rule's true error on integrals known in closed
+// form.
+#include "core/trapezoid_error.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace mfdc {
+namespace {
+
+// The rule over `steps` even steps of f on [0, T], with its estimate.
+template <typename F>
+TrapezoidErrorEstimate TrapezoidOver(F&& f, double T, int steps) {
+  TrapezoidErrorEstimate rule;
+  const double h = T / steps;
+  for (int s = 0; s < steps; ++s) rule.Add(h, f(s * h), f((s + 1) * h));
+  return rule;
+}
+
+TEST(TrapezoidErrorEstimate, MatchesTheRulesErrorOnFineSteps) {
+  // int_0^2 e^{-3t} dt = (1 - e^{-6}) / 3: the estimate within 1 % of the rule's error, for an
+  // even and an odd number of steps (the odd one's last step counts in both sums).
+  auto f = [](double t) { return std::exp(-3 * t); };
+  const double exact = (1 - std::exp(-6.0)) / 3;
+  for (int steps : {200, 201}) {
+    const TrapezoidErrorEstimate rule = TrapezoidOver(f, 2.0, steps);
+    double sum = 0;
+    const double h = 2.0 / steps;
+    for (int s = 0; s < steps; ++s) sum += 0.5 * h * (f(s * h) + f((s + 1) * h));
+    EXPECT_NEAR(rule.fine(), sum, 1e-15);
+    const double error = std::abs(rule.fine() - exact);
+    EXPECT_GT(error, 1e-6) << steps;  // the rule's error is large enough to measure
+    EXPECT_NEAR(rule.Estimate() / error, 1.0, 0.01) << steps;
+  }
+}
+
+TEST(TrapezoidErrorEstimate, TellsTheSizeOfTheErrorOfLongSteps) {
+  // Steps as long as the integrand's time scale (h = 1, rate 1): not asymptotic, yet the estimate
+  // is within a factor of 3 of the error, which is 8 % of the integral.
+  auto f = [](double t) { return std::exp(-t); };
+  const TrapezoidErrorEstimate rule = TrapezoidOver(f, 6.0, 6);
+  const double exact = 1 - std::exp(-6.0);
+  const double error = std::abs(rule.fine() - exact);
+  EXPECT_GT(error, 0.05 * exact);
+  EXPECT_GT(rule.Estimate(), error / 3);
+  EXPECT_LT(rule.Estimate(), error * 3);
+}
+
+TEST(TrapezoidErrorEstimate, IsZeroWhereTheRuleIsExact) {
+  // A linear integrand: the rule is exact over any steps, and so is the estimate's zero.
+  const TrapezoidErrorEstimate rule = TrapezoidOver([](double t) { return 2 + 3 * t; }, 1.0, 7);
+  EXPECT_NEAR(rule.fine(), 3.5, 1e-14);
+  EXPECT_NEAR(rule.Estimate(), 0.0, 1e-14);
+  EXPECT_EQ(TrapezoidErrorEstimate().Estimate(), 0.0);
+}
+
+}  // namespace
+}  // namespace mfdc
