@@ -66,9 +66,9 @@ struct TaylorOutcome {
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
   int min_terms = 0, max_terms = 0;  // terms of the accepted steps (evaluations per step)
   double effort = 0;  // trapezoidal integral of the stages' effort at the accepted steps' ends
-  // Its error estimated from the same ends (core/trapezoid_error.h); NaN when the run stopped
-  // early (its last step then takes the left-point rule).
-  double effort_error = 0;
+  // Its error estimated from the same ends (core/trapezoid_error.h); NaN unless the run reached
+  // t_end in two steps or more.
+  double effort_error = std::numeric_limits<double>::quiet_NaN();
   double* y = nullptr;  // which buffer holds the solution at t
 };
 
@@ -181,7 +181,6 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     if (ops.accept(t, Y, out.accepted)) {
       out.status = TaylorOutcome::Status::kStopped;
       out.effort += h_left * effort_left;
-      out.effort_error = std::numeric_limits<double>::quiet_NaN();
       out.t = t;
       out.y = Y;
       return out;

@@ -10,6 +10,7 @@
 // long) this is not asymptotic, and the estimate then tells the error's size, not its value.
 
 #include <cmath>
+#include <limits>
 
 namespace mfdc {
 
@@ -17,6 +18,7 @@ class TrapezoidErrorEstimate {
  public:
   /// The next step: length h, the integrand `left` at its start and `right` at its end.
   void Add(double h, double left, double right) {
+    ++steps_;
     fine_ += 0.5 * h * (left + right);
     if (!open_) {
       open_ = true;
@@ -30,10 +32,14 @@ class TrapezoidErrorEstimate {
   }
   /// T_h, the rule over the steps added.
   double fine() const { return fine_; }
-  /// |T_2h - T_h| / 3: the estimate of |T_h - I| (0 before two steps).
-  double Estimate() const { return std::abs(coarse_ + (open_ ? open_step_ : 0.0) - fine_) / 3; }
+  /// |T_2h - T_h| / 3: the estimate of |T_h - I|; NaN before two steps (no pair to compare).
+  double Estimate() const {
+    if (steps_ < 2) return std::numeric_limits<double>::quiet_NaN();
+    return std::abs(coarse_ + (open_ ? open_step_ : 0.0) - fine_) / 3;
+  }
 
  private:
+  long steps_ = 0;
   double fine_ = 0, coarse_ = 0;
   bool open_ = false;  // a step waits for its pair
   double pair_left_ = 0, pair_h_ = 0, open_step_ = 0;

@@ -11,8 +11,8 @@
 #include "core/error.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
-#include "core/trapezoid_error.h"
 #include "core/parallel_for.h"
+#include "core/trapezoid_error.h"
 
 namespace mfdc {
 

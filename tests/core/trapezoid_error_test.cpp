@@ -47,12 +47,14 @@ TEST(TrapezoidErrorEstimate, TellsTheSizeOfTheErrorOfLongSteps) {
   EXPECT_LT(rule.Estimate(), error * 3);
 }
 
-TEST(TrapezoidErrorEstimate, IsZeroWhereTheRuleIsExact) {
-  // A linear integrand: the rule is exact over any steps, and so is the estimate's zero.
+TEST(TrapezoidErrorEstimate, IsZeroWhereTheRuleIsExactAndNaNWithoutAPair) {
+  // A linear integrand: the rule is exact over any steps, and the estimate is 0.
   const TrapezoidErrorEstimate rule = TrapezoidOver([](double t) { return 2 + 3 * t; }, 1.0, 7);
   EXPECT_NEAR(rule.fine(), 3.5, 1e-14);
   EXPECT_NEAR(rule.Estimate(), 0.0, 1e-14);
-  EXPECT_EQ(TrapezoidErrorEstimate().Estimate(), 0.0);
+  // One step (or none) has no pair to compare with: no estimate, however far off the rule is.
+  EXPECT_TRUE(std::isnan(TrapezoidErrorEstimate().Estimate()));
+  EXPECT_TRUE(std::isnan(TrapezoidOver([](double t) { return std::exp(-t); }, 5.0, 1).Estimate()));
 }
 
 }  // namespace
