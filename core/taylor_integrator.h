@@ -66,9 +66,9 @@ struct TaylorOutcome {
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
   int min_terms = 0, max_terms = 0;  // terms of the accepted steps (evaluations per step)
   double effort = 0;  // trapezoidal integral of the stages' effort at the accepted steps' ends
-  // Its error estimated from the same ends (core/trapezoid_error.h); NaN unless the run reached
-  // t_end in two steps or more.
-  double effort_error = std::numeric_limits<double>::quiet_NaN();
+  // T_2h - T_h of that rule at the same ends (core/trapezoid_error.h): its error is about a third
+  // of this. NaN unless the run reached t_end in two steps or more.
+  double effort_difference = std::numeric_limits<double>::quiet_NaN();
   double* y = nullptr;  // which buffer holds the solution at t
 };
 
@@ -193,7 +193,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     effort_estimate.Add(h_left, effort_left, end.effort);
     ++out.evaluations;
   }
-  out.effort_error = effort_estimate.Estimate();
+  out.effort_difference = effort_estimate.Difference();
   out.t = t;
   out.y = Y;
   return out;

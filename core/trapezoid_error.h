@@ -32,11 +32,14 @@ class TrapezoidErrorEstimate {
   }
   /// T_h, the rule over the steps added.
   double fine() const { return fine_; }
-  /// |T_2h - T_h| / 3: the estimate of |T_h - I|; NaN before two steps (no pair to compare).
-  double Estimate() const {
+  /// T_2h - T_h; NaN before two steps (no pair to compare). Linear in the integrand, so the
+  /// differences of parts of a sum (MPI ranks' agents) add up to the whole's.
+  double Difference() const {
     if (steps_ < 2) return std::numeric_limits<double>::quiet_NaN();
-    return std::abs(coarse_ + (open_ ? open_step_ : 0.0) - fine_) / 3;
+    return coarse_ + (open_ ? open_step_ : 0.0) - fine_;
   }
+  /// |T_2h - T_h| / 3: the estimate of |T_h - I| (NaN before two steps).
+  double Estimate() const { return std::abs(Difference()) / 3; }
 
  private:
   long steps_ = 0;

@@ -7,10 +7,12 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 
 #include "core/error.h"
 #include "core/integrators.h"
 #include "core/parallel_for.h"
+#include "core/trapezoid_error.h"
 #include "distributed/mpi_context.h"
 
 namespace mfdc {
@@ -355,6 +357,9 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
 
   const double* final_state = y.data();
   double effort_local = 0;
+  // T_2h - T_h of the effort's trapezoid rule over this rank's agents (Horner RK4, taylor; NaN
+  // for dp45, which integrates the effort, and for runs stopped early).
+  double effort_difference_local = std::numeric_limits<double>::quiet_NaN();
   // The adaptive drivers' operations: a record every record_every accepted steps and at the end.
   DistributedOps ops{network, owned * n, &run.seconds_wait, [&](double t, const double* Y, Eigen::Index accepted) {
                        out.steps = accepted;
@@ -371,13 +376,16 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       return DistributedStage(network, input, op, &run.seconds_wait);
     };
     bool stopped = record(0.0, Y);
-    double effort_start = 0;
+    double effort_start = 0, effort_last = 0;
+    TrapezoidErrorEstimate effort_estimate;
     for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
       const double t1 = static_cast<double>(step + 1) * h;
       const StageSums sums = HornerRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), stage,
                                            [](std::int64_t, auto) {});  // records test divergence
       effort_local += h * sums.effort;
       if (step == 0) effort_start = sums.effort;
+      if (step > 0) effort_estimate.Add(h, effort_last, sums.effort);
+      effort_last = sums.effort;
       out.steps = step + 1;
       out.evaluations += 4;
       if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
@@ -385,6 +393,8 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     if (!stopped && steps > 0) {
       const double effort_end = stage(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
       effort_local += 0.5 * h * (effort_end - effort_start);
+      effort_estimate.Add(h, effort_last, effort_end);
+      effort_difference_local = effort_estimate.Difference();
       ++out.evaluations;
     }
     if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
@@ -400,6 +410,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // The solution may end in `sum`, which this block frees: back into y.
     if (r.y != y.data()) std::copy(r.y, r.y + owned * n, y.data());
     effort_local = r.effort;
+    effort_difference_local = r.effort_difference;
     out.evaluations = r.evaluations;
     out.rejected_steps = r.rejected;
     if (r.status == TaylorOutcome::Status::kDone) {
@@ -440,6 +451,9 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     }
   }
   out.control_effort = MpiContext::AllreduceSum(effort_local);
+  // Every rank takes the same steps, so the ranks' differences are all NaN or all finite, and
+  // their sum is the whole network's (core/trapezoid_error.h).
+  out.control_effort_error = std::abs(MpiContext::AllreduceSum(effort_difference_local)) / 3;
   const auto R = out.t.size();
   out.summary = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(summary.data(), R, 3 * n);
   const std::int64_t begin = network.partition().Begin(MpiContext::Rank());

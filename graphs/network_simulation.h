@@ -65,8 +65,8 @@ struct NetworkTrajectory {
                               // when a run diverges
   // Where the effort takes the trapezoid rule (Horner RK4, taylor): its error estimated from the
   // same step ends, |T_2h - T_h| / 3 over pairs of steps (core/trapezoid_error.h). NaN where the
-  // method integrates it (dp45, stage-form RK4), over MPI ranks, for a run of one step and for
-  // one that stops early.
+  // method integrates it (dp45, stage-form RK4), for a run of one step and for one that stops
+  // early.
   double control_effort_error = std::numeric_limits<double>::quiet_NaN();
   Eigen::Index steps = 0, rejected_steps = 0, evaluations = 0;  // evaluations: right-hand sides of the whole network
   bool diverged = false;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "core/error.h"
 #include "distributed/mpi_context.h"
 #include "graphs/graph_spec.h"
@@ -83,6 +85,10 @@ TEST(DistributedNetwork, Rk4OverRanksEqualsTheSingleProcessRun) {
   EXPECT_LT(RelativeDifference(d.summary, single.summary), 1e-12);
   EXPECT_LT(RelativeDifference(d.disagreement, single.disagreement), 1e-12);
   EXPECT_NEAR(d.control_effort, single.control_effort, 1e-12 * single.control_effort);
+  // The trapezoid rule's error estimate, summed over the ranks (a difference of near sums: in
+  // units of the effort).
+  EXPECT_GT(single.control_effort_error, 0);
+  EXPECT_NEAR(d.control_effort_error, single.control_effort_error, 1e-12 * single.control_effort);
   // The consensus protocol did something: the disagreement fell over the run.
   EXPECT_LT(d.disagreement[d.t.size() - 1], 0.9 * d.disagreement[0]);
   // The halo of whole states: twice the bytes, the same trajectory.
@@ -201,6 +207,8 @@ TEST(DistributedNetwork, TaylorOverRanksTakesTheSingleProcessTerms) {
   EXPECT_LT(RelativeDifference(d.t, single.t), 1e-14);
   EXPECT_LT(RelativeDifference(d.summary, single.summary), 1e-11);
   EXPECT_NEAR(d.control_effort, single.control_effort, 1e-11 * single.control_effort);
+  EXPECT_GT(single.control_effort_error, 0);
+  EXPECT_NEAR(d.control_effort_error, single.control_effort_error, 1e-11 * single.control_effort);
   if (MpiContext::Rank() == 0) {
     ASSERT_EQ(all.size(), 6000);
     EXPECT_LT(RelativeDifference(all, single.x.row(single.x.rows() - 1).transpose()), 1e-11);
@@ -237,6 +245,8 @@ TEST(DistributedNetwork, Dp45OverRanksTakesTheSingleProcessStepsAndMeetsItsToler
   EXPECT_LT(RelativeDifference(d.t, single.t), 1e-9);
   EXPECT_LT(RelativeDifference(d.summary, single.summary), 1e-9);
   EXPECT_NEAR(d.control_effort, single.control_effort, 1e-10 * single.control_effort);
+  // Dormand-Prince integrates the effort as a state: no trapezoid rule to estimate.
+  EXPECT_TRUE(std::isnan(d.control_effort_error) && std::isnan(single.control_effort_error));
 
   // Both meet the tolerance: against fixed-step RK4 at h = 2e-4 (error ~1e-13 here).
   NetworkSimulationOptions fine;
