@@ -88,8 +88,7 @@ void ParallelForImpl(std::int64_t begin, std::int64_t end, Schedule schedule, st
   constexpr int kStackShares = 16;
   std::array<Share, kStackShares> on_stack;
   std::vector<Share> on_heap(threads > kStackShares ? static_cast<size_t>(threads) : 0);
-  const std::span<Share> shares = threads > kStackShares ? std::span<Share>(on_heap)
-                                                         : std::span<Share>(on_stack.data(), static_cast<size_t>(threads));
+  const std::span<Share> shares(on_heap.empty() ? on_stack.data() : on_heap.data(), static_cast<size_t>(threads));
   for (int t = 0; t < threads; ++t) {
     const auto lo = static_cast<std::uint64_t>(n * t / threads), hi = static_cast<std::uint64_t>(n * (t + 1) / threads);
     shares[static_cast<size_t>(t)].bounds.store(lo << 32 | hi, std::memory_order_relaxed);

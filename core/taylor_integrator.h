@@ -107,7 +107,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
   // The effort at the start of the last accepted step and its length, closed by the next pass at y.
   double effort_left = 0, h_left = 0;
   bool pending = false;
-  TrapezoidErrorEstimate effort_estimate;
+  TrapezoidErrorEstimate effort_estimate;  // the effort's trapezoid rule (out.effort) and its error
   while (t < s.t_end) {
     const bool last = t + h >= s.t_end * (1 - 1e-14);
     if (last) h = s.t_end - t;
@@ -128,8 +128,8 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
       return scaled_square(v, sum);
     });
     if (pending) {
-      out.effort += 0.5 * h_left * (effort_left + first.effort);
       effort_estimate.Add(h_left, effort_left, first.effort);
+      out.effort = effort_estimate.fine();
       pending = false;
     }
     double err_prev = std::sqrt(ops.global(first.op) / M);
@@ -189,8 +189,8 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
   if (pending) {
     // The effort at the end: one more evaluation, its derivative unused.
     const StageSums end = ops.stage(t, Y, [](std::int64_t, double) {});
-    out.effort += 0.5 * h_left * (effort_left + end.effort);
     effort_estimate.Add(h_left, effort_left, end.effort);
+    out.effort = effort_estimate.fine();
     ++out.evaluations;
   }
   out.effort_difference = effort_estimate.Difference();
