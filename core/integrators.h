@@ -154,12 +154,16 @@ StageSums HornerRk4Step(double t0, double t1, double* Y, double* A, double* B, S
   const double h = t1 - t0;
   StageSums sums;
   // The ops take one value (f a double) or eight (StageLanes): the same arithmetic either way.
-  sums.effort = stage(t0, Y, A, [&](std::int64_t p, auto f) {
-    StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + 0.25 * h * f);
+  // They hold their coefficients and arrays by value, so that a kernel working on its own copy
+  // of an op keeps them in registers: held by reference, they are reloaded (and h divided by 3)
+  // after each of the op's stores, which the compiler must assume may write anywhere.
+  const double c1 = 0.25 * h, c2 = h / 3.0, c3 = 0.5 * h;
+  sums.effort = stage(t0, Y, A, [Y, A, c1](std::int64_t p, auto f) {
+    StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + c1 * f);
   }).effort;
-  stage(t0, A, B, [&](std::int64_t p, auto f) { StoreLanes(B + p, LoadLanes<decltype(f)>(Y + p) + (h / 3.0) * f); });
-  stage(t0, B, A, [&](std::int64_t p, auto f) { StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + 0.5 * h * f); });
-  sums.op = stage(t0, A, Y, [&](std::int64_t p, auto f) {
+  stage(t0, A, B, [Y, B, c2](std::int64_t p, auto f) { StoreLanes(B + p, LoadLanes<decltype(f)>(Y + p) + c2 * f); });
+  stage(t0, B, A, [Y, A, c3](std::int64_t p, auto f) { StoreLanes(A + p, LoadLanes<decltype(f)>(Y + p) + c3 * f); });
+  sums.op = stage(t0, A, Y, [Y, h, check](std::int64_t p, auto f) {
     const auto v = LoadLanes<decltype(f)>(Y + p) + h * f;
     StoreLanes(Y + p, v);
     return check(p, v);

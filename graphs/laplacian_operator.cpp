@@ -69,7 +69,7 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
         // Eight agents at a time, each offset one load, its lanes selected by the mask bits; the
         // same sums, in the same order, as one_agent.
         EightLanes m, d;
-        StencilLanes<8>(g, i, agent_byte, m, d);
+        StencilLanes<8>(mask, degree, i, agent_byte, m, d);
         EightValues near{}, xs, xi, pi, fi;
         for (int s = 0; s < kS; ++s) {
           std::memcpy(&xs, x + i + offset[s], sizeof xs);

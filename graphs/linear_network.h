@@ -211,8 +211,12 @@ typedef std::int64_t FourPairLanes __attribute__((vector_size(64)));
 // with A_i's diagonal and off-diagonal entries as two vectors. Rows whose stencil would read
 // outside the network, and a block's last agents, go one by one.
 template <int kS, typename Op>
-StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const {
+StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& shared_op) const {
   using namespace linear_network_detail;
+  // The kernel's own copy of the op, and its own copies of the pointers and bounds it reads each
+  // iteration: the op's stores may alias anything the compiler cannot see is local, so what lives
+  // behind a reference or in the layout would be loaded again after every store.
+  std::remove_cvref_t<Op> op = shared_op;
   const NearFarAdjacency& g = *layout_;
   assert(near_far() && (far != nullptr || g.far_entries() == 0) && begin % block_ == 0 && end - begin <= block_ && end <= N_);
   double far_sum[kMaxNetworkBlockAgents];
@@ -237,11 +241,12 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     const double values[2] = {Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u, Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u};
     sums.op += ApplyStageOp(op, 2 * i, values, 2);
   };
-  const auto [lo, hi] = g.GroupSpan(begin, end, 4);
+  const auto span = g.GroupSpan(begin, end, 4);
+  const std::int64_t lo = span.first, hi = span.second;
   for (std::int64_t i = begin; i < lo; ++i) one_agent(i);
   for (std::int64_t i = lo; i < hi; i += 4) {
     FourPairLanes m, d;
-    StencilLanes<4>(g, i, agent_byte, m, d);
+    StencilLanes<4>(mask, degree, i, agent_byte, m, d);
     FourPairs xi, a01, a23, xs;
     std::memcpy(&xi, x + 2 * i, sizeof xi);
     FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;

@@ -158,17 +158,18 @@ inline T NearSum(const T* x, std::int64_t i, const std::int16_t* o, unsigned mas
   return sum;
 }
 
-/// The stencil bits and degrees of kAgents (4 or 8) consecutive agents from i, spread over the
-/// lanes of a vector of 64-bit integers for the vector kernels: lane l belongs to the agent whose
-/// byte of a word agent_byte[l] selects (0, 8, ...). `mask` holds that agent's bits in its low 8
+/// The stencil bits and degrees (NearFarAdjacency::row_mask() and degree()) of kAgents (4 or 8)
+/// consecutive agents from i, spread over the lanes of a vector of 64-bit integers for the vector
+/// kernels: lane l belongs to the agent whose byte of a word agent_byte[l] selects (0, 8, ...). `mask` holds that agent's bits in its low 8
 /// (the next agents' above them: test bits below 8 only), `degree` its degree.
 template <int kAgents, typename Lanes>
-inline void StencilLanes(const NearFarAdjacency& g, std::int64_t i, const Lanes& agent_byte, Lanes& mask, Lanes& degree) {
+inline void StencilLanes(const std::uint8_t* row_mask, const std::uint8_t* row_degree, std::int64_t i, const Lanes& agent_byte,
+                         Lanes& mask, Lanes& degree) {
   static_assert(kAgents == 4 || kAgents == 8);
   using Word = std::conditional_t<kAgents == 4, std::uint32_t, std::uint64_t>;
   Word m, d;
-  std::memcpy(&m, g.row_mask() + i, sizeof m);
-  std::memcpy(&d, g.degree() + i, sizeof d);
+  std::memcpy(&m, row_mask + i, sizeof m);
+  std::memcpy(&d, row_degree + i, sizeof d);
   mask = (Lanes{} + static_cast<std::int64_t>(m)) >> agent_byte;
   degree = ((Lanes{} + static_cast<std::int64_t>(d)) >> agent_byte) & 0xff;
 }
