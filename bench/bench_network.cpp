@@ -11,6 +11,8 @@
 //                          bandwidth measured between the runs (triad_bytes_per_second), so
 //                          scripts/bench can set the time against the bandwidth of the same
 //                          minutes.
+//   BM_RingLatticeRk4Step/N   the same step on the ring lattice (p = 0, no far entries): with
+//                          BM_NetworkRk4Step, what the rewired tenth of the entries costs.
 //   BM_NetworkDp45         30 s of the N = 1e6 network, Dormand-Prince 5(4), rtol 1e-6, atol 1e-9.
 //   BM_NetworkTaylor       the same 30 s with the adaptive Taylor series (core/taylor_integrator.h).
 //   BM_NetworkFinalStateError   both final states against Dormand-Prince at rtol 1e-10.
@@ -92,9 +94,11 @@ struct BaselineNetwork {
   }
 };
 
-void BM_NetworkRk4Step(benchmark::State& state) {
+// 100 RK4 steps of the baseline's network of state.range(0) agents, its lattice edges rewired
+// with probability `rewire`.
+void RunRk4Steps(benchmark::State& state, double rewire) {
   const Eigen::Index N = state.range(0);
-  const BaselineNetwork b(N);
+  const BaselineNetwork b(N, rewire);
   mfdc::NetworkSimulationOptions o;
   // 100 steps a run: a run's set-up (its stage vectors allocated and first touched, the records at
   // both ends, the trapezoid's end evaluation) is then a few per cent of the figure, not a step's
@@ -136,6 +140,11 @@ void BM_NetworkRk4Step(benchmark::State& state) {
   state.counters["model_bytes_per_step"] = 4 * P + 11 * S;
   state.counters["steps"] = benchmark::Counter(static_cast<double>(state.iterations()) * steps, benchmark::Counter::kIsRate);
 }
+void BM_NetworkRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.1); }
+// The same step on the ring lattice (p = 0): no far entries, so the difference from
+// BM_NetworkRk4Step is what the rewired tenth of the entries costs.
+void BM_RingLatticeRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.0); }
+BENCHMARK(BM_RingLatticeRk4Step)->Arg(1'000'000)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_NetworkRk4Step)
     ->Arg(1'000)
     ->Arg(10'000)
