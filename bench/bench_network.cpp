@@ -141,8 +141,6 @@ void RunRk4Steps(benchmark::State& state, double rewire) {
   state.counters["steps"] = benchmark::Counter(static_cast<double>(state.iterations()) * steps, benchmark::Counter::kIsRate);
 }
 void BM_NetworkRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.1); }
-// The same step on the ring lattice (p = 0): no far entries, so the difference from
-// BM_NetworkRk4Step is what the rewired tenth of the entries costs.
 void BM_RingLatticeRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.0); }
 BENCHMARK(BM_RingLatticeRk4Step)->Arg(1'000'000)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_NetworkRk4Step)

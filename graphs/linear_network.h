@@ -213,9 +213,9 @@ typedef std::int64_t FourPairLanes __attribute__((vector_size(64)));
 template <int kS, typename Op>
 StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& shared_op) const {
   using namespace linear_network_detail;
-  // The kernel's own copy of the op, and its own copies of the pointers and bounds it reads each
-  // iteration: the op's stores may alias anything the compiler cannot see is local, so what lives
-  // behind a reference or in the layout would be loaded again after every store.
+  // The kernel's own copy of the op, and the layout's pointers in locals: the op's stores may
+  // alias anything the compiler cannot see is local, so what lives behind a reference or in the
+  // layout would be loaded again after every store.
   std::remove_cvref_t<Op> op = shared_op;
   const NearFarAdjacency& g = *layout_;
   assert(near_far() && (far != nullptr || g.far_entries() == 0) && begin % block_ == 0 && end - begin <= block_ && end <= N_);

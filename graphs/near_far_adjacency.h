@@ -160,8 +160,9 @@ inline T NearSum(const T* x, std::int64_t i, const std::int16_t* o, unsigned mas
 
 /// The stencil bits and degrees (NearFarAdjacency::row_mask() and degree()) of kAgents (4 or 8)
 /// consecutive agents from i, spread over the lanes of a vector of 64-bit integers for the vector
-/// kernels: lane l belongs to the agent whose byte of a word agent_byte[l] selects (0, 8, ...). `mask` holds that agent's bits in its low 8
-/// (the next agents' above them: test bits below 8 only), `degree` its degree.
+/// kernels: lane l belongs to the agent whose byte of a word agent_byte[l] selects (0, 8, ...).
+/// `mask` holds that agent's bits in its low 8 (the next agents' above them: test bits below 8
+/// only), `degree` its degree. The kernels pass the arrays' pointers, held in locals.
 template <int kAgents, typename Lanes>
 inline void StencilLanes(const std::uint8_t* row_mask, const std::uint8_t* row_degree, std::int64_t i, const Lanes& agent_byte,
                          Lanes& mask, Lanes& degree) {
