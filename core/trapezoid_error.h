@@ -39,7 +39,10 @@ class TrapezoidErrorEstimate {
     return coarse_ + (open_ ? open_step_ : 0.0) - fine_;
   }
   /// |T_2h - T_h| / 3: the estimate of |T_h - I| (NaN before two steps).
-  double Estimate() const { return std::abs(Difference()) / 3; }
+  double Estimate() const { return ErrorOf(Difference()); }
+  /// The estimate from a difference T_2h - T_h kept elsewhere (a sum of Difference() over MPI
+  /// ranks, say): |difference| / 3.
+  static double ErrorOf(double difference) { return std::abs(difference) / 3; }
 
  private:
   long steps_ = 0;

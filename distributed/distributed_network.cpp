@@ -453,7 +453,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
   out.control_effort = MpiContext::AllreduceSum(effort_local);
   // Every rank takes the same steps, so the ranks' differences are all NaN or all finite, and
   // their sum is the whole network's (core/trapezoid_error.h).
-  out.control_effort_error = std::abs(MpiContext::AllreduceSum(effort_difference_local)) / 3;
+  out.control_effort_error = TrapezoidErrorEstimate::ErrorOf(MpiContext::AllreduceSum(effort_difference_local));
   const auto R = out.t.size();
   out.summary = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(summary.data(), R, 3 * n);
   const std::int64_t begin = network.partition().Begin(MpiContext::Rank());

@@ -576,7 +576,7 @@ void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, La
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
   out->control_effort = r.effort;
-  out->control_effort_error = std::abs(r.effort_difference) / 3;
+  out->control_effort_error = TrapezoidErrorEstimate::ErrorOf(r.effort_difference);
   switch (r.status) {
     case TaylorOutcome::Status::kDone:
       out->message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), "
