@@ -95,8 +95,8 @@ struct BaselineNetwork {
 };
 
 // 100 RK4 steps of the baseline's network of state.range(0) agents, its lattice edges rewired
-// with probability `rewire`.
-void RunRk4Steps(benchmark::State& state, double rewire) {
+// with probability `rewire`, a summary record every `record_every` steps (0: at both ends only).
+void RunRk4Steps(benchmark::State& state, double rewire, int record_every = 0) {
   const Eigen::Index N = state.range(0);
   const BaselineNetwork b(N, rewire);
   mfdc::NetworkSimulationOptions o;
@@ -106,7 +106,7 @@ void RunRk4Steps(benchmark::State& state, double rewire) {
   const int steps = 100;
   o.step = 1e-2;
   o.t_end = steps * o.step;
-  o.record_every = steps;
+  o.record_every = record_every > 0 ? record_every : steps;
   o.record_states = false;
   // From 10^5 agents on, three triads (untimed) before each run: the bandwidth of the same
   // minutes as the runs, for scripts/bench's bound (the machine is shared, and its bandwidth
@@ -142,7 +142,11 @@ void RunRk4Steps(benchmark::State& state, double rewire) {
 }
 void BM_NetworkRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.1); }
 void BM_RingLatticeRk4Step(benchmark::State& state) { RunRk4Steps(state, 0.0); }
+// A summary record after every step, as `mfdc control` does by default for runs below 40,000
+// steps: set beside NetworkRk4Step, it gives what a record costs.
+void BM_NetworkRk4StepRecorded(benchmark::State& state) { RunRk4Steps(state, 0.1, 1); }
 BENCHMARK(BM_RingLatticeRk4Step)->Arg(1'000'000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_NetworkRk4StepRecorded)->Arg(1'000'000)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_NetworkRk4Step)
     ->Arg(1'000)
     ->Arg(10'000)

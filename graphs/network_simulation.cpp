@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cassert>
 #include <cmath>
 #include <memory>
@@ -345,6 +346,109 @@ double MaxAbs(const double* y, std::int64_t size) {
                 [](double a, double b) { return std::max(a, b); });
 }
 
+// A record's two passes over one chunk of agents [begin, end), on the first n of each agent's
+// `stride` values (kStride > 0: stride known when compiled). Agent begin + 4 g + l adds into lane
+// l, and the lanes are combined in a fixed order at the chunk's end, so a sum does not depend on
+// the thread count. Four chains instead of one: a single dependent chain of adds, 4 cycles each,
+// made a record of 10^6 agents cost about a third of an RK4 step.
+constexpr int kRecordLanes = 4;
+
+// Pass 1: per state c, out[4 c .. 4 c + 3] = sum, min, max and r-weighted sum of y_ic.
+template <int kStride>
+void SummaryMomentsOfChunk(const double* y, const double* r, std::int64_t stride_at_run, Eigen::Index n,
+                           std::int64_t begin, std::int64_t end, double* out) {
+  constexpr int L = kRecordLanes;
+  const std::int64_t stride = kStride > 0 ? kStride : stride_at_run;
+  // Lane l of value c at l * stride + c: the group's values in a row, so that with the stride known
+  // a group is one vector of each sum (every value of an agent; those past n are dropped at the
+  // end). A fixed-size Eigen array, as the compiler does not vectorize the loop written out.
+  constexpr int kWidth = kStride > 0 ? L * kStride : 1;
+  using Lanes = Eigen::Array<double, kWidth, 1>;
+  Lanes fixed_sum = Lanes::Zero(), fixed_lo = Lanes::Constant(HUGE_VAL), fixed_hi = Lanes::Constant(-HUGE_VAL),
+        fixed_weighted = Lanes::Zero();
+  std::vector<double> dynamic(kStride > 0 ? 0 : static_cast<size_t>(4 * L * stride));
+  double* sum = kStride > 0 ? fixed_sum.data() : dynamic.data();
+  double* lo = kStride > 0 ? fixed_lo.data() : sum + L * stride;
+  double* hi = kStride > 0 ? fixed_hi.data() : lo + L * stride;
+  double* weighted = kStride > 0 ? fixed_weighted.data() : hi + L * stride;
+  if constexpr (kStride == 0)
+    for (std::int64_t j = 0; j < L * stride; ++j) lo[j] = HUGE_VAL, hi[j] = -HUGE_VAL;
+  // Agents i .. i + count - 1 into lanes 0 .. count - 1: value j of the group is y[i stride + j],
+  // agent j / stride's.
+  auto add = [&](std::int64_t i, std::int64_t count) {
+    const double* yi = y + i * stride;
+    for (std::int64_t j = 0; j < count * stride; ++j) {
+      const double v = yi[j];
+      sum[j] += v;
+      lo[j] = v < lo[j] ? v : lo[j];
+      hi[j] = v > hi[j] ? v : hi[j];
+      weighted[j] += r[i + j / stride] * v;
+    }
+  };
+  std::int64_t i = begin;
+  if constexpr (kStride > 0) {
+    for (; i + L <= end; i += L) {
+      const Eigen::Map<const Lanes> v(y + i * kStride);
+      // r_i once for each of agent i's values: (r_i, r_i, r_i+1, r_i+1, ...) for stride 2.
+      const Lanes ri = Eigen::Map<const Eigen::Array<double, 1, L>>(r + i).template replicate<kStride, 1>().reshaped();
+      fixed_sum += v;
+      fixed_lo = fixed_lo.min(v);
+      fixed_hi = fixed_hi.max(v);
+      fixed_weighted += ri * v;
+    }
+  } else {
+    for (; i + L <= end; i += L) add(i, L);
+  }
+  if (i < end) add(i, end - i);
+  for (Eigen::Index c = 0; c < n; ++c) {
+    double* o = out + 4 * c;
+    o[0] = 0, o[1] = HUGE_VAL, o[2] = -HUGE_VAL, o[3] = 0;
+    for (int l = 0; l < L; ++l) {
+      const std::int64_t j = l * stride + c;
+      o[0] += sum[j];
+      o[1] = std::min(o[1], lo[j]);
+      o[2] = std::max(o[2], hi[j]);
+      o[3] += weighted[j];
+    }
+  }
+}
+
+// Pass 2: the sum over the chunk's agents of (y_ic - center_c)^2 over the values c with
+// counted[c] (center and counted have `stride` entries); the lanes as in pass 1.
+template <int kStride>
+double SquaredDeviationsOfChunk(const double* y, std::int64_t stride_at_run, const double* center, const bool* counted,
+                                std::int64_t begin, std::int64_t end) {
+  constexpr int L = kRecordLanes;
+  const std::int64_t stride = kStride > 0 ? kStride : stride_at_run;
+  constexpr int kWidth = kStride > 0 ? L * kStride : 1;
+  using Lanes = Eigen::Array<double, kWidth, 1>;
+  Lanes fixed_squares = Lanes::Zero();
+  std::vector<double> dynamic(kStride > 0 ? 0 : static_cast<size_t>(L * stride), 0.0);
+  double* squares = kStride > 0 ? fixed_squares.data() : dynamic.data();
+  auto add = [&](std::int64_t i, std::int64_t count) {
+    const double* yi = y + i * stride;
+    for (std::int64_t j = 0; j < count * stride; ++j) {
+      const double d = yi[j] - center[j % stride];
+      squares[j] += counted[j % stride] ? d * d : 0.0;
+    }
+  };
+  std::int64_t i = begin;
+  if constexpr (kStride > 0) {
+    Lanes centers, mask;
+    for (int j = 0; j < kWidth; ++j) centers[j] = center[j % kStride], mask[j] = counted[j % kStride] ? 1.0 : 0.0;
+    for (; i + L <= end; i += L) {
+      const Lanes d = Eigen::Map<const Lanes>(y + i * kStride) - centers;
+      fixed_squares += (mask != 0).select(d.square(), 0.0);
+    }
+  } else {
+    for (; i + L <= end; i += L) add(i, L);
+  }
+  if (i < end) add(i, end - i);
+  double v = 0;
+  for (std::int64_t j = 0; j < L * stride; ++j) v += squares[j];
+  return v;
+}
+
 // What a record holds: t, ||eta|| (consensus) or the tracking error, mean/min/max of each state
 // over the agents, and with record_states every agent's states and inputs.
 struct Recorder {
@@ -357,27 +461,22 @@ struct Recorder {
   template <typename Rhs>
   void Record(double time, const double* y, const Rhs& rhs) {
     t.push_back(time);
-    const bool tracking = s.protocol.protocol == Protocol::kTracking;
-    // Pass 1, per block and state: sum, min, max and the r-weighted sum; pass 2 the squared
+    // Pass 1, per chunk and state: sum, min, max and the r-weighted sum; pass 2 the squared
     // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
     // agents agree to many digits).
     const std::int64_t chunk = kChunk, blocks = (N + chunk - 1) / chunk;
     std::vector<double> part(static_cast<size_t>(blocks * n * 4));
+    const double* r = s.r.data();
     parallel_for(0, blocks, [&](std::int64_t b) {
+      const std::int64_t begin = b * chunk, end = std::min<std::int64_t>(N, begin + chunk);
       double* p = part.data() + b * n * 4;
-      for (Eigen::Index c = 0; c < n; ++c) {
-        p[4 * c] = 0, p[4 * c + 1] = HUGE_VAL, p[4 * c + 2] = -HUGE_VAL, p[4 * c + 3] = 0;
-      }
-      for (std::int64_t i = b * chunk; i < std::min<std::int64_t>(N, (b + 1) * chunk); ++i)
-        for (Eigen::Index c = 0; c < n; ++c) {
-          const double v = y[i * stride + c];
-          p[4 * c] += v;
-          p[4 * c + 1] = std::min(p[4 * c + 1], v);
-          p[4 * c + 2] = std::max(p[4 * c + 2], v);
-          p[4 * c + 3] += s.r[i] * v;
-        }
+      if (stride == 2) SummaryMomentsOfChunk<2>(y, r, stride, n, begin, end, p);
+      else SummaryMomentsOfChunk<0>(y, r, stride, n, begin, end, p);
     }, false, kSerialBelow / chunk + 1);
-    std::vector<double> weighted(static_cast<size_t>(n), 0.0);
+    // The center and the values counted: the controlled states around the reference (tracking),
+    // else every state around its weighted mean.
+    std::vector<double> center(static_cast<size_t>(stride), 0.0);
+    std::unique_ptr<bool[]> counted(new bool[static_cast<size_t>(stride)]());
     for (Eigen::Index c = 0; c < n; ++c) {
       double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL;
       for (std::int64_t b = 0; b < blocks; ++b) {
@@ -385,21 +484,27 @@ struct Recorder {
         sum += p[4 * c];
         lo = std::min(lo, p[4 * c + 1]);
         hi = std::max(hi, p[4 * c + 2]);
-        weighted[static_cast<size_t>(c)] += p[4 * c + 3];
+        center[static_cast<size_t>(c)] += p[4 * c + 3];
       }
       summary.push_back(sum / static_cast<double>(N));
       summary.push_back(lo);
       summary.push_back(hi);
+      counted[static_cast<size_t>(c)] = true;
     }
-    const double sum = Reduce(N, 0.0, [&](std::int64_t i) {
-      double v = 0;
-      if (tracking) {
-        for (int c : s.controlled) v += std::pow(y[i * stride + c] - s.protocol.reference, 2);
-      } else {
-        for (Eigen::Index c = 0; c < n; ++c) v += std::pow(y[i * stride + c] - weighted[static_cast<size_t>(c)], 2);
-      }
-      return v;
-    }, std::plus<>());
+    if (s.protocol.protocol == Protocol::kTracking) {
+      std::fill(center.begin(), center.end(), s.protocol.reference);
+      std::fill(counted.get(), counted.get() + stride, false);
+      for (int c : s.controlled) counted[static_cast<size_t>(c)] = true;
+    }
+    std::vector<double> squares(static_cast<size_t>(blocks));
+    parallel_for(0, blocks, [&](std::int64_t b) {
+      const std::int64_t begin = b * chunk, end = std::min<std::int64_t>(N, begin + chunk);
+      squares[static_cast<size_t>(b)] =
+          stride == 2 ? SquaredDeviationsOfChunk<2>(y, stride, center.data(), counted.get(), begin, end)
+                      : SquaredDeviationsOfChunk<0>(y, stride, center.data(), counted.get(), begin, end);
+    }, false, kSerialBelow / chunk + 1);
+    double sum = 0;
+    for (double v : squares) sum += v;
     disagreement.push_back(std::sqrt(sum));
     if (o.record_states) {
       for (Eigen::Index i = 0; i < N; ++i)
