@@ -124,6 +124,7 @@ void RunRk4Steps(benchmark::State& state, double rewire, int record_every = 0) {
     }
     const mfdc::NetworkTrajectory tr = mfdc::SimulateNetwork(o, b.system, b.x0);
     benchmark::DoNotOptimize(tr.disagreement.data());
+    state.counters["records"] = static_cast<double>(tr.t.size());
   }
   if (triad) state.counters["triad_bytes_per_second"] = triad_bytes / triad_seconds;
   const double state_steps = static_cast<double>(state.iterations()) * steps * 2.0 * static_cast<double>(N);

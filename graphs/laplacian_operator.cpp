@@ -45,7 +45,7 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
   const NearFarAdjacency& g = *layout_;
   std::lock_guard<std::mutex> lock(*far_mutex_);
   far_.resize(static_cast<size_t>(g.far_entries()));
-  g.Gather([&](std::int64_t j) { return x[j]; }, far_.data());
+  g.Gather([&](std::int64_t j) { return x[j]; }, x, 1, far_.data());
   const std::int64_t blocks = (size_ + kRowsPerBlock - 1) / kRowsPerBlock;
   WithOffsetCount(g.num_offsets(), [&](auto count) {
     constexpr int kS = decltype(count)::value;

@@ -195,7 +195,7 @@ bool LinearNetwork::near_far() const {
 void LinearNetwork::PrepareEvaluation(const double* x, double* far) const {
   assert(near_far());
   const double k0 = K_[0], k1 = K_[1];
-  layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, far);
+  layout_->Gather([&](std::int64_t j) { return k0 * x[2 * j] + k1 * x[2 * j + 1]; }, x, 2, far);
 }
 
 void LinearNetwork::PrepareEvaluationOfBlock(const double* x, std::int64_t begin, double* far) const {

@@ -111,9 +111,21 @@ class NearFarAdjacency {
   double IndexBytes() const;
 
   /// far[slot] = value(j) for every far entry (i, j); far has far_entries() values. In parallel.
+  /// `states` is the array value(j) reads, `per_agent` values an agent (null: nothing to ask for).
+  /// A source block's runs sweep its states once for each destination block (N / block sweeps of
+  /// a few dozen entries each at 10^6 agents), which the hardware prefetchers do not follow: each
+  /// entry waited on memory. Asked for a line at a time before the runs, the block's states are in
+  /// cache for them, and a dp45 evaluation of 10^6 agents takes about a fifth less time (bench:
+  /// NetworkEvaluation/1000000/10/1, README).
   template <typename Value>
-  void Gather(Value&& value, double* far) const {
-    parallel_for(0, (N_ + block_ - 1) / block_, [&](std::int64_t b) { GatherSourcesOfBlock(b, value, far); }, false, 4);
+  void Gather(Value&& value, const double* states, std::int64_t per_agent, double* far) const {
+    parallel_for(0, (N_ + block_ - 1) / block_, [&](std::int64_t b) {
+      if (states != nullptr) {
+        const std::int64_t end = std::min(N_, (b + 1) * block_) * per_agent;
+        for (std::int64_t p = b * block_ * per_agent; p < end; p += 8) __builtin_prefetch(states + p);
+      }
+      GatherSourcesOfBlock(b, value, far);
+    }, false, 4);
   }
   /// Gather restricted to the far entries whose source j is one of evaluation block b's agents:
   /// far[slot] = value(j) for them. Serial; for a pass that has just written that block's values

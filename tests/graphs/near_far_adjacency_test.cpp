@@ -33,7 +33,7 @@ void ExpectRowsRebuilt(const Graph& g, const NearFarAdjacency& L) {
     }
   }
   std::vector<double> far(static_cast<size_t>(L.far_entries()));
-  L.Gather([](std::int64_t j) { return static_cast<double>(j); }, far.data());
+  L.Gather([](std::int64_t j) { return static_cast<double>(j); }, nullptr, 0, far.data());
   std::vector<std::vector<std::int64_t>> rows(static_cast<size_t>(N));
   for (Eigen::Index i = 0; i < N; ++i) {
     ASSERT_LT(L.row_mask()[i], 1U << L.num_offsets()) << "row " << i;
