@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <type_traits>
 #include <utility>
 
 #include "core/integrators.h"
@@ -149,13 +150,25 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
       const double* Ke[7];
       for (int l = 0; l < 7; ++l) Ke[l] = K[l];
       double* K6 = K[6];
-      const StageSums last_stage = ops.stage(t + T::c[6] * h, ynew, [&](std::int64_t p, double f) {
-        K6[p] = f;
-        double e = 0;
-        for (int l = 0; l < 7; ++l) e += T::e[l] * Ke[l][p];
+      // One value or eight, the same arithmetic lane by lane; eight return their squares summed
+      // in lane order from 0, as ApplyStageOp8 sums a scalar op's, so the two give the same bits.
+      const StageSums last_stage = ops.stage(t + T::c[6] * h, ynew, [&](std::int64_t p, auto f) {
+        using V = decltype(f);
+        StoreLanes(K6 + p, f);
+        V e{};
+        for (int l = 0; l < 7; ++l) e += T::e[l] * LoadLanes<V>(Ke[l] + p);
         e *= h;
-        const double sc = atol + rtol * std::max(std::abs(Y[p]), std::abs(ynew[p]));
-        return (e / sc) * (e / sc);
+        auto magnitude = [](V v) { return v < 0 ? -v : v; };
+        const V y0 = magnitude(LoadLanes<V>(Y + p)), y1 = magnitude(LoadLanes<V>(ynew + p));
+        const V sc = atol + rtol * (y0 < y1 ? y1 : y0);
+        const V q = (e / sc) * (e / sc);
+        if constexpr (std::is_same_v<V, double>) {
+          return q;
+        } else {
+          double sum = 0;
+          for (int l = 0; l < 8; ++l) sum += q[l];
+          return sum;
+        }
       });
       out.evaluations += 6;
       const double err = std::sqrt(ops.global(last_stage.op) / M);
