@@ -5,6 +5,7 @@
 #include <array>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
 #include <type_traits>
@@ -340,10 +341,34 @@ void ForEach(std::int64_t size, G&& g) {
       false, kSerialBelow / chunk + 1);
 }
 
+// max_p |y_p|, a non-finite value as +inf so that one test catches both. Eight maxima at a time
+// (a maximum does not depend on the order): one chain of compares was a few per cent of a dp45
+// run at 10^6 agents.
 double MaxAbs(const double* y, std::int64_t size) {
-  // Non-finite values become +inf so that one test catches both.
-  return Reduce(size, 0.0, [&](std::int64_t p) { return std::isfinite(y[p]) ? std::abs(y[p]) : HUGE_VAL; },
-                [](double a, double b) { return std::max(a, b); });
+  const std::int64_t chunk = kChunk;
+  const std::int64_t blocks = (size + chunk - 1) / chunk;
+  std::vector<double> partial(static_cast<size_t>(blocks), 0.0);
+  auto magnitude = [](auto v) {
+    const auto a = v < 0 ? -v : v;
+    return a <= std::numeric_limits<double>::max() ? a : HUGE_VAL;  // NaN and inf fail the test
+  };
+  parallel_for(
+      0, blocks,
+      [&](std::int64_t b) {
+        const std::int64_t begin = b * chunk, end = std::min(size, begin + chunk);
+        StageLanes m{};
+        std::int64_t p = begin;
+        for (; p + 8 <= end; p += 8) {
+          const StageLanes a = magnitude(LoadLanes<StageLanes>(y + p));
+          m = m < a ? a : m;
+        }
+        double v = 0;
+        for (int l = 0; l < 8; ++l) v = std::max(v, m[l]);
+        for (; p < end; ++p) v = std::max(v, magnitude(y[p]));
+        partial[static_cast<size_t>(b)] = v;
+      },
+      false, kSerialBelow / chunk + 1);
+  return partial.empty() ? 0.0 : *std::max_element(partial.begin(), partial.end());
 }
 
 // A record's two passes over one chunk of agents [begin, end), on the first n of each agent's

@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <unsupported/Eigen/MatrixFunctions>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 #include "core/scenario.h"
@@ -396,6 +397,38 @@ TEST(NetworkIntegrators, DivergenceIsReportedNotHidden) {
     EXPECT_NE(tr.message.find("diverged"), std::string::npos) << tr.message;
     EXPECT_TRUE(tr.disagreement.allFinite());
     EXPECT_TRUE(tr.summary.allFinite());
+  }
+}
+
+TEST(NetworkIntegrators, ANonFiniteStateIsReportedWhereverItIs) {
+  // RK4 on the general path tests max |y_p| after every step, eight values at a time and the rest
+  // one by one: 41 two-state agents are ten groups of eight values and two more, so agent 5 is in
+  // a group and agent 40 after them. A NaN or an inf there stops the run with its message.
+  const Graph g = RingGraph(41);
+  for (const double bad_value : {std::numeric_limits<double>::quiet_NaN(), HUGE_VAL}) {
+    for (const int bad : {5, 40}) {
+      NetworkSystem s;
+      s.graph = &g;
+      s.r = Eigen::VectorXd::Constant(41, 1.0 / 41);
+      s.n = 2;
+      s.k = 1;
+      s.protocol.protocol = Protocol::kConsensus;
+      s.design.K.assign(41, Eigen::RowVector2d(0.5, 0.2));
+      for (int i = 0; i < 41; ++i) {
+        s.f.push_back([i, bad, bad_value](const double* x, const double* u, double* dx) {
+          dx[0] = i == bad ? bad_value : -0.1 * x[0] + 2 * x[1] + u[0];
+          dx[1] = -2 * x[0] - 0.1 * x[1];
+        });
+      }
+      NetworkSimulationOptions o;
+      o.t_end = 1;
+      o.step = 0.01;
+      const NetworkTrajectory tr = SimulateNetwork(o, s, Eigen::VectorXd::Constant(82, 0.5));
+      EXPECT_TRUE(tr.diverged) << "agent " << bad << ": " << tr.message;
+      EXPECT_NE(tr.message.find("a state is not finite"), std::string::npos) << tr.message;
+      EXPECT_EQ(tr.steps, 1) << tr.message;
+      EXPECT_TRUE(tr.summary.allFinite());
+    }
   }
 }
 
