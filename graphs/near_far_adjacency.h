@@ -115,8 +115,8 @@ class NearFarAdjacency {
   /// A source block's runs sweep its states once for each destination block (N / block sweeps of
   /// a few dozen entries each at 10^6 agents), which the hardware prefetchers do not follow: each
   /// entry waited on memory. Asked for a line at a time before the runs, the block's states are in
-  /// cache for them, and a dp45 evaluation of 10^6 agents takes about a fifth less time (bench:
-  /// NetworkEvaluation/1000000/10/1, README).
+  /// cache for them, and one evaluation of 10^6 agents with its own gather (dp45's stages, the
+  /// Krylov products) takes about a sixth less time (bench: NetworkEvaluation/1000000/10/1, README).
   template <typename Value>
   void Gather(Value&& value, const double* states, std::int64_t per_agent, double* far) const {
     parallel_for(0, (N_ + block_ - 1) / block_, [&](std::int64_t b) {

@@ -82,6 +82,15 @@ struct RecordedPopulation {
     for (Eigen::Index i = 0; i < kAgents; ++i) r[i] = unit(rng);
     r /= r.sum();
   }
+  // The system's graph, weights and sizes; the protocol and the agents are the test's.
+  NetworkSystem System() const {
+    NetworkSystem s;
+    s.graph = &g;
+    s.r = r;
+    s.n = 2;
+    s.k = 1;
+    return s;
+  }
 };
 
 NetworkSimulationOptions EveryStep() {
@@ -96,14 +105,12 @@ NetworkSimulationOptions EveryStep() {
 TEST(NetworkRecords, CompactConsensusRecordsEqualTheirDefinitions) {
   const RecordedPopulation p;
   LinearNetwork net(p.g, 2, 1, p.g.InDegrees());
-  for (Eigen::Index i = 0; i < kAgents; ++i) Eigen::Map<Eigen::Matrix<double, 2, 2, Eigen::RowMajor>>(net.A().data() + 4 * i) = p.A[static_cast<size_t>(i)];
+  for (Eigen::Index i = 0; i < kAgents; ++i) {
+    Eigen::Map<Eigen::Matrix<double, 2, 2, Eigen::RowMajor>>(net.A().data() + 4 * i) = p.A[static_cast<size_t>(i)];
+  }
   net.SetInputMatrix(p.pop.B);
   net.SetGain(Eigen::RowVector2d(0.5, 0.2));
-  NetworkSystem s;
-  s.graph = &p.g;
-  s.r = p.r;
-  s.n = 2;
-  s.k = 1;
+  NetworkSystem s = p.System();
   s.protocol.protocol = Protocol::kConsensus;
   s.linear = &net;
   const NetworkTrajectory tr = SimulateNetwork(EveryStep(), s, p.x0);
@@ -114,11 +121,7 @@ TEST(NetworkRecords, CompactConsensusRecordsEqualTheirDefinitions) {
 TEST(NetworkRecords, GeneralTrackingWithIntegralActionRecordsEqualTheirDefinitions) {
   // Integral action adds a third value per agent, which the records skip.
   const RecordedPopulation p;
-  NetworkSystem s;
-  s.graph = &p.g;
-  s.r = p.r;
-  s.n = 2;
-  s.k = 1;
+  NetworkSystem s = p.System();
   s.protocol.protocol = Protocol::kTracking;
   s.protocol.reference = 1.0;
   s.protocol.integral = true;
