@@ -77,10 +77,15 @@ T LoadLanes(const double* p) {
 }
 inline void StoreLanes(double* p, double v) { *p = v; }
 inline void StoreLanes(double* p, const StageLanes& v) { std::memcpy(p, &v, sizeof v); }
+/// |v|, lane by lane for StageLanes (a NaN stays a NaN).
+template <typename V>
+V AbsLanes(const V& v) {
+  return v < 0 ? -v : v;
+}
 /// How many of the values are not within [-bound, bound] (NaN included).
 inline int CountBeyond(double v, double bound) { return std::abs(v) <= bound ? 0 : 1; }
 inline int CountBeyond(const StageLanes& v, double bound) {
-  const StageLanes a = v < 0 ? -v : v;
+  const StageLanes a = AbsLanes(v);
   const auto within = a <= bound;  // -1 where within, 0 elsewhere (NaN)
   int n = 8;
   for (int l = 0; l < 8; ++l) n += static_cast<int>(within[l]);

@@ -309,64 +309,60 @@ StageSums Stage(const Rhs& rhs, double time, const double* input, const double* 
   return sums;
 }
 
-// Block-ordered parallel reduction of g(index) over [0, size) with `combine` (sum or max).
-template <typename G, typename Combine>
-double Reduce(std::int64_t size, double init, G&& g, Combine&& combine) {
-  const std::int64_t chunk = kChunk;
-  const std::int64_t blocks = (size + chunk - 1) / chunk;
-  std::vector<double> partial(static_cast<size_t>(blocks), init);
+std::int64_t NumChunks(std::int64_t size) { return (size + kChunk - 1) / kChunk; }
+// f(b, begin, end) for each chunk b of kChunk indices of [0, size), [begin, end), in parallel:
+// the chunks are fixed by size alone, so what is summed per chunk and then over the chunks in
+// order does not depend on the thread count.
+template <typename F>
+void ForEachChunk(std::int64_t size, F&& f) {
   parallel_for(
-      0, blocks,
-      [&](std::int64_t b) {
-        double v = init;
-        for (std::int64_t p = b * chunk; p < std::min(size, (b + 1) * chunk); ++p) v = combine(v, g(p));
-        partial[static_cast<size_t>(b)] = v;
-      },
-      false, kSerialBelow / chunk + 1);
-  double v = init;
-  for (double x : partial) v = combine(v, x);
+      0, NumChunks(size), [&](std::int64_t b) { f(b, b * kChunk, std::min(size, (b + 1) * kChunk)); }, false,
+      kSerialBelow / kChunk + 1);
+}
+
+// sum_p g(p) over [0, size): one chain a chunk, the chunks' sums in order.
+template <typename G>
+double Sum(std::int64_t size, G&& g) {
+  std::vector<double> partial(static_cast<size_t>(NumChunks(size)), 0.0);
+  ForEachChunk(size, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
+    double v = 0;
+    for (std::int64_t p = begin; p < end; ++p) v += g(p);
+    partial[static_cast<size_t>(b)] = v;
+  });
+  double v = 0;
+  for (double x : partial) v += x;
   return v;
 }
 
-// g(index) for every index of [0, size), in parallel blocks.
+// g(index) for every index of [0, size), in parallel chunks.
 template <typename G>
 void ForEach(std::int64_t size, G&& g) {
-  const std::int64_t chunk = kChunk;
-  parallel_for(
-      0, (size + chunk - 1) / chunk,
-      [&](std::int64_t b) {
-        for (std::int64_t p = b * chunk; p < std::min(size, (b + 1) * chunk); ++p) g(p);
-      },
-      false, kSerialBelow / chunk + 1);
+  ForEachChunk(size, [&](std::int64_t, std::int64_t begin, std::int64_t end) {
+    for (std::int64_t p = begin; p < end; ++p) g(p);
+  });
 }
 
 // max_p |y_p|, a non-finite value as +inf so that one test catches both. Eight maxima at a time
 // (a maximum does not depend on the order): one chain of compares was a few per cent of a dp45
 // run at 10^6 agents.
 double MaxAbs(const double* y, std::int64_t size) {
-  const std::int64_t chunk = kChunk;
-  const std::int64_t blocks = (size + chunk - 1) / chunk;
-  std::vector<double> partial(static_cast<size_t>(blocks), 0.0);
+  std::vector<double> partial(static_cast<size_t>(NumChunks(size)), 0.0);
   auto magnitude = [](auto v) {
-    const auto a = v < 0 ? -v : v;
+    const auto a = AbsLanes(v);
     return a <= std::numeric_limits<double>::max() ? a : HUGE_VAL;  // NaN and inf fail the test
   };
-  parallel_for(
-      0, blocks,
-      [&](std::int64_t b) {
-        const std::int64_t begin = b * chunk, end = std::min(size, begin + chunk);
-        StageLanes m{};
-        std::int64_t p = begin;
-        for (; p + 8 <= end; p += 8) {
-          const StageLanes a = magnitude(LoadLanes<StageLanes>(y + p));
-          m = m < a ? a : m;
-        }
-        double v = 0;
-        for (int l = 0; l < 8; ++l) v = std::max(v, m[l]);
-        for (; p < end; ++p) v = std::max(v, magnitude(y[p]));
-        partial[static_cast<size_t>(b)] = v;
-      },
-      false, kSerialBelow / chunk + 1);
+  ForEachChunk(size, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
+    StageLanes m{};
+    std::int64_t p = begin;
+    for (; p + 8 <= end; p += 8) {
+      const StageLanes a = magnitude(LoadLanes<StageLanes>(y + p));
+      m = m < a ? a : m;
+    }
+    double v = 0;
+    for (int l = 0; l < 8; ++l) v = std::max(v, m[l]);
+    for (; p < end; ++p) v = std::max(v, magnitude(y[p]));
+    partial[static_cast<size_t>(b)] = v;
+  });
   return partial.empty() ? 0.0 : *std::max_element(partial.begin(), partial.end());
 }
 
@@ -374,8 +370,15 @@ double MaxAbs(const double* y, std::int64_t size) {
 // `stride` values (kStride > 0: stride known when compiled). Agent begin + 4 g + l adds into lane
 // l, and the lanes are combined in a fixed order at the chunk's end, so a sum does not depend on
 // the thread count. Four chains instead of one: a single dependent chain of adds, 4 cycles each,
-// made a record of 10^6 agents cost about a third of an RK4 step.
+// made a record of 10^6 agents cost 3.8-4.3 ms, nearly half an RK4 step.
 constexpr int kRecordLanes = 4;
+
+// Lane l of value c at l * stride + c: a group's values in a row, so that with the stride known
+// a group is one vector of each sum (every value of an agent; those past n are dropped at the
+// end). Fixed-size Eigen arrays then, as the compiler does not vectorize the loop written out;
+// sized at run time otherwise.
+template <int kStride>
+using RecordLanes = Eigen::Array<double, (kStride > 0 ? kRecordLanes * kStride : Eigen::Dynamic), 1>;
 
 // Pass 1: per state c, out[4 c .. 4 c + 3] = sum, min, max and r-weighted sum of y_ic.
 template <int kStride>
@@ -383,20 +386,9 @@ void SummaryMomentsOfChunk(const double* y, const double* r, std::int64_t stride
                            std::int64_t begin, std::int64_t end, double* out) {
   constexpr int L = kRecordLanes;
   const std::int64_t stride = kStride > 0 ? kStride : stride_at_run;
-  // Lane l of value c at l * stride + c: the group's values in a row, so that with the stride known
-  // a group is one vector of each sum (every value of an agent; those past n are dropped at the
-  // end). A fixed-size Eigen array, as the compiler does not vectorize the loop written out.
-  constexpr int kWidth = kStride > 0 ? L * kStride : 1;
-  using Lanes = Eigen::Array<double, kWidth, 1>;
-  Lanes fixed_sum = Lanes::Zero(), fixed_lo = Lanes::Constant(HUGE_VAL), fixed_hi = Lanes::Constant(-HUGE_VAL),
-        fixed_weighted = Lanes::Zero();
-  std::vector<double> dynamic(kStride > 0 ? 0 : static_cast<size_t>(4 * L * stride));
-  double* sum = kStride > 0 ? fixed_sum.data() : dynamic.data();
-  double* lo = kStride > 0 ? fixed_lo.data() : sum + L * stride;
-  double* hi = kStride > 0 ? fixed_hi.data() : lo + L * stride;
-  double* weighted = kStride > 0 ? fixed_weighted.data() : hi + L * stride;
-  if constexpr (kStride == 0)
-    for (std::int64_t j = 0; j < L * stride; ++j) lo[j] = HUGE_VAL, hi[j] = -HUGE_VAL;
+  using Lanes = RecordLanes<kStride>;
+  Lanes sum = Lanes::Zero(L * stride), lo = Lanes::Constant(L * stride, HUGE_VAL),
+        hi = Lanes::Constant(L * stride, -HUGE_VAL), weighted = Lanes::Zero(L * stride);
   // Agents i .. i + count - 1 into lanes 0 .. count - 1: value j of the group is y[i stride + j],
   // agent j / stride's.
   auto add = [&](std::int64_t i, std::int64_t count) {
@@ -410,18 +402,18 @@ void SummaryMomentsOfChunk(const double* y, const double* r, std::int64_t stride
     }
   };
   std::int64_t i = begin;
-  if constexpr (kStride > 0) {
-    for (; i + L <= end; i += L) {
+  for (; i + L <= end; i += L) {
+    if constexpr (kStride > 0) {
       const Eigen::Map<const Lanes> v(y + i * kStride);
       // r_i once for each of agent i's values: (r_i, r_i, r_i+1, r_i+1, ...) for stride 2.
       const Lanes ri = Eigen::Map<const Eigen::Array<double, 1, L>>(r + i).template replicate<kStride, 1>().reshaped();
-      fixed_sum += v;
-      fixed_lo = fixed_lo.min(v);
-      fixed_hi = fixed_hi.max(v);
-      fixed_weighted += ri * v;
+      sum += v;
+      lo = lo.min(v);
+      hi = hi.max(v);
+      weighted += ri * v;
+    } else {
+      add(i, L);
     }
-  } else {
-    for (; i + L <= end; i += L) add(i, L);
   }
   if (i < end) add(i, end - i);
   for (Eigen::Index c = 0; c < n; ++c) {
@@ -440,32 +432,28 @@ void SummaryMomentsOfChunk(const double* y, const double* r, std::int64_t stride
 // Pass 2: the sum over the chunk's agents of (y_ic - center_c)^2 over the values c with
 // counted[c] (center and counted have `stride` entries); the lanes as in pass 1.
 template <int kStride>
-double SquaredDeviationsOfChunk(const double* y, std::int64_t stride_at_run, const double* center, const bool* counted,
-                                std::int64_t begin, std::int64_t end) {
+double SquaredDeviationsOfChunk(const double* y, std::int64_t stride_at_run, const double* center,
+                                const unsigned char* counted, std::int64_t begin, std::int64_t end) {
   constexpr int L = kRecordLanes;
   const std::int64_t stride = kStride > 0 ? kStride : stride_at_run;
-  constexpr int kWidth = kStride > 0 ? L * kStride : 1;
-  using Lanes = Eigen::Array<double, kWidth, 1>;
-  Lanes fixed_squares = Lanes::Zero();
-  std::vector<double> dynamic(kStride > 0 ? 0 : static_cast<size_t>(L * stride), 0.0);
-  double* squares = kStride > 0 ? fixed_squares.data() : dynamic.data();
+  using Lanes = RecordLanes<kStride>;
+  Lanes squares = Lanes::Zero(L * stride), centers(L * stride), mask(L * stride);
+  for (std::int64_t j = 0; j < L * stride; ++j) centers[j] = center[j % stride], mask[j] = counted[j % stride] ? 1.0 : 0.0;
   auto add = [&](std::int64_t i, std::int64_t count) {
     const double* yi = y + i * stride;
     for (std::int64_t j = 0; j < count * stride; ++j) {
-      const double d = yi[j] - center[j % stride];
-      squares[j] += counted[j % stride] ? d * d : 0.0;
+      const double d = yi[j] - centers[j];
+      squares[j] += mask[j] != 0 ? d * d : 0.0;
     }
   };
   std::int64_t i = begin;
-  if constexpr (kStride > 0) {
-    Lanes centers, mask;
-    for (int j = 0; j < kWidth; ++j) centers[j] = center[j % kStride], mask[j] = counted[j % kStride] ? 1.0 : 0.0;
-    for (; i + L <= end; i += L) {
+  for (; i + L <= end; i += L) {
+    if constexpr (kStride > 0) {
       const Lanes d = Eigen::Map<const Lanes>(y + i * kStride) - centers;
-      fixed_squares += (mask != 0).select(d.square(), 0.0);
+      squares += (mask != 0).select(d.square(), 0.0);
+    } else {
+      add(i, L);
     }
-  } else {
-    for (; i + L <= end; i += L) add(i, L);
   }
   if (i < end) add(i, end - i);
   double v = 0;
@@ -488,22 +476,21 @@ struct Recorder {
     // Pass 1, per chunk and state: sum, min, max and the r-weighted sum; pass 2 the squared
     // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
     // agents agree to many digits).
-    const std::int64_t chunk = kChunk, blocks = (N + chunk - 1) / chunk;
-    std::vector<double> part(static_cast<size_t>(blocks * n * 4));
+    const std::int64_t chunks = NumChunks(N);
+    std::vector<double> part(static_cast<size_t>(chunks * n * 4));
     const double* r = s.r.data();
-    parallel_for(0, blocks, [&](std::int64_t b) {
-      const std::int64_t begin = b * chunk, end = std::min<std::int64_t>(N, begin + chunk);
+    ForEachChunk(N, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
       double* p = part.data() + b * n * 4;
       if (stride == 2) SummaryMomentsOfChunk<2>(y, r, stride, n, begin, end, p);
       else SummaryMomentsOfChunk<0>(y, r, stride, n, begin, end, p);
-    }, false, kSerialBelow / chunk + 1);
+    });
     // The center and the values counted: the controlled states around the reference (tracking),
     // else every state around its weighted mean.
     std::vector<double> center(static_cast<size_t>(stride), 0.0);
-    std::unique_ptr<bool[]> counted(new bool[static_cast<size_t>(stride)]());
+    std::vector<unsigned char> counted(static_cast<size_t>(stride), 0);
     for (Eigen::Index c = 0; c < n; ++c) {
       double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL;
-      for (std::int64_t b = 0; b < blocks; ++b) {
+      for (std::int64_t b = 0; b < chunks; ++b) {
         const double* p = part.data() + b * n * 4;
         sum += p[4 * c];
         lo = std::min(lo, p[4 * c + 1]);
@@ -513,20 +500,19 @@ struct Recorder {
       summary.push_back(sum / static_cast<double>(N));
       summary.push_back(lo);
       summary.push_back(hi);
-      counted[static_cast<size_t>(c)] = true;
+      counted[static_cast<size_t>(c)] = 1;
     }
     if (s.protocol.protocol == Protocol::kTracking) {
       std::fill(center.begin(), center.end(), s.protocol.reference);
-      std::fill(counted.get(), counted.get() + stride, false);
-      for (int c : s.controlled) counted[static_cast<size_t>(c)] = true;
+      std::fill(counted.begin(), counted.end(), 0);
+      for (int c : s.controlled) counted[static_cast<size_t>(c)] = 1;
     }
-    std::vector<double> squares(static_cast<size_t>(blocks));
-    parallel_for(0, blocks, [&](std::int64_t b) {
-      const std::int64_t begin = b * chunk, end = std::min<std::int64_t>(N, begin + chunk);
+    std::vector<double> squares(static_cast<size_t>(chunks));
+    ForEachChunk(N, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
       squares[static_cast<size_t>(b)] =
-          stride == 2 ? SquaredDeviationsOfChunk<2>(y, stride, center.data(), counted.get(), begin, end)
-                      : SquaredDeviationsOfChunk<0>(y, stride, center.data(), counted.get(), begin, end);
-    }, false, kSerialBelow / chunk + 1);
+          stride == 2 ? SquaredDeviationsOfChunk<2>(y, stride, center.data(), counted.data(), begin, end)
+                      : SquaredDeviationsOfChunk<0>(y, stride, center.data(), counted.data(), begin, end);
+    });
     double sum = 0;
     for (double v : squares) sum += v;
     disagreement.push_back(std::sqrt(sum));
@@ -645,7 +631,7 @@ struct LocalOps {
   template <typename G>
   void for_each(G&& g) { ForEach(M, g); }
   template <typename G>
-  double sum(G&& g) { return Reduce(M, 0.0, g, std::plus<>()); }
+  double sum(G&& g) { return Sum(M, g); }
   double global(double v) { return v; }
   bool accept(double t, const double* Y, Eigen::Index accepted) {
     out->steps = accepted;
