@@ -1,8 +1,16 @@
 #pragma once
-// A buffer of doubles for the state vectors of large networks: 2 MiB aligned and, from 4 MiB up,
-// backed by transparent huge pages where the kernel offers them (madvise). A network step gathers
-// the states of random neighbours (the rewired edges of a small world); with 4 KiB pages nearly
-// every such load also misses the TLB, and the page walks, not the bytes, then bound the step.
+// A buffer of doubles for the state vectors of large networks: from a 2 MiB boundary and, from
+// 4 MiB up, backed by transparent huge pages where the kernel offers them (madvise). A network step
+// gathers the states of random neighbours (the rewired edges of a small world); with 4 KiB pages
+// nearly every such load also misses the TLB, and the page walks, not the bytes, then bound the
+// step.
+//
+// Staggered starts: a pass that reads one stage vector around agent i (the stencil's i - 3 ..
+// i + 3) while it writes another at agent i stalls when the two share their address bits below
+// 4 KiB: a load whose low 12 bits match a store still in flight waits for it (4 KiB aliasing).
+// Vectors from 2 MiB boundaries all match, so every pass hit it. Buffer `stagger` k starts
+// k x kStaggerBytes (mod 4 KiB) past its boundary, and the vectors one pass takes together are
+// given different k (graphs/network_simulation.cpp; bench: NetworkRk4Step/1000000, README).
 
 #include <cstddef>
 #include <memory>
@@ -11,8 +19,14 @@ namespace mfdc {
 
 class LargeBuffer {
  public:
+  /// 17 cache lines: the starts of k = 0..3 are at least 832 bytes apart mod 4 KiB, of k = 0..9
+  /// at least 256.
+  static constexpr std::size_t kStaggerBytes = 1088;
+
   LargeBuffer() = default;
-  explicit LargeBuffer(std::size_t size);
+  /// `size` doubles (uninitialized), starting stagger x kStaggerBytes (mod 4096) past a 2 MiB
+  /// boundary (stagger >= 0).
+  explicit LargeBuffer(std::size_t size, int stagger = 0);
   double* data() { return data_.get(); }
   const double* data() const { return data_.get(); }
   std::size_t size() const { return size_; }
@@ -21,6 +35,7 @@ class LargeBuffer {
 
  private:
   struct Free {
+    std::size_t offset;  // bytes from the allocation's start to data()
     void operator()(double* p) const;
   };
   std::unique_ptr<double[], Free> data_;

@@ -65,7 +65,8 @@ LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<
   if (layout == NeighbourLayout::kNearFar || (layout == NeighbourLayout::kAuto && N_ >= kNearFarMinAgents)) {
     if (servable && NearFarAdjacency::Applicable(adj)) layout_ = std::make_shared<NearFarAdjacency>(adj, block_);
   }
-  A_.assign(static_cast<size_t>(N_ * n * n), 0.0);
+  A_ = LargeBuffer(static_cast<size_t>(N_ * n * n));
+  std::fill(A_.data(), A_.data() + A_.size(), 0.0);
   B_.assign(static_cast<size_t>(n * k), 0.0);
   K_.assign(static_cast<size_t>(k * n), 0.0);
 }
@@ -350,7 +351,7 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
       throw InputError(fmt::format("agent {} has {} states and {} inputs, agent 0 has {} and {}", i, a.A.rows(), a.B.cols(), n, k));
     }
     const std::vector<double> Ai = RowMajorValues(a.A);
-    std::copy(Ai.begin(), Ai.end(), net.A().begin() + i * n * n);
+    std::copy(Ai.begin(), Ai.end(), net.A().data() + i * n * n);
     same_B &= a.B == agents[0].B;
     if (coupled) same_K &= design.K[static_cast<size_t>(i)] == design.K[0];
   }

@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "core/integrators.h"
+#include "core/large_buffer.h"
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
 #include "graphs/near_far_adjacency.h"
@@ -66,8 +67,10 @@ class LinearNetwork {
   LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
                 NeighbourLayout layout = NeighbourLayout::kAuto, std::int64_t block_agents = 0);
 
-  /// A_i, row-major, agent after agent (N n^2 values).
-  std::vector<double>& A() { return A_; }
+  /// A_i, row-major, agent after agent (N n^2 values; zero until set). A LargeBuffer: the
+  /// kernels' 64-byte loads of it (two agents' A_i) then stay within a cache line, where a large
+  /// std::vector's block from malloc starts 16 bytes past one and split every such load.
+  LargeBuffer& A() { return A_; }
   /// B common to all agents (n x k) or per agent (N n k), row-major.
   void SetInputMatrix(const Eigen::Ref<const Eigen::MatrixXd>& B);
   void SetInputMatrices(std::vector<double> B_per_agent);
@@ -164,7 +167,8 @@ class LinearNetwork {
   const int* inner_;
   const double* weight_;  // null when every weight is 1
   std::vector<double> degree_;  // empty when d_i is the pattern's row length (unit weights, no pinning)
-  std::vector<double> A_, B_, K_, u0_;
+  LargeBuffer A_;
+  std::vector<double> B_, K_, u0_;
   bool common_B_ = true, common_K_ = true;
   std::shared_ptr<const NearFarAdjacency> layout_;  // null: by rows
   // Apply's far values (Apply is const and may be called from several threads: one at a time).
@@ -260,10 +264,9 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
                         __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
     squares += u * u;
-    // A_i is the pass's largest stream (32 bytes an agent, in a std::vector: 4 KiB pages unless
-    // malloc was told to take huge ones), and the hardware prefetchers do not keep ahead of it:
-    // they stop at a 4 KiB page's end, and with huge pages too the step gains from asking for its
-    // two lines 4 KiB ahead here (bench: NetworkRk4Step/1000000, README).
+    // A_i is the pass's largest stream (32 bytes an agent), and the hardware prefetchers do not
+    // keep ahead of it: the step gains from asking for its two lines 4 KiB ahead here, on huge
+    // pages too (bench: NetworkRk4Step/1000000, README).
     __builtin_prefetch(A + 4 * i + 512);
     __builtin_prefetch(A + 4 * i + 520);
     std::memcpy(&a01, A + 4 * i, sizeof a01);

@@ -558,7 +558,9 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
   const double h = o.t_end / static_cast<double>(steps);
   const auto M = static_cast<Eigen::Index>(y.size());
   const bool horner = std::is_same_v<Rhs, LinearRhs> && rhs.excitation == nullptr;
-  LargeBuffer ya(y.size()), yb(y.size()), acc(horner ? 0 : y.size());
+  // Staggered against y (stagger 0) and each other: each pass reads one while it writes another
+  // (core/large_buffer.h).
+  LargeBuffer ya(y.size(), 1), yb(y.size(), 2), acc(horner ? 0 : y.size(), 3);
   double* Y = y.data();
   double* A = ya.data();
   double* B = yb.data();
@@ -646,8 +648,8 @@ template <typename Rhs>
 void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer& y, Recorder& rec, NetworkTrajectory* out) {
   const auto M = static_cast<std::int64_t>(y.size());
   std::vector<LargeBuffer> kv;
-  for (int s = 0; s < 7; ++s) kv.emplace_back(y.size());
-  LargeBuffer ya(y.size()), yb(y.size());
+  for (int s = 0; s < 7; ++s) kv.emplace_back(y.size(), s + 1);  // staggered (core/large_buffer.h)
+  LargeBuffer ya(y.size(), 8), yb(y.size(), 9);
   double* K[7];
   for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
   std::vector<double> partial;
@@ -680,7 +682,7 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
 void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, LargeBuffer& y, Recorder& rec,
                      NetworkTrajectory* out) {
   const auto M = static_cast<std::int64_t>(y.size());
-  LargeBuffer sum(y.size()), v0(y.size()), v1(y.size());
+  LargeBuffer sum(y.size(), 1), v0(y.size(), 2), v1(y.size(), 3);  // staggered (core/large_buffer.h)
   LinearRhs linear = rhs;
   linear.linear_part = true;
   std::vector<double> partial;
