@@ -80,7 +80,7 @@ struct BaselineNetwork {
     mfdc::AgentPopulation pop;
     pop.count = N;
     pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
-    pop.B = Eigen::Vector2d(1, 0);
+    pop.B = Eigen::VectorXd::Unit(2, 0);  // [1 0]^T
     pop.spread = 0.3;
     mfdc::parallel_for(0, N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + 4 * i, x0.data() + 2 * i); });
     net.SetInputMatrix(pop.B);
