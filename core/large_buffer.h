@@ -6,11 +6,12 @@
 // step.
 //
 // Staggered starts: a pass that reads one stage vector around agent i (the stencil's i - 3 ..
-// i + 3) while it writes another at agent i stalls when the two share their address bits below
-// 4 KiB: a load whose low 12 bits match a store still in flight waits for it (4 KiB aliasing).
-// Vectors from 2 MiB boundaries all match, so every pass hit it. Buffer `stagger` k starts
-// k x kStaggerBytes (mod 4 KiB) past its boundary, and the vectors one pass takes together are
-// given different k (graphs/network_simulation.cpp; bench: NetworkRk4Step/1000000, README).
+// i + 3) while it writes another at agent i is slower when the two share their address bits
+// below 4 KiB, as a load whose low 12 bits match a store still in flight waits for it (4 KiB
+// aliasing). Vectors from 2 MiB boundaries all match. Buffer `stagger` k starts k x
+// kStaggerBytes (mod 4 KiB) past its boundary, and the vectors one pass takes together are given
+// different k (graphs/network_simulation.cpp): the RK4 step about 8 % faster, where starts 4 KiB
+// apart, whose low bits still match, were not (bench: NetworkRk4Step/1000000, README).
 
 #include <cstddef>
 #include <memory>
