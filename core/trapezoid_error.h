@@ -51,4 +51,35 @@ class TrapezoidErrorEstimate {
   double pair_left_ = 0, pair_h_ = 0, open_step_ = 0;
 };
 
+/// The trapezoid rule over fixed steps of length h when the integrand is known at each step's
+/// start only (Horner RK4's stages give e_k at y_k; e_N takes one evaluation more at the end).
+/// The caller sums the left-point rule h (e_0 + ... + e_{N-1}) as the steps go, so a run stopped
+/// early keeps that sum; Finish's correction turns it into the trapezoidal one,
+///   T_h = h sum_{k<N} e_k + h (e_N - e_0) / 2,
+/// and estimate() holds the error estimate over the steps.
+class LeftPointTrapezoid {
+ public:
+  /// e_k at the start of step k (k = 0, 1, ... in order).
+  void StepStart(double h, double e) {
+    if (started_) {
+      estimate_.Add(h, last_, e);
+    } else {
+      first_ = e;
+      started_ = true;
+    }
+    last_ = e;
+  }
+  /// e_N at the end of the last step; returns h (e_N - e_0) / 2, the left-point sum's correction.
+  double Finish(double h, double e_end) {
+    estimate_.Add(h, last_, e_end);
+    return 0.5 * h * (e_end - first_);
+  }
+  const TrapezoidErrorEstimate& estimate() const { return estimate_; }
+
+ private:
+  bool started_ = false;
+  double first_ = 0, last_ = 0;
+  TrapezoidErrorEstimate estimate_;
+};
+
 }  // namespace mfdc

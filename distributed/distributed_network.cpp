@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/integrators.h"
+#include "core/large_buffer.h"
 #include "core/parallel_for.h"
 #include "core/trapezoid_error.h"
 #include "distributed/mpi_context.h"
@@ -340,8 +341,15 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
   const int n = network.n();
   const std::int64_t owned = halo.num_owned(), N = network.num_agents();
   const auto size = static_cast<size_t>(halo.local_size());
-  // Stage states hold the halo too; the other buffers only the owned values.
-  std::vector<double> y(network.initial_state().data(), network.initial_state().data() + size), ya(size, 0.0), yb(size, 0.0);
+  // Stage states hold the halo too; the other buffers only the owned values. Each buffer a pass
+  // reads beside another it writes takes its own stagger (core/large_buffer.h).
+  auto zeros = [](size_t values, int stagger) {
+    LargeBuffer b(values, stagger);
+    std::fill(b.data(), b.data() + values, 0.0);
+    return b;
+  };
+  LargeBuffer y(size), ya = zeros(size, 1), yb = zeros(size, 2);
+  std::copy(network.initial_state().data(), network.initial_state().data() + size, y.data());
   DistributedRun run;
   NetworkTrajectory& out = run.trajectory;
   std::vector<double> summary;
@@ -376,25 +384,21 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
       return DistributedStage(network, input, op, &run.seconds_wait);
     };
     bool stopped = record(0.0, Y);
-    double effort_start = 0, effort_last = 0;
-    TrapezoidErrorEstimate effort_estimate;
+    LeftPointTrapezoid trapezoid;
     for (Eigen::Index step = 0; step < steps && !stopped; ++step) {
       const double t1 = static_cast<double>(step + 1) * h;
       const StageSums sums = HornerRk4Step(static_cast<double>(step) * h, t1, Y, ya.data(), yb.data(), stage,
                                            [](std::int64_t, auto) {});  // records test divergence
       effort_local += h * sums.effort;
-      if (step == 0) effort_start = sums.effort;
-      if (step > 0) effort_estimate.Add(h, effort_last, sums.effort);
-      effort_last = sums.effort;
+      trapezoid.StepStart(h, sums.effort);
       out.steps = step + 1;
       out.evaluations += 4;
       if ((step + 1) % o.record_every == 0 || step + 1 == steps) stopped = record(t1, Y);
     }
     if (!stopped && steps > 0) {
       const double effort_end = stage(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
-      effort_local += 0.5 * h * (effort_end - effort_start);
-      effort_estimate.Add(h, effort_last, effort_end);
-      effort_difference_local = effort_estimate.Difference();
+      effort_local += trapezoid.Finish(h, effort_end);
+      effort_difference_local = trapezoid.estimate().Difference();
       ++out.evaluations;
     }
     if (!out.diverged) out.message = fmt::format("rk4: {} steps of {:g} s over {} ranks", steps, h, MpiContext::Size());
@@ -402,7 +406,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // The Taylor series of core/taylor_integrator.h: each term a distributed stage, the stopping
     // norm over all N n values (one allreduce per term), so every rank takes the same terms; the
     // step from the largest row sum over the ranks.
-    std::vector<double> sum(size, 0.0), v0(size, 0.0), v1(size, 0.0);
+    LargeBuffer sum = zeros(size, 1), v0 = zeros(size, 2), v1 = zeros(size, 3);
     record(0.0, y.data());
     const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(N) * n,
                                                       MpiContext::AllreduceMax(network.local_network().InfinityNormBound()));
@@ -429,7 +433,8 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // Dormand-Prince 5(4) with the error norm over all N n values (one allreduce per attempt);
     // every rank computes the same norm, hence the same steps. Divergence is checked at the
     // records (and a non-finite error norm at every attempt).
-    std::vector<std::vector<double>> kv(7, std::vector<double>(static_cast<size_t>(owned * n)));
+    std::vector<LargeBuffer> kv;
+    for (int s = 0; s < 7; ++s) kv.push_back(zeros(static_cast<size_t>(owned * n), s + 3));
     double* K[7];
     for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
     record(0.0, y.data());

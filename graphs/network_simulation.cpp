@@ -573,9 +573,7 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     return Stage(rhs, time, input, output, partial, op);
   };
   const double bound = o.divergence_bound;
-  double effort_start = 0;  // the effort at t = 0 (Horner's trapezoid)
-  double effort_last = 0;   // the effort at the last step's start
-  TrapezoidErrorEstimate effort_estimate;
+  LeftPointTrapezoid horner_effort;  // Horner's effort: the trapezoid rule over the steps
   rec.Record(0.0, Y, rhs);
   for (Eigen::Index step = 0; step < steps; ++step) {
     // Stage times t, t + h/2, t + h/2, t + h (they matter only to a time-dependent excitation).
@@ -587,9 +585,7 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
         return CountBeyond(v, bound);  // a NaN fails the test too
       });
       effort = sums.effort;
-      if (step == 0) effort_start = effort;
-      if (step > 0) effort_estimate.Add(h, effort_last, effort);
-      effort_last = effort;
+      horner_effort.StepStart(h, effort);
       beyond = sums.op > 0;
     } else {
       effort = FusedRk4Step(t0, t1, Y, A, B, S, stage);
@@ -605,9 +601,8 @@ void IntegrateRk4(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffer
     // The left-point sum h (e_0 + ... + e_{N-1}) becomes the trapezoidal one with e_N, the effort
     // at the end: one more evaluation, its derivative unused.
     const double effort_end = stage_into(o.t_end, Y, nullptr, [](std::int64_t, double) {}).effort;
-    out->control_effort += 0.5 * h * (effort_end - effort_start);
-    effort_estimate.Add(h, effort_last, effort_end);
-    out->control_effort_error = effort_estimate.Estimate();
+    out->control_effort += horner_effort.Finish(h, effort_end);
+    out->control_effort_error = horner_effort.estimate().Estimate();
     ++out->evaluations;
   }
   out->message = fmt::format("rk4: {} steps of {:g} s", steps, h);

@@ -15,7 +15,7 @@ std::uintptr_t PageOffset(const LargeBuffer& b) { return reinterpret_cast<std::u
 
 TEST(LargeBuffer, EachStaggerStartsAtItsOffsetWithinThePage) {
   for (int stagger = 0; stagger < 12; ++stagger) {
-    // 5 MiB: past the huge-page threshold, and 2 MiB boundaries plus the offset.
+    // 5 MiB: above the 4 MiB from which the buffer asks for huge pages.
     const LargeBuffer b(std::size_t{5} << 17, stagger);
     EXPECT_EQ(PageOffset(b), stagger * LargeBuffer::kStaggerBytes % 4096) << "stagger " << stagger;
     EXPECT_EQ(reinterpret_cast<std::uintptr_t>(b.data()) % 64, 0U) << "stagger " << stagger;

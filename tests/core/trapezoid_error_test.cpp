@@ -1,5 +1,5 @@
-// TrapezoidErrorEstimate against the trapezoid rule's true error on integrals known in closed
-// form.
+// TrapezoidErrorEstimate and LeftPointTrapezoid against the trapezoid rule's true error on
+// integrals known in closed form.
 #include "core/trapezoid_error.h"
 
 #include <gtest/gtest.h>
@@ -55,6 +55,32 @@ TEST(TrapezoidErrorEstimate, IsZeroWhereTheRuleIsExactAndNaNWithoutAPair) {
   // One step (or none) has no pair to compare with: no estimate, however far off the rule is.
   EXPECT_TRUE(std::isnan(TrapezoidErrorEstimate().Estimate()));
   EXPECT_TRUE(std::isnan(TrapezoidOver([](double t) { return std::exp(-t); }, 5.0, 1).Estimate()));
+}
+
+TEST(LeftPointTrapezoid, TurnsTheLeftPointSumIntoTheTrapezoidRule) {
+  // int_0^1 t^2 dt = 1/3 over 10 steps: the trapezoid rule's error is h^2 / 6 exactly for t^2,
+  // and the estimate |T_2h - T_h| / 3 = ((2h)^2 - h^2) / 18 is that error exactly too.
+  auto f = [](double t) { return t * t; };
+  const int steps = 10;
+  const double h = 1.0 / steps;
+  LeftPointTrapezoid rule;
+  double left_point = 0;
+  for (int k = 0; k < steps; ++k) {
+    rule.StepStart(h, f(k * h));
+    left_point += h * f(k * h);
+  }
+  const double total = left_point + rule.Finish(h, f(1.0));
+  EXPECT_NEAR(total, 1.0 / 3 + h * h / 6, 1e-15);
+  EXPECT_NEAR(rule.estimate().Estimate(), h * h / 6, 1e-15);
+  // The same as the rule fed each step's two ends, bit for bit.
+  const TrapezoidErrorEstimate direct = TrapezoidOver(f, 1.0, steps);
+  EXPECT_EQ(rule.estimate().fine(), direct.fine());
+  EXPECT_EQ(rule.estimate().Difference(), direct.Difference());
+  // One step: the correction still makes it the trapezoid, and there is no estimate.
+  LeftPointTrapezoid one;
+  one.StepStart(2.0, 1.0);
+  EXPECT_EQ(2.0 * 1.0 + one.Finish(2.0, 5.0), 6.0);
+  EXPECT_TRUE(std::isnan(one.estimate().Estimate()));
 }
 
 }  // namespace
