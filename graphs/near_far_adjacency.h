@@ -12,7 +12,8 @@
 // The sum has no branch and every row the same length, and a group of consecutive agents shares
 // its loads: for each offset, the states of agents i + o_s .. i + o_s + 3 are one contiguous
 // load, which the mask bits select lane by lane (LinearNetwork's kernel in graphs/linear_network.h
-// takes four two-state agents per 512-bit vector, the Laplacian product eight agents). The graph
+// takes eight agents' z_j = K x_j per 512-bit vector where the stencil lies within 8 agents, else
+// four two-state agents; the Laplacian product eight agents). The graph
 // then costs two bytes per agent plus its far entries. On 10^6 agents one right-hand side takes
 // 5-7 ms by rows and about 2.4-3.3 ms in this layout (bench: --benchmark_filter=NetworkEvaluation).
 //

@@ -156,13 +156,15 @@ NetworkTrajectory Simulate(const Graph& g, const LinearNetwork& net, const Eigen
 TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
   // A grid of 30,000 agents has only near entries (its rows are 200 apart); the others have both.
   // 30,001 agents: the last block ends in a group of fewer than four, taken one by one. The small
-  // world also in blocks of the largest size (a network of these sizes takes the smallest).
+  // world also in blocks of the largest size (a network of these sizes takes the smallest), of 24
+  // (three groups of eight agents a block, the eight-agent kernel's states from the blocks on
+  // either side) and of 6 (fewer agents than a group of eight: one by one).
   struct Case {
     Graph g;
     bool far;
     std::vector<std::int64_t> blocks;
   };
-  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, {0, kMaxNetworkBlockAgents}},
+  for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, {0, kMaxNetworkBlockAgents, 24, 6}},
                         Case{GridGraph(150, 200), false, {0}}, Case{ErdosRenyiGraph(100000, 6e-5, 2), true, {0}}}) {
     const Graph& g = c.g;
     const Oscillators by_rows(g, NeighbourLayout::kRows);
