@@ -2,6 +2,8 @@
 //
 //   BM_Triad/threads       STREAM-like triad a = b + s c on three 128 MiB arrays: the machine's
 //                          sustainable bandwidth (bytes counted STREAM's way, 24 per element).
+//   BM_PassStreams/N       the RK4 pass's streams alone (80 bytes an agent), no graph: what its
+//                          bytes can move.
 //   BM_NetworkRk4Step/N    one fixed RK4 step of N heterogeneous oscillators (A_i = paper
 //                          oscillator 1 with each entry scaled by 1 + 0.3 U(-1, 1), B = [1 0]^T,
 //                          common gain K = [0.5 0.2]) on a Watts-Strogatz graph (k = 6, p = 0.1):
@@ -67,6 +69,36 @@ void BM_Triad(benchmark::State& state) {
   mfdc::SetThreadCount(0);
 }
 BENCHMARK(BM_Triad)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The RK4 pass's streams alone, N = state.range(0) agents: A_i (32 bytes an agent), y and the
+// input read, the output written (80 bytes an agent, counted as the triad counts), w_out = y +
+// h A_i w_in with no stencil and no far part, input and output changing places each pass. What
+// a pass of these bytes can move here: at 10^6 agents part of its 80 MB stays in the last-level
+// cache, at 10^7 none does (README, Benchmarks).
+void BM_PassStreams(benchmark::State& state) {
+  const std::int64_t N = state.range(0), kChunk = 1 << 14;
+  mfdc::LargeBuffer A = mfdc::LargeBuffer::Filled(static_cast<size_t>(4 * N), 0.5);
+  mfdc::LargeBuffer y = mfdc::LargeBuffer::Filled(static_cast<size_t>(2 * N), 1.0);
+  mfdc::LargeBuffer u = mfdc::LargeBuffer::Filled(static_cast<size_t>(2 * N), 2.0, 1);
+  mfdc::LargeBuffer v = mfdc::LargeBuffer::Filled(static_cast<size_t>(2 * N), 0.0, 2);
+  double* in = u.data();
+  double* out = v.data();
+  for (auto _ : state) {
+    mfdc::parallel_for(0, (N + kChunk - 1) / kChunk, [&](std::int64_t c) {
+      const double* a = A.data();
+      const double* yy = y.data();
+      for (std::int64_t i = c * kChunk; i < std::min(N, (c + 1) * kChunk); ++i) {
+        const double x0 = in[2 * i], x1 = in[2 * i + 1];
+        out[2 * i] = yy[2 * i] + 0.01 * (a[4 * i] * x0 + a[4 * i + 1] * x1);
+        out[2 * i + 1] = yy[2 * i + 1] + 0.01 * (a[4 * i + 2] * x0 + a[4 * i + 3] * x1);
+      }
+    });
+    std::swap(in, out);
+    benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(static_cast<double>(state.iterations()) * 80.0 * static_cast<double>(N)));
+}
+BENCHMARK(BM_PassStreams)->Arg(1'000'000)->Arg(10'000'000)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The baseline's network of N agents.
 struct BaselineNetwork {

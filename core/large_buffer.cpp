@@ -2,6 +2,7 @@
 
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <cassert>
 #include <cstdlib>
 #include <new>
@@ -21,6 +22,12 @@ LargeBuffer::LargeBuffer(std::size_t size, int stagger) : size_(size) {
   if (p == nullptr) throw std::bad_alloc();
   if (bytes >= 2 * kHugePage) madvise(p, bytes, MADV_HUGEPAGE);  // advice only: failure is harmless
   data_ = std::unique_ptr<double[], Free>(reinterpret_cast<double*>(static_cast<char*>(p) + offset), Free{offset});
+}
+
+LargeBuffer LargeBuffer::Filled(std::size_t size, double value, int stagger) {
+  LargeBuffer b(size, stagger);
+  std::fill(b.data(), b.data() + size, value);
+  return b;
 }
 
 void LargeBuffer::Free::operator()(double* p) const { std::free(reinterpret_cast<char*>(p) - offset); }

@@ -28,6 +28,8 @@ class LargeBuffer {
   /// `size` doubles (uninitialized), starting stagger x kStaggerBytes (mod 4096) past a 2 MiB
   /// boundary (stagger >= 0).
   explicit LargeBuffer(std::size_t size, int stagger = 0);
+  /// The same buffer with every value set to `value` (first touched by the calling thread).
+  static LargeBuffer Filled(std::size_t size, double value, int stagger = 0);
   double* data() { return data_.get(); }
   const double* data() const { return data_.get(); }
   std::size_t size() const { return size_; }

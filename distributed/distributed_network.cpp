@@ -343,12 +343,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
   const auto size = static_cast<size_t>(halo.local_size());
   // Stage states hold the halo too; the other buffers only the owned values. Each buffer a pass
   // reads beside another it writes takes its own stagger (core/large_buffer.h).
-  auto zeros = [](size_t values, int stagger) {
-    LargeBuffer b(values, stagger);
-    std::fill(b.data(), b.data() + values, 0.0);
-    return b;
-  };
-  LargeBuffer y(size), ya = zeros(size, 1), yb = zeros(size, 2);
+  LargeBuffer y(size), ya = LargeBuffer::Filled(size, 0.0, 1), yb = LargeBuffer::Filled(size, 0.0, 2);
   std::copy(network.initial_state().data(), network.initial_state().data() + size, y.data());
   DistributedRun run;
   NetworkTrajectory& out = run.trajectory;
@@ -406,7 +401,8 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // The Taylor series of core/taylor_integrator.h: each term a distributed stage, the stopping
     // norm over all N n values (one allreduce per term), so every rank takes the same terms; the
     // step from the largest row sum over the ranks.
-    LargeBuffer sum = zeros(size, 1), v0 = zeros(size, 2), v1 = zeros(size, 3);
+    LargeBuffer sum = LargeBuffer::Filled(size, 0.0, 1), v0 = LargeBuffer::Filled(size, 0.0, 2),
+                v1 = LargeBuffer::Filled(size, 0.0, 3);
     record(0.0, y.data());
     const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(N) * n,
                                                       MpiContext::AllreduceMax(network.local_network().InfinityNormBound()));
@@ -434,7 +430,7 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     // every rank computes the same norm, hence the same steps. Divergence is checked at the
     // records (and a non-finite error norm at every attempt).
     std::vector<LargeBuffer> kv;
-    for (int s = 0; s < 7; ++s) kv.push_back(zeros(static_cast<size_t>(owned * n), s + 3));
+    for (int s = 0; s < 7; ++s) kv.push_back(LargeBuffer::Filled(static_cast<size_t>(owned * n), 0.0, s + 3));
     double* K[7];
     for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
     record(0.0, y.data());

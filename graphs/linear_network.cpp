@@ -65,8 +65,7 @@ LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<
   if (layout == NeighbourLayout::kNearFar || (layout == NeighbourLayout::kAuto && N_ >= kNearFarMinAgents)) {
     if (servable && NearFarAdjacency::Applicable(adj)) layout_ = std::make_shared<NearFarAdjacency>(adj, block_);
   }
-  A_ = LargeBuffer(static_cast<size_t>(N_ * n * n));
-  std::fill(A_.data(), A_.data() + A_.size(), 0.0);
+  A_ = LargeBuffer::Filled(static_cast<size_t>(N_ * n * n), 0.0);
   B_.assign(static_cast<size_t>(n * k), 0.0);
   K_.assign(static_cast<size_t>(k * n), 0.0);
 }

@@ -240,8 +240,7 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
   const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
   const double* A = A_.data();
   const FourPairs K = {k0, k1, k0, k1, k0, k1, k0, k1}, B = {b0, b1, b0, b1, b0, b1, b0, b1};
-  FourPairs squares{};  // u^2: four-agent groups' in both lanes of each agent, eight-agent ones' in one
-  double square_weight = 1;  // 0.5 for the four-agent groups
+  FourPairs squares{};  // u^2: the eight-agent groups' one lane an agent, the four-agent ones' two
   StageSums sums;
   auto one_agent = [&](std::int64_t i) {
     const StatePair* X = reinterpret_cast<const StatePair*>(x);
@@ -269,8 +268,7 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
     sums.op += ApplyStageOp8(op, 2 * i, dx);
   };
-  bool within_eight = kS > 0;
-  for (int s = 0; s < kS; ++s) within_eight = within_eight && offset[s] >= -8 && offset[s] <= 8;
+  const bool within_eight = kS > 0 && offset[0] >= -8 && offset[kS > 0 ? kS - 1 : 0] <= 8;  // offsets ascend
   std::int64_t lo, hi;  // the vector groups' agents
   if (within_eight) {
     // z_j = K x_j of the eight agents from j, one lane each; their states into xa and xb.
@@ -314,7 +312,6 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
       xb = next_b;
     }
   } else {
-    square_weight = 0.5;
     const FourPairLanes agent_byte = {0, 0, 8, 8, 16, 16, 24, 24};  // lane -> its agent's byte of a word
     const auto span = g.GroupSpan(begin, end, 4);
     lo = span.first, hi = span.second;
@@ -341,7 +338,7 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
   for (std::int64_t i = hi; i < end; ++i) one_agent(i);
   double lanes = 0;
   for (int l = 0; l < 8; ++l) lanes += squares[l];
-  sums.effort += square_weight * lanes;
+  sums.effort += (within_eight ? 1.0 : 0.5) * lanes;
   return sums;
 }
 

@@ -320,17 +320,24 @@ void ForEachChunk(std::int64_t size, F&& f) {
       kSerialBelow / kChunk + 1);
 }
 
+// f(begin, end) of each chunk, in parallel, in chunk order (NumChunks(size) values).
+template <typename F>
+std::vector<double> ChunkValues(std::int64_t size, F&& f) {
+  std::vector<double> values(static_cast<size_t>(NumChunks(size)), 0.0);
+  ForEachChunk(size, [&](std::int64_t b, std::int64_t begin, std::int64_t end) { values[static_cast<size_t>(b)] = f(begin, end); });
+  return values;
+}
+
 // sum_p g(p) over [0, size): one chain a chunk, the chunks' sums in order.
 template <typename G>
 double Sum(std::int64_t size, G&& g) {
-  std::vector<double> partial(static_cast<size_t>(NumChunks(size)), 0.0);
-  ForEachChunk(size, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
-    double v = 0;
-    for (std::int64_t p = begin; p < end; ++p) v += g(p);
-    partial[static_cast<size_t>(b)] = v;
-  });
   double v = 0;
-  for (double x : partial) v += x;
+  for (double x : ChunkValues(size, [&](std::int64_t begin, std::int64_t end) {
+         double chunk = 0;
+         for (std::int64_t p = begin; p < end; ++p) chunk += g(p);
+         return chunk;
+       }))
+    v += x;
   return v;
 }
 
@@ -346,12 +353,11 @@ void ForEach(std::int64_t size, G&& g) {
 // (a maximum does not depend on the order): one chain of compares was a few per cent of a dp45
 // run at 10^6 agents.
 double MaxAbs(const double* y, std::int64_t size) {
-  std::vector<double> partial(static_cast<size_t>(NumChunks(size)), 0.0);
   auto magnitude = [](auto v) {
     const auto a = AbsLanes(v);
     return a <= std::numeric_limits<double>::max() ? a : HUGE_VAL;  // NaN and inf fail the test
   };
-  ForEachChunk(size, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
+  const std::vector<double> maxima = ChunkValues(size, [&](std::int64_t begin, std::int64_t end) {
     StageLanes m{};
     std::int64_t p = begin;
     for (; p + 8 <= end; p += 8) {
@@ -361,9 +367,9 @@ double MaxAbs(const double* y, std::int64_t size) {
     double v = 0;
     for (int l = 0; l < 8; ++l) v = std::max(v, m[l]);
     for (; p < end; ++p) v = std::max(v, magnitude(y[p]));
-    partial[static_cast<size_t>(b)] = v;
+    return v;
   });
-  return partial.empty() ? 0.0 : *std::max_element(partial.begin(), partial.end());
+  return maxima.empty() ? 0.0 : *std::max_element(maxima.begin(), maxima.end());
 }
 
 // A record's two passes over one chunk of agents [begin, end), on the first n of each agent's
@@ -507,14 +513,12 @@ struct Recorder {
       std::fill(counted.begin(), counted.end(), 0);
       for (int c : s.controlled) counted[static_cast<size_t>(c)] = 1;
     }
-    std::vector<double> squares(static_cast<size_t>(chunks));
-    ForEachChunk(N, [&](std::int64_t b, std::int64_t begin, std::int64_t end) {
-      squares[static_cast<size_t>(b)] =
-          stride == 2 ? SquaredDeviationsOfChunk<2>(y, stride, center.data(), counted.data(), begin, end)
-                      : SquaredDeviationsOfChunk<0>(y, stride, center.data(), counted.data(), begin, end);
-    });
     double sum = 0;
-    for (double v : squares) sum += v;
+    for (double v : ChunkValues(N, [&](std::int64_t begin, std::int64_t end) {
+           return stride == 2 ? SquaredDeviationsOfChunk<2>(y, stride, center.data(), counted.data(), begin, end)
+                              : SquaredDeviationsOfChunk<0>(y, stride, center.data(), counted.data(), begin, end);
+         }))
+      sum += v;
     disagreement.push_back(std::sqrt(sum));
     if (o.record_states) {
       for (Eigen::Index i = 0; i < N; ++i)
