@@ -5,9 +5,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 
 #include "cli/commands.h"
 #include "cli/control_run.h"
+#include "cli/gains_file.h"
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -71,9 +73,9 @@ Command AddScenarioCommand(CLI::App& app) {
 Command AddControlCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("control", "Design and simulate distributed consensus / tracking on learned models");
   struct Args {
-    std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", out, gain;
+    std::string scenario, models, gains, graph = "ring", protocol = "consensus", design = "riccati", out, gain;
     long leader = 0;
-    double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_gain = 0.5;
+    double reference = 1.0, t_end = 60, step = 1e-3, coupling_factor = 1.0, integral_weight = 0;
     bool feedforward = false, integral = false, common_gain = false;
     std::string dynamics = "both", integrator = "rk4", trajectories = "auto", partition = "auto", halo = "projected";
     double rtol = 1e-6, atol = 1e-9, max_step = 0;
@@ -99,14 +101,18 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--reference", a->reference, "Reference x_0 of the controlled variable (tracking)")->capture_default_str();
   sub->add_flag("--feedforward", a->feedforward, "Steady input from the learned model (zero tracking offset)");
   sub->add_flag("--integral", a->integral, "Integral action on the tracking error");
-  sub->add_option("--integral-gain", a->integral_gain, "Bandwidth of the integral loop [1/s]: k_I = gain / (static gain of the agent)")->capture_default_str();
+  sub->add_option("--integral-weight", a->integral_weight, "LQI: weight of the integral of the tracking error in Q (default: chosen among 1, 10, 100, 1000 by the decay rate)");
+  sub->add_option("--gains", a->gains,
+                  "A controller to evaluate (gains.json from `mfdc design`): its gains and graph on the scenario's agents, "
+                  "no design");
   sub->add_option("--dynamics", a->dynamics, "true, learned or both")->capture_default_str();
   sub->add_option("--t-end", a->t_end, "Simulated time [s]")->capture_default_str();
   sub->add_option("--integrator", a->integrator,
                   "rk4 (fixed step), dp45 (Dormand-Prince 5(4), adaptive) or taylor (adaptive Taylor series of the linear "
                   "closed loop: linear agents without --excitation)")
       ->capture_default_str();
-  sub->add_option("--step", a->step, "rk4: the step [s]")->capture_default_str();
+  auto* step_option = sub->add_option("--step", a->step, "rk4: the step [s] (shortened when unstable on the closed loop, unless given)")
+                          ->capture_default_str();
   sub->add_option("--rtol", a->rtol, "dp45, taylor: relative tolerance")->capture_default_str();
   sub->add_option("--atol", a->atol, "dp45, taylor: absolute tolerance")->capture_default_str();
   sub->add_option("--max-step", a->max_step, "dp45, taylor: the longest step [s], so records (one per step) are this dense (0: no bound)")
@@ -160,7 +166,11 @@ Command AddControlCommand(CLI::App& app) {
     o.protocol.reference = a->reference;
     o.protocol.feedforward = a->feedforward;
     o.protocol.integral = a->integral;
-    o.protocol.integral_gain = a->integral_gain;
+    if (!(a->integral_weight >= 0 && std::isfinite(a->integral_weight))) {
+      throw InputError(fmt::format("--integral-weight {}: expected a finite number > 0 (or 0: chosen)", a->integral_weight));
+    }
+    o.protocol.integral_weight = a->integral_weight;
+    o.step_given = step_option->count() > 0;
     o.protocol.leaders = {a->leader};
     if (!a->gain.empty()) {
       const auto g = ParseNumberList(a->gain, "--gain");
@@ -255,7 +265,23 @@ Command AddControlCommand(CLI::App& app) {
     std::vector<std::string> names;
     for (const auto& agent : sc.agents) names.push_back(agent.name);
     t0 = Clock::now();
-    const Graph graph = MakeGraph(a->graph, N, a->seed, names);
+    std::optional<DeployedController> controller;
+    if (!a->gains.empty()) {
+      for (const char* flag : {"--graph", "--protocol", "--design", "--gain", "--leader", "--reference", "--feedforward", "--integral",
+                               "--common-gain", "--coupling-factor", "--integral-weight"}) {
+        if (sub->count(flag) > 0) {
+          throw InputError(fmt::format("{} with --gains {}: the controller, its graph and its protocol come from the gains file", flag,
+                                       a->gains));
+        }
+      }
+      if (static_cast<Eigen::Index>(sc.agents.size()) < N) {
+        throw InputError(fmt::format("--gains {}: evaluating a controller needs a scenario with explicit agents", a->gains));
+      }
+      controller = ReadGainsFile(a->gains, names, n_states, static_cast<Eigen::Index>(sc.agents[0].inputs.size()));
+      o.protocol = controller->ProtocolFor();
+      o.controller = &*controller;
+    }
+    const Graph graph = controller ? controller->graph : MakeGraph(a->graph, N, a->seed, names);
     const double t_graph = since(t0);
     ControlRunResult run;
     if (static_cast<Eigen::Index>(sc.agents.size()) < N) {
@@ -284,7 +310,7 @@ Command AddControlCommand(CLI::App& app) {
       metrics = run.Metrics(graph, sc);
     }
     metrics["protocol"] = a->protocol;
-    metrics["design"] = a->gain.empty() ? a->design : "given";
+    metrics["design"] = !a->gains.empty() ? "gains file" : a->gain.empty() ? a->design : "given";
     metrics["status"] = run.ok() ? "ok" : run.Problem();
     WriteFileAtomically((fs::path(a->out) / "metrics.json").string(), metrics.dump(2) + "\n");
     fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);

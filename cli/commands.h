@@ -16,6 +16,7 @@ Command AddValidateCommand(CLI::App& app);
 Command AddPaperCommand(CLI::App& app);
 Command AddScenarioCommand(CLI::App& app);
 Command AddControlCommand(CLI::App& app);
+Command AddDesignCommand(CLI::App& app);
 Command AddBatchCommand(CLI::App& app);
 Command AddNetworkIdentifyCommand(CLI::App& app);
 

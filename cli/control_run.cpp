@@ -4,6 +4,7 @@
 #include <fmt/ranges.h>
 
 #include <atomic>
+#include <complex>
 #include <chrono>
 #include <cstdlib>
 #include <functional>
@@ -52,6 +53,30 @@ LinearAgent LinearPart(const SparseModel& model, bool* nonlinear) {
   return a;
 }
 
+double StableRk4Step(double step, const Eigen::SparseMatrix<double>& A_cl, const ClosedLoopVerification& v) {
+  constexpr double kHalfDisk = 2.5;
+  auto stable_at = [&](double h) {
+    for (const auto& lambda : v.eigenvalues) {
+      const std::complex<double> z = h * lambda;
+      if (std::abs(1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6 + z / 24.0)))) > 1 + 1e-12) return false;
+    }
+    return true;
+  };
+  const bool all = v.method == "dense" && v.eigenvalues.size() == A_cl.rows();
+  if (all && stable_at(step)) return step;
+  double bound = 0;  // ||A_cl||_inf, or the spectral radius when all eigenvalues are known
+  if (all) {
+    bound = v.eigenvalues.cwiseAbs().maxCoeff();
+  } else {
+    Eigen::VectorXd rows = Eigen::VectorXd::Zero(A_cl.rows());
+    for (Eigen::Index c = 0; c < A_cl.outerSize(); ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(A_cl, c); it; ++it) rows[it.row()] += std::abs(it.value());
+    bound = rows.size() ? rows.maxCoeff() : 0.0;
+  }
+  if (!all && step * bound <= kHalfDisk) return step;
+  return std::min(step, kHalfDisk / bound);
+}
+
 std::vector<SparseModel> LearnedModels(const Scenario& sc, const std::string& models_dir, const IdentifyOptions& identify) {
   sc.RequireExpanded("learning the agents' models");
   const auto N = static_cast<std::int64_t>(sc.agents.size());
@@ -97,9 +122,9 @@ std::string AgentName(const Scenario& sc, Eigen::Index i) {
 }
 
 // Simulates one side (true or learned) and fills its trajectory and metrics.
-void SimulateSide(const ControlRunOptions& o, const NetworkSystem& system, const Eigen::VectorXd& x0, NetworkTrajectory* run,
-                  TrajectoryMetrics* metrics) {
-  *run = SimulateNetwork(o.simulation, system, x0);
+void SimulateSide(const NetworkSimulationOptions& simulation, const NetworkSystem& system, const Eigen::VectorXd& x0,
+                  NetworkTrajectory* run, TrajectoryMetrics* metrics) {
+  *run = SimulateNetwork(simulation, system, x0);
   *metrics = ComputeMetrics(*run, system);
 }
 
@@ -140,22 +165,63 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   }
   const std::vector<LinearAgent>& design_models = have_learned ? learned_linear : true_linear;
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(graph.num_nodes());
-  if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
-  // The design checks the graph (connected; the leader reaches everyone) and computes its spectrum.
   auto t0 = Clock::now();
-  run.design = DesignGains(o.design, o.protocol, graph, pinning, design_models, names);
+  if (o.controller != nullptr) {
+    // A given controller: its gains and pinning as they are, verified on the agents below.
+    run.design = o.controller->design;
+    if (run.design.K.size() == 1) run.design.K.assign(N, run.design.K[0]);
+    run.design.r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
+    run.design.message = o.controller->design_message.empty() ? "given controller" : o.controller->design_message;
+    pinning = o.controller->pinning;
+  } else {
+    if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
+    // The design checks the graph (connected; the leader reaches everyone), computes its spectrum,
+    // and verifies the closed loop on the models it designs on.
+    run.design = DesignVerifiedGains(o.design, o.protocol, graph, pinning, design_models, names);
+  }
   run.seconds["design"] = Since(t0);
 
   t0 = Clock::now();
-  if (have_learned) run.verify_learned = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol));
+  const bool designed_here = o.controller == nullptr;
+  Eigen::SparseMatrix<double> A_learned, A_true;
+  if (have_learned) {
+    A_learned = ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol);
+    run.verify_learned = designed_here ? run.design.verification : VerifyClosedLoop(A_learned);
+  }
   if (all_true_linear) {
-    run.verify_true = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, true_linear, run.design, o.protocol));
+    A_true = ClosedLoopMatrix(graph, pinning, true_linear, run.design, o.protocol);
+    run.verify_true = designed_here && !have_learned ? run.design.verification : VerifyClosedLoop(A_true);
   } else {
     run.verify_true = run.verify_learned;
+    A_true = A_learned;
     run.verify_true.message = "true dynamics are nonlinear: verified on the learned models' linear part";
   }
   if (!have_learned) run.verify_learned = run.verify_true;
+  if (o.controller != nullptr) run.design.condition_met = run.verify_true.verified_stable();
   run.seconds["verify"] = Since(t0);
+
+  // The RK4 step against the spectra of the loops that are stable (an unstable one diverges anyway).
+  NetworkSimulationOptions simulation = o.simulation;
+  if (simulation.integrator == Integrator::kRk4) {
+    double h = simulation.step;
+    if (run.verify_true.stable) h = std::min(h, StableRk4Step(simulation.step, A_true, run.verify_true));
+    if (have_learned && run.verify_learned.stable) h = std::min(h, StableRk4Step(simulation.step, A_learned, run.verify_learned));
+    if (h < simulation.step) {
+      const double steps = std::ceil(simulation.t_end / h);
+      const double shorter = simulation.t_end / steps;
+      if (o.step_given) {
+        throw InputError(fmt::format("--step {:g}: fixed-step RK4 is unstable on this closed loop (its stability region needs h "
+                                     "<= {:.3g}); give --step {:.3g} or less, or --integrator dp45",
+                                     simulation.step, h, shorter));
+      }
+      fmt::print(stderr, "mfdc: note: rk4 step {:.4g} s instead of {:g} s: a longer step is unstable on this closed loop\n", shorter,
+                 simulation.step);
+      simulation.record_every = std::max<Eigen::Index>(
+          1, static_cast<Eigen::Index>(std::llround(static_cast<double>(simulation.record_every) * simulation.step / shorter)));
+      simulation.step = shorter;
+    }
+  }
+  run.simulation = simulation;
 
   // Linear agents (true or learned) without integral action run on the compact LinearNetwork;
   // the general per-agent evaluators serve the others.
@@ -172,7 +238,10 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
     s.protocol = o.protocol;
     s.controlled = ControlledStates(design_models[0].B);
     s.excitation = o.excitation;
-    if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
+    if (o.controller != nullptr) {
+      s.x_star = o.controller->x_ref;
+      s.u_star = o.controller->u_ff;
+    } else if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
       // The steady state each agent must hold, from the model the design used: what the agent knows.
       for (const auto& a : design_models) {
         Eigen::VectorXd xs, us;
@@ -204,8 +273,8 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   Eigen::VectorXd x0(static_cast<Eigen::Index>(N) * run.system_true.n);
   for (size_t i = 0; i < N; ++i) x0.segment(static_cast<Eigen::Index>(i) * run.system_true.n, run.system_true.n) = sc.agents[i].x0;
   t0 = Clock::now();
-  if (o.simulate_true) SimulateSide(o, run.system_true, x0, &run.true_run, &run.metrics_true);
-  if (o.simulate_learned && have_learned) SimulateSide(o, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
+  if (o.simulate_true) SimulateSide(simulation, run.system_true, x0, &run.true_run, &run.metrics_true);
+  if (o.simulate_learned && have_learned) SimulateSide(simulation, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
   run.seconds["simulate"] = Since(t0);
   if (o.simulate_true && o.simulate_learned && have_learned && !run.true_run.diverged && !run.learned_run.diverged &&
       run.true_run.x.size() && run.true_run.x.rows() == run.learned_run.x.rows()) {
@@ -337,6 +406,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   if (net.rows() >= 1000000) arnoldi.max_restarts = 3;
   run.verify_true = VerifyClosedLoop(net, arnoldi);
   run.verify_learned = run.verify_true;
+  d.condition_met = d.condition_met && run.verify_true.verified_stable();
   run.seconds["verify"] = Since(t0);
 
   run.network_true = std::make_shared<LinearNetwork>(std::move(net));
@@ -351,7 +421,8 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   s.linear = run.network_true.get();
   s.excitation = o.excitation;
   t0 = Clock::now();
-  SimulateSide(o, s, x0, &run.true_run, &run.metrics_true);
+  run.simulation = o.simulation;
+  SimulateSide(o.simulation, s, x0, &run.true_run, &run.metrics_true);
   run.seconds["simulate"] = Since(t0);
   run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
   return run;

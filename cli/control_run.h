@@ -14,6 +14,7 @@
 #include "graphs/consensus_design.h"
 #include "graphs/graph.h"
 #include "graphs/network_simulation.h"
+#include "cli/gains_file.h"
 #include "solvers/sindy.h"
 
 namespace mfdc::cli {
@@ -26,12 +27,26 @@ struct ControlRunOptions {
   /// External input added to every agent's input in both runs (true and learned); default
   /// amplitude 0: none.
   MultisineExcitation excitation;
+  /// A controller to evaluate (a gains file) instead of designing one; null: design on the
+  /// learned models (DesignVerifiedGains). Its graph must be the run's.
+  const DeployedController* controller = nullptr;
+  /// rk4: whether the step came from the user. The step is checked against the closed loop's
+  /// spectrum (RK4 is stable where |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1, z = h lambda); a step
+  /// too long is refused when the user gave it, else shortened (and said so).
+  bool step_given = true;
 };
+
+/// The RK4 step that is stable on a closed loop: `step` itself when every eigenvalue h lambda of
+/// `verification` (all of them: dense) lies in RK4's stability region, or when h ||A_cl||_inf <=
+/// 2.5 (the half disk of radius 2.5 in the left half plane lies inside that region); else
+/// 2.5 / max(|lambda|) (dense) or 2.5 / ||A_cl||_inf.
+double StableRk4Step(double step, const Eigen::SparseMatrix<double>& A_cl, const ClosedLoopVerification& verification);
 
 struct ControlRunResult {
   GainDesign design;
   std::shared_ptr<LinearNetwork> network_true, network_learned;  // linear agents: the compact closed loops
   ClosedLoopVerification verify_true, verify_learned;
+  NetworkSimulationOptions simulation;  // as run (the RK4 step may be shorter than asked)
   NetworkSystem system_true, system_learned;
   NetworkTrajectory true_run, learned_run;
   TrajectoryMetrics metrics_true, metrics_learned;

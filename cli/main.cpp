@@ -83,6 +83,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddPaperCommand);
   add(mfdc::cli::AddScenarioCommand);
   add(mfdc::cli::AddControlCommand);
+  add(mfdc::cli::AddDesignCommand);
   add(mfdc::cli::AddBatchCommand);
   add(mfdc::cli::AddNetworkIdentifyCommand);
   try {

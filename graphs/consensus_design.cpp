@@ -5,7 +5,9 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
+#include <complex>
 #include <limits>
 
 #include "core/error.h"
@@ -97,38 +99,56 @@ std::string RiccatiMessage(const GainDesignOptions& options, double coupling, do
                      lambda, options.q, options.r, options.common_gain ? ", one common P" : ", P_i per agent");
 }
 
-GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& protocol,
-                       const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
-                       const std::vector<LinearAgent>& agents,
-                       const std::vector<std::string>& names) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
-  const size_t N = agents.size();
-  if (static_cast<Eigen::Index>(N) != graph.num_nodes()) {
-    throw InputError(
-        fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));
+namespace {
+
+// The LQI weight of the integral state when none is given and none is chosen.
+constexpr double kDefaultIntegralWeight = 100;
+
+// P of A^T P + P A - P B R^-1 B^T P + Q = 0, or InputError naming the agent.
+Eigen::MatrixXd StabilizingRiccati(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q, double r,
+                                   const std::string& name) {
+  RiccatiSummary s;
+  Eigen::MatrixXd P;
+  if (!SolveContinuousRiccati(RiccatiOptions{}, A, B, Q, r * Eigen::MatrixXd::Identity(B.cols(), B.cols()), &P, &s)) {
+    throw InputError(fmt::format("agent '{}': no stabilizing Riccati solution ({}); is it controllable?", name, s.message));
   }
+  return P;
+}
+
+// The LQI augmentation of one agent: ([A 0; C 0], [B; 0]) with zeta' = C e, C the controlled row.
+LinearAgent Augmented(const LinearAgent& a, int controlled) {
+  const Eigen::Index n = a.A.rows(), k = a.B.cols();
+  LinearAgent g{Eigen::MatrixXd::Zero(n + 1, n + 1), Eigen::MatrixXd::Zero(n + 1, k)};
+  g.A.topLeftCorner(n, n) = a.A;
+  g.A(n, controlled) = 1.0;
+  g.B.topRows(n) = a.B;
+  return g;
+}
+
+GainDesign DesignGainsOnSpectrum(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
+                                 const LaplacianSpectrum& spectrum, double lambda, const std::vector<LinearAgent>& agents,
+                                 const std::vector<std::string>& names) {
+  const size_t N = agents.size();
   GainDesign d;
   d.K.resize(N);
-  d.r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
-  if (protocol.protocol == Protocol::kNone) {
-    for (size_t i = 0; i < N; ++i)
-      d.K[i] = Eigen::MatrixXd::Zero(agents[i].B.cols(), agents[i].A.rows());
-    d.condition_met = true;
-    d.message = "open loop: no gains";
-    return d;
-  }
-  LaplacianSpectrum spectrum;
-  d.lambda = DesignEigenvalue(graph, pinning, protocol.protocol, &spectrum);
-  if (spectrum.r.size() == graph.num_nodes()) d.r = spectrum.r;
+  d.r = spectrum.r.size() == graph.num_nodes()
+            ? spectrum.r
+            : Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
+  d.lambda = lambda;
   const Eigen::Index n = agents[0].A.rows(), k = agents[0].B.cols();
-  for (size_t i = 0; i < N; ++i) {
-    if (agents[i].A.rows() != n || agents[i].B.rows() != n || agents[i].B.cols() != k) {
-      throw InputError(fmt::format(
-          "agent '{}' has {} states and {} inputs, agent '{}' has {} and {}: a network needs "
-          "agents of one shape",
-          names[i], agents[i].A.rows(), agents[i].B.cols(), names[0], n, k));
+  const bool integral = protocol.integral;
+  int controlled = 0;
+  if (integral) {
+    const auto c = ControlledStates(agents[0].B);
+    if (k != 1 || c.size() != 1) {
+      throw InputError(fmt::format("integral action (LQI) takes agents with one input driving one state; these have {} inputs "
+                                   "driving {} states",
+                                   k, c.size()));
     }
+    if (options.method != GainDesignMethod::kRiccati) {
+      throw InputError("integral action is designed by LQI on the Riccati design: use it with the riccati design");
+    }
+    controlled = c[0];
   }
   switch (options.method) {
     case GainDesignMethod::kGiven: {
@@ -147,25 +167,35 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
     }
     case GainDesignMethod::kRiccati: {
       d.coupling = options.coupling_factor / (2 * d.lambda);
+      // With integral action every agent is designed augmented (LQI), Q = diag(q I, w).
+      std::vector<LinearAgent> design(N);
+      for (size_t i = 0; i < N; ++i) design[i] = integral ? Augmented(agents[i], controlled) : agents[i];
+      const Eigen::Index m = design[0].A.rows();
+      Eigen::MatrixXd Q = options.q * Eigen::MatrixXd::Identity(m, m);
+      if (integral) Q(n, n) = protocol.integral_weight > 0 ? protocol.integral_weight : kDefaultIntegralWeight;
       std::vector<Eigen::MatrixXd> P(N);
       if (options.common_gain) {
-        LinearAgent mean{Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd::Zero(n, k)};
-        for (const auto& a : agents) {
+        LinearAgent mean{Eigen::MatrixXd::Zero(m, m), Eigen::MatrixXd::Zero(m, k)};
+        for (const auto& a : design) {
           mean.A += a.A / static_cast<double>(N);
           mean.B += a.B / static_cast<double>(N);
         }
-        const Eigen::MatrixXd Pc = RiccatiSolution(mean, options, "mean of the agents");
+        const Eigen::MatrixXd Pc = StabilizingRiccati(mean.A, mean.B, Q, options.r, "mean of the agents");
         for (auto& Pi : P) Pi = Pc;
       } else {
-        for (size_t i = 0; i < N; ++i) P[i] = RiccatiSolution(agents[i], options, names[i]);
+        for (size_t i = 0; i < N; ++i) P[i] = StabilizingRiccati(design[i].A, design[i].B, Q, options.r, names[i]);
       }
       d.margin = -std::numeric_limits<double>::infinity();
+      if (integral) d.integral_gain.resize(static_cast<Eigen::Index>(N));
       for (size_t i = 0; i < N; ++i) {
-        d.K[i] = RiccatiGain(agents[i], P[i], options, d.coupling);
-        d.margin = std::max(d.margin, RiccatiMargin(agents[i], P[i], options, d.coupling, d.lambda));
+        const Eigen::MatrixXd Ki = RiccatiGain(design[i], P[i], options, d.coupling);
+        d.K[i] = Ki.leftCols(n);
+        if (integral) d.integral_gain[static_cast<Eigen::Index>(i)] = Ki(0, n);
+        d.margin = std::max(d.margin, RiccatiMargin(design[i], P[i], options, d.coupling, d.lambda));
       }
       d.condition_met = d.margin < 0;
-      d.message = RiccatiMessage(options, d.coupling, d.lambda);
+      d.message = RiccatiMessage(options, d.coupling, d.lambda) +
+                  (integral ? fmt::format(", LQI (integral weight {:g})", Q(n, n)) : "");
       break;
     }
     case GainDesignMethod::kPaper16: {
@@ -182,25 +212,133 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
       break;
     }
   }
-  if (protocol.integral) {
-    const auto controlled = ControlledStates(agents[0].B);
-    d.integral_gain.resize(static_cast<Eigen::Index>(N));
-    for (size_t i = 0; i < N; ++i) {
-      // Static gain from u to the controlled variable, -C A^-1 B: the integrator then closes a
-      // loop of bandwidth about integral_gain (1/s) whatever the agent's DC gain.
-      const Eigen::VectorXd x = agents[i].A.fullPivLu().solve(agents[i].B.col(0));
-      double dc = 0;
-      for (int c : controlled) dc -= x[c];
-      if (!std::isfinite(dc) || std::abs(dc) < 1e-12) {
-        throw InputError(fmt::format(
-            "agent '{}': no static gain from its input to its controlled variable; integral action "
-            "cannot hold a reference",
-            names[i]));
-      }
-      d.integral_gain[static_cast<Eigen::Index>(i)] = protocol.integral_gain / dc;
+  return d;
+}
+
+// Checks what DesignGains and DesignVerifiedGains share; returns the open-loop design for
+// Protocol::kNone (else nothing) and fills the spectrum and the eigenvalue of the coupling bound.
+bool PrepareDesign(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
+                   const Eigen::Ref<const Eigen::VectorXd>& pinning, const std::vector<LinearAgent>& agents,
+                   const std::vector<std::string>& names, GainDesign* open_loop, LaplacianSpectrum* spectrum,
+                   double* lambda) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("--" + error);
+  const size_t N = agents.size();
+  if (static_cast<Eigen::Index>(N) != graph.num_nodes()) {
+    throw InputError(fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));
+  }
+  if (protocol.protocol == Protocol::kNone) {
+    open_loop->K.resize(N);
+    open_loop->r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
+    for (size_t i = 0; i < N; ++i) open_loop->K[i] = Eigen::MatrixXd::Zero(agents[i].B.cols(), agents[i].A.rows());
+    open_loop->condition_met = true;
+    open_loop->message = "open loop: no gains";
+    return true;
+  }
+  const Eigen::Index n = agents[0].A.rows(), k = agents[0].B.cols();
+  for (size_t i = 0; i < N; ++i) {
+    if (agents[i].A.rows() != n || agents[i].B.rows() != n || agents[i].B.cols() != k) {
+      throw InputError(fmt::format(
+          "agent '{}' has {} states and {} inputs, agent '{}' has {} and {}: a network needs "
+          "agents of one shape",
+          names[i], agents[i].A.rows(), agents[i].B.cols(), names[0], n, k));
     }
   }
-  return d;
+  *lambda = DesignEigenvalue(graph, pinning, protocol.protocol, spectrum);
+  return false;
+}
+
+}  // namespace
+
+GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& protocol,
+                       const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
+                       const std::vector<LinearAgent>& agents,
+                       const std::vector<std::string>& names) {
+  GainDesign open_loop;
+  LaplacianSpectrum spectrum;
+  double lambda = 0;
+  if (PrepareDesign(options, protocol, graph, pinning, agents, names, &open_loop, &spectrum, &lambda)) return open_loop;
+  return DesignGainsOnSpectrum(options, protocol, graph, spectrum, lambda, agents, names);
+}
+
+GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
+                               const Eigen::Ref<const Eigen::VectorXd>& pinning, const std::vector<LinearAgent>& agents,
+                               const std::vector<std::string>& names) {
+  GainDesign open_loop;
+  LaplacianSpectrum spectrum;
+  double lambda = 0;
+  // Each try's Arnoldi run is kept short (300 restarts): an inconclusive try moves on to the next.
+  auto verify = [&](GainDesign* d) {
+    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 2000, 300);
+  };
+  if (PrepareDesign(options, protocol, graph, pinning, agents, names, &open_loop, &spectrum, &lambda)) {
+    verify(&open_loop);
+    open_loop.condition_met = open_loop.verification.verified_stable();
+    return open_loop;
+  }
+  if (options.method != GainDesignMethod::kRiccati) {
+    GainDesign d = DesignGainsOnSpectrum(options, protocol, graph, spectrum, lambda, agents, names);
+    verify(&d);
+    d.condition_met = d.condition_met && d.verification.verified_stable();
+    return d;
+  }
+  std::vector<std::string> attempts;
+  if (protocol.integral && protocol.integral_weight <= 0) {
+    // The integral weight chosen by the closed loop: the largest verified decay rate.
+    GainDesign best;
+    bool found = false;
+    for (double w : {1.0, 10.0, 100.0, 1000.0}) {
+      ProtocolOptions p = protocol;
+      p.integral_weight = w;
+      GainDesign d = DesignGainsOnSpectrum(options, p, graph, spectrum, lambda, agents, names);
+      verify(&d);
+      attempts.push_back(fmt::format("integral weight {:g}: {}", w, d.verification.message));
+      if (d.verification.verified_stable() && (!found || d.verification.decay_rate > best.verification.decay_rate)) {
+        best = std::move(d);
+        found = true;
+      }
+    }
+    if (found) {
+      best.condition_met = true;
+      best.attempts = std::move(attempts);
+      best.message += fmt::format(" (the weight of 1, 10, 100 and 1000 with the largest decay rate)");
+      return best;
+    }
+  }
+  GainDesign inconclusive;  // the first design whose check proved nothing either way
+  bool have_inconclusive = false;
+  for (double scale : {1.0, 1e-1, 1e-2, 1e-3, 1e-4}) {
+    for (bool common : {options.common_gain, !options.common_gain}) {
+      GainDesignOptions o = options;
+      o.coupling_factor *= scale;
+      o.common_gain = common;
+      GainDesign d = DesignGainsOnSpectrum(o, protocol, graph, spectrum, lambda, agents, names);
+      verify(&d);
+      attempts.push_back(fmt::format("{}, coupling factor {:g}: {}", common ? "one common P" : "P_i per agent", o.coupling_factor,
+                                     d.verification.message));
+      if (d.verification.verified_stable()) {
+        d.condition_met = true;
+        d.attempts = std::move(attempts);
+        if (d.attempts.size() > 1) {
+          d.message += fmt::format(" (chosen after {} designs whose closed loop was not verified stable)", d.attempts.size() - 1);
+        }
+        return d;
+      }
+      if (!have_inconclusive && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
+        inconclusive = d;
+        have_inconclusive = true;
+      }
+    }
+  }
+  if (have_inconclusive) {
+    inconclusive.condition_met = false;
+    inconclusive.attempts = std::move(attempts);
+    inconclusive.message += "; no design could be verified stable, this one was not shown unstable";
+    return inconclusive;
+  }
+  throw NumericalError(fmt::format("no Riccati design gives a closed loop verified stable on these models ({} tried, coupling "
+                                   "factor {:g} down to {:g}, P_i per agent and common); the first: {}",
+                                   attempts.size(), options.coupling_factor, options.coupling_factor * 1e-4, attempts[0]));
 }
 
 void SteadyState(const LinearAgent& agent, const std::vector<int>& controlled, double x0,
@@ -301,7 +439,8 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       apply(e.data(), M.col(c).data());
       e[c] = 0;
     }
-    v.rightmost_real = DenseEigenvalues(M).real().maxCoeff();
+    v.eigenvalues = DenseEigenvalues(M);
+    v.rightmost_real = v.eigenvalues.real().maxCoeff();
     v.method = "dense";
   } else {
     FunctionOperator op{dim, apply};
@@ -330,6 +469,8 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       if (residual <= 1e-6 * scale) {
         rightmost = std::max(rightmost, lr);
         ++verified;
+        v.eigenvalues.conservativeResize(verified);
+        v.eigenvalues[verified - 1] = ritz[k];
       }
     }
     const bool converged = solver.info() == Spectra::CompInfo::Successful;
@@ -341,6 +482,8 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       // loop unstable only if a verified eigenvalue lies to the right of the axis.
       v.rightmost_real = verified ? rightmost : std::numeric_limits<double>::quiet_NaN();
       v.method = "arnoldi-unconverged";
+      std::sort(v.eigenvalues.begin(), v.eigenvalues.end(),
+                [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
       v.decay_rate = -v.rightmost_real;
       v.stable = !(v.rightmost_real >= 0);
       const std::string why = converged ? fmt::format("Arnoldi's Ritz values fail the residual check (worst relative "
@@ -354,6 +497,8 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       return v;
     }
   }
+  std::sort(v.eigenvalues.begin(), v.eigenvalues.end(),
+            [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
   v.decay_rate = -v.rightmost_real;
   v.stable = v.rightmost_real < 0;
   v.message = fmt::format("closed loop {}: rightmost eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
@@ -361,10 +506,10 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
   return v;
 }
 
-ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl, Eigen::Index dense_max) {
+ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl, Eigen::Index dense_max, Eigen::Index max_restarts) {
   ArnoldiOptions o;
   o.ncv = 40;
-  o.max_restarts = 5000;
+  o.max_restarts = max_restarts;
   o.tolerance = 1e-10;
   o.dense_max = dense_max;
   return VerifyClosedLoopOperator(

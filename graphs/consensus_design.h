@@ -48,9 +48,12 @@ struct ProtocolOptions {
   double reference = 1.0;                   // x_0 on the controlled variables
   bool feedforward = false;
   bool integral = false;
-  /// k_I,i = integral_gain / g_i with g_i = -C A_i^-1 B_i the agent's static gain (single input):
-  /// the integral loop then has a bandwidth of about integral_gain (1/s). Default 0.5.
-  double integral_gain = 0.5;
+  /// Integral action is designed by LQI: each agent augmented with zeta_i, d zeta_i/dt = C e_i,
+  /// gets the Riccati gain of ([A_i 0; C 0], [B_i; 0]) with Q = diag(q I, integral_weight I);
+  /// the zeta block of that gain is k_I. 0 (the default): DesignVerifiedGains picks it from
+  /// {1, 10, 100, 1000} by the largest verified decay rate of the closed loop (DesignGains then
+  /// takes 100).
+  double integral_weight = 0;
 };
 
 struct GainDesignOptions {
@@ -62,15 +65,32 @@ struct GainDesignOptions {
   bool IsValid(std::string* error) const;
 };
 
+struct ClosedLoopVerification {
+  bool stable = false;
+  double rightmost_real = 0;  // max Re(lambda(A_cl))
+  double decay_rate = 0;      // -rightmost_real
+  std::string method;         // "dense", "arnoldi" or "arnoldi-unconverged"
+  std::string message;
+  /// The eigenvalues found: all of them ("dense") or the verified Ritz values (Arnoldi), ordered
+  /// by decreasing real part.
+  Eigen::VectorXcd eigenvalues;
+  /// True only when the check is conclusive and every eigenvalue lies left of the axis.
+  bool verified_stable() const { return stable && method != "arnoldi-unconverged"; }
+};
+
 struct GainDesign {
   std::vector<Eigen::MatrixXd> K;  // per agent, k x n
-  Eigen::VectorXd integral_gain;   // per agent k_I (integral action), else empty
+  Eigen::VectorXd integral_gain;   // per agent k_I (integral action, one input), else empty
   double coupling = 1.0;           // c
   double lambda = 0;               // the graph eigenvalue the coupling is set against
   Eigen::VectorXd r;                // left eigenvector of L for eigenvalue 0, sum 1 (1/N without coupling)
-  bool condition_met = false;      // the design's sufficient condition
+  bool condition_met = false;      // the design's sufficient condition (and, after
+                                   // DesignVerifiedGains, the verified stability of A_cl)
   double margin = 0;               // largest eigenvalue of the design condition's left side
   std::string message;
+  /// DesignVerifiedGains: the closed loop on the design models, and each design tried.
+  ClosedLoopVerification verification;
+  std::vector<std::string> attempts;
 };
 
 /// Controlled variables of an input matrix: the states with a non-zero row in B.
@@ -82,6 +102,19 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
                        const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
                        const std::vector<LinearAgent>& agents,
                        const std::vector<std::string>& names);
+
+/// DesignGains, then the networked closed loop A_cl on the same models verified (VerifyClosedLoop).
+/// The homogeneous-agent bound behind `riccati` (c >= 1 / (2 lambda)) does not hold for
+/// heterogeneous agents: on long chains lambda is tiny, c huge, and the mismatch between the
+/// agents' P_i, amplified by c, can destabilize the loop. For `riccati` this therefore tries, in
+/// order, the requested form (P_i per agent, or common), the other form, then both with the
+/// coupling factor divided by 10, 100, ... (down to 1e-4), and keeps the first design whose loop
+/// is verified stable; the choice and every rejected try are recorded in `attempts` and the
+/// message. `given` and `paper16` are verified as they are. condition_met is true only when the
+/// loop is verified stable. Throws NumericalError naming the tries when none is.
+GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
+                               const Eigen::Ref<const Eigen::VectorXd>& pinning, const std::vector<LinearAgent>& agents,
+                               const std::vector<std::string>& names);
 
 /// The Riccati design's parts for one agent (R = r I, Q = q I): P from
 /// A^T P + P A - P B R^-1 B^T P + Q = 0 (InputError naming `name` when there is no stabilizing
@@ -108,14 +141,6 @@ Eigen::SparseMatrix<double> ClosedLoopMatrix(const Graph& graph,
                                              const GainDesign& design,
                                              const ProtocolOptions& protocol);
 
-struct ClosedLoopVerification {
-  bool stable = false;
-  double rightmost_real = 0;  // max Re(lambda(A_cl))
-  double decay_rate = 0;      // -rightmost_real
-  std::string method;         // "dense", "arnoldi" or "arnoldi-unconverged"
-  std::string message;
-};
-
 struct ArnoldiOptions {
   /// Eigenvalues wanted and Krylov dimension (ncv vectors of N n values are stored: at N = 1e6,
   /// n = 2, each is 16 MB). Defaults 4 and 20.
@@ -138,8 +163,9 @@ struct ArnoldiOptions {
 ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double* x, double* y)>& apply,
                                                 const ArnoldiOptions& options);
 
-/// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, 5000 restarts, 1e-10).
+/// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, `max_restarts` restarts,
+/// 1e-10).
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
-                                        Eigen::Index dense_max = 2000);
+                                        Eigen::Index dense_max = 2000, Eigen::Index max_restarts = 5000);
 
 }  // namespace mfdc

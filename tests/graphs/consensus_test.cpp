@@ -154,7 +154,6 @@ TEST(Tracking, ProportionalLeavesAnOffsetFeedforwardAndIntegralRemoveIt) {
   EXPECT_LT((ff.true_run.x - ff.learned_run.x).cwiseAbs().maxCoeff(), 1e-2);
   protocol.feedforward = false;
   protocol.integral = true;
-  protocol.integral_gain = 0.5;
   const NetworkRun integral = Simulate(graph, protocol, 120);
   EXPECT_TRUE(integral.verify.stable);
   EXPECT_LT(integral.metrics.tracking_error, 1e-3);

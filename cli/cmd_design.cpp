@@ -1,0 +1,363 @@
+// mfdc design: a distributed controller from identified models alone (no true dynamics anywhere):
+// the models of a folder, a graph and a protocol in; gains.json (the controller, cli/gains_file.h)
+// and design.json (its certificate and predictions) out.
+#include <fmt/format.h>
+
+#include <Eigen/SparseLU>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "cli/commands.h"
+#include "cli/control_run.h"
+#include "cli/gains_file.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/parallel_for.h"
+#include "core/sparse_model.h"
+#include "graphs/graph_spec.h"
+#include "graphs/laplacian_spectrum.h"
+
+namespace mfdc::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Natural order: digit runs compare as numbers, so agent2 comes before agent10.
+bool NaturalLess(const std::string& a, const std::string& b) {
+  size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    if (std::isdigit(static_cast<unsigned char>(a[i])) && std::isdigit(static_cast<unsigned char>(b[j]))) {
+      size_t ie = i, je = j;
+      while (ie < a.size() && std::isdigit(static_cast<unsigned char>(a[ie]))) ++ie;
+      while (je < b.size() && std::isdigit(static_cast<unsigned char>(b[je]))) ++je;
+      const std::string da = a.substr(i, ie - i), db = b.substr(j, je - j);
+      const size_t za = da.find_first_not_of('0'), zb = db.find_first_not_of('0');
+      const std::string na = za == std::string::npos ? "" : da.substr(za), nb = zb == std::string::npos ? "" : db.substr(zb);
+      if (na.size() != nb.size()) return na.size() < nb.size();
+      if (na != nb) return na < nb;
+      i = ie;
+      j = je;
+    } else {
+      if (a[i] != b[j]) return a[i] < b[j];
+      ++i;
+      ++j;
+    }
+  }
+  return a.size() - i < b.size() - j;
+}
+
+// The model files of a folder (every *.json but the design's own outputs), in natural order.
+std::vector<fs::path> ModelFiles(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("--models {}: not a folder", dir));
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const fs::path p = entry.path();
+    if (!entry.is_regular_file() || p.extension() != ".json") continue;
+    if (p.filename() == "gains.json" || p.filename() == "design.json") continue;
+    files.push_back(p);
+  }
+  if (ec) throw InputError(fmt::format("--models {}: cannot list the folder ({})", dir, ec.message()));
+  if (files.empty()) throw InputError(fmt::format("--models {}: no model files (<agent>.json, as identify and batch write them)", dir));
+  std::sort(files.begin(), files.end(), [](const fs::path& a, const fs::path& b) { return NaturalLess(a.stem().string(), b.stem().string()); });
+  return files;
+}
+
+// The Jacobian of a model's right-hand side at (x, u), by central differences (exact up to
+// rounding for the linear and quadratic terms a library holds; steps scaled to the point).
+LinearAgent Linearization(const SparseModel& m, const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
+  const Eigen::Index n = x.size(), k = u.size();
+  LinearAgent a{Eigen::MatrixXd(n, n), Eigen::MatrixXd(n, k)};
+  Eigen::VectorXd xp = x, up = u, fp(n), fm(n);
+  for (Eigen::Index c = 0; c < n + k; ++c) {
+    double& v = c < n ? xp[c] : up[c - n];
+    const double v0 = v, h = 1e-5 * std::max(1.0, std::abs(v0));
+    v = v0 + h;
+    m.Evaluate(xp.data(), up.data(), fp.data());
+    v = v0 - h;
+    m.Evaluate(xp.data(), up.data(), fm.data());
+    v = v0;
+    (c < n ? a.A.col(c) : a.B.col(c - n)) = (fp - fm) / (2 * h);
+  }
+  return a;
+}
+
+struct DesignArgs {
+  std::string models, graph = "ring", protocol = "consensus", design = "riccati", leader = "0", out;
+  double reference = 1.0, coupling_factor = 1.0, integral_weight = 0;
+  bool feedforward = false, integral = false, common_gain = false;
+  std::uint64_t seed = 1;
+};
+
+struct LoadedModels {
+  std::vector<std::string> names;
+  std::vector<SparseModel> models;
+};
+
+LoadedModels LoadModels(const std::string& dir) {
+  const std::vector<fs::path> files = ModelFiles(dir);
+  LoadedModels l;
+  l.models.resize(files.size());
+  for (const auto& f : files) l.names.push_back(f.stem().string());
+  parallel_for_rethrowing(0, static_cast<std::int64_t>(files.size()), [&](std::int64_t i) {
+    SparseModel m = SparseModel::Load(files[static_cast<size_t>(i)].string());
+    if (m.kind() != SparseModel::Kind::kDynamics) {
+      throw InputError(fmt::format("{}: a feedback law, not a dynamics model", files[static_cast<size_t>(i)].string()));
+    }
+    l.models[static_cast<size_t>(i)] = std::move(m);
+  }, /*dynamic=*/true);
+  const SparseModel& first = l.models[0];
+  for (size_t i = 0; i < files.size(); ++i) {
+    const SparseModel& m = l.models[i];
+    if (m.inputs().empty()) {
+      throw InputError(fmt::format("{}: the model has no input: a controller cannot act on agent '{}'", files[i].string(), l.names[i]));
+    }
+    if (m.states().size() != first.states().size() || m.inputs().size() != first.inputs().size()) {
+      throw InputError(fmt::format("{}: {} states and {} inputs, but {} has {} and {}: the protocol needs agents of one shape",
+                                   files[i].string(), m.states().size(), m.inputs().size(), files[0].string(),
+                                   first.states().size(), first.inputs().size()));
+    }
+  }
+  return l;
+}
+
+Eigen::Index LeaderIndex(const std::string& leader, const std::vector<std::string>& names) {
+  const auto it = std::find(names.begin(), names.end(), leader);
+  if (it != names.end()) return it - names.begin();
+  char* end = nullptr;
+  const long long i = std::strtoll(leader.c_str(), &end, 10);
+  if (!leader.empty() && end != nullptr && *end == '\0' && i >= 0 && i < static_cast<long long>(names.size())) return i;
+  throw InputError(fmt::format("--leader {}: not an agent (expected one of the model names, or an index in 0..{})",
+                               leader.substr(0, 60), names.size() - 1));
+}
+
+// The tracking loop's steady state on the design models, dx/dt = A_cl x + b = 0, and each agent's
+// offset max_c |C x_i - r| there (the proportional protocol's predicted steady error).
+Eigen::VectorXd PredictedOffsets(const Eigen::SparseMatrix<double>& A_cl, const DeployedController& c,
+                                 const std::vector<LinearAgent>& agents) {
+  const Eigen::Index N = static_cast<Eigen::Index>(agents.size()), n = agents[0].A.rows();
+  const Eigen::Index s = A_cl.rows() / N;  // n, or n + q with integral action
+  const Eigen::VectorXd degree = c.graph.InDegrees() + c.pinning;
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(A_cl.rows());
+  const auto& adj = c.graph.adjacency();
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const size_t a = static_cast<size_t>(i);
+    Eigen::VectorXd xr_i = Eigen::VectorXd::Zero(n);
+    auto ref = [&](Eigen::Index j) {
+      if (!c.x_ref.empty()) return Eigen::VectorXd(c.x_ref[static_cast<size_t>(j)]);
+      Eigen::VectorXd r = Eigen::VectorXd::Zero(n);
+      for (int v : c.controlled) r[v] = c.reference;
+      return r;
+    };
+    // The law's constant part: K_i (d_i x_ref_i - sum_j a_ij x_ref_j) + u_ff_i.
+    Eigen::VectorXd e = degree[i] * ref(i);
+    for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) e -= it.value() * ref(it.col());
+    Eigen::VectorXd u = c.design.K[a] * e;
+    if (!c.u_ff.empty()) u += c.u_ff[a];
+    b.segment(i * s, n) = agents[a].B * u;
+    for (Eigen::Index q = n; q < s; ++q) b[i * s + q] = c.pinning[i] * c.reference;
+  }
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  lu.compute(A_cl);
+  if (lu.info() != Eigen::Success) return Eigen::VectorXd::Constant(N, std::numeric_limits<double>::quiet_NaN());
+  const Eigen::VectorXd x = lu.solve(-b);
+  Eigen::VectorXd offsets(N);
+  for (Eigen::Index i = 0; i < N; ++i) {
+    double e = 0;
+    for (int v : c.controlled) e = std::max(e, std::abs(x[i * s + v] - c.reference));
+    offsets[i] = e;
+  }
+  return offsets;
+}
+
+nlohmann::json FiniteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+int RunDesign(const DesignArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const auto t_start = Clock::now();
+  auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+  ProtocolOptions protocol;
+  protocol.protocol = ParseProtocol(a.protocol);
+  if (protocol.protocol == Protocol::kNone) throw InputError("--protocol none: a design needs consensus or tracking");
+  protocol.reference = a.reference;
+  protocol.feedforward = a.feedforward;
+  protocol.integral = a.integral;
+  protocol.integral_weight = a.integral_weight;
+  const bool tracking = protocol.protocol == Protocol::kTracking;
+  if (!tracking && (a.feedforward || a.integral)) throw InputError("--feedforward and --integral act on tracking: add --protocol tracking");
+  if (!(std::isfinite(a.reference))) throw InputError(fmt::format("--reference {}: expected a finite number", a.reference));
+  if (!(a.integral_weight >= 0 && std::isfinite(a.integral_weight))) {
+    throw InputError(fmt::format("--integral-weight {}: expected a finite number > 0 (or 0: chosen)", a.integral_weight));
+  }
+  GainDesignOptions options;
+  options.method = ParseGainDesign(a.design);
+  options.coupling_factor = a.coupling_factor;
+  options.common_gain = a.common_gain;
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError("--" + error);
+  const std::string out = a.out.empty() ? a.models : a.out;
+
+  auto t0 = Clock::now();
+  const LoadedModels loaded = LoadModels(a.models);
+  const double t_load = since(t0);
+  const auto& names = loaded.names;
+  const Eigen::Index N = static_cast<Eigen::Index>(names.size());
+  protocol.leaders = {LeaderIndex(a.leader, names)};
+  const Graph graph = MakeGraph(a.graph, N, a.seed, names);
+
+  // The design models: each model's linear part, or its Jacobian at the operating point (the
+  // origin for consensus, its feedforward equilibrium for tracking) where it has other terms.
+  t0 = Clock::now();
+  const SparseModel& first = loaded.models[0];
+  const Eigen::Index n = static_cast<Eigen::Index>(first.states().size()), k = static_cast<Eigen::Index>(first.inputs().size());
+  std::vector<LinearAgent> agents(static_cast<size_t>(N));
+  std::vector<std::string> notes;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const size_t s = static_cast<size_t>(i);
+    bool nonlinear = false;
+    agents[s] = LinearPart(loaded.models[s], &nonlinear);
+    if (!nonlinear) continue;
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(n), u = Eigen::VectorXd::Zero(k);
+    std::string where = "the origin";
+    if (tracking && protocol.feedforward) {
+      try {
+        SteadyState(agents[s], ControlledStates(agents[s].B), protocol.reference, &x, &u);
+        where = "the feedforward equilibrium of its linear part";
+      } catch (const NumericalError&) {
+        x.setZero();
+        u.setZero();
+      }
+    }
+    agents[s] = Linearization(loaded.models[s], x, u);
+    if (notes.size() < 100) notes.push_back(fmt::format("{}: nonlinear terms; designed on its linearization at {}", names[s], where));
+  }
+  for (const auto& note : notes) fmt::print(stderr, "mfdc: note: {}\n", note);
+  for (Eigen::Index i = 0; i < N; ++i) {
+    if (agents[static_cast<size_t>(i)].B.isZero(0)) {
+      throw InputError(fmt::format("{}: no term of the model holds an input: a controller cannot act on agent '{}'", a.models, names[static_cast<size_t>(i)]));
+    }
+  }
+  const double t_linearize = since(t0);
+
+  t0 = Clock::now();
+  Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
+  if (tracking) pinning = LeaderPinning(N, protocol.leaders);
+  const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names);
+  const double t_design = since(t0);
+
+  DeployedController c;
+  c.protocol = protocol.protocol;
+  c.names = names;
+  c.states = first.states();
+  c.inputs = first.inputs();
+  c.controlled = ControlledStates(agents[0].B);
+  c.reference = protocol.reference;
+  c.graph = graph;
+  c.pinning = pinning;
+  c.design = design;
+  c.design_message = design.message;
+  if (tracking && protocol.feedforward) {
+    for (const auto& agent : agents) {
+      Eigen::VectorXd xs, us;
+      SteadyState(agent, c.controlled, protocol.reference, &xs, &us);
+      c.x_ref.push_back(xs);
+      c.u_ff.push_back(us);
+    }
+  }
+
+  // Predictions on the design models.
+  const ClosedLoopVerification& v = design.verification;
+  const LaplacianSpectrum spectrum = ComputeLaplacianSpectrum(graph);
+  nlohmann::json j;
+  j["format"] = "mfdc-design/1";
+  j["status"] = design.condition_met ? "verified" : "not verified";
+  j["agents"] = N;
+  j["models"] = a.models;
+  j["graph"] = {{"spec", a.graph}, {"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};
+  j["protocol"] = a.protocol;
+  j["design"] = a.design;
+  j["design_message"] = design.message;
+  j["lambda_2"] = spectrum.lambda_2;
+  j["lambda_max"] = spectrum.lambda_max;
+  j["coupling_eigenvalue"] = design.lambda;
+  j["coupling"] = design.coupling;
+  nlohmann::json rightmost = nlohmann::json::array();
+  for (Eigen::Index e = 0; e < std::min<Eigen::Index>(v.eigenvalues.size(), 6); ++e) {
+    rightmost.push_back({v.eigenvalues[e].real(), v.eigenvalues[e].imag()});
+  }
+  j["closed_loop_rightmost"] = rightmost;
+  j["decay_rate"] = FiniteOrNull(v.decay_rate);
+  // ||eta(t)|| ~ e^(-decay t): below 2 % of its start after ln(50) / decay.
+  j["settling_time"] = v.decay_rate > 0 ? nlohmann::json(std::log(50.0) / v.decay_rate) : nlohmann::json(nullptr);
+  j["certificate"] = {{"verified_stable", design.condition_met},
+                      {"method", v.method},
+                      {"message", v.message},
+                      {"riccati_margin", FiniteOrNull(design.margin)},
+                      {"attempts", design.attempts}};
+  double kmax = 0, ksum = 0;
+  for (const auto& K : design.K) {
+    const double norm = K.operatorNorm();
+    kmax = std::max(kmax, norm);
+    ksum += norm;
+  }
+  j["gain_norm"] = {{"max", kmax}, {"mean", ksum / static_cast<double>(design.K.size())}};
+  if (design.integral_gain.size()) {
+    j["integral_gain"] = {{"min", design.integral_gain.minCoeff()}, {"max", design.integral_gain.maxCoeff()}};
+  }
+  if (tracking && N <= 20000 && v.stable) {
+    const Eigen::VectorXd offsets = PredictedOffsets(ClosedLoopMatrix(graph, pinning, agents, design, protocol), c, agents);
+    nlohmann::json per_agent = nlohmann::json::object();
+    for (Eigen::Index i = 0; i < N; ++i) per_agent[names[static_cast<size_t>(i)]] = FiniteOrNull(offsets[i]);
+    j["steady_offset"] = per_agent;
+    j["steady_offset_max"] = FiniteOrNull(offsets.maxCoeff());
+  }
+  j["linearization"] = notes;
+  j["seconds"] = {{"load", t_load}, {"linearize", t_linearize}, {"design", t_design}};
+
+  t0 = Clock::now();
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  WriteGainsFile((fs::path(out) / "gains.json").string(), c);
+  j["seconds"]["write"] = since(t0);
+  j["seconds"]["total"] = since(t_start);
+  WriteFileAtomically((fs::path(out) / "design.json").string(), j.dump(2) + "\n");
+  fmt::print("{}\n{}\n", design.message, v.message);
+  fmt::print("decay rate {} (settling time {} s); wrote {}/gains.json, {}/design.json\n",
+             std::isfinite(v.decay_rate) ? fmt::format("{:.4g}", v.decay_rate) : "n/a",
+             v.decay_rate > 0 ? fmt::format("{:.4g}", std::log(50.0) / v.decay_rate) : "n/a", out, out);
+  if (!design.condition_met) {
+    fmt::print(stderr, "mfdc: warning: the closed loop on the models could not be verified stable: {}\n", v.message);
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command AddDesignCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("design", "Design a distributed controller from identified models alone (gains.json, design.json)");
+  auto a = std::make_shared<DesignArgs>();
+  sub->add_option("--models", a->models, "Folder of models <agent>.json (identify or batch); agents in natural order of their names")
+      ->required();
+  sub->add_option("--graph", a->graph,
+                  "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M or an edge-list CSV (agents by name or index)")
+      ->capture_default_str();
+  sub->add_option("--protocol", a->protocol, "consensus (14) or tracking (19)")->capture_default_str();
+  sub->add_option("--leader", a->leader, "Agent that hears the reference (tracking): a model name or an index")->capture_default_str();
+  sub->add_option("--reference", a->reference, "Reference x_0 of the controlled variable (tracking)")->capture_default_str();
+  sub->add_flag("--feedforward", a->feedforward, "Steady input from each model (zero tracking offset)");
+  sub->add_flag("--integral", a->integral, "Integral action on the tracking error, designed by LQI");
+  sub->add_option("--integral-weight", a->integral_weight, "LQI: weight of the integral of the tracking error in Q (default: chosen among 1, 10, 100, 1000 by the decay rate)");
+  sub->add_option("--design", a->design, "riccati or paper16")->capture_default_str();
+  sub->add_option("--coupling-factor", a->coupling_factor, "c = factor / (2 lambda)")->capture_default_str();
+  sub->add_flag("--common-gain", a->common_gain, "Try one Riccati P from the mean model first");
+  sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();
+  sub->add_option("--out", a->out, "Output folder (default: the models folder)");
+  return [a] { return RunDesign(*a); };
+}
+
+}  // namespace mfdc::cli

@@ -1,0 +1,288 @@
+#include "cli/gains_file.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <unordered_map>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/json_matrix.h"
+
+namespace mfdc::cli {
+
+namespace {
+
+constexpr const char* kFormat = "mfdc-gains/1";
+constexpr const char* kLaw =
+    "u_i = u_ff_i + K_i (sum_j a_ij ((x_j - x_ref_j) - (x_i - x_ref_i)) + a_0i (x_ref_i - x_i)) + K_I_i z_i, "
+    "dz_i/dt = sum_j a_ij C (x_j - x_i) + a_0i (r - C x_i); a_ij = neighbours[j].weight, a_0i = pinning, "
+    "r = reference, C selects the controlled states; a null u_ff, x_ref or K_I is zero";
+
+const char* ProtocolKey(Protocol p) {
+  switch (p) {
+    case Protocol::kNone: return "none";
+    case Protocol::kConsensus: return "consensus";
+    case Protocol::kTracking: return "tracking";
+  }
+  return "none";
+}
+
+std::string Quoted(const std::string& s) { return nlohmann::json(s).dump(); }
+
+void AppendMatrix(fmt::memory_buffer* buf, const Eigen::MatrixXd& M) {
+  buf->push_back('[');
+  for (Eigen::Index r = 0; r < M.rows(); ++r) {
+    if (r) buf->push_back(',');
+    buf->push_back('[');
+    for (Eigen::Index c = 0; c < M.cols(); ++c) fmt::format_to(std::back_inserter(*buf), "{}{:.17g}", c ? "," : "", M(r, c) == 0 ? 0.0 : M(r, c));
+    buf->push_back(']');
+  }
+  buf->push_back(']');
+}
+
+void AppendVector(fmt::memory_buffer* buf, const Eigen::VectorXd& v) {
+  buf->push_back('[');
+  for (Eigen::Index c = 0; c < v.size(); ++c) fmt::format_to(std::back_inserter(*buf), "{}{:.17g}", c ? "," : "", v[c] == 0 ? 0.0 : v[c]);
+  buf->push_back(']');
+}
+
+const nlohmann::json& Field(const nlohmann::json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw InputError(fmt::format("{}: missing key '{}'", where, key));
+  return j.at(key);
+}
+
+double Number(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_number() || !std::isfinite(j.get<double>())) throw InputError(fmt::format("{}: expected a finite number", where));
+  return j.get<double>();
+}
+
+std::string String(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_string()) throw InputError(fmt::format("{}: expected a string", where));
+  return j.get<std::string>();
+}
+
+std::vector<std::string> Strings(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_array()) throw InputError(fmt::format("{}: expected a list of names", where));
+  std::vector<std::string> v;
+  for (size_t i = 0; i < j.size(); ++i) v.push_back(String(j[i], fmt::format("{}[{}]", where, i)));
+  return v;
+}
+
+Eigen::VectorXd VectorOf(const nlohmann::json& j, Eigen::Index size, const std::string& where) {
+  if (!j.is_array() || static_cast<Eigen::Index>(j.size()) != size) {
+    throw InputError(fmt::format("{}: expected a list of {} numbers", where, size));
+  }
+  Eigen::VectorXd v(size);
+  for (Eigen::Index i = 0; i < size; ++i) v[i] = Number(j[static_cast<size_t>(i)], fmt::format("{}[{}]", where, i));
+  return v;
+}
+
+Eigen::MatrixXd MatrixOf(const nlohmann::json& j, Eigen::Index rows, Eigen::Index cols, const std::string& where) {
+  const Eigen::MatrixXd M = MatrixFromJson(j, where);
+  if (M.rows() != rows || M.cols() != cols) {
+    throw InputError(fmt::format("{}: expected a {} x {} matrix, found {} x {}", where, rows, cols, M.rows(), M.cols()));
+  }
+  return M;
+}
+
+}  // namespace
+
+ProtocolOptions DeployedController::ProtocolFor() const {
+  ProtocolOptions p;
+  p.protocol = protocol;
+  p.reference = reference;
+  p.feedforward = !x_ref.empty();
+  p.integral = design.integral_gain.size() > 0;
+  p.leaders.clear();
+  for (Eigen::Index i = 0; i < pinning.size(); ++i)
+    if (pinning[i] > 0) p.leaders.push_back(i);
+  return p;
+}
+
+void WriteGainsFile(const std::string& path, const DeployedController& c) {
+  const Eigen::Index N = static_cast<Eigen::Index>(c.names.size());
+  const bool tracking = c.protocol == Protocol::kTracking;
+  std::vector<std::string> controlled;
+  for (int s : c.controlled) controlled.push_back(c.states[static_cast<size_t>(s)]);
+  WriteFileAtomically(path, [&](std::ostream& out) {
+    fmt::memory_buffer buf;
+    auto flush = [&] {
+      out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+      buf.clear();
+    };
+    nlohmann::ordered_json head = {{"format", kFormat},
+                           {"protocol", ProtocolKey(c.protocol)},
+                           {"law", kLaw},
+                           {"coupling", c.design.coupling},
+                           {"design", c.design_message},
+                           {"states", c.states},
+                           {"inputs", c.inputs},
+                           {"controlled", controlled},
+                           {"reference", tracking ? nlohmann::json(c.reference) : nlohmann::json(nullptr)}};
+    std::string h = head.dump(1);
+    h.pop_back();  // the closing brace: the graph and the agents follow
+    while (!h.empty() && (h.back() == '\n' || h.back() == ' ')) h.pop_back();
+    fmt::format_to(std::back_inserter(buf), "{},\n \"graph\": {{\"nodes\": {}, \"directed\": {}, \"edges\": [", h, N,
+                   c.graph.directed() ? "true" : "false");
+    bool first = true;
+    for (const Edge& e : c.graph.Edges()) {
+      fmt::format_to(std::back_inserter(buf), "{}\n  {{\"from\": {}, \"to\": {}, \"weight\": {:.17g}}}", first ? "" : ",",
+                     Quoted(c.names[static_cast<size_t>(e.from)]), Quoted(c.names[static_cast<size_t>(e.to)]), e.weight);
+      first = false;
+      if (buf.size() > (1 << 20)) flush();
+    }
+    fmt::format_to(std::back_inserter(buf), "]}},\n \"agents\": [");
+    const auto& adj = c.graph.adjacency();
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const size_t a = static_cast<size_t>(i);
+      fmt::format_to(std::back_inserter(buf), "{}\n  {{\"name\": {}, \"index\": {}, \"K\": ", i ? "," : "", Quoted(c.names[a]), i);
+      AppendMatrix(&buf, c.design.K[c.design.K.size() == 1 ? 0 : a]);
+      fmt::format_to(std::back_inserter(buf), ", \"K_I\": ");
+      if (c.design.integral_gain.size()) {
+        AppendMatrix(&buf, Eigen::MatrixXd::Constant(1, static_cast<Eigen::Index>(c.controlled.size()), c.design.integral_gain[i]));
+      } else {
+        fmt::format_to(std::back_inserter(buf), "null");
+      }
+      fmt::format_to(std::back_inserter(buf), ", \"u_ff\": ");
+      if (c.u_ff.empty()) fmt::format_to(std::back_inserter(buf), "null"); else AppendVector(&buf, c.u_ff[a]);
+      fmt::format_to(std::back_inserter(buf), ", \"x_ref\": ");
+      if (!c.x_ref.empty()) {
+        AppendVector(&buf, c.x_ref[a]);
+      } else if (tracking) {
+        Eigen::VectorXd r = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(c.states.size()));
+        for (int s : c.controlled) r[s] = c.reference;
+        AppendVector(&buf, r);
+      } else {
+        fmt::format_to(std::back_inserter(buf), "null");
+      }
+      fmt::format_to(std::back_inserter(buf), ", \"neighbours\": [");
+      bool first_neighbour = true;
+      for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) {
+        fmt::format_to(std::back_inserter(buf), "{}{{\"name\": {}, \"weight\": {:.17g}}}", first_neighbour ? "" : ", ",
+                       Quoted(c.names[static_cast<size_t>(it.col())]), it.value());
+        first_neighbour = false;
+      }
+      fmt::format_to(std::back_inserter(buf), "], \"pinning\": {:.17g}}}", tracking ? c.pinning[i] : 0.0);
+      if (buf.size() > (1 << 20)) flush();
+    }
+    fmt::format_to(std::back_inserter(buf), "\n ]\n}}\n");
+    flush();
+  });
+}
+
+DeployedController ReadGainsFile(const std::string& path, const std::vector<std::string>& names, Eigen::Index n,
+                                 Eigen::Index k) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadWholeFile(path));
+  } catch (const nlohmann::json::exception&) {
+    throw InputError(fmt::format("{}: not valid JSON (expected a gains file as `mfdc design` writes it)", path));
+  }
+  if (!j.is_object() || j.value("format", std::string()) != kFormat) {
+    throw InputError(fmt::format("{}: format: expected \"{}\" (a gains file as `mfdc design` writes it)", path, kFormat));
+  }
+  DeployedController c;
+  const std::string protocol = String(Field(j, "protocol", path), path + ": protocol");
+  if (protocol == "consensus") {
+    c.protocol = Protocol::kConsensus;
+  } else if (protocol == "tracking") {
+    c.protocol = Protocol::kTracking;
+  } else {
+    throw InputError(fmt::format("{}: protocol: expected consensus or tracking, found '{}'", path, protocol.substr(0, 60)));
+  }
+  const bool tracking = c.protocol == Protocol::kTracking;
+  c.design.coupling = Number(Field(j, "coupling", path), path + ": coupling");
+  c.design_message = j.value("design", std::string());
+  c.states = Strings(Field(j, "states", path), path + ": states");
+  c.inputs = Strings(Field(j, "inputs", path), path + ": inputs");
+  if (static_cast<Eigen::Index>(c.states.size()) != n || static_cast<Eigen::Index>(c.inputs.size()) != k) {
+    throw InputError(fmt::format("{}: states and inputs: the controller is for agents of {} states and {} inputs, these have {} "
+                                 "and {}",
+                                 path, c.states.size(), c.inputs.size(), n, k));
+  }
+  for (const auto& s : Strings(Field(j, "controlled", path), path + ": controlled")) {
+    const auto it = std::find(c.states.begin(), c.states.end(), s);
+    if (it == c.states.end()) throw InputError(fmt::format("{}: controlled: '{}' is not one of the states", path, s.substr(0, 60)));
+    c.controlled.push_back(static_cast<int>(it - c.states.begin()));
+  }
+  if (tracking) c.reference = Number(Field(j, "reference", path), path + ": reference");
+
+  const Eigen::Index N = static_cast<Eigen::Index>(names.size());
+  std::unordered_map<std::string, Eigen::Index> index;
+  for (Eigen::Index i = 0; i < N; ++i) index[names[static_cast<size_t>(i)]] = i;
+  const auto& agents = Field(j, "agents", path);
+  if (!agents.is_array() || static_cast<Eigen::Index>(agents.size()) != N) {
+    throw InputError(fmt::format("{}: agents: expected the {} agents of the scenario, found {}", path, N,
+                                 agents.is_array() ? fmt::format("{}", agents.size()) : std::string("no list")));
+  }
+  c.names = names;
+  c.design.K.assign(static_cast<size_t>(N), Eigen::MatrixXd());
+  c.pinning = Eigen::VectorXd::Zero(N);
+  std::vector<Edge> edges;
+  std::vector<char> seen(static_cast<size_t>(N), 0);
+  bool integral = false, feedforward = false;
+  for (size_t a = 0; a < agents.size(); ++a) {
+    const std::string where = fmt::format("{}: agents[{}]", path, a);
+    const auto& ja = agents[a];
+    const std::string name = String(Field(ja, "name", where), where + ".name");
+    const auto it = index.find(name);
+    if (it == index.end()) throw InputError(fmt::format("{}.name: '{}' is not an agent of the scenario", where, name.substr(0, 60)));
+    const Eigen::Index i = it->second;
+    if (seen[static_cast<size_t>(i)]) throw InputError(fmt::format("{}.name: agent '{}' appears twice", where, name.substr(0, 60)));
+    seen[static_cast<size_t>(i)] = 1;
+    c.design.K[static_cast<size_t>(i)] = MatrixOf(Field(ja, "K", where), k, n, where + ".K");
+    const auto& kI = Field(ja, "K_I", where);
+    const auto& uff = Field(ja, "u_ff", where);
+    if (a == 0) {
+      integral = !kI.is_null();
+      feedforward = !uff.is_null();
+      if (integral) c.design.integral_gain.resize(N);
+      if (feedforward) {
+        c.x_ref.resize(static_cast<size_t>(N));
+        c.u_ff.resize(static_cast<size_t>(N));
+      }
+    }
+    if (integral != !kI.is_null() || feedforward != !uff.is_null()) {
+      throw InputError(fmt::format("{}: K_I and u_ff are null for every agent or for none", where));
+    }
+    if (integral) {
+      if (k != 1 || c.controlled.empty()) throw InputError(fmt::format("{}.K_I: integral action takes one input", where));
+      const Eigen::MatrixXd KI = MatrixOf(kI, 1, static_cast<Eigen::Index>(c.controlled.size()), where + ".K_I");
+      if ((KI.array() != KI(0, 0)).any()) throw InputError(fmt::format("{}.K_I: expected one gain for every controlled state", where));
+      c.design.integral_gain[i] = KI(0, 0);
+    }
+    if (feedforward) {
+      c.u_ff[static_cast<size_t>(i)] = VectorOf(uff, k, where + ".u_ff");
+      c.x_ref[static_cast<size_t>(i)] = VectorOf(Field(ja, "x_ref", where), n, where + ".x_ref");
+    }
+    if (tracking) {
+      c.pinning[i] = Number(Field(ja, "pinning", where), where + ".pinning");
+      if (c.pinning[i] < 0) throw InputError(fmt::format("{}.pinning: expected a number >= 0", where));
+    }
+    const auto& neighbours = Field(ja, "neighbours", where);
+    if (!neighbours.is_array()) throw InputError(fmt::format("{}.neighbours: expected a list", where));
+    for (size_t p = 0; p < neighbours.size(); ++p) {
+      const std::string nw = fmt::format("{}.neighbours[{}]", where, p);
+      const std::string from = String(Field(neighbours[p], "name", nw), nw + ".name");
+      const auto jt = index.find(from);
+      if (jt == index.end()) throw InputError(fmt::format("{}.name: '{}' is not an agent of the scenario", nw, from.substr(0, 60)));
+      edges.push_back(Edge{jt->second, i, Number(Field(neighbours[p], "weight", nw), nw + ".weight")});
+    }
+  }
+  const bool directed = Field(Field(j, "graph", path), "directed", path + ": graph").get<bool>();
+  if (!directed) {
+    // Each undirected edge is listed by both of its ends: keep one.
+    std::vector<Edge> once;
+    for (const Edge& e : edges)
+      if (e.from < e.to) once.push_back(e);
+    edges = std::move(once);
+  }
+  c.graph = Graph::FromEdges(N, edges, directed, names,
+                             [&](std::size_t e) { return fmt::format("{}: the neighbours of agent '{}'", path, names[static_cast<size_t>(edges[e].to)]); });
+  return c;
+}
+
+}  // namespace mfdc::cli
