@@ -11,6 +11,7 @@
 #include "graphs/consensus_design.h"
 #include "graphs/graph_generators.h"
 #include "graphs/network_simulation.h"
+#include "solvers/riccati.h"
 #include "solvers/sindy.h"
 
 namespace mfdc {
@@ -154,9 +155,84 @@ TEST(Tracking, ProportionalLeavesAnOffsetFeedforwardAndIntegralRemoveIt) {
   EXPECT_LT((ff.true_run.x - ff.learned_run.x).cwiseAbs().maxCoeff(), 1e-2);
   protocol.feedforward = false;
   protocol.integral = true;
-  const NetworkRun integral = Simulate(graph, protocol, 120);
+  const NetworkRun integral = Simulate(graph, protocol, 60);
   EXPECT_TRUE(integral.verify.stable);
   EXPECT_LT(integral.metrics.tracking_error, 1e-3);
+}
+
+// The LQI design's gain is c times the Riccati gain of the augmented agent ([A 0; C 0], [B; 0]),
+// with c = 1 / (2 lambda_min(L + G)): on two equal agents, the leader pinning the first,
+// lambda_min = (3 - sqrt 5) / 2.
+TEST(Tracking, IntegralGainIsTheAugmentedRiccatiGain) {
+  const auto& p = Paper();
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kTracking;
+  protocol.leaders = {0};
+  protocol.integral = true;
+  protocol.integral_weight = 10;
+  const Graph pair = CompleteGraph(2);
+  const Eigen::VectorXd pinning = LeaderPinning(2, {0});
+  const std::vector<LinearAgent> agent = {p.true_linear[0], p.true_linear[0]};
+  const GainDesign d = DesignGains(GainDesignOptions{}, protocol, pair, pinning, agent, {"a", "b"});
+  ASSERT_EQ(d.integral_gain.size(), 2);
+  const double c = 1 / (3 - std::sqrt(5.0));
+  EXPECT_NEAR(d.coupling, c, 1e-12 * c);
+  // P of the augmented Riccati equation with Q = diag(q I, integral weight), checked by its residual.
+  Eigen::MatrixXd Aa = Eigen::MatrixXd::Zero(3, 3), Ba = Eigen::MatrixXd::Zero(3, 1);
+  Aa.topLeftCorner(2, 2) = agent[0].A;
+  Aa(2, 0) = 1;
+  Ba.topRows(2) = agent[0].B;
+  const Eigen::MatrixXd Q = Eigen::Vector3d(1, 1, 10).asDiagonal();
+  Eigen::MatrixXd P;
+  RiccatiSummary s;
+  ASSERT_TRUE(SolveContinuousRiccati(RiccatiOptions{}, Aa, Ba, Q, Eigen::MatrixXd::Identity(1, 1), &P, &s));
+  const Eigen::MatrixXd residual = Aa.transpose() * P + P * Aa - P * Ba * Ba.transpose() * P + Q;
+  EXPECT_LT(residual.norm(), 1e-9 * P.norm());
+  const Eigen::RowVectorXd K_aug = c * Ba.transpose() * P;
+  EXPECT_NEAR(d.K[0](0, 0), K_aug[0], 1e-9 * K_aug.norm());
+  EXPECT_NEAR(d.K[0](0, 1), K_aug[1], 1e-9 * K_aug.norm());
+  EXPECT_NEAR(d.integral_gain[0], K_aug[2], 1e-9 * K_aug.norm());
+  EXPECT_DOUBLE_EQ(d.integral_gain[1], d.integral_gain[0]);
+  EXPECT_TRUE(VerifyClosedLoop(ClosedLoopMatrix(pair, pinning, agent, d, protocol)).stable);
+}
+
+// On a long chain the homogeneous bound's coupling c = 1 / (2 lambda_2) is huge, and with P_i per
+// heterogeneous agent it destabilizes the loop; the verified design must not report that as met.
+TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
+  AgentPopulation pop;
+  pop.count = 200;
+  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
+  pop.B = Eigen::Vector2d(1, 0);
+  pop.spread = 0.3;
+  pop.seed = 1;
+  std::vector<LinearAgent> agents;
+  std::vector<std::string> names;
+  for (Eigen::Index i = 0; i < pop.count; ++i) {
+    Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
+    double x0[2];
+    pop.Draw(i, A.data(), x0);
+    agents.push_back({A, pop.B});
+    names.push_back("a" + std::to_string(i));
+  }
+  const Graph chain = PathGraph(pop.count);
+  const Eigen::VectorXd none = Eigen::VectorXd::Zero(pop.count);
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  // Independent eigenvalues (Eigen's own, not LAPACK's) of a design's closed loop.
+  auto rightmost = [&](const GainDesign& d) {
+    const Eigen::MatrixXd A_cl(ClosedLoopMatrix(chain, none, agents, d, protocol));
+    return Eigen::EigenSolver<Eigen::MatrixXd>(A_cl, false).eigenvalues().real().maxCoeff();
+  };
+  const GainDesign per_agent = DesignGains(GainDesignOptions{}, protocol, chain, none, agents, names);
+  EXPECT_TRUE(per_agent.condition_met);  // the homogeneous bound's margin says met ...
+  EXPECT_GT(rightmost(per_agent), 0);    // ... on a loop that is unstable
+  const GainDesign verified = DesignVerifiedGains(GainDesignOptions{}, protocol, chain, none, agents, names);
+  EXPECT_TRUE(verified.condition_met);
+  EXPECT_TRUE(verified.verification.verified_stable());
+  EXPECT_GT(verified.attempts.size(), 1u);
+  const double independent = rightmost(verified);
+  EXPECT_LT(independent, 0);
+  EXPECT_NEAR(independent, verified.verification.rightmost_real, 1e-8);
 }
 
 TEST(Consensus, BadInputIsRefused) {
