@@ -20,6 +20,7 @@
 #include "core/sparse_model.h"
 #include "graphs/graph_spec.h"
 #include "graphs/laplacian_spectrum.h"
+#include "graphs/robust_certificate.h"
 
 namespace mfdc::cli {
 
@@ -89,7 +90,7 @@ LinearAgent Linearization(const SparseModel& m, const Eigen::VectorXd& x, const 
 
 struct DesignArgs {
   std::string models, graph = "ring", protocol = "consensus", design = "riccati", leader = "0", out;
-  double reference = 1.0, coupling_factor = 1.0, integral_weight = 0;
+  double reference = 1.0, coupling_factor = 1.0, integral_weight = 0, confidence = 3;
   bool feedforward = false, integral = false, common_gain = false;
   std::uint64_t seed = 1;
 };
@@ -124,6 +125,28 @@ LoadedModels LoadModels(const std::string& dir) {
     }
   }
   return l;
+}
+
+// The standard errors of a model's linear coefficients (fit.standard_errors, as identification
+// writes them) as S_A, S_B; false when the model has none.
+bool LinearStandardErrors(const SparseModel& m, AgentUncertainty* u) {
+  const Eigen::Index n = static_cast<Eigen::Index>(m.states().size()), k = static_cast<Eigen::Index>(m.inputs().size());
+  u->A = Eigen::MatrixXd::Zero(n, n);
+  u->B = Eigen::MatrixXd::Zero(n, k);
+  const auto it = m.fit.find("standard_errors");
+  if (it == m.fit.end() || !it->is_object()) return false;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto row = it->find(m.states()[static_cast<size_t>(i)]);
+    if (row == it->end() || !row->is_object()) continue;
+    for (const auto& [term, value] : row->items()) {
+      if (!value.is_number() || !(value.get<double>() >= 0) || !std::isfinite(value.get<double>())) return false;
+      const auto s = std::find(m.states().begin(), m.states().end(), term);
+      const auto in = std::find(m.inputs().begin(), m.inputs().end(), term);
+      if (s != m.states().end()) u->A(i, s - m.states().begin()) = value.get<double>();
+      if (in != m.inputs().end()) u->B(i, in - m.inputs().begin()) = value.get<double>();
+    }
+  }
+  return true;
 }
 
 Eigen::Index LeaderIndex(const std::string& leader, const std::vector<std::string>& names) {
@@ -195,7 +218,13 @@ int RunDesign(const DesignArgs& a) {
     throw InputError(fmt::format("--integral-weight {}: expected a finite number > 0 (or 0: chosen)", a.integral_weight));
   }
   GainDesignOptions options;
-  options.method = ParseGainDesign(a.design);
+  const bool robust = a.design == "robust";
+  options.method = robust ? GainDesignMethod::kRiccati : ParseGainDesign(a.design);
+  RobustCertificateOptions certificate_options;
+  certificate_options.confidence = a.confidence;
+  if (!certificate_options.IsValid(nullptr)) {
+    throw InputError(fmt::format("--confidence {}: expected a finite number of standard errors > 0", a.confidence));
+  }
   options.coupling_factor = a.coupling_factor;
   options.common_gain = a.common_gain;
   std::string error;
@@ -244,10 +273,38 @@ int RunDesign(const DesignArgs& a) {
   }
   const double t_linearize = since(t0);
 
+  std::vector<AgentUncertainty> uncertainty(static_cast<size_t>(N));
+  std::string missing_errors;
+  for (Eigen::Index i = 0; i < N && missing_errors.empty(); ++i) {
+    if (!LinearStandardErrors(loaded.models[static_cast<size_t>(i)], &uncertainty[static_cast<size_t>(i)])) {
+      missing_errors = fmt::format("model '{}' has no standard errors (fit.standard_errors)", names[static_cast<size_t>(i)]);
+    }
+  }
+  if (robust && !missing_errors.empty()) {
+    throw InputError(fmt::format("--design robust: {}; identify it again with identify or batch", missing_errors));
+  }
+
   t0 = Clock::now();
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
   if (tracking) pinning = LeaderPinning(N, protocol.leaders);
-  const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names);
+  auto certify = [&](const GainDesign& d) {
+    return CertifyRobustStability(certificate_options, ClosedLoopMatrix(graph, pinning, agents, d, protocol), graph, pinning, d,
+                                  protocol, uncertainty);
+  };
+  DesignCheck robust_check = nullptr;
+  if (robust) {
+    robust_check = [&](const GainDesign& d) {
+      const RobustCertificate r = certify(d);
+      return r.holds ? std::string() : r.message;
+    };
+  }
+  const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names, robust_check);
+  RobustCertificate robust_certificate;
+  if (missing_errors.empty()) {
+    robust_certificate = certify(design);
+  } else {
+    robust_certificate.message = "robust certificate not computed: " + missing_errors;
+  }
   const double t_design = since(t0);
 
   DeployedController c;
@@ -298,7 +355,18 @@ int RunDesign(const DesignArgs& a) {
                       {"method", v.method},
                       {"message", v.message},
                       {"riccati_margin", FiniteOrNull(design.margin)},
-                      {"attempts", design.attempts}};
+                      {"attempts", design.attempts},
+                      {"robust",
+                       {{"computed", robust_certificate.computed},
+                        {"holds", robust_certificate.holds},
+                        {"confidence", a.confidence},
+                        {"margin", robust_certificate.computed ? FiniteOrNull(robust_certificate.margin) : nlohmann::json(nullptr)},
+                        {"largest_confidence",
+                         robust_certificate.computed ? FiniteOrNull(robust_certificate.largest_confidence) : nlohmann::json(nullptr)},
+                        {"lyapunov_norm", robust_certificate.computed ? FiniteOrNull(robust_certificate.lyapunov_norm) : nlohmann::json(nullptr)},
+                        {"perturbation_per_sigma",
+                         robust_certificate.computed ? FiniteOrNull(robust_certificate.perturbation_per_sigma) : nlohmann::json(nullptr)},
+                        {"message", robust_certificate.message}}}};
   double kmax = 0, ksum = 0;
   for (const auto& K : design.K) {
     const double norm = K.operatorNorm();
@@ -326,7 +394,7 @@ int RunDesign(const DesignArgs& a) {
   j["seconds"]["write"] = since(t0);
   j["seconds"]["total"] = since(t_start);
   WriteFileAtomically((fs::path(out) / "design.json").string(), j.dump(2) + "\n");
-  fmt::print("{}\n{}\n", design.message, v.message);
+  fmt::print("{}\n{}\n{}\n", design.message, v.message, robust_certificate.message);
   fmt::print("decay rate {} (settling time {} s); wrote {}/gains.json, {}/design.json\n",
              std::isfinite(v.decay_rate) ? fmt::format("{:.4g}", v.decay_rate) : "n/a",
              v.decay_rate > 0 ? fmt::format("{:.4g}", std::log(50.0) / v.decay_rate) : "n/a", out, out);
@@ -352,7 +420,12 @@ Command AddDesignCommand(CLI::App& app) {
   sub->add_flag("--feedforward", a->feedforward, "Steady input from each model (zero tracking offset)");
   sub->add_flag("--integral", a->integral, "Integral action on the tracking error, designed by LQI");
   sub->add_option("--integral-weight", a->integral_weight, "LQI: weight of the integral of the tracking error in Q (default: chosen among 1, 10, 100, 1000 by the decay rate)");
-  sub->add_option("--design", a->design, "riccati or paper16")->capture_default_str();
+  sub->add_option("--design", a->design,
+                  "riccati, paper16, or robust (riccati designs kept only when the robust certificate holds at --confidence)")
+      ->capture_default_str();
+  sub->add_option("--confidence", a->confidence,
+                  "Robust certificate: stability for every model within this many standard errors of each coefficient")
+      ->capture_default_str();
   sub->add_option("--coupling-factor", a->coupling_factor, "c = factor / (2 lambda)")->capture_default_str();
   sub->add_flag("--common-gain", a->common_gain, "Try one Riccati P from the mean model first");
   sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();

@@ -263,10 +263,19 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
 
 GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
                                const Eigen::Ref<const Eigen::VectorXd>& pinning, const std::vector<LinearAgent>& agents,
-                               const std::vector<std::string>& names) {
+                               const std::vector<std::string>& names, const DesignCheck& reject) {
   GainDesign open_loop;
   LaplacianSpectrum spectrum;
   double lambda = 0;
+  // A try that is verified stable and not rejected; its message says why not otherwise.
+  auto accepted = [&](GainDesign* d) {
+    if (!d->verification.verified_stable()) return false;
+    if (!reject) return true;
+    const std::string why = reject(*d);
+    if (why.empty()) return true;
+    d->verification.message += "; rejected: " + why;
+    return false;
+  };
   // Each try's Arnoldi run is kept short (300 restarts): an inconclusive try moves on to the next.
   auto verify = [&](GainDesign* d) {
     d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 2000, 300);
@@ -279,7 +288,7 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
   if (options.method != GainDesignMethod::kRiccati) {
     GainDesign d = DesignGainsOnSpectrum(options, protocol, graph, spectrum, lambda, agents, names);
     verify(&d);
-    d.condition_met = d.condition_met && d.verification.verified_stable();
+    d.condition_met = d.condition_met && accepted(&d);
     return d;
   }
   std::vector<std::string> attempts;
@@ -293,7 +302,7 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
       GainDesign d = DesignGainsOnSpectrum(options, p, graph, spectrum, lambda, agents, names);
       verify(&d);
       attempts.push_back(fmt::format("integral weight {:g}: {}", w, d.verification.message));
-      if (d.verification.verified_stable() && (!found || d.verification.decay_rate > best.verification.decay_rate)) {
+      if (accepted(&d) && (!found || d.verification.decay_rate > best.verification.decay_rate)) {
         best = std::move(d);
         found = true;
       }
@@ -314,17 +323,19 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
       o.common_gain = common;
       GainDesign d = DesignGainsOnSpectrum(o, protocol, graph, spectrum, lambda, agents, names);
       verify(&d);
+      const bool ok = accepted(&d);
       attempts.push_back(fmt::format("{}, coupling factor {:g}: {}", common ? "one common P" : "P_i per agent", o.coupling_factor,
                                      d.verification.message));
-      if (d.verification.verified_stable()) {
+      if (ok) {
         d.condition_met = true;
         d.attempts = std::move(attempts);
         if (d.attempts.size() > 1) {
-          d.message += fmt::format(" (chosen after {} designs whose closed loop was not verified stable)", d.attempts.size() - 1);
+          d.message += fmt::format(" (chosen after {} designs{})", d.attempts.size() - 1,
+                                   reject ? " not verified stable or not accepted" : " whose closed loop was not verified stable");
         }
         return d;
       }
-      if (!have_inconclusive && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
+      if (!have_inconclusive && !reject && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
         inconclusive = d;
         have_inconclusive = true;
       }
@@ -336,9 +347,10 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
     inconclusive.message += "; no design could be verified stable, this one was not shown unstable";
     return inconclusive;
   }
-  throw NumericalError(fmt::format("no Riccati design gives a closed loop verified stable on these models ({} tried, coupling "
-                                   "factor {:g} down to {:g}, P_i per agent and common); the first: {}",
-                                   attempts.size(), options.coupling_factor, options.coupling_factor * 1e-4, attempts[0]));
+  throw NumericalError(fmt::format("no Riccati design gives a closed loop verified stable{} on these models ({} tried, coupling "
+                                   "factor {:g} down to {:g}, P_i per agent and common); the first: {}; the last: {}",
+                                   reject ? " and accepted" : "", attempts.size(), options.coupling_factor,
+                                   options.coupling_factor * 1e-4, attempts.front(), attempts.back()));
 }
 
 void SteadyState(const LinearAgent& agent, const std::vector<int>& controlled, double x0,

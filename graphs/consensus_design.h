@@ -111,10 +111,13 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
 /// coupling factor divided by 10, 100, ... (down to 1e-4), and keeps the first design whose loop
 /// is verified stable; the choice and every rejected try are recorded in `attempts` and the
 /// message. `given` and `paper16` are verified as they are. condition_met is true only when the
-/// loop is verified stable. Throws NumericalError naming the tries when none is.
+/// loop is verified stable. `reject`, when given, is asked of every verified-stable try and
+/// returns why it does not do (empty: it does); a rejected try counts as not verified. Throws
+/// NumericalError naming the tries when none is.
+using DesignCheck = std::function<std::string(const GainDesign&)>;
 GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolOptions& protocol, const Graph& graph,
                                const Eigen::Ref<const Eigen::VectorXd>& pinning, const std::vector<LinearAgent>& agents,
-                               const std::vector<std::string>& names);
+                               const std::vector<std::string>& names, const DesignCheck& reject = nullptr);
 
 /// The Riccati design's parts for one agent (R = r I, Q = q I): P from
 /// A^T P + P A - P B R^-1 B^T P + Q = 0 (InputError naming `name` when there is no stabilizing

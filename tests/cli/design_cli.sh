@@ -53,6 +53,20 @@ within "$a" "$b" 1e-9 && ok || fail "round trip: tracking error $a against $b"
 off=$(num "$tmp/ff/design.json" .steady_offset_max)
 awk -v o="$off" 'BEGIN { exit !(o < 1e-9) }' && ok || fail "feedforward: predicted offset $off"
 
+# The robust certificate: in every design.json; --design robust keeps only a design it certifies,
+# and refuses when none holds at the confidence asked.
+[ "$(num "$tmp/ctl/design.json" .certificate.robust.computed)" = true ] && ok || fail "design.json: no robust certificate"
+if "$mfdc" design --models "$tmp/models" --graph ws:k=4,p=0.2 --seed 3 --design robust --confidence 3 --out "$tmp/robust" \
+  >/dev/null 2>"$tmp/err"; then
+  [ "$(num "$tmp/robust/design.json" .certificate.robust.holds)" = true ] && ok || fail "--design robust: certificate does not hold"
+  largest=$(num "$tmp/robust/design.json" .certificate.robust.largest_confidence)
+  awk -v k="$largest" 'BEGIN { exit !(k >= 3) }' && ok || fail "--design robust: largest confidence $largest below 3"
+else
+  fail "--design robust: $(cat "$tmp/err")"
+fi
+check "robust beyond reach" "no Riccati design" -- "$mfdc" design --models "$tmp/models" --graph ring --design robust \
+  --confidence 1e9 --out "$tmp/none"
+
 # An edge list naming agents.
 printf 'from,to\nagent0,agent1\nagent1,agent2\nagent2,agent3\nagent3,agent4\nagent4,agent5\nagent5,agent6\nagent6,agent7\nagent7,agent8\nagent8,agent9\nagent9,agent10\nagent10,agent11\n' >"$tmp/chain.csv"
 if "$mfdc" design --models "$tmp/models" --graph "$tmp/chain.csv" --out "$tmp/named" >/dev/null 2>&1; then
