@@ -1,4 +1,4 @@
-// mfdc: model-free distributed control. See README.md for the commands.
+// mfdc: model-free distributed control. See README.md and docs/user-guide.md for the commands.
 #include <fmt/core.h>
 #include <unistd.h>
 
@@ -7,8 +7,12 @@
 #include <exception>
 #include <map>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "cli/commands.h"
+#include "cli/options.h"
+#include "mfdc_build_info.h"
 #include "core/error.h"
 #ifdef MFDC_HAVE_MPI
 #include "distributed/mpi_context.h"
@@ -33,7 +37,7 @@ struct MpiRun {
 // Large allocations on transparent huge pages. The machines here offer them on request only
 // (madvise), and the graph's arrays, Spectra's Krylov basis and their temporaries are plain
 // allocations that would otherwise fault in 4 KiB at a time: at 10^6 agents that made `graph`
-// about 3x and `verify` about 1.7x slower (README, Benchmarks). glibc's malloc asks for huge
+// about 3x and `verify` about 1.7x slower (docs/performance.md). glibc's malloc asks for huge
 // pages when its tunable glibc.malloc.hugetlb is 1, which it reads only at start-up, so the
 // process starts itself once more with it set. Nothing happens when GLIBC_TUNABLES names the
 // tunable already (glibc.malloc.hugetlb=0 keeps 4 KiB pages), under valgrind (the new image
@@ -64,6 +68,53 @@ bool ReportsParseErrors() {
 #endif
 }
 
+// What `mfdc --version` prints: the version, the commit and build type at configure time, and
+// the optional parts compiled in.
+std::string VersionText() {
+#ifdef MFDC_HAVE_MPI
+  const char* mpi = "yes";
+  const char* metis = "yes";  // the distributed layer needs METIS
+#else
+  const char* mpi = "no";
+  const char* metis = "no";
+#endif
+  return fmt::format("mfdc {} (commit {}, {} build)\nMPI: {}, METIS: {}", MFDC_VERSION, MFDC_GIT_COMMIT,
+                     MFDC_BUILD_TYPE, mpi, metis);
+}
+
+// A parse error that a typo explains: an unknown subcommand, or an option its subcommand does not
+// have, as "did you mean" when a known name is close. Empty when neither applies (CLI11's own
+// message is then the better one).
+std::string ExplainParseError(CLI::App& app, int argc, char** argv) {
+  int i = 1;
+  while (i < argc && argv[i][0] == '-') ++i;  // the program's own flags
+  if (i == argc) return "";
+  const std::string command = argv[i];
+  CLI::App* sub = nullptr;
+  std::vector<std::string> commands;
+  for (auto* s : app.get_subcommands({})) {
+    commands.push_back(s->get_name());
+    if (s->get_name() == command) sub = s;
+  }
+  if (sub == nullptr) {
+    return fmt::format("unknown command '{}'{}", command, mfdc::cli::DidYouMean(command, commands, ""));
+  }
+  std::vector<std::string> options;
+  for (const auto* o : sub->get_options()) {
+    for (const auto& name : o->get_lnames()) options.push_back(name);
+  }
+  for (int a = i + 1; a < argc; ++a) {
+    const std::string_view arg = argv[a];
+    if (arg == "--") break;
+    if (arg.size() < 3 || arg.substr(0, 2) != "--") continue;
+    const std::string name(arg.substr(2, arg.find('=') - 2));  // npos - 2 is still "to the end"
+    if (sub->get_option_no_throw("--" + name) != nullptr) continue;
+    return fmt::format("unknown option '--{}' for 'mfdc {}'{}", name, command,
+                       mfdc::cli::DidYouMean(name, options, "--"));
+  }
+  return "";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -71,6 +122,7 @@ int main(int argc, char** argv) {
   const MpiRun mpi(&argc, &argv);
   CLI::App app{"mfdc: sparse identification of agent dynamics and distributed consensus control"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", VersionText(), "Print the version, commit, build type and optional parts, then exit");
   std::map<CLI::App*, mfdc::cli::Command> commands;
   auto add = [&](mfdc::cli::Command (*make)(CLI::App&)) {
     const size_t before = app.get_subcommands({}).size();
@@ -91,8 +143,13 @@ int main(int argc, char** argv) {
     return ReportsParseErrors() ? app.exit(e) : 0;
   } catch (const CLI::CallForAllHelp& e) {
     return ReportsParseErrors() ? app.exit(e) : 0;
+  } catch (const CLI::CallForVersion& e) {
+    return ReportsParseErrors() ? app.exit(e) : 0;
   } catch (const CLI::ParseError& e) {
-    if (ReportsParseErrors()) fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    if (ReportsParseErrors()) {
+      const std::string typo = ExplainParseError(app, argc, argv);
+      fmt::print(stderr, "mfdc: error: {}\n", typo.empty() ? std::string(e.what()) : typo);
+    }
     return 1;
   }
   try {

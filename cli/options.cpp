@@ -4,6 +4,7 @@
 #include <sys/resource.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -242,6 +243,50 @@ void AddStreamOptions(CLI::App* sub, StreamCliOptions* o) {
       ->capture_default_str();
   sub->add_option("--block-size", o->block_size, "Bytes of the log read at a time when reading in blocks")
       ->capture_default_str();
+}
+
+}  // namespace mfdc::cli
+
+namespace mfdc::cli {
+
+int EditDistance(const std::string& a, const std::string& b) {
+  const size_t m = a.size(), n = b.size();
+  std::vector<std::vector<int>> d(m + 1, std::vector<int>(n + 1));
+  for (size_t i = 0; i <= m; ++i) d[i][0] = static_cast<int>(i);
+  for (size_t j = 0; j <= n; ++j) d[0][j] = static_cast<int>(j);
+  for (size_t i = 1; i <= m; ++i) {
+    for (size_t j = 1; j <= n; ++j) {
+      const int cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  }
+  return d[m][n];
+}
+
+std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix) {
+  const int limit = std::clamp(static_cast<int>(typed.size()) / 3, 1, 3);
+  int best = limit + 1;
+  std::vector<std::string> nearest;
+  for (const auto& c : candidates) {
+    const int d = EditDistance(typed, c);
+    if (d > limit) continue;
+    if (d < best) {
+      best = d;
+      nearest.clear();
+    }
+    if (d == best && std::find(nearest.begin(), nearest.end(), c) == nearest.end()) nearest.push_back(c);
+  }
+  if (nearest.empty() && typed.size() >= 3) {
+    for (const auto& c : candidates) {
+      if (c.size() > typed.size() && c.compare(0, typed.size(), typed) == 0) nearest.push_back(c);
+    }
+    if (nearest.size() != 1) nearest.clear();
+  }
+  if (nearest.empty()) return "";
+  std::string text = "; did you mean ";
+  for (size_t i = 0; i < nearest.size(); ++i) text += fmt::format("{}'{}{}'", i > 0 ? " or " : "", prefix, nearest[i]);
+  return text + "?";
 }
 
 }  // namespace mfdc::cli

@@ -87,3 +87,17 @@ double PeakResidentMib();
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option);
 
 }  // namespace mfdc::cli
+
+namespace mfdc::cli {
+
+/// Edit distance between a and b (optimal string alignment: insertions, deletions, substitutions
+/// and transpositions of adjacent characters, each 1), as a typo measures it.
+int EditDistance(const std::string& a, const std::string& b);
+
+/// "; did you mean 'PREFIX NAME'?" for the candidates nearest to `typed` (all of them, joined by
+/// " or ", when tied), or for the one candidate that `typed` begins when it is at least three
+/// characters long; "" when none is close: within a third of the typed length, at least 1 and at
+/// most 3 edits.
+std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix);
+
+}  // namespace mfdc::cli
