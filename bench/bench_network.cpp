@@ -74,7 +74,7 @@ BENCHMARK(BM_Triad)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime(
 // input read, the output written (80 bytes an agent, counted as the triad counts), w_out = y +
 // h A_i w_in with no stencil and no far part, input and output changing places each pass. What
 // a pass of these bytes can move here: at 10^6 agents part of its 80 MB stays in the last-level
-// cache, at 10^7 none does (README, Benchmarks).
+// cache, at 10^7 none does (bench/results/HISTORY.md).
 void BM_PassStreams(benchmark::State& state) {
   const std::int64_t N = state.range(0), kChunk = 1 << 14;
   mfdc::LargeBuffer A = mfdc::LargeBuffer::Filled(static_cast<size_t>(4 * N), 0.5);

@@ -2,7 +2,7 @@
 // Distributed gain design for consensus (14) and leader tracking (19), Section III of the paper,
 // and its verification on the networked closed loop.
 //
-// Protocol (READING.md: the sign of (19) corrected), for agent i with linear model (A_i, B_i):
+// Protocol (docs/paper-map.md: the sign of (19) corrected), for agent i with linear model (A_i, B_i):
 //   u_i = K_i [ sum_j a_ij (x_j - x_i) + g_i (x_ref - x_i) ]  (+ u_ff,i) (+ k_I z_i)
 // with g_i = a_0i the leader pinning (tracking only) and x_ref = C^T x_0, the reference x_0 on
 // the controlled variables C (those the input drives directly: x1 for B = [1 0]^T) and 0 on the
@@ -17,7 +17,7 @@
 //            the mean of the A_i with `common_gain`. Margin: the largest eigenvalue over agents of
 //            A_i^T P_i + P_i A_i - 2 c lambda P_i B_i B_i^T P_i, negative when the bound holds.
 //   paper16  one P > 0 meeting (16) for every A_i with beta and eta_0 from the graph (the LMI of
-//            READING.md, SDP by DSDP), K = B^T P; margin: the largest eigenvalue of (16)'s left
+//            docs/paper-map.md, SDP by DSDP), K = B^T P; margin: the largest eigenvalue of (16)'s left
 //            side.
 //   given    one gain for every agent (K given).
 // Every design is then verified on the closed loop A_cl (VerifyClosedLoop).

@@ -95,7 +95,7 @@ class Graph {
   std::vector<std::string> names_;
 };
 
-/// The leader pinning vector a_0 of eq. (19) (corrected sign, READING.md): a_0i = weight for the
+/// The leader pinning vector a_0 of eq. (19) (corrected sign, docs/paper-map.md): a_0i = weight for the
 /// agents in `leaders` (the ones that hear the reference x_0), 0 for the others; length
 /// num_nodes. Refuses with InputError: a leader id outside 0..num_nodes-1, a repeated leader, no
 /// leader, a weight that is not finite and > 0.

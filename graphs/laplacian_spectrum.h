@@ -1,6 +1,6 @@
 #pragma once
 // Spectral quantities of a communication graph's Laplacian that the consensus design of paper
-// Section III needs (eqs. (16)-(18), READING.md "Control"), and those of L + diag(a_0) for the
+// Section III needs (eqs. (16)-(18), docs/paper-map.md, "Control"), and those of L + diag(a_0) for the
 // tracking protocol (19).
 //
 //   beta   = min Re(lambda) over the nonzero eigenvalues of L (eq. 16); undirected: lambda_2,

@@ -5,7 +5,7 @@
 //
 //     A_i^T P + P A_i - 2 beta P B B^T P + xi P P + (eta_0^2 / xi) I  <  0.
 //
-// With Q = P^-1 and a Schur complement this is the linear matrix inequality (READING.md)
+// With Q = P^-1 and a Schur complement this is the linear matrix inequality (docs/paper-map.md)
 //
 //     [ A_i Q + Q A_i^T - 2 beta B B^T + xi I ,   Q              ]
 //     [ Q                                     ,  -(xi/eta_0^2) I ]  <  0,   Q > 0.

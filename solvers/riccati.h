@@ -9,7 +9,7 @@
 // [U11; U21] span the stable invariant subspace, so P = U21 U11^-1. A few Newton-Kleinman steps
 // (each a Lyapunov solve) then take the residual down to rounding level.
 //
-// This gives the gain of the Riccati-based consensus design that READING.md puts beside the
+// This gives the gain of the Riccati-based consensus design that docs/paper-map.md puts beside the
 // paper's condition (16): K = R^-1 B^T P, with the coupling gain scaled by 1 / lambda_2.
 
 #include <Eigen/Core>

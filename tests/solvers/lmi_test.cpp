@@ -101,7 +101,7 @@ TEST(Paper16LmiTest, PaperOscillatorsSwitchAtTheFinslerThreshold) {
 }
 
 TEST(Paper16LmiTest, PaperSettingWithLaplacianBetaIsInfeasible) {
-  // beta = lambda_2, eta0 = 2 sqrt(N) with N = 3 (READING.md), on the path and the complete graph.
+  // beta = lambda_2, eta0 = 2 sqrt(N) with N = 3 (docs/paper-map.md), on the path and the complete graph.
   MatrixXd path(3, 3), complete(3, 3);
   path << 1, -1, 0, -1, 2, -1, 0, -1, 1;
   complete << 2, -1, -1, -1, 2, -1, -1, -1, 2;
