@@ -11,6 +11,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
 
 option(MFDC_NATIVE "Optimize for the build machine's CPU (-march=native)" ON)
 option(MFDC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
@@ -122,10 +123,17 @@ if(MFDC_BUILD_CLI)
   add_executable(mfdc ${MFDC_CLI_SOURCES})
   target_include_directories(mfdc PRIVATE ${CMAKE_BINARY_DIR}/generated)
   target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
-  target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  # The data files the defaults name are found at run time (cli/options.h, DataDir): installed
+  # beside the program, or in this source tree for the program in this build tree.
+  target_compile_definitions(mfdc PRIVATE "MFDC_DATA_DIR=mfdc::cli::DataDir()"
+                             MFDC_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+                             MFDC_BUILD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                             MFDC_INSTALL_DATA_DIR="${CMAKE_INSTALL_DATADIR}/mfdc")
   if(MFDC_MPI)
     target_compile_definitions(mfdc PRIVATE MFDC_HAVE_MPI=1)
   endif()
+  install(TARGETS mfdc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/mfdc)
 endif()
 
 if(MFDC_BUILD_TESTS)

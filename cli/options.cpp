@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <filesystem>
 #include <cmath>
 #include <stdexcept>
 
@@ -287,6 +288,22 @@ std::string DidYouMean(const std::string& typed, const std::vector<std::string>&
   std::string text = "; did you mean ";
   for (size_t i = 0; i < nearest.size(); ++i) text += fmt::format("{}'{}{}'", i > 0 ? " or " : "", prefix, nearest[i]);
   return text + "?";
+}
+
+}  // namespace mfdc::cli
+
+namespace mfdc::cli {
+
+std::string DataDir() {
+  namespace fs = std::filesystem;
+  std::error_code error;
+  const fs::path program = fs::read_symlink("/proc/self/exe", error);
+  if (error) return MFDC_SOURCE_DATA_DIR;
+  const fs::path bin = program.parent_path();
+  const fs::path installed = bin.parent_path() / MFDC_INSTALL_DATA_DIR;
+  if (fs::exists(installed / "paper" / "scenario.json", error)) return installed.string();
+  if (fs::equivalent(bin, MFDC_BUILD_BIN_DIR, error)) return MFDC_SOURCE_DATA_DIR;
+  return installed.string();  // the messages then name where the data should be
 }
 
 }  // namespace mfdc::cli

@@ -101,3 +101,13 @@ int EditDistance(const std::string& a, const std::string& b);
 std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix);
 
 }  // namespace mfdc::cli
+
+namespace mfdc::cli {
+
+/// The folder of mfdc's data (the paper's scenario and table, the tutorial's scenario), found
+/// from where the program is: <prefix>/share/mfdc beside an installed <prefix>/bin/mfdc; the
+/// source tree's data/ for the program in the build tree it was built in. The command-line
+/// defaults that name data files start here, so a moved or packaged installation finds them.
+std::string DataDir();
+
+}  // namespace mfdc::cli
