@@ -64,20 +64,44 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # Layers, each a library that links only the layers below it:
 #   core <- solvers <- graphs <- (distributed, with MPI) <- cli
-# mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp.
+# mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp, mfdc::<name>
+# to the projects that use an installed mfdc (header-only private dependencies are build-only).
 function(mfdc_layer name)
   cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
   add_library(mfdc_${name} STATIC ${sources})
-  target_include_directories(mfdc_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(mfdc_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} mfdc_warnings)
+  add_library(mfdc::${name} ALIAS mfdc_${name})
+  set_target_properties(mfdc_${name} PROPERTIES EXPORT_NAME ${name})
+  target_include_directories(mfdc_${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/mfdc>)
+  target_link_libraries(mfdc_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} $<BUILD_INTERFACE:mfdc_warnings>)
 endfunction()
 
 mfdc_layer(core PUBLIC_DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
-                PRIVATE_DEPS FastFloat::fast_float)
+                PRIVATE_DEPS $<BUILD_INTERFACE:FastFloat::fast_float>)
 mfdc_layer(solvers PUBLIC_DEPS mfdc_core
                    PRIVATE_DEPS SuiteSparse::SPQR SuiteSparse::CHOLMOD Ceres::ceres DSDP::DSDP LAPACK::LAPACK)
-mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS Spectra::Spectra SuiteSparse::CHOLMOD)
+mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS $<BUILD_INTERFACE:Spectra::Spectra> SuiteSparse::CHOLMOD)
+
+# The layers as an installed package: find_package(mfdc) gives mfdc::core, mfdc::solvers and
+# mfdc::graphs (static libraries, headers under include/mfdc). Eigen's fixed-size types change
+# layout with the instruction set, so a consumer compiles with the instruction set mfdc was
+# built with.
+if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
+  target_compile_options(mfdc_core INTERFACE $<INSTALL_INTERFACE:-march=native>)
+endif()
+install(TARGETS mfdc_core mfdc_solvers mfdc_graphs EXPORT mfdcTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY core solvers graphs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfdc FILES_MATCHING PATTERN "*.h")
+set(MFDC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mfdc)
+install(EXPORT mfdcTargets NAMESPACE mfdc:: DESTINATION ${MFDC_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/mfdcConfig.cmake.in ${CMAKE_BINARY_DIR}/mfdcConfig.cmake
+                              INSTALL_DESTINATION ${MFDC_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/mfdcConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/mfdcConfig.cmake ${CMAKE_BINARY_DIR}/mfdcConfigVersion.cmake
+              cmake/FindSuiteSparseQR.cmake cmake/FindDSDP.cmake
+        DESTINATION ${MFDC_CMAKE_DIR})
 
 # MPI, optional: the distributed layer (distributed/, between graphs and the command line), on by
 # default when an MPI implementation is found. Without it every command still runs as one process.

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `cmake --install` of the build tree this mfdc belongs to, into a temporary prefix that is then
 # moved: the installed program finds its data under <prefix>/share/mfdc wherever the prefix
-# ends up, and no default names the build or source tree.
+# ends up, no default names the build or source tree, and another CMake project builds against
+# the installed libraries (tests/install).
 set -u
 mfdc="$1"
 repo="$2"
@@ -34,6 +35,17 @@ if "$prefix/bin/mfdc" paper --no-logs --t-control 5 --out paper >"$tmp/paper.log
   ok
 else
   fail "paper from the installed data:"; tail -5 "$tmp/paper.log"
+fi
+
+# Another CMake project finds the moved installation, links mfdc::solvers and identifies the pump
+# through the C++ API.
+if cmake -S "$repo/tests/install" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release \
+     >"$tmp/consumer.log" 2>&1 && cmake --build "$tmp/consumer" >>"$tmp/consumer.log" 2>&1; then
+  "$tmp/consumer/identify_one" logs/pump.csv 30 >"$tmp/equations" 2>&1
+  printf 'dx1/dt = -0.3 x1 + 1.5 x2 + 1 u\ndx2/dt = -1.5 x1 - 0.2 x2\n' | diff - "$tmp/equations" >/dev/null && ok ||
+    { fail "the consumer's model:"; cat "$tmp/equations"; }
+else
+  fail "a project using the installed package:"; tail -20 "$tmp/consumer.log"
 fi
 
 echo "install: $pass passed, $fails failed"
