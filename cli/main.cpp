@@ -107,7 +107,8 @@ std::string ExplainParseError(CLI::App& app, int argc, char** argv) {
     const std::string_view arg = argv[a];
     if (arg == "--") break;
     if (arg.size() < 3 || arg.substr(0, 2) != "--") continue;
-    const std::string name(arg.substr(2, arg.find('=') - 2));  // npos - 2 is still "to the end"
+    const size_t equals = arg.find('=');
+    const std::string name(arg.substr(2, equals == std::string_view::npos ? std::string_view::npos : equals - 2));
     if (sub->get_option_no_throw("--" + name) != nullptr) continue;
     return fmt::format("unknown option '--{}' for 'mfdc {}'{}", name, command,
                        mfdc::cli::DidYouMean(name, options, "--"));

@@ -7,8 +7,8 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
-#include <filesystem>
 #include <cmath>
+#include <filesystem>
 #include <stdexcept>
 
 #include "core/error.h"
@@ -246,10 +246,6 @@ void AddStreamOptions(CLI::App* sub, StreamCliOptions* o) {
       ->capture_default_str();
 }
 
-}  // namespace mfdc::cli
-
-namespace mfdc::cli {
-
 int EditDistance(const std::string& a, const std::string& b) {
   const size_t m = a.size(), n = b.size();
   std::vector<std::vector<int>> d(m + 1, std::vector<int>(n + 1));
@@ -289,10 +285,6 @@ std::string DidYouMean(const std::string& typed, const std::vector<std::string>&
   for (size_t i = 0; i < nearest.size(); ++i) text += fmt::format("{}'{}{}'", i > 0 ? " or " : "", prefix, nearest[i]);
   return text + "?";
 }
-
-}  // namespace mfdc::cli
-
-namespace mfdc::cli {
 
 std::string DataDir() {
   namespace fs = std::filesystem;

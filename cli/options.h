@@ -1,5 +1,6 @@
 #pragma once
-// identify's options, shared by the commands that identify (identify, paper, and later batch).
+// identify's options, shared by the commands that identify (identify, paper, batch), and the
+// command line's other helpers: sizes, lists, typo suggestions, the data folder.
 
 #include <CLI/CLI.hpp>
 #include <cstdint>
@@ -86,23 +87,15 @@ double PeakResidentMib();
 /// value and the offending item.
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option);
 
-}  // namespace mfdc::cli
-
-namespace mfdc::cli {
-
 /// Edit distance between a and b (optimal string alignment: insertions, deletions, substitutions
 /// and transpositions of adjacent characters, each 1), as a typo measures it.
 int EditDistance(const std::string& a, const std::string& b);
 
-/// "; did you mean 'PREFIX NAME'?" for the candidates nearest to `typed` (all of them, joined by
+/// "; did you mean '<prefix><name>'?" for the candidates nearest to `typed` (all of them, joined by
 /// " or ", when tied), or for the one candidate that `typed` begins when it is at least three
 /// characters long; "" when none is close: within a third of the typed length, at least 1 and at
 /// most 3 edits.
 std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix);
-
-}  // namespace mfdc::cli
-
-namespace mfdc::cli {
 
 /// The folder of mfdc's data (the paper's scenario and table, the tutorial's scenario), found
 /// from where the program is: <prefix>/share/mfdc beside an installed <prefix>/bin/mfdc; the
