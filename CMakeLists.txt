@@ -11,6 +11,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
 
 option(MFDC_NATIVE "Optimize for the build machine's CPU (-march=native)" ON)
 option(MFDC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
@@ -63,20 +64,44 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # Layers, each a library that links only the layers below it:
 #   core <- solvers <- graphs <- (distributed, with MPI) <- cli
-# mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp.
+# mfdc_layer(name PUBLIC_DEPS ... PRIVATE_DEPS ...): a static library from <name>/*.cpp, mfdc::<name>
+# to the projects that use an installed mfdc (header-only private dependencies are build-only).
 function(mfdc_layer name)
   cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
   add_library(mfdc_${name} STATIC ${sources})
-  target_include_directories(mfdc_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(mfdc_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} mfdc_warnings)
+  add_library(mfdc::${name} ALIAS mfdc_${name})
+  set_target_properties(mfdc_${name} PROPERTIES EXPORT_NAME ${name})
+  target_include_directories(mfdc_${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/mfdc>)
+  target_link_libraries(mfdc_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} $<BUILD_INTERFACE:mfdc_warnings>)
 endfunction()
 
 mfdc_layer(core PUBLIC_DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
-                PRIVATE_DEPS FastFloat::fast_float)
+                PRIVATE_DEPS $<BUILD_INTERFACE:FastFloat::fast_float>)
 mfdc_layer(solvers PUBLIC_DEPS mfdc_core
                    PRIVATE_DEPS SuiteSparse::SPQR SuiteSparse::CHOLMOD Ceres::ceres DSDP::DSDP LAPACK::LAPACK)
-mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS Spectra::Spectra SuiteSparse::CHOLMOD)
+mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS $<BUILD_INTERFACE:Spectra::Spectra> SuiteSparse::CHOLMOD)
+
+# The layers as an installed package: find_package(mfdc) gives mfdc::core, mfdc::solvers and
+# mfdc::graphs (static libraries, headers under include/mfdc). Eigen's fixed-size types change
+# layout with the instruction set, so a consumer compiles with the instruction set mfdc was
+# built with.
+if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
+  target_compile_options(mfdc_core INTERFACE $<INSTALL_INTERFACE:-march=native>)
+endif()
+install(TARGETS mfdc_core mfdc_solvers mfdc_graphs EXPORT mfdcTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY core solvers graphs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfdc FILES_MATCHING PATTERN "*.h")
+set(MFDC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mfdc)
+install(EXPORT mfdcTargets NAMESPACE mfdc:: DESTINATION ${MFDC_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/mfdcConfig.cmake.in ${CMAKE_BINARY_DIR}/mfdcConfig.cmake
+                              INSTALL_DESTINATION ${MFDC_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/mfdcConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/mfdcConfig.cmake ${CMAKE_BINARY_DIR}/mfdcConfigVersion.cmake
+              cmake/FindSuiteSparseQR.cmake cmake/FindDSDP.cmake
+        DESTINATION ${MFDC_CMAKE_DIR})
 
 # MPI, optional: the distributed layer (distributed/, between graphs and the command line), on by
 # default when an MPI implementation is found. Without it every command still runs as one process.
@@ -104,12 +129,35 @@ if(NOT MFDC_MPI)
   list(FILTER MFDC_CLI_SOURCES EXCLUDE REGEX "_distributed\\.cpp$")  # the commands' MPI paths
 endif()
 if(MFDC_BUILD_CLI)
+  # What `mfdc --version` reports: the commit is the one checked out when CMake last configured.
+  set(MFDC_GIT_COMMIT "unknown")
+  find_package(Git QUIET)
+  if(GIT_FOUND)
+    execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                    OUTPUT_VARIABLE commit RESULT_VARIABLE git_status OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+    if(git_status EQUAL 0 AND commit)
+      set(MFDC_GIT_COMMIT "${commit}")
+    endif()
+  endif()
+  set(MFDC_BUILD_TYPE_NAME "${CMAKE_BUILD_TYPE}")
+  if(NOT MFDC_BUILD_TYPE_NAME)
+    set(MFDC_BUILD_TYPE_NAME "default")
+  endif()
+  configure_file(cmake/mfdc_build_info.h.in ${CMAKE_BINARY_DIR}/generated/mfdc_build_info.h @ONLY)
   add_executable(mfdc ${MFDC_CLI_SOURCES})
+  target_include_directories(mfdc PRIVATE ${CMAKE_BINARY_DIR}/generated)
   target_link_libraries(mfdc PRIVATE ${MFDC_CLI_LAYER} CLI11::CLI11 mfdc_warnings)
-  target_compile_definitions(mfdc PRIVATE MFDC_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  # The data files the defaults name are found at run time (cli/options.h, DataDir): installed
+  # beside the program, or in this source tree for the program in this build tree.
+  target_compile_definitions(mfdc PRIVATE "MFDC_DATA_DIR=mfdc::cli::DataDir()"
+                             MFDC_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+                             MFDC_BUILD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                             MFDC_INSTALL_DATA_DIR="${CMAKE_INSTALL_DATADIR}/mfdc")
   if(MFDC_MPI)
     target_compile_definitions(mfdc PRIVATE MFDC_HAVE_MPI=1)
   endif()
+  install(TARGETS mfdc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/mfdc)
 endif()
 
 if(MFDC_BUILD_TESTS)

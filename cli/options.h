@@ -1,5 +1,6 @@
 #pragma once
-// identify's options, shared by the commands that identify (identify, paper, and later batch).
+// identify's options, shared by the commands that identify (identify, paper, batch), and the
+// command line's other helpers: sizes, lists, typo suggestions, the data folder.
 
 #include <CLI/CLI.hpp>
 #include <cstdint>
@@ -85,5 +86,21 @@ double PeakResidentMib();
 /// Comma-separated finite numbers (SplitList's items); throws InputError naming `option`, the
 /// value and the offending item.
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option);
+
+/// Edit distance between a and b (optimal string alignment: insertions, deletions, substitutions
+/// and transpositions of adjacent characters, each 1), as a typo measures it.
+int EditDistance(const std::string& a, const std::string& b);
+
+/// "; did you mean '<prefix><name>'?" for the candidates nearest to `typed` (all of them, joined by
+/// " or ", when tied), or for the one candidate that `typed` begins when it is at least three
+/// characters long; "" when none is close: within a third of the typed length, at least 1 and at
+/// most 3 edits.
+std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix);
+
+/// The folder of mfdc's data (the paper's scenario and table, the tutorial's scenario), found
+/// from where the program is: <prefix>/share/mfdc beside an installed <prefix>/bin/mfdc; the
+/// source tree's data/ for the program in the build tree it was built in. The command-line
+/// defaults that name data files start here, so a moved or packaged installation finds them.
+std::string DataDir();
 
 }  // namespace mfdc::cli
