@@ -90,7 +90,7 @@ Command AddControlCommand(CLI::App& app) {
   auto a = std::make_shared<Args>();
   sub->add_option("--scenario", a->scenario, "Scenario JSON (true dynamics, initial states, input for identification)")->required();
   sub->add_option("--models", a->models, "Folder of learned models <agent>.json (default: identify each agent first)");
-  sub->add_option("--graph", a->graph, "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M or an edge-list CSV")
+  sub->add_option("--graph", a->graph, "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M, hubchain:m=M,l=L or an edge-list CSV")
       ->capture_default_str();
   sub->add_option("--protocol", a->protocol, "none, consensus (14) or tracking (19)")->capture_default_str();
   sub->add_option("--design", a->design, "riccati or paper16")->capture_default_str();
@@ -146,6 +146,7 @@ Command AddControlCommand(CLI::App& app) {
   return [=] {
 #ifdef MFDC_HAVE_MPI
     if (MpiContext::Active() && MpiContext::Size() > 1) {
+      if (!a->gains.empty()) throw InputError(fmt::format("--gains {}: evaluating a gains file runs in one process", a->gains));
       // Over MPI ranks: the population's closed loop split by agents (cli/control_distributed.h).
       DistributedControlRequest r;
       r.scenario = a->scenario, r.models = a->models, r.graph = a->graph, r.protocol = a->protocol, r.design = a->design;

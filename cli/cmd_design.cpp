@@ -412,7 +412,7 @@ Command AddDesignCommand(CLI::App& app) {
   sub->add_option("--models", a->models, "Folder of models <agent>.json (identify or batch); agents in natural order of their names")
       ->required();
   sub->add_option("--graph", a->graph,
-                  "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M or an edge-list CSV (agents by name or index)")
+                  "path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M, hubchain:m=M,l=L or an edge-list CSV (agents by name or index)")
       ->capture_default_str();
   sub->add_option("--protocol", a->protocol, "consensus (14) or tracking (19)")->capture_default_str();
   sub->add_option("--leader", a->leader, "Agent that hears the reference (tracking): a model name or an index")->capture_default_str();

@@ -492,6 +492,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["coupling"] = design.coupling;
   j["graph_eigenvalue"] = FiniteOrNull(design.lambda);
   j["design_message"] = design.message;
+  j["design_attempts"] = design.attempts;
   j["verification"] = {{"true", verify_true.message}, {"learned", verify_learned.message}};
   j["graph"] = {{"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};
   nlohmann::json gains = nlohmann::json::object();

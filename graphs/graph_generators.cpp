@@ -290,4 +290,27 @@ Graph BarabasiAlbertGraph(Index n, Index m, std::uint64_t seed) {
   return Build(n, edges);
 }
 
+Graph HubChainGraph(Index n, Index m, Index chain_length, std::uint64_t seed) {
+  if (chain_length < 1) {
+    throw InputError(fmt::format("hub-and-chain graph: chain length L = {} must be at least 1", chain_length));
+  }
+  const Index chains = n / (2 * chain_length);
+  const Index core = n - chains * chain_length;
+  if (core < m + 1 || core < 2) {
+    throw InputError(fmt::format("hub-and-chain graph: n = {} leaves a core of {} agents for m = {} (needs m + 1)", n, core, m));
+  }
+  std::vector<Edge> edges = BarabasiAlbertGraph(core, m, seed).Edges();
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  for (Index k = 0; k < chains; ++k) {
+    const Index first = core + k * chain_length, last = first + chain_length - 1;
+    for (Index v = first; v < last; ++v) edges.push_back({v, v + 1, 1.0});
+    const Index a = UniformBelow(rng, core);
+    Index b = UniformBelow(rng, core - 1);
+    if (b >= a) ++b;
+    edges.push_back({a, first, 1.0});
+    edges.push_back({b, last, 1.0});
+  }
+  return Graph::FromEdges(n, edges, false);
+}
+
 }  // namespace mfdc

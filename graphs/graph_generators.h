@@ -46,4 +46,11 @@ Graph WattsStrogatzGraph(Eigen::Index n, Eigen::Index k, double p, std::uint64_t
 /// degree (1 <= m < n). m (m + 1) / 2 + (n - m - 1) m edges; connected.
 Graph BarabasiAlbertGraph(Eigen::Index n, Eigen::Index m, std::uint64_t seed);
 
+/// Hubs joined by long chains, the shape of routing graphs: a Barabasi-Albert core (parameter m,
+/// the same seed) on the first n - c L agents, then c = floor(n / (2 L)) chains of L agents each,
+/// chain k a path over agents n - (c - k) L .. n - (c - k - 1) L - 1 whose two ends join two
+/// distinct core agents drawn uniformly. Connected; BA's edges plus c (L + 1). Needs L >= 1 and a
+/// core of at least m + 1 >= 2 agents.
+Graph HubChainGraph(Eigen::Index n, Eigen::Index m, Eigen::Index chain_length, std::uint64_t seed);
+
 }  // namespace mfdc

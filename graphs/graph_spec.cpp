@@ -19,7 +19,7 @@ namespace {
 using Index = Eigen::Index;
 
 constexpr const char* kExpected =
-    "expected path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M or the path of an "
+    "expected path, ring, star, complete, grid:RxC, er:p=P, ws:k=K,p=P, ba:m=M, hubchain:m=M,l=L or the path of an "
     "existing edge-list CSV file";
 
 [[noreturn]] void Refuse(const std::string& spec, const std::string& what) {
@@ -111,12 +111,16 @@ Graph Generate(const std::string& spec, Index n, std::uint64_t seed) {
     const auto v = ParseParameters(spec, args, {"m"}, "ba:m=M");
     return BarabasiAlbertGraph(n, ParseCount(spec, "m", v.at("m")), seed);
   }
+  if (kind == "hubchain") {
+    const auto v = ParseParameters(spec, args, {"m", "l"}, "hubchain:m=M,l=L");
+    return HubChainGraph(n, ParseCount(spec, "m", v.at("m")), ParseCount(spec, "l", v.at("l")), seed);
+  }
   Refuse(spec, kExpected);
 }
 
 bool IsGenerator(const std::string& spec) {
   const std::string kind = spec.substr(0, spec.find(':'));
-  for (const char* g : {"path", "ring", "star", "complete", "grid", "er", "ws", "ba"}) {
+  for (const char* g : {"path", "ring", "star", "complete", "grid", "er", "ws", "ba", "hubchain"}) {
     if (kind == g) return true;
   }
   return false;

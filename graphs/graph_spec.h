@@ -7,6 +7,7 @@
 //   er:p=P                            Erdos-Renyi G(n, P)
 //   ws:k=K,p=P                        Watts-Strogatz, K nearest neighbours, rewiring P (any order)
 //   ba:m=M                            Barabasi-Albert, M edges per new agent
+//   hubchain:m=M,l=L                  Barabasi-Albert hubs joined by chains of L agents
 //   anything else                     an edge-list CSV file (graphs/edge_list.h)
 
 #include <Eigen/Core>

@@ -1,4 +1,5 @@
 #include "graphs/graph_generators.h"
+#include "graphs/laplacian_spectrum.h"
 
 #include <gtest/gtest.h>
 
@@ -167,6 +168,25 @@ TEST(Generators, BarabasiAlbertEdgeCountAndHubs) {
   // Preferential attachment grows hubs of degree ~ m sqrt(n) (~ 200 here); uniform attachment
   // would give a maximum near m log(n) (~ 25).
   EXPECT_GT(d.maxCoeff(), 80.0);
+}
+
+TEST(Generators, HubChainJoinsHubsByChains) {
+  const Eigen::Index n = 974, m = 2, L = 20;
+  const Graph g = HubChainGraph(n, m, L, 5);
+  ExpectUndirectedLaplacian(g, "hubchain");
+  const Eigen::Index chains = n / (2 * L), core = n - chains * L;
+  EXPECT_EQ(g.NumEdges(), m * (m + 1) / 2 + (core - m - 1) * m + chains * (L + 1));
+  EXPECT_TRUE(g.IsConnected());
+  const Eigen::VectorXd d = Degrees(g);
+  // Every chain agent has degree 2; the core has hubs.
+  EXPECT_EQ(d.tail(chains * L).minCoeff(), 2.0);
+  EXPECT_EQ(d.tail(chains * L).maxCoeff(), 2.0);
+  EXPECT_GT(d.head(core).maxCoeff(), 20.0);
+  // A chain of L agents between two core agents is a path of L + 1 edges: lambda_2 is far below
+  // the core's alone.
+  EXPECT_LT(AlgebraicConnectivity(g), 0.5 * AlgebraicConnectivity(BarabasiAlbertGraph(core, m, 5)));
+  EXPECT_THROW(HubChainGraph(10, 2, 0, 1), InputError);
+  EXPECT_THROW(HubChainGraph(4, 3, 1, 1), InputError);
 }
 
 TEST(Generators, RefuseInvalidParameters) {
