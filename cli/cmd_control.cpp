@@ -316,10 +316,12 @@ Command AddControlCommand(CLI::App& app) {
     WriteFileAtomically((fs::path(a->out) / "metrics.json").string(), metrics.dump(2) + "\n");
     fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
     auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };
-    fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues {}, fit {}; settling time {} s", run.metrics_true.disagreement_ratio,
-               number(run.verify_true.decay_rate), number(run.metrics_true.decay_rate_fit), number(run.metrics_true.settling_time));
+    const TrajectoryMetrics& shown = run.shown_metrics();
+    fmt::print("{}disagreement ratio {:.3e}, decay rate: eigenvalues {}, fit {}; settling time {} s", run.ShowsTrue() ? "" : "learned: ",
+               shown.disagreement_ratio, number((run.ShowsTrue() ? run.verify_true : run.verify_learned).decay_rate),
+               number(shown.decay_rate_fit), number(shown.settling_time));
     if (o.protocol.protocol == Protocol::kTracking) {
-      fmt::print("; tracking error {:.3e} (steady offset {:.3e})", run.metrics_true.tracking_error, run.metrics_true.offset);
+      fmt::print("; tracking error {:.3e} (steady offset {:.3e})", shown.tracking_error, shown.offset);
     }
     fmt::print("; learned vs true max |dx| {}\nwrote {}/metrics.json, {}/trajectories.csv\n", number(run.learned_vs_true_max_abs),
                a->out, a->out);
@@ -328,7 +330,7 @@ Command AddControlCommand(CLI::App& app) {
                  run.true_run.t.size(), a->logs, a->logs);
     }
     // The trapezoid rule over long steps (taylor's are seconds long) can be far off: say so.
-    const double effort = run.true_run.control_effort, effort_error = run.true_run.control_effort_error;
+    const double effort = run.shown_run().control_effort, effort_error = run.shown_run().control_effort_error;
     if (std::isfinite(effort_error) && effort_error > kEffortErrorNote * std::abs(effort)) {
       fmt::print(stderr,
                  "mfdc: note: control_effort {:.6g} takes the trapezoid rule over the integrator's steps, and its error is "

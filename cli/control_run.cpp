@@ -468,27 +468,32 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["margin"] = FiniteOrNull(design.margin);
   j["decay_rate_eig"] = FiniteOrNull(verify_true.decay_rate);
   j["decay_rate_eig_learned"] = FiniteOrNull(verify_learned.decay_rate);
-  j["decay_rate_fit"] = FiniteOrNull(metrics_true.decay_rate_fit);
-  j["disagreement_ratio"] = FiniteOrNull(metrics_true.disagreement_ratio);
-  j["settling_time"] = FiniteOrNull(metrics_true.settling_time);
-  j["tracking_error"] = tracking ? FiniteOrNull(metrics_true.tracking_error) : nlohmann::json(nullptr);
-  j["steady_offset"] = tracking ? FiniteOrNull(metrics_true.offset) : nlohmann::json(nullptr);
+  // The summary figures of the true run, or of the learned one when it is the only one.
+  const TrajectoryMetrics& shown = shown_metrics();
+  const NetworkTrajectory& shown_trajectory = shown_run();
+  j["metrics_from"] = ShowsTrue() ? "true" : "learned";
+  j["decay_rate_fit"] = FiniteOrNull(shown.decay_rate_fit);
+  j["disagreement_ratio"] = FiniteOrNull(shown.disagreement_ratio);
+  j["settling_time"] = FiniteOrNull(shown.settling_time);
+  j["tracking_error"] = tracking ? FiniteOrNull(shown.tracking_error) : nlohmann::json(nullptr);
+  j["steady_offset"] = tracking ? FiniteOrNull(shown.offset) : nlohmann::json(nullptr);
   if (tracking) {
     // |C x_i - x_0| of every agent at the end of the run (true dynamics).
     nlohmann::json per_agent = nlohmann::json::object();
-    const Eigen::Index last = true_run.t.size() - 1;
-    for (size_t i = 0; i < num_agents && i < 1000 && last >= 0 && true_run.x.rows() > last; ++i) {
+    const Eigen::Index last = shown_trajectory.t.size() - 1;
+    for (size_t i = 0; i < num_agents && i < 1000 && last >= 0 && shown_trajectory.x.rows() > last; ++i) {
       double e = 0;
       for (int c : system_true.controlled)
-        e = std::max(e, std::abs(true_run.x(last, static_cast<Eigen::Index>(i) * system_true.n + c) - system_true.protocol.reference));
+        e = std::max(e, std::abs(shown_trajectory.x(last, static_cast<Eigen::Index>(i) * system_true.n + c) -
+                                 system_true.protocol.reference));
       per_agent[AgentName(sc, static_cast<Eigen::Index>(i))] = FiniteOrNull(e);
     }
     j["tracking_error_per_agent"] = per_agent;
   }
   j["tracking_error_learned"] = tracking ? FiniteOrNull(metrics_learned.tracking_error) : nlohmann::json(nullptr);
   j["learned_vs_true_max_abs"] = FiniteOrNull(learned_vs_true_max_abs);
-  j["control_effort"] = FiniteOrNull(true_run.control_effort);
-  j["control_effort_error"] = FiniteOrNull(true_run.control_effort_error);
+  j["control_effort"] = FiniteOrNull(shown_trajectory.control_effort);
+  j["control_effort_error"] = FiniteOrNull(shown_trajectory.control_effort_error);
   j["coupling"] = design.coupling;
   j["graph_eigenvalue"] = FiniteOrNull(design.lambda);
   j["design_message"] = design.message;

@@ -55,6 +55,11 @@ struct ControlRunResult {
   nlohmann::json Metrics(const Graph& graph, const Scenario& scenario) const;
   bool ok() const;
   std::string Problem() const;  // why not ok
+  /// The run the summary figures come from: the true one, or the learned one when only the
+  /// learned agents were simulated (--dynamics learned).
+  bool ShowsTrue() const { return true_run.t.size() > 0 || learned_run.t.size() == 0; }
+  const NetworkTrajectory& shown_run() const { return ShowsTrue() ? true_run : learned_run; }
+  const TrajectoryMetrics& shown_metrics() const { return ShowsTrue() ? metrics_true : metrics_learned; }
 };
 
 /// The linear part of a learned dynamics model: A from the coefficients of the state terms,

@@ -86,6 +86,18 @@ else
   fail "stiff loop with the default step: $(cat "$tmp/err")"
 fi
 
+# --dynamics learned: the summary figures come from the learned run (they were 0 before).
+if "$mfdc" control --scenario "$tmp/pop.json" --models "$tmp/models" --dynamics learned --graph ring --t-end 30 \
+  --out "$tmp/learned" >/dev/null 2>&1; then
+  m="$tmp/learned/metrics.json"
+  [ "$(num "$m" .metrics_from)" = learned ] && ok || fail "--dynamics learned: metrics_from $(num "$m" .metrics_from)"
+  within "$(num "$m" .decay_rate_fit)" "$(num "$m" .decay_rate_eig_learned)" 0.2 && ok ||
+    fail "--dynamics learned: decay fit $(num "$m" .decay_rate_fit), eigenvalues $(num "$m" .decay_rate_eig_learned)"
+  awk -v e="$(num "$m" .control_effort)" 'BEGIN { exit !(e > 0) }' && ok || fail "--dynamics learned: no control effort"
+else
+  fail "control --dynamics learned"
+fi
+
 # Refusals: one line, exit 1, nothing written.
 mkdir -p "$tmp/mixed" "$tmp/noinput"
 cp "$tmp/models/agent0.json" "$tmp/models/agent1.json" "$tmp/mixed/"
