@@ -17,6 +17,8 @@ Command AddPaperCommand(CLI::App& app);
 Command AddScenarioCommand(CLI::App& app);
 Command AddControlCommand(CLI::App& app);
 Command AddDesignCommand(CLI::App& app);
+Command AddShowCommand(CLI::App& app);
+Command AddPredictCommand(CLI::App& app);
 Command AddBatchCommand(CLI::App& app);
 Command AddNetworkIdentifyCommand(CLI::App& app);
 

@@ -137,6 +137,8 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddScenarioCommand);
   add(mfdc::cli::AddControlCommand);
   add(mfdc::cli::AddDesignCommand);
+  add(mfdc::cli::AddShowCommand);
+  add(mfdc::cli::AddPredictCommand);
   add(mfdc::cli::AddBatchCommand);
   add(mfdc::cli::AddNetworkIdentifyCommand);
   try {
