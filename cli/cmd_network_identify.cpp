@@ -12,6 +12,7 @@
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_input.h"
 #include "core/json_matrix.h"
 #include "graphs/edge_list.h"
 #include "graphs/network_identification.h"
@@ -37,14 +38,6 @@ Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) 
     for (size_t c = 0; c < rows[r].size(); ++c) G(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c];
   }
   return G;
-}
-
-nlohmann::json ReadJson(const std::string& path) {
-  try {
-    return nlohmann::json::parse(ReadWholeFile(path));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
-  }
 }
 
 // Inner couplings from network.json: one n x n matrix, or a list of one per agent.
@@ -143,7 +136,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     }
     const std::string network_json = (fs::path(a->logs) / "network.json").string();
     nlohmann::json network;
-    if (fs::exists(network_json)) network = ReadJson(network_json);
+    if (fs::exists(network_json)) network = ReadJsonFile(network_json);
     if (a->coupling == "auto") {
       if (network.is_null()) {
         throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));

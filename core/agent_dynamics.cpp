@@ -4,7 +4,9 @@
 
 #include <cmath>
 
+#include "core/echo.h"
 #include "core/error.h"
+#include "core/json_input.h"
 #include "core/json_matrix.h"
 
 namespace mfdc {
@@ -76,21 +78,10 @@ nlohmann::json AgentDynamics::TrueCoefficients(const std::vector<std::string>& s
   return j;
 }
 
-namespace {
-
-double Number(const nlohmann::json& j, const char* key, double fallback, const std::string& where) {
-  if (!j.contains(key)) return fallback;
-  if (!j[key].is_number() || !std::isfinite(j[key].get<double>())) {
-    throw InputError(fmt::format("{}.{}: expected a finite number, found {}", where, key, j[key].dump()));
-  }
-  return j[key].get<double>();
-}
-
-}  // namespace
-
 AgentDynamics AgentDynamics::FromJson(const nlohmann::json& j, const std::string& where) {
+  RequireObject(j, where);
   AgentDynamics d;
-  const std::string model = j.value("model", "linear");
+  const std::string model = j.contains("model") ? String(j["model"], Member(where, "model")) : "linear";
   if (model == "linear") {
     if (!j.contains("A") || !j.contains("B")) throw InputError(fmt::format("{}: a linear agent needs 'A' and 'B'", where));
     d.type = Type::kLinear;
@@ -107,15 +98,15 @@ AgentDynamics AgentDynamics::FromJson(const nlohmann::json& j, const std::string
   } else if (model == "pendulum") {
     d.type = Type::kPendulum;
   } else {
-    throw InputError(fmt::format("{}.model: '{}' is unknown, expected linear, duffing, van-der-pol or pendulum", where, model));
+    throw InputError(fmt::format("{}.model: expected linear, duffing, van-der-pol or pendulum, found '{}'", where, Echo(model)));
   }
-  d.alpha = Number(j, "alpha", d.alpha, where);
-  d.beta = Number(j, "beta", d.beta, where);
-  d.delta = Number(j, "delta", d.delta, where);
-  d.mu = Number(j, "mu", d.mu, where);
-  d.omega2 = Number(j, "omega2", d.omega2, where);
-  d.damping = Number(j, "damping", d.damping, where);
-  d.gain = Number(j, "gain", d.gain, where);
+  d.alpha = NumberOr(j, "alpha", d.alpha, where);
+  d.beta = NumberOr(j, "beta", d.beta, where);
+  d.delta = NumberOr(j, "delta", d.delta, where);
+  d.mu = NumberOr(j, "mu", d.mu, where);
+  d.omega2 = NumberOr(j, "omega2", d.omega2, where);
+  d.damping = NumberOr(j, "damping", d.damping, where);
+  d.gain = NumberOr(j, "gain", d.gain, where);
   return d;
 }
 

@@ -1,13 +1,18 @@
 #include "core/atomic_file.h"
 
 #include <fmt/format.h>
+#include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include "core/error.h"
@@ -57,6 +62,39 @@ std::string ReadWholeFile(const std::string& path) {
   std::fclose(f);
   if (failed) throw InputError(fmt::format("{}: read error", path));
   return data;
+}
+
+bool IsSafeFileName(std::string_view name) {
+  if (name.empty() || name.size() > 100 || name.front() == '.') return false;
+  return std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+  });
+}
+
+std::size_t RemoveStaleTemporaries(const std::vector<std::string>& paths) {
+  namespace fs = std::filesystem;
+  std::map<fs::path, std::set<std::string>> by_folder;
+  for (const auto& p : paths) {
+    const fs::path path(p);
+    by_folder[path.parent_path().empty() ? fs::path(".") : path.parent_path()].insert(path.filename().string() + ".tmp.");
+  }
+  std::size_t removed = 0;
+  for (const auto& [folder, prefixes] : by_folder) {
+    std::error_code ec;
+    for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string name = it->path().filename().string();
+      const auto dot = name.rfind(".tmp.");
+      if (dot == std::string::npos || !prefixes.count(name.substr(0, dot + 5))) continue;
+      long pid = 0;
+      const char* digits = name.data() + dot + 5;
+      const auto [end_digits, error] = std::from_chars(digits, name.data() + name.size(), pid);
+      if (error != std::errc() || end_digits != name.data() + name.size() || pid <= 0) continue;
+      if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // still running (or not ours to ask)
+      std::error_code remove_ec;
+      if (fs::remove(it->path(), remove_ec)) ++removed;
+    }
+  }
+  return removed;
 }
 
 }  // namespace mfdc

@@ -8,7 +8,10 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <unordered_map>
+#include <unordered_set>
 
+#include "core/echo.h"
 #include "core/error.h"
 
 namespace mfdc {
@@ -72,6 +75,87 @@ std::string TrigName(const char* fn, int frequency, const std::string& var) {
   return frequency == 1 ? fmt::format("{}({})", fn, var) : fmt::format("{}({}*{})", fn, frequency, var);
 }
 
+// Monomials of total degree d in `vars` variables: C(vars + d - 1, d), as a double (no overflow).
+double MonomialCount(int vars, int d) {
+  if (vars <= 0) return 0;
+  double c = 1;
+  for (int i = 1; i <= d; ++i) c = c * (vars - 1 + i) / i;
+  return c;
+}
+
+void CheckVariables(const std::vector<std::string>& states, const std::vector<std::string>& inputs) {
+  if (states.empty()) throw InputError("library: at least one state is needed");
+  if (states.size() + inputs.size() > static_cast<size_t>(CandidateLibrary::kMaxVariables)) {
+    throw InputError(fmt::format("library: expected at most {} states and inputs, found {} states and {} inputs",
+                                 CandidateLibrary::kMaxVariables, states.size(), inputs.size()));
+  }
+  auto check = [](const std::vector<std::string>& names, const char* what) {
+    for (const auto& v : names) {
+      if (!IsIdentifier(v) || v.size() > CandidateLibrary::kMaxNameLength) {
+        throw InputError(fmt::format("{} name '{}': expected an identifier ([A-Za-z_][A-Za-z0-9_.]*) of at most {} characters",
+                                     what, Echo(v), CandidateLibrary::kMaxNameLength));
+      }
+    }
+  };
+  check(states, "state");
+  check(inputs, "input");
+}
+
+// An exponent or a frequency in 1..max written as plain digits, or 0.
+int SmallInteger(std::string_view text, int max) {
+  int value = 0;
+  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || ptr != text.data() + text.size() || value < 1 || value > max) return 0;
+  return value;
+}
+
+// One canonical term name over `vars` (states first, n of them); false when it is not one.
+// Only the name's own variables are looked up, so the cost does not depend on how many terms
+// the variables could make.
+bool ParseTermName(std::string_view name, const std::vector<std::string>& vars, int n,
+                   const std::unordered_map<std::string_view, int>& index, Term* t) {
+  *t = Term{};
+  t->name = std::string(name);
+  if (name == "1") return true;
+  for (const auto* fn : {"sin", "cos"}) {
+    const std::string_view f(fn);
+    if (name.size() < f.size() + 3 || name.substr(0, f.size()) != f || name[f.size()] != '(' || name.back() != ')') continue;
+    std::string_view inner = name.substr(f.size() + 1, name.size() - f.size() - 2);
+    int frequency = 1;
+    if (const auto star = inner.find('*'); star != std::string_view::npos) {
+      frequency = SmallInteger(inner.substr(0, star), CandidateLibrary::kMaxDegree);
+      inner = inner.substr(star + 1);
+    }
+    const auto it = index.find(inner);
+    if (frequency == 0 || it == index.end() || it->second >= n) return false;
+    t->kind = f == "sin" ? Term::Kind::kSin : Term::Kind::kCos;
+    t->variable = it->second;
+    t->frequency = frequency;
+    return TrigName(fn, frequency, vars[static_cast<size_t>(it->second)]) == name;
+  }
+  t->kind = Term::Kind::kMonomial;
+  t->exponents.assign(vars.size(), 0);
+  int degree = 0;
+  for (size_t pos = 0; pos <= name.size();) {
+    const size_t star = std::min(name.find('*', pos), name.size());
+    std::string_view factor = name.substr(pos, star - pos);
+    pos = star + 1;
+    int power = 1;
+    if (const auto caret = factor.find('^'); caret != std::string_view::npos) {
+      power = SmallInteger(factor.substr(caret + 1), CandidateLibrary::kMaxDegree);
+      if (power < 2) return false;
+      factor = factor.substr(0, caret);
+    }
+    const auto it = index.find(factor);
+    if (it == index.end()) return false;
+    t->exponents[static_cast<size_t>(it->second)] += power;
+    degree += power;
+    if (degree > CandidateLibrary::kMaxDegree) return false;
+    if (star == name.size()) break;
+  }
+  return MonomialName(t->exponents, vars) == name;  // variables in order, each once
+}
+
 }  // namespace
 
 int Term::Degree() const {
@@ -116,19 +200,10 @@ std::string MonomialName(const std::vector<int>& exponents, const std::vector<st
   return name.empty() ? "1" : name;
 }
 
-void CandidateLibrary::Add(Term term) {
-  if (IndexOf(term.name) >= 0) return;  // named by an earlier family: keep the first place
-  terms_.push_back(std::move(term));
-}
-
 CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<std::string> states,
                                             std::vector<std::string> inputs) {
+  CheckVariables(states, inputs);
   CandidateLibrary lib;
-  for (const auto& v : states)
-    if (!IsIdentifier(v)) throw InputError(fmt::format("state name '{}' is not an identifier ([A-Za-z_][A-Za-z0-9_.]*)", v));
-  for (const auto& v : inputs)
-    if (!IsIdentifier(v)) throw InputError(fmt::format("input name '{}' is not an identifier ([A-Za-z_][A-Za-z0-9_.]*)", v));
-  if (states.empty()) throw InputError("library: at least one state is needed");
   lib.states_ = std::move(states);
   lib.inputs_ = std::move(inputs);
   const int n = static_cast<int>(lib.states_.size());
@@ -136,9 +211,22 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
   const int nv = n + k;
   std::vector<std::string> vars = lib.states_;
   vars.insert(vars.end(), lib.inputs_.begin(), lib.inputs_.end());
+  std::unordered_set<std::string> names;
+  auto add = [&](Term t) {
+    if (names.insert(t.name).second) lib.terms_.push_back(std::move(t));  // else named by an earlier family
+  };
+  // A family's terms are counted before they are built: the library stays within kMaxTerms.
+  auto budget = [&](double count, std::string_view family) {
+    if (static_cast<double>(lib.terms_.size()) + count > kMaxTerms) {
+      throw InputError(fmt::format("library '{}': family '{}' takes the library past {} terms for {} states and {} inputs; "
+                                   "choose a smaller degree or fewer columns",
+                                   Echo(spec), Echo(family), kMaxTerms, n, k));
+    }
+  };
 
-  auto add_monomials = [&](int first, int count, int lo, int hi) {
+  auto add_monomials = [&](int first, int count, int lo, int hi, std::string_view family) {
     for (int d = lo; d <= hi; ++d) {
+      budget(MonomialCount(count, d), family);
       std::vector<std::vector<int>> es;
       Monomials(first, count, nv, d, &es);
       for (auto& e : es) {
@@ -146,7 +234,7 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
         t.kind = Term::Kind::kMonomial;
         t.name = MonomialName(e, vars);
         t.exponents = std::move(e);
-        lib.Add(std::move(t));
+        add(std::move(t));
       }
     }
   };
@@ -177,18 +265,19 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
       no_arg();
       Term t;
       t.name = "1";
-      lib.Add(std::move(t));
+      add(std::move(t));
     } else if (head == "poly" && has_arg) {
       const auto [lo, hi] = ParseDegreeRange(arg, family);
-      add_monomials(0, n, lo, hi);
+      add_monomials(0, n, lo, hi, family);
     } else if (head == "polyxu" && has_arg) {
       const auto [lo, hi] = ParseDegreeRange(arg, family);
-      add_monomials(0, nv, lo, hi);
+      add_monomials(0, nv, lo, hi, family);
     } else if (head == "input") {
       no_arg();
-      add_monomials(n, k, 1, 1);
+      add_monomials(n, k, 1, 1, family);
     } else if (head == "state*input") {
       no_arg();
+      budget(static_cast<double>(n) * k, family);
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < k; ++j) {
           Term t;
@@ -197,10 +286,11 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
           t.exponents[static_cast<size_t>(i)] = 1;
           t.exponents[static_cast<size_t>(n + j)] = 1;
           t.name = MonomialName(t.exponents, vars);
-          lib.Add(std::move(t));
+          add(std::move(t));
         }
     } else if (head == "trig" && has_arg) {
       const int kmax = ParsePositive(arg, family);
+      budget(2.0 * kmax * n, family);
       for (int f = 1; f <= kmax; ++f)
         for (int i = 0; i < n; ++i) {
           for (int c = 0; c < 2; ++c) {
@@ -209,7 +299,7 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
             t.variable = i;
             t.frequency = f;
             t.name = TrigName(c == 0 ? "sin" : "cos", f, vars[static_cast<size_t>(i)]);
-            lib.Add(std::move(t));
+            add(std::move(t));
           }
         }
     } else {
@@ -226,31 +316,32 @@ CandidateLibrary CandidateLibrary::FromSpec(std::string_view spec, std::vector<s
 CandidateLibrary CandidateLibrary::FromTermNames(const std::vector<std::string>& names,
                                                  std::vector<std::string> states,
                                                  std::vector<std::string> inputs) {
-  // Every canonical name is produced by some family; build a generous library over the same
-  // variables and pick the named terms from it, so parsing and naming cannot disagree.
-  CandidateLibrary lib;
-  lib.states_ = states;
-  lib.inputs_ = inputs;
-  int max_degree = 1, max_freq = 1;
-  for (const auto& name : names) {
-    int d = 1;
-    for (size_t i = 0; i < name.size(); ++i) {
-      if (name[i] == '*') ++d;
-      if (name[i] == '^') d += std::atoi(name.c_str() + i + 1) - 1;
-    }
-    max_degree = std::max(max_degree, d);
-    if (name.rfind("sin(", 0) == 0 || name.rfind("cos(", 0) == 0) max_freq = std::max(max_freq, std::atoi(name.c_str() + 4));
+  CheckVariables(states, inputs);
+  if (names.size() > static_cast<size_t>(kMaxTerms)) {
+    throw InputError(fmt::format("library: expected at most {} terms, found {}", kMaxTerms, names.size()));
   }
-  const std::string spec = fmt::format("const,polyxu:{},trig:{}", std::min(max_degree, 12), std::clamp(max_freq, 1, 12));
-  const CandidateLibrary all = FromSpec(spec, states, inputs);
-  for (const auto& name : names) {
-    const int j = all.IndexOf(name);
-    if (j < 0) {
-      throw InputError(fmt::format("unknown library term '{}' for states [{}] and inputs [{}]", name,
-                                   fmt::join(states, ", "), fmt::join(inputs, ", ")));
+  CandidateLibrary lib;
+  lib.states_ = std::move(states);
+  lib.inputs_ = std::move(inputs);
+  std::vector<std::string> vars = lib.states_;
+  vars.insert(vars.end(), lib.inputs_.begin(), lib.inputs_.end());
+  std::unordered_map<std::string_view, int> index;
+  for (size_t v = 0; v < vars.size(); ++v) {
+    if (!index.emplace(vars[v], static_cast<int>(v)).second) {
+      throw InputError(fmt::format("library: variable '{}' is named twice", Echo(vars[v])));
     }
-    if (lib.IndexOf(name) >= 0) throw InputError(fmt::format("library term '{}' is listed twice", name));
-    lib.terms_.push_back(all.term(j));
+  }
+  std::unordered_set<std::string_view> seen;
+  lib.terms_.reserve(names.size());
+  for (const auto& name : names) {
+    Term t;
+    if (!ParseTermName(name, vars, static_cast<int>(lib.states_.size()), index, &t)) {
+      throw InputError(fmt::format("library term '{}': expected a canonical term (1, x1, x1^2*u, sin(x1), cos(2*x1)) of "
+                                   "degree at most {} over the states and inputs",
+                                   Echo(name), kMaxDegree));
+    }
+    if (!seen.insert(name).second) throw InputError(fmt::format("library term '{}' is listed twice", Echo(name)));
+    lib.terms_.push_back(std::move(t));
   }
   return lib;
 }

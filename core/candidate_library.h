@@ -42,12 +42,22 @@ struct Term {
 /// (the library Theta(X) of eq. (12) used for feedback-law identification, eq. (11)).
 class CandidateLibrary {
  public:
+  /// Bounds on what a spec or a model file may ask for, checked before any term is built: the
+  /// variables (states and inputs, each name at most kMaxNameLength characters), the terms and
+  /// a monomial's degree (docs/input-rules.md).
+  static constexpr int kMaxVariables = 1000;
+  static constexpr int kMaxTerms = 10000;
+  static constexpr int kMaxDegree = 12;
+  static constexpr std::size_t kMaxNameLength = 128;
+
   CandidateLibrary() = default;
   /// Throws InputError naming the family and what was expected for an unknown family, a bad
   /// degree or a variable name that is not an identifier.
   static CandidateLibrary FromSpec(std::string_view spec, std::vector<std::string> states,
                                    std::vector<std::string> inputs);
-  /// Library holding exactly the named terms (canonical names, e.g. from a model file), in order.
+  /// Library holding exactly the named terms (canonical names, e.g. from a model file), in order;
+  /// each name is parsed on its own. Throws InputError for a name that is not canonical or names
+  /// an unknown variable, a term listed twice and the bounds above.
   static CandidateLibrary FromTermNames(const std::vector<std::string>& names,
                                         std::vector<std::string> states, std::vector<std::string> inputs);
 
@@ -76,7 +86,6 @@ class CandidateLibrary {
   static void EvaluateTermRows(const Term& t, const Eigen::Ref<const Eigen::MatrixXd>& X,
                                const Eigen::Ref<const Eigen::MatrixXd>& U, Eigen::Index begin,
                                Eigen::Ref<Eigen::VectorXd> col);
-  void Add(Term term);
   std::vector<std::string> states_, inputs_;
   std::vector<Term> terms_;
 };

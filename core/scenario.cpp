@@ -6,13 +6,16 @@
 #include <Eigen/LU>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
 
 #include "core/atomic_file.h"
 #include "core/counter_random.h"
+#include "core/echo.h"
 #include "core/error.h"
+#include "core/json_input.h"
 #include "core/integrators.h"
 
 namespace mfdc {
@@ -27,24 +30,13 @@ double Uniform(std::uint64_t seed, std::uint64_t agent, std::uint64_t input, std
   return static_cast<double>(h >> 11) * 0x1.0p-53;  // [0, 1)
 }
 
-double Number(const nlohmann::json& j, const char* key, double fallback, const std::string& where) {
-  if (!j.contains(key)) return fallback;
-  if (!j[key].is_number() || !std::isfinite(j[key].get<double>())) {
-    throw InputError(fmt::format("{}.{}: expected a finite number, found {}", where, key, j[key].dump()));
-  }
-  return j[key].get<double>();
-}
-
 std::vector<std::string> Names(const nlohmann::json& j, const char* key, std::vector<std::string> fallback,
                                const std::string& where) {
-  if (!j.contains(key)) return fallback;
-  if (!j[key].is_array()) throw InputError(fmt::format("{}.{}: expected a list of names", where, key));
-  std::vector<std::string> names;
-  for (const auto& v : j[key]) {
-    if (!v.is_string()) throw InputError(fmt::format("{}.{}: expected a list of names", where, key));
-    names.push_back(v.get<std::string>());
-  }
-  return names;
+  return j.contains(key) ? StringList(j[key], Member(where, key), 1000) : fallback;
+}
+
+std::uint64_t Seed(const nlohmann::json& value, const std::string& where) {
+  return static_cast<std::uint64_t>(Integer(value, where, 0, std::numeric_limits<long long>::max()));
 }
 
 }  // namespace
@@ -73,83 +65,91 @@ double InputSchedule::Value(double t, int agent, int input) const {
 Eigen::Index Scenario::NumSamples() const { return static_cast<Eigen::Index>(std::llround(duration / sample_time)) + 1; }
 
 Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) {
-  if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object", source));
-  if (j.value("format", "") != "mfdc-scenario/1") {
-    throw InputError(fmt::format("{}: 'format' must be \"mfdc-scenario/1\"", source));
+  const std::string top = source + ":";
+  if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object, found {}", source, Found(j)));
+  if (!j.contains("format") || j["format"] != "mfdc-scenario/1") {
+    throw InputError(fmt::format("{}: format: expected \"mfdc-scenario/1\", found {}", source,
+                                 j.contains("format") ? Found(j["format"]) : "nothing"));
   }
   Scenario sc;
-  sc.sample_time = Number(j, "sample_time", sc.sample_time, source);
-  sc.duration = Number(j, "duration", sc.duration, source);
-  sc.substeps = static_cast<int>(Number(j, "substeps", 1, source));
-  if (!(sc.sample_time > 0)) throw InputError(fmt::format("{}.sample_time = {}: expected > 0", source, sc.sample_time));
-  if (!(sc.duration > 0)) throw InputError(fmt::format("{}.duration = {}: expected > 0", source, sc.duration));
-  if (sc.substeps < 1) throw InputError(fmt::format("{}.substeps = {}: expected an integer >= 1", source, sc.substeps));
-  if (sc.duration / sc.sample_time > 2e9) throw InputError(fmt::format("{}: duration / sample_time is over 2e9 samples", source));
+  sc.sample_time = NumberOr(j, "sample_time", sc.sample_time, top);
+  sc.duration = NumberOr(j, "duration", sc.duration, top);
+  if (j.contains("substeps")) sc.substeps = static_cast<int>(Integer(j["substeps"], Member(top, "substeps"), 1, kMaxSubsteps));
+  if (!(sc.sample_time > 0)) throw InputError(fmt::format("{}: sample_time: expected > 0, found {}", source, sc.sample_time));
+  if (!(sc.duration > 0)) throw InputError(fmt::format("{}: duration: expected > 0, found {}", source, sc.duration));
+  if (sc.duration / sc.sample_time > 2e9) {
+    throw InputError(fmt::format("{}: duration / sample_time: expected at most 2e9 samples, found {:.3g}", source,
+                                 sc.duration / sc.sample_time));
+  }
   if (j.contains("noise")) {
-    sc.noise_std = Number(j["noise"], "std", 0.0, source + ".noise");
-    sc.noise_seed = static_cast<std::uint64_t>(Number(j["noise"], "seed", 1.0, source + ".noise"));
-    if (sc.noise_std < 0) throw InputError(fmt::format("{}.noise.std = {}: expected >= 0", source, sc.noise_std));
+    const std::string where = Member(top, "noise");
+    RequireObject(j["noise"], where);
+    sc.noise_std = NumberOr(j["noise"], "std", 0.0, where);
+    if (j["noise"].contains("seed")) sc.noise_seed = Seed(j["noise"]["seed"], Member(where, "seed"));
+    if (sc.noise_std < 0) throw InputError(fmt::format("{}.std: expected >= 0, found {}", where, sc.noise_std));
   }
   if (j.contains("identification")) {
-    sc.identification_t_end = Number(j["identification"], "t_end", 0.0, source + ".identification");
+    const std::string where = Member(top, "identification");
+    RequireObject(j["identification"], where);
+    sc.identification_t_end = NumberOr(j["identification"], "t_end", 0.0, where);
+    if (j["identification"].contains("t_end") && !(sc.identification_t_end > 0 && sc.identification_t_end <= sc.duration)) {
+      throw InputError(fmt::format("{}.t_end: expected a time in (0, duration = {:g}], found {}", where, sc.duration,
+                                   sc.identification_t_end));
+    }
   }
   std::vector<InputSegment> segments;
   if (j.contains("inputs_schedule")) {
-    if (!j["inputs_schedule"].is_array()) throw InputError(fmt::format("{}.inputs_schedule: expected a list of segments", source));
+    if (!j["inputs_schedule"].is_array()) {
+      throw InputError(fmt::format("{}: inputs_schedule: expected a list of segments, found {}", source, Found(j["inputs_schedule"])));
+    }
     for (size_t s = 0; s < j["inputs_schedule"].size(); ++s) {
       const auto& js = j["inputs_schedule"][s];
-      const std::string where = fmt::format("{}.inputs_schedule[{}]", source, s);
+      const std::string where = fmt::format("{}: inputs_schedule[{}]", source, s);
+      RequireObject(js, where);
       InputSegment seg;
-      const std::string type = js.value("type", "");
+      const std::string type = js.contains("type") ? String(js["type"], Member(where, "type")) : "";
       if (type == "zero") seg.type = InputSegment::Type::kZero;
       else if (type == "step") seg.type = InputSegment::Type::kStep;
       else if (type == "sinusoid") seg.type = InputSegment::Type::kSinusoid;
       else if (type == "random") seg.type = InputSegment::Type::kRandom;
-      else throw InputError(fmt::format("{}.type: '{}' is unknown, expected random, sinusoid, step or zero", where, type));
-      seg.t_start = Number(js, "t_start", 0.0, where);
-      seg.t_end = Number(js, "t_end", sc.duration, where);
-      seg.amplitude = Number(js, "amplitude", 1.0, where);
-      seg.hold = Number(js, "hold", 1.0, where);
-      seg.frequency = Number(js, "frequency", 1.0, where);
-      seg.phase = Number(js, "phase", 0.0, where);
-      seg.offset = Number(js, "offset", 0.0, where);
-      seg.value = Number(js, "value", 0.0, where);
-      seg.seed = static_cast<std::uint64_t>(Number(js, "seed", 1.0, where));
+      else throw InputError(fmt::format("{}.type: expected random, sinusoid, step or zero, found '{}'", where, Echo(type)));
+      seg.t_start = NumberOr(js, "t_start", 0.0, where);
+      seg.t_end = NumberOr(js, "t_end", sc.duration, where);
+      seg.amplitude = NumberOr(js, "amplitude", 1.0, where);
+      seg.hold = NumberOr(js, "hold", 1.0, where);
+      seg.frequency = NumberOr(js, "frequency", 1.0, where);
+      seg.phase = NumberOr(js, "phase", 0.0, where);
+      seg.offset = NumberOr(js, "offset", 0.0, where);
+      seg.value = NumberOr(js, "value", 0.0, where);
+      if (js.contains("seed")) seg.seed = Seed(js["seed"], Member(where, "seed"));
       if (!(seg.t_end > seg.t_start)) throw InputError(fmt::format("{}: t_end = {} must exceed t_start = {}", where, seg.t_end, seg.t_start));
       if (!(seg.hold > 0)) throw InputError(fmt::format("{}.hold = {}: expected > 0", where, seg.hold));
       segments.push_back(seg);
     }
   }
   sc.inputs = InputSchedule(std::move(segments));
-  const auto states = Names(j, "states", {"x1", "x2"}, source);
-  const auto inputs = Names(j, "inputs", {"u"}, source);
+  const auto states = Names(j, "states", {"x1", "x2"}, top);
+  const auto inputs = Names(j, "inputs", {"u"}, top);
   sc.state_names = states;
   sc.input_names = inputs;
   if (j.contains("population")) {
     if (j.contains("agents")) throw InputError(fmt::format("{}: give either 'agents' or 'population', not both", source));
     const auto& jp = j["population"];
     const std::string where = fmt::format("{}: population", source);
-    if (!jp.is_object()) throw InputError(fmt::format("{}: expected an object", where));
+    RequireObject(jp, where);
     AgentPopulation pop;
-    if (!jp.contains("count") || !jp["count"].is_number_integer() || jp["count"].get<long long>() < 1 ||
-        jp["count"].get<long long>() > 2147483647LL) {
-      throw InputError(fmt::format("{}.count: expected an integer in 1..2147483647, found {}", where,
-                                   jp.contains("count") ? jp["count"].dump() : "nothing"));
-    }
-    pop.count = jp["count"].get<Eigen::Index>();
+    if (!jp.contains("count")) throw InputError(fmt::format("{}.count: expected an integer in 1..2147483647, found nothing", where));
+    pop.count = static_cast<Eigen::Index>(Integer(jp["count"], Member(where, "count"), 1, 2147483647LL));
     nlohmann::json base = jp;
     base["model"] = "linear";
     const AgentDynamics d = AgentDynamics::FromJson(base, where);
     pop.A = d.A;
     pop.B = d.B;
-    pop.spread = Number(jp, "spread", pop.spread, where);
-    pop.x0_amplitude = Number(jp, "x0_amplitude", pop.x0_amplitude, where);
+    pop.spread = NumberOr(jp, "spread", pop.spread, where);
+    pop.x0_amplitude = NumberOr(jp, "x0_amplitude", pop.x0_amplitude, where);
     if (!(pop.spread >= 0 && pop.spread < 1)) throw InputError(fmt::format("{}.spread = {}: expected a number in [0, 1)", where, pop.spread));
     if (!(pop.x0_amplitude >= 0)) throw InputError(fmt::format("{}.x0_amplitude = {}: expected >= 0", where, pop.x0_amplitude));
-    if (jp.contains("seed")) {
-      if (!jp["seed"].is_number_unsigned()) throw InputError(fmt::format("{}.seed: expected an unsigned integer", where));
-      pop.seed = jp["seed"].get<std::uint64_t>();
-    }
+    if (jp.contains("seed")) pop.seed = Seed(jp["seed"], Member(where, "seed"));
     if (static_cast<Eigen::Index>(states.size()) != pop.A.rows() || static_cast<Eigen::Index>(inputs.size()) != pop.B.cols()) {
       throw InputError(fmt::format("{}: {} state and {} input names for agents with {} states and {} inputs", where, states.size(),
                                    inputs.size(), pop.A.rows(), pop.B.cols()));
@@ -167,9 +167,15 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
   for (size_t a = 0; a < j["agents"].size(); ++a) {
     const auto& ja = j["agents"][a];
     const std::string where = fmt::format("{}: agents[{}]", source, a);
+    RequireObject(ja, where);
     ScenarioAgent agent;
-    agent.name = ja.value("name", fmt::format("agent{}", a));
-    if (!seen.insert(agent.name).second) throw InputError(fmt::format("{}: name '{}' is used twice", where, agent.name));
+    agent.name = ja.contains("name") ? String(ja["name"], Member(where, "name")) : fmt::format("agent{}", a);
+    if (!IsSafeFileName(agent.name)) {
+      throw InputError(fmt::format("{}.name: expected {}, found '{}'", where, kSafeFileNameRule, Echo(agent.name)));
+    }
+    if (!seen.insert(agent.name).second) {
+      throw InputError(fmt::format("{}.name: expected a name of its own, found '{}' twice", where, agent.name));
+    }
     agent.dynamics = AgentDynamics::FromJson(ja, where);
     agent.states = Names(ja, "states", states, where);
     agent.inputs = Names(ja, "inputs", inputs, where);
@@ -198,16 +204,11 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
 }
 
 Scenario Scenario::Load(const std::string& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadWholeFile(path));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   try {
     return FromJson(j, path);
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("{}: malformed scenario: {}", path, e.what()));
+    throw InputError(fmt::format("{}: malformed scenario (json error {})", path, e.id));
   }
 }
 

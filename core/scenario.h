@@ -94,6 +94,8 @@ struct Scenario {
   std::optional<AgentPopulation> population;
   std::vector<std::string> state_names, input_names;  // the scenario-level column names
   static constexpr Eigen::Index kExpandedPopulation = 20000;
+  /// "substeps" is an integer in 1..kMaxSubsteps: RK4 steps per sample.
+  static constexpr int kMaxSubsteps = 1000;
 
   Eigen::Index NumAgents() const { return population ? population->count : static_cast<Eigen::Index>(agents.size()); }
   /// Throws InputError (naming `what`) when the agents are a compact population only.

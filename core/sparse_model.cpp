@@ -7,8 +7,10 @@
 #include <cmath>
 
 #include "core/atomic_file.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/integrators.h"
+#include "core/json_input.h"
 
 namespace mfdc {
 
@@ -136,38 +138,45 @@ nlohmann::json SparseModel::ToJson() const {
 }
 
 SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object, found {}", source, Found(j)));
   auto need = [&](const char* key) -> const nlohmann::json& {
-    if (!j.is_object() || !j.contains(key)) throw InputError(fmt::format("{}: missing key '{}'", source, key));
+    if (!j.contains(key)) throw InputError(fmt::format("{}: missing key '{}'", source, key));
     return j.at(key);
   };
+  auto where = [&](const std::string& path) { return fmt::format("{}: {}", source, path); };
   try {
     if (need("format") != "mfdc-model/1") {
-      throw InputError(fmt::format("{}: 'format' is {}, expected \"mfdc-model/1\"", source, need("format").dump()));
+      throw InputError(fmt::format("{}: expected \"mfdc-model/1\", found {}", where("format"), Found(need("format"))));
     }
-    const std::string kind = j.value("kind", "dynamics");
+    const std::string kind = j.contains("kind") ? String(j["kind"], where("kind")) : "dynamics";
     if (kind != "dynamics" && kind != "feedback-law") {
-      throw InputError(fmt::format("{}: 'kind' is '{}', expected dynamics or feedback-law", source, kind));
+      throw InputError(fmt::format("{}: expected dynamics or feedback-law, found '{}'", where("kind"), Echo(kind)));
     }
-    const auto states = need("states").get<std::vector<std::string>>();
-    const auto inputs = need("inputs").get<std::vector<std::string>>();
-    const auto terms = need("terms").get<std::vector<std::string>>();
+    const auto max_names = static_cast<size_t>(CandidateLibrary::kMaxVariables);
+    const auto states = StringList(need("states"), where("states"), max_names);
+    const auto inputs = StringList(need("inputs"), where("inputs"), max_names);
+    const auto terms = StringList(need("terms"), where("terms"), static_cast<size_t>(CandidateLibrary::kMaxTerms));
     const bool dynamics = kind == "dynamics";
     // A feedback law's library is Theta(X): its terms are over the states only.
     CandidateLibrary lib = CandidateLibrary::FromTermNames(terms, states, dynamics ? inputs : std::vector<std::string>{});
     const auto& targets = dynamics ? states : inputs;
     Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(lib.size(), static_cast<Eigen::Index>(targets.size()));
     const auto& coeffs = need("coefficients");
-    if (!coeffs.is_object()) throw InputError(fmt::format("{}: 'coefficients' must be an object", source));
+    if (!coeffs.is_object()) {
+      throw InputError(fmt::format("{}: expected an object, found {}", where("coefficients"), Found(coeffs)));
+    }
     for (auto it = coeffs.begin(); it != coeffs.end(); ++it) {
+      const std::string path = "coefficients." + Echo(it.key());
       const auto t = std::find(targets.begin(), targets.end(), it.key());
-      if (t == targets.end()) throw InputError(fmt::format("{}: coefficients for unknown target '{}'", source, it.key()));
+      if (t == targets.end()) throw InputError(fmt::format("{}: expected one of the model's targets", where(path)));
+      if (!it.value().is_object()) {
+        throw InputError(fmt::format("{}: expected an object of terms, found {}", where(path), Found(it.value())));
+      }
       for (auto c = it.value().begin(); c != it.value().end(); ++c) {
+        const std::string term_path = path + "." + Echo(c.key());
         const int r = lib.IndexOf(c.key());
-        if (r < 0) throw InputError(fmt::format("{}: coefficients.{}: term '{}' is not in 'terms'", source, it.key(), c.key()));
-        if (!c.value().is_number() || !std::isfinite(c.value().get<double>())) {
-          throw InputError(fmt::format("{}: coefficients.{}.{}: expected a finite number", source, it.key(), c.key()));
-        }
-        gamma(r, t - targets.begin()) = c.value().get<double>();
+        if (r < 0) throw InputError(fmt::format("{}: expected a term listed in 'terms'", where(term_path)));
+        gamma(r, t - targets.begin()) = FiniteNumber(c.value(), where(term_path));
       }
     }
     SparseModel model;
@@ -180,7 +189,7 @@ SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& so
     model.BuildActive();
     return model;
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("{}: malformed model: {}", source, e.what()));
+    throw InputError(fmt::format("{}: malformed model (json error {})", source, e.id));
   } catch (const InputError& e) {
     const std::string what = e.what();
     if (what.rfind(source, 0) == 0) throw;
@@ -190,15 +199,6 @@ SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& so
 
 void SparseModel::Save(const std::string& path) const { WriteFileAtomically(path, ToJson().dump(2) + "\n"); }
 
-SparseModel SparseModel::Load(const std::string& path) {
-  const std::string text = ReadWholeFile(path);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
-  }
-  return FromJson(j, path);
-}
+SparseModel SparseModel::Load(const std::string& path) { return FromJson(ReadJsonFile(path), path); }
 
 }  // namespace mfdc

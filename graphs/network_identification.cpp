@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -11,6 +12,7 @@
 #include <regex>
 
 #include "core/csv_log.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/input_jumps.h"
 #include "core/json_matrix.h"
@@ -23,6 +25,9 @@
 namespace mfdc {
 
 namespace {
+
+// The largest agent index a log's name may carry (agent_<i>.csv).
+constexpr Eigen::Index kMaxNetworkAgents = 10000000;
 
 bool IsExcitationName(const std::string& name) {
   if (name.empty()) return false;
@@ -43,7 +48,12 @@ NetworkLogs ReadNetworkLogs(const std::string& dir, const std::vector<std::strin
     std::smatch m;
     const std::string name = entry.path().filename().string();
     if (!std::regex_match(name, m, pattern)) continue;
-    const Eigen::Index i = std::stoll(m[1].str());
+    Eigen::Index i = 0;
+    const std::string digits = m[1].str();
+    const auto [end, error] = std::from_chars(digits.data(), digits.data() + digits.size(), i);
+    if (error != std::errc() || end != digits.data() + digits.size() || i > kMaxNetworkAgents) {
+      throw InputError(fmt::format("{}: {}: expected agent_<i>.csv with i in 0..{}", dir, Echo(name), kMaxNetworkAgents));
+    }
     if (!files.emplace(i, entry.path().string()).second) {
       throw InputError(fmt::format("{}: agent {} has two logs ({} and {})", dir, i, files[i], name));
     }

@@ -805,8 +805,19 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   }
   IdentifyOptions options = given;
   SavitzkyGolaySelection selection;
-  if (options.formulation == Formulation::kStrong && options.sg_window == 0) {
+  if (options.formulation == Formulation::kStrong) {
     if (m < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", data.source, m));
+    CheckIdentificationData(options, data.source, m, data.h, data.U.cols());
+  }
+  // The library against the samples before any smoothing or factoring: a log with more library
+  // terms than samples (a wide one) has no model, and the work to find that out grows with p^2 m.
+  const bool dynamics = options.target == RegressionTarget::kStateDerivatives;
+  const int p = CandidateLibrary::FromSpec(options.library, data.states, dynamics ? data.inputs : std::vector<std::string>{}).size();
+  if (m < p) {
+    summary->message = fmt::format("{}: only {} usable samples for {} library terms", data.source, m, p);
+    return false;
+  }
+  if (options.formulation == Formulation::kStrong && options.sg_window == 0) {
     const auto t0 = Clock::now();
     ResolveSavitzkyGolay(&options, data.X, data.U, &selection);
     summary->seconds_smoothing += std::chrono::duration<double>(Clock::now() - t0).count();

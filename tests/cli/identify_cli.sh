@@ -157,7 +157,7 @@ check target "--target states" -- "$mfdc" identify "$log" --target states --out 
 check no-out "--out" -- "$mfdc" identify "$log"
 # A model file that does not parse.
 echo '{"format": "mfdc-model/1", "states": ["x1"]' >"$tmp/broken.json"
-check broken-model "broken.json: not valid JSON" -- "$mfdc" validate "$tmp/broken.json" "$log"
+check broken-model "broken.json:2:1: not valid JSON: syntax error" -- "$mfdc" validate "$tmp/broken.json" "$log"
 
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]

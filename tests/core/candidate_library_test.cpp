@@ -1,5 +1,6 @@
 #include "core/candidate_library.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -93,6 +94,65 @@ TEST(CandidateLibrary, BadSpecsAreRefusedByName) {
   EXPECT_NE(message("trig:x").find("trig:x"), std::string::npos);
   EXPECT_NE(message("const:2").find("takes no argument"), std::string::npos);
   EXPECT_THROW(CandidateLibrary::FromSpec("paper", {"x 1"}, {}), InputError);
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+std::string TermRefusal(const std::vector<std::string>& names, const std::vector<std::string>& states,
+                        const std::vector<std::string>& inputs) {
+  try {
+    CandidateLibrary::FromTermNames(names, states, inputs);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CandidateLibrary, TermNamesAreParsedOneByOne) {
+  // Seven states and an input: degree 12 has C(19, 12) = 50388 monomials, none of them built.
+  const std::vector<std::string> states = {"x1", "x2", "x3", "x4", "x5", "x6", "x7"};
+  const auto lib = CandidateLibrary::FromTermNames({"x1^12", "x2*x7^3*u", "cos(3*x4)", "1"}, states, {"u"});
+  ASSERT_EQ(lib.size(), 4);
+  EXPECT_EQ(lib.term(0).exponents, (std::vector<int>{12, 0, 0, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(lib.term(1).exponents, (std::vector<int>{0, 1, 0, 0, 0, 0, 3, 1}));
+  EXPECT_EQ(lib.term(2).kind, Term::Kind::kCos);
+  EXPECT_EQ(lib.term(2).variable, 3);
+  EXPECT_EQ(lib.term(2).frequency, 3);
+  EXPECT_EQ(lib.term(3).kind, Term::Kind::kConstant);
+  const double vars[8] = {1.5, 2, 0, 0.25, 0, 0, -1, 3};
+  EXPECT_DOUBLE_EQ(lib.term(0).Evaluate(vars), std::pow(1.5, 12));
+  EXPECT_DOUBLE_EQ(lib.term(1).Evaluate(vars), -6);
+  EXPECT_DOUBLE_EQ(lib.term(2).Evaluate(vars), std::cos(0.75));
+}
+
+TEST(CandidateLibrary, NonCanonicalOrUnknownTermNamesAreRefused) {
+  for (const char* bad : {"x2*x1", "x1*x1", "x1^1", "x1^13", "x1^6*x2^7", "sin(1*x1)", "sin(u)", "sin(13*x1)",
+                                "x3", "", "*", "x1*", "x1^", "cos(x1", "x1^02"}) {
+    EXPECT_NE(TermRefusal({bad}, {"x1", "x2"}, {"u"}).find("expected a canonical term"), std::string::npos) << bad;
+  }
+  EXPECT_EQ(TermRefusal({"x1", "x1"}, {"x1"}, {}), "library term 'x1' is listed twice");
+  EXPECT_EQ(TermRefusal({"x1"}, {"x1", "x1"}, {}), "library: variable 'x1' is named twice");
+}
+
+TEST(CandidateLibrary, SizesFromInputAreBoundedBeforeTheWork) {
+  std::vector<std::string> many;
+  for (int i = 0; i < 3000; ++i) many.push_back(fmt::format("u{}", i));
+  EXPECT_EQ(TermRefusal({"x1"}, {"x1"}, many), "library: expected at most 1000 states and inputs, found 1 states and 3000 inputs");
+  EXPECT_NE(TermRefusal({"x1"}, {std::string(129, 'x')}, {}).find("of at most 128 characters"), std::string::npos);
+  // poly:12 over 30 states: C(41, 12) = 7.0e9 terms, refused before one is built.
+  std::vector<std::string> states;
+  for (int i = 1; i <= 30; ++i) states.push_back(fmt::format("x{}", i));
+  try {
+    CandidateLibrary::FromSpec("const,poly:12", states, {"u"});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("family 'poly:12' takes the library past 10000 terms"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(CandidateLibrary::FromSpec("poly:2", states, {"u"}).size(), 30 + 465);
 }
 
 }  // namespace

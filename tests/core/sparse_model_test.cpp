@@ -47,7 +47,7 @@ TEST(SparseModel, RejectsMalformedFilesByKey) {
     SparseModel::FromJson(j, "m.json");
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("m.json: coefficients.x1: term 'x7'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("m.json: coefficients.x1.x7: expected a term listed in 'terms'"), std::string::npos) << e.what();
   }
   j = Oscillator().ToJson();
   j.erase("terms");
