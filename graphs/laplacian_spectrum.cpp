@@ -61,11 +61,13 @@ std::string JoinSizes(const std::vector<Index>& sizes) {
   return text;
 }
 
-void CheckCommon(const Graph& graph, const LaplacianSpectrumOptions& options) {
+void CheckCommon(const Graph& graph, const LaplacianSpectrumOptions& options, bool tracking) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError("LaplacianSpectrumOptions: " + error);
-  if (graph.num_nodes() < 2) {
-    throw InputError(fmt::format("consensus needs at least 2 agents (N = {})", graph.num_nodes()));
+  // Tracking pins agents to the leader, so one agent alone can track; consensus needs two.
+  if (graph.num_nodes() < (tracking ? 1 : 2)) {
+    throw InputError(fmt::format("{} needs at least {} (N = {})", tracking ? "tracking" : "consensus",
+                                 tracking ? "1 agent" : "2 agents", graph.num_nodes()));
   }
 }
 
@@ -273,14 +275,19 @@ const char* MethodName(SpectrumMethod m) {
 
 LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>* pinning,
                           const LaplacianSpectrumOptions& options) {
-  CheckCommon(graph, options);
+  CheckCommon(graph, options, pinning != nullptr);
   CheckConnected(graph);
   if (pinning) CheckPinning(graph, *pinning);
   LaplacianSpectrum s;
   s.num_nodes = graph.num_nodes();
   s.directed = graph.directed();
   s.symmetric = HasSymmetricAdjacency(graph);
-  if (s.symmetric) {
+  if (s.num_nodes == 1) {
+    // One agent (tracking only): L = 0, no consensus quantities beyond the trivial ones.
+    s.eigenvalues = Eigen::VectorXcd::Zero(1);
+    s.r = Eigen::VectorXd::Ones(1);
+    s.r_norm = s.sing_T = s.sing_T_inv = 1;
+  } else if (s.symmetric) {
     SymmetricSpectrum(graph, options, s);
   } else {
     DirectedSpectrum(graph, options, s);
@@ -338,7 +345,7 @@ LaplacianSpectrum ComputeLaplacianSpectrum(const Graph& graph,
 }
 
 double AlgebraicConnectivity(const Graph& graph, const LaplacianSpectrumOptions& options) {
-  CheckCommon(graph, options);
+  CheckCommon(graph, options, false);
   if (!HasSymmetricAdjacency(graph)) {
     throw InputError(
         "algebraic connectivity lambda_2 is defined for undirected graphs; this Laplacian is not "

@@ -316,5 +316,20 @@ TEST(LaplacianOperator, MatrixFreeAndStoredAgree) {
   EXPECT_DOUBLE_EQ(stored.GershgorinBound(), matrix_free.GershgorinBound());
 }
 
+TEST(LaplacianSpectrum, OneAgentCanTrackButNotReachConsensus) {
+  // One agent pinned to the leader: L = 0, L + diag(a_0) = a_0. Consensus needs two agents.
+  const Graph one = PathGraph(1);
+  const LaplacianSpectrum s = ComputeLaplacianSpectrum(one, Eigen::VectorXd::Constant(1, 2.5));
+  EXPECT_EQ(s.num_nodes, 1);
+  EXPECT_DOUBLE_EQ(s.pinned_min_eigenvalue, 2.5);
+  EXPECT_DOUBLE_EQ(s.r[0], 1.0);
+  try {
+    ComputeLaplacianSpectrum(one);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_STREQ(e.what(), "consensus needs at least 2 agents (N = 1)");
+  }
+}
+
 }  // namespace
 }  // namespace mfdc
