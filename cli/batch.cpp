@@ -9,8 +9,11 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <new>
 
+#include "core/atomic_file.h"
 #include "core/csv_log.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/sparse_model.h"
 #include "solvers/sindy.h"
@@ -195,6 +198,13 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
     results[i].model = BatchModelPath(options.out_dir, logs[i]);
   }
 
+  // A batch killed between writing a model's temporary and renaming it leaves the temporary;
+  // the next run over the folder removes it (only those whose writer no longer runs).
+  std::vector<std::string> models;
+  models.reserve(results.size());
+  for (const auto& r : results) models.push_back(r.model);
+  RemoveStaleTemporaries(models);
+
   std::mutex progress_mutex;
   size_t done = 0;
   const ScopedThreadCount threads(options.jobs);
@@ -205,7 +215,8 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
       RunOne(b, &r);
     } catch (const std::exception& e) {
       r.status = BatchStatus::kFailed;
-      r.message = e.what();
+      // One printable line for the display and summary.csv, whatever the log held.
+      r.message = dynamic_cast<const std::bad_alloc*>(&e) ? "out of memory" : Echo(e.what(), 1000);
       // Every library error names its file already; anything else (e.g. out of memory) gets it here.
       if (r.message.find(r.log) == std::string::npos) r.message = fmt::format("{}: {}", r.log, r.message);
       r.active_terms = -1;

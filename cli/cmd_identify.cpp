@@ -1,6 +1,7 @@
 // mfdc simulate | identify | validate
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -26,29 +27,48 @@ Command AddSimulateCommand(CLI::App& app) {
   sub->add_option("--scenario", *scenario, "Scenario JSON file")->required();
   sub->add_option("--out", *out, "Output folder (one <agent>.csv per agent)")->required();
   return [=] {
+    namespace fs = std::filesystem;
     const Scenario sc = Scenario::Load(*scenario);
     sc.RequireExpanded("simulate");
     const auto n = static_cast<std::int64_t>(sc.agents.size());
+    // Every log goes to a staging folder inside --out first and moves out only when all agents
+    // succeeded: a diverging agent leaves no logs behind (the names are safe file names, checked
+    // by Scenario::FromJson, so nothing lands outside --out).
+    const bool existed = fs::exists(*out);
+    const fs::path staging = fs::path(*out) / fmt::format(".simulate.tmp.{}", ::getpid());
     std::vector<std::string> errors(static_cast<size_t>(n));
     parallel_for(0, n, [&](std::int64_t a) {
       try {
         const auto& agent = sc.agents[static_cast<size_t>(a)];
         const Eigen::MatrixXd log = SimulateAgent(sc, static_cast<int>(a));
-        WriteCsvLog((std::filesystem::path(*out) / (agent.name + ".csv")).string(), AgentLogColumns(agent), log);
+        WriteCsvLog((staging / (agent.name + ".csv")).string(), AgentLogColumns(agent), log);
       } catch (const std::exception& e) {
         errors[static_cast<size_t>(a)] = e.what();
       }
     }, /*dynamic=*/true);
-    int failed = 0;
-    for (std::int64_t a = 0; a < n; ++a) {
-      if (!errors[static_cast<size_t>(a)].empty()) {
-        fmt::print(stderr, "mfdc: error: {}\n", errors[static_cast<size_t>(a)]);
-        ++failed;
-      } else {
-        fmt::print("{}/{}.csv: {} samples, h = {:g} s\n", *out, sc.agents[static_cast<size_t>(a)].name, sc.NumSamples(), sc.sample_time);
-      }
+    std::int64_t failed = 0;
+    const std::string* first = nullptr;
+    for (const auto& e : errors) {
+      if (e.empty()) continue;
+      if (!first) first = &e;
+      ++failed;
     }
-    return failed ? 1 : 0;
+    std::error_code ec;
+    if (failed) {
+      fs::remove_all(staging, ec);
+      if (!existed) fs::remove(*out, ec);  // only if still empty
+      throw NumericalError(fmt::format("{} ({} of {} agents failed; no logs written)", *first, failed, n));
+    }
+    for (const auto& agent : sc.agents) {
+      fs::rename(staging / (agent.name + ".csv"), fs::path(*out) / (agent.name + ".csv"), ec);
+      if (ec) {
+        fs::remove_all(staging, ec);
+        throw InputError(fmt::format("{}: cannot move {}.csv into place: {}", *out, agent.name, ec.message()));
+      }
+      fmt::print("{}/{}.csv: {} samples, h = {:g} s\n", *out, agent.name, sc.NumSamples(), sc.sample_time);
+    }
+    fs::remove_all(staging, ec);
+    return 0;
   };
 }
 
