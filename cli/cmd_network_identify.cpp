@@ -63,10 +63,18 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
   }
   double worst = 0;
   for (size_t i = 0; i < models.size(); ++i) {
-    const Eigen::MatrixXd A = MatrixFromJson(truth[i].at("A"), fmt::format("{}: true_dynamics[{}].A", path, i));
-    const Eigen::MatrixXd B = MatrixFromJson(truth[i].at("B"), fmt::format("{}: true_dynamics[{}].B", path, i));
+    const std::string where = fmt::format("{}: true_dynamics[{}]", path, i);
+    RequireObject(truth[i], where);
+    if (!truth[i].contains("A") || !truth[i].contains("B")) throw InputError(fmt::format("{}: expected 'A' and 'B'", where));
+    const Eigen::MatrixXd A = MatrixFromJson(truth[i]["A"], where + ".A");
+    const Eigen::MatrixXd B = MatrixFromJson(truth[i]["B"], where + ".B");
     const SparseModel& m = models[i];
     const auto n = static_cast<int>(m.states().size());
+    const auto inputs = static_cast<Eigen::Index>(m.inputs().size());
+    if (A.rows() != n || A.cols() != n || B.rows() != n || B.cols() != inputs) {
+      throw InputError(fmt::format("{}: expected A {}x{} and B {}x{} (the logs' states and inputs), found {}x{} and {}x{}", where, n, n,
+                                   n, inputs, A.rows(), A.cols(), B.rows(), B.cols()));
+    }
     for (int k = 0; k < m.library().size(); ++k) {
       const Term& term = m.library().term(k);
       for (int r = 0; r < n; ++r) {

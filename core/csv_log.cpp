@@ -19,6 +19,7 @@
 
 #include "core/atomic_file.h"
 #include "core/csv_parsing.h"
+#include "core/echo.h"
 #include "core/error.h"
 
 namespace mfdc {
@@ -29,7 +30,6 @@ using csv::Fail;
 using csv::IsBlank;
 using csv::IsSpace;
 using csv::kUtf8Bom;
-using csv::Shown;
 
 // Parses a CSV log held in [begin, end): the header, every data row (core/csv_parsing.h), then
 // the time checks over the whole column.
@@ -217,7 +217,7 @@ bool CsvReadOptions::IsValid(std::string* error) const {
 Eigen::Index FindColumn(const std::string& path, const std::vector<std::string>& names, std::string_view name) {
   const auto it = std::find(names.begin(), names.end(), name);
   if (it == names.end()) {
-    throw InputError(fmt::format("{}: no column '{}' (columns: {})", path, name, csv::JoinNames(names)));
+    throw InputError(fmt::format("{}: no column '{}' (columns: {})", path, Echo(name), csv::JoinNames(names)));
   }
   return it - names.begin();
 }
@@ -270,10 +270,10 @@ void WriteCsvLog(const std::string& path, const std::vector<std::string>& names,
       throw InputError(
           fmt::format("{}: column name '{}' cannot be written: expected a non-empty name without commas, "
                       "line breaks or surrounding blanks",
-                      path, Shown(name)));
+                      path, Echo(name)));
     }
     if (!seen.emplace(name, k).second) {
-      throw InputError(fmt::format("{}: duplicate column name '{}' cannot be written", path, Shown(name)));
+      throw InputError(fmt::format("{}: duplicate column name '{}' cannot be written", path, Echo(name)));
     }
   }
   for (Eigen::Index c = 0; c < values.cols(); ++c) {

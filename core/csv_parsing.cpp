@@ -14,6 +14,7 @@
 #include <exception>
 #include <unordered_map>
 
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 
@@ -119,20 +120,20 @@ class RowParser {
       const std::string_view token(a, static_cast<std::size_t>(b - a));
       if (token.empty()) {
         Fail(path_, line_no, CharColumn(line, a),
-             fmt::format("expected a number in column '{}', found an empty field", names_[c]));
+             fmt::format("expected a number in column '{}', found an empty field", Echo(names_[c])));
       }
       double v;
       const char* q = ParseNumber(a, b, v);
       if (q != b) {
         Fail(path_, line_no, CharColumn(line, a),
-             fmt::format("expected a number in column '{}', found '{}'", names_[c], Shown(token)));
+             fmt::format("expected a number in column '{}', found '{}'", Echo(names_[c]), Echo(token)));
       }
       if (!std::isfinite(v)) {
         const char* digits = a + (*a == '-' || *a == '+');
         const bool overflow = digits < b && ((*digits >= '0' && *digits <= '9') || *digits == '.');
         Fail(path_, line_no, CharColumn(line, a),
              fmt::format("expected a finite number in column '{}', found '{}': non-finite value not allowed{}",
-                         names_[c], Shown(token), overflow ? " (magnitude beyond the double range)" : ""));
+                         Echo(names_[c]), Echo(token), overflow ? " (magnitude beyond the double range)" : ""));
       }
       field = comma + 1;
     }
@@ -166,27 +167,16 @@ std::int64_t CharColumn(const char* line_start, const char* pos) {
   return column;
 }
 
-std::string Shown(std::string_view token) {
-  constexpr std::size_t kMaxShown = 40;
-  std::string out;
-  const bool cut = token.size() > kMaxShown;
-  if (cut) {
-    std::size_t n = kMaxShown;
-    while (n > 0 && (static_cast<unsigned char>(token[n]) & 0xC0) == 0x80) --n;  // whole characters
-    token = token.substr(0, n);
+std::string JoinNames(const std::vector<std::string>& names) {
+  constexpr std::size_t kShown = 10;
+  std::string text;
+  for (std::size_t i = 0; i < std::min(kShown, names.size()); ++i) {
+    if (i) text += ", ";
+    text += Echo(names[i]);
   }
-  for (char c : token) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) {
-      out += fmt::format("\\x{:02x}", static_cast<unsigned>(static_cast<unsigned char>(c)));
-    } else {
-      out += c;
-    }
-  }
-  if (cut) out += "...";
-  return out;
+  if (names.size() > kShown) text += fmt::format(", ... ({} columns)", names.size());
+  return text;
 }
-
-std::string JoinNames(const std::vector<std::string>& names) { return fmt::format("{}", fmt::join(names, ", ")); }
 
 // Lines are short (~80 bytes), so one memchr call per line costs more in calls than in scanning;
 // with AVX2, 32 bytes are compared at once.
@@ -230,7 +220,7 @@ std::vector<std::string> ParseHeader(const char* line_begin, const char* line_en
     if (!inserted) {
       Fail(path, 1, CharColumn(line_begin, a),
            fmt::format("duplicate column name '{}' in header field {} (already field {}): expected unique names",
-                       Shown(name), k, it->second));
+                       Echo(name), k, it->second));
     }
     names.emplace_back(name);
     if (comma == content_end) break;
@@ -253,7 +243,7 @@ Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::st
   const auto it = std::find(names.begin(), names.end(), time_column);
   if (it == names.end()) {
     Fail(path, 1, 1,
-         fmt::format("expected a time column '{}' in the header, found columns: {}{}", time_column, JoinNames(names),
+         fmt::format("expected a time column '{}' in the header, found columns: {}{}", Echo(time_column), JoinNames(names),
                      HeaderLooksLikeData(names) ? " (the first row looks like data: a header row of names is required)"
                                                 : ""));
   }
@@ -357,12 +347,12 @@ void ParseRows(const char* begin, const char* end, Eigen::Index first_row, const
 }
 
 std::string TooFewSamplesMessage(const std::string& time_name, Eigen::Index samples) {
-  return fmt::format("need at least 2 samples to define the time step of column '{}', found {}", time_name, samples);
+  return fmt::format("need at least 2 samples to define the time step of column '{}', found {}", Echo(time_name), samples);
 }
 
 std::string NotIncreasingMessage(const std::string& time_name, double t, double previous, Eigen::Index k) {
   return fmt::format("expected time strictly increasing in column '{}', found {} after the previous time {} (line {})",
-                     time_name, t, previous, k + 1);
+                     Echo(time_name), t, previous, k + 1);
 }
 
 std::string NonUniformStepMessage(const std::string& time_name, double previous, double t, double median,
@@ -370,7 +360,7 @@ std::string NonUniformStepMessage(const std::string& time_name, double previous,
   return fmt::format(
       "expected a uniform time step in column '{}', found step {} (from {} to {}) but the median step is {} "
       "(tolerance {} relative)",
-      time_name, t - previous, previous, t, median, tolerance);
+      Echo(time_name), t - previous, previous, t, median, tolerance);
 }
 
 }  // namespace mfdc::csv

@@ -25,9 +25,7 @@ inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == 
 /// 1-based column in characters (UTF-8 code points) of `pos` in the line starting at `line_start`.
 std::int64_t CharColumn(const char* line_start, const char* pos);
 
-/// A token as shown in a message: control bytes escaped, long tokens cut.
-std::string Shown(std::string_view token);
-
+/// Column names as a message shows them (core/echo.h), at most 10 of them.
 std::string JoinNames(const std::vector<std::string>& names);
 
 /// Number of '\n' in [p, end).

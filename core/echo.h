@@ -8,9 +8,10 @@
 
 namespace mfdc {
 
-/// `text` as a message may show it: bytes outside printable ASCII (control bytes, NUL, bytes of
-/// UTF-8 sequences) as \xNN, cut after `max_chars` input bytes with "... (N bytes)" appended:
-/// one printable line of at most about 4 max_chars + 20 characters. Echo of an echo changes
+/// `text` as a message may show it: printable ASCII and well-formed UTF-8 characters as they are,
+/// every other byte (control bytes, NUL, DEL, a byte of no UTF-8 character) as \xNN, cut after at
+/// most `max_chars` bytes of `text` (at a character's end) with "... (N bytes)" appended: one
+/// printable, valid UTF-8 line of at most about 4 max_chars + 20 bytes. Echo of an echo changes
 /// nothing but the cut, so a message may be passed through it once more where it leaves the
 /// program (stderr, summary.csv).
 std::string Echo(std::string_view text, std::size_t max_chars = 60);

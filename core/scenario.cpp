@@ -15,8 +15,8 @@
 #include "core/counter_random.h"
 #include "core/echo.h"
 #include "core/error.h"
-#include "core/json_input.h"
 #include "core/integrators.h"
+#include "core/json_input.h"
 
 namespace mfdc {
 
@@ -123,7 +123,10 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
       seg.value = NumberOr(js, "value", 0.0, where);
       if (js.contains("seed")) seg.seed = Seed(js["seed"], Member(where, "seed"));
       if (!(seg.t_end > seg.t_start)) throw InputError(fmt::format("{}: t_end = {} must exceed t_start = {}", where, seg.t_end, seg.t_start));
-      if (!(seg.hold > 0)) throw InputError(fmt::format("{}.hold = {}: expected > 0", where, seg.hold));
+      // The hold index of a sample must fit in 64 bits: at most 1e15 holds.
+      if (!(seg.hold > 0 && (seg.t_end - seg.t_start) / seg.hold <= 1e15)) {
+        throw InputError(fmt::format("{}.hold: expected > 0 and at least (t_end - t_start) / 1e15, found {}", where, seg.hold));
+      }
       segments.push_back(seg);
     }
   }

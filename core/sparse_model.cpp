@@ -143,19 +143,19 @@ SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& so
     if (!j.contains(key)) throw InputError(fmt::format("{}: missing key '{}'", source, key));
     return j.at(key);
   };
-  auto where = [&](const std::string& path) { return fmt::format("{}: {}", source, path); };
+  const std::string top = source + ":";
   try {
     if (need("format") != "mfdc-model/1") {
-      throw InputError(fmt::format("{}: expected \"mfdc-model/1\", found {}", where("format"), Found(need("format"))));
+      throw InputError(fmt::format("{}: expected \"mfdc-model/1\", found {}", Member(top, "format"), Found(need("format"))));
     }
-    const std::string kind = j.contains("kind") ? String(j["kind"], where("kind")) : "dynamics";
+    const std::string kind = j.contains("kind") ? String(j["kind"], Member(top, "kind")) : "dynamics";
     if (kind != "dynamics" && kind != "feedback-law") {
-      throw InputError(fmt::format("{}: expected dynamics or feedback-law, found '{}'", where("kind"), Echo(kind)));
+      throw InputError(fmt::format("{}: expected dynamics or feedback-law, found '{}'", Member(top, "kind"), Echo(kind)));
     }
     const auto max_names = static_cast<size_t>(CandidateLibrary::kMaxVariables);
-    const auto states = StringList(need("states"), where("states"), max_names);
-    const auto inputs = StringList(need("inputs"), where("inputs"), max_names);
-    const auto terms = StringList(need("terms"), where("terms"), static_cast<size_t>(CandidateLibrary::kMaxTerms));
+    const auto states = StringList(need("states"), Member(top, "states"), max_names);
+    const auto inputs = StringList(need("inputs"), Member(top, "inputs"), max_names);
+    const auto terms = StringList(need("terms"), Member(top, "terms"), static_cast<size_t>(CandidateLibrary::kMaxTerms));
     const bool dynamics = kind == "dynamics";
     // A feedback law's library is Theta(X): its terms are over the states only.
     CandidateLibrary lib = CandidateLibrary::FromTermNames(terms, states, dynamics ? inputs : std::vector<std::string>{});
@@ -163,20 +163,20 @@ SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& so
     Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(lib.size(), static_cast<Eigen::Index>(targets.size()));
     const auto& coeffs = need("coefficients");
     if (!coeffs.is_object()) {
-      throw InputError(fmt::format("{}: expected an object, found {}", where("coefficients"), Found(coeffs)));
+      throw InputError(fmt::format("{}: expected an object, found {}", Member(top, "coefficients"), Found(coeffs)));
     }
     for (auto it = coeffs.begin(); it != coeffs.end(); ++it) {
       const std::string path = "coefficients." + Echo(it.key());
       const auto t = std::find(targets.begin(), targets.end(), it.key());
-      if (t == targets.end()) throw InputError(fmt::format("{}: expected one of the model's targets", where(path)));
+      if (t == targets.end()) throw InputError(fmt::format("{}: expected one of the model's targets", Member(top, path)));
       if (!it.value().is_object()) {
-        throw InputError(fmt::format("{}: expected an object of terms, found {}", where(path), Found(it.value())));
+        throw InputError(fmt::format("{}: expected an object of terms, found {}", Member(top, path), Found(it.value())));
       }
       for (auto c = it.value().begin(); c != it.value().end(); ++c) {
         const std::string term_path = path + "." + Echo(c.key());
         const int r = lib.IndexOf(c.key());
-        if (r < 0) throw InputError(fmt::format("{}: expected a term listed in 'terms'", where(term_path)));
-        gamma(r, t - targets.begin()) = FiniteNumber(c.value(), where(term_path));
+        if (r < 0) throw InputError(fmt::format("{}: expected a term listed in 'terms'", Member(top, term_path)));
+        gamma(r, t - targets.begin()) = FiniteNumber(c.value(), Member(top, term_path));
       }
     }
     SparseModel model;

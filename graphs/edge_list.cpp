@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "core/atomic_file.h"
+#include "core/echo.h"
 #include "core/error.h"
 
 namespace mfdc {
@@ -127,12 +128,12 @@ Graph ParseEdgeList(std::string_view text, const std::string& path, Index num_no
     if (fields.size() != 2 && fields.size() != 3) {
       throw InputError(
           fmt::format("{}: malformed line '{}': expected from,to[,weight] ({} fields found)", where,
-                      line, fields.size()));
+                      Echo(line), fields.size()));
     }
     for (std::string_view f : fields) {
       if (f.empty()) {
         throw InputError(fmt::format(
-            "{}: malformed line '{}': empty field, expected from,to[,weight]", where, line));
+            "{}: malformed line '{}': empty field, expected from,to[,weight]", where, Echo(line)));
       }
     }
     Edge edge;
@@ -142,7 +143,7 @@ Graph ParseEdgeList(std::string_view text, const std::string& path, Index num_no
       ids[k] = resolver.Resolve(ends[k]);
       if (ids[k] < 0) {
         throw InputError(
-            fmt::format("{}: unknown node '{}': {}", where, ends[k], resolver.Expected()));
+            fmt::format("{}: unknown node '{}': {}", where, Echo(ends[k]), resolver.Expected()));
       }
     }
     edge.from = ids[0];
@@ -152,10 +153,10 @@ Graph ParseEdgeList(std::string_view text, const std::string& path, Index num_no
       const auto [end, ec] = std::from_chars(w.data(), w.data() + w.size(), edge.weight);
       if (ec != std::errc() || end != w.data() + w.size()) {
         throw InputError(
-            fmt::format("{}: malformed line '{}': weight '{}' is not a number", where, line, w));
+            fmt::format("{}: malformed line '{}': weight '{}' is not a number", where, Echo(line), Echo(w)));
       }
       if (!std::isfinite(edge.weight) || !(edge.weight > 0)) {
-        throw InputError(fmt::format("{}: weight {} must be finite and > 0", where, w));
+        throw InputError(fmt::format("{}: weight {} must be finite and > 0", where, Echo(w)));
       }
     }
     edges.push_back(edge);

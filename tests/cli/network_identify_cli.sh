@@ -71,5 +71,10 @@ rc=$?
 [ "$(metric "$tmp/rank" status)" = rank_deficient ] && [ ! -e "$tmp/rank/graph.csv" ] && ok ||
   fail "rank deficiency: status or a graph was written"
 
+# A stray log whose index overflows: refused by name (std::stoll's text before).
+cp "$tmp/logs/agent_0.csv" "$tmp/short/agent_99999999999999999999.csv"
+check "huge index" "agent_99999999999999999999.csv: expected agent_<i>.csv with i in 0..10000000" -- \
+  "$mfdc" network-identify --logs "$tmp/short" --out "$tmp/none"
+
 echo "network_identify_cli: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]

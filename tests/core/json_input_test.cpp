@@ -24,8 +24,11 @@ std::string Refusal(F f) {
 }
 
 TEST(Echo, EscapesNonPrintableBytesAndCuts) {
-  EXPECT_EQ(Echo(std::string("a\0b\n\x1b[1m\xc3\xa9", 10)), "a\\x00b\\x0a\\x1b[1m\\xc3\\xa9");
+  // Well-formed UTF-8 stays (column names may be Greek); control bytes, C1 controls and bytes of
+  // no character are escaped.
+  EXPECT_EQ(Echo(std::string("a\0b\n\x1b[1m\xce\xb8\xff\xc3(\xc2\x85", 15)), "a\\x00b\\x0a\\x1b[1m\xce\xb8\\xff\\xc3(\\xc2\\x85");
   EXPECT_EQ(Echo(std::string(100, 'y'), 10), "yyyyyyyyyy... (100 bytes)");
+  EXPECT_EQ(Echo("\xce\xb8\xce\xb8\xce\xb8", 5), "\xce\xb8\xce\xb8... (6 bytes)");  // cut between characters
   const std::string once = Echo("tab\there");
   EXPECT_EQ(Echo(once), once);  // idempotent: safe to apply where a message leaves the program
 }
