@@ -31,11 +31,19 @@ std::string_view Trim(std::string_view s) {
   return s;
 }
 
-int ParsePositive(std::string_view text, std::string_view family) {
+// An integer in 1..max written as plain digits (an exponent, a frequency, a degree), or 0.
+int SmallInteger(std::string_view text, int max) {
   int value = 0;
-  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (ec != std::errc() || ptr != text.data() + text.size() || value < 1 || value > 12) {
-    throw InputError(fmt::format("library family '{}': expected an integer in 1..12, found '{}'", family, text));
+  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || ptr != text.data() + text.size() || value < 1 || value > max) return 0;
+  return value;
+}
+
+int ParsePositive(std::string_view text, std::string_view family) {
+  const int value = SmallInteger(text, CandidateLibrary::kMaxDegree);
+  if (value == 0) {
+    throw InputError(fmt::format("library family '{}': expected an integer in 1..{}, found '{}'", Echo(family),
+                                 CandidateLibrary::kMaxDegree, Echo(text)));
   }
   return value;
 }
@@ -99,14 +107,6 @@ void CheckVariables(const std::vector<std::string>& states, const std::vector<st
   };
   check(states, "state");
   check(inputs, "input");
-}
-
-// An exponent or a frequency in 1..max written as plain digits, or 0.
-int SmallInteger(std::string_view text, int max) {
-  int value = 0;
-  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (ec != std::errc() || ptr != text.data() + text.size() || value < 1 || value > max) return 0;
-  return value;
 }
 
 // One canonical term name over `vars` (states first, n of them); false when it is not one.

@@ -159,7 +159,11 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
     }
     sc.population = pop;
     if (pop.count <= kExpandedPopulation) {
-      for (Eigen::Index i = 0; i < pop.count; ++i) sc.agents.push_back(pop.Agent(i, states, inputs));
+      try {
+        for (Eigen::Index i = 0; i < pop.count; ++i) sc.agents.push_back(pop.Agent(i, states, inputs));
+      } catch (const NumericalError& e) {
+        throw NumericalError(fmt::format("{}: {}", source, e.what()));  // a spread too wide for A
+      }
     }
     return sc;
   }

@@ -107,5 +107,16 @@ TEST(ScenarioRules, AgentNamesAreSafeFileNames) {
   EXPECT_FALSE(IsSafeFileName(".."));
 }
 
+TEST(ScenarioRules, AnUndrawablePopulationNamesTheFile) {
+  // A unstable for every draw: the expansion fails on agent 0, and the message says where.
+  const std::string text = R"({"format": "mfdc-scenario/1", "population": {"count": 3, "A": [[1, 0], [0, 1]], "B": [[1], [0]]}})";
+  try {
+    Scenario::FromJson(ParseJson(text, "p.json"), "p.json");
+    FAIL();
+  } catch (const NumericalError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("p.json: population agent 0: no stable, controllable draw", 0), 0u) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace mfdc
