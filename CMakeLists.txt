@@ -23,6 +23,15 @@ option(MFDC_BUILD_CLI "Build the command-line program (and its tests); CI's sani
 # within a target.
 option(MFDC_UNITY_BUILD "Build each target as unity batches" ON)
 set(CMAKE_UNITY_BUILD ${MFDC_UNITY_BUILD})
+# libFuzzer targets for the readers of outside data (tests/fuzz; scripts/fuzz builds and runs them).
+# Clang only; the libraries are instrumented for coverage, the targets add ASan and UBSan.
+option(MFDC_FUZZ "Build the libFuzzer targets (clang)" OFF)
+if(MFDC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "MFDC_FUZZ=ON needs clang (e.g. CXX=clang++-14), found ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(SuiteSparseQR REQUIRED)          # cmake/FindSuiteSparseQR.cmake: SPQR + CHOLMOD
@@ -118,4 +127,7 @@ if(MFDC_BUILD_TESTS)
 endif()
 if(MFDC_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(MFDC_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -1,0 +1,28 @@
+// libFuzzer target: the CSV log readers, in memory (ParseCsvLog) and in blocks (CsvBlockReader,
+// with 64-byte blocks so that rows straddle block ends).
+#include <unistd.h>
+
+#include <cstdio>
+#include <string>
+
+#include "core/csv_block_reader.h"
+#include "core/csv_log.h"
+#include "tests/fuzz/fuzz_common.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const unsigned char* data, std::size_t size) {
+  using namespace mfdc;
+  const std::string_view text = fuzz::AsText(data, size);
+  fuzz::Refusable("log.csv", text, [&] { ParseCsvLog(text, "log.csv"); });
+  static const std::string path = "/tmp/mfdc_fuzz_csv_" + std::to_string(::getpid()) + ".csv";
+  if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
+    std::fwrite(data, 1, size, f);
+    std::fclose(f);
+  }
+  fuzz::Refusable(path.c_str(), text, [&] {
+    CsvBlockReader reader(path, {}, 64);
+    Eigen::MatrixXd block;
+    while (reader.Next(&block)) {
+    }
+  });
+  return 0;
+}
