@@ -12,6 +12,7 @@
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_input.h"
 #include "core/json_matrix.h"
 #include "graphs/edge_list.h"
 #include "graphs/network_identification.h"
@@ -39,14 +40,6 @@ Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) 
   return G;
 }
 
-nlohmann::json ReadJson(const std::string& path) {
-  try {
-    return nlohmann::json::parse(ReadWholeFile(path));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", path, e.what()));
-  }
-}
-
 // Inner couplings from network.json: one n x n matrix, or a list of one per agent.
 std::vector<Eigen::MatrixXd> InnerCouplings(const nlohmann::json& network, const std::string& path) {
   if (!network.contains("inner_coupling")) {
@@ -70,10 +63,18 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
   }
   double worst = 0;
   for (size_t i = 0; i < models.size(); ++i) {
-    const Eigen::MatrixXd A = MatrixFromJson(truth[i].at("A"), fmt::format("{}: true_dynamics[{}].A", path, i));
-    const Eigen::MatrixXd B = MatrixFromJson(truth[i].at("B"), fmt::format("{}: true_dynamics[{}].B", path, i));
+    const std::string where = fmt::format("{}: true_dynamics[{}]", path, i);
+    RequireObject(truth[i], where);
+    if (!truth[i].contains("A") || !truth[i].contains("B")) throw InputError(fmt::format("{}: expected 'A' and 'B'", where));
+    const Eigen::MatrixXd A = MatrixFromJson(truth[i]["A"], where + ".A");
+    const Eigen::MatrixXd B = MatrixFromJson(truth[i]["B"], where + ".B");
     const SparseModel& m = models[i];
     const auto n = static_cast<int>(m.states().size());
+    const auto inputs = static_cast<Eigen::Index>(m.inputs().size());
+    if (A.rows() != n || A.cols() != n || B.rows() != n || B.cols() != inputs) {
+      throw InputError(fmt::format("{}: expected A {}x{} and B {}x{} (the logs' states and inputs), found {}x{} and {}x{}", where, n, n,
+                                   n, inputs, A.rows(), A.cols(), B.rows(), B.cols()));
+    }
     for (int k = 0; k < m.library().size(); ++k) {
       const Term& term = m.library().term(k);
       for (int r = 0; r < n; ++r) {
@@ -143,7 +144,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     }
     const std::string network_json = (fs::path(a->logs) / "network.json").string();
     nlohmann::json network;
-    if (fs::exists(network_json)) network = ReadJson(network_json);
+    if (fs::exists(network_json)) network = ReadJsonFile(network_json);
     if (a->coupling == "auto") {
       if (network.is_null()) {
         throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));

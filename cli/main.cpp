@@ -6,12 +6,14 @@
 #include <cstring>
 #include <exception>
 #include <map>
+#include <new>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "cli/commands.h"
 #include "cli/options.h"
+#include "core/echo.h"
 #include "mfdc_build_info.h"
 #include "core/error.h"
 #ifdef MFDC_HAVE_MPI
@@ -19,6 +21,9 @@
 #endif
 
 namespace {
+
+// The longest message printed, in bytes of its text.
+constexpr std::size_t kMaxMessage = 1000;
 
 // MPI for the whole run when a launcher started this process (distributed/mpi_context.h).
 struct MpiRun {
@@ -152,17 +157,21 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     if (ReportsParseErrors()) {
       const std::string typo = ExplainParseError(app, argc, argv);
-      fmt::print(stderr, "mfdc: error: {}\n", typo.empty() ? std::string(e.what()) : typo);
+      fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(typo.empty() ? std::string(e.what()) : typo, kMaxMessage));
     }
     return 1;
   }
   try {
     for (auto* sub : app.get_subcommands()) return commands.at(sub)();
   } catch (const mfdc::Error& e) {
-    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    // Echo once more: one printable line, whatever a message took from the input.
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), kMaxMessage));
+    return 1;
+  } catch (const std::bad_alloc&) {
+    fmt::print(stderr, "mfdc: error: out of memory: the input asks for more than this machine has\n");
     return 1;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), kMaxMessage));
     return 1;
   }
   return 1;
