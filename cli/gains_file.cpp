@@ -5,10 +5,13 @@
 
 #include <iterator>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <unordered_map>
+#include <utility>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json_input.h"
 #include "core/json_matrix.h"
 
 namespace mfdc::cli {
@@ -16,6 +19,7 @@ namespace mfdc::cli {
 namespace {
 
 constexpr const char* kFormat = "mfdc-gains/1";
+constexpr std::size_t kMaxNames = 1000;  // states, inputs, controlled states of one agent
 constexpr const char* kLaw =
     "u_i = u_ff_i + K_i (sum_j a_ij ((x_j - x_ref_j) - (x_i - x_ref_i)) + a_0i (x_ref_i - x_i)) + K_I_i z_i, "
     "dz_i/dt = sum_j a_ij C (x_j - x_i) + a_0i (r - C x_i); a_ij = neighbours[j].weight, a_0i = pinning, "
@@ -50,25 +54,9 @@ void AppendVector(fmt::memory_buffer* buf, const Eigen::VectorXd& v) {
 }
 
 const nlohmann::json& Field(const nlohmann::json& j, const char* key, const std::string& where) {
-  if (!j.is_object() || !j.contains(key)) throw InputError(fmt::format("{}: missing key '{}'", where, key));
+  RequireObject(j, where);
+  if (!j.contains(key)) throw InputError(fmt::format("{}: expected a key '{}'", where, key));
   return j.at(key);
-}
-
-double Number(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_number() || !std::isfinite(j.get<double>())) throw InputError(fmt::format("{}: expected a finite number", where));
-  return j.get<double>();
-}
-
-std::string String(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_string()) throw InputError(fmt::format("{}: expected a string", where));
-  return j.get<std::string>();
-}
-
-std::vector<std::string> Strings(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_array()) throw InputError(fmt::format("{}: expected a list of names", where));
-  std::vector<std::string> v;
-  for (size_t i = 0; i < j.size(); ++i) v.push_back(String(j[i], fmt::format("{}[{}]", where, i)));
-  return v;
 }
 
 Eigen::VectorXd VectorOf(const nlohmann::json& j, Eigen::Index size, const std::string& where) {
@@ -76,7 +64,7 @@ Eigen::VectorXd VectorOf(const nlohmann::json& j, Eigen::Index size, const std::
     throw InputError(fmt::format("{}: expected a list of {} numbers", where, size));
   }
   Eigen::VectorXd v(size);
-  for (Eigen::Index i = 0; i < size; ++i) v[i] = Number(j[static_cast<size_t>(i)], fmt::format("{}[{}]", where, i));
+  for (Eigen::Index i = 0; i < size; ++i) v[i] = FiniteNumber(j[static_cast<size_t>(i)], fmt::format("{}[{}]", where, i));
   return v;
 }
 
@@ -175,13 +163,8 @@ void WriteGainsFile(const std::string& path, const DeployedController& c) {
 
 DeployedController ReadGainsFile(const std::string& path, const std::vector<std::string>& names, Eigen::Index n,
                                  Eigen::Index k) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadWholeFile(path));
-  } catch (const nlohmann::json::exception&) {
-    throw InputError(fmt::format("{}: not valid JSON (expected a gains file as `mfdc design` writes it)", path));
-  }
-  if (!j.is_object() || j.value("format", std::string()) != kFormat) {
+  const nlohmann::json j = ReadJsonFile(path);
+  if (!j.is_object() || !j.contains("format") || j["format"] != kFormat) {
     throw InputError(fmt::format("{}: format: expected \"{}\" (a gains file as `mfdc design` writes it)", path, kFormat));
   }
   DeployedController c;
@@ -194,21 +177,21 @@ DeployedController ReadGainsFile(const std::string& path, const std::vector<std:
     throw InputError(fmt::format("{}: protocol: expected consensus or tracking, found '{}'", path, protocol.substr(0, 60)));
   }
   const bool tracking = c.protocol == Protocol::kTracking;
-  c.design.coupling = Number(Field(j, "coupling", path), path + ": coupling");
-  c.design_message = j.value("design", std::string());
-  c.states = Strings(Field(j, "states", path), path + ": states");
-  c.inputs = Strings(Field(j, "inputs", path), path + ": inputs");
+  c.design.coupling = FiniteNumber(Field(j, "coupling", path), path + ": coupling");
+  if (j.contains("design") && j["design"].is_string()) c.design_message = j["design"].get<std::string>();
+  c.states = StringList(Field(j, "states", path), path + ": states", kMaxNames);
+  c.inputs = StringList(Field(j, "inputs", path), path + ": inputs", kMaxNames);
   if (static_cast<Eigen::Index>(c.states.size()) != n || static_cast<Eigen::Index>(c.inputs.size()) != k) {
     throw InputError(fmt::format("{}: states and inputs: the controller is for agents of {} states and {} inputs, these have {} "
                                  "and {}",
                                  path, c.states.size(), c.inputs.size(), n, k));
   }
-  for (const auto& s : Strings(Field(j, "controlled", path), path + ": controlled")) {
+  for (const auto& s : StringList(Field(j, "controlled", path), path + ": controlled", kMaxNames)) {
     const auto it = std::find(c.states.begin(), c.states.end(), s);
     if (it == c.states.end()) throw InputError(fmt::format("{}: controlled: '{}' is not one of the states", path, s.substr(0, 60)));
     c.controlled.push_back(static_cast<int>(it - c.states.begin()));
   }
-  if (tracking) c.reference = Number(Field(j, "reference", path), path + ": reference");
+  if (tracking) c.reference = FiniteNumber(Field(j, "reference", path), path + ": reference");
 
   const Eigen::Index N = static_cast<Eigen::Index>(names.size());
   std::unordered_map<std::string, Eigen::Index> index;
@@ -259,7 +242,7 @@ DeployedController ReadGainsFile(const std::string& path, const std::vector<std:
       c.x_ref[static_cast<size_t>(i)] = VectorOf(Field(ja, "x_ref", where), n, where + ".x_ref");
     }
     if (tracking) {
-      c.pinning[i] = Number(Field(ja, "pinning", where), where + ".pinning");
+      c.pinning[i] = FiniteNumber(Field(ja, "pinning", where), where + ".pinning");
       if (c.pinning[i] < 0) throw InputError(fmt::format("{}.pinning: expected a number >= 0", where));
     }
     const auto& neighbours = Field(ja, "neighbours", where);
@@ -269,15 +252,37 @@ DeployedController ReadGainsFile(const std::string& path, const std::vector<std:
       const std::string from = String(Field(neighbours[p], "name", nw), nw + ".name");
       const auto jt = index.find(from);
       if (jt == index.end()) throw InputError(fmt::format("{}.name: '{}' is not an agent of the scenario", nw, from.substr(0, 60)));
-      edges.push_back(Edge{jt->second, i, Number(Field(neighbours[p], "weight", nw), nw + ".weight")});
+      edges.push_back(Edge{jt->second, i, FiniteNumber(Field(neighbours[p], "weight", nw), nw + ".weight")});
     }
   }
-  const bool directed = Field(Field(j, "graph", path), "directed", path + ": graph").get<bool>();
+  const auto& directed_flag = Field(Field(j, "graph", path), "directed", path + ": graph");
+  if (!directed_flag.is_boolean()) throw InputError(fmt::format("{}: graph.directed: expected true or false, found {}", path, Found(directed_flag)));
+  const bool directed = directed_flag.get<bool>();
   if (!directed) {
-    // Each undirected edge is listed by both of its ends: keep one.
+    // Each undirected edge is listed by both of its ends, with one weight: keep one, check both.
+    std::map<std::pair<Eigen::Index, Eigen::Index>, double> half;
     std::vector<Edge> once;
-    for (const Edge& e : edges)
-      if (e.from < e.to) once.push_back(e);
+    for (const Edge& e : edges) {
+      const auto key = std::minmax(e.from, e.to);
+      const auto it = half.find(key);
+      if (it == half.end()) {
+        half.emplace(key, e.weight);
+        continue;
+      }
+      if (it->second != e.weight) {
+        throw InputError(fmt::format("{}: agents '{}' and '{}' list each other with the weights {} and {}; an undirected graph "
+                                     "has one",
+                                     path, names[static_cast<size_t>(key.first)], names[static_cast<size_t>(key.second)],
+                                     it->second, e.weight));
+      }
+      once.push_back(Edge{key.first, key.second, e.weight});
+      half.erase(it);
+    }
+    if (!half.empty()) {
+      const auto& [key, w] = *half.begin();
+      throw InputError(fmt::format("{}: of agents '{}' and '{}' only one lists the other as a neighbour, in an undirected graph",
+                                   path, names[static_cast<size_t>(key.first)], names[static_cast<size_t>(key.second)]));
+    }
     edges = std::move(once);
   }
   c.graph = Graph::FromEdges(N, edges, directed, names,

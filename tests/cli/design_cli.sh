@@ -118,5 +118,9 @@ jq '.agents[0].name = "nobody"' "$tmp/ff/gains.json" >"$tmp/bad_gains.json"
 check "gains for other agents" "not an agent of the scenario" -- "$mfdc" control --scenario "$tmp/pop.json" \
   --gains "$tmp/bad_gains.json" --dynamics true --out "$tmp/none"
 
+jq '.agents[0].neighbours[0].weight = 2' "$tmp/ff/gains.json" >"$tmp/asymmetric.json"
+check "undirected neighbours that disagree" "an undirected graph has one" -- "$mfdc" control --scenario "$tmp/pop.json" \
+  --gains "$tmp/asymmetric.json" --dynamics true --out "$tmp/none"
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]
