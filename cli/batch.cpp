@@ -40,20 +40,29 @@ double MaxOrNone(const Eigen::Ref<const Eigen::VectorXd>& v) {
   return v.size() > 0 && v.allFinite() ? v.maxCoeff() : BatchLogResult::kNone;
 }
 
-// The model of a log is current when it is strictly newer than the log and loads; anything else
-// (missing, older, unreadable, not a model) means the log is identified again.
-bool LoadCurrentModel(const std::string& log, const std::string& model_path, SparseModel* model) {
+// The model of a log is current when it loads and records being made from this log, unchanged,
+// with these options (ModelProvenance); anything else means the log is identified again, and
+// *why says why.
+bool LoadCurrentModel(const std::string& model_path, const nlohmann::json& provenance, SparseModel* model, std::string* why) {
   std::error_code ec;
-  const auto model_time = fs::last_write_time(model_path, ec);
-  if (ec) return false;
-  const auto log_time = fs::last_write_time(log, ec);
-  if (ec || !(model_time > log_time)) return false;
+  if (!fs::exists(model_path, ec)) return false;
   try {
     *model = SparseModel::Load(model_path);
   } catch (const std::exception&) {
+    *why = "redone: the model on disk did not load";
     return false;
   }
-  return true;
+  const auto it = model->options.find("made_from");
+  if (it == model->options.end() || !it->is_object()) {
+    *why = "redone: the model records no options";
+  } else if ((*it).value("options_digest", std::string()) != provenance["options_digest"]) {
+    *why = "redone: the options changed";
+  } else if (*it != provenance) {
+    *why = "redone: the log changed";
+  } else {
+    return true;
+  }
+  return false;
 }
 
 double FitResidual(const SparseModel& model) {
@@ -74,15 +83,18 @@ struct ResolvedBatch {
   bool default_inputs = true;
   double t_end = 0;
   bool force = false;
+  const IdentifyCliOptions* cli = nullptr;  // what the models record (ModelProvenance)
 };
 
 // One log, as `mfdc identify` does it (cli/cmd_identify.cpp), plus the self-validation. The model
 // is saved last, so a log that fails anywhere leaves no new model.
 void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
   SparseModel existing;
-  if (!b.force && LoadCurrentModel(r->log, r->model, &existing)) {
+  const nlohmann::json provenance = ModelProvenance(*b.cli, r->log);
+  std::string why;
+  if (!b.force && LoadCurrentModel(r->model, provenance, &existing, &why)) {
     r->status = BatchStatus::kSkipped;
-    r->message = "the model is newer than the log";
+    r->message = "the model records this log and these options";
     r->active_terms = existing.NumActiveTerms();
     r->residual = FitResidual(existing);
     return;
@@ -99,8 +111,10 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
                                              : SimulationRmse(model, data);
     validation = MaxOrNone(rmse);
   }
+  model.options["made_from"] = provenance;
   model.Save(r->model);
   r->status = BatchStatus::kOk;
+  r->message = b.force ? std::string("redone: --force") : why;
   r->active_terms = model.NumActiveTerms();
   r->residual = MaxOrNone(summary.residual_rms);
   r->validation_error = validation;
@@ -191,6 +205,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
   b.default_inputs = options.identify.inputs.empty();
   b.t_end = options.identify.t_end;
   b.force = options.force;
+  b.cli = &options.identify;
 
   std::vector<BatchLogResult> results(logs.size());
   for (size_t i = 0; i < logs.size(); ++i) {

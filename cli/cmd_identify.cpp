@@ -131,6 +131,7 @@ Command AddIdentifyCommand(CLI::App& app) {
       const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
       if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
     }
+    model.options["made_from"] = ModelProvenance(*o, *log_path);
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -47,6 +48,30 @@ std::vector<std::string> SplitList(const std::string& s) {
     pos = comma + 1;
   }
   return out;
+}
+
+std::string IdentifyCliOptions::Canonical() const {
+  return fmt::format(
+      "time={:?} states={:?} inputs={:?} library={:?} target={:?} threshold={:a} normalize={} max_sweeps={} ridge={:a} "
+      "sg_window={:?} sg_order={:?} formulation={:?} weak_window={} weak_stride={} weak_test_order={} optimizer={:?} "
+      "alpha={:a} l1_ratio={:a} alpha_path={} ensemble={} replicates={} blocks={} dropout={:a} inclusion={:a} "
+      "ensemble_seed={} refine={:?} refine_segment={} refine_stride={} refine_no_prune={} derivative={:?} backend={:?} "
+      "no_split={} t_end={:a} time_tolerance={:a}",
+      time, states, inputs, library, target, threshold, normalize, max_sweeps, ridge, sg_window, sg_order, formulation,
+      weak_window, weak_stride, weak_test_order, optimizer, alpha, l1_ratio, alpha_path, ensemble, ensemble_replicates,
+      ensemble_blocks, ensemble_dropout, ensemble_inclusion, ensemble_seed, refine, refine_segment, refine_stride,
+      refine_no_prune, derivative, backend, no_split, t_end, time_tolerance);
+}
+
+nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (const unsigned char c : options.Canonical()) h = (h ^ c) * 0x100000001b3ULL;
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(log, ec);
+  const auto time = std::filesystem::last_write_time(log, ec);
+  return {{"options_digest", fmt::format("{:016x}", h)},
+          {"log_bytes", ec ? -1 : static_cast<std::int64_t>(bytes)},
+          {"log_mtime_ns", ec ? -1 : static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count())}};
 }
 
 std::vector<std::string> IdentifyCliOptions::States() const { return SplitList(states); }

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -49,11 +50,19 @@ struct IdentifyCliOptions {
   std::vector<std::string> States() const;
   std::vector<std::string> Inputs() const;
   CsvReadOptions CsvOptions() const;
+  /// Every option as one canonical line, so that two runs with the same options (and only they)
+  /// give the same text: what batch keeps in a model to tell whether it is still current.
+  std::string Canonical() const;
   /// Validated options; throws InputError naming the option.
   IdentifyOptions Resolve() const;
 };
 
 void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o);
+
+/// What a model records of how it was made (its options' "made_from"): a digest of the options'
+/// Canonical() text (FNV-1a, 64 bits, hex) and the log's size and modification time. identify and
+/// batch write it; batch skips a log only when its model's record equals the one it would write.
+nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log);
 
 /// How identify reads a log: whole, or in blocks (IdentifyCsvLogStreaming) when --stream is given
 /// or the file is larger than --memory-budget.

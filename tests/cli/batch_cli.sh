@@ -92,11 +92,22 @@ touch -d "+5 seconds" "$logs/osc2.csv"
 "$mfdc" batch "$logs" "${opts[@]}" --out "$out" >"$tmp/stdout" 2>"$tmp/err"
 [ "$(field "$summary" "$logs/osc2.csv" 2)" = ok ] && ok || fail "touched log not redone"
 [ "$(field "$summary" "$logs/osc1.csv" 2)" = skipped ] && ok || fail "untouched log redone"
+# Other options redo every model, and the summary says why; the same options again skip them.
+"$mfdc" batch "$logs" "${opts[@]}" --max-sweeps 9 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
+[ "$(field "$summary" "$logs/osc1.csv" 2)" = ok ] && ok || fail "--max-sweeps 9: osc1 not redone"
+[ "$(field "$summary" "$logs/osc1.csv" 7)" = "redone: the options changed" ] && ok ||
+  fail "--max-sweeps 9: osc1's message '$(field "$summary" "$logs/osc1.csv" 7)'"
+"$mfdc" batch "$logs" "${opts[@]}" --max-sweeps 9 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
+[ "$(field "$summary" "$logs/osc1.csv" 2)" = skipped ] && ok || fail "--max-sweeps 9 again: osc1 not skipped"
 # --force redoes everything, on one thread too, with the same bytes.
 for jobs in 1 2; do
   "$mfdc" batch "$logs" "${opts[@]}" --force --jobs "$jobs" --out "$out" >"$tmp/stdout" 2>"$tmp/err"
   grep -q "^7 logs: 3 ok, 0 skipped, 4 failed" "$tmp/stdout" && ok || { fail "--force --jobs $jobs: stdout"; cat "$tmp/stdout"; }
-  for a in $good; do cmp -s "$out/$a.json" "$tmp/single/$a.json" || fail "--force --jobs $jobs: $a differs"; done
+  # osc2.csv was touched since identify's run, which its model records (options.made_from).
+  for a in $good; do
+    cmp -s <(jq 'del(.options.made_from)' "$out/$a.json") <(jq 'del(.options.made_from)' "$tmp/single/$a.json") ||
+      fail "--force --jobs $jobs: $a differs"
+  done
 done
 
 # A log long enough (80,000 regression rows) to be reduced in several row ranges: batch --jobs N

@@ -56,7 +56,8 @@ fi
 # Columns in another order, CRLF line ends and spaces after separators give the same model.
 awk -F, 'BEGIN { OFS = ", " } { print $4, $3, $1, $2 "\r" }' "$log" >"$tmp/reordered.csv"
 "$mfdc" identify "$tmp/reordered.csv" --states x1,x2 --t-end 10 --out "$tmp/reordered.json" >/dev/null 2>"$tmp/err" || { echo "FAIL reordered:"; cat "$tmp/err"; fails=$((fails + 1)); }
-if ! cmp -s <(grep -v seconds "$tmp/good.json") <(grep -v seconds "$tmp/reordered.json"); then
+# (The models record their own log's size and time, options.made_from: left out of the comparison.)
+if ! cmp -s <(jq 'del(.options.made_from)' "$tmp/good.json" | grep -v seconds) <(jq 'del(.options.made_from)' "$tmp/reordered.json" | grep -v seconds); then
   echo "FAIL reordered log gives another model"; diff "$tmp/good.json" "$tmp/reordered.json" | head; fails=$((fails + 1))
 else
   pass=$((pass + 1))
