@@ -216,7 +216,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
     } catch (const std::exception& e) {
       r.status = BatchStatus::kFailed;
       // One printable line for the display and summary.csv, whatever the log held.
-      r.message = dynamic_cast<const std::bad_alloc*>(&e) ? "out of memory" : Echo(e.what(), 1000);
+      r.message = dynamic_cast<const std::bad_alloc*>(&e) ? "out of memory" : Echo(e.what(), kMaxMessageBytes);
       // Every library error names its file already; anything else (e.g. out of memory) gets it here.
       if (r.message.find(r.log) == std::string::npos) r.message = fmt::format("{}: {}", r.log, r.message);
       r.active_terms = -1;

@@ -72,8 +72,8 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
     const auto n = static_cast<int>(m.states().size());
     const auto inputs = static_cast<Eigen::Index>(m.inputs().size());
     if (A.rows() != n || A.cols() != n || B.rows() != n || B.cols() != inputs) {
-      throw InputError(fmt::format("{}: expected A {}x{} and B {}x{} (the logs' states and inputs), found {}x{} and {}x{}", where, n, n,
-                                   n, inputs, A.rows(), A.cols(), B.rows(), B.cols()));
+      throw InputError(fmt::format("{}: expected A {}x{} and B {}x{} (the logs' states and inputs), found {}x{} and {}x{}",
+                                   where, n, n, n, inputs, A.rows(), A.cols(), B.rows(), B.cols()));
     }
     for (int k = 0; k < m.library().size(); ++k) {
       const Term& term = m.library().term(k);

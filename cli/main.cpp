@@ -18,9 +18,6 @@
 
 namespace {
 
-// The longest message printed, in bytes of its text.
-constexpr std::size_t kMaxMessage = 1000;
-
 // MPI for the whole run when a launcher started this process (distributed/mpi_context.h).
 struct MpiRun {
   MpiRun(int* argc, char*** argv) {
@@ -97,20 +94,20 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForAllHelp& e) {
     return ReportsParseErrors() ? app.exit(e) : 0;
   } catch (const CLI::ParseError& e) {
-    if (ReportsParseErrors()) fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), kMaxMessage));
+    if (ReportsParseErrors()) fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));
     return 1;
   }
   try {
     for (auto* sub : app.get_subcommands()) return commands.at(sub)();
   } catch (const mfdc::Error& e) {
     // Echo once more: one printable line, whatever a message took from the input.
-    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), kMaxMessage));
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));
     return 1;
   } catch (const std::bad_alloc&) {
     fmt::print(stderr, "mfdc: error: out of memory: the input asks for more than this machine has\n");
     return 1;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), kMaxMessage));
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));
     return 1;
   }
   return 1;

@@ -16,4 +16,7 @@ namespace mfdc {
 /// program (stderr, summary.csv).
 std::string Echo(std::string_view text, std::size_t max_chars = 60);
 
+/// The longest message the program prints or records (stderr, summary.csv), in bytes of its text.
+inline constexpr std::size_t kMaxMessageBytes = 1000;
+
 }  // namespace mfdc

@@ -100,7 +100,8 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
   std::vector<InputSegment> segments;
   if (j.contains("inputs_schedule")) {
     if (!j["inputs_schedule"].is_array()) {
-      throw InputError(fmt::format("{}: inputs_schedule: expected a list of segments, found {}", source, Found(j["inputs_schedule"])));
+      throw InputError(
+          fmt::format("{}: inputs_schedule: expected a list of segments, found {}", source, Found(j["inputs_schedule"])));
     }
     for (size_t s = 0; s < j["inputs_schedule"].size(); ++s) {
       const auto& js = j["inputs_schedule"][s];
@@ -141,7 +142,9 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
     const std::string where = fmt::format("{}: population", source);
     RequireObject(jp, where);
     AgentPopulation pop;
-    if (!jp.contains("count")) throw InputError(fmt::format("{}.count: expected an integer in 1..2147483647, found nothing", where));
+    if (!jp.contains("count")) {
+      throw InputError(fmt::format("{}.count: expected an integer in 1..2147483647, found nothing", where));
+    }
     pop.count = static_cast<Eigen::Index>(Integer(jp["count"], Member(where, "count"), 1, 2147483647LL));
     nlohmann::json base = jp;
     base["model"] = "linear";

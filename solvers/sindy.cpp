@@ -187,6 +187,21 @@ void CheckIdentificationData(const IdentifyOptions& options, const std::string& 
 
 namespace {
 
+// The library of `spec` over a log's columns; a refusal (an unknown family, too many terms)
+// names the log.
+CandidateLibrary LogLibrary(const std::string& spec, const std::string& source, const std::vector<std::string>& states,
+                            const std::vector<std::string>& inputs) {
+  try {
+    return CandidateLibrary::FromSpec(spec, states, inputs);
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{}: {}", source, e.what()));
+  }
+}
+
+}  // namespace
+
+namespace {
+
 // Rows of one piece: regression rows [r0, r1) computed from samples [lo, hi] (hi inclusive),
 // all global sample indices.
 struct Piece {
@@ -459,7 +474,7 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
   s.k = static_cast<Eigen::Index>(inputs.size());
   if (!s.dynamics && s.k == 0) throw InputError(fmt::format("{}: --target inputs needs at least one input column", s.source));
   // Theta(X, U) for the dynamics, Theta(X) (eq. 12) for a feedback law.
-  s.library = CandidateLibrary::FromSpec(options.library, states, s.dynamics ? inputs : std::vector<std::string>{});
+  s.library = LogLibrary(options.library, s.source, states, s.dynamics ? inputs : std::vector<std::string>{});
   s.p = s.library.size();
   s.targets = static_cast<int>(s.dynamics ? s.n : s.k);
   s.names = s.library.Names();
@@ -812,7 +827,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   // The library against the samples before any smoothing or factoring: a log with more library
   // terms than samples (a wide one) has no model, and the work to find that out grows with p^2 m.
   const bool dynamics = options.target == RegressionTarget::kStateDerivatives;
-  const int p = CandidateLibrary::FromSpec(options.library, data.states, dynamics ? data.inputs : std::vector<std::string>{}).size();
+  const int p = LogLibrary(options.library, data.source, data.states, dynamics ? data.inputs : std::vector<std::string>{}).size();
   if (m < p) {
     summary->message = fmt::format("{}: only {} usable samples for {} library terms", data.source, m, p);
     return false;
@@ -842,7 +857,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     // Weak form: the rows are windows of the whole data (solvers/weak_form.h); no smoothing and no
     // cut at input jumps (the integrals do not differentiate the data).
     if (!(data.h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", data.source, data.h));
-    const CandidateLibrary library = CandidateLibrary::FromSpec(options.library, data.states, data.inputs);
+    const CandidateLibrary library = LogLibrary(options.library, data.source, data.states, data.inputs);
     const int p = library.size();
     const auto n = static_cast<int>(data.X.cols());
     summary->samples = m;

@@ -98,7 +98,7 @@ check wide-log "only 801 usable samples for" -- "$mfdc" identify "$tmp/wide.csv"
 header="t"; row="0"
 for i in $(seq 1 59); do header="$header,x$i"; row="$row,0"; done
 { echo "$header,u"; for i in $(seq 0 20); do echo "$i${row#0},$((i % 7))"; done; } >"$tmp/wider.csv"
-check wider-log "past 10000 terms" -- "$mfdc" identify "$tmp/wider.csv" --out "$tmp/none/m.json"
+check wider-log "wider.csv: library 'paper': family 'poly:2-3' takes the library past 10000 terms" -- "$mfdc" identify "$tmp/wider.csv" --out "$tmp/none/m.json"
 
 # A batch killed between writing a model's temporary and renaming it: the next run removes it
 # (its writer is gone), and leaves a live process's temporary alone.

@@ -23,7 +23,7 @@ inline void CheckMessage(const std::string& message, const char* source, std::st
   const bool printable = Echo(message, message.size()) == message;  // no control bytes, valid UTF-8
   const bool library_text =
       message.find("json.exception") != std::string::npos && input.find("json.exception") == std::string_view::npos;
-  if (message.find(source) == std::string::npos || !printable || library_text || message.size() > 1000) {
+  if (message.find(source) == std::string::npos || !printable || library_text || message.size() > kMaxMessageBytes) {
     std::fprintf(stderr, "bad refusal message (%zu bytes): %s\n", message.size(), message.c_str());
     std::abort();
   }
