@@ -169,11 +169,13 @@ std::int64_t CharColumn(const char* line_start, const char* pos) {
 
 std::string JoinNames(const std::vector<std::string>& names) {
   constexpr std::size_t kShown = 10;
-  std::string text;
+  std::string joined;
   for (std::size_t i = 0; i < std::min(kShown, names.size()); ++i) {
-    if (i) text += ", ";
-    text += Echo(names[i]);
+    if (i) joined += ", ";
+    joined += names[i];
   }
+  // One cut for the whole list: ten names of escaped bytes would make a message of kilobytes.
+  std::string text = Echo(joined, 120);
   if (names.size() > kShown) text += fmt::format(", ... ({} columns)", names.size());
   return text;
 }

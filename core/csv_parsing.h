@@ -25,7 +25,7 @@ inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == 
 /// 1-based column in characters (UTF-8 code points) of `pos` in the line starting at `line_start`.
 std::int64_t CharColumn(const char* line_start, const char* pos);
 
-/// Column names as a message shows them (core/echo.h), at most 10 of them.
+/// Column names as a message shows them (core/echo.h): at most 10 of them, cut at 120 bytes.
 std::string JoinNames(const std::vector<std::string>& names);
 
 /// Number of '\n' in [p, end).

@@ -796,5 +796,15 @@ TEST(CsvLog, ReadFromPipe) {
   EXPECT_EQ(log.values(19999, 1), 3.0 * 19999);
   EXPECT_EQ(log.step, 1.0);
 }
+
+TEST(CsvLog, EchoedColumnNamesStayShort) {
+  // Thirteen names of 80 control bytes each: every byte shows as \xNN, the list is cut once.
+  std::string header = "t";
+  for (int i = 0; i < 12; ++i) header += "," + std::string(80, '\x0b') + std::to_string(i);
+  const std::string error = ParseError(header + "\n");
+  EXPECT_NE(error.find("header-only file; columns: t, \\x0b"), std::string::npos) << error;
+  EXPECT_NE(error.find("... (13 columns)"), std::string::npos) << error;
+  EXPECT_LT(error.size(), 700u) << error;
+}
 }  // namespace
 }  // namespace mfdc
