@@ -604,15 +604,6 @@ double LogNoise(std::uint64_t seed, Eigen::Index agent, Eigen::Index sample, Eig
   return std::sqrt(-2 * std::log(u1)) * std::cos(2 * std::numbers::pi * u2);
 }
 
-const char* ProtocolName(Protocol p) {
-  switch (p) {
-    case Protocol::kNone: return "none";
-    case Protocol::kConsensus: return "consensus";
-    case Protocol::kTracking: return "tracking";
-  }
-  return "?";
-}
-
 }  // namespace
 
 void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,

@@ -25,15 +25,6 @@ constexpr const char* kLaw =
     "dz_i/dt = sum_j a_ij C (x_j - x_i) + a_0i (r - C x_i); a_ij = neighbours[j].weight, a_0i = pinning, "
     "r = reference, C selects the controlled states; a null u_ff, x_ref or K_I is zero";
 
-const char* ProtocolKey(Protocol p) {
-  switch (p) {
-    case Protocol::kNone: return "none";
-    case Protocol::kConsensus: return "consensus";
-    case Protocol::kTracking: return "tracking";
-  }
-  return "none";
-}
-
 std::string Quoted(const std::string& s) { return nlohmann::json(s).dump(); }
 
 void AppendMatrix(fmt::memory_buffer* buf, const Eigen::MatrixXd& M) {
@@ -102,7 +93,7 @@ void WriteGainsFile(const std::string& path, const DeployedController& c) {
       buf.clear();
     };
     nlohmann::ordered_json head = {{"format", kFormat},
-                           {"protocol", ProtocolKey(c.protocol)},
+                           {"protocol", ProtocolName(c.protocol)},
                            {"law", kLaw},
                            {"coupling", c.design.coupling},
                            {"design", c.design_message},

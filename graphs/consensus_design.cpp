@@ -25,6 +25,15 @@ Protocol ParseProtocol(const std::string& name) {
   throw InputError(fmt::format("--protocol {}: expected none, consensus or tracking", name));
 }
 
+const char* ProtocolName(Protocol p) {
+  switch (p) {
+    case Protocol::kNone: return "none";
+    case Protocol::kConsensus: return "consensus";
+    case Protocol::kTracking: return "tracking";
+  }
+  return "none";
+}
+
 GainDesignMethod ParseGainDesign(const std::string& name) {
   if (name == "riccati") return GainDesignMethod::kRiccati;
   if (name == "paper16") return GainDesignMethod::kPaper16;

@@ -35,6 +35,7 @@ namespace mfdc {
 enum class Protocol { kNone, kConsensus, kTracking };
 enum class GainDesignMethod { kRiccati, kPaper16, kGiven };
 Protocol ParseProtocol(const std::string& name);            // none | consensus | tracking
+const char* ProtocolName(Protocol protocol);               // the name ParseProtocol takes
 GainDesignMethod ParseGainDesign(const std::string& name);  // riccati | paper16
 
 /// A linear agent model dx/dt = A x + B u.
