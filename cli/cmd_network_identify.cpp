@@ -201,7 +201,9 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     }
     fs::create_directories(a->out);
     if (ok) {
-      std::string graph = "from,to,weight\n";
+      // The estimate's arcs, each with its own weight: a directed edge list, unless the weights were
+      // fitted symmetric (graphs/edge_list.h's rule reads either back as written).
+      std::string graph = a->symmetric ? "from,to,weight\n" : "from,to,weight\n# directed\n";
       for (const Edge& e : result.edges) graph += fmt::format("{},{},{:.17g}\n", e.from, e.to, e.weight);
       for (Eigen::Index i = 0; i < N; ++i) result.models[static_cast<size_t>(i)].Save((fs::path(a->out) / fmt::format("agent_{}.json", i)).string());
       WriteFileAtomically((fs::path(a->out) / "graph.csv").string(), graph);

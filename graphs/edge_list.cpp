@@ -7,7 +7,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <unordered_map>
+#include <utility>
 
 #include "core/atomic_file.h"
 #include "core/echo.h"
@@ -119,6 +121,8 @@ Graph ParseEdgeList(std::string_view text, const std::string& path, Index num_no
     const std::string_view line = Trim(text.substr(pos, eol - pos));
     pos = eol + 1;
     ++line_number;
+    // A comment line "# directed" before the first edge makes the file a directed graph.
+    if (edges.empty() && line.size() > 1 && line.front() == '#' && Trim(line.substr(1)) == "directed") directed = true;
     if (line.empty() || line.front() == '#') continue;
     const std::vector<std::string_view> fields = SplitFields(line);
     const bool first_content = !seen_content;
@@ -161,6 +165,30 @@ Graph ParseEdgeList(std::string_view text, const std::string& path, Index num_no
     }
     edges.push_back(edge);
     lines.push_back(line_number);
+  }
+  if (!directed) {
+    // An undirected edge may be listed both ways, with one weight (as writers of adjacencies do):
+    // the second listing is the same edge.
+    std::map<std::pair<Index, Index>, std::size_t> first;  // {min, max} -> index into edges
+    std::vector<Edge> once;
+    std::vector<std::size_t> once_lines;
+    for (std::size_t k = 0; k < edges.size(); ++k) {
+      const auto key = std::minmax(edges[k].from, edges[k].to);
+      const auto [it, inserted] = first.emplace(key, k);
+      if (!inserted && edges[it->second].from == edges[k].to && edges[it->second].to == edges[k].from) {
+        if (edges[it->second].weight != edges[k].weight) {
+          throw InputError(fmt::format("{}:{}: edge {} - {} listed both ways with the weights {} and {} (line {}); an undirected "
+                                       "graph has one weight: start the file with the line '# directed' to read it as directed",
+                                       path, lines[k], edges[k].from, edges[k].to, edges[it->second].weight, edges[k].weight,
+                                       lines[it->second]));
+        }
+        continue;
+      }
+      once.push_back(edges[k]);
+      once_lines.push_back(lines[k]);
+    }
+    edges = std::move(once);
+    lines = std::move(once_lines);
   }
   return Graph::FromEdges(num_nodes, edges, directed, names,
                           [&](std::size_t k) { return fmt::format("{}:{}", path, lines[k]); });

@@ -7,6 +7,11 @@
 // when names are given, names; a token that equals a name is that node even if it looks like a
 // number. Blank lines and lines starting with '#' are skipped; LF or CRLF line ends; spaces and
 // tabs around fields are ignored.
+//
+// Directed or undirected, by one rule: a file is directed when a line `# directed` comes before
+// its first edge (after the header or before it) (or when the caller asks for directed), else undirected. An undirected file may
+// list an edge once or both ways with one weight (the adjacency's form, as `control --logs` and
+// `network-identify` write graph.csv); both ways with two weights is refused.
 
 #include <Eigen/Core>
 #include <string>

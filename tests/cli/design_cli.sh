@@ -53,6 +53,16 @@ within "$a" "$b" 1e-9 && ok || fail "round trip: tracking error $a against $b"
 off=$(num "$tmp/ff/design.json" .steady_offset_max)
 awk -v o="$off" 'BEGIN { exit !(o < 1e-9) }' && ok || fail "feedforward: predicted offset $off"
 
+# graph.csv as control --logs writes it (every a_ij, so each edge both ways) reads back as the
+# same graph: the same closed loop.
+"$mfdc" control --scenario "$tmp/pop.json" --dynamics true --graph ws:k=4,p=0.2 --seed 5 --gain 1,0 --excitation 0.1 \
+  --logs "$tmp/netlogs" --t-end 2 --out "$tmp/withlogs" >/dev/null 2>&1 || fail "control --logs"
+"$mfdc" control --scenario "$tmp/pop.json" --dynamics true --graph "$tmp/netlogs/graph.csv" --gain 1,0 --t-end 2 \
+  --out "$tmp/fromcsv" >/dev/null 2>"$tmp/err" || fail "control --graph graph.csv: $(cat "$tmp/err")"
+a=$(num "$tmp/withlogs/metrics.json" .decay_rate_eig)
+b=$(num "$tmp/fromcsv/metrics.json" .decay_rate_eig)
+within "$b" "$a" 1e-12 && ok || fail "graph.csv round trip: decay rate $b against $a"
+
 # The robust certificate: in every design.json; --design robust keeps only a design it certifies,
 # and refuses when none holds at the confidence asked.
 [ "$(num "$tmp/ctl/design.json" .certificate.robust.computed)" = true ] && ok || fail "design.json: no robust certificate"

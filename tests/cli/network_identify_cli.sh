@@ -31,7 +31,7 @@ for mode in independent symmetric; do
   below "$(metric "$out" weight_max_error)" 1e-3 && ok || fail "$mode: weight error $(metric "$out" weight_max_error)"
   below "$(metric "$out" agent_coefficient_max_error)" 1e-3 && ok ||
     fail "$mode: coefficient error $(metric "$out" agent_coefficient_max_error)"
-  [ $(($(wc -l <"$out/graph.csv") - 1)) -eq "$true_edges" ] && ok || fail "$mode: graph.csv has the wrong number of edges"
+  [ $(($(grep -vc '^#' "$out/graph.csv") - 1)) -eq "$true_edges" ] && ok || fail "$mode: graph.csv has the wrong number of edges"
   [ "$(head -1 "$out/graph.csv")" = "from,to,weight" ] && ok || fail "$mode: graph.csv header"
   [ -s "$out/agent_11.json" ] && [ ! -e "$out/agent_12.json" ] && ok || fail "$mode: agent models"
   jq -e '.fit.coupling | length > 0' "$out/agent_0.json" >/dev/null && ok || fail "$mode: agent_0.json lacks its coupling"

@@ -1,5 +1,6 @@
 #include "graphs/edge_list.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -94,12 +95,40 @@ TEST(EdgeList, NonPositiveOrNonFiniteWeight) {
 }
 
 TEST(EdgeList, DuplicateEdgeNamesBothLines) {
-  const std::string msg = ParseError("from,to\n0,1\n1,2\n1,0\n", 3);
+  const std::string msg = ParseError("from,to\n0,1\n1,2\n0,1\n", 3);
   EXPECT_NE(msg.find("net.csv:4:"), std::string::npos) << msg;
   EXPECT_NE(msg.find("duplicate edge"), std::string::npos) << msg;
   EXPECT_NE(msg.find("net.csv:2"), std::string::npos) << msg;
   // In a directed graph the reverse arc is a different edge.
   EXPECT_EQ(ParseEdgeList("0,1\n1,0\n", "net.csv", 2, {}, true).NumEdges(), 2);
+}
+
+// One rule for directed and undirected files (edge_list.h): an undirected edge may be listed both
+// ways with one weight, which is how graph.csv lists an adjacency; `# directed` before the first
+// edge makes the file directed.
+TEST(EdgeList, AdjacencyListedBothWaysReadsBackAsTheSameGraph) {
+  const Graph ring = Graph::FromEdges(4, {{0, 1, 1.0}, {1, 2, 2.0}, {2, 3, 1.0}, {3, 0, 0.5}}, false);
+  std::string arcs = "from,to,weight\n";  // one line per a_ij != 0, as control --logs writes it
+  const auto& adj = ring.adjacency();
+  for (Eigen::Index i = 0; i < adj.outerSize(); ++i)
+    for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) arcs += fmt::format("{},{},{:.17g}\n", it.col(), i, it.value());
+  const Graph back = ParseEdgeList(arcs, "graph.csv", 4);
+  EXPECT_FALSE(back.directed());
+  EXPECT_EQ(back.NumEdges(), 4);
+  EXPECT_EQ(Eigen::MatrixXd(back.adjacency()), Eigen::MatrixXd(ring.adjacency()));
+  // Two weights for one undirected edge: refused, saying how to read it as directed.
+  const std::string msg = ParseError("0,1,1\n1,0,2\n", 2);
+  EXPECT_NE(msg.find("net.csv:2:"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("# directed"), std::string::npos) << msg;
+  // The marker, after the header or before it: a directed graph with both arcs and their weights.
+  for (const char* text : {"from,to,weight\n# directed\n0,1,1\n1,0,2\n", "# directed\n0,1,1\n1,0,2\n"}) {
+    const Graph d = ParseEdgeList(text, "net.csv", 2);
+    EXPECT_TRUE(d.directed());
+    EXPECT_EQ(d.adjacency().coeff(1, 0), 1.0);
+    EXPECT_EQ(d.adjacency().coeff(0, 1), 2.0);
+  }
+  // A "# directed" after the first edge is a comment.
+  EXPECT_FALSE(ParseEdgeList("0,1\n# directed\n1,2\n", "net.csv", 3).directed());
 }
 
 TEST(EdgeList, SelfLoopRefused) {
