@@ -11,6 +11,7 @@
 #include "cli/options.h"
 #include "core/csv_block_reader.h"
 #include "core/csv_log.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "core/scenario.h"
@@ -128,6 +129,10 @@ Command AddIdentifyCommand(CLI::App& app) {
       how = fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes);
     } else {
       const Log log = ReadCsvLog(*log_path, csv);
+      if (o->time.empty() && log.names[static_cast<size_t>(log.time_index)] != "t") {
+        fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", *log_path,
+                   Echo(log.names[static_cast<size_t>(log.time_index)]));
+      }
       const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
       if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
     }
@@ -149,10 +154,10 @@ Command AddValidateCommand(CLI::App& app) {
   auto model_path = std::make_shared<std::string>();
   auto log_path = std::make_shared<std::string>();
   auto plot = std::make_shared<std::string>();
-  auto time = std::make_shared<std::string>("t");
+  auto time = std::make_shared<std::string>();
   sub->add_option("model", *model_path, "Model JSON")->required();
   sub->add_option("log", *log_path, "CSV log")->required();
-  sub->add_option("--time", *time, "Name of the time column")->capture_default_str();
+  sub->add_option("--time", *time, "Name of the time column (default: t, time or timestamp, in any case)");
   sub->add_option("--plot", *plot, "Write a PNG of measured vs simulated states and the input");
   return [=] {
     const SparseModel model = SparseModel::Load(*model_path);

@@ -73,7 +73,7 @@ Command AddPredictCommand(CLI::App& app) {
       "  mfdc predict models/osc1.json --x0 1,0 --input-const 0.5 --t-end 10 --out pred.csv\n"
       "  mfdc predict models/osc1.json --x0 1,0 --input logs/osc1.csv --out pred.csv");
   struct Args {
-    std::string model, x0, input_log, input_const, time = "t", out;
+    std::string model, x0, input_log, input_const, time, out;
     double t_end = 0, step = 0.01;
     int substeps = 1;
   };
@@ -83,7 +83,7 @@ Command AddPredictCommand(CLI::App& app) {
   auto* log_option = sub->add_option("--input", a->input_log, "CSV log whose time and input columns drive the model (held over each sample)");
   auto* const_option = sub->add_option("--input-const", a->input_const, "A constant input U1,U2,... (one value per input)");
   log_option->excludes(const_option);
-  sub->add_option("--time", a->time, "The log's time column")->capture_default_str();
+  sub->add_option("--time", a->time, "The log's time column (default: t, time or timestamp, in any case)");
   sub->add_option("--t-end", a->t_end, "With --input-const: the simulated time [s] (required); with --input: stop there (default: the whole log)");
   sub->add_option("--step", a->step, "With --input-const: the sample time of the output [s]")->capture_default_str();
   sub->add_option("--substeps", a->substeps, "RK4 steps per sample")->capture_default_str();

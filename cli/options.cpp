@@ -153,7 +153,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
 }
 
 void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
-  sub->add_option("--time", o->time, "Name of the time column")->capture_default_str();
+  sub->add_option("--time", o->time, "Name of the time column (default: t, time or timestamp, in any case)");
   sub->add_option("--states", o->states, "State columns, comma separated (default: all but time and inputs)");
   sub->add_option("--inputs", o->inputs, "Input columns, comma separated (default: columns starting with 'u')");
   sub->add_option("--library", o->library, "Candidate library: paper, or families const,poly:D,input,state*input,polyxu:D,trig:K")

@@ -14,7 +14,7 @@
 namespace mfdc::cli {
 
 struct IdentifyCliOptions {
-  std::string time = "t";
+  std::string time;  // empty: t, time or timestamp, in any case
   std::string states, inputs;  // comma-separated; empty: defaults
   std::string library = "paper";
   std::string target = "dynamics";

@@ -207,10 +207,6 @@ bool CsvReadOptions::IsValid(std::string* error) const {
     if (error) *error = "min_bytes_per_thread = 0: expected a positive number of bytes";
     return false;
   }
-  if (require_time && time_column.empty()) {
-    if (error) *error = "time_column = '': expected the name of the time column (require_time = true)";
-    return false;
-  }
   return true;
 }
 

@@ -11,8 +11,9 @@
 namespace mfdc {
 
 struct CsvReadOptions {
-  /// Name of the time column.
-  std::string time_column = "t";
+  /// Name of the time column. Empty (the default): the first column named t, time or timestamp,
+  /// in any case (CsvTimeColumnCandidates), preferred in that order.
+  std::string time_column;
   /// A time step is uniform when |t[k+1] - t[k] - s| <= time_step_tolerance * s, s the median step;
   /// the sample time is then h = (t_last - t_first) / (m - 1). Default 1e-3 (0.1 % of the step).
   double time_step_tolerance = 1e-3;

@@ -8,6 +8,7 @@
 #endif
 
 #include <algorithm>
+#include <cctype>
 #include <bit>
 #include <cassert>
 #include <cstring>
@@ -242,6 +243,22 @@ bool HeaderLooksLikeData(const std::vector<std::string>& names) {
 
 Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::string& time_column,
                             const std::string& path) {
+  if (time_column.empty()) {
+    // t, time or timestamp in any case, in that order of preference.
+    auto lower = [](std::string s) {
+      for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      return s;
+    };
+    for (const char* candidate : {"t", "time", "timestamp"}) {
+      for (size_t k = 0; k < names.size(); ++k)
+        if (lower(names[k]) == candidate) return static_cast<Eigen::Index>(k);
+    }
+    Fail(path, 1, 1,
+         fmt::format("expected a time column (t, time or timestamp, in any case; --time NAME names another) in the header, "
+                     "found columns: {}{}",
+                     JoinNames(names),
+                     HeaderLooksLikeData(names) ? " (the first row looks like data: a header row of names is required)" : ""));
+  }
   const auto it = std::find(names.begin(), names.end(), time_column);
   if (it == names.end()) {
     Fail(path, 1, 1,

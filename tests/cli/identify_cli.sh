@@ -53,6 +53,14 @@ if "$mfdc" validate "$tmp/good.json" "$log" >"$tmp/out" 2>"$tmp/err"; then
 else
   echo "FAIL validate:"; cat "$tmp/err"; fails=$((fails + 1))
 fi
+# A time column named Time is found by its name, and said so.
+sed '1s/^t,/Time,/' "$log" >"$tmp/Time.csv"
+if "$mfdc" identify "$tmp/Time.csv" --states x1,x2 --t-end 10 --out "$tmp/time_named.json" >/dev/null 2>"$tmp/err" &&
+  grep -q "time column 'Time', found by its name" "$tmp/err"; then
+  pass=$((pass + 1))
+else
+  echo "FAIL a time column named Time:"; cat "$tmp/err"; fails=$((fails + 1))
+fi
 # Columns in another order, CRLF line ends and spaces after separators give the same model.
 awk -F, 'BEGIN { OFS = ", " } { print $4, $3, $1, $2 "\r" }' "$log" >"$tmp/reordered.csv"
 "$mfdc" identify "$tmp/reordered.csv" --states x1,x2 --t-end 10 --out "$tmp/reordered.json" >/dev/null 2>"$tmp/err" || { echo "FAIL reordered:"; cat "$tmp/err"; fails=$((fails + 1)); }

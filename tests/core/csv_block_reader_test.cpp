@@ -150,7 +150,7 @@ TEST(CsvBlockReader, ScanRefusesEveryBadLogAsTheWholeFileReaderDoes) {
       {"header_only", "t,x,u\n\n  \n"},
       {"empty", " \n\r\n"},
       {"duplicate", "t,x,x\n0,1,2\n1,2,3\n"},
-      {"no_time", "time,x\n0,1\n1,2\n"},
+      {"no_time", "clock,x\n0,1\n1,2\n"},
       {"one_sample", "t,x\n0,1\n"},
   };
   for (const auto& [name, text] : cases) {

@@ -303,11 +303,30 @@ TEST(CsvLog, RefusesTimeNotStrictlyIncreasing) {
   EXPECT_NE(order.find("strictly increasing"), std::string::npos) << order;
 }
 
+// Without a name the time column is t, time or timestamp in any case, in that order; a name given
+// is matched exactly.
+TEST(CsvLog, FindsTheTimeColumnByItsUsualNames) {
+  for (const char* header : {"x,t,u", "x,Time,u", "x,TIMESTAMP,u", "x,time,t"}) {
+    const Log log = ParseCsvLog(std::string(header) + "\n1,0,2\n3,0.5,4\n5,1,6\n", "sample.csv");
+    const std::string expected = std::string(header) == "x,time,t" ? "t" : log.names[1];
+    EXPECT_EQ(log.names[static_cast<size_t>(log.time_index)], expected) << header;
+    EXPECT_DOUBLE_EQ(log.step, std::string(header) == "x,time,t" ? 2.0 : 0.5) << header;
+  }
+  CsvReadOptions named;
+  named.time_column = "Time";
+  EXPECT_EQ(ParseCsvLog("Time,x\n0,1\n1,2\n", "sample.csv", named).time_index, 0);
+}
+
 TEST(CsvLog, RefusesMissingTimeColumn) {
   const std::string error = ParseError("a,b\n1,2\n3,4\n");
-  EXPECT_NE(error.find("sample.csv:1:1: expected a time column 't' in the header, found columns: a, b"),
+  EXPECT_NE(error.find("sample.csv:1:1: expected a time column (t, time or timestamp, in any case; --time NAME names another) "
+                       "in the header, found columns: a, b"),
             std::string::npos)
       << error;
+  CsvReadOptions named;
+  named.time_column = "t";
+  const std::string named_error = ParseError("a,b\n1,2\n3,4\n", named);
+  EXPECT_NE(named_error.find("sample.csv:1:1: expected a time column 't' in the header"), std::string::npos) << named_error;
   const std::string no_header = ParseError("0,1\n0.1,2\n");
   EXPECT_NE(no_header.find("sample.csv:1:1:"), std::string::npos) << no_header;
   EXPECT_NE(no_header.find("looks like data"), std::string::npos) << no_header;
@@ -400,10 +419,9 @@ TEST(CsvLog, OptionsValidity) {
     options.IsValid(&error);
     EXPECT_NE(error.find("time_step_tolerance = -1: expected a number in (0, 1)"), std::string::npos) << error;
   }
-  CsvReadOptions no_name;
+  CsvReadOptions no_name;  // no name: the time column is found by its usual names
   no_name.time_column = "";
-  EXPECT_FALSE(no_name.IsValid(&error));
-  EXPECT_NE(error.find("time_column"), std::string::npos) << error;
+  EXPECT_TRUE(no_name.IsValid(&error));
   no_name.require_time = false;
   EXPECT_TRUE(no_name.IsValid(&error));
   CsvReadOptions almost_one;
