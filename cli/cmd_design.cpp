@@ -19,7 +19,6 @@
 #include "core/parallel_for.h"
 #include "core/sparse_model.h"
 #include "graphs/graph_spec.h"
-#include "graphs/laplacian_spectrum.h"
 #include "graphs/robust_certificate.h"
 
 namespace mfdc::cli {
@@ -166,17 +165,14 @@ Eigen::VectorXd PredictedOffsets(const Eigen::SparseMatrix<double>& A_cl, const 
   const Eigen::Index N = static_cast<Eigen::Index>(agents.size()), n = agents[0].A.rows();
   const Eigen::Index s = A_cl.rows() / N;  // n, or n + q with integral action
   const Eigen::VectorXd degree = c.graph.InDegrees() + c.pinning;
+  // x_ref_i: the feedforward steady states, else C^T r for every agent.
+  Eigen::VectorXd common_ref = Eigen::VectorXd::Zero(n);
+  for (int v : c.controlled) common_ref[v] = c.reference;
+  auto ref = [&](Eigen::Index j) -> const Eigen::VectorXd& { return c.x_ref.empty() ? common_ref : c.x_ref[static_cast<size_t>(j)]; };
   Eigen::VectorXd b = Eigen::VectorXd::Zero(A_cl.rows());
   const auto& adj = c.graph.adjacency();
   for (Eigen::Index i = 0; i < N; ++i) {
     const size_t a = static_cast<size_t>(i);
-    Eigen::VectorXd xr_i = Eigen::VectorXd::Zero(n);
-    auto ref = [&](Eigen::Index j) {
-      if (!c.x_ref.empty()) return Eigen::VectorXd(c.x_ref[static_cast<size_t>(j)]);
-      Eigen::VectorXd r = Eigen::VectorXd::Zero(n);
-      for (int v : c.controlled) r[v] = c.reference;
-      return r;
-    };
     // The law's constant part: K_i (d_i x_ref_i - sum_j a_ij x_ref_j) + u_ff_i.
     Eigen::VectorXd e = degree[i] * ref(i);
     for (Graph::Adjacency::InnerIterator it(adj, i); it; ++it) e -= it.value() * ref(it.col());
@@ -197,8 +193,6 @@ Eigen::VectorXd PredictedOffsets(const Eigen::SparseMatrix<double>& A_cl, const 
   }
   return offsets;
 }
-
-nlohmann::json FiniteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 int RunDesign(const DesignArgs& a) {
   using Clock = std::chrono::steady_clock;
@@ -287,21 +281,22 @@ int RunDesign(const DesignArgs& a) {
   t0 = Clock::now();
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
   if (tracking) pinning = LeaderPinning(N, protocol.leaders);
-  auto certify = [&](const GainDesign& d) {
-    return CertifyRobustStability(certificate_options, ClosedLoopMatrix(graph, pinning, agents, d, protocol), graph, pinning, d,
-                                  protocol, uncertainty);
+  auto certify = [&](const Eigen::SparseMatrix<double>& A_cl, const GainDesign& d) {
+    return CertifyRobustStability(certificate_options, A_cl, graph, pinning, d, protocol, uncertainty);
   };
   DesignCheck robust_check = nullptr;
   if (robust) {
     robust_check = [&](const GainDesign& d) {
-      const RobustCertificate r = certify(d);
+      const RobustCertificate r = certify(ClosedLoopMatrix(graph, pinning, agents, d, protocol), d);
       return r.holds ? std::string() : r.message;
     };
   }
   const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names, robust_check);
+  // The chosen design's loop on the models, for its certificate and its predicted offsets.
+  const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(graph, pinning, agents, design, protocol);
   RobustCertificate robust_certificate;
   if (missing_errors.empty()) {
-    robust_certificate = certify(design);
+    robust_certificate = certify(A_cl, design);
   } else {
     robust_certificate.message = "robust certificate not computed: " + missing_errors;
   }
@@ -329,7 +324,6 @@ int RunDesign(const DesignArgs& a) {
 
   // Predictions on the design models.
   const ClosedLoopVerification& v = design.verification;
-  const LaplacianSpectrum spectrum = ComputeLaplacianSpectrum(graph);
   nlohmann::json j;
   j["format"] = "mfdc-design/1";
   j["status"] = design.condition_met ? "verified" : "not verified";
@@ -339,8 +333,8 @@ int RunDesign(const DesignArgs& a) {
   j["protocol"] = a.protocol;
   j["design"] = a.design;
   j["design_message"] = design.message;
-  j["lambda_2"] = spectrum.lambda_2;
-  j["lambda_max"] = spectrum.lambda_max;
+  j["lambda_2"] = FiniteOrNull(design.lambda_2);
+  j["lambda_max"] = FiniteOrNull(design.lambda_max);
   j["coupling_eigenvalue"] = design.lambda;
   j["coupling"] = design.coupling;
   nlohmann::json rightmost = nlohmann::json::array();
@@ -360,12 +354,10 @@ int RunDesign(const DesignArgs& a) {
                        {{"computed", robust_certificate.computed},
                         {"holds", robust_certificate.holds},
                         {"confidence", a.confidence},
-                        {"margin", robust_certificate.computed ? FiniteOrNull(robust_certificate.margin) : nlohmann::json(nullptr)},
-                        {"largest_confidence",
-                         robust_certificate.computed ? FiniteOrNull(robust_certificate.largest_confidence) : nlohmann::json(nullptr)},
-                        {"lyapunov_norm", robust_certificate.computed ? FiniteOrNull(robust_certificate.lyapunov_norm) : nlohmann::json(nullptr)},
-                        {"perturbation_per_sigma",
-                         robust_certificate.computed ? FiniteOrNull(robust_certificate.perturbation_per_sigma) : nlohmann::json(nullptr)},
+                        {"margin", FiniteOrNull(robust_certificate.margin)},
+                        {"largest_confidence", FiniteOrNull(robust_certificate.largest_confidence)},
+                        {"lyapunov_norm", FiniteOrNull(robust_certificate.lyapunov_norm)},
+                        {"perturbation_per_sigma", FiniteOrNull(robust_certificate.perturbation_per_sigma)},
                         {"message", robust_certificate.message}}}};
   double kmax = 0, ksum = 0;
   for (const auto& K : design.K) {
@@ -378,7 +370,7 @@ int RunDesign(const DesignArgs& a) {
     j["integral_gain"] = {{"min", design.integral_gain.minCoeff()}, {"max", design.integral_gain.maxCoeff()}};
   }
   if (tracking && N <= 20000 && v.stable) {
-    const Eigen::VectorXd offsets = PredictedOffsets(ClosedLoopMatrix(graph, pinning, agents, design, protocol), c, agents);
+    const Eigen::VectorXd offsets = PredictedOffsets(A_cl, c, agents);
     nlohmann::json per_agent = nlohmann::json::object();
     for (Eigen::Index i = 0; i < N; ++i) per_agent[names[static_cast<size_t>(i)]] = FiniteOrNull(offsets[i]);
     j["steady_offset"] = per_agent;

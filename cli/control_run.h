@@ -62,6 +62,9 @@ struct ControlRunResult {
   const TrajectoryMetrics& shown_metrics() const { return ShowsTrue() ? metrics_true : metrics_learned; }
 };
 
+/// v as JSON, or null when it is not finite (NaN, inf): what metrics.json and design.json write.
+nlohmann::json FiniteOrNull(double v);
+
 /// The linear part of a learned dynamics model: A from the coefficients of the state terms,
 /// B from the input terms. *nonlinear is set when other terms (constant, higher degree) are active.
 LinearAgent LinearPart(const SparseModel& model, bool* nonlinear);

@@ -144,6 +144,8 @@ GainDesign DesignGainsOnSpectrum(const GainDesignOptions& options, const Protoco
             ? spectrum.r
             : Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
   d.lambda = lambda;
+  d.lambda_2 = spectrum.lambda_2;
+  d.lambda_max = spectrum.lambda_max;
   const Eigen::Index n = agents[0].A.rows(), k = agents[0].B.cols();
   const bool integral = protocol.integral;
   int controlled = 0;

@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,8 @@ struct GainDesign {
   Eigen::VectorXd integral_gain;   // per agent k_I (integral action, one input), else empty
   double coupling = 1.0;           // c
   double lambda = 0;               // the graph eigenvalue the coupling is set against
+  /// lambda_2 and lambda_max of L, from the spectrum the design computed (NaN when it computed none).
+  double lambda_2 = std::numeric_limits<double>::quiet_NaN(), lambda_max = std::numeric_limits<double>::quiet_NaN();
   Eigen::VectorXd r;                // left eigenvector of L for eigenvalue 0, sum 1 (1/N without coupling)
   bool condition_met = false;      // the design's sufficient condition (and, after
                                    // DesignVerifiedGains, the verified stability of A_cl)

@@ -61,14 +61,13 @@ RobustCertificate CertifyRobustStability(const RobustCertificateOptions& options
     k_max = std::max(k_max, SpectralNorm(design.K[design.K.size() == 1 ? 0 : static_cast<size_t>(i)]));
     if (design.integral_gain.size()) ki_max = std::max(ki_max, std::abs(design.integral_gain[i]));
   }
+  double beta = sa;
   if (protocol.protocol != Protocol::kNone) {
     const bool tracking = protocol.protocol == Protocol::kTracking;
-    const LaplacianSpectrum s = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
+    const double l_max = std::isfinite(design.lambda_max) ? design.lambda_max : ComputeLaplacianSpectrum(graph).lambda_max;
     // lambda_max(L + G) <= lambda_max(L) + max a_0i (Weyl).
-    const double h_max = s.lambda_max + (tracking ? pinning.maxCoeff() : 0.0);
-    c.perturbation_per_sigma = sa + sb * (h_max * k_max + ki_max);
-  } else {
-    c.perturbation_per_sigma = sa;
+    const double h_max = l_max + (tracking ? pinning.maxCoeff() : 0.0);
+    beta = sa + sb * (h_max * k_max + ki_max);
   }
   const Eigen::MatrixXd F(A_cl);
   Eigen::MatrixXd X;
@@ -84,6 +83,7 @@ RobustCertificate CertifyRobustStability(const RobustCertificateOptions& options
     return c;
   }
   c.computed = true;
+  c.perturbation_per_sigma = beta;
   c.lyapunov_norm = x_eigenvalues.maxCoeff();
   const double per_sigma = 2 * c.lyapunov_norm * c.perturbation_per_sigma;
   c.largest_confidence = per_sigma > 0 ? 1 / per_sigma : std::numeric_limits<double>::infinity();

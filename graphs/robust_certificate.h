@@ -20,6 +20,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -45,16 +46,18 @@ struct RobustCertificateOptions {
 struct RobustCertificate {
   bool computed = false;  // false: too large, no standard errors, or an unstable nominal loop
   bool holds = false;     // margin > 0 at options.confidence
-  double confidence = 0;           // kappa asked
-  double margin = 0;               // 1 - 2 kappa beta ||X||_2
-  double largest_confidence = 0;   // 1 / (2 beta ||X||_2) (inf when beta = 0)
-  double lyapunov_norm = 0;        // ||X||_2
-  double perturbation_per_sigma = 0;  // beta
+  double confidence = 0;  // kappa asked
+  // NaN unless computed:
+  double margin = std::numeric_limits<double>::quiet_NaN();              // 1 - 2 kappa beta ||X||_2
+  double largest_confidence = std::numeric_limits<double>::quiet_NaN();  // 1 / (2 beta ||X||_2) (inf when beta = 0)
+  double lyapunov_norm = std::numeric_limits<double>::quiet_NaN();       // ||X||_2
+  double perturbation_per_sigma = std::numeric_limits<double>::quiet_NaN();  // beta
   std::string message;
 };
 
 /// Certifies `A_cl` (the loop of `design` on the identified models, ClosedLoopMatrix's order)
-/// against the uncertainty box of every agent. Throws InputError for invalid options or an
+/// against the uncertainty box of every agent. lambda_max(L) is the design's own
+/// (GainDesign::lambda_max), computed here only for a design that has none (a given gain). Throws InputError for invalid options or an
 /// uncertainty of the wrong size.
 RobustCertificate CertifyRobustStability(const RobustCertificateOptions& options, const Eigen::SparseMatrix<double>& A_cl,
                                          const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>& pinning,
