@@ -88,6 +88,11 @@ int FinishBatch(const std::vector<BatchLogResult>& results, const std::string& s
 
 Command AddBatchCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("batch", "Identify every log of a folder in parallel: one model per log and summary.csv");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc batch logs --out models\n"
+      "  mfdc batch logs --out models --library poly:1-3 --force\n"
+      "  mpirun -n 4 mfdc batch logs --out models");
   auto o = std::make_shared<BatchOptions>();
   auto dir = std::make_shared<std::string>();
   auto glob = std::make_shared<std::string>("*.csv");

@@ -33,6 +33,10 @@ constexpr double kEffortErrorNote = 1e-3;
 
 Command AddScenarioCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("scenario", "Write a heterogeneous population of damped oscillators");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc scenario --agents 50 --spread 0.3 --out pop50.json\n"
+      "  mfdc scenario --agents 1000000 --seed 1 --out pop1m.json");
   auto agents = std::make_shared<long>(0);
   auto spread = std::make_shared<double>(0.3);
   auto seed = std::make_shared<std::uint64_t>(1);
@@ -72,6 +76,11 @@ Command AddScenarioCommand(CLI::App& app) {
 
 Command AddControlCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("control", "Design and simulate distributed consensus / tracking on learned models");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc control --scenario data/paper/scenario.json --graph ring --out out/consensus\n"
+      "  mfdc control --scenario data/paper/scenario.json --graph ring --protocol tracking --leader 0 --reference 1 --integral --out out/track\n"
+      "  mfdc control --scenario true.json --gains models/gains.json --out out/deployed");
   struct Args {
     std::string scenario, models, gains, graph = "ring", protocol = "consensus", design = "riccati", out, gain;
     long leader = 0;
@@ -116,24 +125,33 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--rtol", a->rtol, "dp45, taylor: relative tolerance")->capture_default_str();
   sub->add_option("--atol", a->atol, "dp45, taylor: absolute tolerance")->capture_default_str();
   sub->add_option("--max-step", a->max_step, "dp45, taylor: the longest step [s], so records (one per step) are this dense (0: no bound)")
-      ->capture_default_str();
+      ->default_str("none");
   sub->add_option("--trajectories", a->trajectories,
                   "all (every agent's states and inputs), summary (mean, min, max over agents) or auto (all up to 1000 agents)")
       ->capture_default_str();
-  sub->add_option("--every", a->every, "Record every K-th step (0: about 20,000 samples)")->capture_default_str();
+  sub->add_option("--every", a->every, "Record every K-th step (0: about 20,000 samples)")->default_str("auto");
   sub->add_option("--seed", a->seed, "Seed of random graphs")->capture_default_str();
-  sub->add_option("--partition", a->partition,
+  // MPI's options appear in the help only under a launcher with more than one rank; elsewhere they
+  // are hidden and refused when given.
+  bool under_mpi = false;
+#ifdef MFDC_HAVE_MPI
+  under_mpi = MpiContext::Active() && MpiContext::Size() > 1;
+#endif
+  const std::string mpi_group = under_mpi ? "Parallel (MPI)" : "";
+  auto* partition_option = sub->add_option("--partition", a->partition,
                   "Under MPI: how agents are split over ranks: contiguous (index blocks), metis (graph partitioner) or auto "
                   "(contiguous for path, ring, grid and ws graphs, metis otherwise)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"auto", "contiguous", "metis"}));
-  sub->add_option("--halo", a->halo,
+      ->check(CLI::IsMember({"auto", "contiguous", "metis"}))
+      ->group(mpi_group);
+  auto* halo_option = sub->add_option("--halo", a->halo,
                   "Under MPI: what ranks exchange of a neighbour: projected (K x_j, k values) or states (x_j, n values)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"projected", "states"}));
+      ->check(CLI::IsMember({"projected", "states"}))
+      ->group(mpi_group);
   sub->add_option("--excitation", a->excitation,
                   "RMS of a seeded multisine added to every agent's input (true and learned runs; 0: none)")
-      ->capture_default_str();
+      ->default_str("none");
   sub->add_option("--excitation-seed", a->excitation_seed, "Seed of the excitation's frequencies and phases")->capture_default_str();
   sub->add_option("--excitation-components", a->excitation_components, "Sines per agent and input")->capture_default_str();
   sub->add_option("--excitation-band", a->excitation_band, "Frequency band MIN,MAX [rad/s] (log-uniform)")->capture_default_str();
@@ -144,6 +162,11 @@ Command AddControlCommand(CLI::App& app) {
   sub->add_option("--log-noise-seed", a->log_noise_seed, "Seed of the log noise")->capture_default_str();
   sub->add_option("--out", a->out, "Output folder")->required();
   return [=] {
+    for (const auto* option : {partition_option, halo_option}) {
+      if (!under_mpi && option->count() > 0) {
+        throw InputError(fmt::format("--{}: applies only to a run under mpirun with more than one rank", option->get_lnames()[0]));
+      }
+    }
 #ifdef MFDC_HAVE_MPI
     if (MpiContext::Active() && MpiContext::Size() > 1) {
       if (!a->gains.empty()) throw InputError(fmt::format("--gains {}: evaluating a gains file runs in one process", a->gains));

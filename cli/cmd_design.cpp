@@ -400,6 +400,11 @@ int RunDesign(const DesignArgs& a) {
 
 Command AddDesignCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("design", "Design a distributed controller from identified models alone (gains.json, design.json)");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc design --models models --graph ring\n"
+      "  mfdc design --models models --graph graph.csv --protocol tracking --leader agent0 --reference 1 --integral\n"
+      "  mfdc design --models models --graph ws:k=6,p=0.1 --design robust --confidence 3");
   auto a = std::make_shared<DesignArgs>();
   sub->add_option("--models", a->models, "Folder of models <agent>.json (identify or batch); agents in natural order of their names")
       ->required();

@@ -3,8 +3,10 @@
 #include <fmt/ranges.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 
 #include "cli/commands.h"
 #include "cli/gnuplot.h"
@@ -23,6 +25,7 @@ namespace mfdc::cli {
 
 Command AddSimulateCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("simulate", "Simulate a scenario's agents and write one CSV log per agent");
+  sub->footer("Example:\n  mfdc simulate --scenario data/tutorial/scenario.json --out logs");
   auto scenario = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   sub->add_option("--scenario", *scenario, "Scenario JSON file")->required();
@@ -103,6 +106,11 @@ void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary&
 
 Command AddIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc identify logs/pump.csv --out models/pump.json\n"
+      "  mfdc identify log.csv --states x,v --inputs force --library poly:1-3 --out model.json\n"
+      "  mfdc identify noisy.csv --formulation weak --refine trajectory --out model.json");
   auto o = std::make_shared<IdentifyCliOptions>();
   auto stream = std::make_shared<StreamCliOptions>();
   auto log_path = std::make_shared<std::string>();
@@ -149,8 +157,32 @@ Command AddIdentifyCommand(CLI::App& app) {
   };
 }
 
+namespace {
+// Whether a file's first non-blank byte opens a JSON object (a model), false when unreadable.
+bool StartsLikeJsonObject(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char c = 0;
+  while (in.get(c) && std::isspace(static_cast<unsigned char>(c)) != 0) {
+  }
+  return in && c == '{';
+}
+
+// validate's model argument; a refusal says so when the two arguments look swapped.
+SparseModel LoadModelArgument(const std::string& model_path, const std::string& log_path) {
+  try {
+    return SparseModel::Load(model_path);
+  } catch (const InputError& e) {
+    if (!StartsLikeJsonObject(model_path) && StartsLikeJsonObject(log_path)) {
+      throw InputError(fmt::format("{}; the arguments look swapped: mfdc validate MODEL.json LOG.csv", e.what()));
+    }
+    throw;
+  }
+}
+}  // namespace
+
 Command AddValidateCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("validate", "Simulate a learned model under a log's input and compare");
+  sub->footer("Example:\n  mfdc validate models/pump.json logs/pump.csv --plot pump.png");
   auto model_path = std::make_shared<std::string>();
   auto log_path = std::make_shared<std::string>();
   auto plot = std::make_shared<std::string>();
@@ -160,7 +192,7 @@ Command AddValidateCommand(CLI::App& app) {
   sub->add_option("--time", *time, "Name of the time column (default: t, time or timestamp, in any case)");
   sub->add_option("--plot", *plot, "Write a PNG of measured vs simulated states and the input");
   return [=] {
-    const SparseModel model = SparseModel::Load(*model_path);
+    const SparseModel model = LoadModelArgument(*model_path, *log_path);
     if (model.kind() != SparseModel::Kind::kDynamics) {
       throw InputError(fmt::format("{}: a feedback-law model has no dynamics to validate", *model_path));
     }
@@ -179,7 +211,8 @@ Command AddValidateCommand(CLI::App& app) {
       const Eigen::Index m = data.X.rows(), n = data.X.cols(), k = data.U.cols();
       const Eigen::Index stride = std::max<Eigen::Index>(1, m / 4000);
       const Eigen::Index rows = (m + stride - 1) / stride;
-      Eigen::MatrixXd d(rows, 1 + 2 * n + k);
+      // Columns: t, per state measured and learned, per input u, per state |measured - learned|.
+      Eigen::MatrixXd d(rows, 1 + 3 * n + k);
       const auto t = log.Time();
       for (Eigen::Index r = 0; r < rows; ++r) {
         const Eigen::Index i = r * stride;
@@ -187,6 +220,7 @@ Command AddValidateCommand(CLI::App& app) {
         for (Eigen::Index c = 0; c < n; ++c) {
           d(r, 1 + 2 * c) = data.X(i, c);
           d(r, 2 + 2 * c) = sim(i, c);
+          d(r, 1 + 2 * n + k + c) = std::abs(data.X(i, c) - sim(i, c));
         }
         for (Eigen::Index c = 0; c < k; ++c) d(r, 1 + 2 * n + c) = data.U(i, c);
       }
@@ -195,15 +229,23 @@ Command AddValidateCommand(CLI::App& app) {
         const auto& name = data.states[static_cast<size_t>(c)];
         panels.push_back({name, name,
                           {{static_cast<int>(1 + 2 * c), "measured", "lines lw 2 lc rgb '#1f77b4'"},
-                           {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}}});
+                           {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}},
+                          false, {}, {}});
       }
+      PlotPanel error{"|measured - learned|", "error of the learned model (log scale)", {}, true, {}, {}};
+      const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
+      for (Eigen::Index c = 0; c < n; ++c) {
+        error.series.push_back({static_cast<int>(1 + 2 * n + k + c), data.states[static_cast<size_t>(c)],
+                                fmt::format("lines lc rgb '{}'", colors[c % 5])});
+      }
+      panels.push_back(error);
       for (Eigen::Index c = 0; c < k; ++c) {
         const auto& name = data.inputs[static_cast<size_t>(c)];
-        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}});
+        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}, false, {}, {}});
       }
       PlotPanels(*plot, d, panels, static_cast<int>(panels.size()), 1, "t [s]",
                  fmt::format("{} on {}", *model_path, *log_path), 1000, 300 * static_cast<int>(panels.size()));
-      fmt::print("plot: {}\n", *plot);
+      fmt::print("plot: {} and {}\n", *plot, SvgBeside(*plot));
     }
     return 0;
   };

@@ -94,6 +94,10 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
 
 Command AddNetworkIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("network-identify", "Identify the agents and the graph of a coupled network from its agents' logs");
+  sub->footer(
+      "Examples:\n"
+      "  mfdc network-identify --logs out/logs --out out/network\n"
+      "  mfdc network-identify --logs out/logs --candidates knn:20 --symmetric --out out/network");
   struct Args {
     std::string logs, out, candidates = "all", shared, truth, coupling = "auto", library = "paper", inputs, solver = "spqr";
     std::string sg_window = "auto", sg_order = "auto";

@@ -16,6 +16,7 @@
 #include "core/csv_log.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
+#include "core/progress.h"
 #include "core/scenario.h"
 #include "graphs/graph_generators.h"
 #include "solvers/sindy.h"
@@ -74,6 +75,7 @@ std::map<std::string, double> ReadPaperTable(const std::string& path) {
 
 Command AddPaperCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("paper", "Reproduce the paper's case study: Table I and Fig. 1");
+  sub->footer("Examples:\n  mfdc paper\n  mfdc paper --out out/paper --no-logs");
   auto out = std::make_shared<std::string>("out/paper");
   auto scenario = std::make_shared<std::string>(std::string(MFDC_DATA_DIR) + "/paper/scenario.json");
   auto table = std::make_shared<std::string>(std::string(MFDC_DATA_DIR) + "/paper/table1.csv");
@@ -99,6 +101,7 @@ Command AddPaperCommand(CLI::App& app) {
     const double t_train = o->t_end > 0 ? o->t_end : (sc.identification_t_end > 0 ? sc.identification_t_end : sc.duration);
     const auto na = static_cast<std::int64_t>(sc.agents.size());
     std::vector<PaperAgentResult> results(static_cast<size_t>(na));
+    ProgressCounter identified("simulating, identifying and validating the oscillators", na);
     parallel_for(0, na, [&](std::int64_t a) {
       auto& r = results[static_cast<size_t>(a)];
       const auto& agent = sc.agents[static_cast<size_t>(a)];
@@ -122,6 +125,7 @@ Command AddPaperCommand(CLI::App& app) {
       } catch (const std::exception& e) {
         r.error = e.what();
       }
+      identified.Done();
     }, /*dynamic=*/true);
     for (const auto& r : results)
       if (!r.error.empty()) throw NumericalError(r.error);
@@ -177,38 +181,50 @@ Command AddPaperCommand(CLI::App& app) {
     const Eigen::Index m = results[0].log.rows();
     const Eigen::Index stride = std::max<Eigen::Index>(1, m / 5000);
     const Eigen::Index rows = (m + stride - 1) / stride;
-    Eigen::MatrixXd d(rows, 1 + 5 * na);
+    // Columns per oscillator: x1 true, x1 learned, x2 true, x2 learned, u, |x1 error|, |x2 error|.
+    Eigen::MatrixXd d(rows, 1 + 7 * na);
     for (Eigen::Index r = 0; r < rows; ++r) {
       const Eigen::Index i = r * stride;
       d(r, 0) = results[0].log(i, 0);
       for (std::int64_t a = 0; a < na; ++a) {
         const auto& res = results[static_cast<size_t>(a)];
-        d(r, 1 + 5 * a) = res.log(i, 1);
-        d(r, 2 + 5 * a) = res.simulated(i, 0);
-        d(r, 3 + 5 * a) = res.log(i, 2);
-        d(r, 4 + 5 * a) = res.simulated(i, 1);
-        d(r, 5 + 5 * a) = res.log(i, 3);
+        d(r, 1 + 7 * a) = res.log(i, 1);
+        d(r, 2 + 7 * a) = res.simulated(i, 0);
+        d(r, 3 + 7 * a) = res.log(i, 2);
+        d(r, 4 + 7 * a) = res.simulated(i, 1);
+        d(r, 5 + 7 * a) = res.log(i, 3);
+        d(r, 6 + 7 * a) = std::abs(res.log(i, 1) - res.simulated(i, 0));
+        d(r, 7 + 7 * a) = std::abs(res.log(i, 2) - res.simulated(i, 1));
       }
     }
+    // The learned curve lies on the true one (errors near 1e-9), so the error has its own row, on a
+    // log scale; every panel marks where the training data end.
     std::vector<PlotPanel> panels;
     const char* names[] = {"x_1", "x_2"};
-    for (int row = 0; row < 3; ++row) {
+    const std::vector<PlotMarker> split = {{t_train, "training | validation"}};
+    for (int row = 0; row < 4; ++row) {
       for (std::int64_t a = 0; a < na; ++a) {
         const std::string agent = sc.agents[static_cast<size_t>(a)].name;
+        const int base = static_cast<int>(7 * a);
         if (row < 2) {
           panels.push_back({names[row], fmt::format("{}: {}", agent, names[row]),
-                            {{static_cast<int>(1 + 5 * a + 2 * row), "true", "lines lw 2 lc rgb '#1f77b4'"},
-                             {static_cast<int>(2 + 5 * a + 2 * row), "learned", "lines lw 1 dt 2 lc rgb '#d62728'"}}});
+                            {{base + 1 + 2 * row, "true", "lines lw 2 lc rgb '#1f77b4'"},
+                             {base + 2 + 2 * row, "learned", "lines lw 1 dt 2 lc rgb '#d62728'"}},
+                            false, split, {}});
+        } else if (row == 2) {
+          panels.push_back({"|learned - true|", fmt::format("{}: error of the learned model", agent),
+                            {{base + 6, "x_1", "lines lc rgb '#1f77b4'"}, {base + 7, "x_2", "lines lc rgb '#d62728'"}},
+                            true, split, {}});
         } else {
-          panels.push_back({"u", fmt::format("{}: input u", agent), {{static_cast<int>(5 + 5 * a), "u", "lines lc rgb '#2ca02c'"}}});
+          panels.push_back({"u", fmt::format("{}: input u", agent), {{base + 5, "u", "lines lc rgb '#2ca02c'"}}, false, split, {}});
         }
       }
     }
     const std::string fig = (fs::path(*out) / "fig1.png").string();
-    PlotPanels(fig, d, panels, 3, static_cast<int>(na), "t [s]",
+    PlotPanels(fig, d, panels, 4, static_cast<int>(na), "t [s]",
                fmt::format("Fig. 1: true vs learned; training 0-{:g} s (random input), validation {:g}-{:g} s (sinusoid)", t_train,
                            t_train, sc.duration),
-               1500, 900);
+               1500, 1200);
 
     // Fig. 3 (Section IV): open loop, consensus (14) and tracking (19) with oscillator 1 as the
     // leader's neighbour and x_0 = 1, each on the true dynamics (a) and the learned ones (b).
@@ -222,6 +238,7 @@ Command AddPaperCommand(CLI::App& app) {
       Protocol protocol;
       bool feedforward, integral;
     };
+    constexpr double kReference = 1.0;  // x_0
     const Case cases[] = {{"open loop", Protocol::kNone, false, false},
                           {"consensus (14)", Protocol::kConsensus, false, false},
                           {"tracking (19), x_0 = 1, feedforward", Protocol::kTracking, true, false},
@@ -231,12 +248,13 @@ Command AddPaperCommand(CLI::App& app) {
     fmt::print("\nFig. 3: complete graph on {} oscillators, Riccati design (Q = I, R = 1, c = 1/(2 lambda)), osc1 pinned, "
                "x_0 = 1, {:g} s\n", na, *t_control);
     for (const auto& c : cases) {
+      BeginProgressStage(fmt::format("Fig. 3: {}", c.title));
       ControlRunOptions co;
       co.protocol.protocol = c.protocol;
       co.protocol.feedforward = c.feedforward;
       co.protocol.integral = c.integral;
       co.protocol.leaders = {0};
-      co.protocol.reference = 1.0;
+      co.protocol.reference = kReference;
       co.simulation.t_end = *t_control;
       co.simulation.step = 1e-3;
       co.simulation.record_every = 20;
@@ -257,15 +275,17 @@ Command AddPaperCommand(CLI::App& app) {
     const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
     for (int row = 0; row < 3; ++row) {
       for (int side = 0; side < 2; ++side) {
-        PlotPanel panel{"x_1", fmt::format("({}) {}: {}", side == 0 ? "a" : "b", side == 0 ? "true dynamics" : "learned dynamics",
-                                           cases[row].title),
-                        {}};
+        PlotPanel panel{"x_1",
+                        fmt::format("({}) {}: {}", side == 0 ? "a" : "b", side == 0 ? "true dynamics" : "learned dynamics",
+                                    cases[row].title),
+                        {}, false, {}, {}};
         const auto& tr = side == 0 ? runs[static_cast<size_t>(row)].true_run : runs[static_cast<size_t>(row)].learned_run;
         for (std::int64_t a = 0; a < na; ++a) {
           const int col = static_cast<int>(1 + (row * 2 + side) * na + a);
           d3.col(col) = tr.x.col(2 * a);
           panel.series.push_back({col, sc.agents[static_cast<size_t>(a)].name, fmt::format("lines lw 2 lc rgb '{}'", colors[a % 5])});
         }
+        if (cases[row].protocol == Protocol::kTracking) panel.y_markers.push_back({kReference, fmt::format("reference x_0 = {:g}", kReference)});
         panels3.push_back(panel);
       }
     }
@@ -273,7 +293,7 @@ Command AddPaperCommand(CLI::App& app) {
     PlotPanels(fig3, d3, panels3, 3, 2, "t [s]",
                "Fig. 3: distributed control designed on the learned models, applied to the true (a) and learned (b) dynamics",
                1400, 1000);
-    fmt::print("\nwrote {}/table1.csv, {}, {}, models in {}/models{}; {:.2f} s\n", *out, fig, fig3, *out,
+    fmt::print("\nwrote {}/table1.csv, {}, {} (and SVGs beside them), models in {}/models{}; {:.2f} s\n", *out, fig, fig3, *out,
                *no_logs ? "" : fmt::format(", logs in {}/logs", *out),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     return pattern_mismatch ? 1 : 0;

@@ -242,6 +242,10 @@ int Run(const DistributedControlRequest& r) {
       nlohmann::json metrics = run.Metrics(network.local_network().graph(), sc);
       metrics["graph"] = {{"nodes", N}, {"edges", num_edges}, {"directed", directed}};
       metrics["feasible"] = nullptr;  // unverified: no eigenvalue check over ranks
+      // A design condition is met only on a closed loop verified stable (as single-process runs
+      // decide it); each agent's Riccati margin alone does not make a heterogeneous loop stable.
+      metrics["design_condition_met"] = nullptr;
+      metrics["riccati_margins_negative"] = design ? nlohmann::json(d.margin < 0) : nlohmann::json(nullptr);
       metrics["closed_loop_stable"] = nullptr;
       metrics["decay_rate_eig"] = nullptr;
       metrics["decay_rate_eig_learned"] = nullptr;
@@ -269,6 +273,10 @@ int Run(const DistributedControlRequest& r) {
       WriteFileAtomically((fs::path(r.out) / "metrics.json").string(), metrics.dump(2) + "\n");
       auto number = [](double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("n/a"); };
       fmt::print("{}\n{}\n", run.design.message, run.verify_true.message);
+      if (design) {
+        fmt::print(stderr, "mfdc: warning: the design is not verified on the closed loop under MPI; run `mfdc design` or a "
+                           "single-process `control` for its certificate\n");
+      }
       fmt::print("disagreement ratio {:.3e}, decay rate: eigenvalues n/a, fit {}; settling time {} s\n",
                  run.metrics_true.disagreement_ratio, number(run.metrics_true.decay_rate_fit),
                  number(run.metrics_true.settling_time));

@@ -17,6 +17,7 @@
 #include "core/error.h"
 #include "core/json_matrix.h"
 #include "core/parallel_for.h"
+#include "core/progress.h"
 #include "graphs/laplacian_spectrum.h"
 
 namespace mfdc::cli {
@@ -83,8 +84,10 @@ std::vector<SparseModel> LearnedModels(const Scenario& sc, const std::string& mo
   const auto N = static_cast<std::int64_t>(sc.agents.size());
   std::vector<SparseModel> models(static_cast<size_t>(N));
   std::vector<std::string> errors(static_cast<size_t>(N));
+  ProgressCounter learned(models_dir.empty() ? "identifying the agents" : "reading the models", N);
   parallel_for(0, N, [&](std::int64_t a) {
     const auto& agent = sc.agents[static_cast<size_t>(a)];
+    learned.Done();  // counted when started: an agent that returns early is done too
     try {
       if (!models_dir.empty()) {
         const std::string path = (std::filesystem::path(models_dir) / (agent.name + ".json")).string();
@@ -122,9 +125,10 @@ std::string AgentName(const Scenario& sc, Eigen::Index i) {
   return i < static_cast<Eigen::Index>(sc.agents.size()) ? sc.agents[static_cast<size_t>(i)].name : fmt::format("agent{}", i);
 }
 
-// Simulates one side (true or learned) and fills its trajectory and metrics.
-void SimulateSide(const NetworkSimulationOptions& simulation, const NetworkSystem& system, const Eigen::VectorXd& x0,
-                  NetworkTrajectory* run, TrajectoryMetrics* metrics) {
+// Simulates one side (`side`: "true" or "learned") and fills its trajectory and metrics.
+void SimulateSide(const char* side, const NetworkSimulationOptions& simulation, const NetworkSystem& system,
+                  const Eigen::VectorXd& x0, NetworkTrajectory* run, TrajectoryMetrics* metrics) {
+  BeginProgressStage(fmt::format("simulating the {} network", side));
   *run = SimulateNetwork(simulation, system, x0);
   *metrics = ComputeMetrics(*run, system);
 }
@@ -178,6 +182,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
     if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
     // The design checks the graph (connected; the leader reaches everyone), computes its spectrum,
     // and verifies the closed loop on the models it designs on.
+    BeginProgressStage("designing and verifying the gains");
     run.design = DesignVerifiedGains(o.design, o.protocol, graph, pinning, design_models, names);
   }
   run.seconds["design"] = Since(t0);
@@ -185,6 +190,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   t0 = Clock::now();
   const bool designed_here = o.controller == nullptr;
   Eigen::SparseMatrix<double> A_learned, A_true;
+  BeginProgressStage("verifying the closed loops");
   if (have_learned) {
     A_learned = ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol);
     run.verify_learned = designed_here ? run.design.verification : VerifyClosedLoop(A_learned);
@@ -274,8 +280,8 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   Eigen::VectorXd x0(static_cast<Eigen::Index>(N) * run.system_true.n);
   for (size_t i = 0; i < N; ++i) x0.segment(static_cast<Eigen::Index>(i) * run.system_true.n, run.system_true.n) = sc.agents[i].x0;
   t0 = Clock::now();
-  if (o.simulate_true) SimulateSide(simulation, run.system_true, x0, &run.true_run, &run.metrics_true);
-  if (o.simulate_learned && have_learned) SimulateSide(simulation, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
+  if (o.simulate_true) SimulateSide("true", simulation, run.system_true, x0, &run.true_run, &run.metrics_true);
+  if (o.simulate_learned && have_learned) SimulateSide("learned", simulation, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
   run.seconds["simulate"] = Since(t0);
   if (o.simulate_true && o.simulate_learned && have_learned && !run.true_run.diverged && !run.learned_run.diverged &&
       run.true_run.x.size() && run.true_run.x.rows() == run.learned_run.x.rows()) {
@@ -405,6 +411,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   // and 0, gains [0.5 0.2] and [1 0], on ws:k=6,p=0.1), and 10 cost about twice the simulation
   // with --integrator taylor.
   if (net.rows() >= 1000000) arnoldi.max_restarts = 3;
+  BeginProgressStage("verifying the closed loop");
   run.verify_true = VerifyClosedLoop(net, arnoldi);
   run.verify_learned = run.verify_true;
   d.condition_met = d.condition_met && run.verify_true.verified_stable();
@@ -423,7 +430,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   s.excitation = o.excitation;
   t0 = Clock::now();
   run.simulation = o.simulation;
-  SimulateSide(o.simulation, s, x0, &run.true_run, &run.metrics_true);
+  SimulateSide("true", o.simulation, s, x0, &run.true_run, &run.metrics_true);
   run.seconds["simulate"] = Since(t0);
   run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
   return run;

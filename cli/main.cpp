@@ -12,7 +12,9 @@
 #include <vector>
 
 #include "cli/commands.h"
+#include "cli/help_groups.h"
 #include "cli/options.h"
+#include "cli/progress_line.h"
 #include "core/echo.h"
 #include "mfdc_build_info.h"
 #include "core/error.h"
@@ -111,7 +113,7 @@ std::string ExplainParseError(CLI::App& app, int argc, char** argv) {
     if (arg.size() < 3 || arg.substr(0, 2) != "--") continue;
     const size_t equals = arg.find('=');
     const std::string name(arg.substr(2, equals == std::string_view::npos ? std::string_view::npos : equals - 2));
-    if (sub->get_option_no_throw("--" + name) != nullptr) continue;
+    if (sub->get_option_no_throw("--" + name) != nullptr || app.get_option_no_throw("--" + name) != nullptr) continue;
     return fmt::format("unknown option '--{}' for 'mfdc {}'{}", name, command,
                        mfdc::cli::DidYouMean(name, options, "--"));
   }
@@ -126,6 +128,9 @@ int main(int argc, char** argv) {
   CLI::App app{"mfdc: sparse identification of agent dynamics and distributed consensus control"};
   app.require_subcommand(1);
   app.set_version_flag("--version", VersionText(), "Print the version, commit, build type and optional parts, then exit");
+  bool quiet = false;
+  app.add_flag("--quiet,-q", quiet, "No progress line on the terminal (also: MFDC_QUIET in the environment)");
+  app.fallthrough();  // --quiet may follow the command's name
   std::map<CLI::App*, mfdc::cli::Command> commands;
   auto add = [&](mfdc::cli::Command (*make)(CLI::App&)) {
     const size_t before = app.get_subcommands({}).size();
@@ -143,6 +148,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddPredictCommand);
   add(mfdc::cli::AddBatchCommand);
   add(mfdc::cli::AddNetworkIdentifyCommand);
+  mfdc::cli::GroupOptionsByPurpose(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -159,7 +165,10 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    for (auto* sub : app.get_subcommands()) return commands.at(sub)();
+    for (auto* sub : app.get_subcommands()) {
+      const mfdc::cli::ProgressLine progress(sub->get_name(), !quiet && ReportsParseErrors());
+      return commands.at(sub)();
+    }
   } catch (const mfdc::Error& e) {
     // Echo once more: one printable line, whatever a message took from the input.
     fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));

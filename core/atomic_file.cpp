@@ -23,6 +23,12 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
   namespace fs = std::filesystem;
   const fs::path target(path);
   std::error_code ec;
+  // Before any work: a folder in the way would otherwise surface as a rename error about the
+  // temporary file.
+  if (fs::is_directory(target, ec)) {
+    throw InputError(fmt::format("{}: is a folder; expected the name of a file to write (a path inside the folder, "
+                                 "for instance)", path));
+  }
   if (target.has_parent_path()) {
     fs::create_directories(target.parent_path(), ec);
     if (ec) {
@@ -34,7 +40,7 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
   try {
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      if (!out) throw InputError(fmt::format("{}: cannot open for writing: {}", tmp, std::strerror(errno)));
+      if (!out) throw InputError(fmt::format("{}: cannot open '{}' for writing: {}", path, tmp, std::strerror(errno)));
       write(out);
       out.flush();
       if (!out) throw InputError(fmt::format("{}: write failed: {}", tmp, std::strerror(errno)));

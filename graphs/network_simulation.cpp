@@ -13,6 +13,7 @@
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
+#include "core/progress.h"
 #include "core/trapezoid_error.h"
 
 namespace mfdc {
@@ -479,6 +480,7 @@ struct Recorder {
   template <typename Rhs>
   void Record(double time, const double* y, const Rhs& rhs) {
     t.push_back(time);
+    ReportProgress(time / o.t_end);
     // Pass 1, per chunk and state: sum, min, max and the r-weighted sum; pass 2 the squared
     // deviations from the weighted mean (two passes: the one-pass formula cancels badly once the
     // agents agree to many digits).

@@ -35,5 +35,39 @@ check "unknown option, nothing close" "unknown option '--qqqqqqqq' for 'mfdc sim
 # A correct command line with a genuine error keeps CLI11's own message.
 check "missing required option" "--out is required" -- "$mfdc" simulate --scenario s.json
 
+# --out naming a folder: said before any work, not as a rename error about a temporary file.
+mkdir -p "$tmp/folder"
+"$mfdc" simulate --scenario "$repo/data/paper/scenario.json" --out "$tmp/logs" >/dev/null 2>&1 || fail "simulate for the folder check"
+check "--out on a folder" "$tmp/folder: is a folder; expected the name of a file" -- \
+  "$mfdc" identify "$tmp/logs/osc1.csv" --out "$tmp/folder"
+[ -z "$(ls -A "$tmp/folder")" ] || fail "--out on a folder left files in it: $(ls -A "$tmp/folder")"
+
+# validate's two arguments swapped: said so, after the reader's own message.
+"$mfdc" identify "$tmp/logs/osc1.csv" --t-end 20 --out "$tmp/osc1.json" >/dev/null 2>&1 || fail "identify for the swap check"
+check "validate, arguments swapped" "the arguments look swapped: mfdc validate MODEL.json LOG.csv" -- \
+  "$mfdc" validate "$tmp/logs/osc1.csv" "$tmp/osc1.json" --plot "$tmp/none/p.png"
+
+# MPI's options: not in the help of a one-process run, and refused when given there.
+if "$mfdc" control --help | grep -q -- "--partition"; then fail "control --help shows --partition outside MPI"; else ok; fi
+check "--partition outside MPI" "--partition: applies only to a run under mpirun" -- \
+  "$mfdc" control --scenario "$repo/data/paper/scenario.json" --partition metis --out "$tmp/none"
+# Sentinel defaults as words.
+"$mfdc" control --help | grep -Eq -- "--every UINT:?[^ ]*=auto|--every [A-Z]+=auto" || fail "--every's default is not shown as auto"
+ok
+
+# Help grouped by purpose, every option in a group of the table, and examples in every command's help.
+for c in simulate identify validate batch paper scenario control design predict network-identify; do
+  "$mfdc" "$c" --help >"$tmp/help" 2>&1 || fail "$c --help exited non-zero"
+  grep -q "^Other:" "$tmp/help" && fail "$c --help: options outside the purpose groups: $(sed -n '/^Other:/,/^$/p' "$tmp/help" | tr '\n' ' ')" || ok
+  grep -q "^Example" "$tmp/help" && ok || fail "$c --help has no example"
+done
+"$mfdc" identify --help >"$tmp/help"
+for group in Input Library "Smoothing and derivatives" Formulation Optimizer Refinement Output; do
+  grep -q "^$group:" "$tmp/help" && ok || fail "identify --help lacks the group '$group'"
+done
+
+# --quiet is accepted after the command's name (there is no terminal here, so nothing changes).
+if "$mfdc" show "$tmp/none.json" --quiet 2>&1 | grep -q "quiet"; then fail "--quiet after the command refused"; else ok; fi
+
 echo "manners: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]

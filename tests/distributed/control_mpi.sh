@@ -89,7 +89,10 @@ for extra in "" "--common-gain"; do
   "${mpi[@]}" "$mfdc" "${rd[@]}" --out "$tmp/rd_mpi" >/dev/null 2>"$tmp/rd.err" || { fail "riccati $extra 2 ranks:"; cat "$tmp/rd.err"; }
   [ "$(tail -1 "$tmp/rd_single/trajectories.csv")" = "$(tail -1 "$tmp/rd_mpi/trajectories.csv")" ] && ok ||
     fail "riccati $extra: final rows differ: $(tail -1 "$tmp/rd_single/trajectories.csv") / $(tail -1 "$tmp/rd_mpi/trajectories.csv")"
-  for key in graph_eigenvalue margin design_condition_met; do
+  # Over ranks there is no closed-loop check, so the design condition is not claimed.
+  [ "$(jq -r .design_condition_met "$tmp/rd_mpi/metrics.json")" = null ] && ok ||
+    fail "riccati $extra: design_condition_met over 2 ranks is $(jq -r .design_condition_met "$tmp/rd_mpi/metrics.json"), expected null"
+  for key in graph_eigenvalue margin; do
     a=$(jq -r ".$key" "$tmp/rd_single/metrics.json")
     b=$(jq -r ".$key" "$tmp/rd_mpi/metrics.json")
     awk -v a="$a" -v b="$b" 'BEGIN { if (a == b) exit 0; d = a - b; if (d < 0) d = -d; exit !(d <= 1e-12 * (a < 0 ? -a : a)) }' && ok ||
