@@ -101,7 +101,7 @@ Command AddPaperCommand(CLI::App& app) {
     const double t_train = o->t_end > 0 ? o->t_end : (sc.identification_t_end > 0 ? sc.identification_t_end : sc.duration);
     const auto na = static_cast<std::int64_t>(sc.agents.size());
     std::vector<PaperAgentResult> results(static_cast<size_t>(na));
-    ProgressCounter identified("simulating, identifying and validating the oscillators", na);
+    ProgressCounter identified("identifying and validating the oscillators", na);
     parallel_for(0, na, [&](std::int64_t a) {
       auto& r = results[static_cast<size_t>(a)];
       const auto& agent = sc.agents[static_cast<size_t>(a)];

@@ -36,7 +36,7 @@ struct ProgressLine::State {
     while (!stop) {
       const ProgressSnapshot p = CurrentProgress();
       const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      std::string line = fmt::format("mfdc {}: {}", command, p.stage.empty() ? std::string("working") : Echo(p.stage, 40));
+      std::string line = fmt::format("mfdc {}: {}", command, p.stage.empty() ? std::string("working") : Echo(p.stage, 70));
       if (p.fraction >= 0) line += fmt::format(" {:3.0f}%", 100 * p.fraction);
       line += fmt::format(" {:.0f} s", seconds);
       // Erase the line, draw, and return to its start: the next draw, or whatever the command
