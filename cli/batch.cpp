@@ -100,6 +100,7 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
     return;
   }
   const Log log = ReadCsvLog(r->log, b.csv);
+  const IdentificationColumns columns = SelectIdentificationColumns(log.path, log.names, log.time_index, b.states, b.inputs, b.default_inputs);
   const IdentificationData data = SelectIdentificationData(log, b.states, b.inputs, b.default_inputs, b.t_end);
   SparseModel model;
   IdentifySummary summary;
@@ -111,10 +112,17 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
                                              : SimulationRmse(model, data);
     validation = MaxOrNone(rmse);
   }
+  RecordRoles(columns, &model);
   model.options["made_from"] = provenance;
   model.Save(r->model);
-  r->status = BatchStatus::kOk;
+  const std::vector<std::string> warnings = ModelWarnings(model);
+  r->status = warnings.empty() ? BatchStatus::kOk : BatchStatus::kWarning;
   r->message = b.force ? std::string("redone: --force") : why;
+  if (!warnings.empty()) {
+    std::string joined;
+    for (const auto& w : warnings) joined += (joined.empty() ? "" : "; ") + w;
+    r->message = Echo(r->message.empty() ? joined : r->message + "; " + joined, kMaxMessageBytes);
+  }
   r->active_terms = model.NumActiveTerms();
   r->residual = MaxOrNone(summary.residual_rms);
   r->validation_error = validation;
@@ -147,6 +155,7 @@ bool BatchOptions::IsValid(std::string* error) const {
 const char* ToString(BatchStatus status) {
   switch (status) {
     case BatchStatus::kOk: return "ok";
+    case BatchStatus::kWarning: return "warning";
     case BatchStatus::kFailed: return "failed";
     case BatchStatus::kSkipped: return "skipped";
   }

@@ -41,10 +41,11 @@ struct BatchOptions {
 
 enum class BatchStatus {
   kOk,       // identified, model written
+  kWarning,  // identified, model written, with warnings (the message holds them; so does the model)
   kFailed,   // not identified; the message says why
   kSkipped,  // the model on disk is newer than the log (and loads)
 };
-const char* ToString(BatchStatus status);  // "ok" | "failed" | "skipped"
+const char* ToString(BatchStatus status);  // "ok" | "warning" | "failed" | "skipped"
 
 struct BatchLogResult {
   static constexpr double kNone = std::numeric_limits<double>::quiet_NaN();

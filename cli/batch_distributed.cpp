@@ -78,6 +78,7 @@ class BatchMessageReader {
 BatchStatus ParseBatchStatus(std::string_view s) {
   if (s == "ok") return BatchStatus::kOk;
   if (s == "skipped") return BatchStatus::kSkipped;
+  if (s == "warning") return BatchStatus::kWarning;
   return BatchStatus::kFailed;
 }
 

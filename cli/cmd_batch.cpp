@@ -54,6 +54,9 @@ class BatchProgressDisplay {
         return fmt::format("{}: ok, {} active terms, residual {:.3g}, validation error {}, {:.2f} s", r.log, r.active_terms,
                            r.residual, std::isfinite(r.validation_error) ? fmt::format("{:.3g}", r.validation_error) : "none (diverges)",
                            r.seconds);
+      case BatchStatus::kWarning:
+        return fmt::format("{}: warning, {} active terms, residual {:.3g}, {:.2f} s: {}", r.log, r.active_terms, r.residual,
+                           r.seconds, r.message);
       case BatchStatus::kSkipped:
         return fmt::format("{}: skipped, {} (--force redoes it)", r.log, r.message);
       case BatchStatus::kFailed:
@@ -70,14 +73,16 @@ class BatchProgressDisplay {
 int FinishBatch(const std::vector<BatchLogResult>& results, const std::string& summary_path,
                 std::chrono::steady_clock::time_point t0, const std::string& workers) {
   WriteFileAtomically(summary_path, BatchSummaryCsv(results));
-  std::size_t ok = 0, failed = 0, skipped = 0;
+  std::size_t ok = 0, warned = 0, failed = 0, skipped = 0;
   for (const auto& r : results) {
     ok += r.status == BatchStatus::kOk;
+    warned += r.status == BatchStatus::kWarning;
     failed += r.status == BatchStatus::kFailed;
     skipped += r.status == BatchStatus::kSkipped;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  fmt::print("{} logs: {} ok, {} skipped, {} failed; {:.2f} s on {} -> {}\n", results.size(), ok, skipped, failed, seconds,
+  fmt::print("{} logs: {} ok, {} warning, {} skipped, {} failed; {:.2f} s on {} -> {}\n", results.size(), ok, warned, skipped,
+             failed, seconds,
              workers, summary_path);
   if (failed == 0) return 0;
   fmt::print(stderr, "mfdc: error: {} of {} logs failed (see {})\n", failed, results.size(), summary_path);

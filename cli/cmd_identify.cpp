@@ -118,6 +118,7 @@ Command AddIdentifyCommand(CLI::App& app) {
     SparseModel model;
     IdentifySummary summary;
     std::string how;
+    IdentificationColumns columns;
     if (stream->ShouldStream(*log_path)) {
       CsvBlockOptions blocks;
       blocks.block_bytes = static_cast<std::size_t>(stream->BlockSize());
@@ -126,6 +127,7 @@ Command AddIdentifyCommand(CLI::App& app) {
       if (!IdentifyCsvLogStreaming(options, *log_path, csv, selection, blocks, &model, &summary, &stats)) {
         throw NumericalError(summary.message);
       }
+      columns = stats.columns;
       how = fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes);
     } else {
       const Log log = ReadCsvLog(*log_path, csv);
@@ -133,14 +135,17 @@ Command AddIdentifyCommand(CLI::App& app) {
         fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", *log_path,
                    Echo(log.names[static_cast<size_t>(log.time_index)]));
       }
+      columns = SelectIdentificationColumns(log.path, log.names, log.time_index, o->States(), o->Inputs(), o->inputs.empty());
       const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
       if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
     }
+    RecordRoles(columns, &model);
     model.options["made_from"] = ModelProvenance(*o, *log_path);
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     PrintIdentifySummary(options, summary);
+    PrintIdentifyNotes(*log_path, columns, model);
     fmt::print("# {} samples, {} rows in {} segments ({} input jumps), {} active terms, {}; residual rms [{}]; "
                "{:.3f} s{} -> {}\n",
                summary.samples, summary.rows_used, summary.segments, summary.input_jumps, model.NumActiveTerms(),
@@ -166,7 +171,23 @@ Command AddValidateCommand(CLI::App& app) {
     }
     CsvReadOptions csv;
     csv.time_column = *time;
-    const Log log = ReadCsvLog(*log_path, csv);
+    // The time column the model was identified with, unless --time names another.
+    const auto roles = model.fit.find("roles");
+    if (time->empty() && roles != model.fit.end() && roles->is_object()) {
+      const auto t = roles->find("time");
+      if (t != roles->end() && t->is_string()) csv.time_column = t->get<std::string>();
+    }
+    // A log whose time column is named otherwise than the model's still finds it by the usual names.
+    const Log log = [&] {
+      if (!time->empty() || csv.time_column.empty()) return ReadCsvLog(*log_path, csv);
+      try {
+        return ReadCsvLog(*log_path, csv);
+      } catch (const InputError&) {
+        CsvReadOptions guess = csv;
+        guess.time_column.clear();
+        return ReadCsvLog(*log_path, guess);
+      }
+    }();
     const IdentificationData data = SelectIdentificationData(log, model.states(), model.inputs(), false);
     Eigen::MatrixXd sim;
     const Eigen::VectorXd rmse = SimulationRmse(model, data, &sim);

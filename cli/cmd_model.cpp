@@ -39,6 +39,12 @@ Command AddShowCommand(CLI::App& app) {
     fmt::print("{}: {} model, {} active terms\n", *path,
                m.kind() == SparseModel::Kind::kDynamics ? "dynamics" : "feedback-law", m.NumActiveTerms());
     fmt::print("states: {}\ninputs: {}\n", fmt::join(m.states(), ", "), m.inputs().empty() ? "(none)" : fmt::format("{}", fmt::join(m.inputs(), ", ")));
+    const auto roles = m.fit.find("roles");
+    if (roles != m.fit.end() && roles->is_object() && roles->contains("time")) {
+      const auto& t = (*roles)["time"];
+      fmt::print("time column: {}{}\n", t.is_string() ? t.get<std::string>() : std::string("(none)"),
+                 roles->value("guessed", false) ? " (roles guessed from the column names)" : "");
+    }
     std::string equations = m.Equations();
     if (!equations.empty() && equations.back() != '\n') equations += '\n';
     fmt::print("\n{}", equations);
@@ -54,7 +60,7 @@ Command AddShowCommand(CLI::App& app) {
     }
     fmt::print("\nfit:\n");
     for (const auto& [key, value] : m.fit.items()) {
-      if (key == "standard_errors" || key == "standard_errors_kind") continue;
+      if (key == "standard_errors" || key == "standard_errors_kind" || key == "warnings") continue;
       if (value.is_object()) continue;
       fmt::print("  {:<22} {}\n", key, value.is_array() ? value.dump() : Scalar(value));
     }

@@ -130,8 +130,11 @@ Command AddPaperCommand(CLI::App& app) {
     std::string csv = "oscillator,equation,term,truth,paper,mfdc,paper_error,mfdc_error\n";
     double worst_paper = 0, worst_mfdc = 0;
     int pattern_mismatch = 0, entries = 0;
-    fmt::print("Table I: identified coefficients (library eq. (23), {} terms; threshold {:g}; training 0-{:g} s)\n",
-               results[0].model.library().size(), options.stlsq.threshold, t_train);
+    fmt::print("Table I: identified coefficients (library eq. (23), {} terms; threshold {}; training 0-{:g} s)\n",
+               results[0].model.library().size(),
+               options.stlsq.threshold_path >= 2 ? fmt::format("auto, a path of {}", options.stlsq.threshold_path)
+                                                 : fmt::format("{:g}", options.stlsq.threshold),
+               t_train);
     fmt::print("{:<6} {:<8} {:<6} {:>8} {:>9} {:>9} {:>22} {:>9}\n", "agent", "equation", "term", "truth", "paper", "|error|",
                "mfdc", "|error|");
     for (std::int64_t a = 0; a < na; ++a) {

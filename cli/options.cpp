@@ -1,6 +1,7 @@
 #include "cli/options.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 
@@ -12,6 +13,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "core/echo.h"
 #include "core/error.h"
 
 namespace mfdc::cli {
@@ -52,7 +54,7 @@ std::vector<std::string> SplitList(const std::string& s) {
 
 std::string IdentifyCliOptions::Canonical() const {
   return fmt::format(
-      "time={:?} states={:?} inputs={:?} library={:?} target={:?} threshold={:a} normalize={} max_sweeps={} ridge={:a} "
+      "time={:?} states={:?} inputs={:?} library={:?} target={:?} threshold={:?} normalize={} max_sweeps={} ridge={:a} "
       "sg_window={:?} sg_order={:?} formulation={:?} weak_window={} weak_stride={} weak_test_order={} optimizer={:?} "
       "alpha={:a} l1_ratio={:a} alpha_path={} ensemble={} replicates={} blocks={} dropout={:a} inclusion={:a} "
       "ensemble_seed={} refine={:?} refine_segment={} refine_stride={} refine_no_prune={} derivative={:?} backend={:?} "
@@ -139,10 +141,24 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.refinement.segment_samples = refine_segment;
   o.refinement.stride = refine_stride;
   o.refinement.prune = !refine_no_prune;
-  o.refinement.threshold = threshold;
   o.derivative = ParseDerivativeMethod(derivative);
   o.split_at_input_jumps = !no_split;
-  o.stlsq.threshold = threshold;
+  if (threshold == "auto") {
+    o.stlsq.threshold_path = kThresholdPath;
+  } else {
+    size_t used = 0;
+    double value = 0;
+    try {
+      value = std::stod(threshold, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != threshold.size() || !std::isfinite(value)) {
+      throw InputError(fmt::format("--threshold {}: expected auto or a number >= 0", threshold));
+    }
+    o.stlsq.threshold = value;
+    o.refinement.threshold = value;
+  }
   o.stlsq.normalize_columns = normalize;
   o.stlsq.max_sweeps = max_sweeps;
   o.stlsq.ridge = ridge;
@@ -159,8 +175,13 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--library", o->library, "Candidate library: paper, or families const,poly:D,input,state*input,polyxu:D,trig:K")
       ->capture_default_str();
   sub->add_option("--target", o->target, "dynamics (eq. 10) or inputs (feedback law, eq. 11)")->capture_default_str();
-  sub->add_option("--threshold", o->threshold, "Sparsification threshold lambda of Algorithm 1")->capture_default_str();
-  sub->add_flag("--normalize-columns", o->normalize, "Threshold coefficients of unit-rms library columns");
+  sub->add_option("--threshold", o->threshold,
+                  "Threshold lambda of Algorithm 1 on the scaled coefficients, or auto: chosen per equation on a path "
+                  "by the residual rule")
+      ->capture_default_str();
+  sub->add_flag("--normalize-columns,!--no-normalize-columns", o->normalize,
+                "Threshold |gamma_j| rms(theta_j) / rms(dx/dt), the same at any units (default; --no-normalize-columns: "
+                "raw coefficients, as the paper)");
   sub->add_option("--max-sweeps", o->max_sweeps, "Maximum threshold-and-refit sweeps")->capture_default_str();
   sub->add_option("--ridge", o->ridge, "Ridge weight of every least-squares fit")->capture_default_str();
   sub->add_option("--sg-window", o->sg_window,
@@ -210,6 +231,48 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
   sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->capture_default_str();
   sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
+}
+
+void RecordRoles(const IdentificationColumns& columns, SparseModel* model) {
+  model->fit["roles"] = {{"time", columns.time.empty() ? nlohmann::json() : nlohmann::json(columns.time)},
+                         {"states", columns.states},
+                         {"inputs", columns.inputs},
+                         {"guessed", columns.states_guessed || columns.inputs_guessed}};
+  const auto warnings = columns.Warnings();
+  if (warnings.empty()) return;
+  nlohmann::json& all = model->fit["warnings"];
+  if (!all.is_array()) all = nlohmann::json::array();
+  for (const auto& w : warnings) all.push_back(w);
+}
+
+std::vector<std::string> ModelWarnings(const SparseModel& model) {
+  std::vector<std::string> warnings;
+  const auto it = model.fit.find("warnings");
+  if (it == model.fit.end() || !it->is_array()) return warnings;
+  for (const auto& w : *it)
+    if (w.is_string()) warnings.push_back(w.get<std::string>());
+  return warnings;
+}
+
+void PrintIdentifyNotes(const std::string& log, const IdentificationColumns& columns, const SparseModel& model) {
+  if (columns.states_guessed || columns.inputs_guessed) {
+    fmt::print(stderr, "mfdc: note: {}: roles: {}\n", Echo(log, 200), columns.Describe());
+  }
+  const auto path = model.fit.find("threshold_path");
+  const auto chosen = model.fit.find("threshold");
+  if (path != model.fit.end() && path->is_number_integer() && path->get<int>() >= 2 && chosen != model.fit.end() &&
+      chosen->is_array()) {
+    std::vector<std::string> picks;
+    const auto& targets = model.targets();
+    for (size_t k = 0; k < chosen->size() && k < targets.size(); ++k) {
+      picks.push_back(fmt::format("{} {:.3g}", targets[k], (*chosen)[k].is_number() ? (*chosen)[k].get<double>() : 0.0));
+    }
+    fmt::print(stderr,
+               "mfdc: note: threshold auto: {} thresholds per equation on the scaled coefficients; chose the sparsest "
+               "model within the residual rule: {}\n",
+               path->get<int>(), fmt::join(picks, ", "));
+  }
+  for (const auto& w : ModelWarnings(model)) fmt::print(stderr, "mfdc: warning: {}: {}\n", Echo(log, 200), w);
 }
 
 }  // namespace mfdc::cli

@@ -13,13 +13,16 @@
 
 namespace mfdc::cli {
 
+/// Thresholds on the path of --threshold auto (StlsqOptions::threshold_path).
+constexpr int kThresholdPath = 24;
+
 struct IdentifyCliOptions {
   std::string time;  // empty: t, time or timestamp, in any case
   std::string states, inputs;  // comma-separated; empty: defaults
   std::string library = "paper";
   std::string target = "dynamics";
-  double threshold = StlsqOptions{}.threshold;
-  bool normalize = false;
+  std::string threshold = "auto";  // "auto" (a path of kThresholdPath, Resolve) or a number
+  bool normalize = true;  // threshold scaled coefficients (StlsqOptions::normalize_columns)
   int max_sweeps = StlsqOptions{}.max_sweeps;
   double ridge = 0;
   std::string sg_window = "auto";  // "auto" or 2M+1
@@ -58,6 +61,17 @@ struct IdentifyCliOptions {
 };
 
 void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o);
+
+/// Records a log's column roles in the model (fit["roles"]: time, states, inputs, guessed) and
+/// appends their warnings (IdentificationColumns::Warnings) to fit["warnings"].
+void RecordRoles(const IdentificationColumns& columns, SparseModel* model);
+
+/// The model's warnings (fit["warnings"]), empty when it has none.
+std::vector<std::string> ModelWarnings(const SparseModel& model);
+
+/// Prints identify's notes on stderr: the roles when any was guessed, the threshold path's choice,
+/// and every warning of the model, each line prefixed "mfdc: note: " or "mfdc: warning: ".
+void PrintIdentifyNotes(const std::string& log, const IdentificationColumns& columns, const SparseModel& model);
 
 /// What a model records of how it was made (its options' "made_from"): a digest of the options'
 /// Canonical() text (FNV-1a, 64 bits, hex) and the log's size and modification time. identify and

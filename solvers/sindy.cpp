@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -12,6 +13,7 @@
 #include <optional>
 
 #include "core/candidate_library.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/input_jumps.h"
 #include "core/parallel_for.h"
@@ -118,24 +120,70 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   return true;
 }
 
+bool LooksLikeInput(const std::string& name) {
+  if (name.empty()) return false;
+  if (name[0] == 'u') return true;
+  std::string base;
+  for (const char c : name) base += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const size_t cut = base.find('_');
+  if (cut != std::string::npos) base.erase(cut);
+  while (!base.empty() && std::isdigit(static_cast<unsigned char>(base.back()))) base.pop_back();
+  static const char* const kInputNames[] = {"force", "tau", "torque", "input", "control", "ctrl", "cmd", "command", "action"};
+  for (const char* known : kInputNames)
+    if (base == known) return true;
+  return false;
+}
+
+std::string IdentificationColumns::Describe() const {
+  std::string guessed;
+  if (states_guessed || inputs_guessed) {
+    guessed = fmt::format(" (guessed: {}{}{}; --states and --inputs set them)", inputs_guessed ? "inputs by name" : "",
+                          states_guessed && inputs_guessed ? ", " : "", states_guessed ? "states are the other columns" : "");
+  }
+  return fmt::format("time {}, states [{}], inputs [{}]{}", time.empty() ? std::string("(none)") : "'" + Echo(time) + "'",
+                     Echo(fmt::format("{}", fmt::join(states, ", ")), 400),
+                     Echo(fmt::format("{}", fmt::join(inputs, ", ")), 400), guessed);
+}
+
+std::vector<std::string> IdentificationColumns::Warnings() const {
+  std::vector<std::string> w;
+  if (!unused.empty()) {
+    w.push_back(fmt::format("column{} [{}] left out: neither the time, a state nor an input{}", unused.size() > 1 ? "s" : "",
+                            Echo(fmt::format("{}", fmt::join(unused, ", ")), 400),
+                            !states_guessed && inputs_guessed ? " (--states without --inputs; name inputs with --inputs)"
+                                                              : ""));
+  }
+  return w;
+}
+
 IdentificationColumns SelectIdentificationColumns(const std::string& path, const std::vector<std::string>& names,
                                                   Eigen::Index time_index, std::vector<std::string> states,
                                                   std::vector<std::string> inputs, bool default_inputs) {
   const std::string time = time_index >= 0 ? names[static_cast<size_t>(time_index)] : "";
-  if (inputs.empty() && default_inputs) {
+  auto listed = [](const std::vector<std::string>& list, const std::string& n) {
+    return std::find(list.begin(), list.end(), n) != list.end();
+  };
+  IdentificationColumns c;
+  c.inputs_guessed = inputs.empty() && default_inputs;
+  c.states_guessed = states.empty();
+  if (c.inputs_guessed) {
     for (const auto& n : names)
-      if (n != time && !n.empty() && n[0] == 'u') inputs.push_back(n);
+      if (n != time && LooksLikeInput(n) && !listed(states, n)) inputs.push_back(n);
   }
   if (states.empty()) {
     for (const auto& n : names)
-      if (n != time && std::find(inputs.begin(), inputs.end(), n) == inputs.end()) states.push_back(n);
+      if (n != time && !listed(inputs, n)) states.push_back(n);
   }
   if (states.empty()) throw InputError(fmt::format("{}: no state columns (columns: {})", path, fmt::join(names, ", ")));
-  for (const auto& s : states)
+  for (const auto& s : states) {
     if (s == time) throw InputError(fmt::format("{}: the time column '{}' cannot be a state", path, s));
-  IdentificationColumns c;
+    if (listed(inputs, s)) throw InputError(fmt::format("{}: column '{}' is named both a state and an input", path, Echo(s)));
+  }
   for (const auto& s : states) c.state_columns.push_back(FindColumn(path, names, s));
   for (const auto& u : inputs) c.input_columns.push_back(FindColumn(path, names, u));
+  for (const auto& n : names)
+    if (n != time && !listed(states, n) && !listed(inputs, n)) c.unused.push_back(n);
+  c.time = time;
   c.states = std::move(states);
   c.inputs = std::move(inputs);
   return c;
@@ -608,6 +656,25 @@ nlohmann::json PerTerm(const CandidateLibrary& library, const std::vector<std::s
   return j;
 }
 
+// The whole library's least-squares residual per target, read off the factor R of [Theta | Y]:
+// rows p .. p+k of column p+k are what no combination of Theta's columns reaches.
+void FullFitResiduals(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::Index rows, IdentifySummary* summary) {
+  const auto n = static_cast<int>(R.cols()) - p;
+  const double scale = 1.0 / std::sqrt(static_cast<double>(std::max<Eigen::Index>(rows, 1)));
+  summary->full_residual_rms.resize(n);
+  summary->target_rms.resize(n);
+  for (int k = 0; k < n; ++k) {
+    summary->full_residual_rms[k] = R.col(p + k).segment(p, k + 1).norm() * scale;
+    summary->target_rms[k] = R.col(p + k).head(p + k + 1).norm() * scale;
+  }
+}
+
+// Warnings into the summary and the model's fit record.
+void RecordWarnings(const IdentifyOptions& options, IdentifySummary* summary, SparseModel* model) {
+  summary->warnings = IdentifyWarnings(options, *model, *summary);
+  model->fit["warnings"] = summary->warnings;
+}
+
 // The model and its fit record from Gamma and the summary.
 void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLibrary& library,
                 const std::vector<std::string>& inputs, const Eigen::MatrixXd& gamma, double h,
@@ -622,9 +689,12 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
                 {"segments", summary.segments},
                 {"status", RegressionStatus(options, summary)},
                 {"residual_rms", ToVector(summary.residual_rms)}};
+  model->fit["full_residual_rms"] = ToVector(summary.full_residual_rms);
   if (options.optimizer == SparseOptimizer::kStlsq && !options.use_ensemble) {
     model->fit["sweeps"] = summary.stlsq.sweeps;
     model->fit["condition_number"] = summary.stlsq.condition_number;
+    model->fit["threshold"] = ToVector(summary.stlsq.threshold);
+    model->fit["threshold_path"] = summary.stlsq.path_length;
   }
   if (summary.standard_errors.size() > 0) {
     model->fit["standard_errors"] = PerTerm(library, targets, summary.standard_errors, gamma);
@@ -656,7 +726,8 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
                     {"target", dynamics ? "dynamics" : "inputs"},
                     {"formulation", ToString(options.formulation)},
                     {"optimizer", ToString(options.optimizer)},
-                    {"threshold", options.stlsq.threshold},
+                    {"threshold", options.stlsq.threshold_path >= 2 ? nlohmann::json("auto") : nlohmann::json(options.stlsq.threshold)},
+                    {"threshold_path", options.stlsq.threshold_path},
                     {"normalize_columns", options.stlsq.normalize_columns},
                     {"max_sweeps", options.stlsq.max_sweeps},
                     {"ridge", options.stlsq.ridge},
@@ -785,7 +856,9 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   summary->sg_order = s.options.sg_order;
   summary->residual_rms = ResidualRms(R, s.p, rows, gamma);
   summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
+  FullFitResiduals(R, s.p, rows, summary);
   BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
+  RecordWarnings(s.options, summary, model);
   return true;
 }
 
@@ -893,7 +966,9 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     }
     summary->residual_rms = ResidualRms(R, p, rows.rows(), gamma);
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
+    FullFitResiduals(R, p, rows.rows(), summary);
     BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
+    RecordWarnings(options, summary, model);
   }
   if (options.refine) {
     TrajectoryRefinementOptions refinement = options.refinement;
@@ -926,6 +1001,58 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     model->options["refine_stride"] = refinement.stride;
   }
   return true;
+}
+
+std::vector<std::string> IdentifyWarnings(const IdentifyOptions& options, const SparseModel& model,
+                                          const IdentifySummary& summary) {
+  std::vector<std::string> warnings;
+  const CandidateLibrary& library = model.library();
+  const auto& targets = model.targets();
+  const bool dynamics = model.kind() == SparseModel::Kind::kDynamics;
+  const int n = static_cast<int>(library.states().size());
+  if (model.NumActiveTerms() == 0) {
+    warnings.push_back("the model has no active term: every coefficient is zero (the data show no structure the "
+                       "library can express, or the threshold is too high)");
+  }
+  if (dynamics && !model.inputs().empty()) {
+    bool any = false;
+    for (const auto& term : library.terms()) any |= term.UsesInputs(n);
+    if (!any) {
+      warnings.push_back(fmt::format("library '{}' has no term in the inputs [{}], so they cannot enter the model "
+                                     "(add the family input, state*input or polyxu:D)",
+                                     Echo(options.library), fmt::join(model.inputs(), ", ")));
+    } else {
+      for (size_t i = 0; i < model.inputs().size(); ++i) {
+        const int v = n + static_cast<int>(i);
+        bool used = false;
+        for (int j = 0; j < library.size(); ++j) {
+          const Term& t = library.term(j);
+          const bool has = t.kind == Term::Kind::kMonomial ? t.exponents[static_cast<size_t>(v)] != 0 : t.variable == v;
+          if (has && model.coefficients().row(j).cwiseAbs().maxCoeff() > 0) used = true;
+        }
+        if (!used) {
+          warnings.push_back(fmt::format("input '{}' enters no equation: no active term uses it (not an input, or "
+                                         "its effect is below the threshold)",
+                                         model.inputs()[i]));
+        }
+      }
+    }
+  }
+  // Least-squares refits only: a penalized fit shrinks its coefficients, so its residual is above
+  // the least-squares one by design.
+  const Eigen::Index count = options.optimizer != SparseOptimizer::kStlsq
+                                 ? 0
+                                 : std::min(summary.residual_rms.size(), summary.full_residual_rms.size());
+  for (Eigen::Index k = 0; k < count && k < static_cast<Eigen::Index>(targets.size()); ++k) {
+    const double rms = summary.residual_rms[k], full = summary.full_residual_rms[k];
+    const double target = k < summary.target_rms.size() ? summary.target_rms[k] : 0.0;
+    if (!std::isfinite(rms) || ResidualAccepted(options.stlsq, rms, full, target)) continue;
+    const std::string lhs = dynamics ? fmt::format("d{}/dt", targets[static_cast<size_t>(k)]) : targets[static_cast<size_t>(k)];
+    warnings.push_back(fmt::format("{}: residual rms {:.4g} is {:.3g} times the whole library's least-squares fit "
+                                   "({:.4g}); a term is likely missing (threshold too high?)",
+                                   lhs, rms, full > 0 ? rms / full : std::numeric_limits<double>::infinity(), full));
+  }
+  return warnings;
 }
 
 Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationData& data, Eigen::MatrixXd* simulated) {

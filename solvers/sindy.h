@@ -108,6 +108,13 @@ struct IdentifySummary {
   int sg_window = 0, sg_order = 0;     // as used
   /// Per target, sqrt(||Theta g - y||^2 / rows) of the final coefficients on the regression's rows.
   Eigen::VectorXd residual_rms;
+  /// Per target: the residual rms of the least-squares fit on the whole library (the floor of
+  /// any model on this library and data: noise plus what the library cannot express) and the rms
+  /// of the target. IdentifyWarnings measures the model's residual against the first.
+  Eigen::VectorXd full_residual_rms, target_rms;
+  /// What a user should know about the model (IdentifyWarnings), also in the model's
+  /// fit["warnings"].
+  std::vector<std::string> warnings;
   /// p x targets: nominal standard errors of the final coefficients (LeastSquaresStandardErrors
   /// on the regression's factor; the refinement's own when refine is on).
   Eigen::MatrixXd standard_errors;
@@ -123,16 +130,31 @@ struct IdentifySummary {
   double seconds_refinement = 0; // output-error refinement
 };
 
-/// The columns of a log an identification uses: names and their indices in the log's header.
+/// The columns of a log an identification uses: names and their indices in the log's header, and
+/// how the roles came about.
 struct IdentificationColumns {
   std::vector<std::string> states, inputs;
   std::vector<Eigen::Index> state_columns, input_columns;
+  std::string time;                 // the time column's name ("" without one)
+  bool states_guessed = false;      // no --states: every column not the time nor an input
+  bool inputs_guessed = false;      // no --inputs: the columns LooksLikeInput names
+  std::vector<std::string> unused;  // columns that are neither the time, a state nor an input
+  /// One line: "time 't', states [x1, x2], inputs [u]" and which of them were guessed.
+  std::string Describe() const;
+  /// Role doubts, one sentence each: the columns left out of the identification.
+  std::vector<std::string> Warnings() const;
 };
+
+/// Whether a column's name says it is an input, for the guess without --inputs: it starts with
+/// 'u' (u, u1, u_left), or, in any case and with an optional suffix of digits or '_'-separated
+/// text, it is force, tau, torque, input, control, ctrl, cmd, command or action.
+bool LooksLikeInput(const std::string& name);
 
 /// Resolves the columns to identify against a log's header `names` (time column `time_index`, or
 /// -1). Empty `states` means every column that is not the time and not an input; empty `inputs`
-/// with `default_inputs` means every column whose name starts with 'u'. Throws InputError naming
-/// the file (`path`) for no state column, the time as a state, or a missing column.
+/// with `default_inputs` means every column LooksLikeInput names that is not a given state.
+/// Throws InputError naming the file (`path`) for no state column, the time as a state, a column
+/// that is both a state and an input, or a missing column.
 IdentificationColumns SelectIdentificationColumns(const std::string& path, const std::vector<std::string>& names,
                                                   Eigen::Index time_index, std::vector<std::string> states,
                                                   std::vector<std::string> inputs, bool default_inputs = true);
@@ -208,6 +230,14 @@ void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen
 /// (a rank-deficient library); throws InputError on bad options or too little data.
 bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
               IdentifySummary* summary);
+
+/// The doubts about a fitted model, one sentence each: no active term; a dynamics library with no
+/// term in the inputs although there are inputs; an input no active term uses; a target whose
+/// residual rms the residual rule of the threshold path (ResidualAccepted with options.stlsq's
+/// tolerance and floor) rejects against summary.full_residual_rms (a term is likely missing).
+/// Identify stores them in summary->warnings and the model's fit["warnings"].
+std::vector<std::string> IdentifyWarnings(const IdentifyOptions& options, const SparseModel& model,
+                                          const IdentifySummary& summary);
 
 /// Simulates a dynamics model from the data's first state under its inputs and returns the RMS
 /// error of each state over the whole trajectory (infinite when the simulation diverges).

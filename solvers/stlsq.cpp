@@ -5,6 +5,7 @@
 #include <Eigen/QR>
 #include <cmath>
 #include <functional>
+#include <limits>
 
 #include "core/error.h"
 #include "solvers/least_squares.h"
@@ -27,12 +28,25 @@ std::string ToString(LeastSquaresBackend backend) {
   return "?";
 }
 
+bool ResidualAccepted(const StlsqOptions& options, double rms, double full_rms, double target_rms) {
+  return rms <= (1 + options.residual_tolerance) * full_rms + options.residual_floor * target_rms;
+}
+
 bool StlsqOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
     return false;
   };
   if (!(std::isfinite(threshold) && threshold >= 0)) return fail(fmt::format("threshold = {}: expected a finite number >= 0", threshold));
+  if (threshold_path != 0 && (threshold_path < 2 || threshold_path > 1000)) {
+    return fail(fmt::format("threshold_path = {}: expected 0 (a fixed threshold) or 2 to 1000 thresholds", threshold_path));
+  }
+  if (!(std::isfinite(residual_tolerance) && residual_tolerance >= 0)) {
+    return fail(fmt::format("residual_tolerance = {}: expected a finite number >= 0", residual_tolerance));
+  }
+  if (!(std::isfinite(residual_floor) && residual_floor >= 0)) {
+    return fail(fmt::format("residual_floor = {}: expected a finite number >= 0", residual_floor));
+  }
   if (max_sweeps < 1) return fail(fmt::format("max_sweeps = {}: expected >= 1", max_sweeps));
   if (!(std::isfinite(ridge) && ridge >= 0)) return fail(fmt::format("ridge = {}: expected a finite number >= 0", ridge));
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) return fail(fmt::format("rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
@@ -45,47 +59,107 @@ namespace {
 // set) and the squared residual.
 using SubsetFit = std::function<Eigen::VectorXd(int k, const std::vector<int>& active, double* rss)>;
 
+// Algorithm 1 for one target from the least-squares fit (g0, rss0) at threshold `lambda` on the
+// scaled coefficients `scale[j] * |g_j|`: threshold, refit on the survivors, repeat until the
+// active set stops changing or max_sweeps. Each target's equation is its own regression, so the
+// targets are independent.
+struct TargetFit {
+  Eigen::VectorXd g;
+  double rss = 0;
+  int sweeps = 0;
+  int active = 0;
+  bool converged = false;
+};
+
+TargetFit RunTarget(const StlsqOptions& options, int k, const std::vector<int>& all, const Eigen::VectorXd& g0,
+                    double rss0, const Eigen::VectorXd& scale, double lambda, const SubsetFit& fit) {
+  TargetFit t{g0, rss0, 0, static_cast<int>(all.size()), false};
+  std::vector<int> active = all;
+  for (int sweep = 1; sweep <= options.max_sweeps; ++sweep) {  // lines 3-11
+    t.sweeps = sweep;
+    std::vector<int> keep;
+    for (int j : active)
+      if (!(std::abs(t.g[j]) * scale[j] < lambda)) keep.push_back(j);
+    if (keep == active && sweep > 1) {
+      t.converged = true;
+      break;
+    }
+    const bool changed = keep != active;
+    active = std::move(keep);
+    t.g = fit(k, active, &t.rss);  // line 9: refit on the big coefficients
+    if (!changed) {
+      t.converged = true;
+      break;
+    }
+  }
+  t.active = static_cast<int>(active.size());
+  return t;
+}
+
 bool RunStlsq(const StlsqOptions& options, int p, int n, Eigen::Index rows, const Eigen::VectorXd& column_rms,
               const Eigen::VectorXd& target_rms, const SubsetFit& fit, Eigen::MatrixXd* gamma,
               StlsqSummary* summary) {
-  std::vector<std::vector<int>> active(static_cast<size_t>(n));
   Eigen::MatrixXd g(p, n);
   Eigen::VectorXd rss(n);
   std::vector<int> all(static_cast<size_t>(p));
   for (int j = 0; j < p; ++j) all[static_cast<size_t>(j)] = j;
-  for (int k = 0; k < n; ++k) {  // line 2: Gamma = Theta \ Xdot
-    active[static_cast<size_t>(k)] = all;
-    g.col(k) = fit(k, all, &rss[k]);
-  }
-  auto small = [&](int j, int k) {
-    double c = std::abs(g(j, k));
-    if (options.normalize_columns) c *= column_rms[j] / (target_rms[k] > 0 ? target_rms[k] : 1.0);
-    return c < options.threshold;
-  };
-  summary->status = StlsqSummary::Status::kMaxSweeps;
+  const double m = static_cast<double>(std::max<Eigen::Index>(rows, 1));
+  summary->full_residual_rms.resize(n);
+  summary->target_rms = target_rms;
+  summary->threshold.resize(n);
+  summary->path_length = options.threshold_path >= 2 ? options.threshold_path : 0;
   summary->sweeps = 0;
-  for (int sweep = 1; sweep <= options.max_sweeps; ++sweep) {  // lines 3-11
-    summary->sweeps = sweep;
-    bool changed = false;
-    for (int k = 0; k < n; ++k) {
-      std::vector<int> keep;
-      for (int j : active[static_cast<size_t>(k)])
-        if (!small(j, k)) keep.push_back(j);
-      if (keep == active[static_cast<size_t>(k)] && sweep > 1) continue;
-      changed |= keep != active[static_cast<size_t>(k)];
-      active[static_cast<size_t>(k)] = keep;
-      g.col(k) = fit(k, keep, &rss[k]);  // line 9: refit on the big coefficients
+  bool converged = true;
+  for (int k = 0; k < n; ++k) {
+    double rss0 = 0;
+    const Eigen::VectorXd g0 = fit(k, all, &rss0);  // line 2: Gamma = Theta \ Xdot
+    summary->full_residual_rms[k] = std::sqrt(std::max(rss0, 0.0) / m);
+    // Scaled coefficient |g_j| * scale_j: rms(theta_j) / rms(y_k) makes it the share of y_k's
+    // rms that term j carries, the same at any units of the columns.
+    Eigen::VectorXd scale = Eigen::VectorXd::Ones(p);
+    if (options.normalize_columns) scale = column_rms / (target_rms[k] > 0 ? target_rms[k] : 1.0);
+    TargetFit best;
+    double chosen = options.threshold;
+    if (options.threshold_path < 2) {
+      best = RunTarget(options, k, all, g0, rss0, scale, options.threshold, fit);
+    } else {
+      // Path: geometric from the smallest non-zero scaled coefficient (the whole library) to just
+      // above the largest (the empty model), each a run of Algorithm 1 on the cheap refits.
+      const Eigen::VectorXd c = g0.cwiseAbs().cwiseProduct(scale);
+      double lo = std::numeric_limits<double>::infinity(), hi = 0;
+      for (int j = 0; j < p; ++j) {
+        if (c[j] > 0 && std::isfinite(c[j])) lo = std::min(lo, c[j]);
+        if (std::isfinite(c[j])) hi = std::max(hi, c[j]);
+      }
+      if (!(hi > 0)) lo = hi = 1;
+      hi *= 1 + 1e-9;
+      lo = std::min(lo, hi);
+      bool have = false;
+      for (int i = 0; i < options.threshold_path; ++i) {
+        const double lambda = lo * std::pow(hi / lo, static_cast<double>(i) / (options.threshold_path - 1));
+        TargetFit t = RunTarget(options, k, all, g0, rss0, scale, lambda, fit);
+        const double rms = std::sqrt(std::max(t.rss, 0.0) / m);
+        if (!ResidualAccepted(options, rms, summary->full_residual_rms[k], target_rms[k])) continue;
+        if (!have || t.active < best.active || (t.active == best.active && t.rss < best.rss)) {
+          best = std::move(t);
+          chosen = lambda;
+          have = true;
+        }
+      }
+      if (!have) best = RunTarget(options, k, all, g0, rss0, scale, 0.0, fit);  // rounding: the full fit
+      if (!have) chosen = 0;
     }
-    if (!changed) {
-      summary->status = StlsqSummary::Status::kConverged;
-      break;
-    }
+    g.col(k) = best.g;
+    rss[k] = best.rss;
+    summary->threshold[k] = chosen;
+    summary->sweeps = std::max(summary->sweeps, best.sweeps);
+    converged &= best.converged;
   }
-  summary->message = summary->status == StlsqSummary::Status::kConverged
-                         ? fmt::format("converged after {} sweeps", summary->sweeps)
-                         : fmt::format("active sets still changing after {} sweeps", summary->sweeps);
+  summary->status = converged ? StlsqSummary::Status::kConverged : StlsqSummary::Status::kMaxSweeps;
+  summary->message = converged ? fmt::format("converged after {} sweeps", summary->sweeps)
+                               : fmt::format("active sets still changing after {} sweeps", summary->sweeps);
   summary->rows = rows;
-  summary->residual_rms = (rss.array().max(0.0) / static_cast<double>(std::max<Eigen::Index>(rows, 1))).sqrt();
+  summary->residual_rms = (rss.array().max(0.0) / m).sqrt();
   *gamma = g;
   return true;
 }
@@ -150,7 +224,14 @@ bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::Mat
     if (options.ridge > 0) {
       A.bottomRows(s) = std::sqrt(options.ridge) * Eigen::MatrixXd::Identity(s, s);
     }
-    const Eigen::VectorXd x = A.colPivHouseholderQr().solve(b);
+    // Unit-norm columns for the solve: the pivoting's rank decision is relative to the largest
+    // column, so a cubic column in large units would otherwise hide the linear ones (a log in
+    // units 1e8 lost its every linear term).
+    Eigen::VectorXd norms = A.topRows(c).colwise().norm().transpose();
+    for (Eigen::Index i = 0; i < s; ++i)
+      if (!(norms[i] > 0)) norms[i] = 1;
+    const Eigen::MatrixXd scaled = A * norms.cwiseInverse().asDiagonal();
+    const Eigen::VectorXd x = scaled.colPivHouseholderQr().solve(b).cwiseQuotient(norms);
     *rss = (A.topRows(c) * x - y).squaredNorm();
     for (Eigen::Index i = 0; i < s; ++i) g[active[static_cast<size_t>(i)]] = x[i];
     return g;

@@ -33,6 +33,17 @@ struct StlsqOptions {
   /// Threshold |gamma_j| * rms(theta_j) / rms(xdot) instead of |gamma_j|, so the knob does not
   /// depend on the units of the columns. Default false (the paper thresholds raw coefficients).
   bool normalize_columns = false;
+  /// >= 2: choose the threshold from the data, per target, instead of using `threshold`:
+  /// Algorithm 1 at `threshold_path` thresholds spaced geometrically from the smallest to just
+  /// above the largest |gamma_j| of the least-squares fit (scaled as normalize_columns says), and
+  /// the sparsest model whose residual ResidualAccepted accepts is kept (ties: the smaller
+  /// residual). 0: the fixed `threshold`. Default 0 (the paper's Algorithm 1).
+  int threshold_path = 0;
+  /// The residual rule (ResidualAccepted): a model of target k is accepted when its residual rms
+  /// is at most (1 + residual_tolerance) rms_full_k + residual_floor rms(y_k), rms_full_k being the
+  /// residual of the least-squares fit on the whole library. Defaults 0.1 and 1e-3.
+  double residual_tolerance = 0.1;
+  double residual_floor = 1e-3;
   /// Maximum number of threshold-and-refit sweeps (the paper uses 10).
   int max_sweeps = 10;
   /// Ridge weight r of every fit: minimize ||Theta g - y||^2 + r ||g||^2. Default 0.
@@ -58,9 +69,24 @@ struct StlsqSummary {
   double condition_number = 0;       // of the column-normalized library
   std::vector<int> dependent_terms;  // kRankDeficient: the columns involved
   Eigen::VectorXd residual_rms;      // per target, sqrt(||Theta g - y||^2 / m)
+  /// Per target: the residual rms of the least-squares fit on the whole library (what any sparse
+  /// model is measured against) and the rms of the target y_k itself.
+  Eigen::VectorXd full_residual_rms, target_rms;
+  /// Per target, the threshold used: `threshold`, or the one chosen on the path.
+  Eigen::VectorXd threshold;
+  int path_length = 0;  // thresholds tried per target (threshold_path); 0 with a fixed threshold
   Eigen::Index rows = 0;
   bool ok() const { return status != Status::kRankDeficient; }
 };
+
+/// The residual rule of the threshold path: whether a sparse model of a target, residual rms
+/// `rms`, explains the data about as well as the whole library's least-squares fit (`full_rms`):
+/// rms <= (1 + residual_tolerance) full_rms + residual_floor target_rms. The tolerance is the
+/// knee of the Pareto front of residual against terms (Brunton, Proctor & Kutz 2016, PNAS 113,
+/// 3932): dropping a spurious term moves along its flat part, dropping a true term climbs off it;
+/// the floor stops rounding-level residuals of clean data from counting as structure. A model the
+/// rule rejects is missing a term (IdentifyWarnings says so for a fixed threshold).
+bool ResidualAccepted(const StlsqOptions& options, double rms, double full_rms, double target_rms);
 
 /// Algorithm 1 on the triangular factor R ((p + n) x (p + n), upper) of [Theta | Y], Theta m x p,
 /// Y m x n (from StreamingQr over m rows). Writes Gamma (p x n). Returns false (status

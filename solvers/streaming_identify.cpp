@@ -71,6 +71,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
 
   const IdentificationColumns selected = SelectIdentificationColumns(
       path, scan.names, time_index, selection.states, selection.inputs, selection.default_inputs);
+  if (stats) stats->columns = selected;
   const auto k = static_cast<Eigen::Index>(selected.inputs.size());
   const auto n = static_cast<Eigen::Index>(selected.states.size());
   IdentifyOptions resolved = options;

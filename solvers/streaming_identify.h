@@ -34,6 +34,7 @@ struct StreamingStats {
   Eigen::Index blocks = 0;            // blocks of the first pass
   int passes = 0;                     // reads of the file: 2, more when the median step needed them
   Eigen::Index max_held_samples = 0;  // IdentificationStream::max_held_samples
+  IdentificationColumns columns;      // the roles of the log's columns
 };
 
 /// Identify(options, SelectIdentificationData(ReadCsvLog(path, csv), selection...)) without

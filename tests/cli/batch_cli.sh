@@ -22,14 +22,14 @@ echo "not a log" >"$logs/notes.txt"  # not matched by the default --glob '*.csv'
 touch -d "-10 seconds" "$logs"/*
 
 out="$tmp/models"
-opts=(--t-end 10 --threshold 0.05)
+opts=(--t-end 10 --threshold 0.05 --no-normalize-columns)
 "$mfdc" batch "$logs" "${opts[@]}" --jobs 2 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
 rc=$?
 [ "$rc" -eq 1 ] && ok || fail "batch with bad logs: exit code $rc, expected 1"
 grep -qx "mfdc: error: 4 of 7 logs failed (see $out/summary.csv)" "$tmp/err" && ok || { fail "batch: last message"; cat "$tmp/err"; }
 # stderr is not a terminal: one progress line per log.
 [ "$(grep -c '^\[[1-7]/7\] ' "$tmp/err")" -eq 7 ] && ok || { fail "batch: expected 7 progress lines"; cat "$tmp/err"; }
-grep -q "^7 logs: 3 ok, 0 skipped, 4 failed" "$tmp/stdout" && ok || { fail "batch: stdout"; cat "$tmp/stdout"; }
+grep -q "^7 logs: 3 ok, 0 warning, 0 skipped, 4 failed" "$tmp/stdout" && ok || { fail "batch: stdout"; cat "$tmp/stdout"; }
 summary="$out/summary.csv"
 head -1 "$summary" | grep -qx 'log,status,active_terms,residual,validation_error,seconds,message' && ok || fail "summary header"
 [ "$(wc -l <"$summary")" -eq 8 ] && ok || { fail "summary: expected 8 lines"; cat "$summary"; }
@@ -79,7 +79,7 @@ for a in $good; do cp -p "$out/$a.json" "$tmp/$a.first"; done
 "$mfdc" batch "$logs" "${opts[@]}" --out "$out" >"$tmp/stdout" 2>"$tmp/err"
 rc=$?
 [ "$rc" -eq 1 ] && ok || fail "second run: exit code $rc"
-grep -q "^7 logs: 0 ok, 3 skipped, 4 failed" "$tmp/stdout" && ok || { fail "second run: stdout"; cat "$tmp/stdout"; }
+grep -q "^7 logs: 0 ok, 0 warning, 3 skipped, 4 failed" "$tmp/stdout" && ok || { fail "second run: stdout"; cat "$tmp/stdout"; }
 for a in $good; do
   [ "$(field "$summary" "$logs/$a.csv" 2)" = skipped ] || fail "second run: $a $(field "$summary" "$logs/$a.csv" 2)"
   [ "$(field "$summary" "$logs/$a.csv" 3)" = 5 ] || fail "second run: $a active terms"
@@ -102,7 +102,7 @@ touch -d "+5 seconds" "$logs/osc2.csv"
 # --force redoes everything, on one thread too, with the same bytes.
 for jobs in 1 2; do
   "$mfdc" batch "$logs" "${opts[@]}" --force --jobs "$jobs" --out "$out" >"$tmp/stdout" 2>"$tmp/err"
-  grep -q "^7 logs: 3 ok, 0 skipped, 4 failed" "$tmp/stdout" && ok || { fail "--force --jobs $jobs: stdout"; cat "$tmp/stdout"; }
+  grep -q "^7 logs: 3 ok, 0 warning, 0 skipped, 4 failed" "$tmp/stdout" && ok || { fail "--force --jobs $jobs: stdout"; cat "$tmp/stdout"; }
   # osc2.csv was touched since identify's run, which its model records (options.made_from).
   for a in $good; do
     cmp -s <(jq 'del(.options.made_from)' "$out/$a.json") <(jq 'del(.options.made_from)' "$tmp/single/$a.json") ||

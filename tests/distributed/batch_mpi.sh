@@ -27,7 +27,7 @@ odd="$logs/bad,\"name\".csv"
 head -1 "$logs/osc1.csv" >"$odd"
 touch -d "-10 seconds" "$logs"/*
 
-opts=(--t-end 10 --threshold 0.05 --jobs 1)
+opts=(--t-end 10 --threshold 0.05 --no-normalize-columns --jobs 1)
 t0=$(now)
 "$mfdc" batch "$logs" "${opts[@]}" --out "$tmp/single" >"$tmp/single.out" 2>"$tmp/single.err"
 rc_single=$?
@@ -51,7 +51,7 @@ done
 [ "$(ls "$tmp/mpi"/*.json | wc -l)" -eq 3 ] && ok || fail "expected 3 models"
 # Rank 0 alone reports: one progress line per log, one summary line, one closing error.
 [ "$(grep -c '^\[[1-7]/7\] ' "$tmp/mpi.err")" -eq 7 ] && ok || { fail "mpi: expected 7 progress lines"; cat "$tmp/mpi.err"; }
-grep -q "^7 logs: 3 ok, 0 skipped, 4 failed; .* on 2 ranks x 1 threads" "$tmp/mpi.out" && [ "$(wc -l <"$tmp/mpi.out")" -eq 1 ] &&
+grep -q "^7 logs: 3 ok, 0 warning, 0 skipped, 4 failed; .* on 2 ranks x 1 threads" "$tmp/mpi.out" && [ "$(wc -l <"$tmp/mpi.out")" -eq 1 ] &&
   ok || { fail "mpi: stdout"; cat "$tmp/mpi.out"; }
 [ "$(grep -c '^mfdc: error: 4 of 7 logs failed' "$tmp/mpi.err")" -eq 1 ] && ok || { fail "mpi: closing message"; cat "$tmp/mpi.err"; }
 for bad in token few constant; do
@@ -64,7 +64,7 @@ case "$(field "$tmp/mpi/summary.csv" "$logs/token.csv" 7)" in *"token.csv:23:"*)
 
 # A second run over the ranks skips what is up to date on whichever rank owns it.
 "${mpi[@]}" "$mfdc" batch "$logs" "${opts[@]}" --out "$tmp/mpi" >"$tmp/mpi.out" 2>"$tmp/mpi.err"
-grep -q "^7 logs: 0 ok, 3 skipped, 4 failed" "$tmp/mpi.out" && ok || { fail "mpi second run"; cat "$tmp/mpi.out"; }
+grep -q "^7 logs: 0 ok, 0 warning, 3 skipped, 4 failed" "$tmp/mpi.out" && ok || { fail "mpi second run"; cat "$tmp/mpi.out"; }
 # More ranks than logs: the second rank has nothing to do; exit code 0 on both.
 "${mpi[@]}" "$mfdc" batch "$logs" --glob 'osc1.csv' "${opts[@]}" --out "$tmp/one" >"$tmp/one.out" 2>"$tmp/one.err" &&
   ok || { fail "one log over two ranks"; cat "$tmp/one.err"; }

@@ -1,0 +1,192 @@
+// The threshold chosen from the data (StlsqOptions::threshold_path), thresholds on scaled
+// coefficients at any units, and the warnings Identify attaches to a doubtful model.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "core/error.h"
+#include "core/scenario.h"
+#include "solvers/sindy.h"
+#include "solvers/stlsq.h"
+#include "tests/test_support.h"
+
+namespace mfdc {
+namespace {
+
+using test::AgentDataUpTo;
+
+// One linear agent dx/dt = A x + B u under a held random input, h = 1e-3, 40 s.
+Scenario LinearScenario(const std::string& A, const std::string& B, double noise_std = 0) {
+  const std::string text = R"({"format": "mfdc-scenario/1", "sample_time": 1e-3, "duration": 40,
+    "states": ["x1", "x2"], "inputs": ["u"],
+    "inputs_schedule": [{"type": "random", "t_start": 0, "t_end": 40, "hold": 0.4, "amplitude": 2, "seed": 3}],
+    "noise": {"std": )" + std::to_string(noise_std) + R"(, "seed": 7},
+    "agents": [{"name": "lin", "model": "linear", "A": )" + A + R"(, "B": )" + B + R"(, "x0": [1, 0]}]})";
+  return Scenario::FromJson(nlohmann::json::parse(text), "test");
+}
+
+IdentifyOptions AutoOptions() {
+  IdentifyOptions o;
+  o.stlsq.normalize_columns = true;
+  o.stlsq.threshold_path = 24;
+  o.sg_window = 0;  // chosen by GCV, as on the command line
+  return o;
+}
+
+// Terms whose activity differs from the truth, and the largest |learned - true|.
+struct Comparison {
+  int wrong_terms = 0;
+  double worst = 0;
+};
+
+Comparison Compare(const SparseModel& model, const AgentDynamics& truth) {
+  const auto t = truth.TrueCoefficients(model.states(), model.inputs());
+  Comparison c;
+  for (const auto& eq : model.states())
+    for (const auto& term : model.library().Names()) {
+      const double tv = t[eq].value(term, 0.0), mv = model.Coefficient(eq, term);
+      c.worst = std::max(c.worst, std::abs(tv - mv));
+      c.wrong_terms += (tv != 0.0) != (mv != 0.0);
+    }
+  return c;
+}
+
+bool HasWarning(const IdentifySummary& s, const std::string& text) {
+  return std::any_of(s.warnings.begin(), s.warnings.end(), [&](const std::string& w) { return w.find(text) != std::string::npos; });
+}
+
+TEST(ThresholdPath, KeepsASmallTrueCoefficientThatAFixedThresholdDrops) {
+  // dx1/dt = -0.05 x1 + 2 x2 + u: the -0.05 is at the old fixed threshold; scaled by
+  // rms(x1) / rms(dx1/dt) it is smaller still.
+  const Scenario sc = LinearScenario("[[-0.05, 2], [-2, -0.3]]", "[[1], [0]]");
+  const auto data = AgentDataUpTo(sc, 0, 40);
+  SparseModel model;
+  IdentifySummary summary;
+  ASSERT_TRUE(Identify(AutoOptions(), data, &model, &summary)) << summary.message;
+  const Comparison c = Compare(model, sc.agents[0].dynamics);
+  EXPECT_EQ(c.wrong_terms, 0) << model.Equations();
+  EXPECT_LT(c.worst, 1e-4) << model.Equations();
+  EXPECT_TRUE(summary.warnings.empty()) << summary.warnings.front();
+  EXPECT_EQ(summary.stlsq.path_length, 24);
+  ASSERT_EQ(model.fit["threshold"].size(), 2u);
+
+  // A fixed threshold above the term's scaled size drops it; the residual of dx1/dt then leaves
+  // the whole library's far behind, and the model says so.
+  IdentifyOptions fixed;
+  fixed.stlsq.normalize_columns = true;
+  fixed.stlsq.threshold = 0.1;
+  SparseModel dropped;
+  IdentifySummary ds;
+  ASSERT_TRUE(Identify(fixed, data, &dropped, &ds)) << ds.message;
+  EXPECT_EQ(dropped.Coefficient("x1", "x1"), 0.0) << dropped.Equations();
+  EXPECT_GT(ds.residual_rms[0], 100 * ds.full_residual_rms[0]);
+  EXPECT_TRUE(HasWarning(ds, "dx1/dt: residual rms")) << dropped.Equations();
+  EXPECT_FALSE(HasWarning(ds, "dx2/dt: residual rms"));
+}
+
+TEST(ThresholdPath, DropsTheSpuriousTermsNoiseLeavesAboveAFixedThreshold) {
+  // 1% noise on states of rms ~1: the paper's fixed 0.05 on raw coefficients keeps terms the
+  // truth does not have; the path does not.
+  const Scenario sc = LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[1], [0]]", 0.01);
+  const auto data = AgentDataUpTo(sc, 0, 40);
+  SparseModel plain, chosen;
+  IdentifySummary ps, cs;
+  IdentifyOptions paper;  // the paper's fixed 0.05 on raw coefficients
+  paper.sg_window = 0;
+  ASSERT_TRUE(Identify(paper, data, &plain, &ps)) << ps.message;
+  ASSERT_TRUE(Identify(AutoOptions(), data, &chosen, &cs)) << cs.message;
+  EXPECT_GT(Compare(plain, sc.agents[0].dynamics).wrong_terms, 0) << plain.Equations();
+  const Comparison c = Compare(chosen, sc.agents[0].dynamics);
+  EXPECT_EQ(c.wrong_terms, 0) << chosen.Equations();
+  EXPECT_LT(c.worst, 0.05) << chosen.Equations();
+}
+
+TEST(ThresholdPath, SameModelAtAnyUnits) {
+  const Scenario sc = LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[1], [0]]");
+  const auto data = AgentDataUpTo(sc, 0, 20);
+  SparseModel reference;
+  IdentifySummary rs;
+  ASSERT_TRUE(Identify(AutoOptions(), data, &reference, &rs)) << rs.message;
+  ASSERT_EQ(Compare(reference, sc.agents[0].dynamics).wrong_terms, 0) << reference.Equations();
+  for (const double scale : {1e-8, 1e8}) {
+    IdentificationData scaled = data;
+    scaled.X *= scale;
+    scaled.U *= scale;
+    SparseModel model;
+    IdentifySummary s;
+    ASSERT_TRUE(Identify(AutoOptions(), scaled, &model, &s)) << s.message;
+    const Eigen::MatrixXd& a = model.coefficients();
+    const Eigen::MatrixXd& b = reference.coefficients();
+    EXPECT_TRUE(((a.array() != 0) == (b.array() != 0)).all()) << scale << "\n" << model.Equations();
+    // The linear terms carry the dynamics and do not change with the units.
+    for (Eigen::Index k = 0; k < a.cols(); ++k)
+      for (Eigen::Index j = 0; j < a.rows(); ++j)
+        if (b(j, k) != 0) {
+          EXPECT_NEAR(a(j, k), b(j, k), 1e-6 * std::abs(b(j, k))) << scale << " " << j << " " << k;
+        }
+    EXPECT_TRUE(s.warnings.empty()) << scale << ": " << s.warnings.front();
+  }
+}
+
+TEST(IdentifyWarnings, ZeroModelUnusedInputAndInputlessLibrary) {
+  // B = 0: the input does nothing, so no term in it survives.
+  const Scenario sc = LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[0], [0]]");
+  const auto data = AgentDataUpTo(sc, 0, 20);
+  SparseModel model;
+  IdentifySummary s;
+  ASSERT_TRUE(Identify(AutoOptions(), data, &model, &s)) << s.message;
+  EXPECT_TRUE(HasWarning(s, "input 'u' enters no equation")) << model.Equations();
+  EXPECT_EQ(model.fit["warnings"].size(), s.warnings.size());
+  EXPECT_NEAR(model.Coefficient("x1", "x2"), 2.0, 1e-4);
+
+  IdentifyOptions poly = AutoOptions();
+  poly.library = "poly:2";
+  SparseModel p;
+  IdentifySummary psum;
+  ASSERT_TRUE(Identify(poly, AgentDataUpTo(LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[1], [0]]"), 0, 20), &p, &psum));
+  EXPECT_TRUE(HasWarning(psum, "has no term in the inputs [u]")) << p.Equations();
+
+  IdentifyOptions huge;
+  huge.stlsq.threshold = 1e6;
+  SparseModel zero;
+  IdentifySummary zs;
+  ASSERT_TRUE(Identify(huge, data, &zero, &zs)) << zs.message;
+  EXPECT_EQ(zero.NumActiveTerms(), 0);
+  EXPECT_TRUE(HasWarning(zs, "no active term")) << zero.Equations();
+}
+
+TEST(ResidualAccepted, ToleranceAndFloor) {
+  StlsqOptions o;  // tolerance 0.1, floor 1e-3
+  EXPECT_TRUE(ResidualAccepted(o, 1.1, 1.0, 0.0));
+  EXPECT_FALSE(ResidualAccepted(o, 1.11, 1.0, 0.0));
+  EXPECT_TRUE(ResidualAccepted(o, 1e-3, 0.0, 1.0));   // the floor: rounding-level residuals
+  EXPECT_FALSE(ResidualAccepted(o, 2e-3, 0.0, 1.0));
+}
+
+TEST(LooksLikeInput, NamesOfInputs) {
+  for (const char* name : {"u", "u1", "u_left", "force", "Force", "tau", "tau2", "torque_z", "cmd", "action"})
+    EXPECT_TRUE(LooksLikeInput(name)) << name;
+  for (const char* name : {"x1", "v", "forced", "theta", "position", ""}) EXPECT_FALSE(LooksLikeInput(name)) << name;
+}
+
+TEST(SelectIdentificationColumns, GuessedRolesAndLeftOutColumns) {
+  const std::vector<std::string> names{"time", "x1", "x2", "force", "extra"};
+  const auto guessed = SelectIdentificationColumns("log.csv", names, 0, {}, {});
+  EXPECT_EQ(guessed.inputs, std::vector<std::string>{"force"});
+  EXPECT_EQ(guessed.states, (std::vector<std::string>{"x1", "x2", "extra"}));
+  EXPECT_TRUE(guessed.states_guessed && guessed.inputs_guessed);
+  EXPECT_EQ(guessed.time, "time");
+  EXPECT_NE(guessed.Describe().find("inputs [force]"), std::string::npos) << guessed.Describe();
+  // --states without --inputs: the inputs are still guessed; the column neither names is left out.
+  const auto states_only = SelectIdentificationColumns("log.csv", names, 0, {"x1", "x2"}, {});
+  EXPECT_EQ(states_only.inputs, std::vector<std::string>{"force"});
+  EXPECT_EQ(states_only.unused, std::vector<std::string>{"extra"});
+  ASSERT_EQ(states_only.Warnings().size(), 1u);
+  EXPECT_NE(states_only.Warnings()[0].find("[extra] left out"), std::string::npos) << states_only.Warnings()[0];
+  EXPECT_THROW(SelectIdentificationColumns("log.csv", names, 0, {"x1", "force"}, {"force"}), InputError);
+}
+
+}  // namespace
+}  // namespace mfdc
