@@ -135,17 +135,22 @@ bool RunStlsq(const StlsqOptions& options, int p, int n, Eigen::Index rows, cons
       hi *= 1 + 1e-9;
       lo = std::min(lo, hi);
       bool have = false;
+      double first = 0, last = 0;  // the thresholds on the path that give the chosen model
       for (int i = 0; i < options.threshold_path; ++i) {
         const double lambda = lo * std::pow(hi / lo, static_cast<double>(i) / (options.threshold_path - 1));
         TargetFit t = RunTarget(options, k, all, g0, rss0, scale, lambda, fit);
         const double rms = std::sqrt(std::max(t.rss, 0.0) / m);
         if (!ResidualAccepted(options, rms, summary->full_residual_rms[k], target_rms[k])) continue;
-        if (!have || t.active < best.active || (t.active == best.active && t.rss < best.rss)) {
+        if (have && ((t.g.array() != 0) == (best.g.array() != 0)).all()) {
+          last = lambda;
+        } else if (!have || t.active < best.active || (t.active == best.active && t.rss < best.rss)) {
           best = std::move(t);
-          chosen = lambda;
+          first = last = lambda;
           have = true;
         }
       }
+      // Reported: the geometric middle of the thresholds that give the model.
+      chosen = std::sqrt(first * last);
       if (!have) best = RunTarget(options, k, all, g0, rss0, scale, 0.0, fit);  // rounding: the full fit
       if (!have) chosen = 0;
     }

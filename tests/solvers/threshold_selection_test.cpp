@@ -18,12 +18,13 @@ namespace {
 using test::AgentDataUpTo;
 
 // One linear agent dx/dt = A x + B u under a held random input, h = 1e-3, 40 s.
-Scenario LinearScenario(const std::string& A, const std::string& B, double noise_std = 0) {
+Scenario LinearScenario(const std::string& A, const std::string& B, double noise_std = 0, double amplitude = 2,
+                        const std::string& x0 = "[1, 0]") {
   const std::string text = R"({"format": "mfdc-scenario/1", "sample_time": 1e-3, "duration": 40,
     "states": ["x1", "x2"], "inputs": ["u"],
-    "inputs_schedule": [{"type": "random", "t_start": 0, "t_end": 40, "hold": 0.4, "amplitude": 2, "seed": 3}],
+    "inputs_schedule": [{"type": "random", "t_start": 0, "t_end": 40, "hold": 0.4, "amplitude": )" + std::to_string(amplitude) + R"(, "seed": 3}],
     "noise": {"std": )" + std::to_string(noise_std) + R"(, "seed": 7},
-    "agents": [{"name": "lin", "model": "linear", "A": )" + A + R"(, "B": )" + B + R"(, "x0": [1, 0]}]})";
+    "agents": [{"name": "lin", "model": "linear", "A": )" + A + R"(, "B": )" + B + R"(, "x0": )" + x0 + R"(}]})";
   return Scenario::FromJson(nlohmann::json::parse(text), "test");
 }
 
@@ -87,9 +88,9 @@ TEST(ThresholdPath, KeepsASmallTrueCoefficientThatAFixedThresholdDrops) {
 }
 
 TEST(ThresholdPath, DropsTheSpuriousTermsNoiseLeavesAboveAFixedThreshold) {
-  // 1% noise on states of rms ~1: the paper's fixed 0.05 on raw coefficients keeps terms the
-  // truth does not have; the path does not.
-  const Scenario sc = LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[1], [0]]", 0.01);
+  // States of rms 0.09 (small units) with 1% noise (std 1e-3): the paper's fixed 0.05 on raw
+  // coefficients keeps cubic terms of |c| 0.05-0.1 the truth does not have; the path does not.
+  const Scenario sc = LinearScenario("[[-0.1, 2], [-2, -0.1]]", "[[1], [0]]", 0.001, 0.2, "[0.2, 0]");
   const auto data = AgentDataUpTo(sc, 0, 40);
   SparseModel plain, chosen;
   IdentifySummary ps, cs;
@@ -100,7 +101,7 @@ TEST(ThresholdPath, DropsTheSpuriousTermsNoiseLeavesAboveAFixedThreshold) {
   EXPECT_GT(Compare(plain, sc.agents[0].dynamics).wrong_terms, 0) << plain.Equations();
   const Comparison c = Compare(chosen, sc.agents[0].dynamics);
   EXPECT_EQ(c.wrong_terms, 0) << chosen.Equations();
-  EXPECT_LT(c.worst, 0.05) << chosen.Equations();
+  EXPECT_LT(c.worst, 0.01) << chosen.Equations();
 }
 
 TEST(ThresholdPath, SameModelAtAnyUnits) {
