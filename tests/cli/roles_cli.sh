@@ -93,5 +93,7 @@ for scale in 1e8 1e-8; do
   grep -q "warning" "$tmp/err" && { fail "x$scale warned"; cat "$tmp/err"; } || ok
 done
 
+check "threshold word" "--threshold abc: expected auto or a number >= 0" -- "$mfdc" identify "$log" --threshold abc --out "$tmp/none/m.json"
+
 echo "roles_cli: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]
