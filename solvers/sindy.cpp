@@ -140,7 +140,7 @@ std::string IdentificationColumns::Describe() const {
     guessed = fmt::format(" (guessed: {}{}{}; --states and --inputs set them)", inputs_guessed ? "inputs by name" : "",
                           states_guessed && inputs_guessed ? ", " : "", states_guessed ? "states are the other columns" : "");
   }
-  return fmt::format("time {}, states [{}], inputs [{}]{}", time.empty() ? std::string("(none)") : "'" + Echo(time) + "'",
+  return fmt::format("time {}, states [{}], inputs [{}]{}", time.empty() ? std::string("(none)") : fmt::format("'{}'", Echo(time)),
                      Echo(fmt::format("{}", fmt::join(states, ", ")), 400),
                      Echo(fmt::format("{}", fmt::join(inputs, ", ")), 400), guessed);
 }
