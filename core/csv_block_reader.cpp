@@ -148,28 +148,36 @@ CsvBlockReader::CsvBlockReader(const std::string& path, const CsvReadOptions& op
     }
     if (data_end_ == begin) csv::Fail(path_, 1, 1, "expected a header row of column names, found an empty file");
 
-    // The header line, read in growing pieces until its line end.
+    // The comment lines and the header line, read in growing pieces until the header's line end.
     std::vector<char> header;
     const char* newline = nullptr;
     std::uint64_t at = begin;
-    while (!newline && at < data_end_) {
+    bool found = false;
+    while (!newline) {
+      if (!found && !header.empty()) found = csv::FindDialect(header.data(), header.data() + header.size(), at == data_end_, path_, &dialect_);
+      if (found) {
+        const char* line = header.data() + dialect_.header_offset;
+        newline = static_cast<const char*>(
+            std::memchr(line, '\n', static_cast<std::size_t>(header.data() + header.size() - line)));
+      }
+      if (newline || at == data_end_) break;
       const std::size_t old = header.size();
       const std::size_t n =
           static_cast<std::size_t>(std::min<std::uint64_t>(std::max<std::size_t>(old, 4096), data_end_ - at));
       header.resize(old + n);
       ReadFully(header.data() + old, n, at);
       at += n;
-      newline = static_cast<const char*>(std::memchr(header.data() + old, '\n', n));
     }
+    const char* header_line = header.data() + dialect_.header_offset;
     const char* header_end = newline ? newline : header.data() + header.size();
-    names_ = csv::ParseHeader(header.data(), header_end, path_);
+    names_ = csv::ParseHeader(header_line, header_end, path_, dialect_, &units_);
     if (!newline) {
-      csv::Fail(path_, 2, 1,
+      csv::Fail(path_, dialect_.DataLine(0), 1,
                 fmt::format("expected data rows after the header, found none (header-only file; columns: {})",
                             csv::JoinNames(names_)));
     }
     data_begin_ = begin + static_cast<std::uint64_t>(newline - header.data()) + 1;
-    if (options_.require_time) time_index_ = csv::FindTimeColumn(names_, options_.time_column, path_);
+    if (options_.require_time) time_index_ = csv::FindTimeColumn(names_, options_.time_column, path_, dialect_.header_line);
   } catch (...) {
     ::close(fd_);
     throw;
@@ -230,7 +238,7 @@ bool CsvBlockReader::Next(Eigen::MatrixXd* values) {
   }
   const char* text = buffer_.data();
   csv::ParseRows(text, text + block_end, rows_read_, names_, path_,
-                 csv::ChunkCount(block_end, options_.min_bytes_per_thread), values);
+                 csv::ChunkCount(block_end, options_.min_bytes_per_thread), dialect_, values);
   consumed_ = block_end;
   first_row_ = rows_read_;
   rows_read_ += values->rows();
@@ -238,7 +246,7 @@ bool CsvBlockReader::Next(Eigen::MatrixXd* values) {
 }
 
 std::int64_t CsvBlockReader::FieldColumn(Eigen::Index row, Eigen::Index field) const {
-  return csv::FieldColumn(buffer_.data(), buffer_.data() + consumed_, row, field);
+  return csv::FieldColumn(buffer_.data(), buffer_.data() + consumed_, row, field, dialect_);
 }
 
 CsvLogScan ScanCsvLog(CsvBlockReader& reader,
@@ -281,7 +289,7 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
         smallest = std::min(smallest, step);
         largest = std::max(largest, step);
       } else if (!not_increasing) {
-        not_increasing = Failure{k + 2, reader.FieldColumn(r, ti), csv::NotIncreasingMessage(time_name, t[r], previous, k)};
+        not_increasing = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::NotIncreasingMessage(time_name, t[r], previous, k)};
       }
       previous = t[r];
     }
@@ -289,7 +297,7 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
   const Eigen::Index m = reader.rows_read();
   scan.rows = m;
   if (!timed) return scan;
-  if (m < 2) csv::Fail(path, m + 2, 1, csv::TooFewSamplesMessage(time_name, m));
+  if (m < 2) csv::Fail(path, reader.dialect().DataLine(m), 1, csv::TooFewSamplesMessage(time_name, m));
   if (not_increasing) csv::Fail(path, not_increasing->line, not_increasing->column, not_increasing->what);
 
   const std::int64_t rank = (m - 1) / 2;
@@ -321,7 +329,7 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
     std::optional<Failure> off;
     ForEachStep(reader, [&](Eigen::Index k, double before, double t, Eigen::Index r) {
       if (!off && csv::StepIsNonUniform(t - before, median, tolerance)) {
-        off = Failure{k + 2, reader.FieldColumn(r, ti), csv::NonUniformStepMessage(time_name, before, t, median, tolerance)};
+        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::NonUniformStepMessage(time_name, before, t, median, tolerance)};
       }
     });
     ++scan.passes;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/csv_log.h"
+#include "core/csv_parsing.h"
 
 namespace mfdc {
 
@@ -48,6 +49,10 @@ class CsvBlockReader {
   const std::string& path() const { return path_; }
   const CsvReadOptions& options() const { return options_; }
   const std::vector<std::string>& names() const { return names_; }
+  /// Units from the header (Log::units), one per name.
+  const std::vector<std::string>& units() const { return units_; }
+  /// Comment lines, separator and header line, as found in the file.
+  const csv::Dialect& dialect() const { return dialect_; }
   /// Column of the time (options().time_column), or -1 when options().require_time is false.
   Eigen::Index time_index() const { return time_index_; }
   /// Size of the file in bytes.
@@ -56,7 +61,7 @@ class CsvBlockReader {
   /// Parses the next block of rows into *values (rows x names().size(), column-major); returns
   /// false, leaving *values alone, when every row has been read.
   bool Next(Eigen::MatrixXd* values);
-  /// Data row (0-based; line first_row() + 2 of the file) of the last block's first row.
+  /// Data row (0-based; line dialect().DataLine(first_row()) of the file) of the last block's first row.
   Eigen::Index first_row() const { return first_row_; }
   /// Data rows returned so far.
   Eigen::Index rows_read() const { return rows_read_; }
@@ -76,6 +81,8 @@ class CsvBlockReader {
   std::uint64_t data_begin_ = 0;  // first byte of the first data row
   std::uint64_t data_end_ = 0;    // after the last non-blank byte (trailing blank lines are not rows)
   std::vector<std::string> names_;
+  std::vector<std::string> units_;
+  csv::Dialect dialect_;
   Eigen::Index time_index_ = -1;
   std::vector<char> buffer_;
   std::uint64_t position_ = 0;  // next byte of the file to read into the buffer

@@ -51,27 +51,31 @@ class CsvParser {
     if (begin_ == end_) {
       Fail(path_, 1, 1, "expected a header row of column names, found an empty file");
     }
+    csv::FindDialect(begin_, end_, true, path_, &dialect_);
+    const char* header = begin_ + dialect_.header_offset;
     const char* header_end =
-        static_cast<const char*>(std::memchr(begin_, '\n', static_cast<std::size_t>(end_ - begin_)));
-    names_ = csv::ParseHeader(begin_, header_end ? header_end : end_, path_);
+        static_cast<const char*>(std::memchr(header, '\n', static_cast<std::size_t>(end_ - header)));
+    names_ = csv::ParseHeader(header, header_end ? header_end : end_, path_, dialect_, &log.units);
     log.names = names_;
+    log.header_line = dialect_.header_line;
+    log.separator = dialect_.separator;
     if (!header_end) {
-      Fail(path_, 2, 1,
+      Fail(path_, dialect_.DataLine(0), 1,
            fmt::format("expected data rows after the header, found none (header-only file; columns: {})",
                        csv::JoinNames(names_)));
     }
     data_begin_ = header_end + 1;
 
     Eigen::Index time_index = -1;
-    if (options_.require_time) time_index = csv::FindTimeColumn(names_, options_.time_column, path_);
+    if (options_.require_time) time_index = csv::FindTimeColumn(names_, options_.time_column, path_, dialect_.header_line);
 
     const auto bytes = static_cast<std::size_t>(end_ - data_begin_);
     csv::ParseRows(data_begin_, end_, 0, names_, path_, csv::ChunkCount(bytes, options_.min_bytes_per_thread),
-                   &log.values);
+                   dialect_, &log.values);
 
     if (options_.require_time) {
       log.time_index = time_index;
-      log.step = CheckTime(log.values.col(time_index), time_index);
+      log.step = CheckTime(log.values.col(time_index), time_index, &log);
     }
     return log;
   }
@@ -79,13 +83,13 @@ class CsvParser {
  private:
   // The time column must be strictly increasing with a uniform step h (the paper's sample time).
   // Monotonicity is checked over the whole column first: h is meaningless otherwise.
-  double CheckTime(const Eigen::Ref<const Eigen::VectorXd>& t, Eigen::Index time_index) const {
+  double CheckTime(const Eigen::Ref<const Eigen::VectorXd>& t, Eigen::Index time_index, Log* log) const {
     const Eigen::Index m = t.size();
     const std::string& name = names_[static_cast<std::size_t>(time_index)];
-    if (m < 2) Fail(path_, m + 2, 1, csv::TooFewSamplesMessage(name, m));
+    if (m < 2) Fail(path_, dialect_.DataLine(m), 1, csv::TooFewSamplesMessage(name, m));
     for (Eigen::Index k = 1; k < m; ++k) {
       if (!(t[k] > t[k - 1])) {
-        Fail(path_, k + 2, csv::FieldColumn(data_begin_, end_, k, time_index),
+        Fail(path_, dialect_.DataLine(k), csv::FieldColumn(data_begin_, end_, k, time_index, dialect_),
              csv::NotIncreasingMessage(name, t[k], t[k - 1], k));
       }
     }
@@ -99,12 +103,26 @@ class CsvParser {
     const double h = (t[m - 1] - t[0]) / static_cast<double>(m - 1);
     const double tolerance = options_.time_step_tolerance;
     for (Eigen::Index k = 1; k < m; ++k) {
-      if (csv::StepIsNonUniform(t[k] - t[k - 1], median, tolerance)) {
-        Fail(path_, k + 2, csv::FieldColumn(data_begin_, end_, k, time_index),
+      const double step = t[k] - t[k - 1];
+      if (!csv::StepIsNonUniform(step, median, tolerance)) continue;
+      if (!options_.irregular_time) {
+        Fail(path_, dialect_.DataLine(k), csv::FieldColumn(data_begin_, end_, k, time_index, dialect_),
              csv::NonUniformStepMessage(name, t[k - 1], t[k], median, tolerance));
       }
+      // Irregular time: jitter within a factor of 2 of the median, gaps beyond; a much shorter
+      // step is a repeated sample or not a time at all.
+      if (step * csv::kJitterFactor < median) {
+        Fail(path_, dialect_.DataLine(k), csv::FieldColumn(data_begin_, end_, k, time_index, dialect_),
+             csv::ShortStepMessage(name, t[k - 1], t[k], median));
+      }
+      log->uniform = false;
+      if (step > csv::kJitterFactor * median) {
+        log->gaps.push_back(k);
+      } else {
+        log->max_step_deviation = std::max(log->max_step_deviation, std::abs(step - median) / median);
+      }
     }
-    return h;
+    return log->uniform ? h : median;
   }
 
   const std::string& path_;
@@ -112,6 +130,7 @@ class CsvParser {
   const char* begin_ = nullptr;
   const char* end_ = nullptr;
   const char* data_begin_ = nullptr;
+  csv::Dialect dialect_;
   std::vector<std::string> names_;
 };
 

@@ -44,26 +44,28 @@ std::string FieldCount(std::size_t n) { return fmt::format("{} field{}", n, n ==
 // which re-reads it carefully to say what is wrong and where.
 class RowParser {
  public:
-  RowParser(const char* end, Eigen::Index first_row, const std::vector<std::string>& names, const std::string& path)
-      : end_(end), first_row_(first_row), names_(names), path_(path) {}
+  RowParser(const char* end, Eigen::Index first_row, const std::vector<std::string>& names, const std::string& path,
+            const Dialect& dialect)
+      : end_(end), first_row_(first_row), names_(names), path_(path), dialect_(dialect) {}
 
   // Rows [row_begin, row_end) (0-based in the text), row_begin starting at p, into out[r + c * ld].
   void Parse(double* out_base, Eigen::Index ld, Eigen::Index row_begin, Eigen::Index row_end, const char* p) const {
     const char* const end = end_;
+    const char sep = dialect_.separator;
     const auto n = static_cast<Eigen::Index>(names_.size());
     for (Eigen::Index r = row_begin; r < row_end; ++r) {
       const char* const line = p;
       double* out = out_base + r;
       for (Eigen::Index c = 0; c < n; ++c, out += ld) {
-        while (p < end && IsBlank(*p)) ++p;
+        while (p < end && dialect_.IsFieldBlank(*p)) ++p;
         double v;
         const char* q = ParseNumber(p, end, v);
         if (!q || !std::isfinite(v)) [[unlikely]]
           Diagnose(r, line);
         p = q;
-        while (p < end && IsBlank(*p)) ++p;
+        while (p < end && dialect_.IsFieldBlank(*p)) ++p;
         if (c + 1 < n) {
-          if (p < end && *p == ',') [[likely]] {
+          if (p < end && *p == sep) [[likely]] {
             ++p;
           } else {
             Diagnose(r, line);
@@ -86,7 +88,9 @@ class RowParser {
   // Row r (0-based in the text) starting at `line` failed the fast checks: find the first problem
   // in it, in the order a reader would: blank line, wrong field count, then field by field.
   [[noreturn, gnu::noinline, gnu::cold]] void Diagnose(Eigen::Index r, const char* line) const {
-    const std::int64_t line_no = static_cast<std::int64_t>(first_row_ + r) + 2;
+    const std::int64_t line_no = dialect_.DataLine(static_cast<std::int64_t>(first_row_ + r));
+    const char sep = dialect_.separator;
+    auto blank = [this](char c) { return dialect_.IsFieldBlank(c); };
     const char* line_end = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end_ - line)));
     if (!line_end) line_end = end_;
     const char* content_end = line_end;
@@ -99,11 +103,16 @@ class RowParser {
                        "the end of the file)",
                        FieldCount(n)));
     }
-    const std::size_t fields = 1 + static_cast<std::size_t>(std::count(line, content_end, ','));
+    if (IsCommentLine(line, content_end)) {
+      Fail(path_, line_no, CharColumn(line, std::find(line, content_end, '#')),
+           "expected a data row, found a comment line (comment lines starting with '#' are allowed only before "
+           "the header)");
+    }
+    const std::size_t fields = 1 + static_cast<std::size_t>(std::count(line, content_end, sep));
     if (fields > n) {
       const char* extra = line;
-      for (std::size_t k = 0; k < n; ++k) extra = std::find(extra, content_end, ',') + 1;
-      while (extra < content_end && IsBlank(*extra)) ++extra;
+      for (std::size_t k = 0; k < n; ++k) extra = std::find(extra, content_end, sep) + 1;
+      while (extra < content_end && blank(*extra)) ++extra;
       Fail(path_, line_no, CharColumn(line, extra),
            fmt::format("expected {} as in the header, found {} (too many fields)", FieldCount(n), fields));
     }
@@ -113,11 +122,11 @@ class RowParser {
     }
     const char* field = line;
     for (std::size_t c = 0; c < n; ++c) {
-      const char* comma = std::find(field, content_end, ',');
+      const char* comma = std::find(field, content_end, sep);
       const char* a = field;
       const char* b = comma;
-      while (a < b && IsBlank(*a)) ++a;
-      while (b > a && IsBlank(b[-1])) --b;
+      while (a < b && blank(*a)) ++a;
+      while (b > a && blank(b[-1])) --b;
       const std::string_view token(a, static_cast<std::size_t>(b - a));
       if (token.empty()) {
         Fail(path_, line_no, CharColumn(line, a),
@@ -147,6 +156,7 @@ class RowParser {
   Eigen::Index first_row_;
   const std::vector<std::string>& names_;
   const std::string& path_;
+  const Dialect dialect_;
 };
 
 // The end of the line ends that count rows: a text cut right after a line end has as many rows
@@ -202,32 +212,137 @@ std::size_t CountLineEnds(const char* p, const char* end) {
   return count;
 }
 
-std::vector<std::string> ParseHeader(const char* line_begin, const char* line_end, const std::string& path) {
+bool IsCommentLine(const char* p, const char* end) {
+  while (p < end && IsBlank(*p)) ++p;
+  return p < end && *p == '#';
+}
+
+bool FindDialect(const char* begin, const char* end, bool complete, const std::string& path, Dialect* dialect) {
+  *dialect = Dialect{};
+  const char* line = begin;
+  for (;;) {
+    const char* line_end = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end - line)));
+    if (!line_end && !complete) return false;
+    if (!line_end) line_end = end;
+    if (!IsCommentLine(line, line_end)) break;
+    if (line_end == end) {
+      Fail(path, dialect->header_line, 1,
+           "expected a header row of column names after the comment lines, found only comment lines ('#')");
+    }
+    line = line_end + 1;
+    ++dialect->header_line;
+  }
+  dialect->header_offset = static_cast<std::size_t>(line - begin);
+  const char* line_end = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end - line)));
+  if (!line_end) line_end = end;
+  // The separator occurring most often in the header, quoted names aside.
+  std::size_t commas = 0, semicolons = 0, tabs = 0;
+  bool quoted = false;
+  for (const char* p = line; p < line_end; ++p) {
+    if (*p == '"') quoted = !quoted;
+    if (quoted) continue;
+    commas += *p == ',';
+    semicolons += *p == ';';
+    tabs += *p == '\t';
+  }
+  if (semicolons > commas && semicolons >= tabs) {
+    dialect->separator = ';';
+  } else if (tabs > commas && tabs > semicolons) {
+    dialect->separator = '\t';
+  }
+  return true;
+}
+
+namespace {
+
+// Splits a unit off the end of a column name: "pos [m]", "pos[m]" and "pos (m)" are the column pos in m.
+// A name that is only a bracketed text ("[m]") keeps it.
+void SplitUnit(std::string& name, std::string& unit) {
+  unit.clear();
+  if (name.size() < 2) return;
+  const char close = name.back();
+  const char open = close == ']' ? '[' : close == ')' ? '(' : '\0';
+  if (!open) return;
+  const std::size_t at = name.rfind(open);
+  if (at == std::string::npos || at == 0) return;
+  // "f(x)" is a name; a unit in parentheses follows a blank: "pos (m)".
+  if (open == '(' && !IsBlank(name[at - 1])) return;
+  std::size_t base_end = at;
+  while (base_end > 0 && IsBlank(name[base_end - 1])) --base_end;
+  if (base_end == 0) return;
+  std::string inside = name.substr(at + 1, name.size() - at - 2);
+  const auto first = inside.find_first_not_of(" \t");
+  inside = first == std::string::npos ? std::string() : inside.substr(first, inside.find_last_not_of(" \t") - first + 1);
+  unit = std::move(inside);
+  name.resize(base_end);
+}
+
+}  // namespace
+
+std::vector<std::string> ParseHeader(const char* line_begin, const char* line_end, const std::string& path,
+                                     const Dialect& dialect, std::vector<std::string>* units) {
   const char* content_end = line_end;
   if (content_end > line_begin && content_end[-1] == '\r') --content_end;
+  const std::int64_t line_no = dialect.header_line;
+  const char sep = dialect.separator;
+  auto blank = [&dialect](char c) { return dialect.IsFieldBlank(c); };
   std::vector<std::string> names;
-  std::unordered_map<std::string_view, std::size_t> seen;
+  if (units) units->clear();
+  std::unordered_map<std::string, std::size_t> seen;
   const char* field = line_begin;
   for (std::size_t k = 1;; ++k) {
-    const char* comma = std::find(field, content_end, ',');
     const char* a = field;
-    const char* b = comma;
-    while (a < b && IsBlank(*a)) ++a;
-    while (b > a && IsBlank(b[-1])) --b;
-    const std::string_view name(a, static_cast<std::size_t>(b - a));
+    while (a < content_end && blank(*a)) ++a;
+    std::string name;
+    const char* next;  // the separator after the field, or content_end
+    if (a < content_end && *a == '"') {
+      // A quoted name: up to the closing quote, "" standing for one quote.
+      const char* p = a + 1;
+      for (;;) {
+        if (p == content_end) {
+          Fail(path, line_no, CharColumn(line_begin, a),
+               fmt::format("expected a closing '\"' for the quoted name in header field {}", k));
+        }
+        if (*p == '"') {
+          if (p + 1 < content_end && p[1] == '"') {
+            name += '"';
+            p += 2;
+            continue;
+          }
+          ++p;
+          break;
+        }
+        name += *p++;
+      }
+      while (p < content_end && blank(*p)) ++p;
+      if (p < content_end && *p != sep) {
+        Fail(path, line_no, CharColumn(line_begin, p),
+             fmt::format("expected '{}' or the end of the line after the quoted name in header field {}, found '{}'",
+                         sep == '\t' ? "\\t" : std::string(1, sep), k, Echo(std::string_view(p, 1))));
+      }
+      next = p;
+    } else {
+      next = std::find(a, content_end, sep);
+      const char* b = next;
+      while (b > a && blank(b[-1])) --b;
+      name.assign(a, static_cast<std::size_t>(b - a));
+    }
+    std::string unit;
+    SplitUnit(name, unit);
     if (name.empty()) {
-      Fail(path, 1, CharColumn(line_begin, a),
+      Fail(path, line_no, CharColumn(line_begin, a),
            fmt::format("expected a column name in header field {}, found an empty name", k));
     }
     const auto [it, inserted] = seen.emplace(name, k);
     if (!inserted) {
-      Fail(path, 1, CharColumn(line_begin, a),
+      Fail(path, line_no, CharColumn(line_begin, a),
            fmt::format("duplicate column name '{}' in header field {} (already field {}): expected unique names",
                        Echo(name), k, it->second));
     }
-    names.emplace_back(name);
-    if (comma == content_end) break;
-    field = comma + 1;
+    names.push_back(std::move(name));
+    if (units) units->push_back(std::move(unit));
+    if (next == content_end) break;
+    field = next + 1;
   }
   return names;
 }
@@ -242,7 +357,7 @@ bool HeaderLooksLikeData(const std::vector<std::string>& names) {
 }
 
 Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::string& time_column,
-                            const std::string& path) {
+                            const std::string& path, std::int64_t header_line) {
   if (time_column.empty()) {
     // t, time or timestamp in any case, in that order of preference.
     auto lower = [](std::string s) {
@@ -253,7 +368,7 @@ Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::st
       for (size_t k = 0; k < names.size(); ++k)
         if (lower(names[k]) == candidate) return static_cast<Eigen::Index>(k);
     }
-    Fail(path, 1, 1,
+    Fail(path, header_line, 1,
          fmt::format("expected a time column (t, time or timestamp, in any case; --time NAME names another) in the header, "
                      "found columns: {}{}",
                      JoinNames(names),
@@ -261,7 +376,7 @@ Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::st
   }
   const auto it = std::find(names.begin(), names.end(), time_column);
   if (it == names.end()) {
-    Fail(path, 1, 1,
+    Fail(path, header_line, 1,
          fmt::format("expected a time column '{}' in the header, found columns: {}{}", Echo(time_column), JoinNames(names),
                      HeaderLooksLikeData(names) ? " (the first row looks like data: a header row of names is required)"
                                                 : ""));
@@ -269,15 +384,16 @@ Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::st
   return it - names.begin();
 }
 
-std::int64_t FieldColumn(const char* text, const char* end, Eigen::Index row, Eigen::Index field) {
+std::int64_t FieldColumn(const char* text, const char* end, Eigen::Index row, Eigen::Index field,
+                         const Dialect& dialect) {
   const char* line = text;
   for (Eigen::Index k = 0; k < row; ++k) {
     line = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end - line))) + 1;
   }
   const char* p = line;
   for (Eigen::Index k = 0; k < field; ++k)
-    p = static_cast<const char*>(std::memchr(p, ',', static_cast<std::size_t>(end - p))) + 1;
-  while (p < end && IsBlank(*p)) ++p;
+    p = static_cast<const char*>(std::memchr(p, dialect.separator, static_cast<std::size_t>(end - p))) + 1;
+  while (p < end && dialect.IsFieldBlank(*p)) ++p;
   return CharColumn(line, p);
 }
 
@@ -301,9 +417,9 @@ std::size_t ChunkCount(std::size_t bytes, std::size_t min_bytes_per_thread) {
 // chunk holding the first bad line reports exactly what a sequential pass would, every chunk
 // before it parses cleanly, and the matrix is bit-identical to a sequential parse.
 void ParseRows(const char* begin, const char* end, Eigen::Index first_row, const std::vector<std::string>& names,
-               const std::string& path, std::size_t chunks, Eigen::MatrixXd* values) {
+               const std::string& path, std::size_t chunks, const Dialect& dialect, Eigen::MatrixXd* values) {
   const auto cols = static_cast<Eigen::Index>(names.size());
-  const RowParser parser(end, first_row, names, path);
+  const RowParser parser(end, first_row, names, path, dialect);
   const char* const count_end = CountEnd(begin, end);
   if (begin == end) {
     values->resize(0, cols);
@@ -378,8 +494,16 @@ std::string NonUniformStepMessage(const std::string& time_name, double previous,
                                   double tolerance) {
   return fmt::format(
       "expected a uniform time step in column '{}', found step {} (from {} to {}) but the median step is {} "
-      "(tolerance {} relative)",
+      "(tolerance {} relative; --time-tolerance widens it, and mfdc identify accepts jittered and gapped time when it "
+      "reads the log in memory, not in blocks)",
       Echo(time_name), t - previous, previous, t, median, tolerance);
+}
+
+std::string ShortStepMessage(const std::string& time_name, double previous, double t, double median) {
+  return fmt::format(
+      "expected steps within a factor of {} of the median step {} in column '{}', found step {} (from {} to {}): "
+      "a repeated sample, or the wrong time column (--time NAME names another)",
+      kJitterFactor, median, Echo(time_name), t - previous, previous, t);
 }
 
 }  // namespace mfdc::csv

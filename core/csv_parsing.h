@@ -19,6 +19,30 @@ inline constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
 inline bool IsBlank(char c) { return c == ' ' || c == '\t'; }
 inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
 
+/// How a log is written, found from its first lines (FindDialect): comment lines before the
+/// header, the field separator. Loggers write `# key: value` preambles, tab- or semicolon-separated
+/// files (the latter where the decimal mark of the locale is a comma; the numbers must still use
+/// a point).
+struct Dialect {
+  char separator = ',';           // ',', ';' or '\t'
+  std::int64_t header_line = 1;    // 1-based line of the header (after the comment lines)
+  std::size_t header_offset = 0;   // byte of the header's first character in the text
+  /// Blanks around fields: spaces, and tabs unless they separate the fields.
+  bool IsFieldBlank(char c) const { return c == ' ' || (c == '\t' && separator != '\t'); }
+  /// 1-based line in the file of data row `row` (0-based).
+  std::int64_t DataLine(std::int64_t row) const { return header_line + 1 + row; }
+};
+
+/// Whether the line starting at p is a comment: its first non-blank character is '#'.
+bool IsCommentLine(const char* p, const char* end);
+
+/// The dialect of the text [begin, end) (after any byte-order mark): skips comment lines, then
+/// picks the separator that occurs most often outside double quotes in the header line (','
+/// on a tie or when there is none). `complete` = false (a prefix of a file): returns false when
+/// the text ends before the header line does (read more), true otherwise. A file of comments only
+/// is refused (InputError naming `path`).
+bool FindDialect(const char* begin, const char* end, bool complete, const std::string& path, Dialect* dialect);
+
 /// Throws InputError "<path>:<line>:<column>: <what>".
 [[noreturn]] void Fail(const std::string& path, std::int64_t line, std::int64_t column, const std::string& what);
 
@@ -32,19 +56,25 @@ std::string JoinNames(const std::vector<std::string>& names);
 std::size_t CountLineEnds(const char* p, const char* end);
 
 /// The column names of the header line [line_begin, line_end) (line_end at its '\n' or the end of
-/// the text); refuses empty and duplicate names (line 1).
-std::vector<std::string> ParseHeader(const char* line_begin, const char* line_end, const std::string& path);
+/// the text), fields split at dialect.separator. A name may be quoted ("pos [m]"; "" is a quote
+/// inside quotes). A unit at the end of a name, `pos [m]` or `pos (m)` (a blank before the
+/// parenthesis: `f(x)` is a name), is split off: the name is
+/// `pos`, *units (when given, one per name, "" for none) gets `m`. Refuses empty names, duplicate
+/// names (after the units are split off) and unclosed quotes, on the header's line.
+std::vector<std::string> ParseHeader(const char* line_begin, const char* line_end, const std::string& path,
+                                     const Dialect& dialect, std::vector<std::string>* units = nullptr);
 
 /// Whether every header name parses as a number (a file without a header row).
 bool HeaderLooksLikeData(const std::vector<std::string>& names);
 
-/// Index of the time column, or a refusal (line 1) naming the columns found.
+/// Index of the time column, or a refusal (on the header's line) naming the columns found.
 Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::string& time_column,
-                            const std::string& path);
+                            const std::string& path, std::int64_t header_line = 1);
 
 /// Character column of field `field` (0-based, after blanks) in the `row`-th line (0-based) of
 /// the text starting at `text`, for messages about values that parsed but are wrong in context.
-std::int64_t FieldColumn(const char* text, const char* end, Eigen::Index row, Eigen::Index field);
+std::int64_t FieldColumn(const char* text, const char* end, Eigen::Index row, Eigen::Index field,
+                         const Dialect& dialect);
 
 /// Data rows of a text of whole rows [begin, end): every row but the last ends with a line end,
 /// the last one may (a block cut after a line end) or may not (the end of the file).
@@ -56,7 +86,7 @@ Eigen::Index CountRows(const char* begin, const char* end);
 /// contiguous row ranges; the values and the error (always that of the first bad line) do not
 /// depend on it.
 void ParseRows(const char* begin, const char* end, Eigen::Index first_row, const std::vector<std::string>& names,
-               const std::string& path, std::size_t chunks, Eigen::MatrixXd* values);
+               const std::string& path, std::size_t chunks, const Dialect& dialect, Eigen::MatrixXd* values);
 
 /// How many chunks a text of `bytes` bytes is parsed in: one per thread, each at least
 /// `min_bytes_per_thread` long.
@@ -68,6 +98,11 @@ std::string TooFewSamplesMessage(const std::string& time_name, Eigen::Index samp
 std::string NotIncreasingMessage(const std::string& time_name, double t, double previous, Eigen::Index k);
 std::string NonUniformStepMessage(const std::string& time_name, double previous, double t, double median,
                                   double tolerance);
+/// A step shorter than half the median step (jitter is accepted within a factor of 2).
+std::string ShortStepMessage(const std::string& time_name, double previous, double t, double median);
+/// Irregular time (CsvReadOptions::irregular_time): a step is jitter when within a factor of
+/// kJitterFactor of the median step, a gap (a segment break) when longer than that.
+inline constexpr double kJitterFactor = 2.0;
 /// Whether a step differs from the median step by more than the tolerance (relative).
 inline bool StepIsNonUniform(double step, double median, double tolerance) {
   return std::abs(step - median) > tolerance * median;

@@ -80,13 +80,16 @@ TEST(CsvBlockReader, BlocksConcatenateToTheWholeFileBitForBit) {
       {"crlf.csv", LogText(700, "\r\n")},
       {"bom_trailing_blanks.csv", "\xEF\xBB\xBF" + LogText(500) + " \n\n\t\r\n"},
       {"no_final_newline.csv", LogText(300).substr(0, LogText(300).size() - 1)},
-      {"blanks.csv", "t , x ,u\n0, 1 ,2\n 0.5,\t3,4  \n1,5,6"}};
+      {"blanks.csv", "t , x ,u\n0, 1 ,2\n 0.5,\t3,4  \n1,5,6"},
+      {"comments_semicolons_units.csv", "# logger 2.1\n  # rate: 2 Hz\n\"t [s]\"; \"x (m)\" ;u\n0;1;2\n0.5; 3 ;4\n1;5;6\n"},
+      {"tabs.csv", "t\tx\tu\r\n0\t1\t2\r\n0.5\t 3\t4\r\n1\t5\t6\r\n"}};
   for (const auto& [name, text] : variants) {
     const std::string file = dir.Write(name, text);
     const Log whole = ReadCsvLog(file);
     for (std::size_t block_bytes : {std::size_t{1}, std::size_t{37}, std::size_t{4096}, std::size_t{1} << 20}) {
       CsvBlockReader reader(file, {}, block_bytes);
       EXPECT_EQ(reader.names(), whole.names);
+      EXPECT_EQ(reader.units(), whole.units);
       Eigen::Index blocks = 0;
       const Eigen::MatrixXd all = ReadAllBlocks(reader, &blocks);
       ASSERT_EQ(all.rows(), whole.rows()) << name << " block " << block_bytes;
@@ -152,6 +155,11 @@ TEST(CsvBlockReader, ScanRefusesEveryBadLogAsTheWholeFileReaderDoes) {
       {"duplicate", "t,x,x\n0,1,2\n1,2,3\n"},
       {"no_time", "clock,x\n0,1\n1,2\n"},
       {"one_sample", "t,x\n0,1\n"},
+      {"comment_inside", "# a\nt;x\n0;1\n# b\n1;2\n"},
+      {"tab_empty_field", "# a\nt\tx\tu\n0\t1\t2\n1\t\t3\n"},
+      {"unclosed_quote", "# a\n\"t,x\n0,1\n"},
+      {"comments_only", "# a\n# b\n"},
+      {"semicolon_bad_time", "#\nt;x\n0;1\n1;2\n1;3\n"},
   };
   for (const auto& [name, text] : cases) {
     const std::string file = dir.Write(name + ".csv", text);

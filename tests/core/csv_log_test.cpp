@@ -826,3 +826,105 @@ TEST(CsvLog, EchoedColumnNamesStayShort) {
 }
 }  // namespace
 }  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Dialects real loggers write: comment lines, ';' or tab separators, quoted names, units.
+
+std::string DialectError(const std::string& text, const CsvReadOptions& options = {}) {
+  try {
+    ParseCsvLog(text, "logger.csv", options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError for:\n" << text;
+  return {};
+}
+
+TEST(CsvDialect, CommentsSemicolonsQuotedNamesAndUnits) {
+  const Log log = ParseCsvLog("# logger 2.1\n  # sample rate: 10 Hz\n\"t [s]\";\"pos [m]\"; vel (m/s) ;u\n"
+                              "0;1.5;0;2\n0.1;1.25;-2.5;2\n0.2;1;-2.5;-1\n",
+                              "logger.csv");
+  EXPECT_EQ(log.names, (std::vector<std::string>{"t", "pos", "vel", "u"}));
+  EXPECT_EQ(log.units, (std::vector<std::string>{"s", "m", "m/s", ""}));
+  EXPECT_EQ(log.header_line, 3);
+  EXPECT_EQ(log.separator, ';');
+  EXPECT_EQ(log.values(1, 1), 1.25);
+  EXPECT_EQ(log.values(2, 3), -1);
+  EXPECT_DOUBLE_EQ(log.step, 0.1);
+  EXPECT_EQ(log.Column("pos"), 1);
+}
+
+TEST(CsvDialect, TabSeparatedWithBlanksAndCrlf) {
+  const Log log = ParseCsvLog("time\tx (deg)\r\n0\t 1\r\n0.5\t2 \r\n1\t3\r\n", "logger.csv");
+  EXPECT_EQ(log.names, (std::vector<std::string>{"time", "x"}));
+  EXPECT_EQ(log.units[1], "deg");
+  EXPECT_EQ(log.separator, '\t');
+  EXPECT_EQ(log.values(2, 1), 3);
+  // An empty field between two tabs is a missing number, on the line of the file.
+  const std::string error = DialectError("# x\nt\tx\tu\n0\t1\t2\n1\t\t3\n");
+  EXPECT_NE(error.find("logger.csv:4:3: expected a number in column 'x', found an empty field"), std::string::npos) << error;
+}
+
+TEST(CsvDialect, LineNumbersCountTheCommentLines) {
+  std::string error = DialectError("# a\n# b\nt;x\n0;1\n0.1;abc\n");
+  EXPECT_NE(error.find("logger.csv:5:5: expected a number in column 'x', found 'abc'"), std::string::npos) << error;
+  error = DialectError("# a\nt,x\n0,1\n0.1,2\n0.1,3\n");
+  EXPECT_NE(error.find("logger.csv:5:1: expected time strictly increasing"), std::string::npos) << error;
+  error = DialectError("# a\nclock,x\n0,1\n");
+  EXPECT_NE(error.find("logger.csv:2:1: expected a time column"), std::string::npos) << error;
+  EXPECT_NE(error.find("--time NAME"), std::string::npos) << error;
+}
+
+TEST(CsvDialect, Refusals) {
+  std::string error = DialectError("# a\nt,x\n0,1\n# b\n1,2\n");
+  EXPECT_NE(error.find("logger.csv:4:1: expected a data row, found a comment line"), std::string::npos) << error;
+  error = DialectError("# only\n# comments\n");
+  EXPECT_NE(error.find("logger.csv:2:1: expected a header row of column names after the comment lines"),
+            std::string::npos)
+      << error;
+  error = DialectError("t,\"x [m]\n0,1\n");
+  EXPECT_NE(error.find("logger.csv:1:3: expected a closing '\"'"), std::string::npos) << error;
+  error = DialectError("t,\"x\" y,z\n0,1,2\n");
+  EXPECT_NE(error.find("logger.csv:1:7: expected ',' or the end of the line after the quoted name"), std::string::npos)
+      << error;
+  // `x [m]` and `x (cm)` are both the column x.
+  error = DialectError("t,x [m],x (cm)\n0,1,2\n");
+  EXPECT_NE(error.find("logger.csv:1:9: duplicate column name 'x' in header field 3"), std::string::npos) << error;
+  // A bracketed name alone is a name, not a unit.
+  const Log log = ParseCsvLog("t,[m]\n0,1\n1,2\n", "logger.csv");
+  EXPECT_EQ(log.names[1], "[m]");
+  EXPECT_EQ(log.units[1], "");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Irregular time: jitter within a factor of 2 of the median step, gaps beyond.
+
+TEST(CsvIrregularTime, JitterAndGapsAcceptedOnlyWhenAsked) {
+  const std::string text = "t,x\n0,0\n0.12,1\n0.2,2\n0.29,3\n0.4,4\n0.9,5\n1.0,6\n1.1,7\n";
+  // The default reader refuses the first step off the median (0.1) by more than the tolerance.
+  std::string error = DialectError(text);
+  EXPECT_NE(error.find("logger.csv:3:1: expected a uniform time step"), std::string::npos) << error;
+  EXPECT_NE(error.find("--time-tolerance"), std::string::npos) << error;
+  CsvReadOptions irregular;
+  irregular.irregular_time = true;
+  const Log log = ParseCsvLog(text, "logger.csv", irregular);
+  EXPECT_FALSE(log.uniform);
+  EXPECT_NEAR(log.step, 0.1, 1e-12);  // the median step
+  EXPECT_EQ(log.gaps, (std::vector<Eigen::Index>{5}));  // 0.4 -> 0.9: five steps
+  EXPECT_NEAR(log.max_step_deviation, 0.2, 1e-9);  // 0.12
+  // A uniform log is unchanged by the option.
+  const Log uniform = ParseCsvLog("t,x\n0,0\n0.1,1\n0.2,2\n", "logger.csv", irregular);
+  EXPECT_TRUE(uniform.uniform);
+  EXPECT_TRUE(uniform.gaps.empty());
+  // A step under half the median is a repeated sample or not a time: refused.
+  error = DialectError("t,x\n0,0\n0.1,1\n0.2,2\n0.24,3\n0.34,4\n0.44,5\n", irregular);
+  EXPECT_NE(error.find("logger.csv:5:1: expected steps within a factor of 2 of the median step"), std::string::npos)
+      << error;
+  EXPECT_NE(error.find("--time NAME"), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace mfdc

@@ -13,6 +13,11 @@ extern "C" int LLVMFuzzerTestOneInput(const unsigned char* data, std::size_t siz
   using namespace mfdc;
   const std::string_view text = fuzz::AsText(data, size);
   fuzz::Refusable("log.csv", text, [&] { ParseCsvLog(text, "log.csv"); });
+  fuzz::Refusable("log.csv", text, [&] {
+    CsvReadOptions irregular;  // jitter and gaps accepted, as identify reads logs
+    irregular.irregular_time = true;
+    ParseCsvLog(text, "log.csv", irregular);
+  });
   static const std::string path = "/tmp/mfdc_fuzz_csv_" + std::to_string(::getpid()) + ".csv";
   if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
     std::fwrite(data, 1, size, f);
