@@ -16,6 +16,7 @@
 #include "core/echo.h"
 #include "core/error.h"
 #include "core/sparse_model.h"
+#include "solvers/experiment_logs.h"
 #include "solvers/sindy.h"
 
 namespace mfdc::cli {
@@ -86,11 +87,29 @@ struct ResolvedBatch {
   const IdentifyCliOptions* cli = nullptr;  // what the models record (ModelProvenance)
 };
 
+// The logs of one agent: the file itself, or a folder's *.csv files (its experiments), by name.
+std::vector<std::string> AgentLogs(const std::string& item) {
+  std::error_code ec;
+  if (!fs::is_directory(item, ec)) return {item};
+  std::vector<std::string> logs;
+  for (fs::directory_iterator it(item, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code type_ec;
+    if (!it->is_regular_file(type_ec)) continue;
+    const std::string name = it->path().filename().string();
+    if (::fnmatch("*.csv", name.c_str(), FNM_PERIOD) == 0) logs.push_back(it->path().string());
+  }
+  if (ec) throw InputError(fmt::format("{}: cannot list the agent's folder: {}", item, ec.message()));
+  if (logs.empty()) throw InputError(fmt::format("{}: no *.csv log in the agent's folder", item));
+  std::sort(logs.begin(), logs.end());
+  return logs;
+}
+
 // One log, as `mfdc identify` does it (cli/cmd_identify.cpp), plus the self-validation. The model
 // is saved last, so a log that fails anywhere leaves no new model.
 void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
   SparseModel existing;
-  const nlohmann::json provenance = ModelProvenance(*b.cli, r->log);
+  const std::vector<std::string> paths = AgentLogs(r->log);
+  const nlohmann::json provenance = ModelProvenance(*b.cli, paths);
   std::string why;
   if (!b.force && LoadCurrentModel(r->model, provenance, &existing, &why)) {
     r->status = BatchStatus::kSkipped;
@@ -99,15 +118,21 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
     r->residual = FitResidual(existing);
     return;
   }
-  const Log log = ReadCsvLog(r->log, b.csv);
-  const IdentificationData data = SelectIdentificationData(log, b.states, b.inputs, b.default_inputs, b.t_end);
+  CsvReadOptions csv = b.csv;
+  csv.irregular_time = true;
+  std::vector<Log> logs;
+  for (const std::string& path : paths) logs.push_back(ReadCsvLog(path, csv));
+  const ExperimentData experiments =
+      GatherExperimentLogs(logs, b.states, b.inputs, b.default_inputs, b.t_end, b.identify.jump_ratio);
+  const IdentificationData& data = experiments.data;
   SparseModel model;
   IdentifySummary summary;
   if (!Identify(b.identify, data, &model, &summary)) throw NumericalError(summary.message);
+  RecordExperiments(experiments, &model);
   double validation = BatchLogResult::kNone;
   if (model.kind() == SparseModel::Kind::kDynamics) {
     // As `mfdc validate MODEL LOG`: the whole log, including what --t-end left out of the fit.
-    const Eigen::VectorXd rmse = b.t_end > 0 ? SimulationRmse(model, SelectIdentificationData(log, model.states(), model.inputs(), false))
+    const Eigen::VectorXd rmse = b.t_end > 0 ? SimulationRmse(model, GatherExperimentLogs(logs, model.states(), model.inputs(), false, 0, b.identify.jump_ratio).data)
                                              : SimulationRmse(model, data);
     validation = MaxOrNone(rmse);
   }
@@ -159,8 +184,23 @@ std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string
   std::vector<fs::path> found;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     std::error_code type_ec;
-    if (!it->is_regular_file(type_ec)) continue;
     const std::string name = it->path().filename().string();
+    if (it->is_directory(type_ec)) {
+      // A subfolder is one agent, its *.csv files its experiments; hidden folders, and the one
+      // the summary goes to, are not.
+      std::error_code same_ec;
+      if (name.empty() || name[0] == '.') continue;
+      if (!exclude.empty() && fs::equivalent(it->path(), fs::path(exclude).parent_path(), same_ec)) continue;
+      bool has_log = false;
+      std::error_code sub_ec;
+      for (fs::directory_iterator sub(it->path(), sub_ec), sub_end; !sub_ec && sub != sub_end && !has_log;
+           sub.increment(sub_ec)) {
+        has_log = ::fnmatch("*.csv", sub->path().filename().string().c_str(), FNM_PERIOD) == 0;
+      }
+      if (has_log) found.push_back(it->path());
+      continue;
+    }
+    if (!it->is_regular_file(type_ec)) continue;
     // FNM_PERIOD: like the shell, `*` does not pick up hidden files (such as editors' backups).
     if (::fnmatch(glob.c_str(), name.c_str(), FNM_PERIOD) != 0) continue;
     std::error_code same_ec;
@@ -177,7 +217,10 @@ std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string
 }
 
 std::string BatchModelPath(const std::string& out_dir, const std::string& log) {
-  return (fs::path(out_dir) / fs::path(log).stem()).string() + ".json";
+  std::error_code ec;
+  // An agent's folder of experiments is named after the agent, dots and all.
+  const fs::path name = fs::is_directory(log, ec) ? fs::path(log).filename() : fs::path(log).stem();
+  return (fs::path(out_dir) / name).string() + ".json";
 }
 
 void CheckBatch(const std::vector<std::string>& logs, const BatchOptions& options) {

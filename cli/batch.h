@@ -72,12 +72,15 @@ struct BatchLogResult {
 using BatchProgress = std::function<void(const BatchLogResult& result, std::size_t done, std::size_t total)>;
 
 /// The regular files directly in `dir` whose names match the shell pattern `glob` (fnmatch: `*`,
-/// `?`, `[...]`), sorted by name, as dir/name. A file that is the same as `exclude` (e.g. the
+/// `?`, `[...]`), and the subfolders holding a *.csv file (one agent each, its *.csv files its
+/// experiments, fitted as one model named after the folder; hidden folders and the summary's are
+/// left out), sorted by name, as dir/name. A file that is the same as `exclude` (e.g. the
 /// summary, when the models go into the logs' folder) is left out. Throws InputError when `dir` is
 /// not a readable folder or nothing matches.
 std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string& glob, const std::string& exclude = "");
 
-/// The model a log's identification writes: out_dir/<log stem>.json.
+/// The model a log's identification writes: out_dir/<log stem>.json (out_dir/<folder name>.json
+/// for an agent's folder).
 std::string BatchModelPath(const std::string& out_dir, const std::string& log);
 
 /// The checks RunBatch makes before it reads any log: throws InputError on invalid options

@@ -16,6 +16,7 @@
 #include "core/parallel_for.h"
 #include "core/scenario.h"
 #include "core/sparse_model.h"
+#include "solvers/experiment_logs.h"
 #include "solvers/sindy.h"
 #include "solvers/streaming_identify.h"
 
@@ -105,9 +106,10 @@ Command AddIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
   auto o = std::make_shared<IdentifyCliOptions>();
   auto stream = std::make_shared<StreamCliOptions>();
-  auto log_path = std::make_shared<std::string>();
+  auto log_paths = std::make_shared<std::vector<std::string>>();
   auto out = std::make_shared<std::string>();
-  sub->add_option("log", *log_path, "CSV log")->required();
+  sub->add_option("log", *log_paths, "CSV log; several logs of one agent (experiments) are fitted as one model")
+      ->required();
   AddIdentifyOptions(sub, o.get());
   AddStreamOptions(sub, stream.get());
   sub->add_option("--out", *out, "Model JSON to write")->required();
@@ -118,25 +120,39 @@ Command AddIdentifyCommand(CLI::App& app) {
     SparseModel model;
     IdentifySummary summary;
     std::string how;
-    if (stream->ShouldStream(*log_path)) {
+    const std::string& log_path = log_paths->front();
+    const bool streaming = stream->ShouldStream(log_path);
+    if (streaming && log_paths->size() > 1) {
+      throw InputError(fmt::format("--stream reads one log in blocks; got {} logs (without --stream, and within "
+                                   "--memory-budget, several logs of one agent are read in memory and fitted as one model)",
+                                   log_paths->size()));
+    }
+    if (streaming) {
       CsvBlockOptions blocks;
       blocks.block_bytes = static_cast<std::size_t>(stream->BlockSize());
       const LogSelection selection{o->States(), o->Inputs(), o->inputs.empty(), o->t_end};
       StreamingStats stats;
-      if (!IdentifyCsvLogStreaming(options, *log_path, csv, selection, blocks, &model, &summary, &stats)) {
+      if (!IdentifyCsvLogStreaming(options, log_path, csv, selection, blocks, &model, &summary, &stats)) {
         throw NumericalError(summary.message);
       }
       how = fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes);
     } else {
-      const Log log = ReadCsvLog(*log_path, csv);
+      CsvReadOptions irregular = csv;
+      irregular.irregular_time = true;
+      std::vector<Log> logs;
+      for (const std::string& path : *log_paths) logs.push_back(ReadCsvLog(path, irregular));
+      const Log& log = logs.front();
       if (o->time.empty() && log.names[static_cast<size_t>(log.time_index)] != "t") {
-        fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", *log_path,
+        fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", log_path,
                    Echo(log.names[static_cast<size_t>(log.time_index)]));
       }
-      const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
-      if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
+      const ExperimentData experiments =
+          GatherExperimentLogs(logs, o->States(), o->Inputs(), o->inputs.empty(), o->t_end, options.jump_ratio);
+      if (!Identify(options, experiments.data, &model, &summary)) throw NumericalError(summary.message);
+      RecordExperiments(experiments, &model);
+      how = ExperimentsNote(experiments);
     }
-    model.options["made_from"] = ModelProvenance(*o, *log_path);
+    model.options["made_from"] = ModelProvenance(*o, *log_paths);
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

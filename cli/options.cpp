@@ -1,6 +1,7 @@
 #include "cli/options.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 
@@ -72,6 +73,56 @@ nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::str
   return {{"options_digest", fmt::format("{:016x}", h)},
           {"log_bytes", ec ? -1 : static_cast<std::int64_t>(bytes)},
           {"log_mtime_ns", ec ? -1 : static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count())}};
+}
+
+nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vector<std::string>& logs) {
+  if (logs.size() == 1) return ModelProvenance(options, logs.front());
+  nlohmann::json record = ModelProvenance(options, std::string());
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  std::int64_t bytes = 0;
+  for (const std::string& log : logs) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(log, ec);
+    const auto time = std::filesystem::last_write_time(log, ec);
+    const std::string item = fmt::format(
+        "{}\n{}\n{}\n", log, ec ? -1 : static_cast<std::int64_t>(size),
+        ec ? -1 : static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count()));
+    for (const unsigned char c : item) h = (h ^ c) * 0x100000001b3ULL;
+    bytes += ec ? 0 : static_cast<std::int64_t>(size);
+  }
+  record["log_bytes"] = bytes;
+  record.erase("log_mtime_ns");
+  record["logs"] = logs.size();
+  record["logs_digest"] = fmt::format("{:016x}", h);
+  return record;
+}
+
+void RecordExperiments(const ExperimentData& experiments, SparseModel* model) {
+  if (!experiments.units.empty()) {
+    nlohmann::json units = nlohmann::json::object();
+    for (const auto& [name, unit] : experiments.units) units[name] = unit;
+    model->options["units"] = std::move(units);
+  }
+  if (experiments.logs > 1 || experiments.gaps > 0 || experiments.resampled_stretches > 0) {
+    model->fit["time"] = {{"logs", experiments.logs},
+                          {"stretches", experiments.data.stretch_starts.size() + 1},
+                          {"gaps", experiments.gaps},
+                          {"resampled_stretches", experiments.resampled_stretches},
+                          {"max_step_deviation", experiments.max_step_deviation}};
+  }
+}
+
+std::string ExperimentsNote(const ExperimentData& e) {
+  std::vector<std::string> parts;
+  if (e.logs > 1) parts.push_back(fmt::format("{} logs", e.logs));
+  if (e.gaps > 0) parts.push_back(fmt::format("{} gap{} in the time", e.gaps, e.gaps == 1 ? "" : "s"));
+  if (e.resampled_stretches > 0) {
+    parts.push_back(fmt::format("{} jittered stretch{} (steps up to {:.3g} % off the median) resampled onto h = {:g} s",
+                                e.resampled_stretches, e.resampled_stretches == 1 ? "" : "es", 100 * e.max_step_deviation,
+                                e.data.h));
+  }
+  if (parts.empty()) return "";
+  return fmt::format(" ({})", fmt::join(parts, ", "));
 }
 
 std::vector<std::string> IdentifyCliOptions::States() const { return SplitList(states); }

@@ -9,6 +9,8 @@
 #include <vector>
 
 #include "core/csv_log.h"
+#include "core/sparse_model.h"
+#include "solvers/experiment_logs.h"
 #include "solvers/sindy.h"
 
 namespace mfdc::cli {
@@ -63,6 +65,17 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o);
 /// Canonical() text (FNV-1a, 64 bits, hex) and the log's size and modification time. identify and
 /// batch write it; batch skips a log only when its model's record equals the one it would write.
 nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log);
+/// The same for a model made from several logs (one agent's experiments): for one log the record
+/// above; for more, the sum of their sizes and a digest (FNV-1a) of each one's path, size and
+/// modification time, in order, so that a change to any of them makes the record differ.
+nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vector<std::string>& logs);
+
+/// Records in a model how its logs were read (options "units": column -> unit, from the headers;
+/// fit "time": logs, stretches, gaps, jittered stretches resampled and the largest step deviation,
+/// when there is more than one log, a gap or jitter).
+void RecordExperiments(const ExperimentData& experiments, SparseModel* model);
+/// " (3 logs, 2 gaps, 1 jittered stretch resampled onto h)" for the summary line, or "".
+std::string ExperimentsNote(const ExperimentData& experiments);
 
 /// How identify reads a log: whole, or in blocks (IdentifyCsvLogStreaming) when --stream is given
 /// or the file is larger than --memory-budget.

@@ -122,7 +122,18 @@ class CsvParser {
         log->max_step_deviation = std::max(log->max_step_deviation, std::abs(step - median) / median);
       }
     }
-    return log->uniform ? h : median;
+    if (log->uniform) return h;
+    // The mean step over the stretches between gaps: unbiased for jitter around a nominal rate
+    // (the median of steps that are multiples of a clock tick need not be).
+    double span = 0;
+    Eigen::Index steps_in_stretches = 0;
+    for (Eigen::Index k = 1; k < m; ++k) {
+      const double step = t[k] - t[k - 1];
+      if (step > csv::kJitterFactor * median) continue;
+      span += step;
+      ++steps_in_stretches;
+    }
+    return steps_in_stretches > 0 ? span / static_cast<double>(steps_in_stretches) : median;
   }
 
   const std::string& path_;

@@ -49,7 +49,8 @@ struct Log {
   std::int64_t header_line = 1;    // line of the header (after `#` comment lines)
   char separator = ',';            // of the fields: ',', ';' or '\t'
   /// CsvReadOptions::irregular_time: whether every step is within time_step_tolerance of the
-  /// median (then `step` is the mean step, as for a uniform log; otherwise the median step),
+  /// median (then `step` is the mean step, as for a uniform log; otherwise the mean of the steps
+  /// that are not gaps),
   /// the largest |step - median| / median, and the rows that start a new stretch after a gap
   /// (a step longer than csv::kJitterFactor median steps), increasing.
   bool uniform = true;

@@ -15,6 +15,9 @@ struct IdentificationData {
   Eigen::MatrixXd X;   // m x n
   Eigen::MatrixXd U;   // m x k
   std::vector<std::string> states, inputs;
+  /// First sample of each stretch after the first, increasing: a new log, or the samples after a
+  /// gap (solvers/experiment_logs.h). The pipeline cuts the data there as at an input jump.
+  std::vector<Eigen::Index> stretch_starts = {};
 };
 
 }  // namespace mfdc

@@ -231,6 +231,8 @@ struct IdentificationStream::State {
   Eigen::Index half = 0;    // M, 0 without smoothing
   Eigen::Index needed = 3;  // samples a segment needs
   std::optional<InputJumpDetector> detector;
+  Eigen::VectorXd jump_floors;      // of the detector, for a new one at each stretch
+  Eigen::Index detector_offset = 0; // sample of the detector's first sample
   std::deque<Eigen::Index> jumps;  // decided, not yet used to close a segment
 
   // Samples [held_begin, samples) not yet finished with.
@@ -269,7 +271,8 @@ struct IdentificationStream::State {
         return;
       }
       // No jump before `known`: the open segment reaches at least that sample.
-      const Eigen::Index known = detector ? std::min(detector->decided(), samples - 1) : samples - 1;
+      const Eigen::Index known =
+          detector ? std::min(detector_offset + detector->decided(), samples - 1) : samples - 1;
       if (known - segment_begin + 1 >= needed) {
         // Row i is final once its smoothed neighbour i+1 is an interior value: i + 1 + M <= known.
         const Eigen::Index e = known - half;
@@ -286,6 +289,7 @@ struct IdentificationStream::State {
   // segment of the data (whose last sample has no successor to belong to).
   void CloseSegment(Eigen::Index last, bool final_segment) {
     const Eigen::Index length = last - segment_begin + 1;
+    if (length <= 0) return;  // a stretch just ended: nothing open
     ++segments_seen;
     longest_segment = std::max(longest_segment, length);
     if (length < needed) {
@@ -492,6 +496,7 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
     assert(input_max_abs.size() == s.k);
     Eigen::VectorXd floors(s.k);
     for (Eigen::Index c = 0; c < s.k; ++c) floors[c] = InputJumpFloor(input_max_abs[c]);
+    s.jump_floors = floors;
     s.detector.emplace(std::move(floors), options.jump_ratio);
   }
   if (s.reduced()) s.qr = StreamingQr(s.p + s.targets);
@@ -537,12 +542,37 @@ void IdentificationStream::Append(const Eigen::Ref<const Eigen::MatrixXd>& X, co
   if (s.detector) {
     std::vector<Eigen::Index> found;
     s.detector->Append(U, &found);
+    for (Eigen::Index& j : found) j += s.detector_offset;
     s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
     s.jumps.insert(s.jumps.end(), found.begin(), found.end());
   }
   s.Plan(false);
   s.Process(x, u, base);
   s.Hold(x, u, base);
+}
+
+void IdentificationStream::EndStretch() {
+  State& s = *s_;
+  assert(!s.finished);
+  if (s.samples == s.segment_begin) return;
+  if (s.detector) {
+    std::vector<Eigen::Index> found;
+    s.detector->Finish(&found);
+    for (Eigen::Index& j : found) j += s.detector_offset;
+    s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
+    s.jumps.insert(s.jumps.end(), found.begin(), found.end());
+    s.detector.emplace(s.jump_floors, s.options.jump_ratio);
+    s.detector_offset = s.samples;
+  }
+  s.Plan(true);
+  const Eigen::Index held = s.held_x.rows();
+  const ConstMatrixMap x(s.held_x.data(), held, s.n, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+  const ConstMatrixMap u(s.held_u.data(), held, s.k, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+  s.Process(x, u, s.held_begin);
+  s.held_x.resize(0, s.n);
+  s.held_u.resize(0, s.k);
+  s.held_begin = s.samples;
+  s.segment_begin = s.done = s.samples;
 }
 
 namespace {
@@ -695,6 +725,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   if (s.detector) {
     std::vector<Eigen::Index> found;
     s.detector->Finish(&found);
+    for (Eigen::Index& j : found) j += s.detector_offset;
     s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
     s.jumps.insert(s.jumps.end(), found.begin(), found.end());
   }
@@ -790,12 +821,18 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
 }
 
 void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen::MatrixXd>& X,
-                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection) {
+                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection,
+                          const std::vector<Eigen::Index>& stretch_starts) {
   if (options->sg_window != 0) return;
   SavitzkyGolaySelectionOptions o = options->sg_selection;
   if (options->split_at_input_jumps && U.cols() > 0 && o.segment_starts.empty()) {
     o.segment_starts = FindInputJumps(U.topRows(std::min<Eigen::Index>(U.rows(), kSavitzkyGolaySelectionRows)),
                                       options->jump_ratio);
+  }
+  if (!stretch_starts.empty()) {
+    o.segment_starts.insert(o.segment_starts.end(), stretch_starts.begin(), stretch_starts.end());
+    std::sort(o.segment_starts.begin(), o.segment_starts.end());
+    o.segment_starts.erase(std::unique(o.segment_starts.begin(), o.segment_starts.end()), o.segment_starts.end());
   }
   const Eigen::Index rows = std::min<Eigen::Index>(X.rows(), kSavitzkyGolaySelectionRows);
   if (!o.segment_starts.empty()) {
@@ -819,6 +856,11 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     throw InputError(fmt::format("{}: {} state samples but {} input samples", data.source, m, data.U.rows()));
   }
   IdentifyOptions options = given;
+  if (options.refine && !data.stretch_starts.empty()) {
+    throw InputError(fmt::format("{}: --refine trajectory simulates one continuous log, and the data has {} stretches "
+                                 "(several logs, or gaps in the time); identify without --refine",
+                                 data.source, data.stretch_starts.size() + 1));
+  }
   SavitzkyGolaySelection selection;
   if (options.formulation == Formulation::kStrong) {
     if (m < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", data.source, m));
@@ -834,7 +876,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   }
   if (options.formulation == Formulation::kStrong && options.sg_window == 0) {
     const auto t0 = Clock::now();
-    ResolveSavitzkyGolay(&options, data.X, data.U, &selection);
+    ResolveSavitzkyGolay(&options, data.X, data.U, &selection, data.stretch_starts);
     summary->seconds_smoothing += std::chrono::duration<double>(Clock::now() - t0).count();
   }
   if (options.formulation == Formulation::kStrong) {
@@ -844,7 +886,14 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     IdentifyOptions streamed = options;
     streamed.refine = false;  // done below, on the data the stream does not keep
     IdentificationStream stream(streamed, data.source, data.h, data.states, data.inputs, max_abs);
-    stream.Append(data.X, data.U);
+    // Each stretch (a log, or the samples between gaps) its own segments.
+    Eigen::Index at = 0;
+    for (std::size_t s = 0; s <= data.stretch_starts.size(); ++s) {
+      const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
+      stream.Append(data.X.middleRows(at, end - at), data.U.middleRows(at, end - at));
+      if (s < data.stretch_starts.size()) stream.EndStretch();
+      at = end;
+    }
     const double selecting = summary->seconds_smoothing;
     if (!stream.Finish(model, summary)) return false;
     summary->seconds_smoothing += selecting;
@@ -862,9 +911,52 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     const auto n = static_cast<int>(data.X.cols());
     summary->samples = m;
     const auto t0 = Clock::now();
-    const Eigen::MatrixXd rows = WeakFormRows(options.weak, library, data.X, data.U, data.h, &summary->weak);
+    Eigen::MatrixXd rows;
+    if (data.stretch_starts.empty()) {
+      rows = WeakFormRows(options.weak, library, data.X, data.U, data.h, &summary->weak);
+      summary->segments = 1;
+    } else {
+      // Windows inside each stretch, all of the size resolved for the whole data; a stretch
+      // shorter than one window gives none.
+      WeakFormOptions weak = options.weak;
+      weak.window = weak.ResolvedWindow(m);
+      weak.stride = weak.ResolvedStride(m);
+      std::vector<Eigen::MatrixXd> parts;
+      Eigen::Index at = 0, total = 0;
+      for (std::size_t s = 0; s <= data.stretch_starts.size(); ++s) {
+        const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
+        if (end - at >= weak.window) {
+          WeakFormSummary part;
+          parts.push_back(WeakFormRows(weak, library, data.X.middleRows(at, end - at), data.U.middleRows(at, end - at),
+                                       data.h, &part));
+          total += parts.back().rows();
+          summary->weak.windows += part.windows;
+          summary->weak.samples_used += part.samples_used;
+          summary->weak.input_switches += part.input_switches;
+          summary->weak.window = part.window;
+          summary->weak.stride = part.stride;
+          summary->weak.test_order = part.test_order;
+          summary->weak.window_seconds = part.window_seconds;
+          ++summary->segments;
+        } else {
+          ++summary->segments_too_short;
+        }
+        at = end;
+      }
+      summary->weak.samples = m;
+      rows.resize(total, p + n);
+      Eigen::Index r = 0;
+      for (const auto& part : parts) {
+        rows.middleRows(r, part.rows()) = part;
+        r += part.rows();
+      }
+      if (total < p) {
+        summary->weak.status = WeakFormSummary::Status::kTooFewWindows;
+        summary->weak.message = fmt::format("{} weak-form windows inside the {} stretches, fewer than the {} library terms",
+                                            total, data.stretch_starts.size() + 1, p);
+      }
+    }
     summary->rows_used = rows.rows();
-    summary->segments = 1;
     const auto t1 = Clock::now();
     summary->seconds_library = std::chrono::duration<double>(t1 - t0).count();
     if (!summary->weak.ok()) {
@@ -937,8 +1029,19 @@ Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationDat
     throw InputError(fmt::format("{}: the model's inputs [{}] do not match the log's [{}]", data.source,
                                  fmt::join(model.inputs(), ", "), fmt::join(data.inputs, ", ")));
   }
+  // Each stretch from its own first state.
   Eigen::Index diverged = -1;
-  Eigen::MatrixXd sim = model.Simulate(data.X.row(0).transpose(), data.U, data.h, 1, &diverged);
+  const Eigen::Index m = data.X.rows();
+  Eigen::MatrixXd sim(m, data.X.cols());
+  Eigen::Index at = 0;
+  for (std::size_t s = 0; s <= data.stretch_starts.size() && diverged < 0; ++s) {
+    const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
+    if (end > at) {
+      sim.middleRows(at, end - at) =
+          model.Simulate(data.X.row(at).transpose(), data.U.middleRows(at, end - at), data.h, 1, &diverged);
+    }
+    at = end;
+  }
   Eigen::VectorXd rmse(data.X.cols());
   if (diverged >= 0) {
     rmse.setConstant(std::numeric_limits<double>::infinity());

@@ -178,6 +178,10 @@ class IdentificationStream {
 
   /// Appends the next samples: X (rows x states), U (rows x inputs).
   void Append(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& U);
+  /// Ends a stretch (IdentificationData::stretch_starts): the next samples start a new one, cut as
+  /// at an input jump, except that the last sample before the cut keeps its row (it ends its data,
+  /// as the last sample of the whole data does). No-op before any sample or right after a cut.
+  void EndStretch();
   /// Ends the data and runs Algorithm 1; same contract as Identify. Call once.
   bool Finish(SparseModel* model, IdentifySummary* summary);
 
@@ -197,19 +201,21 @@ constexpr Eigen::Index kSavitzkyGolaySelectionRows = Eigen::Index{1} << 19;
 
 /// Resolves an automatic Savitzky-Golay choice (options->sg_window == 0) on the first
 /// kSavitzkyGolaySelectionRows rows of the states X (m x n) and inputs U: segments cut at input
-/// jumps when options->split_at_input_jumps, then SelectSavitzkyGolay; writes the window and
+/// jumps when options->split_at_input_jumps and at `stretch_starts`, then SelectSavitzkyGolay; writes the window and
 /// order into *options. No-op otherwise.
 void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen::MatrixXd>& X,
-                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection);
+                          const Eigen::Ref<const Eigen::MatrixXd>& U, SavitzkyGolaySelection* selection,
+                          const std::vector<Eigen::Index>& stretch_starts = {});
 
 /// Runs the pipeline: the automatic Savitzky-Golay choice when asked, the strong (through
 /// IdentificationStream) or weak formulation, the optimizer, and the trajectory refinement when
-/// asked. Returns false with summary->message (and no model) on numerical trouble
+/// asked. The data is cut at data.stretch_starts (each stretch its own segments; the weak form's
+/// windows inside one stretch; refinement refused with more than one stretch). Returns false with summary->message (and no model) on numerical trouble
 /// (a rank-deficient library); throws InputError on bad options or too little data.
 bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
               IdentifySummary* summary);
 
-/// Simulates a dynamics model from the data's first state under its inputs and returns the RMS
+/// Simulates a dynamics model from the first state of each stretch of the data under its inputs and returns the RMS
 /// error of each state over the whole trajectory (infinite when the simulation diverges).
 Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationData& data, Eigen::MatrixXd* simulated = nullptr);
 

@@ -116,6 +116,13 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
     model->options["sg_selection"] = sg_choice.message;
     summary->sg_selection = std::move(sg_choice);
   }
+  if (ok) {
+    // Units from the header, as the in-memory path records them (cli RecordExperiments).
+    nlohmann::json units = nlohmann::json::object();
+    for (std::size_t c = 0; c < reader.units().size(); ++c)
+      if (!reader.units()[c].empty()) units[reader.names()[c]] = reader.units()[c];
+    if (!units.empty()) model->options["units"] = std::move(units);
+  }
   if (stats) {
     stats->file_bytes = reader.file_bytes();
     stats->blocks = scan.blocks;

@@ -129,7 +129,8 @@ check inf "inf.csv:31:" -- "$mfdc" identify "$tmp/inf.csv" --out "$tmp/model.jso
 awk -F, 'NR == 41 { t = $1 } NR == 42 { $1 = t } { print }' OFS=, "$tmp/short.csv" >"$tmp/time.csv"
 check time-not-increasing "time.csv:42:1" -- "$mfdc" identify "$tmp/time.csv" --out "$tmp/model.json"
 awk -F, 'NR != 60' OFS=, "$tmp/short.csv" >"$tmp/gap.csv"
-check non-uniform-step "gap.csv:60:1" -- "$mfdc" identify "$tmp/gap.csv" --out "$tmp/model.json"
+# A dropped sample is jitter for identify in memory (tests/cli/reallogs_cli.sh), a refusal in blocks.
+check non-uniform-step "gap.csv:60:1" -- "$mfdc" identify "$tmp/gap.csv" --stream --out "$tmp/model.json"
 check missing-column "no column 'x9'" -- "$mfdc" identify "$tmp/short.csv" --states x1,x9 --out "$tmp/model.json"
 check missing-time "time" -- "$mfdc" identify "$tmp/short.csv" --time time --out "$tmp/model.json"
 : >"$tmp/empty.csv"

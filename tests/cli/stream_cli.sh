@@ -88,10 +88,12 @@ head -3000 "$log" >"$tmp/short.csv"
 cp "$tmp/short.csv" "$tmp/token.csv"; sed -i '2500s/^\([^,]*\),[^,]*,/\1,abc,/' "$tmp/token.csv"
 awk -F, 'NR == 41 { t = $1 } NR == 42 { $1 = t } { print }' OFS=, "$tmp/short.csv" >"$tmp/time.csv"
 awk -F, 'NR != 2600' OFS=, "$tmp/short.csv" >"$tmp/gap.csv"
-for bad in token time gap; do
+for bad in token time; do
   "$mfdc" identify "$tmp/$bad.csv" --out "$tmp/model.json" >/dev/null 2>"$tmp/memory.err"
   check "stream-$bad" "$(cat "$tmp/memory.err")" -- "$mfdc" identify "$tmp/$bad.csv" --stream --block-size 1K --out "$tmp/model.json"
 done
+# A dropped sample: read in memory, jitter (tests/cli/reallogs_cli.sh); in blocks, a refusal.
+check stream-gap "gap.csv:2600:1: expected a uniform time step" -- "$mfdc" identify "$tmp/gap.csv" --stream --block-size 1K --out "$tmp/model.json"
 check stream-missing-column "no column 'x9'" -- "$mfdc" identify "$log" --stream --states x1,x9 --out "$tmp/model.json"
 
 echo "$pass passed, $fails failed"
