@@ -8,6 +8,8 @@
 #include <cstring>
 #include <type_traits>
 
+#include "core/simd.h"
+
 namespace mfdc {
 
 /// Scratch vectors for Rk4Step, sized once per trajectory.
@@ -60,10 +62,10 @@ double ApplyStageOp(Op& op, std::int64_t offset, const double* f, std::int64_t c
   }
 }
 
-/// Eight consecutive values of a state vector in one vector (a GCC vector extension: one 512-bit
-/// register, or narrower ones): the width at which a vector kernel hands its values to a stage op
+/// Eight consecutive values of a state vector in one vector (core/simd.h: one 512-bit register,
+/// or narrower ones): the width at which a vector kernel hands its values to a stage op
 /// that takes them (ApplyStageOp8), so the op's loads, arithmetic and stores are vectors too.
-typedef double StageLanes __attribute__((vector_size(64)));
+using StageLanes = simd::Double8;
 /// The value at p (T = double) or the eight from p on (T = StageLanes).
 template <typename T>
 T LoadLanes(const double* p) {
@@ -80,7 +82,7 @@ inline void StoreLanes(double* p, const StageLanes& v) { std::memcpy(p, &v, size
 /// |v|, lane by lane for StageLanes (a NaN stays a NaN).
 template <typename V>
 V AbsLanes(const V& v) {
-  return v < 0 ? -v : v;
+  return simd::Select(v < 0, -v, v);
 }
 /// How many of the values are not within [-bound, bound] (NaN included).
 inline int CountBeyond(double v, double bound) { return std::abs(v) <= bound ? 0 : 1; }

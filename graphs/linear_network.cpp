@@ -11,6 +11,8 @@
 
 #include "core/error.h"
 #include "core/parallel_for.h"
+#include "core/simd.h"
+#include "graphs/internal/linear_network_kernels.h"
 
 namespace mfdc {
 
@@ -150,7 +152,7 @@ double LinearNetwork::EvaluateBlockN(const double* x, std::int64_t begin, std::i
 // from the pattern, B and K common, no offsets. Each agent's pair of states is one 16-byte
 // vector, so the gather is one load and one add per neighbour and no branch depends on options.
 double LinearNetwork::EvaluatePlainPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
-  typedef double Pair __attribute__((vector_size(16)));
+  using Pair = simd::Double2;
   const Pair* X = reinterpret_cast<const Pair*>(x);
   const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
   const int* inner = inner_;
@@ -210,15 +212,15 @@ double LinearNetwork::EvaluateBlock(const double* x, const double* far, std::int
   return EvaluateNearFarBlockWith(x, far, begin, end, [out](std::int64_t p, double f) { out[p] = f; }).effort;
 }
 
-void LinearNetwork::Apply(const double* x, double* dx) const {
+void LinearNetwork::Apply(const double* x, double* dx, std::vector<double>* far_scratch) const {
   const std::int64_t blocks = (N_ + block_ - 1) / block_;
-  std::unique_lock<std::mutex> lock(*far_mutex_, std::defer_lock);
   const double* far = nullptr;
+  std::vector<double> own;
   if (near_far()) {
-    lock.lock();
-    far_scratch_.resize(static_cast<size_t>(far_values()));
-    PrepareEvaluation(x, far_scratch_.data());
-    far = far_scratch_.data();
+    std::vector<double>& values = far_scratch != nullptr ? *far_scratch : own;
+    values.resize(static_cast<size_t>(far_values()));
+    PrepareEvaluation(x, values.data());
+    far = values.data();
   }
   parallel_for_balanced(0, blocks, [&](std::int64_t b) {
     const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
@@ -234,9 +236,9 @@ double LinearNetwork::EvaluateLinearBlock(const double* x, const double* far, st
   return EvaluateBlockN<0, 0>(x, begin, end, dx, false);
 }
 
-void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
+void LinearNetwork::ApplyLinear(const double* x_in, double* y_out, std::vector<double>* far) const {
   if (u0_.empty()) {  // f is linear already: its fastest kernel serves
-    Apply(x_in, y_out);
+    Apply(x_in, y_out, far);
     return;
   }
   const std::int64_t blocks = (N_ + block_ - 1) / block_;
@@ -244,6 +246,11 @@ void LinearNetwork::perform_op(const double* x_in, double* y_out) const {
     const std::int64_t begin = b * block_, end = std::min<std::int64_t>(N_, begin + block_);
     EvaluateLinearBlock(x_in, nullptr, begin, end, y_out + begin * n_);
   }, 4);
+}
+
+void LinearNetworkOperator::perform_op(const double* x_in, double* y_out) const {
+  const std::lock_guard<std::mutex> lock(far_mutex_);
+  network_->ApplyLinear(x_in, y_out, &far_);
 }
 
 double LinearNetwork::InfinityNormBound() const {
@@ -399,8 +406,8 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
 }
 
 ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& net, const ArnoldiOptions& o) {
-  return VerifyClosedLoopOperator(
-      net.rows(), [&](const double* x, double* y) { net.perform_op(x, y); }, o);
+  const LinearNetworkOperator op(net);
+  return VerifyClosedLoopOperator(net.rows(), [&](const double* x, double* y) { op.perform_op(x, y); }, o);
 }
 
 }  // namespace mfdc

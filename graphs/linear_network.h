@@ -24,9 +24,7 @@
 //         the partial sum updated.
 
 #include <Eigen/Core>
-#include <cassert>
 #include <cstdint>
-#include <cstring>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -90,11 +88,11 @@ class LinearNetwork {
   Eigen::Index cols() const { return N_ * n_; }
   const Graph& graph() const { return *graph_; }
 
-  /// dx = f(x) for the whole network (both length N n).
-  void Apply(const double* x, double* dx) const;
-  /// y = (the closed loop's linear part) x, i.e. f without u0: the operator Spectra's solvers
-  /// take, so the closed-loop spectrum needs no stored matrix.
-  void perform_op(const double* x_in, double* y_out) const;
+  /// dx = f(x) for the whole network (both length N n). `far`: scratch for the near/far path's
+  /// far values (resized here; null: a vector of this call's own).
+  void Apply(const double* x, double* dx, std::vector<double>* far = nullptr) const;
+  /// y = M x, M the closed loop's linear part (f without u0), with Apply's `far`.
+  void ApplyLinear(const double* x, double* y, std::vector<double>* far = nullptr) const;
   /// Inputs u (N k) at state x.
   void Inputs(const double* x, double* u) const;
 
@@ -143,11 +141,10 @@ class LinearNetwork {
   /// index, begin n .. end n - 1) while it is in registers, instead of stored: the integrators'
   /// stage arithmetic fused into the evaluation. Returns sum_i |u_i|^2 over the agents and the sum
   /// of op's values (0 when it returns nothing; core/integrators.h's ApplyStageOp).
+  /// Defined in graphs/internal/linear_network_kernels.h, which the translation units that call it
+  /// include.
   template <typename Op>
-  StageSums EvaluateNearFarBlockWith(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op&& op) const {
-    return WithOffsetCount(layout_->num_offsets(),
-                           [&](auto count) { return NearFarPairs<decltype(count)::value>(x, far, begin, end, op); });
-  }
+  StageSums EvaluateNearFarBlockWith(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op&& op) const;
   /// EvaluateBlock(x, far, ...) of the linear part alone, M x without the offsets u0_i (equal to
   /// it when there are none; the Taylor integrator's terms after the first).
   double EvaluateLinearBlock(const double* x, const double* far, std::int64_t begin, std::int64_t end, double* dx) const;
@@ -171,9 +168,6 @@ class LinearNetwork {
   std::vector<double> B_, K_, u0_;
   bool common_B_ = true, common_K_ = true;
   std::shared_ptr<const NearFarAdjacency> layout_;  // null: by rows
-  // Apply's far values (Apply is const and may be called from several threads: one at a time).
-  mutable std::vector<double> far_scratch_;
-  mutable std::unique_ptr<std::mutex> far_mutex_ = std::make_unique<std::mutex>();
   template <int kS, typename Op>
   StageSums NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& op) const;
   double EvaluatePlainPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const;
@@ -189,157 +183,31 @@ LinearNetwork ClosedLoopNetwork(const Graph& graph, const Eigen::Ref<const Eigen
                                 const ProtocolOptions& protocol, const std::vector<Eigen::VectorXd>& x_star = {},
                                 const std::vector<Eigen::VectorXd>& u_star = {});
 
+/// The closed loop's linear part M as the operator Spectra's solvers take (Scalar, rows(), cols(),
+/// perform_op: y = M x, i.e. f without u0), so the closed-loop spectrum needs no stored matrix.
+/// Holds the near/far path's far values between calls; perform_op is const and may be called
+/// from several threads, one at a time. `network` is kept by reference: it must outlive this.
+class LinearNetworkOperator {
+ public:
+  using Scalar = double;
+  explicit LinearNetworkOperator(const LinearNetwork& network) : network_(&network) {}
+  Eigen::Index rows() const { return network_->rows(); }
+  Eigen::Index cols() const { return network_->cols(); }
+  void perform_op(const double* x_in, double* y_out) const;
+
+ private:
+  const LinearNetwork* network_;
+  mutable std::vector<double> far_;
+  mutable std::mutex far_mutex_;
+};
 
 /// The rightmost eigenvalue of the closed loop's linear part, matrix-free (no stored A_cl):
-/// VerifyClosedLoopOperator (graphs/consensus_design.h) on perform_op.
+/// VerifyClosedLoopOperator (graphs/consensus_design.h) on LinearNetworkOperator.
 ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const ArnoldiOptions& options = {});
 
 /// rk4 and dp45 take any agents; taylor (core/taylor_integrator.h) linear agents without an
 /// external input, whose closed loop is the autonomous affine system it needs.
 enum class Integrator { kRk4, kDormandPrince45, kTaylor };
 Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
-
-namespace linear_network_detail {
-typedef double StatePair __attribute__((vector_size(16)));
-// Four two-state agents (x_i1, x_i2, x_{i+1}1, ..., x_{i+3}2): the eight values a stage op takes
-// at once (core/integrators.h).
-using FourPairs = StageLanes;
-typedef double FourValues __attribute__((vector_size(32)));
-typedef std::int64_t FourPairLanes __attribute__((vector_size(64)));
-}  // namespace linear_network_detail
-
-// The plain pairs (two states, one input, common B and K) on the near/far layout. The block's far
-// values are summed into a table first; then, with a common gain, u_i = K e_i + (far sum) needs
-// only z_j = K x_j of the neighbours:
-//   u_i = sum_s m_is z_{i + o_s} - d_i z_i + (far sum),  dx_i = A_i x_i + B u_i,
-// with A_i's diagonal and off-diagonal entries as two vectors, four agents to a vector of states.
-// Where the stencil lies within 8 agents (a ring lattice's, a Watts-Strogatz graph's), eight
-// agents go at a time, one lane each: z of agents i - 8 .. i + 15 sits in three vectors, each
-// agent's state is loaded once (for its z and its own A_i x_i), and z_{i + o_s} of the eight is
-// one permute of two of them, selected lane by lane by the agents' mask bits. That halves the
-// stencil's work against summing the neighbours' state pairs: the RK4 step at 10^6 agents about
-// 6 % faster, Taylor's 30 s about 14 % (bench: NetworkRk4Step/1000000, NetworkTaylor, README).
-// Other stencils (a grid's +-W) take four agents at a time, each offset one load of the four
-// neighbours' states: e = sum_s m_s x_{i + o_s} - d_i x_i, u = K e + (far sum). Rows whose
-// stencil would read outside the network, and a block's last agents, go one by one.
-template <int kS, typename Op>
-StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::int64_t begin, std::int64_t end, Op& shared_op) const {
-  using namespace linear_network_detail;
-  // The kernel's own copy of the op, and the layout's pointers in locals: the op's stores may
-  // alias anything the compiler cannot see is local, so what lives behind a reference or in the
-  // layout would be loaded again after every store.
-  std::remove_cvref_t<Op> op = shared_op;
-  const NearFarAdjacency& g = *layout_;
-  assert(near_far() && (far != nullptr || g.far_entries() == 0) && begin % block_ == 0 && end - begin <= block_ && end <= N_);
-  double far_sum[kMaxNetworkBlockAgents];
-  g.SumFarOfBlock(begin / block_, far, far_sum);
-  std::int64_t offset[kS > 0 ? kS : 1];
-  for (int s = 0; s < kS; ++s) offset[s] = g.offsets()[s];
-  const std::uint8_t* mask = g.row_mask();
-  const std::uint8_t* degree = g.degree();
-  const double k0 = K_[0], k1 = K_[1], b0 = B_[0], b1 = B_[1];
-  const double* A = A_.data();
-  const FourPairs K = {k0, k1, k0, k1, k0, k1, k0, k1}, B = {b0, b1, b0, b1, b0, b1, b0, b1};
-  FourPairs squares{};  // u^2: the eight-agent groups' one lane an agent, the four-agent ones' two
-  StageSums sums;
-  auto one_agent = [&](std::int64_t i) {
-    const StatePair* X = reinterpret_cast<const StatePair*>(x);
-    const StatePair xi = X[i];
-    const StatePair e = NearSum<kS>(X, i, g.offsets(), mask[i]) - static_cast<double>(degree[i]) * xi;
-    const double u = k0 * e[0] + k1 * e[1] + far_sum[i - begin];
-    sums.effort += u * u;
-    const double* Ai = A + 4 * i;
-    const double values[2] = {Ai[0] * xi[0] + Ai[1] * xi[1] + b0 * u, Ai[2] * xi[0] + Ai[3] * xi[1] + b1 * u};
-    sums.op += ApplyStageOp(op, 2 * i, values, 2);
-  };
-  // dx = A_i x_i + B u_i of the four agents from i (states xi, each agent's u in both its lanes),
-  // handed to the op.
-  auto four_agents = [&](std::int64_t i, const FourPairs& xi, const FourPairs& u) {
-    // A_i is the pass's largest stream (32 bytes an agent), and the hardware prefetchers do not
-    // keep ahead of it: the step gains from asking for its two lines 4 KiB ahead here, on huge
-    // pages too (bench: NetworkRk4Step/1000000, README).
-    __builtin_prefetch(A + 4 * i + 512);
-    __builtin_prefetch(A + 4 * i + 520);
-    FourPairs a01, a23;
-    std::memcpy(&a01, A + 4 * i, sizeof a01);
-    std::memcpy(&a23, A + 4 * i + 8, sizeof a23);
-    const FourPairs diagonal = __builtin_shufflevector(a01, a23, 0, 3, 4, 7, 8, 11, 12, 15);
-    const FourPairs off_diagonal = __builtin_shufflevector(a01, a23, 1, 2, 5, 6, 9, 10, 13, 14);
-    const FourPairs dx = diagonal * xi + off_diagonal * __builtin_shufflevector(xi, xi, 1, 0, 3, 2, 5, 4, 7, 6) + B * u;
-    sums.op += ApplyStageOp8(op, 2 * i, dx);
-  };
-  const bool within_eight = kS > 0 && offset[0] >= -8 && offset[kS > 0 ? kS - 1 : 0] <= 8;  // offsets ascend
-  std::int64_t lo, hi;  // the vector groups' agents
-  if (within_eight) {
-    // z_j = K x_j of the eight agents from j, one lane each; their states into xa and xb.
-    const FourPairLanes even = {0, 2, 4, 6, 8, 10, 12, 14}, odd = {1, 3, 5, 7, 9, 11, 13, 15};
-    auto z_of = [&](std::int64_t j, FourPairs& xa, FourPairs& xb) {
-      std::memcpy(&xa, x + 2 * j, sizeof xa);
-      std::memcpy(&xb, x + 2 * j + 8, sizeof xb);
-      const FourPairs ta = K * xa, tb = K * xb;
-      return __builtin_shuffle(ta, tb, even) + __builtin_shuffle(ta, tb, odd);
-    };
-    // z_{i + l + o_s}, lane l: lane l + o_s of (z_i.., z_{i+8}..) or l + 8 + o_s of (z_{i-8}.., z_i..).
-    FourPairLanes pick[kS > 0 ? kS : 1];
-    for (int s = 0; s < kS; ++s) {
-      for (int l = 0; l < 8; ++l) pick[s][l] = l + (offset[s] >= 0 ? offset[s] : 8 + offset[s]);
-    }
-    const FourPairLanes agent_byte = {0, 8, 16, 24, 32, 40, 48, 56};  // lane -> its agent's byte of a word
-    // Eight agents from i read the states of i - 8 .. i + 15: within the network from 8 to N - 16.
-    lo = std::min<std::int64_t>(end, std::max<std::int64_t>(begin, 8));
-    hi = lo + std::max<std::int64_t>(0, std::min<std::int64_t>(end, N_ - 16) - lo) / 8 * 8;
-    for (std::int64_t i = begin; i < lo; ++i) one_agent(i);
-    FourPairs xa{}, xb{}, next_a, next_b, unused_a, unused_b, z_before{}, z{};
-    if (hi > lo) z_before = z_of(lo - 8, unused_a, unused_b), z = z_of(lo, xa, xb);
-    for (std::int64_t i = lo; i < hi; i += 8) {
-      const FourPairs z_after = z_of(i + 8, next_a, next_b);
-      FourPairLanes m, d;
-      StencilLanes<8>(mask, degree, i, agent_byte, m, d);
-      FourPairs u = -__builtin_convertvector(d, FourPairs) * z;
-      for (int s = 0; s < kS; ++s) {
-        const FourPairs zs = offset[s] >= 0 ? __builtin_shuffle(z, z_after, pick[s]) : __builtin_shuffle(z_before, z, pick[s]);
-        u += (m & (std::int64_t{1} << s)) != 0 ? zs : FourPairs{};
-      }
-      FourPairs f;
-      std::memcpy(&f, far_sum + (i - begin), sizeof f);
-      u += f;
-      squares += u * u;
-      four_agents(i, xa, __builtin_shufflevector(u, u, 0, 0, 1, 1, 2, 2, 3, 3));
-      four_agents(i + 4, xb, __builtin_shufflevector(u, u, 4, 4, 5, 5, 6, 6, 7, 7));
-      z_before = z;
-      z = z_after;
-      xa = next_a;
-      xb = next_b;
-    }
-  } else {
-    const FourPairLanes agent_byte = {0, 0, 8, 8, 16, 16, 24, 24};  // lane -> its agent's byte of a word
-    const auto span = g.GroupSpan(begin, end, 4);
-    lo = span.first, hi = span.second;
-    for (std::int64_t i = begin; i < lo; ++i) one_agent(i);
-    for (std::int64_t i = lo; i < hi; i += 4) {
-      FourPairLanes m, d;
-      StencilLanes<4>(mask, degree, i, agent_byte, m, d);
-      FourPairs xi, xs;
-      std::memcpy(&xi, x + 2 * i, sizeof xi);
-      FourPairs e = -__builtin_convertvector(d, FourPairs) * xi;
-      for (int s = 0; s < kS; ++s) {
-        std::memcpy(&xs, x + 2 * (i + offset[s]), sizeof xs);
-        e += (m & (std::int64_t{1} << s)) != 0 ? xs : FourPairs{};
-      }
-      const FourPairs ke = K * e;
-      FourValues f;
-      std::memcpy(&f, far_sum + (i - begin), sizeof f);
-      const FourPairs u = ke + __builtin_shufflevector(ke, ke, 1, 0, 3, 2, 5, 4, 7, 6) +
-                          __builtin_shufflevector(f, f, 0, 0, 1, 1, 2, 2, 3, 3);
-      squares += u * u;
-      four_agents(i, xi, u);
-    }
-  }
-  for (std::int64_t i = hi; i < end; ++i) one_agent(i);
-  double lanes = 0;
-  for (int l = 0; l < 8; ++l) lanes += squares[l];
-  sums.effort += (within_eight ? 1.0 : 0.5) * lanes;
-  return sums;
-}
 
 }  // namespace mfdc

@@ -14,6 +14,7 @@
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
 #include "core/trapezoid_error.h"
+#include "graphs/internal/linear_network_kernels.h"
 
 namespace mfdc {
 

@@ -17,6 +17,17 @@ foreach(layer ${MFDC_TEST_LAYERS})
   endif()
 endforeach()
 
+# The near/far kernel built on core/simd.h's portable fallback (no vector extensions), compared
+# with the library's vector build: a target of its own, as the macro must hold for the whole
+# translation unit (a unity batch would share it with the layer's other tests).
+if("graphs" IN_LIST MFDC_TEST_LAYERS)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/portable/*.cpp)
+  add_executable(portable_tests ${sources})
+  target_link_libraries(portable_tests PRIVATE mfdc_graphs GTest::gtest GTest::gtest_main mfdc_warnings)
+  target_compile_definitions(portable_tests PRIVATE MFDC_NO_VECTOR_EXTENSIONS)
+  gtest_discover_tests(portable_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
 if(MFDC_BUILD_CLI)
   file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
 endif()

@@ -140,7 +140,7 @@ TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
     const LinearNetwork net = ClosedLoopNetwork(g, pinning, agents, d, po);
     const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(g, pinning, agents, d, po);
     Eigen::VectorXd y(120);
-    net.perform_op(x0.data(), y.data());
+    LinearNetworkOperator(net).perform_op(x0.data(), y.data());
     EXPECT_LT((y - A_cl * x0).cwiseAbs().maxCoeff(), 1e-13);
     // The affine part: f(x) - A_cl x is the reference term B_i K_i g_i C^T x_ref.
     Eigen::VectorXd f(120);
@@ -174,7 +174,7 @@ TEST(LinearNetwork, PlainKernelEqualsAssembledClosedLoop) {
     net.Apply(x0.data(), y.data());
     EXPECT_LT((y - A_cl * x0).cwiseAbs().maxCoeff(), 1e-12) << (small_world ? "small world" : "random graph");
     const Eigen::VectorXd x1 = Eigen::VectorXd::LinSpaced(2 * N, -1, 1);
-    net.perform_op(x1.data(), y.data());
+    LinearNetworkOperator(net).perform_op(x1.data(), y.data());
     EXPECT_LT((y - A_cl * x1).cwiseAbs().maxCoeff(), 1e-12);
   }
 }

@@ -172,7 +172,7 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
     const Eigen::Index M = by_rows.x0.size();
     Eigen::VectorXd f_rows(M), y_rows(M);
     by_rows.net.Apply(by_rows.x0.data(), f_rows.data());
-    by_rows.net.perform_op(by_rows.x0.data(), y_rows.data());
+    LinearNetworkOperator(by_rows.net).perform_op(by_rows.x0.data(), y_rows.data());
     std::vector<NetworkTrajectory> rows_runs;
     const Integrator integrators[] = {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor};
     for (Integrator integrator : integrators) rows_runs.push_back(Simulate(g, by_rows.net, by_rows.x0, integrator));
@@ -184,7 +184,7 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
       Eigen::VectorXd f_near_far(M), y_near_far(M);
       near_far.net.Apply(near_far.x0.data(), f_near_far.data());
       EXPECT_LT((f_rows - f_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * f_rows.lpNorm<Eigen::Infinity>());
-      near_far.net.perform_op(near_far.x0.data(), y_near_far.data());
+      LinearNetworkOperator(near_far.net).perform_op(near_far.x0.data(), y_near_far.data());
       EXPECT_LT((y_rows - y_near_far).lpNorm<Eigen::Infinity>(), 1e-13 * y_rows.lpNorm<Eigen::Infinity>());
       for (size_t r = 0; r < rows_runs.size(); ++r) {
         const NetworkTrajectory& a = rows_runs[r];
