@@ -53,12 +53,15 @@ if(MFDC_BUILD_BENCH)
 endif()
 
 add_library(mfdc_warnings INTERFACE)
-target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
-                                              # GCC 12 false positives inside Eigen's AVX-512 kernels
-                                              -Wno-maybe-uninitialized
-                                              # a unity batch #includes .cpp files, whose file-local
-                                              # types GCC then takes for a header's
-                                              -Wno-subobject-linkage)
+target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(mfdc_warnings INTERFACE
+                         # GCC 12 false positives inside Eigen's AVX-512 kernels
+                         -Wno-maybe-uninitialized
+                         # a unity batch #includes .cpp files, whose file-local types GCC then
+                         # takes for a header's
+                         -Wno-subobject-linkage)
+endif()
 if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
   target_compile_options(mfdc_warnings INTERFACE -march=native)
 endif()

@@ -32,6 +32,7 @@
 
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
+#include "core/simd.h"
 #include "core/scenario.h"
 #include "graphs/graph_generators.h"
 #include "graphs/linear_network.h"
@@ -287,7 +288,7 @@ void BM_NeighbourGather(benchmark::State& state) {
   const int* inner = adj.innerIndexPtr();
   std::vector<double> z(static_cast<size_t>(N)), e(static_cast<size_t>(2 * N));
   for (Eigen::Index i = 0; i < N; ++i) z[static_cast<size_t>(i)] = 0.5 * b.x0[2 * i] + 0.2 * b.x0[2 * i + 1];
-  typedef double Pair __attribute__((vector_size(16)));
+  using Pair = simd::Double2;
   const Pair* X = reinterpret_cast<const Pair*>(b.x0.data());
   const int nnz = outer[N];
   for (auto _ : state) {

@@ -159,7 +159,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
         for (int l = 0; l < 7; ++l) e += T::e[l] * LoadLanes<V>(Ke[l] + p);
         e *= h;
         const V y0 = AbsLanes(LoadLanes<V>(Y + p)), y1 = AbsLanes(LoadLanes<V>(ynew + p));
-        const V sc = atol + rtol * (y0 < y1 ? y1 : y0);
+        const V sc = atol + rtol * simd::Select(y0 < y1, y1, y0);
         const V q = (e / sc) * (e / sc);
         if constexpr (std::is_same_v<V, double>) {
           return q;

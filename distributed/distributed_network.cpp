@@ -13,6 +13,7 @@
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
+#include "core/simd.h"
 #include "core/trapezoid_error.h"
 #include "distributed/mpi_context.h"
 
@@ -241,7 +242,7 @@ double DistributedNetwork::EvaluateAgents(const double* x, std::int64_t begin, s
 // as LinearNetwork's pair kernel, each owned neighbour's states one 16-byte load, then the halo
 // neighbours' K x_j; d_i the row length. Entries kPrefetchEntries ahead are requested early.
 double DistributedNetwork::EvaluateBoundaryPairs(const double* x, std::int64_t begin, std::int64_t end, double* dx) const {
-  typedef double Pair __attribute__((vector_size(16)));
+  using Pair = simd::Double2;
   const Pair* X = reinterpret_cast<const Pair*>(x);
   const auto& adj = halo_->local_graph().adjacency();
   const int* outer = adj.outerIndexPtr();

@@ -8,13 +8,14 @@
 #include <utility>
 
 #include "core/parallel_for.h"
+#include "core/simd.h"
 
 namespace mfdc {
 
 namespace {
-// Eight agents' values: one 512-bit vector (or narrower ones on machines without it).
-typedef double EightValues __attribute__((vector_size(64)));
-typedef std::int64_t EightLanes __attribute__((vector_size(64)));
+// Eight agents' values: one 512-bit vector (or narrower ones on machines without it; core/simd.h).
+using EightValues = simd::Double8;
+using EightLanes = simd::Int64x8;
 // Rows per parallel task: large enough that the per-task call is noise next to the row work.
 constexpr Eigen::Index kRowsPerTask = 16384;
 // Rows per block of the near/far layout (its far values are summed in a table of this size).
@@ -73,12 +74,12 @@ void LaplacianOperator::NearFarProduct(const double* x, double* y) const {
         EightValues near{}, xs, xi, pi, fi;
         for (int s = 0; s < kS; ++s) {
           std::memcpy(&xs, x + i + offset[s], sizeof xs);
-          near += (m & (std::int64_t{1} << s)) != 0 ? xs : EightValues{};
+          near += simd::Select((m & (std::int64_t{1} << s)) != 0, xs, EightValues{});
         }
         std::memcpy(&xi, x + i, sizeof xi);
         std::memcpy(&pi, pin + i, sizeof pi);
         std::memcpy(&fi, far_sum + (i - begin), sizeof fi);
-        const EightValues out = (__builtin_convertvector(d, EightValues) + pi) * xi - (near + fi);
+        const EightValues out = (simd::Convert<EightValues>(d) + pi) * xi - (near + fi);
         std::memcpy(y + i, &out, sizeof out);
       }
       for (std::int64_t i = hi; i < end; ++i) one_agent(i);

@@ -356,14 +356,14 @@ void ForEach(std::int64_t size, G&& g) {
 double MaxAbs(const double* y, std::int64_t size) {
   auto magnitude = [](auto v) {
     const auto a = AbsLanes(v);
-    return a <= std::numeric_limits<double>::max() ? a : HUGE_VAL;  // NaN and inf fail the test
+    return simd::Select(a <= std::numeric_limits<double>::max(), a, decltype(a){} + HUGE_VAL);  // NaN and inf fail
   };
   const std::vector<double> maxima = ChunkValues(size, [&](std::int64_t begin, std::int64_t end) {
     StageLanes m{};
     std::int64_t p = begin;
     for (; p + 8 <= end; p += 8) {
       const StageLanes a = magnitude(LoadLanes<StageLanes>(y + p));
-      m = m < a ? a : m;
+      m = simd::Select(m < a, a, m);
     }
     double v = 0;
     for (int l = 0; l < 8; ++l) v = std::max(v, m[l]);
