@@ -8,6 +8,7 @@
 //   Select(m, a, b)      lane l of a where m[l] != 0, of b elsewhere (also for scalars)
 //   LoadWindow<V>(p)     a V of consecutive values from p (any alignment)
 //   Permute(a, b, idx)   lane idx[l] of the concatenation (a, b), indices known at run time only
+//   Prefetch(p)          a cache hint
 // With GCC or clang these are the compilers' vector extensions (vector_size,
 // __builtin_shufflevector, __builtin_convertvector), which lower to SIMD registers of the target's
 // width. Elsewhere, or with MFDC_NO_VECTOR_EXTENSIONS defined, Vec is a plain array with loops:
@@ -169,7 +170,17 @@ inline V Select(bool mask, const V& a, const V& b) {
 
 #endif
 
-/// N values from p as a vector (p needs no alignment).
+/// Asks for the cache line at p ahead of its use (a hint: nothing where the compiler has no such
+/// builtin).
+inline void Prefetch(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+  __builtin_prefetch(p);
+#else
+  (void)p;
+#endif
+}
+
+/// A V of consecutive values from p (p needs no alignment).
 template <typename V>
 inline V LoadWindow(const void* p) {
   V v;

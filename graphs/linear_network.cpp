@@ -109,7 +109,9 @@ double LinearNetwork::EvaluateBlockN(const double* x, std::int64_t begin, std::i
     // The neighbours of an agent kPrefetch ahead are requested now: the rewired edges of a small
     // world point anywhere, and without this each such load waits out a full memory latency.
     if (i + kPrefetch < N_) {
-      for (int p = outer_[i + kPrefetch]; p < outer_[i + kPrefetch + 1]; ++p) __builtin_prefetch(x + static_cast<std::int64_t>(inner_[p]) * n);
+      for (int p = outer_[i + kPrefetch]; p < outer_[i + kPrefetch + 1]; ++p) {
+        simd::Prefetch(x + static_cast<std::int64_t>(inner_[p]) * n);
+      }
     }
     const double* xi = x + i * n;
     for (int c = 0; c < n; ++c) e[c] = 0;
@@ -168,7 +170,7 @@ double LinearNetwork::EvaluatePlainPairs(const double* x, std::int64_t begin, st
     const double d = static_cast<double>(p_end - p);
     Pair sum = {0, 0};
     for (; p < p_end; ++p) {
-      if (p + kPrefetchEntries < nnz) __builtin_prefetch(X + inner[p + kPrefetchEntries]);
+      if (p + kPrefetchEntries < nnz) simd::Prefetch(X + inner[p + kPrefetchEntries]);
       sum += X[inner[p]];
     }
     const Pair xi = X[i];

@@ -82,8 +82,8 @@ StageSums LinearNetwork::NearFarPairs(const double* x, const double* far, std::i
     // A_i is the pass's largest stream (32 bytes an agent), and the hardware prefetchers do not
     // keep ahead of it: the step gains from asking for its two lines 4 KiB ahead here, on huge
     // pages too (bench: NetworkRk4Step/1000000, README).
-    __builtin_prefetch(A + 4 * i + 512);
-    __builtin_prefetch(A + 4 * i + 520);
+    simd::Prefetch(A + 4 * i + 512);
+    simd::Prefetch(A + 4 * i + 520);
     const FourPairs a01 = simd::LoadWindow<FourPairs>(A + 4 * i), a23 = simd::LoadWindow<FourPairs>(A + 4 * i + 8);
     const FourPairs diagonal = Shuffle<0, 3, 4, 7, 8, 11, 12, 15>(a01, a23);
     const FourPairs off_diagonal = Shuffle<1, 2, 5, 6, 9, 10, 13, 14>(a01, a23);
