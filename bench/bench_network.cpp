@@ -289,7 +289,7 @@ void BM_NeighbourGather(benchmark::State& state) {
   const int* inner = adj.innerIndexPtr();
   std::vector<double> z(static_cast<size_t>(N)), e(static_cast<size_t>(2 * N));
   for (Eigen::Index i = 0; i < N; ++i) z[static_cast<size_t>(i)] = 0.5 * b.x0[2 * i] + 0.2 * b.x0[2 * i + 1];
-  using Pair = simd::Double2;
+  using Pair = mfdc::simd::Double2;
   const Pair* X = reinterpret_cast<const Pair*>(b.x0.data());
   const int nnz = outer[N];
   for (auto _ : state) {
