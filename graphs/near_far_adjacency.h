@@ -11,7 +11,7 @@
 //   sum_j a_ij x_j - d_i x_i = sum_s m_is x_{i + o_s} - d_i x_i + (the far part),  m_is in {0, 1}.
 // The sum has no branch and every row the same length, and a group of consecutive agents shares
 // its loads: for each offset, the states of agents i + o_s .. i + o_s + 3 are one contiguous
-// load, which the mask bits select lane by lane (LinearNetwork's kernel in graphs/linear_network.h
+// load, which the mask bits select lane by lane (LinearNetwork's kernel, graphs/internal/linear_network_kernels.h,
 // takes eight agents' z_j = K x_j per 512-bit vector where the stencil lies within 8 agents, else
 // four two-state agents; the Laplacian product eight agents). The graph
 // then costs two bytes per agent plus its far entries. On 10^6 agents one right-hand side takes
