@@ -53,12 +53,15 @@ if(MFDC_BUILD_BENCH)
 endif()
 
 add_library(mfdc_warnings INTERFACE)
-target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
-                                              # GCC 12 false positives inside Eigen's AVX-512 kernels
-                                              -Wno-maybe-uninitialized
-                                              # a unity batch #includes .cpp files, whose file-local
-                                              # types GCC then takes for a header's
-                                              -Wno-subobject-linkage)
+target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(mfdc_warnings INTERFACE
+                         # GCC 12 false positives inside Eigen's AVX-512 kernels
+                         -Wno-maybe-uninitialized
+                         # a unity batch #includes .cpp files, whose file-local types GCC then
+                         # takes for a header's
+                         -Wno-subobject-linkage)
+endif()
 if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
   target_compile_options(mfdc_warnings INTERFACE -march=native)
 endif()
@@ -101,7 +104,8 @@ if(MFDC_NATIVE AND NOT MFDC_SANITIZE)
 endif()
 install(TARGETS mfdc_core mfdc_solvers mfdc_graphs EXPORT mfdcTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY core solvers graphs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfdc FILES_MATCHING PATTERN "*.h")
+install(DIRECTORY core solvers graphs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfdc FILES_MATCHING PATTERN "*.h"
+        PATTERN internal EXCLUDE)  # the kernels' headers (graphs/internal) are the layer's own
 set(MFDC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mfdc)
 install(EXPORT mfdcTargets NAMESPACE mfdc:: DESTINATION ${MFDC_CMAKE_DIR})
 include(CMakePackageConfigHelpers)

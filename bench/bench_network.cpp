@@ -32,6 +32,7 @@
 
 #include "core/large_buffer.h"
 #include "core/parallel_for.h"
+#include "core/simd.h"
 #include "core/scenario.h"
 #include "graphs/graph_generators.h"
 #include "graphs/linear_network.h"
@@ -256,8 +257,9 @@ void BM_NetworkEvaluation(benchmark::State& state) {
                           state.range(2) == 0 ? mfdc::NeighbourLayout::kRows : mfdc::NeighbourLayout::kNearFar);
   mfdc::LargeBuffer x(static_cast<size_t>(b.x0.size())), dx(static_cast<size_t>(b.x0.size()));
   std::copy(b.x0.data(), b.x0.data() + b.x0.size(), x.data());
+  std::vector<double> far;  // the near/far values, kept between evaluations as a solver keeps them
   for (auto _ : state) {
-    b.net.Apply(x.data(), dx.data());
+    b.net.Apply(x.data(), dx.data(), &far);
     benchmark::ClobberMemory();
   }
   state.counters["model_bytes"] = b.net.BytesPerEvaluation();
@@ -287,7 +289,7 @@ void BM_NeighbourGather(benchmark::State& state) {
   const int* inner = adj.innerIndexPtr();
   std::vector<double> z(static_cast<size_t>(N)), e(static_cast<size_t>(2 * N));
   for (Eigen::Index i = 0; i < N; ++i) z[static_cast<size_t>(i)] = 0.5 * b.x0[2 * i] + 0.2 * b.x0[2 * i + 1];
-  typedef double Pair __attribute__((vector_size(16)));
+  using Pair = mfdc::simd::Double2;
   const Pair* X = reinterpret_cast<const Pair*>(b.x0.data());
   const int nnz = outer[N];
   for (auto _ : state) {
