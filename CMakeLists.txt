@@ -179,3 +179,7 @@ endif()
 if(MFDC_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# The canonical systems of scripts/systems-study (built on request: MFDC_BUILD_TARGETS=mfdc_systems).
+add_executable(mfdc_systems EXCLUDE_FROM_ALL bench/systems/mfdc_systems.cpp)
+target_link_libraries(mfdc_systems PRIVATE mfdc_core mfdc_warnings)

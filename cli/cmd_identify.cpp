@@ -96,6 +96,8 @@ void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary&
                "{:.4g}{}{}\n",
                ToString(r.status), r.segments, r.iterations, fmt::join(r.rms_before, ", "), fmt::join(r.rms_after, ", "),
                r.noise_std, r.pruned_terms.empty() ? "" : "; pruned ", fmt::join(r.pruned_terms, ", "));
+    fmt::print("# trajectory refinement: {}-sample segments; output error {:.4g} (start) -> {:.4g}{}\n", r.segment_samples,
+               r.output_error_start, r.output_error_refined, r.kept_start ? "; the start is kept" : "");
   }
 }
 
@@ -135,6 +137,7 @@ Command AddIdentifyCommand(CLI::App& app) {
       }
       const IdentificationData data = SelectIdentificationData(log, o->States(), o->Inputs(), o->inputs.empty(), o->t_end);
       if (!Identify(options, data, &model, &summary)) throw NumericalError(summary.message);
+      if (summary.refinement.kept_start) fmt::print(stderr, "mfdc: warning: {}\n", summary.refinement.warning);
     }
     model.options["made_from"] = ModelProvenance(*o, *log_path);
     model.Save(*out);

@@ -55,12 +55,12 @@ std::string IdentifyCliOptions::Canonical() const {
       "time={:?} states={:?} inputs={:?} library={:?} target={:?} threshold={:a} normalize={} max_sweeps={} ridge={:a} "
       "sg_window={:?} sg_order={:?} formulation={:?} weak_window={} weak_stride={} weak_test_order={} optimizer={:?} "
       "alpha={:a} l1_ratio={:a} alpha_path={} ensemble={} replicates={} blocks={} dropout={:a} inclusion={:a} "
-      "ensemble_seed={} refine={:?} refine_segment={} refine_stride={} refine_no_prune={} derivative={:?} backend={:?} "
+      "ensemble_seed={} refine={:?} refine_segment={} refine_stride={} refine_no_prune={} input_hold={:?} derivative={:?} backend={:?} "
       "no_split={} t_end={:a} time_tolerance={:a}",
       time, states, inputs, library, target, threshold, normalize, max_sweeps, ridge, sg_window, sg_order, formulation,
       weak_window, weak_stride, weak_test_order, optimizer, alpha, l1_ratio, alpha_path, ensemble, ensemble_replicates,
       ensemble_blocks, ensemble_dropout, ensemble_inclusion, ensemble_seed, refine, refine_segment, refine_stride,
-      refine_no_prune, derivative, backend, no_split, t_end, time_tolerance);
+      refine_no_prune, input_hold, derivative, backend, no_split, t_end, time_tolerance);
 }
 
 nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log) {
@@ -139,6 +139,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.refinement.segment_samples = refine_segment;
   o.refinement.stride = refine_stride;
   o.refinement.prune = !refine_no_prune;
+  o.input_hold = ParseInputHold(input_hold);
   o.refinement.threshold = threshold;
   o.derivative = ParseDerivativeMethod(derivative);
   o.split_at_input_jumps = !no_split;
@@ -198,12 +199,16 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
                   "none, or trajectory: adjust the active coefficients to fit the simulated trajectory (output error, "
                   "multiple shooting)")
       ->capture_default_str();
-  sub->add_option("--refine-segment", o->refine_segment, "Trajectory refinement: samples per shooting segment")
+  sub->add_option("--refine-segment", o->refine_segment, "Trajectory refinement: samples per shooting segment (0: two correlation times of the fastest state)")
       ->capture_default_str();
   sub->add_option("--refine-stride", o->refine_stride, "Trajectory refinement: compare every K-th sample")
       ->capture_default_str();
   sub->add_flag("--refine-no-prune", o->refine_no_prune,
                 "Trajectory refinement: keep terms whose refined coefficient falls below --threshold");
+  sub->add_option("--input-hold", o->input_hold,
+                  "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
+                  "or auto (zoh when every input is piecewise constant)")
+      ->capture_default_str();
   sub->add_option("--derivative", o->derivative, "central (eq. 7 on the smoothed signal) or savgol")->capture_default_str();
   sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
       ->capture_default_str();

@@ -41,6 +41,7 @@ struct IdentifyCliOptions {
   Eigen::Index refine_segment = TrajectoryRefinementOptions{}.segment_samples;
   Eigen::Index refine_stride = TrajectoryRefinementOptions{}.stride;
   bool refine_no_prune = false;
+  std::string input_hold = "auto";  // zoh, linear or auto
   std::string derivative = "central";
   std::string backend = "reduced";
   bool no_split = false;

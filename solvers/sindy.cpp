@@ -820,6 +820,9 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   }
   IdentifyOptions options = given;
   SavitzkyGolaySelection selection;
+  const InputHold input_hold = ResolveInputHold(options.input_hold, data.U);
+  options.weak.zero_order_hold = input_hold == InputHold::kZeroOrderHold;
+  options.refinement.zero_order_hold = input_hold == InputHold::kZeroOrderHold;
   if (options.formulation == Formulation::kStrong) {
     if (m < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", data.source, m));
     CheckIdentificationData(options, data.source, m, data.h, data.U.cols());
@@ -894,6 +897,8 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     summary->residual_rms = ResidualRms(R, p, rows.rows(), gamma);
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
     BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
+    model->options["input_hold"] = ToString(input_hold);
+    model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
   }
   if (options.refine) {
     TrajectoryRefinementOptions refinement = options.refinement;
@@ -905,8 +910,13 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
       return false;
     }
     const auto& r = summary->refinement;
+    const auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     if (r.standard_errors.size() > 0) summary->standard_errors = r.standard_errors;
-    if (r.standard_errors.size() > 0) {
+    if (r.kept_start) {
+      // The start's coefficients, and their standard errors, stand.
+      if (!model->fit.contains("warnings")) model->fit["warnings"] = nlohmann::json::array();
+      model->fit["warnings"].push_back(r.warning);
+    } else if (r.standard_errors.size() > 0) {
       model->fit["standard_errors"] = PerTerm(model->library(), model->targets(), r.standard_errors, model->coefficients());
       model->fit["standard_errors_kind"] = "output-error";
     } else {
@@ -920,9 +930,16 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
                                 {"rms_before", ToVector(r.rms_before)},
                                 {"rms_after", ToVector(r.rms_after)},
                                 {"noise_std", r.noise_std},
-                                {"pruned_terms", r.pruned_terms}};
+                                {"pruned_terms", r.pruned_terms},
+                                {"kept_start", r.kept_start},
+                                {"output_error_start", finite_or_null(r.output_error_start)},
+                                {"output_error_refined", finite_or_null(r.output_error_refined)},
+                                {"evaluation_segment_samples", r.evaluation_segment_samples}};
     model->options["refine"] = "trajectory";
-    model->options["refine_segment_samples"] = refinement.segment_samples;
+    model->options["refine_segment_samples"] = r.segment_samples;
+    model->options["refine_segment_automatic"] = refinement.segment_samples == 0;
+    model->options["input_hold"] = ToString(input_hold);
+    model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
     model->options["refine_stride"] = refinement.stride;
   }
   return true;

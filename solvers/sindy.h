@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/csv_log.h"
+#include "core/input_hold.h"
 #include "core/savitzky_golay_selection.h"
 #include "core/sparse_model.h"
 #include "solvers/ensemble.h"
@@ -89,6 +90,10 @@ struct IdentifyOptions {
   /// (solvers/trajectory_refinement.h); needs the data in memory (Identify, not the stream).
   bool refine = false;
   TrajectoryRefinementOptions refinement;
+  /// How the inputs were applied between samples, for the weak form and the refinement
+  /// (core/input_hold.h); kAuto: held when every input is piecewise constant, else linear.
+  /// Resolved by Identify into weak.zero_order_hold and refinement.zero_order_hold.
+  InputHold input_hold = InputHold::kAuto;
   /// Rows of the library evaluated at a time when streaming into the QR factor.
   int block_rows = 512;
 

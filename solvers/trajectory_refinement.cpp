@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include "core/candidate_library.h"
@@ -22,8 +23,10 @@ bool TrajectoryRefinementOptions::IsValid(std::string* error) const {
     if (error) *error = std::move(m);
     return false;
   };
-  if (segment_samples < 2) return fail(fmt::format("segment_samples = {}: expected >= 2", segment_samples));
-  if (stride < 1 || stride >= segment_samples) {
+  if (segment_samples != 0 && segment_samples < 2) {
+    return fail(fmt::format("segment_samples = {}: expected 0 (automatic) or >= 2", segment_samples));
+  }
+  if (stride < 1 || (segment_samples > 0 && stride >= segment_samples)) {
     return fail(fmt::format("stride = {}: expected 1 <= stride < segment_samples ({})", stride, segment_samples));
   }
   if (!(std::isfinite(continuity_weight) && continuity_weight >= 0)) {
@@ -101,7 +104,7 @@ class Shooting {
  public:
   Shooting(const IdentificationData& data, const SparseModel& model, const std::vector<std::pair<int, int>>& entries,
            const TrajectoryRefinementOptions& options)
-      : X_(data.X), U_(data.U), h_(data.h) {
+      : X_(data.X), U_(data.U), h_(data.h), zoh_(options.zero_order_hold) {
     n_ = static_cast<int>(data.X.cols());
     k_ = static_cast<int>(data.U.cols());
     P_ = static_cast<int>(entries.size());
@@ -145,8 +148,9 @@ class Shooting {
   // Scratch for one simulation (sized once; the simulation allocates nothing per step).
   struct Work {
     Work(int n, int k, int q, int P)
-        : x(n), xs(n), f(n), k1(n), k2(n), k3(n), k4(n), vars(static_cast<size_t>(n + k)), theta(q), dtheta(q, n), fx(n, n),
+        : ua(k), um(k), ub(k), x(n), xs(n), f(n), k1(n), k2(n), k3(n), k4(n), vars(static_cast<size_t>(n + k)), theta(q), dtheta(q, n), fx(n, n),
           S(n, P + n), Ss(n, P + n), K1(n, P + n), K2(n, P + n), K3(n, P + n), K4(n, P + n) {}
+    Eigen::VectorXd ua, um, ub;  // the input at the step's start, middle and end
     Eigen::VectorXd x, xs, f, k1, k2, k3, k4;
     std::vector<double> vars;
     Eigen::VectorXd theta;
@@ -172,7 +176,14 @@ class Shooting {
     for (Index i = b;; ++i) {
       if ((i - b) % stride_ == 0 && (i < e || is_last)) visit(row++, i, w.x, w.S);
       if (i == e) break;
-      Step(gamma, U_.row(i).data(), U_.rows(), sens, w);
+      w.ua = U_.row(i).transpose();
+      if (zoh_) {
+        w.ub = w.ua;
+      } else {
+        w.ub = U_.row(i + 1).transpose();
+      }
+      w.um = 0.5 * (w.ua + w.ub);
+      Step(gamma, sens, w);
       for (int t = 0; t < n_; ++t)
         if (!(std::abs(w.x[t]) <= bound_)) return false;  // also catches NaN
     }
@@ -181,9 +192,9 @@ class Shooting {
 
  private:
   // f(xs, u) into w.f, and with sens df/dx into w.fx and theta into w.theta.
-  void Rhs(const double* gamma, const Eigen::VectorXd& xs, const double* u, Index u_stride, bool sens, Work& w) const {
+  void Rhs(const double* gamma, const Eigen::VectorXd& xs, const Eigen::VectorXd& u, bool sens, Work& w) const {
     for (int i = 0; i < n_; ++i) w.vars[static_cast<size_t>(i)] = xs[i];
-    for (int j = 0; j < k_; ++j) w.vars[static_cast<size_t>(n_ + j)] = u[j * u_stride];
+    for (int j = 0; j < k_; ++j) w.vars[static_cast<size_t>(n_ + j)] = u[j];
     const int q = static_cast<int>(terms_.size());
     for (int a = 0; a < q; ++a) {
       const Term& t = terms_[static_cast<size_t>(a)];
@@ -198,29 +209,30 @@ class Shooting {
     }
   }
   // One stage: k = f(xs), K = df/dx Ss + df/dgamma (columns of the s0 block get no direct term).
-  void Stage(const double* gamma, const double* u, Index u_stride, bool sens, Eigen::VectorXd& k, Eigen::MatrixXd& K,
+  void Stage(const double* gamma, const Eigen::VectorXd& u, bool sens, Eigen::VectorXd& k, Eigen::MatrixXd& K,
              Work& w) const {
-    Rhs(gamma, w.xs, u, u_stride, sens, w);
+    Rhs(gamma, w.xs, u, sens, w);
     k = w.f;
     if (!sens) return;
     K.noalias() = w.fx.lazyProduct(w.Ss);
     for (int e = 0; e < P_; ++e) K(target_of_[static_cast<size_t>(e)], e) += w.theta[distinct_of_[static_cast<size_t>(e)]];
   }
-  // One RK4 step of length h (the arithmetic of core/integrators.h Rk4Step) and its sensitivity.
-  void Step(const double* gamma, const double* u, Index u_stride, bool sens, Work& w) const {
+  // One RK4 step of length h (the arithmetic of core/integrators.h Rk4Step) and its sensitivity,
+  // the stages seeing the inputs w.ua, w.um, w.um, w.ub.
+  void Step(const double* gamma, bool sens, Work& w) const {
     const double h = h_;
     w.xs = w.x;
     if (sens) w.Ss = w.S;
-    Stage(gamma, u, u_stride, sens, w.k1, w.K1, w);
+    Stage(gamma, w.ua, sens, w.k1, w.K1, w);
     w.xs = w.x + 0.5 * h * w.k1;
     if (sens) w.Ss = w.S + 0.5 * h * w.K1;
-    Stage(gamma, u, u_stride, sens, w.k2, w.K2, w);
+    Stage(gamma, w.um, sens, w.k2, w.K2, w);
     w.xs = w.x + 0.5 * h * w.k2;
     if (sens) w.Ss = w.S + 0.5 * h * w.K2;
-    Stage(gamma, u, u_stride, sens, w.k3, w.K3, w);
+    Stage(gamma, w.um, sens, w.k3, w.K3, w);
     w.xs = w.x + h * w.k3;
     if (sens) w.Ss = w.S + h * w.K3;
-    Stage(gamma, u, u_stride, sens, w.k4, w.K4, w);
+    Stage(gamma, w.ub, sens, w.k4, w.K4, w);
     w.x += (h / 6.0) * (w.k1 + 2.0 * w.k2 + 2.0 * w.k3 + w.k4);
     if (sens) w.S += (h / 6.0) * (w.K1 + 2.0 * w.K2 + 2.0 * w.K3 + w.K4);
   }
@@ -234,6 +246,7 @@ class Shooting {
   std::vector<Index> bounds_;
   Index stride_ = 1;
   double w_ = 1, bound_ = 1e12;
+  bool zoh_ = true;
 };
 
 // Residual block of segment s over (gamma, s_s[, s_{s+1}]): the compared samples' errors
@@ -436,11 +449,111 @@ Status Fit(const TrajectoryRefinementOptions& options, const Shooting& problem, 
 
 }  // namespace
 
-bool RefineTrajectory(const TrajectoryRefinementOptions& options, const IdentificationData& data, SparseModel* model,
+Eigen::Index AutomaticSegmentSamples(const Eigen::Ref<const Eigen::MatrixXd>& X) {
+  constexpr Index kMaxSamples = 4096;
+  const Index m = X.rows();
+  if (m < 3) return std::max<Index>(1, m - 1);
+  const Index step = std::max<Index>(1, (m + kMaxSamples - 1) / kMaxSamples);
+  const Index count = (m - 1) / step + 1;
+  Index best = m - 1;
+  Eigen::VectorXd v(count);
+  for (Index c = 0; c < X.cols(); ++c) {
+    for (Index r = 0; r < count; ++r) v[r] = X(r * step, c);
+    v.array() -= v.mean();
+    const double variance = v.squaredNorm() / static_cast<double>(count);
+    if (!(variance > 1e-24 * (1.0 + v.cwiseAbs().maxCoeff()))) continue;  // a constant state has no time scale
+    // The first lag (in subsampled steps) at which the autocorrelation falls below 1/e; the
+    // biased estimator (sum over the overlap / count) keeps it a positive-definite sequence.
+    for (Index lag = 1; lag < count && lag * step < best; ++lag) {
+      const double r = v.head(count - lag).dot(v.tail(count - lag)) / static_cast<double>(count) / variance;
+      if (r < std::exp(-1.0)) {
+        best = std::min(best, lag * step);
+        break;
+      }
+    }
+  }
+  if (best >= m - 1) return m - 1;
+  return std::clamp<Index>(2 * best, 10, m - 1);
+}
+
+namespace {
+
+// The score cannot tell apart two models whose sums of squares differ by less than what fitting
+// their P coefficients can explain: a chi^2 with P degrees of freedom times sigma^2, whose mean
+// plus two standard deviations, P + 2 sqrt(2 P), is at most 3 P for P >= 2, against sigma^2 N for
+// N residuals: the result is kept while E(result)^2 <= E(start)^2 (1 + 3 P / N).
+double OutputErrorMargin(Index coefficients, Index residuals) {
+  return std::sqrt(1.0 + 3.0 * static_cast<double>(coefficients) / static_cast<double>(std::max<Index>(residuals, 1)));
+}
+// Gauss-Newton steps on each scoring segment's initial state (from the measured one, which carries
+// the full measurement noise; the map is close to linear in it over a segment).
+constexpr int kInitialStateSteps = 2;
+
+// The output error E of the header for the active entries at gamma, on segments of
+// `segment_samples`, each from its best initial state (kInitialStateSteps Gauss-Newton steps from
+// the measured one; the best pass counts); infinite when a segment diverges.
+double OutputError(const IdentificationData& data, const SparseModel& model, const std::vector<std::pair<int, int>>& entries,
+                   const std::vector<double>& gamma, const TrajectoryRefinementOptions& options, Index segment_samples) {
+  if (entries.empty()) return std::numeric_limits<double>::infinity();
+  TrajectoryRefinementOptions o = options;
+  o.segment_samples = segment_samples;
+  o.stride = 1;
+  const Shooting problem(data, model, entries, o);
+  const int n = problem.n(), S = problem.S();
+  std::vector<double> ss(static_cast<size_t>(S), 0.0);
+  std::vector<Index> counts(static_cast<size_t>(S), 0);
+  std::vector<char> ok(static_cast<size_t>(S), 1);
+  parallel_for(0, S, [&](std::int64_t si) {
+    const int s = static_cast<int>(si);
+    Shooting::Work w = problem.MakeWork();
+    Eigen::VectorXd s0 = data.X.row(problem.begin(s)).transpose();
+    double best = std::numeric_limits<double>::infinity();
+    Index compared = 0;
+    // Gauss-Newton on the segment's initial state; every pass scores the current one.
+    for (int pass = 0; pass <= kInitialStateSteps; ++pass) {
+      const bool step = pass < kInitialStateSteps;
+      Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
+      Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+      double e2 = 0;
+      compared = 0;
+      const bool fine = problem.Run(s, gamma.data(), s0.data(), step, w,
+                                    [&](Index, Index i, const Eigen::VectorXd& x, const Eigen::MatrixXd& Sm) {
+                                      const Eigen::VectorXd r = x - data.X.row(i).transpose();
+                                      e2 += r.squaredNorm();
+                                      ++compared;
+                                      if (!step) return;
+                                      const auto J = Sm.rightCols(n);
+                                      A.noalias() += J.transpose() * J;
+                                      b.noalias() += J.transpose() * r;
+                                    });
+      if (!fine) break;
+      best = std::min(best, e2);
+      if (!step) break;
+      const Eigen::VectorXd delta = A.ldlt().solve(b);
+      if (!delta.allFinite()) break;
+      s0 -= delta;
+    }
+    ok[static_cast<size_t>(s)] = std::isfinite(best) ? 1 : 0;
+    ss[static_cast<size_t>(s)] = best;
+    counts[static_cast<size_t>(s)] = compared;
+  }, /*dynamic=*/true);
+  double total = 0;
+  Index count = 0;
+  for (int s = 0; s < S; ++s) {
+    if (!ok[static_cast<size_t>(s)]) return std::numeric_limits<double>::infinity();
+    total += ss[static_cast<size_t>(s)];
+    count += counts[static_cast<size_t>(s)] * n;
+  }
+  return std::sqrt(total / static_cast<double>(std::max<Index>(count, 1)));
+}
+
+}  // namespace
+
+bool RefineTrajectory(const TrajectoryRefinementOptions& given, const IdentificationData& data, SparseModel* model,
                       TrajectoryRefinementSummary* summary) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string error;
-  if (!options.IsValid(&error)) throw InputError(error);
+  if (!given.IsValid(&error)) throw InputError(error);
   CheckData(data, *model);
   *summary = TrajectoryRefinementSummary{};
   auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -450,6 +563,14 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
     summary->seconds = seconds();
     return summary->ok();
   };
+
+  // The data's time scale: the automatic segment, and always the segments the start and the
+  // result are scored on.
+  const Index time_scale = std::max<Index>(AutomaticSegmentSamples(data.X), std::min<Index>(2 * given.stride, data.X.rows() - 1));
+  TrajectoryRefinementOptions options = given;
+  if (options.segment_samples == 0) options.segment_samples = time_scale;
+  summary->segment_samples = options.segment_samples;
+  summary->evaluation_segment_samples = time_scale;
 
   const Eigen::MatrixXd& G0 = model->coefficients();
   const int p = static_cast<int>(G0.rows()), n = static_cast<int>(G0.cols());
@@ -463,6 +584,8 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
         gamma.push_back(G0(j, t));
       }
   if (entries.empty()) return finish(Status::kFailed, "the model has no active term to refine");
+  const std::vector<std::pair<int, int>> start_entries = entries;
+  const std::vector<double> start_gamma = gamma;
 
   auto rms = [&](const std::vector<SegmentStats>& stats) {
     Eigen::VectorXd ss = Eigen::VectorXd::Zero(n);
@@ -493,6 +616,25 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
     }
     summary->rms_before = rms(stats);
   }
+  summary->output_error_start = OutputError(data, *model, start_entries, start_gamma, options, time_scale);
+
+  // Keeps the start: the model untouched, the reason and both errors in the warning.
+  auto keep_start = [&](Status status, const std::string& why) {
+    summary->kept_start = true;
+    summary->rms_after = summary->rms_before;
+    summary->pruned_terms.clear();
+    summary->standard_errors.resize(0, 0);
+    summary->warning = fmt::format(
+        "{}: trajectory refinement {} (output error on {}-sample segments: start {:.4g}, refined {:.4g}); the start "
+        "is kept{}",
+        data.source, why, time_scale, summary->output_error_start, summary->output_error_refined,
+        options.segment_samples > 2 * time_scale
+            ? fmt::format("; segments of {} samples are long against the data's time scale ({}): try fewer",
+                          options.segment_samples, time_scale)
+            : "");
+    finish(status, summary->warning);
+    return true;
+  };
 
   Status status = Status::kConverged;
   std::string note;
@@ -504,7 +646,8 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
     if (round == 0) summary->initial_cost = cs.initial_cost;
     summary->final_cost = cs.final_cost;
     if (status == Status::kFailed) {
-      return finish(Status::kFailed, fmt::format("{}: fit {} failed: {}", data.source, round + 1, cs.message));
+      summary->output_error_refined = std::numeric_limits<double>::infinity();
+      return keep_start(Status::kFailed, fmt::format("failed in fit {}: {}", round + 1, cs.message));
     }
     if (!options.prune) break;
     std::vector<std::pair<int, int>> kept;
@@ -535,10 +678,22 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
     problem = std::make_unique<Shooting>(data, *model, entries, options);
   }
 
+  summary->output_error_refined = OutputError(data, *model, entries, gamma, options, time_scale);
+  if (status == Status::kNoConvergence) {
+    return keep_start(status, fmt::format("did not converge in {} iterations", options.max_iterations));
+  }
+  if (!(summary->output_error_refined <= summary->output_error_start * OutputErrorMargin(static_cast<Index>(start_gamma.size()), data.X.size()))) {
+    return keep_start(status, "made the output error worse");
+  }
+
   // Statistics at the optimum.
   const auto stats = Evaluate(*problem, gamma.data(), s0, true);
-  for (const auto& st : stats)
-    if (!st.ok) return finish(Status::kFailed, fmt::format("{}: the refined model diverges on a segment", data.source));
+  for (const auto& st : stats) {
+    if (!st.ok) {
+      summary->output_error_refined = std::numeric_limits<double>::infinity();
+      return keep_start(Status::kFailed, "diverges on a segment at its optimum");
+    }
+  }
   summary->rms_after = rms(stats);
   double rss = 0;
   Index data_residuals = 0;
@@ -568,9 +723,11 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& options, const Identifi
   *model = std::move(refined);
   const std::string pruned =
       summary->pruned_terms.empty() ? "none pruned" : fmt::format("pruned {}", fmt::join(summary->pruned_terms, ", "));
-  return finish(status, fmt::format("{} after {} fit(s), {} iterations over {} segments; {}; noise std {:.3g}{}",
-                                    ToString(status), summary->fits, summary->iterations, S, pruned, summary->noise_std,
-                                    note));
+  return finish(status, fmt::format("{} after {} fit(s), {} iterations over {} segments of {} samples; {}; output error "
+                                    "{:.4g} -> {:.4g}; noise std {:.3g}{}",
+                                    ToString(status), summary->fits, summary->iterations, S, options.segment_samples,
+                                    pruned, summary->output_error_start, summary->output_error_refined,
+                                    summary->noise_std, note));
 }
 
 }  // namespace mfdc

@@ -9,7 +9,10 @@
 // Model and simulation. f(x, u) = Gamma^T theta(x, u) over the active terms only, simulated as
 // the logs are produced (core/scenario.h SimulateAgent, SparseModel::Simulate): one classical RK4
 // step of length h per sample with the input held at its sample value (zero-order hold),
-//   x_{i+1} = Phi(x_i, u_i; gamma),  Phi = the RK4 map of dx/dt = f(x, u_i) over [t_i, t_i + h].
+//   x_{i+1} = Phi(x_i, u_i; gamma),  Phi = the RK4 map of dx/dt = f(x, u_i) over [t_i, t_i + h];
+// or, with zero_order_hold off (a smooth input, core/input_hold.h), the input interpolated
+// linearly between the samples: the RK4 stages at t_i, t_i + h/2, t_i + h see u_i, (u_i + u_{i+1})/2
+// and u_{i+1}.
 //
 // Multiple shooting. The samples 0..m-1 are split into S segments of about `segment_samples`
 // samples, boundaries a_0 = 0 < a_1 < ... < a_S = m - 1 (evenly spread). Parameters: the active
@@ -35,6 +38,17 @@
 // fit repeated, until none is removed (at most max_prune_rounds refits); the pattern otherwise
 // stays the starting model's (no term is ever added).
 //
+// Never worse than the start. Multiple shooting on segments long against the data's time scale
+// (a chaotic log on one segment) may not converge, or converge to a local optimum far from the
+// start. Both the start and the result are therefore scored by the same output error, on
+// segments of the data's own time scale (AutomaticSegmentSamples), each simulated from its best
+// initial state (two Gauss-Newton steps from the measured one, whose noise would otherwise
+// dominate the score): E = sqrt(mean over states and samples of (x_k(i) - X(i))^2). The start is
+// kept (model untouched, summary.kept_start, summary.warning) when the fit fails or does not
+// converge, or when E(result)^2 > E(start)^2 (1 + 3 P / N), P active coefficients and N = m n
+// residuals (a difference below 3 sigma^2 P in the sums of squares is within what fitting P
+// coefficients explains, chi^2_P: it does not tell the two apart).
+//
 // Standard errors: with J the Jacobian of all residuals at the optimum, r of them in total and
 // q = P + S n parameters, sigma^2 = RSS / (r - q) and cov = sigma^2 (J^T J)^-1; the standard
 // error of each coefficient is the square root of the diagonal of the gamma block of cov (the
@@ -50,9 +64,10 @@
 namespace mfdc {
 
 struct TrajectoryRefinementOptions {
-  /// Samples per shooting segment (about; the segments are spread evenly). Default 20000: 1 s of
-  /// the paper's logs (h = 5e-5), a third of the oscillators' period. Must be >= 2.
-  Eigen::Index segment_samples = 20000;
+  /// Samples per shooting segment (about; the segments are spread evenly). 0 (default): automatic,
+  /// AutomaticSegmentSamples(X) (two correlation times of the fastest state: about 19,000
+  /// samples, 0.95 s, on the paper's logs; 100-300 on a Lorenz log at h = 2e-3). Else >= 2.
+  Eigen::Index segment_samples = 0;
   /// Compare every stride-th sample of a segment only (the simulation still steps every
   /// sample). Default 1 (every sample). Must be >= 1 and < segment_samples.
   Eigen::Index stride = 1;
@@ -72,6 +87,9 @@ struct TrajectoryRefinementOptions {
   double threshold = 0.05;
   /// At most this many prune-and-refit rounds. Default 5.
   int max_prune_rounds = 5;
+  /// Inputs held at their sample value over each step (true, default), or interpolated linearly
+  /// between samples (false; core/input_hold.h).
+  bool zero_order_hold = true;
   /// Threads for evaluating the segments; 0 (default): ThreadCount() of core/parallel_for.h.
   int num_threads = 0;
   /// A segment's simulation has diverged when a state leaves divergence_factor (1 + max |X|).
@@ -94,6 +112,7 @@ struct TrajectoryRefinementSummary {
   int iterations = 0;   // Levenberg-Marquardt iterations, every round
   int fits = 0;         // fits run (1 + refits after pruning)
   Eigen::Index segments = 0;
+  Eigen::Index segment_samples = 0;  // as used (the automatic rule resolved)
   Eigen::Index residuals = 0;   // r of the last fit (data and continuity)
   Eigen::Index parameters = 0;  // q = P + S n of the last fit
   double continuity_weight = 0;  // w used
@@ -109,6 +128,13 @@ struct TrajectoryRefinementSummary {
   /// p x n like SparseModel::coefficients(): the standard error of each active coefficient, 0 for
   /// inactive ones. Empty when J^T J is singular at the optimum (said in the message).
   Eigen::MatrixXd standard_errors;
+  /// The output error E of the header of the starting model and of the fit's result (infinite
+  /// when its simulation diverges or the fit failed), on segments of evaluation_segment_samples.
+  double output_error_start = 0, output_error_refined = 0;
+  Eigen::Index evaluation_segment_samples = 0;
+  /// True when the start was kept (see the header); `warning` then says why, with both errors.
+  bool kept_start = false;
+  std::string warning;
   double seconds = 0;
 
   bool ok() const { return status == Status::kConverged || status == Status::kNoConvergence; }
@@ -116,10 +142,20 @@ struct TrajectoryRefinementSummary {
 
 std::string ToString(TrajectoryRefinementSummary::Status status);
 
+/// The data's time scale in samples, for the shooting segments: twice the smallest, over the
+/// states that vary, of the first lag at which a state's autocorrelation falls below 1/e
+/// (estimated on at most 4,096 evenly spaced samples, so the lag is resolved to m / 4,096), at
+/// least 10 and at most m - 1 (m - 1 when no state decorrelates within the data). A segment of
+/// two correlation times is long enough to pin the dynamics and short enough that a chaotic or
+/// poorly started simulation stays near the data (Bock's multiple shooting: Bock and Plitt,
+/// IFAC 1984).
+Eigen::Index AutomaticSegmentSamples(const Eigen::Ref<const Eigen::MatrixXd>& X);
+
 /// Refines *model (a kDynamics model over the data's states and inputs) on the data as above.
-/// Returns summary->ok(): true when *model now holds the refined coefficients (same library,
-/// fit and options; pattern the starting one minus pruned terms), false (model untouched) when
-/// the start diverges or the solver fails. Throws InputError for bad options (naming the option)
+/// Returns true when *model holds the better of the start and the refined coefficients (same
+/// library, fit and options; pattern the starting one minus pruned terms; summary->kept_start
+/// says which), false (model untouched) when the start diverges on the fit's segments or has no
+/// active term. Throws InputError for bad options (naming the option)
 /// or data that do not match the model.
 bool RefineTrajectory(const TrajectoryRefinementOptions& options, const IdentificationData& data, SparseModel* model,
                       TrajectoryRefinementSummary* summary);

@@ -8,7 +8,9 @@
 #include "tests/test_support.h"
 
 #include <cmath>
+#include <cstdio>
 
+#include "core/counter_random.h"
 #include "core/error.h"
 #include "core/scenario.h"
 #include "solvers/sindy.h"
@@ -112,6 +114,8 @@ TEST(RefineTrajectory, NoisyStlsqStartIsImprovedManyTimesOverWithTheExactPattern
     }
   EXPECT_NEAR(summary.rms_after.maxCoeff(), sigma, 0.1 * sigma);
   EXPECT_GT(summary.rms_before.maxCoeff(), summary.rms_after.maxCoeff());
+  EXPECT_FALSE(summary.kept_start) << summary.warning;
+  EXPECT_LT(summary.output_error_refined, summary.output_error_start);
   // Every pruned term was a spurious one of the start.
   EXPECT_EQ(static_cast<int>(summary.pruned_terms.size()), start.NumActiveTerms() - model.NumActiveTerms());
   EXPECT_EQ(model.NumActiveTerms(), 5);
@@ -157,6 +161,7 @@ TEST(RefineTrajectory, StandardErrorsMatchTheMonteCarloSpread) {
     TrajectoryRefinementSummary summary;
     ASSERT_TRUE(RefineTrajectory(o, data, &model, &summary)) << summary.message;
     ASSERT_TRUE(summary.pruned_terms.empty());
+    ASSERT_FALSE(summary.kept_start) << summary.warning;
     Eigen::VectorXd c(5), se(5);
     int i = 0;
     for (int t = 0; t < 2; ++t)
@@ -235,6 +240,120 @@ TEST(RefineTrajectory, RefusesBadOptionsAndMismatchedData) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("[y1, y2]"), std::string::npos) << e.what();
   }
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+TEST(AutomaticSegmentSamples, IsTwiceTheFastestStatesCorrelationTime) {
+  // A sinusoid's autocorrelation cos(2 pi lag / P) falls below 1/e at lag = acos(1/e) P / (2 pi)
+  // = 0.1918 P; the slower and the constant state do not set the scale.
+  const Eigen::Index m = 20000;
+  Eigen::MatrixXd X(m, 3);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    X(i, 0) = std::sin(2 * M_PI * i / 5000.0);
+    X(i, 1) = std::sin(2 * M_PI * i / 1000.0);
+    X(i, 2) = 3.0;
+  }
+  const double expected = 2 * std::acos(std::exp(-1.0)) / (2 * M_PI) * 1000;  // 383.6
+  EXPECT_NEAR(static_cast<double>(AutomaticSegmentSamples(X)), expected, 2 * 5.0);  // lag resolved to m / 4096
+  // No state decorrelates within the data: one segment.
+  EXPECT_EQ(AutomaticSegmentSamples(X.col(2)), m - 1);
+  Eigen::MatrixXd ramp(m, 1);
+  for (Eigen::Index i = 0; i < m; ++i) ramp(i, 0) = 1e-3 * i;
+  EXPECT_GT(AutomaticSegmentSamples(ramp), m / 10);
+}
+
+// Lorenz (sigma 10, rho 28, beta 8/3), h = 2e-3, 5,000 samples, 100 RK4 substeps per sample,
+// noise std 0.05 added to the logged states.
+IdentificationData LorenzData() {
+  IdentificationData d;
+  d.source = "lorenz";
+  d.h = 2e-3;
+  d.states = {"x", "y", "z"};
+  const Eigen::Index m = 5000;
+  d.X.resize(m, 3);
+  d.U.resize(m, 0);
+  auto f = [](const Eigen::Vector3d& v) {
+    return Eigen::Vector3d(10 * (v[1] - v[0]), v[0] * (28 - v[2]) - v[1], v[0] * v[1] - 8.0 / 3.0 * v[2]);
+  };
+  Eigen::Vector3d x(-8, 8, 27);
+  const double dt = d.h / 100;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      const double u1 = (static_cast<double>(SplitMix64(SplitMix64(11) ^ static_cast<std::uint64_t>(3 * i + c)) >> 11) + 0.5) * 0x1.0p-53;
+      const double u2 = (static_cast<double>(SplitMix64(SplitMix64(12) ^ static_cast<std::uint64_t>(3 * i + c)) >> 11) + 0.5) * 0x1.0p-53;
+      d.X(i, c) = x[c] + 0.05 * std::sqrt(-2 * std::log(u1)) * std::cos(2 * M_PI * u2);
+    }
+    for (int s = 0; s < 100; ++s) {
+      const Eigen::Vector3d k1 = f(x), k2 = f(x + 0.5 * dt * k1), k3 = f(x + 0.5 * dt * k2), k4 = f(x + dt * k3);
+      x += dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+  }
+  return d;
+}
+
+SparseModel LorenzModel(double scale) {
+  const CandidateLibrary lib = CandidateLibrary::FromSpec("poly:1-2", {"x", "y", "z"}, {});
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(lib.size(), 3);
+  g(lib.IndexOf("x"), 0) = -10 * scale;
+  g(lib.IndexOf("y"), 0) = 10 * scale;
+  g(lib.IndexOf("x"), 1) = 28 * scale;
+  g(lib.IndexOf("y"), 1) = -1 * scale;
+  g(lib.IndexOf("x*z"), 1) = -1 * scale;
+  g(lib.IndexOf("x*y"), 2) = 1 * scale;
+  g(lib.IndexOf("z"), 2) = -8.0 / 3.0 * scale;
+  return SparseModel(SparseModel::Kind::kDynamics, lib, {}, g);
+}
+
+double LorenzError(const SparseModel& model) { return (model.coefficients() - LorenzModel(1).coefficients()).cwiseAbs().maxCoeff(); }
+
+TEST(RefineTrajectory, ChaoticLogOnOneSegmentKeepsTheStartWithAWarning) {
+  const auto data = LorenzData();
+  SparseModel model = LorenzModel(1.02);
+  const Eigen::MatrixXd start = model.coefficients();
+  TrajectoryRefinementOptions o;
+  o.segment_samples = data.X.rows();  // one segment of 10 s: many Lyapunov times
+  TrajectoryRefinementSummary summary;
+  ASSERT_TRUE(RefineTrajectory(o, data, &model, &summary)) << summary.message;
+  EXPECT_EQ(summary.segments, 1);
+  EXPECT_TRUE(summary.kept_start) << summary.message;
+  EXPECT_EQ(model.coefficients(), start);
+  EXPECT_NE(summary.warning.find("the start is kept"), std::string::npos) << summary.warning;
+  EXPECT_NE(summary.warning.find("long against the data's time scale"), std::string::npos) << summary.warning;
+  EXPECT_TRUE(!(summary.output_error_refined <= summary.output_error_start) || summary.status != TrajectoryRefinementSummary::Status::kConverged)
+      << summary.message;
+
+  // The automatic segments (the data's time scale) refine the same start towards the truth.
+  SparseModel automatic = LorenzModel(1.02);
+  ASSERT_TRUE(RefineTrajectory(TrajectoryRefinementOptions{}, data, &automatic, &summary)) << summary.message;
+  std::printf("lorenz: segment %lld, output error %.4g -> %.4g, coefficient error %.3g\n",
+              static_cast<long long>(summary.segment_samples), summary.output_error_start, summary.output_error_refined,
+              LorenzError(automatic));
+  EXPECT_FALSE(summary.kept_start) << summary.message;
+  EXPECT_GE(summary.segment_samples, 50);
+  EXPECT_LE(summary.segment_samples, 500);
+  EXPECT_LT(summary.output_error_refined, summary.output_error_start);
+  EXPECT_LT(LorenzError(automatic), 0.1 * LorenzError(LorenzModel(1.02)));
+}
+
+TEST(RefineTrajectory, AFitThatDoesNotConvergeKeepsTheStart) {
+  const Scenario sc = SmallScenario(1e-2, 7);
+  const auto data = AgentDataUpTo(sc, 0, 10);
+  SparseModel model = ModelFrom({{"x1", {{"x1", -0.25}, {"x2", 2.8}, {"u", 1.1}}}, {"x2", {{"x1", -2.1}, {"x2", -0.3}}}});
+  const Eigen::MatrixXd start = model.coefficients();
+  TrajectoryRefinementOptions o = SmallOptions();
+  o.max_iterations = 1;
+  TrajectoryRefinementSummary summary;
+  ASSERT_TRUE(RefineTrajectory(o, data, &model, &summary)) << summary.message;
+  EXPECT_EQ(summary.status, TrajectoryRefinementSummary::Status::kNoConvergence);
+  EXPECT_TRUE(summary.kept_start);
+  EXPECT_EQ(model.coefficients(), start);
+  EXPECT_NE(summary.warning.find("did not converge in 1 iterations"), std::string::npos) << summary.warning;
+  EXPECT_GT(summary.output_error_start, 0);
 }
 
 }  // namespace

@@ -1,0 +1,44 @@
+#include "core/input_hold.h"
+
+#include <fmt/format.h>
+
+#include "core/echo.h"
+#include "core/error.h"
+
+namespace mfdc {
+
+InputHold ParseInputHold(const std::string& name) {
+  if (name == "zoh") return InputHold::kZeroOrderHold;
+  if (name == "linear") return InputHold::kLinear;
+  if (name == "auto") return InputHold::kAuto;
+  throw InputError(fmt::format("--input-hold {}: expected zoh, linear or auto", Echo(name, 40)));
+}
+
+std::string ToString(InputHold hold) {
+  switch (hold) {
+    case InputHold::kZeroOrderHold: return "zoh";
+    case InputHold::kLinear: return "linear";
+    case InputHold::kAuto: return "auto";
+  }
+  return "?";
+}
+
+Eigen::VectorXd ZeroIncrementFraction(const Eigen::Ref<const Eigen::MatrixXd>& U) {
+  const Eigen::Index m = U.rows(), k = U.cols();
+  Eigen::VectorXd fraction = Eigen::VectorXd::Ones(k);
+  if (m < 2) return fraction;
+  for (Eigen::Index c = 0; c < k; ++c) {
+    Eigen::Index zeros = 0;
+    for (Eigen::Index i = 1; i < m; ++i) zeros += U(i, c) == U(i - 1, c) ? 1 : 0;
+    fraction[c] = static_cast<double>(zeros) / static_cast<double>(m - 1);
+  }
+  return fraction;
+}
+
+InputHold ResolveInputHold(InputHold requested, const Eigen::Ref<const Eigen::MatrixXd>& U) {
+  if (requested != InputHold::kAuto) return requested;
+  const Eigen::VectorXd fraction = ZeroIncrementFraction(U);
+  return (fraction.array() >= kPiecewiseConstantFraction).all() ? InputHold::kZeroOrderHold : InputHold::kLinear;
+}
+
+}  // namespace mfdc

@@ -1,0 +1,36 @@
+#pragma once
+// How a logged input was applied between its samples. A digital controller holds each value until
+// the next sample (zero-order hold); a physical or analog input (a multisine) varies smoothly and
+// is best taken as the straight line between samples. The weak form and the trajectory refinement
+// integrate over the interval between samples, so the wrong choice is a bias of order h: holding a
+// smooth input shifts it by half a sample, interpolating a held one smears each switch over a
+// sample.
+
+#include <Eigen/Core>
+#include <string>
+
+namespace mfdc {
+
+enum class InputHold {
+  kZeroOrderHold,  // u(t) = u_i on [t_i, t_{i+1})
+  kLinear,         // u(t) = u_i + (t - t_i) (u_{i+1} - u_i) / h on [t_i, t_{i+1}]
+  kAuto,           // kZeroOrderHold when every input is piecewise constant (DetectInputHold)
+};
+
+/// "zoh" | "linear" | "auto"; throws InputError naming --input-hold and the valid names otherwise.
+InputHold ParseInputHold(const std::string& name);
+std::string ToString(InputHold hold);
+
+/// An input column counts as piecewise constant when at least this fraction of its increments
+/// u_{i+1} - u_i are exactly zero: a held input sampled faster than it switches repeats its value,
+/// a sampled smooth signal almost never does.
+constexpr double kPiecewiseConstantFraction = 0.5;
+
+/// Fraction of exactly zero increments of each input (U is m x k; k values, 1 for m < 2).
+Eigen::VectorXd ZeroIncrementFraction(const Eigen::Ref<const Eigen::MatrixXd>& U);
+
+/// The hold of `requested`, kAuto resolved: kZeroOrderHold when every input has a zero-increment
+/// fraction >= kPiecewiseConstantFraction (or there is no input), else kLinear.
+InputHold ResolveInputHold(InputHold requested, const Eigen::Ref<const Eigen::MatrixXd>& U);
+
+}  // namespace mfdc
