@@ -100,6 +100,8 @@ void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary&
                "{:.4g}{}{}\n",
                ToString(r.status), r.segments, r.iterations, fmt::join(r.rms_before, ", "), fmt::join(r.rms_after, ", "),
                r.noise_std, r.pruned_terms.empty() ? "" : "; pruned ", fmt::join(r.pruned_terms, ", "));
+    fmt::print("# trajectory refinement: {}-sample segments; output error {:.4g} (start) -> {:.4g}{}\n", r.segment_samples,
+               r.output_error_start, r.output_error_refined, r.kept_start ? "; the start is kept" : "");
   }
 }
 
