@@ -244,9 +244,9 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
                   "strong (regress on derivatives, eq. 7), weak (integrate against test functions over windows), or auto "
                   "(weak with --refine trajectory, else strong)")
       ->capture_default_str();
-  sub->add_option("--weak-window", o->weak_window, "Weak form: samples per window (0: automatic)")->capture_default_str();
+  sub->add_option("--weak-window", o->weak_window, "Weak form: samples per window (0: automatic)")->default_str("auto");
   sub->add_option("--weak-stride", o->weak_stride, "Weak form: samples between window starts (0: window / 4)")
-      ->capture_default_str();
+      ->default_str("window/4");
   sub->add_option("--weak-test-order", o->weak_test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
       ->capture_default_str();
   sub->add_option("--optimizer", o->optimizer, "Sparse regression: stlsq, lasso, adaptive-lasso, elastic-net, group-lasso")
@@ -255,7 +255,7 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--l1-ratio", o->l1_ratio, "Elastic net: share of the l1 penalty, in [0, 1]")->capture_default_str();
   sub->add_option("--alpha-path", o->alpha_path,
                   "Penalized optimizers: fit N alphas from the smallest all-zero one down to 1e-4 of it, keep the least BIC (0: off)")
-      ->capture_default_str();
+      ->default_str("off");
   sub->add_flag("--ensemble", o->ensemble, "Bagging over row blocks (and term dropout) around the optimizer");
   sub->add_option("--ensemble-replicates", o->ensemble_replicates, "Ensemble: replicates")->capture_default_str();
   sub->add_option("--ensemble-blocks", o->ensemble_blocks, "Ensemble: row blocks for bagging (0 or 1: no bagging)")
@@ -270,8 +270,9 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
                   "none, or trajectory: adjust the active coefficients to fit the simulated trajectory (output error, "
                   "multiple shooting)")
       ->capture_default_str();
-  sub->add_option("--refine-segment", o->refine_segment, "Trajectory refinement: samples per shooting segment (0: two correlation times of the fastest state)")
-      ->capture_default_str();
+  sub->add_option("--refine-segment", o->refine_segment,
+                  "Trajectory refinement: samples per shooting segment (0: two correlation times of the fastest state)")
+      ->default_str("auto");
   sub->add_option("--refine-stride", o->refine_stride, "Trajectory refinement: compare every K-th sample")
       ->capture_default_str();
   sub->add_flag("--refine-no-prune", o->refine_no_prune,
@@ -284,7 +285,7 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
       ->capture_default_str();
   sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
-  sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->capture_default_str();
+  sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->default_str("all");
   sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
 }
 

@@ -18,7 +18,7 @@
 namespace mfdc {
 namespace {
 
-Scenario PaperScenario() { return Scenario::Load(std::string(MFDC_DATA_DIR) + "/paper/scenario.json"); }
+Scenario PaperScenarioForWeakForm() { return Scenario::Load(std::string(MFDC_DATA_DIR) + "/paper/scenario.json"); }
 
 struct AgentLog {
   Eigen::MatrixXd X, U;
@@ -61,7 +61,7 @@ std::pair<double, bool> StrongForm(const AgentLog& log, double h) {
 }
 
 TEST(WeakForm, CleanOscillatorRecoversCoefficients) {
-  const Scenario sc = PaperScenario();
+  const Scenario sc = PaperScenarioForWeakForm();
   const AgentLog log = Simulated(sc, 0, 10.0);  // 20 switches of the held input
   Eigen::MatrixXd gamma;
   WeakFormSummary summary;
@@ -90,7 +90,7 @@ TEST(WeakForm, CleanOscillatorRecoversCoefficients) {
 }
 
 TEST(WeakForm, NoisyOscillatorBeatsStrongForm) {
-  Scenario sc = PaperScenario();
+  Scenario sc = PaperScenarioForWeakForm();
   sc.noise_std = 1e-2;
   sc.noise_seed = 1;
   const AgentLog log = Simulated(sc, 1, 10.0);
@@ -178,7 +178,7 @@ TEST(WeakForm, RowsEqualDirectQuadrature) {
 }
 
 TEST(WeakForm, FactorDoesNotDependOnThreadCount) {
-  const Scenario sc = PaperScenario();
+  const Scenario sc = PaperScenarioForWeakForm();
   const AgentLog log = Simulated(sc, 2, 5.0);  // 100,001 samples: several tasks
   WeakFormOptions options;
   options.window = 1001;
