@@ -4,10 +4,13 @@
 //     A^T P + P A - P G P + Q = 0,        G = B R^-1 B^T  (or any symmetric G),
 //
 // solved for the stabilizing P (all eigenvalues of A - G P in the open left half-plane) by the
-// Schur method: the Hamiltonian H = [A, -G; -Q, -A^T] (2n x 2n) is brought to real Schur form
-// U^T H U = T with the n stable eigenvalues ordered first, and the first n Schur vectors
+// Schur method (Laub 1979): the Hamiltonian H = [A, -G; -Q, -A^T] (2n x 2n), first scaled by a
+// symplectic diagonal similarity (Benner 2001, as scipy's solve_continuous_are), is brought to real
+// Schur form U^T H U = T with the n stable eigenvalues ordered first, and the first n Schur vectors
 // [U11; U21] span the stable invariant subspace, so P = U21 U11^-1. A few Newton-Kleinman steps
-// (each a Lyapunov solve) then take the residual down to rounding level.
+// (Kleinman 1968; each a balanced Lyapunov solve) then take the residual down to rounding level; in
+// the B, R form they apply R^-1 by an LU solve, never through the formed G (CAREX example 8).
+// docs/riccati-carex.md has the CAREX benchmark results.
 //
 // This gives the gain of the Riccati-based consensus design that docs/paper-map.md puts beside the
 // paper's condition (16): K = R^-1 B^T P, with the coupling gain scaled by 1 / lambda_2.
@@ -36,10 +39,14 @@ enum class RiccatiStatus {
 const char* RiccatiStatusName(RiccatiStatus status);
 
 struct RiccatiOptions {
-  /// An eigenvalue lambda of H with |Re(lambda)| <= imaginary_axis_tolerance * ||H||_F counts as
-  /// on the imaginary axis. Eigenvalues that meet on the axis in a Jordan block are only found to
-  /// about sqrt(machine epsilon) * ||H||, hence the default well above machine epsilon.
-  double imaginary_axis_tolerance = 1e-8;
+  /// An eigenvalue lambda of the symplectically balanced H_b counts as on the imaginary axis when
+  /// |Re(lambda)| <= imaginary_axis_tolerance * eps ||H_b||_F / s(lambda), s the reciprocal
+  /// condition number of lambda (LAPACK dtrsna; eps ||H_b||_F / s is its rounding error bound), and
+  /// |Re(lambda)| <= sqrt(eps) ||H_b||_F (a defective pair meeting on the axis splits by about that
+  /// much). So a well-conditioned eigenvalue close to the axis (CAREX example 14, |Re| / |lambda| =
+  /// 5e-13, 356 times its error bound) is kept, and a defective pair on the axis (example 11, 0.06
+  /// times its bound) is refused. Default 10.
+  double imaginary_axis_tolerance = 10;
   /// kIllConditioned when the reciprocal condition estimate of U11 is below this.
   double min_reciprocal_condition = 1e-13;
   /// Newton-Kleinman steps after the Schur solution; 0 keeps the Schur solution as it is.
@@ -54,8 +61,12 @@ struct RiccatiOptions {
   /// on (A, G) and only when G is positive semidefinite (for an indefinite G it is not the question).
   bool check_stabilizability = true;
   /// A PBH matrix is rank deficient when its smallest singular value is below rank_tolerance times
-  /// its largest. Eigenvalues of A with Re(lambda) >= -rank_tolerance * ||A||_F are tested.
+  /// its largest. Only eigenvalues of A that are not clearly stable are tested: Re(lambda) >=
+  /// -(rank_tolerance |lambda| + 64 eps ||A||_F); a stable mode is stabilizable and detectable.
   double rank_tolerance = 1e-10;
+  /// Fill RiccatiSummary::detectable by the PBH test on (Q, A). It costs an eigen decomposition of A
+  /// when Q is singular; turn it off when the answer is not wanted.
+  bool check_detectability = true;
   /// Q, R and G count as symmetric when max |M - M^T| <= symmetry_tolerance * max(1, max |M|);
   /// they are then symmetrised.
   double symmetry_tolerance = 1e-10;
@@ -79,7 +90,8 @@ struct RiccatiSummary {
   /// Newton-Kleinman steps taken.
   int refinement_steps = 0;
   /// PBH on (Q, A) at the eigenvalues of A with Re(lambda) >= 0: with Q >= 0 and a detectable
-  /// pair the stabilizing P is also positive semidefinite. Information only: not a failure.
+  /// pair the stabilizing P is also positive semidefinite. Information only: not a failure; false
+  /// when RiccatiOptions::check_detectability is off.
   bool detectable = false;
 };
 
