@@ -101,8 +101,13 @@ bool LanczosOptions::IsValid(std::string* error) const {
 
 LanczosSummary LanczosExtremeEigenvalues(const LaplacianOperator& m,
                                          const LanczosOptions& options) {
+  return LanczosExtremeEigenvalues(
+      m.rows(), [&m](const double* x, double* y) { m.perform_op(x, y); }, options);
+}
+
+LanczosSummary LanczosExtremeEigenvalues(Index n, const std::function<void(const double*, double*)>& apply,
+                                         const LanczosOptions& options) {
   assert(options.IsValid(nullptr));
-  const Index n = m.rows();
   assert(n >= (options.deflate_constant ? 3 : 2));
   const bool deflate = options.deflate_constant;
 
@@ -122,7 +127,7 @@ LanczosSummary LanczosExtremeEigenvalues(const LaplacianOperator& m,
   };
   std::vector<Checkpoint> history;
   for (Index k = 1; k <= options.max_iterations; ++k) {
-    m.perform_op(v.data(), w.data());
+    apply(v.data(), w.data());
     if (k > 1) w -= beta_previous * v_previous;
     double a = v.dot(w);
     w -= a * v;
@@ -181,7 +186,7 @@ LanczosSummary LanczosExtremeEigenvalues(const LaplacianOperator& m,
         s.status = LanczosStatus::kInvariantSubspace;
         break;
       }
-      if (smallest_done && largest_done) {
+      if ((smallest_done || !options.want_smallest) && (largest_done || !options.want_largest)) {
         s.status = LanczosStatus::kConverged;
         break;
       }

@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "graphs/laplacian_operator.h"
@@ -43,13 +44,17 @@ struct LanczosOptions {
   bool deflate_constant = false;
   /// Seed of the random start vector (fixed so that results are reproducible). Default 0x5eed.
   std::uint64_t seed = 0x5eed;
+  /// Which ends must converge; an end not wanted is still reported (its last Ritz value) but does
+  /// not hold the run. Shift-invert runs want only the largest. Defaults true, true.
+  bool want_smallest = true;
+  bool want_largest = true;
 
   /// Returns false and fills *error (naming the option and its value) when an option is invalid.
   bool IsValid(std::string* error) const;
 };
 
 enum class LanczosStatus {
-  kConverged,          // both ends converged (see LanczosOptions::tolerance)
+  kConverged,          // the wanted ends converged (see LanczosOptions::tolerance)
   kInvariantSubspace,  // breakdown: the Ritz values are eigenvalues (to rounding)
   kMaxIterations,      // gave up; smallest/largest are the last Ritz values
 };
@@ -73,6 +78,12 @@ struct LanczosSummary {
 /// Smallest and largest eigenvalue of the symmetric operator `m` (its rows() >= 2, or >= 3 when
 /// deflating). Asserts valid options; does not throw on non-convergence (see status).
 LanczosSummary LanczosExtremeEigenvalues(const LaplacianOperator& m,
+                                         const LanczosOptions& options = {});
+
+/// The same for a symmetric operator given as y = M x on `dim` entries (e.g. a shift-invert
+/// solve), with the same requirements on dim.
+LanczosSummary LanczosExtremeEigenvalues(Eigen::Index dim,
+                                         const std::function<void(const double* x, double* y)>& apply,
                                          const LanczosOptions& options = {});
 
 }  // namespace mfdc

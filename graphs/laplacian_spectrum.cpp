@@ -20,6 +20,8 @@
 #include "graphs/lanczos.h"
 #include "graphs/laplacian_operator.h"
 
+#include <cholmod.h>
+
 namespace mfdc {
 
 namespace {
@@ -27,18 +29,122 @@ namespace {
 using Index = Eigen::Index;
 
 LanczosSummary RunLanczos(const LaplacianOperator& m, bool deflate,
-                          const LaplacianSpectrumOptions& options, const char* what) {
+                          const LaplacianSpectrumOptions& options, const char* what,
+                          bool want_smallest = true) {
   LanczosOptions lanczos;
   lanczos.tolerance = options.lanczos_tolerance;
   lanczos.max_iterations = options.lanczos_max_iterations;
   lanczos.deflate_constant = deflate;
+  lanczos.want_smallest = want_smallest;
   LanczosSummary summary = LanczosExtremeEigenvalues(m, lanczos);
   if (!summary.Succeeded()) {
+    // No advice naming options here: the command line has no Lanczos settings to raise.
     throw NumericalError(fmt::format(
-        "{} (for {}): raise lanczos_max_iterations = {} or loosen lanczos_tolerance = {}",
-        summary.message, what, options.lanczos_max_iterations, options.lanczos_tolerance));
+        "{} (for {}): the spectrum is too clustered at this end for Lanczos on {} agents",
+        summary.message, what, m.rows()));
   }
   return summary;
+}
+
+// Sparse Cholesky factor of an SPD matrix by CHOLMOD, for shift-invert Lanczos: built only when
+// CHOLMOD's symbolic analysis (AMD/METIS ordering) predicts at most kShiftInvertMaxFlops floating-
+// point operations, so that paths, rings and lattices (narrow separators, factors of O(N) entries)
+// get it and expanders (small worlds, random graphs: quadratic fill, see the header) do not.
+constexpr double kShiftInvertMaxFlops = 2e9;
+
+class SparseCholesky {
+ public:
+  explicit SparseCholesky(const Eigen::SparseMatrix<double>& spd) : lower_(spd.triangularView<Eigen::Lower>()) {
+    cholmod_l_start(&cc_);
+    cc_.print = 0;  // a matrix that is not positive definite is an answer here, not a warning to print
+    lower_.makeCompressed();
+    view_.nrow = static_cast<size_t>(lower_.rows());
+    view_.ncol = static_cast<size_t>(lower_.cols());
+    view_.nzmax = static_cast<size_t>(lower_.nonZeros());
+    view_.p = lower_.outerIndexPtr();
+    view_.i = lower_.innerIndexPtr();
+    view_.x = lower_.valuePtr();
+    view_.stype = -1;  // lower triangle stored
+    view_.itype = CHOLMOD_LONG;
+    view_.xtype = CHOLMOD_REAL;
+    view_.dtype = CHOLMOD_DOUBLE;
+    view_.sorted = 1;
+    view_.packed = 1;
+    factor_ = cholmod_l_analyze(&view_, &cc_);
+    if (factor_ == nullptr || !(cc_.fl <= kShiftInvertMaxFlops)) return;
+    if (!cholmod_l_factorize(&view_, factor_, &cc_) || cc_.status != CHOLMOD_OK ||
+        factor_->minor < factor_->n)
+      return;
+    ok_ = true;
+  }
+  ~SparseCholesky() {
+    if (factor_ != nullptr) cholmod_l_free_factor(&factor_, &cc_);
+    cholmod_l_finish(&cc_);
+  }
+  SparseCholesky(const SparseCholesky&) = delete;
+  SparseCholesky& operator=(const SparseCholesky&) = delete;
+
+  /// Whether the factor was cheap enough to build and the matrix positive definite.
+  bool ok() const { return ok_; }
+  Index rows() const { return lower_.rows(); }
+
+  /// x = M^-1 b (rows() entries each; may alias).
+  void Solve(const double* b, double* x) {
+    Eigen::VectorXd rhs = Eigen::Map<const Eigen::VectorXd>(b, rows());
+    cholmod_dense d{};
+    d.nrow = d.d = static_cast<size_t>(rows());
+    d.ncol = 1;
+    d.nzmax = static_cast<size_t>(rows());
+    d.x = rhs.data();
+    d.xtype = CHOLMOD_REAL;
+    d.dtype = CHOLMOD_DOUBLE;
+    cholmod_dense* solution = cholmod_l_solve(CHOLMOD_A, factor_, &d, &cc_);
+    if (solution == nullptr) throw NumericalError("CHOLMOD solve failed in shift-invert Lanczos");
+    std::copy_n(static_cast<const double*>(solution->x), rows(), x);
+    cholmod_l_free_dense(&solution, &cc_);
+  }
+
+ private:
+  Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long> lower_;
+  cholmod_common cc_{};
+  cholmod_sparse view_{};
+  cholmod_factor* factor_ = nullptr;
+  bool ok_ = false;
+};
+
+// Shift-invert Lanczos: the smallest eigenvalue of an SPD M as 1 / the largest Ritz value of M^-1,
+// or (grounded) lambda_2 of a connected Laplacian L (N >= 3) as 1 / the largest of L^+ on 1^perp.
+// L^+ is applied through the grounded Laplacian L_g (L without its last row and column, SPD for a
+// connected graph): for b with sum b = 0, x = [L_g^-1 b_(0..N-2); 0] solves L x = b (the last row
+// follows from the others, the columns of L summing to 0), and x - mean(x) = L^+ b. Clustered small
+// eigenvalues (lambda_3 / lambda_2 ~ 4 on a path or ring lattice, where plain Lanczos needs ~ N
+// steps) are then well separated ends of the inverse spectrum. Returns NaN when the factor is too
+// expensive (see SparseCholesky).
+double SmallestByShiftInvert(const Eigen::SparseMatrix<double>& m, bool grounded,
+                             const LaplacianSpectrumOptions& options, const char* what, Index* operations) {
+  const Index n = m.rows();
+  SparseCholesky factor(grounded ? Eigen::SparseMatrix<double>(m.topLeftCorner(n - 1, n - 1)) : m);
+  if (!factor.ok()) return std::numeric_limits<double>::quiet_NaN();
+  LanczosOptions lanczos;
+  lanczos.tolerance = options.lanczos_tolerance;
+  lanczos.max_iterations = std::min<Index>(options.lanczos_max_iterations, n);
+  lanczos.deflate_constant = grounded;
+  lanczos.want_smallest = false;
+  const LanczosSummary summary = LanczosExtremeEigenvalues(
+      n,
+      [&](const double* b, double* x) {
+        factor.Solve(b, x);
+        if (!grounded) return;
+        x[n - 1] = 0;
+        Eigen::Map<Eigen::VectorXd> v(x, n);
+        v.array() -= v.mean();
+      },
+      lanczos);
+  *operations += summary.iterations;
+  if (!summary.Succeeded() || !(summary.largest > 0)) {
+    throw NumericalError(fmt::format("shift-invert {} (for {} = 1 / largest)", summary.message, what));
+  }
+  return 1.0 / summary.largest;
 }
 
 bool HasSymmetricAdjacency(const Graph& graph) {
@@ -121,11 +227,32 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
     s.lambda_max = eig.eigenvalues()[n - 1];
   } else {
     s.method = SpectrumMethod::kLanczos;
-    const LanczosSummary lanczos =
-        RunLanczos(LaplacianOperator(graph), true, options, "lambda_2 and lambda_max");
-    s.lambda_2 = lanczos.smallest;
+    // lambda_2 by shift-invert when the sparse factor is cheap, exact to rounding in a few dozen
+    // steps; lambda_max (well separated for every graph) and expanders by plain Lanczos.
+    const double lambda_2 =
+        SmallestByShiftInvert(graph.Laplacian(), true, options, "lambda_2", &s.lanczos_operations);
+    const bool shift_invert = std::isfinite(lambda_2);
+    LanczosSummary lanczos;
+    if (shift_invert) {
+      // lambda_max only: the top of a ring lattice's spectrum is clustered too, so a Ritz value whose
+      // residual bound is within 1e-4 of it (the eigenvalue is then that close) is taken as it is;
+      // lambda_max only scales the disconnection test and the report.
+      LanczosOptions top;
+      top.tolerance = options.lanczos_tolerance;
+      top.max_iterations = options.lanczos_max_iterations;
+      top.deflate_constant = true;
+      top.want_smallest = false;
+      lanczos = LanczosExtremeEigenvalues(LaplacianOperator(graph), top);
+      if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest)) {
+        throw NumericalError(fmt::format("{} (for lambda_max): the spectrum is too clustered at this end for Lanczos on {} agents",
+                                         lanczos.message, n));
+      }
+    } else {
+      lanczos = RunLanczos(LaplacianOperator(graph), true, options, "lambda_2 and lambda_max");
+    }
+    s.lambda_2 = shift_invert ? lambda_2 : lanczos.smallest;
     s.lambda_max = lanczos.largest;
-    s.lanczos_operations = lanczos.iterations;
+    s.lanczos_operations += lanczos.iterations;
   }
   CheckNumericallyConnected(s.lambda_2, s.lambda_max, options, "lambda_2");
   s.beta = s.lambda_2;
@@ -231,9 +358,16 @@ void PinnedSpectrum(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>&
   double scale = 0;
   if (symmetric && n > options.dense_max_nodes && n >= 2) {
     const Eigen::VectorXd a0 = pinning;
+    Eigen::SparseMatrix<double> pinned = graph.Laplacian();
+    for (Index i = 0; i < n; ++i) pinned.coeffRef(i, i) += a0[i];
+    const double smallest = SmallestByShiftInvert(pinned, false, options, "the smallest eigenvalue of L + diag(a_0)",
+                                                  &s.lanczos_operations);
+    const bool shift_invert = std::isfinite(smallest);
     const LanczosSummary lanczos = RunLanczos(LaplacianOperator(graph, a0), false, options,
-                                              "the smallest eigenvalue of L + diag(a_0)");
-    s.pinned_min_eigenvalue = lanczos.smallest;
+                                              shift_invert ? "the largest eigenvalue of L + diag(a_0)"
+                                                           : "the smallest eigenvalue of L + diag(a_0)",
+                                              !shift_invert);
+    s.pinned_min_eigenvalue = shift_invert ? smallest : lanczos.smallest;
     s.lanczos_operations += lanczos.iterations;
     scale = lanczos.largest;
   } else {

@@ -15,12 +15,16 @@
 //            singular value; undirected: 2 sqrt(N).
 //
 // Methods. Undirected graphs (and directed ones whose adjacency is symmetric) use a dense
-// symmetric eigensolver up to `dense_max_nodes` agents, and above it one run of Lanczos
-// (graphs/lanczos.h) on the matrix-free LaplacianOperator restricted to the complement of the
-// constant vector, whose extreme eigenvalues are lambda_2 and lambda_max. Shift-invert is not
-// used: the graphs of interest (small worlds, random graphs) are expanders without small vertex
-// separators, so sparse Cholesky factors fill in quadratically (for Watts-Strogatz k = 6, p = 0.1
-// with AMD ordering, 3.4 % of the dense triangle at N = 3e3, 1e4 and 3e4). Directed graphs
+// symmetric eigensolver up to `dense_max_nodes` agents. Above it, lambda_2 comes from shift-invert
+// Lanczos (1 / the largest eigenvalue of L^+ on the complement of the constant vector, L^+ applied
+// through a CHOLMOD factor of the grounded Laplacian) when CHOLMOD's symbolic analysis predicts at
+// most 2e9 flops for the factor: paths, rings and lattices, whose clustered small eigenvalues
+// (lambda_3 / lambda_2 ~ 4, lambda_2 / lambda_max ~ 1e-6 at N = 3000) stall plain Lanczos. Other
+// graphs - small worlds, random graphs: expanders without small vertex separators, whose factors
+// fill in quadratically (Watts-Strogatz k = 6, p = 0.1 with AMD: 3.4 % of the dense triangle at
+// N = 3e3, 1e4 and 3e4) - and lambda_max of every graph use one run of plain Lanczos
+// (graphs/lanczos.h) on the matrix-free LaplacianOperator, deflated. L + diag(a_0) is treated the
+// same way (shift-invert on the whole SPD matrix). Directed graphs
 // need the full eigenvector matrix T, so they are dense only, up to `directed_max_nodes` agents.
 
 #include <Eigen/Core>

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "graphs/graph_generators.h"
+#include "graphs/graph_spec.h"
 #include "graphs/laplacian_operator.h"
 
 namespace mfdc {
@@ -329,6 +330,54 @@ TEST(LaplacianSpectrum, OneAgentCanTrackButNotReachConsensus) {
   } catch (const InputError& e) {
     EXPECT_STREQ(e.what(), "consensus needs at least 2 agents (N = 1)");
   }
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+// Paths and ring lattices above dense_max_nodes: lambda_3 / lambda_2 ~ 4 with lambda_2 ~ 1e-6 of
+// lambda_max, where plain Lanczos stalled; shift-invert (grounded Laplacian, sparse Cholesky) gets
+// lambda_2 against the closed forms.
+TEST(LaplacianSpectrum, ShiftInvertLambda2OfLongPath) {
+  const Eigen::Index n = 3000;
+  const LaplacianSpectrum s = ComputeLaplacianSpectrum(PathGraph(n));
+  ASSERT_EQ(s.method, SpectrumMethod::kLanczos);
+  const double exact = 2 - 2 * std::cos(std::numbers::pi / static_cast<double>(n));
+  EXPECT_NEAR(s.lambda_2, exact, 1e-10 * exact) << s.message;
+  EXPECT_NEAR(s.lambda_max, 2 - 2 * std::cos(std::numbers::pi * static_cast<double>(n - 1) / static_cast<double>(n)),
+              1e-9);
+}
+
+TEST(LaplacianSpectrum, ShiftInvertLambda2OfRingLattice) {
+  const Eigen::Index n = 10000;
+  const Graph g = MakeGraph("ws:k=6,p=0", n, 1);
+  const LaplacianSpectrum s = ComputeLaplacianSpectrum(g);
+  ASSERT_EQ(s.method, SpectrumMethod::kLanczos);
+  double exact = 0;  // sum_{j=1..k/2} 2 (1 - cos(2 pi j / n))
+  for (int j = 1; j <= 3; ++j) exact += 2 * (1 - std::cos(2 * std::numbers::pi * j / static_cast<double>(n)));
+  EXPECT_NEAR(s.lambda_2, exact, 1e-10 * exact) << s.message;
+}
+
+TEST(LaplacianSpectrum, ShiftInvertPinnedPath) {
+  // L + e_1 e_1^T of a path (leader pinned to the first agent): eigenvalues 2 - 2 cos((2j - 1) pi / (2n + 1)).
+  const Eigen::Index n = 3000;
+  const Eigen::VectorXd a0 = LeaderPinning(n, {0}, 1.0);
+  const double value = SmallestPinnedEigenvalue(PathGraph(n), a0);
+  const double exact = 2 - 2 * std::cos(std::numbers::pi / static_cast<double>(2 * n + 1));
+  EXPECT_NEAR(value, exact, 1e-9 * exact);  // 3e-10 relative, 8e-17 absolute (rounding: eps ||M|| = 9e-16)
+}
+
+TEST(LaplacianSpectrum, NonConvergenceAdviceNamesNoLibraryField) {
+  LaplacianSpectrumOptions o;
+  o.dense_max_nodes = 0;
+  o.lanczos_max_iterations = 3;
+  const std::string message = ErrorMessage<NumericalError>([&] { ComputeLaplacianSpectrum(PathGraph(400), o); });
+  EXPECT_NE(message.find("not converged"), std::string::npos) << message;
+  EXPECT_EQ(message.find("lanczos_max_iterations"), std::string::npos) << message;
+  EXPECT_EQ(message.find("lanczos_tolerance"), std::string::npos) << message;
 }
 
 }  // namespace
