@@ -9,6 +9,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <vector>
 
 #include "core/error.h"
 #include "graphs/laplacian_spectrum.h"
@@ -289,7 +290,7 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
   };
   // Each try's Arnoldi run is kept short (300 restarts): an inconclusive try moves on to the next.
   auto verify = [&](GainDesign* d) {
-    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 2000, 300);
+    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 300);
   };
   if (PrepareDesign(options, protocol, graph, pinning, agents, names, &open_loop, &spectrum, &lambda)) {
     verify(&open_loop);
@@ -454,6 +455,7 @@ struct FunctionOperator {
 ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double*, double*)>& apply,
                                                 const ArnoldiOptions& o) {
   ClosedLoopVerification v;
+  bool partial = false;  // Arnoldi proved instability with some Ritz values unconverged
   if (dim <= o.dense_max) {
     Eigen::MatrixXd M(dim, dim);
     Eigen::VectorXd e = Eigen::VectorXd::Zero(dim);
@@ -480,6 +482,7 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
     Eigen::VectorXd re(dim), im(dim), are(dim), aim(dim);
     double rightmost = -std::numeric_limits<double>::infinity(), worst_residual = 0;
     Eigen::Index verified = 0;
+    std::vector<double> verified_residual;  // absolute residual of each verified pair, unit vector
     for (Eigen::Index k = 0; k < ritz.size(); ++k) {
       re = vectors.col(k).real();
       im = vectors.col(k).imag();
@@ -494,12 +497,22 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
         ++verified;
         v.eigenvalues.conservativeResize(verified);
         v.eigenvalues[verified - 1] = ritz[k];
+        verified_residual.push_back(residual / vectors.col(k).norm());
       }
     }
     const bool converged = solver.info() == Spectra::CompInfo::Successful;
-    if (converged && verified == ritz.size() && verified > 0) {
+    // A verified pair right of the axis by more than its residual proves instability whether or not
+    // the others converged (a tracking loop of 2,274 states was called "not verified" with one).
+    Eigen::Index unstable_proof = -1;
+    for (Eigen::Index k = 0; k < verified; ++k) {
+      if (v.eigenvalues[k].real() > verified_residual[static_cast<size_t>(k)] &&
+          (unstable_proof < 0 || v.eigenvalues[k].real() > v.eigenvalues[unstable_proof].real()))
+        unstable_proof = k;
+    }
+    if ((converged && verified == ritz.size() && verified > 0) || unstable_proof >= 0) {
       v.rightmost_real = rightmost;
       v.method = "arnoldi";
+      partial = !(converged && verified == ritz.size());
     } else {
       // Not converged, or Ritz values that fail the check: report what was verified, and call the
       // loop unstable only if a verified eigenvalue lies to the right of the axis.
@@ -524,8 +537,9 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
             [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
   v.decay_rate = -v.rightmost_real;
   v.stable = v.rightmost_real < 0;
-  v.message = fmt::format("closed loop {}: rightmost eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
-                          v.rightmost_real, v.method);
+  v.message = fmt::format("closed loop {}: rightmost {}eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
+                          partial ? "verified " : "", v.rightmost_real, v.method);
+  if (partial) v.message += fmt::format("; the other Ritz values did not converge, so the rightmost may lie further right");
   return v;
 }
 

@@ -156,8 +156,9 @@ struct ArnoldiOptions {
   Eigen::Index max_restarts = 300;
   double tolerance = 1e-8;
   /// Closed loops of at most this many states get all their eigenvalues (dense, LAPACK dgeev:
-  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores). Default 2000.
-  Eigen::Index dense_max = 2000;
+  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores; a 2,274-state tracking loop took 13 s
+  /// dense against 40-45 s of Arnoldi that did not converge). Default 3000.
+  Eigen::Index dense_max = 3000;
 };
 
 /// The rightmost eigenvalue of a closed loop given as the operator y = A x on dim states (a
@@ -166,13 +167,14 @@ struct ArnoldiOptions {
 /// Each Ritz pair is checked on the operator (relative residual <= 1e-6); when Arnoldi does not
 /// converge or a pair fails the check, the method is "arnoldi-unconverged", `stable` is false only
 /// if a verified eigenvalue lies in the right half plane, and the message says the check is
-/// inconclusive.
+/// inconclusive - unless a verified eigenvalue lies right of the axis by more than its residual:
+/// that proves instability, and the method is "arnoldi" with stable = false.
 ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double* x, double* y)>& apply,
                                                 const ArnoldiOptions& options);
 
 /// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, `max_restarts` restarts,
 /// 1e-10).
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
-                                        Eigen::Index dense_max = 2000, Eigen::Index max_restarts = 5000);
+                                        Eigen::Index dense_max = 3000, Eigen::Index max_restarts = 5000);
 
 }  // namespace mfdc

@@ -276,3 +276,44 @@ TEST(Consensus, Paper16IsReportedInfeasibleInThePapersOwnSetting) {
 
 }  // namespace
 }  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+TEST(ClosedLoopVerification, UnconvergedArnoldiWithVerifiedUnstableEigenvalueIsUnstable) {
+  // A diagonal operator: one eigenvalue at +0.5, the rest spread over [-1.01, -1] (gaps 2.5e-6). The
+  // isolated one converges at once; the others cannot in 2 restarts. The verified +0.5 proves
+  // instability, which the check used to report as "not verified".
+  const Eigen::Index dim = 4000;
+  Eigen::VectorXd d(dim);
+  for (Eigen::Index i = 0; i < dim; ++i) d[i] = -1.0 - 0.01 * static_cast<double>(i) / static_cast<double>(dim);
+  d[17] = 0.5;
+  ArnoldiOptions o;
+  o.dense_max = 0;
+  o.max_restarts = 2;
+  const ClosedLoopVerification v = VerifyClosedLoopOperator(
+      dim, [&](const double* x, double* y) {
+        for (Eigen::Index i = 0; i < dim; ++i) y[i] = d[i] * x[i];
+      },
+      o);
+  EXPECT_FALSE(v.stable) << v.message;
+  EXPECT_EQ(v.method, "arnoldi") << v.message;
+  EXPECT_NEAR(v.rightmost_real, 0.5, 1e-8) << v.message;
+  EXPECT_NE(v.message.find("UNSTABLE"), std::string::npos) << v.message;
+  EXPECT_NE(v.message.find("did not converge"), std::string::npos) << v.message;  // the unconverged path
+}
+
+TEST(ClosedLoopVerification, DenseUpTo3000States) {
+  // 2,500 states: all eigenvalues by the dense solver (exact where Arnoldi may stall).
+  const Eigen::Index dim = 2500;
+  Eigen::SparseMatrix<double> A(dim, dim);
+  for (Eigen::Index i = 0; i < dim; ++i) A.insert(i, i) = -1.0 - static_cast<double>(i) / static_cast<double>(dim);
+  A.insert(0, 1) = 3.0;
+  const ClosedLoopVerification v = VerifyClosedLoop(A);
+  EXPECT_EQ(v.method, "dense");
+  EXPECT_TRUE(v.stable);
+  EXPECT_NEAR(v.rightmost_real, -1.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace mfdc
