@@ -102,10 +102,10 @@ if "$mfdc" batch "$tmp/batch" "${opts[@]}" --out "$tmp/models" >"$tmp/out" 2>"$t
   diff <(grep -v '"seconds\|log_mtime_ns\|logs_digest' "$tmp/AB.json") <(grep -v '"seconds\|log_mtime_ns\|logs_digest' "$tmp/models/rig.2.json") >/dev/null &&
     ok || fail "batch: the agent's model differs from identify A B"
   "$mfdc" batch "$tmp/batch" "${opts[@]}" --out "$tmp/models" >"$tmp/out" 2>&1
-  grep -q "0 ok, 2 skipped" "$tmp/out" && ok || { fail "batch re-run does not skip"; cat "$tmp/out"; }
+  grep -q "0 ok, 0 warning, 2 skipped" "$tmp/out" && ok || { fail "batch re-run does not skip"; cat "$tmp/out"; }
   touch "$tmp/batch/rig.2/B.csv"
   "$mfdc" batch "$tmp/batch" "${opts[@]}" --out "$tmp/models" >"$tmp/out" 2>&1
-  grep -q "1 ok, 1 skipped" "$tmp/out" && ok || { fail "batch: a changed experiment is not redone"; cat "$tmp/out"; }
+  grep -q "1 ok, 0 warning, 1 skipped" "$tmp/out" && ok || { fail "batch: a changed experiment is not redone"; cat "$tmp/out"; }
 else
   fail "batch:"; cat "$tmp/err"
 fi
