@@ -15,6 +15,7 @@
 #include "core/csv_log.h"
 #include "core/echo.h"
 #include "core/error.h"
+#include "core/progress.h"
 #include "core/sparse_model.h"
 #include "solvers/experiment_logs.h"
 #include "solvers/sindy.h"
@@ -277,6 +278,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
   std::mutex progress_mutex;
   size_t done = 0;
   const ScopedThreadCount threads(options.jobs);
+  BeginProgressStage("identifying the logs");
   parallel_for(0, static_cast<std::int64_t>(logs.size()), [&](std::int64_t i) {
     BatchLogResult& r = results[static_cast<size_t>(i)];
     const auto t0 = std::chrono::steady_clock::now();
@@ -294,6 +296,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const std::lock_guard<std::mutex> lock(progress_mutex);
     ++done;
+    ReportProgress(static_cast<double>(done) / static_cast<double>(logs.size()));
     if (progress) {
       try {
         progress(r, done, logs.size());

@@ -305,6 +305,15 @@ struct IdentificationStream::State {
   bool reduced() const { return options.stlsq.backend == LeastSquaresBackend::kReduced && !options.use_ensemble; }
 
   // Plans the pieces now computable; at the end of the data every remaining row.
+  // Ends the jump detector's data: its remaining switches join `jumps`, in the data's indices.
+  void TakeDetectorJumps() {
+    std::vector<Eigen::Index> found;
+    detector->Finish(&found);
+    for (Eigen::Index& j : found) j += detector_offset;
+    summary.input_jumps += static_cast<Eigen::Index>(found.size());
+    jumps.insert(jumps.end(), found.begin(), found.end());
+  }
+
   void Plan(bool end) {
     for (;;) {
       if (!jumps.empty()) {
@@ -604,11 +613,7 @@ void IdentificationStream::EndStretch() {
   assert(!s.finished);
   if (s.samples == s.segment_begin) return;
   if (s.detector) {
-    std::vector<Eigen::Index> found;
-    s.detector->Finish(&found);
-    for (Eigen::Index& j : found) j += s.detector_offset;
-    s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
-    s.jumps.insert(s.jumps.end(), found.begin(), found.end());
+    s.TakeDetectorJumps();
     s.detector.emplace(s.jump_floors, s.options.jump_ratio);
     s.detector_offset = s.samples;
   }
@@ -794,11 +799,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   const Eigen::Index m = s.samples;
   CheckIdentificationData(s.options, s.source, m, s.h, s.k);
   if (s.detector) {
-    std::vector<Eigen::Index> found;
-    s.detector->Finish(&found);
-    for (Eigen::Index& j : found) j += s.detector_offset;
-    s.summary.input_jumps += static_cast<Eigen::Index>(found.size());
-    s.jumps.insert(s.jumps.end(), found.begin(), found.end());
+    s.TakeDetectorJumps();
   }
   s.Plan(true);
   if (s.summary.segments == 0) {
