@@ -105,7 +105,7 @@ endif()
 install(TARGETS mfdc_core mfdc_solvers mfdc_graphs EXPORT mfdcTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY core solvers graphs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mfdc FILES_MATCHING PATTERN "*.h"
-        PATTERN internal EXCLUDE)  # the kernels' headers (graphs/internal) are the layer's own
+        PATTERN internal EXCLUDE)  # graphs/internal (kernels), solvers/internal (CHOLMOD views): the layers' own
 set(MFDC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mfdc)
 install(EXPORT mfdcTargets NAMESPACE mfdc:: DESTINATION ${MFDC_CMAKE_DIR})
 include(CMakePackageConfigHelpers)

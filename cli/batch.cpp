@@ -126,9 +126,6 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
   const ExperimentData experiments =
       GatherExperimentLogs(logs, b.states, b.inputs, b.default_inputs, b.t_end, b.identify.jump_ratio);
   const IdentificationData& data = experiments.data;
-  const IdentificationColumns columns = SelectIdentificationColumns(logs.front().path, logs.front().names,
-                                                                    logs.front().time_index, b.states, b.inputs,
-                                                                    b.default_inputs);
   SparseModel model;
   IdentifySummary summary;
   if (!Identify(b.identify, data, &model, &summary)) throw NumericalError(summary.message);
@@ -140,7 +137,7 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
                                              : SimulationRmse(model, data);
     validation = MaxOrNone(rmse);
   }
-  RecordRoles(columns, &model);
+  RecordRoles(experiments.columns, &model);
   model.options["made_from"] = provenance;
   model.Save(r->model);
   const std::vector<std::string> warnings = ModelWarnings(model);

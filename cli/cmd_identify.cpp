@@ -158,9 +158,9 @@ Command AddIdentifyCommand(CLI::App& app) {
         fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", log_path,
                    Echo(log.names[static_cast<size_t>(log.time_index)]));
       }
-      columns = SelectIdentificationColumns(log.path, log.names, log.time_index, o->States(), o->Inputs(), o->inputs.empty());
       const ExperimentData experiments =
           GatherExperimentLogs(logs, o->States(), o->Inputs(), o->inputs.empty(), o->t_end, options.jump_ratio);
+      columns = experiments.columns;
       if (!Identify(options, experiments.data, &model, &summary)) throw NumericalError(summary.message);
       RecordExperiments(experiments, &model);
       how = ExperimentsNote(experiments);

@@ -12,6 +12,8 @@
 #include <cmath>
 #include <filesystem>
 #include <stdexcept>
+#include <string_view>
+#include <utility>
 
 #include "core/echo.h"
 #include "core/error.h"
@@ -65,37 +67,44 @@ std::string IdentifyCliOptions::Canonical() const {
       refine_no_prune, input_hold, derivative, backend, no_split, t_end, time_tolerance);
 }
 
-nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (const unsigned char c : options.Canonical()) h = (h ^ c) * 0x100000001b3ULL;
+namespace {
+// FNV-1a (64 bits) of `text`, continuing from `h`.
+std::uint64_t Fnv1a(std::string_view text, std::uint64_t h = 0xcbf29ce484222325ULL) {
+  for (const unsigned char c : text) h = (h ^ c) * 0x100000001b3ULL;
+  return h;
+}
+
+// A log's size in bytes and modification time in ns, -1 each when it cannot be read.
+std::pair<std::int64_t, std::int64_t> LogStamp(const std::string& log) {
   std::error_code ec;
   const auto bytes = std::filesystem::file_size(log, ec);
   const auto time = std::filesystem::last_write_time(log, ec);
-  return {{"options_digest", fmt::format("{:016x}", h)},
-          {"log_bytes", ec ? -1 : static_cast<std::int64_t>(bytes)},
-          {"log_mtime_ns", ec ? -1 : static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count())}};
+  if (ec) return {-1, -1};
+  return {static_cast<std::int64_t>(bytes),
+          static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count())};
+}
+}  // namespace
+
+nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log) {
+  const auto [bytes, mtime_ns] = LogStamp(log);
+  return {{"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
+          {"log_bytes", bytes},
+          {"log_mtime_ns", mtime_ns}};
 }
 
 nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vector<std::string>& logs) {
   if (logs.size() == 1) return ModelProvenance(options, logs.front());
-  nlohmann::json record = ModelProvenance(options, std::string());
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  std::int64_t bytes = 0;
+  std::uint64_t h = Fnv1a("");
+  std::int64_t total = 0;
   for (const std::string& log : logs) {
-    std::error_code ec;
-    const auto size = std::filesystem::file_size(log, ec);
-    const auto time = std::filesystem::last_write_time(log, ec);
-    const std::string item = fmt::format(
-        "{}\n{}\n{}\n", log, ec ? -1 : static_cast<std::int64_t>(size),
-        ec ? -1 : static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count()));
-    for (const unsigned char c : item) h = (h ^ c) * 0x100000001b3ULL;
-    bytes += ec ? 0 : static_cast<std::int64_t>(size);
+    const auto [bytes, mtime_ns] = LogStamp(log);
+    h = Fnv1a(fmt::format("{}\n{}\n{}\n", log, bytes, mtime_ns), h);
+    total += std::max<std::int64_t>(bytes, 0);
   }
-  record["log_bytes"] = bytes;
-  record.erase("log_mtime_ns");
-  record["logs"] = logs.size();
-  record["logs_digest"] = fmt::format("{:016x}", h);
-  return record;
+  return {{"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
+          {"log_bytes", total},
+          {"logs", logs.size()},
+          {"logs_digest", fmt::format("{:016x}", h)}};
 }
 
 void RecordExperiments(const ExperimentData& experiments, SparseModel* model) {

@@ -165,6 +165,13 @@ int Term::Degree() const {
   return d;
 }
 
+bool Term::UsesVariable(int v) const {
+  if (kind == Kind::kMonomial) {
+    return v >= 0 && static_cast<size_t>(v) < exponents.size() && exponents[static_cast<size_t>(v)] != 0;
+  }
+  return (kind == Kind::kSin || kind == Kind::kCos) && variable == v;
+}
+
 bool Term::UsesInputs(int num_states) const {
   if (kind == Kind::kMonomial) {
     for (size_t i = static_cast<size_t>(num_states); i < exponents.size(); ++i)

@@ -22,6 +22,7 @@ struct Term {
 
   int Degree() const;                     // total degree of a monomial (0 otherwise)
   bool UsesInputs(int num_states) const;  // whether any input variable appears
+  bool UsesVariable(int v) const;         // whether variable v (0 .. n + k - 1) appears
   double Evaluate(const double* vars) const;
 };
 

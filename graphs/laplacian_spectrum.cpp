@@ -19,8 +19,7 @@
 #include "core/error.h"
 #include "graphs/lanczos.h"
 #include "graphs/laplacian_operator.h"
-
-#include <cholmod.h>
+#include "solvers/internal/cholmod_views.h"
 
 namespace mfdc {
 
@@ -54,60 +53,39 @@ constexpr double kShiftInvertMaxFlops = 2e9;
 
 class SparseCholesky {
  public:
-  explicit SparseCholesky(const Eigen::SparseMatrix<double>& spd) : lower_(spd.triangularView<Eigen::Lower>()) {
-    cholmod_l_start(&cc_);
-    cc_.print = 0;  // a matrix that is not positive definite is an answer here, not a warning to print
-    lower_.makeCompressed();
-    view_.nrow = static_cast<size_t>(lower_.rows());
-    view_.ncol = static_cast<size_t>(lower_.cols());
-    view_.nzmax = static_cast<size_t>(lower_.nonZeros());
-    view_.p = lower_.outerIndexPtr();
-    view_.i = lower_.innerIndexPtr();
-    view_.x = lower_.valuePtr();
-    view_.stype = -1;  // lower triangle stored
-    view_.itype = CHOLMOD_LONG;
-    view_.xtype = CHOLMOD_REAL;
-    view_.dtype = CHOLMOD_DOUBLE;
-    view_.sorted = 1;
-    view_.packed = 1;
-    factor_ = cholmod_l_analyze(&view_, &cc_);
-    if (factor_ == nullptr || !(cc_.fl <= kShiftInvertMaxFlops)) return;
-    if (!cholmod_l_factorize(&view_, factor_, &cc_) || cc_.status != CHOLMOD_OK ||
+  explicit SparseCholesky(const Eigen::SparseMatrix<double>& spd)
+      : lower_(Eigen::SparseMatrix<double>(spd.triangularView<Eigen::Lower>()), /*stype=*/-1) {
+    cholmod_.cc.print = 0;  // a matrix that is not positive definite is an answer here, not a warning to print
+    factor_ = cholmod_l_analyze(&lower_.view, &cholmod_.cc);
+    if (factor_ == nullptr || !(cholmod_.cc.fl <= kShiftInvertMaxFlops)) return;
+    if (!cholmod_l_factorize(&lower_.view, factor_, &cholmod_.cc) || cholmod_.cc.status != CHOLMOD_OK ||
         factor_->minor < factor_->n)
       return;
     ok_ = true;
   }
   ~SparseCholesky() {
-    if (factor_ != nullptr) cholmod_l_free_factor(&factor_, &cc_);
-    cholmod_l_finish(&cc_);
+    if (factor_ != nullptr) cholmod_l_free_factor(&factor_, &cholmod_.cc);
   }
   SparseCholesky(const SparseCholesky&) = delete;
   SparseCholesky& operator=(const SparseCholesky&) = delete;
 
   /// Whether the factor was cheap enough to build and the matrix positive definite.
   bool ok() const { return ok_; }
-  Index rows() const { return lower_.rows(); }
+  Index rows() const { return lower_.owned.rows(); }
 
   /// x = M^-1 b (rows() entries each; may alias).
   void Solve(const double* b, double* x) {
     Eigen::VectorXd rhs = Eigen::Map<const Eigen::VectorXd>(b, rows());
-    cholmod_dense d{};
-    d.nrow = d.d = static_cast<size_t>(rows());
-    d.ncol = 1;
-    d.nzmax = static_cast<size_t>(rows());
-    d.x = rhs.data();
-    d.xtype = CHOLMOD_REAL;
-    d.dtype = CHOLMOD_DOUBLE;
-    cholmod_dense* solution = cholmod_l_solve(CHOLMOD_A, factor_, &d, &cc_);
+    cholmod_dense d = internal::CholmodDenseView(rhs);
+    cholmod_dense* solution = cholmod_l_solve(CHOLMOD_A, factor_, &d, &cholmod_.cc);
     if (solution == nullptr) throw NumericalError("CHOLMOD solve failed in shift-invert Lanczos");
     std::copy_n(static_cast<const double*>(solution->x), rows(), x);
-    cholmod_l_free_dense(&solution, &cc_);
+    cholmod_l_free_dense(&solution, &cholmod_.cc);
   }
 
  private:
-  Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long> lower_;
-  cholmod_common cc_{};
-  cholmod_sparse view_{};
+  internal::Cholmod cholmod_;  // declared first: started before the view's factor, finished last
+  internal::CholmodSparseView lower_;
   cholmod_factor* factor_ = nullptr;
   bool ok_ = false;
 };

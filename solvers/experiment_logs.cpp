@@ -37,6 +37,43 @@ std::string UnitOf(const Log& log, Eigen::Index column) {
   return c < log.units.size() ? log.units[c] : std::string();
 }
 
+// A log of the same agent as `first`: the same columns in any order, the same units and time
+// column, a sample time within csv::kJitterFactor of h. Throws InputError naming the file.
+void CheckLikeFirst(const Log& first, const Log& log, double h) {
+  for (std::size_t c = 0; c < first.names.size(); ++c) {
+    if (!log.HasColumn(first.names[c])) {
+      throw InputError(fmt::format("{}: no column '{}', which {} has: several logs of one agent need the same columns "
+                                   "(columns: {})",
+                                   log.path, Echo(first.names[c]), first.path, csv::JoinNames(log.names)));
+    }
+    const std::string unit = UnitOf(log, log.Column(first.names[c]));
+    if (unit != UnitOf(first, static_cast<Eigen::Index>(c))) {
+      throw InputError(fmt::format("{}: column '{}' is in [{}], in {} it is in [{}]: several logs of one agent need "
+                                   "the same units",
+                                   log.path, Echo(first.names[c]), Echo(unit), first.path,
+                                   Echo(UnitOf(first, static_cast<Eigen::Index>(c)))));
+    }
+  }
+  for (const std::string& name : log.names) {
+    if (!first.HasColumn(name)) {
+      throw InputError(fmt::format("{}: column '{}' is not in {}: several logs of one agent need the same columns "
+                                   "(columns of {}: {})",
+                                   log.path, Echo(name), first.path, first.path, csv::JoinNames(first.names)));
+    }
+  }
+  if (log.time_index < 0 || log.names[static_cast<std::size_t>(log.time_index)] !=
+                                first.names[static_cast<std::size_t>(first.time_index)]) {
+    throw InputError(fmt::format("{}: time column '{}', but {} has '{}' (--time NAME names one for all logs)", log.path,
+                                 log.time_index < 0 ? "" : Echo(log.names[static_cast<std::size_t>(log.time_index)]),
+                                 first.path, Echo(first.names[static_cast<std::size_t>(first.time_index)])));
+  }
+  if (log.step > csv::kJitterFactor * h || log.step * csv::kJitterFactor < h) {
+    throw InputError(fmt::format("{}: sample time {} s, but {} has {} s: several logs of one agent need sample times "
+                                 "within a factor of {} (they are resampled onto the first's)",
+                                 log.path, log.step, first.path, h, csv::kJitterFactor));
+  }
+}
+
 }  // namespace
 
 void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::MatrixXd>& X,
@@ -77,48 +114,16 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
                                     double jump_ratio) {
   if (logs.empty()) throw InputError("no CSV log to identify from");
   const Log& first = logs.front();
-  const IdentificationColumns columns = SelectIdentificationColumns(first.path, first.names, first.time_index,
-                                                                    std::move(states), std::move(inputs), default_inputs);
   ExperimentData out;
+  out.columns = SelectIdentificationColumns(first.path, first.names, first.time_index, std::move(states),
+                                            std::move(inputs), default_inputs);
+  const IdentificationColumns& columns = out.columns;
   out.logs = static_cast<Eigen::Index>(logs.size());
   const double h = first.step;
   std::vector<Eigen::MatrixXd> xs, us;
   Eigen::Index total = 0;
   for (const Log& log : logs) {
-    // The same columns as the first log, whatever their order; the same units.
-    if (&log != &first) {
-      for (std::size_t c = 0; c < first.names.size(); ++c) {
-        if (!log.HasColumn(first.names[c])) {
-          throw InputError(fmt::format("{}: no column '{}', which {} has: several logs of one agent need the same columns "
-                                       "(columns: {})",
-                                       log.path, Echo(first.names[c]), first.path, csv::JoinNames(log.names)));
-        }
-        const std::string unit = UnitOf(log, log.Column(first.names[c]));
-        if (unit != UnitOf(first, static_cast<Eigen::Index>(c))) {
-          throw InputError(fmt::format("{}: column '{}' is in [{}], in {} it is in [{}]: several logs of one agent need "
-                                       "the same units",
-                                       log.path, Echo(first.names[c]), Echo(unit), first.path, Echo(UnitOf(first, static_cast<Eigen::Index>(c)))));
-        }
-      }
-      for (const std::string& name : log.names) {
-        if (!first.HasColumn(name)) {
-          throw InputError(fmt::format("{}: column '{}' is not in {}: several logs of one agent need the same columns "
-                                       "(columns of {}: {})",
-                                       log.path, Echo(name), first.path, first.path, csv::JoinNames(first.names)));
-        }
-      }
-      if (log.time_index < 0 || log.names[static_cast<std::size_t>(log.time_index)] !=
-                                    first.names[static_cast<std::size_t>(first.time_index)]) {
-        throw InputError(fmt::format("{}: time column '{}', but {} has '{}' (--time NAME names one for all logs)", log.path,
-                                     log.time_index < 0 ? "" : Echo(log.names[static_cast<std::size_t>(log.time_index)]),
-                                     first.path, Echo(first.names[static_cast<std::size_t>(first.time_index)])));
-      }
-      if (log.step > csv::kJitterFactor * h || log.step * csv::kJitterFactor < h) {
-        throw InputError(fmt::format("{}: sample time {} s, but {} has {} s: several logs of one agent need sample times "
-                                     "within a factor of {} (they are resampled onto the first's)",
-                                     log.path, log.step, first.path, h, csv::kJitterFactor));
-      }
-    }
+    if (&log != &first) CheckLikeFirst(first, log, h);
     std::vector<Eigen::Index> sc, ic;
     for (const auto& s : columns.states) sc.push_back(log.Column(s));
     for (const auto& u : columns.inputs) ic.push_back(log.Column(u));

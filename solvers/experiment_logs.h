@@ -28,6 +28,7 @@
 
 #include "core/csv_log.h"
 #include "solvers/identification_data.h"
+#include "solvers/sindy.h"
 
 namespace mfdc {
 
@@ -35,6 +36,7 @@ namespace mfdc {
 struct ExperimentData {
   IdentificationData data;  // X, U of every stretch, stacked in log order; h the common step;
                             // data.stretch_starts where each stretch after the first starts
+  IdentificationColumns columns;  // the roles, as SelectIdentificationColumns chose them on the first log
   Eigen::Index logs = 0;
   Eigen::Index gaps = 0;                // gaps inside the logs (each starts a stretch)
   Eigen::Index resampled_stretches = 0; // stretches with jitter, resampled onto the grid

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace mfdc {
@@ -18,6 +19,18 @@ struct IdentificationData {
   /// First sample of each stretch after the first, increasing: a new log, or the samples after a
   /// gap (solvers/experiment_logs.h). The pipeline cuts the data there as at an input jump.
   std::vector<Eigen::Index> stretch_starts = {};
+
+  /// The stretches as sample ranges [begin, end), in order: [0, m) alone without stretch_starts.
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> Stretches() const {
+    std::vector<std::pair<Eigen::Index, Eigen::Index>> ranges;
+    Eigen::Index begin = 0;
+    for (const Eigen::Index start : stretch_starts) {
+      ranges.emplace_back(begin, start);
+      begin = start;
+    }
+    ranges.emplace_back(begin, X.rows());
+    return ranges;
+  }
 };
 
 }  // namespace mfdc

@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "solvers/internal/cholmod_views.h"
 
 namespace mfdc {
 
@@ -127,47 +128,9 @@ Eigen::VectorXd SolveLeastSquaresDense(const Eigen::Ref<const Eigen::MatrixXd>& 
 
 namespace {
 
-struct Cholmod {
-  cholmod_common cc;
-  Cholmod() { cholmod_l_start(&cc); }
-  ~Cholmod() { cholmod_l_finish(&cc); }
-  Cholmod(const Cholmod&) = delete;
-  Cholmod& operator=(const Cholmod&) = delete;
-};
-
-// A cholmod view (no copy) of an Eigen compressed column matrix with 64-bit indices.
-struct CholmodSparseView {
-  Eigen::SparseMatrix<double, Eigen::ColMajor, SuiteSparse_long> owned;
-  cholmod_sparse view{};
-  explicit CholmodSparseView(const Eigen::SparseMatrix<double>& A) : owned(A) {
-    owned.makeCompressed();
-    view.nrow = static_cast<size_t>(owned.rows());
-    view.ncol = static_cast<size_t>(owned.cols());
-    view.nzmax = static_cast<size_t>(owned.nonZeros());
-    view.p = owned.outerIndexPtr();
-    view.i = owned.innerIndexPtr();
-    view.x = owned.valuePtr();
-    view.stype = 0;
-    view.itype = CHOLMOD_LONG;
-    view.xtype = CHOLMOD_REAL;
-    view.dtype = CHOLMOD_DOUBLE;
-    view.sorted = 1;
-    view.packed = 1;
-  }
-};
-
-// A cholmod view (no copy) of a vector.
-cholmod_dense CholmodDenseView(Eigen::VectorXd& v) {
-  cholmod_dense d{};
-  d.nrow = static_cast<size_t>(v.size());
-  d.ncol = 1;
-  d.nzmax = static_cast<size_t>(v.size());
-  d.d = static_cast<size_t>(v.size());
-  d.x = v.data();
-  d.xtype = CHOLMOD_REAL;
-  d.dtype = CHOLMOD_DOUBLE;
-  return d;
-}
+using internal::Cholmod;
+using internal::CholmodDenseView;
+using internal::CholmodSparseView;
 
 Eigen::SparseMatrix<double> WithRidgeRows(const Eigen::SparseMatrix<double>& A, double ridge) {
   if (ridge <= 0) return A;

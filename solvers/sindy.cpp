@@ -304,7 +304,6 @@ struct IdentificationStream::State {
   // backends, and the ensemble, which cuts the rows into blocks once their number is known).
   bool reduced() const { return options.stlsq.backend == LeastSquaresBackend::kReduced && !options.use_ensemble; }
 
-  // Plans the pieces now computable; at the end of the data every remaining row.
   // Ends the jump detector's data: its remaining switches join `jumps`, in the data's indices.
   void TakeDetectorJumps() {
     std::vector<Eigen::Index> found;
@@ -314,6 +313,17 @@ struct IdentificationStream::State {
     jumps.insert(jumps.end(), found.begin(), found.end());
   }
 
+  // Processes the held samples (every row Plan(true) left) and lets them go.
+  void ProcessHeld() {
+    const Eigen::Index held = held_x.rows();
+    const ConstMatrixMap x(held_x.data(), held, n, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+    const ConstMatrixMap u(held_u.data(), held, k, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
+    Process(x, u, held_begin);
+    held_x.resize(0, n);
+    held_u.resize(0, k);
+  }
+
+  // Plans the pieces now computable; at the end of the data every remaining row.
   void Plan(bool end) {
     for (;;) {
       if (!jumps.empty()) {
@@ -618,12 +628,7 @@ void IdentificationStream::EndStretch() {
     s.detector_offset = s.samples;
   }
   s.Plan(true);
-  const Eigen::Index held = s.held_x.rows();
-  const ConstMatrixMap x(s.held_x.data(), held, s.n, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
-  const ConstMatrixMap u(s.held_u.data(), held, s.k, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
-  s.Process(x, u, s.held_begin);
-  s.held_x.resize(0, s.n);
-  s.held_u.resize(0, s.k);
+  s.ProcessHeld();
   s.held_begin = s.samples;
   s.segment_begin = s.done = s.samples;
 }
@@ -798,9 +803,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   s.finished = true;
   const Eigen::Index m = s.samples;
   CheckIdentificationData(s.options, s.source, m, s.h, s.k);
-  if (s.detector) {
-    s.TakeDetectorJumps();
-  }
+  if (s.detector) s.TakeDetectorJumps();
   s.Plan(true);
   if (s.summary.segments == 0) {
     throw InputError(fmt::format(
@@ -808,12 +811,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
         "{} samples; use a smaller --sg-window or a slower input",
         s.source, s.needed, s.segments_seen, s.longest_segment));
   }
-  const Eigen::Index held = s.held_x.rows();
-  const ConstMatrixMap x(s.held_x.data(), held, s.n, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
-  const ConstMatrixMap u(s.held_u.data(), held, s.k, Eigen::OuterStride<>(std::max<Eigen::Index>(held, 1)));
-  s.Process(x, u, s.held_begin);
-  s.held_x.resize(0, s.n);
-  s.held_u.resize(0, s.k);
+  s.ProcessHeld();
 
   *summary = s.summary;
   summary->samples = m;
@@ -964,12 +962,11 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     streamed.refine = false;  // done below, on the data the stream does not keep
     IdentificationStream stream(streamed, data.source, data.h, data.states, data.inputs, max_abs);
     // Each stretch (a log, or the samples between gaps) its own segments.
-    Eigen::Index at = 0;
-    for (std::size_t s = 0; s <= data.stretch_starts.size(); ++s) {
-      const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
-      stream.Append(data.X.middleRows(at, end - at), data.U.middleRows(at, end - at));
-      if (s < data.stretch_starts.size()) stream.EndStretch();
-      at = end;
+    bool first = true;
+    for (const auto& [begin, end] : data.Stretches()) {
+      if (!first) stream.EndStretch();
+      first = false;
+      stream.Append(data.X.middleRows(begin, end - begin), data.U.middleRows(begin, end - begin));
     }
     const double selecting = summary->seconds_smoothing;
     if (!stream.Finish(model, summary)) return false;
@@ -999,9 +996,8 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
       weak.window = weak.ResolvedWindow(m);
       weak.stride = weak.ResolvedStride(m);
       std::vector<Eigen::MatrixXd> parts;
-      Eigen::Index at = 0, total = 0;
-      for (std::size_t s = 0; s <= data.stretch_starts.size(); ++s) {
-        const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
+      Eigen::Index total = 0;
+      for (const auto& [at, end] : data.Stretches()) {
         if (end - at >= weak.window) {
           WeakFormSummary part;
           parts.push_back(WeakFormRows(weak, library, data.X.middleRows(at, end - at), data.U.middleRows(at, end - at),
@@ -1018,7 +1014,6 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
         } else {
           ++summary->segments_too_short;
         }
-        at = end;
       }
       summary->weak.samples = m;
       rows.resize(total, p + n);
@@ -1064,8 +1059,6 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
     FullFitResiduals(R, p, rows.rows(), summary);
     BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
-    model->options["input_hold"] = ToString(input_hold);
-    model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
     RecordWarnings(options, summary, model);
   }
   if (options.refine) {
@@ -1106,9 +1099,12 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     model->options["refine"] = "trajectory";
     model->options["refine_segment_samples"] = r.segment_samples;
     model->options["refine_segment_automatic"] = refinement.segment_samples == 0;
+    model->options["refine_stride"] = refinement.stride;
+  }
+  // The weak form and the refinement integrate between samples, so they say how the input did.
+  if (options.formulation == Formulation::kWeak || options.refine) {
     model->options["input_hold"] = ToString(input_hold);
     model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
-    model->options["refine_stride"] = refinement.stride;
   }
   return true;
 }
@@ -1135,10 +1131,8 @@ std::vector<std::string> IdentifyWarnings(const IdentifyOptions& options, const 
       for (size_t i = 0; i < model.inputs().size(); ++i) {
         const int v = n + static_cast<int>(i);
         bool used = false;
-        for (int j = 0; j < library.size(); ++j) {
-          const Term& t = library.term(j);
-          const bool has = t.kind == Term::Kind::kMonomial ? t.exponents[static_cast<size_t>(v)] != 0 : t.variable == v;
-          if (has && model.coefficients().row(j).cwiseAbs().maxCoeff() > 0) used = true;
+        for (int j = 0; j < library.size() && !used; ++j) {
+          used = library.term(j).UsesVariable(v) && model.coefficients().row(j).cwiseAbs().maxCoeff() > 0;
         }
         if (!used) {
           warnings.push_back(fmt::format("input '{}' enters no equation: no active term uses it (not an input, or "
@@ -1178,14 +1172,12 @@ Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationDat
   Eigen::Index diverged = -1;
   const Eigen::Index m = data.X.rows();
   Eigen::MatrixXd sim(m, data.X.cols());
-  Eigen::Index at = 0;
-  for (std::size_t s = 0; s <= data.stretch_starts.size() && diverged < 0; ++s) {
-    const Eigen::Index end = s < data.stretch_starts.size() ? data.stretch_starts[s] : m;
+  for (const auto& [at, end] : data.Stretches()) {
+    if (diverged >= 0) break;
     if (end > at) {
       sim.middleRows(at, end - at) =
           model.Simulate(data.X.row(at).transpose(), data.U.middleRows(at, end - at), data.h, 1, &diverged);
     }
-    at = end;
   }
   Eigen::VectorXd rmse(data.X.cols());
   if (diverged >= 0) {

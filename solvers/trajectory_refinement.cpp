@@ -178,11 +178,11 @@ class Shooting {
       if (i == e) break;
       w.ua = U_.row(i).transpose();
       if (zoh_) {
-        w.ub = w.ua;
+        w.um = w.ub = w.ua;
       } else {
         w.ub = U_.row(i + 1).transpose();
+        w.um = 0.5 * (w.ua + w.ub);
       }
-      w.um = 0.5 * (w.ua + w.ub);
       Step(gamma, sens, w);
       for (int t = 0; t < n_; ++t)
         if (!(std::abs(w.x[t]) <= bound_)) return false;  // also catches NaN

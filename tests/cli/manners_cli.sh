@@ -52,8 +52,7 @@ if "$mfdc" control --help | grep -q -- "--partition"; then fail "control --help 
 check "--partition outside MPI" "--partition: applies only to a run under mpirun" -- \
   "$mfdc" control --scenario "$repo/data/paper/scenario.json" --partition metis --out "$tmp/none"
 # Sentinel defaults as words.
-"$mfdc" control --help | grep -Eq -- "--every UINT:?[^ ]*=auto|--every [A-Z]+=auto" || fail "--every's default is not shown as auto"
-ok
+"$mfdc" control --help | grep -Eq -- "--every [A-Z]+=auto" && ok || fail "--every's default is not shown as auto"
 
 # Help grouped by purpose, every option in a group of the table, and examples in every command's help.
 for c in simulate identify validate batch paper scenario control design predict network-identify; do

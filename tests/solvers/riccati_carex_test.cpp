@@ -50,7 +50,9 @@ TEST_P(CarexSolvedByScipy, ResidualAtOrBelowScipy) {
   const Outcome out = Solve(c);
   ASSERT_TRUE(out.solved) << "CAREX " << c.number << ": " << out.summary.message;
   EXPECT_LT(out.residual, 1.5 * std::pow(10.0, -c.scipy_decimals)) << "CAREX " << c.number;
-  if (c.scipy_relative_residual > 0) EXPECT_LE(out.relative_residual, c.scipy_relative_residual) << "CAREX " << c.number;
+  if (c.scipy_relative_residual > 0) {
+    EXPECT_LE(out.relative_residual, c.scipy_relative_residual) << "CAREX " << c.number;
+  }
   EXPECT_LT(out.summary.closed_loop_eigenvalues.real().maxCoeff(), 0.0) << "CAREX " << c.number;
 }
 
