@@ -290,7 +290,11 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
                   "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
                   "or auto (zoh when every input is piecewise constant)")
       ->capture_default_str();
-  sub->add_option("--derivative", o->derivative, "central (eq. 7 on the smoothed signal) or savgol")->capture_default_str();
+  sub->add_option("--derivative", o->derivative,
+                  "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
+                  "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "
+                  "central)")
+      ->capture_default_str();
   sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
       ->capture_default_str();
   sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");

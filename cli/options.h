@@ -47,7 +47,7 @@ struct IdentifyCliOptions {
   Eigen::Index refine_stride = TrajectoryRefinementOptions{}.stride;
   bool refine_no_prune = false;
   std::string input_hold = "auto";  // zoh, linear or auto
-  std::string derivative = "central";
+  std::string derivative = "auto";
   std::string backend = "reduced";
   bool no_split = false;
   double t_end = 0;

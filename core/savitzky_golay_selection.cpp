@@ -27,6 +27,129 @@ struct Segment {
   Eigen::Index begin, end;  // inclusive
 };
 
+// Up to max(kMinCentres, budget) centres evenly spaced among those whose whole window of `window`
+// samples lies inside one segment; empty when no segment is that long.
+std::vector<Eigen::Index> EvenCentres(const std::vector<Segment>& segments, int window, Eigen::Index budget) {
+  const Eigen::Index half = window / 2;
+  std::vector<Segment> ranges;
+  std::vector<Eigen::Index> cumulative{0};
+  for (const Segment& s : segments) {
+    if (s.end - s.begin + 1 < window) continue;
+    ranges.push_back({s.begin + half, s.end - half});
+    cumulative.push_back(cumulative.back() + (s.end - s.begin + 1 - 2 * half));
+  }
+  const Eigen::Index valid = cumulative.back();
+  const Eigen::Index K = std::min(valid, std::max(kMinCentres, budget));
+  std::vector<Eigen::Index> centres(static_cast<size_t>(K));
+  size_t r = 0;
+  for (Eigen::Index j = 0; j < K; ++j) {
+    // The j-th of K evenly spaced picks among the valid centres.
+    const auto idx = static_cast<Eigen::Index>((static_cast<double>(j) + 0.5) * static_cast<double>(valid) /
+                                               static_cast<double>(K));
+    while (cumulative[r + 1] <= idx) ++r;
+    centres[static_cast<size_t>(j)] = ranges[r].begin + (idx - cumulative[r]);
+  }
+  return centres;
+}
+
+// Lepskii's balancing test (header): the largest window of `windows` (increasing, all with valid
+// centres for the last) whose first derivative agrees with every smaller window's within the
+// noise, given each state's noise variance. Returns an index into `windows`.
+size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vector<Segment>& segments,
+                      const std::vector<int>& windows, int order, const Eigen::VectorXd& noise_variance,
+                      double noise_variance_sd, const SavitzkyGolaySelectionOptions& options) {
+  const Eigen::Index n = X.cols();
+  const int widest = windows.back();
+  const std::vector<Eigen::Index> centres =
+      EvenCentres(segments, widest, static_cast<Eigen::Index>(options.work_per_candidate / widest));
+  const auto K = static_cast<Eigen::Index>(centres.size());
+  // The closest two centres: their windows overlap most (conservative for the variance below).
+  Eigen::Index spacing = std::numeric_limits<Eigen::Index>::max();
+  for (size_t k = 1; k < centres.size(); ++k) spacing = std::min(spacing, centres[k] - centres[k - 1]);
+  spacing = std::clamp<Eigen::Index>(spacing, 1, widest);
+  // Centre weights of each window's derivative, zero-padded to the widest window, and the
+  // derivatives at the common centres (K x n per window).
+  std::vector<Eigen::VectorXd> weights(windows.size());
+  std::vector<Eigen::MatrixXd> derivative(windows.size());
+  parallel_for(0, static_cast<std::int64_t>(windows.size()), [&](std::int64_t wi) {
+    const int w = windows[static_cast<size_t>(wi)];
+    Eigen::VectorXd& g = weights[static_cast<size_t>(wi)];
+    g = Eigen::VectorXd::Zero(widest);
+    g.segment((widest - w) / 2, w) = SavitzkyGolayFilter(w, order, 1).CenterWeights();
+    Eigen::MatrixXd& d = derivative[static_cast<size_t>(wi)];
+    d.resize(K, n);
+    const Eigen::VectorXd core = g.segment((widest - w) / 2, w);
+    for (Eigen::Index k = 0; k < K; ++k)
+      for (Eigen::Index s = 0; s < n; ++s) d(k, s) = core.dot(X.col(s).segment(centres[static_cast<size_t>(k)] - w / 2, w));
+  }, /*dynamic=*/true);
+
+  auto agrees = [&](size_t smaller, size_t larger) {
+    const Eigen::VectorXd f = weights[larger] - weights[smaller];
+    const double norm2 = f.squaredNorm();
+    if (!(norm2 > 0)) return true;
+    // sum over lags l delta (l in Z) of rho^2, rho the autocorrelation of f.
+    double rho2 = 1;
+    for (Eigen::Index lag = spacing; lag < widest; lag += spacing) {
+      const double r = f.head(widest - lag).dot(f.tail(widest - lag)) / norm2;
+      rho2 += 2 * r * r;
+    }
+    // The test's own sampling and the noise estimate's relative error, independent.
+    const double sd = std::sqrt(2 * rho2 / static_cast<double>(K) + noise_variance_sd * noise_variance_sd);
+    for (Eigen::Index s = 0; s < n; ++s) {
+      const double v = noise_variance[s] * norm2;
+      const double mean_square = (derivative[larger].col(s) - derivative[smaller].col(s)).squaredNorm() / static_cast<double>(K);
+      if (mean_square > v * (1 + options.balance_z * sd)) return false;
+    }
+    return true;
+  };
+  size_t chosen = 0;
+  for (size_t j = 1; j < windows.size(); ++j) {
+    bool all = true;
+    for (size_t i = 0; i < j && all; ++i) all = agrees(i, j);
+    if (all) chosen = j;
+  }
+  return chosen;
+}
+
+// The derivative choice of the header: the fitted polynomial's derivative when central
+// differences' truncation error outweighs the extra noise the regression keeps of it.
+void ChooseDerivative(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vector<Segment>& segments,
+                      const SavitzkyGolaySelectionOptions& options, SavitzkyGolaySelection* sel) {
+  const Eigen::Index n = X.cols();
+  const int order3 = std::max(sel->order, 3);
+  const int window3 = std::max(sel->window, 2 * order3 + 1);
+  const std::vector<Eigen::Index> centres =
+      EvenCentres(segments, window3 + 2, static_cast<Eigen::Index>(options.work_per_candidate / window3));
+  if (centres.empty() || sel->order < 1) return;
+  const Eigen::VectorXd g3 = SavitzkyGolayFilter(window3, order3, 3).CenterWeights();
+  // Central differences (x[k+1] - x[k-1]) / 2 of the smoothed signal: weights (w[k+1] - w[k-1]) / 2
+  // over window + 2 samples.
+  const Eigen::VectorXd w = SavitzkyGolayFilter(sel->window, sel->order, 0).CenterWeights();
+  Eigen::VectorXd gc = Eigen::VectorXd::Zero(sel->window + 2);
+  gc.head(sel->window) -= 0.5 * w;
+  gc.tail(sel->window) += 0.5 * w;
+  const double rows = static_cast<double>(options.regression_rows > 0 ? options.regression_rows : X.rows());
+  const double averaging = std::sqrt(std::min(1.0, sel->window / rows));
+  double log_ratio = 0;  // sum over states of log(noise / truncation) of eq. 7
+  for (Eigen::Index s = 0; s < n; ++s) {
+    double mean_square = 0;
+    for (Eigen::Index c : centres) {
+      const double d3 = g3.dot(X.col(s).segment(c - window3 / 2, window3));
+      mean_square += d3 * d3;
+    }
+    mean_square /= static_cast<double>(centres.size());
+    const double sigma2 = sel->noise_variance[s];
+    const double truncation = std::sqrt(std::max(0.0, mean_square - sigma2 * g3.squaredNorm())) / 6;
+    sel->central_truncation = std::max(sel->central_truncation, truncation);
+    // Central differences' error in the regression: their truncation against their noise, of which
+    // the regression keeps about sqrt(W / m).
+    const double noise = std::sqrt(sigma2) * gc.norm() * averaging;
+    if (truncation > 0 && noise > 0) log_ratio += std::log(noise / truncation);
+    else log_ratio += truncation > 0 ? -1 : 1;  // no noise at all, or no truncation error
+  }
+  sel->polynomial_derivative = log_ratio < 0;
+}
+
 }  // namespace
 
 bool SavitzkyGolaySelectionOptions::IsValid(std::string* error) const {
@@ -50,9 +173,8 @@ bool SavitzkyGolaySelectionOptions::IsValid(std::string* error) const {
   if (!(work_per_candidate > 0)) {
     return fail(fmt::format("sg-select work_per_candidate = {}: expected > 0", work_per_candidate));
   }
-  if (!(derivative_window_factor >= 1) || !std::isfinite(derivative_window_factor)) {
-    return fail(fmt::format("sg-select derivative_window_factor = {}: expected a finite number >= 1",
-                            derivative_window_factor));
+  if (!(balance_z > 0) || !std::isfinite(balance_z)) {
+    return fail(fmt::format("sg-select balance_z = {}: expected a finite number > 0", balance_z));
   }
   for (size_t i = 0; i < segment_starts.size(); ++i) {
     if (segment_starts[i] < 1 || (i > 0 && segment_starts[i] <= segment_starts[i - 1])) {
@@ -118,38 +240,22 @@ SavitzkyGolaySelection SelectSavitzkyGolay(const Eigen::Ref<const Eigen::MatrixX
   parallel_for(0, static_cast<std::int64_t>(candidates.size()), [&](std::int64_t ci) {
     SavitzkyGolayCandidate& c = candidates[static_cast<size_t>(ci)];
     const Eigen::Index half = c.window / 2;
-    // Valid centres: [begin + M, end - M] of every segment at least a window long.
-    std::vector<Segment> ranges;
-    std::vector<Eigen::Index> cumulative{0};
-    for (const Segment& s : segments) {
-      if (s.end - s.begin + 1 < c.window) continue;
-      ranges.push_back({s.begin + half, s.end - half});
-      cumulative.push_back(cumulative.back() + (s.end - s.begin + 1 - 2 * half));
-    }
-    const Eigen::Index valid = cumulative.back();
     c.residual = Eigen::VectorXd::Zero(n);
     c.gcv = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
-    if (valid == 0) return;
-    const auto budget = static_cast<Eigen::Index>(options.work_per_candidate / c.window);
-    const Eigen::Index K = std::min(valid, std::max(kMinCentres, budget));
+    const std::vector<Eigen::Index> centres =
+        EvenCentres(segments, c.window, static_cast<Eigen::Index>(options.work_per_candidate / c.window));
+    if (centres.empty()) return;
     const SavitzkyGolayFilter filter(c.window, c.order, 0);
     const Eigen::VectorXd w = filter.CenterWeights();
     c.central_weight = w[half];
-    c.centres = K;
-    size_t r = 0;
-    for (Eigen::Index j = 0; j < K; ++j) {
-      // The j-th of K evenly spaced picks among the valid centres.
-      const Eigen::Index idx = static_cast<Eigen::Index>((static_cast<double>(j) + 0.5) * static_cast<double>(valid) /
-                                                         static_cast<double>(K));
-      while (cumulative[r + 1] <= idx) ++r;
-      const Eigen::Index centre = ranges[r].begin + (idx - cumulative[r]);
+    c.centres = static_cast<Eigen::Index>(centres.size());
+    for (Eigen::Index centre : centres) {
       for (Eigen::Index s = 0; s < n; ++s) {
-        const double fitted = w.dot(X.col(s).segment(centre - half, c.window));
-        const double e = X(centre, s) - fitted;
+        const double e = X(centre, s) - w.dot(X.col(s).segment(centre - half, c.window));
         c.residual[s] += e * e;
       }
     }
-    c.residual /= static_cast<double>(K);
+    c.residual /= static_cast<double>(c.centres);
     const double denom = (1 - c.central_weight) * (1 - c.central_weight);
     c.gcv = c.residual / denom;
   }, /*dynamic=*/true);
@@ -192,13 +298,27 @@ SavitzkyGolaySelection SelectSavitzkyGolay(const Eigen::Ref<const Eigen::MatrixX
   sel.gcv = best->score;
   sel.state_gcv = best->gcv;
   sel.noise_variance = best->residual / (1 - best->central_weight);
-  const int corrected = OddAtMost(best->window * options.derivative_window_factor);
-  sel.window = std::clamp(corrected, best->window, std::max(best->window, max_window));
-  if (sel.window <= sel.order) sel.window = best->window;
+  sel.window = best->window;
+  if (options.balance_derivative && sel.order >= 1) {
+    std::vector<int> windows;
+    for (int w : grid)
+      if (w > sel.order && w <= best->window) windows.push_back(w);
+    if (windows.size() > 1) {
+      sel.window = windows[BalancedWindow(X, segments, windows, sel.order, sel.noise_variance,
+                                             std::sqrt(2.0 / static_cast<double>(best->centres)), options)];
+      sel.balanced_windows = static_cast<int>(windows.size());
+    }
+  }
+  if (options.choose_derivative) ChooseDerivative(X, segments, options, &sel);
   std::string noise;
   for (Eigen::Index s = 0; s < n; ++s) noise += fmt::format("{}{:.3g}", s ? ", " : "", std::sqrt(sel.noise_variance[s]));
-  sel.message = fmt::format("Savitzky-Golay by GCV: window {} (smoothing optimum {}), order {}; noise std {}",
-                            sel.window, sel.smoothing_window, sel.order, noise);
+  sel.message = fmt::format("Savitzky-Golay by GCV: window {} (smoothing optimum {}{}), order {}; noise std {}", sel.window,
+                            sel.smoothing_window, sel.window < sel.smoothing_window ? ", narrowed for the derivative" : "",
+                            sel.order, noise);
+  if (options.choose_derivative) {
+    sel.message += sel.polynomial_derivative ? "; derivative of the fitted polynomial (clean enough)"
+                                             : "; central differences of the smoothed signal";
+  }
   sel.candidates = std::move(candidates);
   return sel;
 }

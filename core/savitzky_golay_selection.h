@@ -16,15 +16,39 @@
 // segment) are better. The residual at the minimum also estimates the noise: for a projection
 // smoother E[mean (x - x_hat)^2] = sigma^2 (1 - c0) + bias^2, so noise_variance = RSS / (1 - c0).
 //
-// GCV targets the smoothed signal, not its derivative. Asymptotically the derivative's noise
-// falls like 1 / W^3 against 1 / W for the value while the bias grows with the same power of W,
-// which argues for a somewhat wider window; `window` is the GCV window times
-// derivative_window_factor (rounded to odd, clipped to the grid's range), `smoothing_window` the
-// GCV window itself. Measured on the paper's oscillators (25 s at h = 5e-5, noise std 1e-3, 1e-2,
-// 5e-2; identification per segment, STLSQ 0.05) the GCV windows (4603 for osc1, 7951 for osc2 and
-// osc3, order 3, at every noise level: the edge fits of the 10,000-sample segments limit wider
-// ones) are at or beyond the windows with the smallest coefficient error (2001-4603 for osc1 and
-// osc2, 7951 for osc3), so the default factor is 1: no widening.
+// GCV targets the smoothed signal, not its derivative, and the regression that follows averages
+// the derivative's noise over every row while its bias (the smoothing error of a sharp feature)
+// goes straight into the coefficients. So the window for identification is then narrowed by
+// Lepskii's balancing principle (Lepskii 1990; Mathé 2006): with D_W the Savitzky-Golay first
+// derivative of window W (centre weights g_W, unit spacing), the difference of two windows'
+// estimates has, under white noise of variance sigma^2 and no bias,
+//
+//     E mean_c (D_W(c) - D_V(c))^2 = sigma^2 ||g_W - g_V||^2 =: v,
+//
+// and any excess is the mean squared difference of their biases. The chosen window is the
+// largest W of the grid, not above the GCV window, whose excess over every smaller V stays within
+// z standard deviations of that mean (z = balance_z; the standard deviation counts the overlap
+// of neighbouring centres' windows: v sqrt(2/K sum_l rho(l delta)^2), rho the autocorrelation of
+// g_W - g_V at multiples of the centre spacing delta). sigma^2 is the GCV noise estimate, which a
+// smoothing bias can only raise, so an error in it keeps the GCV window rather than narrowing.
+// sigma^2's own relative error, sqrt(2 / K_GCV), is added to the test's variance. On the systems
+// study (bench/results/systems-study.md: five systems, 1 % and 5 % noise, four seeds each) the
+// test narrows the GCV window by a factor of about 0.6-0.7 and lowers the geometric mean of the
+// largest coefficient error from 3.6e-3 to 2.6e-3, with every sparsity pattern still exact; Van
+// der Pol, whose GCV windows (75, 105) were the furthest from the best, gains the most.
+//
+// The derivative (choose_derivative). Central differences of the smoothed signal, eq. (7), carry a
+// truncation error x'''/6 (unit spacing) that no smoothing removes; the fitted polynomial's own
+// derivative has none at that order but more noise. The regression averages the noise over about
+// m / W independent windows, and not the bias, so the polynomial's derivative is taken when
+//
+//     T_c + sigma ||g_c|| sqrt(W / m) > sigma ||g_s|| sqrt(W / m),
+//
+// T_c the rms over the centres of x'''/6 (from the third derivative of an order max(N, 3) fit, its
+// noise sigma^2 ||g_3||^2 subtracted), g_c the weights of central differences of the smoothed
+// signal, g_s those of the polynomial's derivative, m = regression_rows. On clean logs this takes
+// the polynomial's derivative: max coefficient errors of 1e-8 to 2e-7 on the systems study, where
+// eq. (7) leaves 9e-5 to 3e-4.
 //
 // Cost: each candidate is evaluated at K evenly spaced centres whose full window lies inside one
 // segment (no input jump inside it), K = min(valid centres, max(1024, work_per_candidate / W)),
@@ -50,9 +74,17 @@ struct SavitzkyGolaySelectionOptions {
   std::vector<int> orders = {2, 3, 4};
   /// Multiply-adds per candidate and state at most (beyond 1024 centres). Default 2^24.
   double work_per_candidate = 16777216.0;
-  /// The window returned for differentiation is the GCV window times this (>= 1, see above).
-  /// Default 1: no correction (measured above).
-  double derivative_window_factor = 1.0;
+  /// Narrow the GCV window where the derivative's bias shows (the balancing test above). Default
+  /// true; false returns the GCV window.
+  bool balance_derivative = true;
+  /// z level of the balancing test (> 0). Default 3.
+  double balance_z = 3.0;
+  /// Also choose how to differentiate (below): the fitted polynomial's derivative or central
+  /// differences of the smoothed signal. Default false: the caller differentiates as it likes.
+  bool choose_derivative = false;
+  /// Rows the regression will use (for the averaging of the noise in the derivative choice); 0 =
+  /// the rows of X.
+  Eigen::Index regression_rows = 0;
   /// Samples that start a new smooth segment (input jumps, FindInputJumps), increasing. Centres
   /// whose window contains one are not used. Empty: the data is one segment.
   std::vector<Eigen::Index> segment_starts;
@@ -71,8 +103,11 @@ struct SavitzkyGolayCandidate {
 };
 
 struct SavitzkyGolaySelection {
-  int window = 0, order = 0;     // for identification (window after the derivative correction)
+  int window = 0, order = 0;     // for identification (after the balancing test)
   int smoothing_window = 0;      // the GCV minimizer
+  int balanced_windows = 0;      // windows of the grid the balancing test compared (0: not run)
+  bool polynomial_derivative = false;  // choose_derivative: differentiate the fitted polynomial
+  double central_truncation = 0;  // choose_derivative: rms of central differences' truncation error (unit spacing)
   double gcv = 0;                // the combined score at the minimum (n for a common minimum)
   Eigen::VectorXd state_gcv;     // per state, GCV at the chosen candidate
   Eigen::VectorXd noise_variance;  // per state, residual / (1 - c0) at the chosen candidate

@@ -25,7 +25,8 @@ namespace mfdc {
 DerivativeMethod ParseDerivativeMethod(const std::string& name) {
   if (name == "central") return DerivativeMethod::kCentralDifference;
   if (name == "savgol") return DerivativeMethod::kSavitzkyGolay;
-  throw InputError(fmt::format("--derivative {}: expected central or savgol", name));
+  if (name == "auto") return DerivativeMethod::kAuto;
+  throw InputError(fmt::format("--derivative {}: expected central, savgol or auto", name));
 }
 
 Formulation ParseFormulation(const std::string& name) {
@@ -82,8 +83,8 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
     return fail(fmt::format("sg-order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
-  if (derivative == DerivativeMethod::kSavitzkyGolay && (sg_window < 3 || sg_order < 1)) {
-    return fail(fmt::format("derivative = savgol needs sg-window >= 3 and sg-order >= 1 (have {} and {})", sg_window, sg_order));
+  if (derivative == DerivativeMethod::kSavitzkyGolay && sg_window != 0 && (sg_window < 3 || sg_order < 1)) {
+    return fail(fmt::format("derivative = savgol needs sg-window auto or >= 3, and sg-order >= 1 (have {} and {})", sg_window, sg_order));
   }
   if (!(jump_ratio > 1)) return fail(fmt::format("jump_ratio = {}: expected > 1", jump_ratio));
   if (block_rows < 1) return fail(fmt::format("block_rows = {}: expected >= 1", block_rows));
@@ -774,7 +775,7 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
                     {"sg_window", summary.sg_window},
                     {"sg_order", summary.sg_order},
                     {"sg_automatic", false},  // Identify and the streaming path say when it was
-                    {"derivative", options.derivative == DerivativeMethod::kCentralDifference ? "central" : "savgol"},
+                    {"derivative", options.derivative == DerivativeMethod::kSavitzkyGolay ? "savgol" : "central"},
                     {"split_at_input_jumps", options.split_at_input_jumps},
                     {"backend", ToString(options.stlsq.backend)}};
   if (options.optimizer != SparseOptimizer::kStlsq) {
@@ -910,9 +911,14 @@ void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen
   if (!o.segment_starts.empty()) {
     std::erase_if(o.segment_starts, [&](Eigen::Index j) { return j >= rows; });
   }
+  o.choose_derivative = options->derivative == DerivativeMethod::kAuto;
+  o.regression_rows = X.rows();
   *selection = SelectSavitzkyGolay(X.topRows(rows), o);
   options->sg_window = selection->window;
   options->sg_order = selection->order;
+  if (options->derivative == DerivativeMethod::kAuto) {
+    options->derivative = selection->polynomial_derivative ? DerivativeMethod::kSavitzkyGolay : DerivativeMethod::kCentralDifference;
+  }
   // The derivative of the fitted polynomial needs order >= 1.
   if (options->derivative == DerivativeMethod::kSavitzkyGolay) options->sg_order = std::max(options->sg_order, 1);
 }

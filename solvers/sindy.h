@@ -30,8 +30,10 @@ namespace mfdc {
 enum class DerivativeMethod {
   kCentralDifference,  // eq. (7) on the smoothed signal (the paper's choice)
   kSavitzkyGolay,      // the derivative of the fitted polynomial, directly
+  kAuto,               // chosen with an automatic window (SavitzkyGolaySelectionOptions::choose_derivative),
+                       // else central
 };
-DerivativeMethod ParseDerivativeMethod(const std::string& name);  // "central" | "savgol"
+DerivativeMethod ParseDerivativeMethod(const std::string& name);  // "central" | "savgol" | "auto"
 
 /// How the regression's rows are formed.
 enum class Formulation {

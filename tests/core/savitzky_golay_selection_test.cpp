@@ -84,7 +84,7 @@ TEST(SavitzkyGolaySelection, GcvMinimumIsTheGridMinimum) {
   }
   EXPECT_NEAR(sel.state_gcv[0], lowest, 1e-9 * lowest);
   EXPECT_EQ(sel.order, 3);  // orders 2 and 3 tie at the centre; the odd one is preferred
-  EXPECT_EQ(sel.window, sel.smoothing_window);  // no derivative correction by default
+  EXPECT_LE(sel.window, sel.smoothing_window);  // the balancing test only narrows
 }
 
 TEST(SavitzkyGolaySelection, WindowsStayInsideSegments) {
@@ -94,11 +94,7 @@ TEST(SavitzkyGolaySelection, WindowsStayInsideSegments) {
   const SavitzkyGolaySelection sel = SelectSavitzkyGolay(s.noisy, options);
   for (const auto& c : sel.candidates) EXPECT_LE(c.window, 1000);  // the median segment length
   EXPECT_LE(sel.window, 999);
-  options.derivative_window_factor = 1.5;
-  const SavitzkyGolaySelection wider = SelectSavitzkyGolay(s.noisy, options);
-  EXPECT_EQ(wider.smoothing_window, sel.smoothing_window);
-  EXPECT_GE(wider.window, sel.window);
-  EXPECT_LE(wider.window, 999);
+  EXPECT_LE(sel.window, sel.smoothing_window);
 }
 
 TEST(SavitzkyGolaySelection, BadOptionsAreRefused) {
@@ -123,7 +119,84 @@ TEST(SavitzkyGolaySelection, BadOptionsAreRefused) {
   o = {};
   o.segment_starts = {50, 20};
   refused(o, "segment_starts");
+  o = {};
+  o.balance_z = 0;
+  refused(o, "balance_z = 0");
   EXPECT_THROW(SelectSavitzkyGolay(Eigen::MatrixXd::Random(4, 1)), InputError);  // shorter than a window
+}
+
+}  // namespace
+}  // namespace mfdc
+
+namespace mfdc {
+namespace {
+
+// RMS over the interior of (first derivative of the clean signal by the filter - truth).
+double DerivativeBias(const Eigen::VectorXd& clean, const Eigen::VectorXd& truth, int window, int order, double h,
+                      Eigen::Index margin) {
+  const Eigen::VectorXd d = SavitzkyGolayFilter(window, order, 1).Apply(clean, h);
+  const Eigen::Index m = clean.size();
+  return std::sqrt((d - truth).segment(margin, m - 2 * margin).squaredNorm() / static_cast<double>(m - 2 * margin));
+}
+
+TEST(SavitzkyGolayBalancing, KeepsTheGcvWindowWhenNoWindowIsBiased) {
+  // A cubic is fitted exactly by every window of order >= 3: no derivative is biased, so any
+  // narrowing would be a false alarm of the test (z = 3 over the whole grid).
+  for (unsigned seed : {1u, 2u, 3u, 4u, 5u}) {
+    const Eigen::Index m = 20001;
+    Eigen::MatrixXd X(m, 1);
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> normal(0.0, 0.01);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const double t = -1 + 2.0 * static_cast<double>(i) / static_cast<double>(m - 1);
+      X(i, 0) = t * t * t - 0.5 * t + normal(rng);
+    }
+    SavitzkyGolaySelectionOptions options;
+    options.orders = {3};
+    const SavitzkyGolaySelection sel = SelectSavitzkyGolay(X, options);
+    EXPECT_GT(sel.balanced_windows, 10) << sel.message;
+    EXPECT_EQ(sel.window, sel.smoothing_window) << "seed " << seed << ": " << sel.message;
+  }
+}
+
+TEST(SavitzkyGolayBalancing, NarrowsWhereTheDerivativeIsBiased) {
+  // A fast component the value's GCV smooths over, at a noise the derivative can see it through.
+  const Eigen::Index m = 40001;
+  const double h = 1e-3;
+  Eigen::VectorXd clean(m), truth(m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const double t = static_cast<double>(i) * h;
+    clean[i] = std::sin(2 * t) + 0.05 * std::sin(40 * t);
+    truth[i] = 2 * std::cos(2 * t) + 2 * std::cos(40 * t);
+  }
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> normal(0.0, 0.01);
+  Eigen::MatrixXd X(m, 1);
+  for (Eigen::Index i = 0; i < m; ++i) X(i, 0) = clean[i] + normal(rng);
+  const SavitzkyGolaySelection sel = SelectSavitzkyGolay(X);
+  ASSERT_LT(sel.window, sel.smoothing_window) << sel.message;
+  EXPECT_NE(sel.message.find("narrowed for the derivative"), std::string::npos) << sel.message;
+  const Eigen::Index margin = sel.smoothing_window;
+  // The narrower window's derivative is less biased, and its bias is small against the signal's
+  // derivative (rms about 2).
+  const double narrowed = DerivativeBias(clean, truth, sel.window, sel.order, h, margin);
+  const double gcv = DerivativeBias(clean, truth, sel.smoothing_window, sel.order, h, margin);
+  EXPECT_LT(narrowed, 0.5 * gcv) << sel.message;
+  EXPECT_LT(narrowed, 0.1) << sel.message;
+}
+
+TEST(SavitzkyGolayDerivativeChoice, PolynomialOnCleanDataCentralOnNoisy) {
+  const NoisySignal s = MakeSignal(20001, 1e-2, {1e-9, 1e-9}, 3);
+  SavitzkyGolaySelectionOptions options;
+  options.choose_derivative = true;
+  const SavitzkyGolaySelection clean = SelectSavitzkyGolay(s.noisy, options);
+  EXPECT_TRUE(clean.polynomial_derivative) << clean.message;
+  EXPECT_GT(clean.central_truncation, 0);
+  const NoisySignal noisy = MakeSignal(20001, 1e-2, {0.02, 0.1}, 3);
+  const SavitzkyGolaySelection chosen = SelectSavitzkyGolay(noisy.noisy, options);
+  EXPECT_FALSE(chosen.polynomial_derivative) << chosen.message;
+  options.choose_derivative = false;
+  EXPECT_FALSE(SelectSavitzkyGolay(s.noisy, options).polynomial_derivative);
 }
 
 }  // namespace
