@@ -6,6 +6,7 @@
 #include <chrono>
 
 #include "core/error.h"
+#include "core/progress.h"
 
 namespace mfdc {
 
@@ -47,6 +48,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   // memory; the noise of a sensor does not change along its log).
   constexpr Eigen::Index kSelectionRows = Eigen::Index{1} << 19;
   Eigen::MatrixXd prefix(0, columns);
+  BeginProgressStage("reading the log (pass 1 of 2)");
   const CsvLogScan scan = ScanCsvLog(
       reader,
       [&](const Eigen::MatrixXd& block, Eigen::Index) {
@@ -91,6 +93,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
 
   // Second pass: the selected columns of the rows used, a block at a time.
   reader.Rewind();
+  BeginProgressStage("identifying from the log (pass 2 of 2)");
   Eigen::MatrixXd block, X, U;
   Eigen::Index fed = 0;
   for (;;) {
@@ -98,6 +101,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
     const bool more = fed < rows_used && reader.Next(&block);
     seconds_reading += std::chrono::duration<double>(Clock::now() - t0).count();
     if (!more) break;
+    ReportProgress(static_cast<double>(fed) / static_cast<double>(std::max<Eigen::Index>(rows_used, 1)));
     const Eigen::Index rows = std::min(block.rows(), rows_used - fed);
     X.resize(rows, n);
     U.resize(rows, k);

@@ -15,6 +15,7 @@
 #include "core/candidate_library.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
+#include "core/progress.h"
 
 namespace mfdc {
 
@@ -406,6 +407,19 @@ void CheckData(const IdentificationData& data, const SparseModel& model) {
 
 using Status = TrajectoryRefinementSummary::Status;
 
+// Reports a fit's iterations against its budget to the progress line.
+class IterationProgress : public ceres::IterationCallback {
+ public:
+  explicit IterationProgress(int max_iterations) : max_iterations_(max_iterations) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    ReportProgress(static_cast<double>(s.iteration) / max_iterations_);
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  int max_iterations_;
+};
+
 // One Levenberg-Marquardt fit over the active entries; gamma and s0 are updated in place.
 Status Fit(const TrajectoryRefinementOptions& options, const Shooting& problem, std::vector<double>* gamma,
            Eigen::MatrixXd* s0, ceres::Solver::Summary* out) {
@@ -438,6 +452,8 @@ Status Fit(const TrajectoryRefinementOptions& options, const Shooting& problem, 
   so.num_threads = options.num_threads > 0 ? options.num_threads : ThreadCount();
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
+  IterationProgress progress(options.max_iterations);
+  so.callbacks.push_back(&progress);
   ceres::Solve(so, &cp, out);
   if (!out->IsSolutionUsable()) return Status::kFailed;
   for (int s = 0; s < S; ++s)
@@ -636,6 +652,7 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& given, const Identifica
     return true;
   };
 
+  BeginProgressStage("trajectory refinement");
   Status status = Status::kConverged;
   std::string note;
   for (int round = 0;; ++round) {
