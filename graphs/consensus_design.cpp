@@ -9,6 +9,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "core/error.h"
@@ -329,6 +330,8 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
   GainDesign inconclusive;  // the first design whose check proved nothing either way
   bool have_inconclusive = false;
   for (double scale : {1.0, 1e-1, 1e-2, 1e-3, 1e-4}) {
+    std::optional<GainDesign> chosen;  // the faster verified form at this coupling
+    int verified_forms = 0;
     for (bool common : {options.common_gain, !options.common_gain}) {
       GainDesignOptions o = options;
       o.coupling_factor *= scale;
@@ -339,18 +342,30 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
       attempts.push_back(fmt::format("{}, coupling factor {:g}: {}", common ? "one common P" : "P_i per agent", o.coupling_factor,
                                      d.verification.message));
       if (ok) {
-        d.condition_met = true;
-        d.attempts = std::move(attempts);
-        if (d.attempts.size() > 1) {
-          d.message += fmt::format(" (chosen after {} designs{})", d.attempts.size() - 1,
-                                   reject ? " not verified stable or not accepted" : " whose closed loop was not verified stable");
-        }
-        return d;
+        ++verified_forms;
+        if (!chosen || d.verification.decay_rate > chosen->verification.decay_rate) chosen = std::move(d);
+        // The other form is verified too only where that is cheap (the dense check): beyond, a
+        // second Arnoldi run would cost as much as the first.
+        if (chosen->verification.method != "dense") break;
+        continue;
       }
       if (!have_inconclusive && !reject && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
         inconclusive = d;
         have_inconclusive = true;
       }
+    }
+    if (chosen) {
+      GainDesign& d = *chosen;
+      d.condition_met = true;
+      d.attempts = std::move(attempts);
+      if (verified_forms == 2) {
+        d.message += fmt::format(" (the faster of both forms at coupling factor {:g}, after {} designs)", options.coupling_factor * scale,
+                                 d.attempts.size());
+      } else if (d.attempts.size() > 1) {
+        d.message += fmt::format(" (chosen after {} designs{})", d.attempts.size() - 1,
+                                 reject ? " not verified stable or not accepted" : " whose closed loop was not verified stable");
+      }
+      return std::move(d);
     }
   }
   if (have_inconclusive) {

@@ -235,6 +235,51 @@ TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
   EXPECT_NEAR(independent, verified.verification.rightmost_real, 1e-8);
 }
 
+// Where both forms of the Riccati design are verified stable on a dense check, the design keeps
+// the one whose loop decays faster, whichever form was asked for.
+TEST(VerifiedDesign, KeepsTheFasterOfTwoVerifiedForms) {
+  AgentPopulation pop;
+  pop.count = 60;
+  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
+  pop.B = Eigen::Vector2d(1, 0);
+  pop.spread = 0.1;
+  pop.seed = 4;
+  std::vector<LinearAgent> agents;
+  std::vector<std::string> names;
+  for (Eigen::Index i = 0; i < pop.count; ++i) {
+    Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
+    double x0[2];
+    pop.Draw(i, A.data(), x0);
+    agents.push_back({A, pop.B});
+    names.push_back("a" + std::to_string(i));
+  }
+  const Graph graph = BarabasiAlbertGraph(pop.count, 2, 3);
+  const Eigen::VectorXd none = Eigen::VectorXd::Zero(pop.count);
+  ProtocolOptions protocol;
+  protocol.protocol = Protocol::kConsensus;
+  double rate[2];
+  std::vector<GainDesign> forms;
+  for (int common = 0; common < 2; ++common) {
+    GainDesignOptions o;
+    o.common_gain = common == 1;
+    const GainDesign& d = forms.emplace_back(DesignGains(o, protocol, graph, none, agents, names));
+    const ClosedLoopVerification v = VerifyClosedLoop(ClosedLoopMatrix(graph, none, agents, d, protocol));
+    ASSERT_TRUE(v.verified_stable()) << (common ? "common P: " : "P_i: ") << v.message;
+    rate[common] = v.decay_rate;
+  }
+  ASSERT_GT(std::abs(rate[0] - rate[1]), 1e-6 * std::max(rate[0], rate[1]));  // the forms differ
+  for (bool asked_common : {false, true}) {
+    GainDesignOptions o;
+    o.common_gain = asked_common;
+    const GainDesign chosen = DesignVerifiedGains(o, protocol, graph, none, agents, names);
+    EXPECT_NEAR(chosen.verification.decay_rate, std::max(rate[0], rate[1]), 1e-9) << chosen.message;
+    const GainDesign& faster = forms[rate[1] > rate[0] ? 1 : 0];
+    for (Eigen::Index i : {Eigen::Index{0}, pop.count - 1}) EXPECT_LT((chosen.K[i] - faster.K[i]).norm(), 1e-12) << chosen.message;
+    EXPECT_EQ(chosen.attempts.size(), 2u);
+    EXPECT_NE(chosen.message.find("the faster of both forms"), std::string::npos) << chosen.message;
+  }
+}
+
 TEST(Consensus, BadInputIsRefused) {
   const auto& p = Paper();
   ProtocolOptions protocol;
