@@ -68,3 +68,10 @@ if(MFDC_MPI AND MFDC_BUILD_CLI)
                          ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0;OMP_NUM_THREADS=1")
   endforeach()
 endif()
+
+# The mutation campaign's driver (scripts/mutation-campaign): one file of the standard library
+# only, so it is cheap to build with the command line it runs.
+if(MFDC_BUILD_CLI)
+  add_executable(mfdc_mutate mutation/mfdc_mutate.cpp)
+  target_link_libraries(mfdc_mutate PRIVATE mfdc_warnings)
+endif()
