@@ -13,7 +13,9 @@
 #include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/echo.h"
 #include "graphs/graph_spec.h"
+#include "graphs/laplacian_spectrum.h"
 #include "graphs/linear_network.h"
 #ifdef MFDC_HAVE_MPI
 #include "cli/control_distributed.h"
@@ -252,6 +254,11 @@ Command AddControlCommand(CLI::App& app) {
     if (logs && o.protocol.integral) {
       throw InputError("--logs with --integral: integral action adds states the logs' closed-loop model does not describe");
     }
+    if (o.simulation.integrator == Integrator::kRk4 && !(a->t_end / a->step <= kMaxRk4Steps)) {
+      throw InputError(fmt::format("--t-end {:g} / --step {:g}: expected at most {:g} RK4 steps, found {:.3g}; give a longer "
+                                   "--step, a shorter --t-end or --integrator dp45",
+                                   a->t_end, a->step, kMaxRk4Steps, a->t_end / a->step));
+    }
     const auto steps = static_cast<Eigen::Index>(std::llround(a->t_end / a->step));
 
     auto t0 = Clock::now();
@@ -306,6 +313,12 @@ Command AddControlCommand(CLI::App& app) {
       o.controller = &*controller;
     }
     const Graph graph = controller ? controller->graph : MakeGraph(a->graph, N, a->seed, names);
+    // A design on a graph without the structure consensus needs is refused naming the graph's source.
+    if (!controller && a->gain.empty() && o.protocol.protocol != Protocol::kNone) {
+      if (const std::string why = DisconnectedReason(graph); !why.empty()) {
+        throw InputError(fmt::format("--graph {}: {}", Echo(a->graph), why));
+      }
+    }
     const double t_graph = since(t0);
     ControlRunResult run;
     if (static_cast<Eigen::Index>(sc.agents.size()) < N) {
@@ -360,7 +373,12 @@ Command AddControlCommand(CLI::App& app) {
                  "estimated at {:.2g} ({:.2g} %): --max-step (taylor) or --step (rk4) shortens them\n",
                  effort, effort_error, 100 * effort_error / std::abs(effort));
     }
-    if (!run.ok()) throw NumericalError(run.Problem());
+    // The failure names its source: the true agents are the scenario's; the learned ones its
+    // models (--models) or identified from its logs.
+    if (!run.ok()) {
+      const bool learned = run.Problem().rfind("learned", 0) == 0;
+      throw NumericalError(fmt::format("{}: {}", learned && !a->models.empty() ? a->models : a->scenario, run.Problem()));
+    }
     return 0;
   };
 }

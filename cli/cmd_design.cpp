@@ -18,7 +18,9 @@
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "core/sparse_model.h"
+#include "core/echo.h"
 #include "graphs/graph_spec.h"
+#include "graphs/laplacian_spectrum.h"
 #include "graphs/robust_certificate.h"
 
 namespace mfdc::cli {
@@ -232,6 +234,10 @@ int RunDesign(const DesignArgs& a) {
   const Eigen::Index N = static_cast<Eigen::Index>(names.size());
   protocol.leaders = {LeaderIndex(a.leader, names)};
   const Graph graph = MakeGraph(a.graph, N, a.seed, names);
+  // Refused here, where the graph's source is known, before any design work.
+  if (const std::string why = DisconnectedReason(graph); !why.empty()) {
+    throw InputError(fmt::format("--graph {}: {}", Echo(a.graph), why));
+  }
 
   // The design models: each model's linear part, or its Jacobian at the operating point (the
   // origin for consensus, its feedforward equilibrium for tracking) where it has other terms.

@@ -62,7 +62,9 @@ Command AddSimulateCommand(CLI::App& app) {
     if (failed) {
       fs::remove_all(staging, ec);
       if (!existed) fs::remove(*out, ec);  // only if still empty
-      throw NumericalError(fmt::format("{} ({} of {} agents failed; no logs written)", *first, failed, n));
+      // The scenario is named: a divergence comes from its dynamics (its A, its x0 or its inputs).
+      const std::string where = first->rfind(*scenario, 0) == 0 ? std::string() : *scenario + ": ";
+      throw NumericalError(fmt::format("{}{} ({} of {} agents failed; no logs written)", where, *first, failed, n));
     }
     for (const auto& agent : sc.agents) {
       fs::rename(staging / (agent.name + ".csv"), fs::path(*out) / (agent.name + ".csv"), ec);

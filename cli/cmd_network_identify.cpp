@@ -11,6 +11,7 @@
 #include "cli/commands.h"
 #include "cli/options.h"
 #include "core/atomic_file.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/json_input.h"
 #include "core/json_matrix.h"
@@ -164,6 +165,15 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     const NetworkLogs logs = ReadNetworkLogs(a->logs, SplitList(a->inputs));
     const double seconds_read = since(t0);
     const auto N = static_cast<Eigen::Index>(logs.agents.size());
+    // network.json describes the run that wrote the logs: an agent count that is not theirs means
+    // the file (and its inner coupling) belongs to another run.
+    if (network.is_object() && network.contains("agents")) {
+      const std::string where = network_json + ": agents";
+      if (Integer(network["agents"], where, 1, 10000001) != N) {
+        throw InputError(fmt::format("{}: expected {}, the number of agent_<i>.csv logs in {}, found {}", where, N,
+                                     Echo(a->logs), Found(network["agents"])));
+      }
+    }
     std::vector<Edge> truth;
     if (!a->truth.empty()) truth = ReadEdgeList(a->truth, N, {}, /*directed=*/true).Edges();
 

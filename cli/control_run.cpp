@@ -221,6 +221,11 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
                                      "<= {:.3g}); give --step {:.3g} or less, or --integrator dp45",
                                      simulation.step, h, shorter));
       }
+      if (!(steps <= kMaxRk4Steps)) {
+        throw InputError(fmt::format("fixed-step RK4 is unstable on this closed loop at --step {:g}, and its stability region "
+                                     "needs h <= {:.3g}: {:.3g} steps, more than {:g}; use --integrator dp45",
+                                     simulation.step, h, steps, kMaxRk4Steps));
+      }
       fmt::print(stderr, "mfdc: note: rk4 step {:.4g} s instead of {:g} s: a longer step is unstable on this closed loop\n", shorter,
                  simulation.step);
       simulation.record_every = std::max<Eigen::Index>(

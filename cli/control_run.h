@@ -19,6 +19,11 @@
 
 namespace mfdc::cli {
 
+/// The most fixed RK4 steps (t_end / step) a control run takes, checked before any work: past it
+/// the run would take hours (a --t-end far past the dynamics, or a stiff loop at a long step);
+/// dp45 chooses its own steps.
+inline constexpr double kMaxRk4Steps = 1e8;
+
 struct ControlRunOptions {
   ProtocolOptions protocol;
   GainDesignOptions design;

@@ -141,6 +141,10 @@ std::vector<std::string> IdentifyCliOptions::Inputs() const { return SplitList(i
 CsvReadOptions IdentifyCliOptions::CsvOptions() const {
   CsvReadOptions csv;
   csv.time_column = time;
+  // Checked under the option's name (CsvReadOptions::IsValid would name its field).
+  if (!std::isfinite(time_tolerance) || !(time_tolerance > 0) || !(time_tolerance < 1)) {
+    throw InputError(fmt::format("--time-tolerance {}: expected a number in (0, 1)", time_tolerance));
+  }
   csv.time_step_tolerance = time_tolerance;
   std::string error;
   if (!csv.IsValid(&error)) throw InputError(error);
@@ -224,7 +228,15 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.stlsq.ridge = ridge;
   o.stlsq.backend = ParseLeastSquaresBackend(backend);
   std::string error;
-  if (!o.IsValid(&error)) throw InputError(error.rfind("--", 0) == 0 ? error : "--" + error);
+  if (!o.IsValid(&error)) {
+    // A field's name as the option that sets it (max_sweeps = 0 is --max-sweeps 0's refusal).
+    if (error.rfind("--", 0) != 0) {
+      const std::size_t end = std::min(error.find_first_of(" =:"), error.size());
+      std::replace(error.begin(), error.begin() + static_cast<std::ptrdiff_t>(end), '_', '-');
+      error = "--" + error;
+    }
+    throw InputError(error);
+  }
   return o;
 }
 

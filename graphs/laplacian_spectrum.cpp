@@ -157,19 +157,27 @@ void CheckCommon(const Graph& graph, const LaplacianSpectrumOptions& options, bo
 
 // Refuses a graph without the structure consensus needs; the exact Laplacian then has lambda_2 = 0.
 void CheckConnected(const Graph& graph) {
+  if (std::string why = DisconnectedReason(graph); !why.empty()) throw InputError(why);
+}
+
+}  // namespace
+
+std::string DisconnectedReason(const Graph& graph) {
   const std::vector<Index> sizes = graph.ComponentSizes();
-  if (sizes.size() == 1) return;
+  if (sizes.size() == 1) return "";
   if (!graph.directed()) {
-    throw InputError(fmt::format(
+    return fmt::format(
         "graph is disconnected (lambda_2 = 0): consensus is impossible; components: {} (sizes {})",
-        sizes.size(), JoinSizes(sizes)));
+        sizes.size(), JoinSizes(sizes));
   }
-  throw InputError(fmt::format(
+  return fmt::format(
       "graph is disconnected (lambda_2 = 0): consensus is impossible; components: {} root groups "
       "(sizes {}) that hear no agent outside themselves, so no agent's information reaches all "
       "others (no spanning tree)",
-      sizes.size(), JoinSizes(sizes)));
+      sizes.size(), JoinSizes(sizes));
 }
+
+namespace {
 
 void CheckNumericallyConnected(double lambda_2, double lambda_max,
                                const LaplacianSpectrumOptions& options, const char* what) {

@@ -122,6 +122,12 @@ LaplacianSpectrum ComputeLaplacianSpectrum(const Graph& graph,
                                            const Eigen::Ref<const Eigen::VectorXd>& pinning,
                                            const LaplacianSpectrumOptions& options = {});
 
+/// Why consensus is impossible on the graph by its structure alone, or "" when it is not: several
+/// components (undirected), or several root groups that hear no agent outside themselves (directed:
+/// no spanning tree). The first structural check of ComputeLaplacianSpectrum, for callers that
+/// name the graph's source in the message.
+std::string DisconnectedReason(const Graph& graph);
+
 /// lambda_2 of an undirected graph (or a directed one with symmetric weights), with the checks
 /// of ComputeLaplacianSpectrum; InputError for a non-symmetric Laplacian.
 double AlgebraicConnectivity(const Graph& graph, const LaplacianSpectrumOptions& options = {});

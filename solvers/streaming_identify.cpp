@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 
+#include "core/candidate_library.h"
 #include "core/error.h"
 
 namespace mfdc {
@@ -74,6 +75,29 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   if (stats) stats->columns = selected;
   const auto k = static_cast<Eigen::Index>(selected.inputs.size());
   const auto n = static_cast<Eigen::Index>(selected.states.size());
+  // The checks of the in-memory path in its order: the samples, then the library against the rows
+  // before smoothing or streaming (a wide log has no model, and the work to find that out would
+  // grow with p^2 per row).
+  if (rows_used < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", path, rows_used));
+  CheckIdentificationData(options, path, rows_used, scan.step, k);
+  {
+    const bool dynamics = options.target == RegressionTarget::kStateDerivatives;
+    int p = 0;
+    try {
+      p = CandidateLibrary::FromSpec(options.library, selected.states, dynamics ? selected.inputs : std::vector<std::string>{}).size();
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{}: {}", path, e.what()));
+    }
+    if (rows_used < p) {
+      summary->message = fmt::format("{}: only {} usable samples for {} library terms", path, rows_used, p);
+      if (stats) {  // refused after the first pass: the log was never streamed into a factor
+        stats->file_bytes = reader.file_bytes();
+        stats->blocks = scan.blocks;
+        stats->passes = scan.passes;
+      }
+      return false;
+    }
+  }
   IdentifyOptions resolved = options;
   SavitzkyGolaySelection sg_choice;
   if (options.sg_window == 0) {

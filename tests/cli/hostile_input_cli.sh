@@ -64,7 +64,7 @@ cat >"$tmp/diverge.json" <<'JSON'
  "agents": [{"name": "calm", "model": "linear", "A": [[-1, 0], [0, -1]], "B": [[1], [0]], "x0": [1, 0]},
             {"name": "wild", "model": "linear", "A": [[5, 0], [0, 5]], "B": [[1], [0]], "x0": [1, 0]}]}
 JSON
-check diverge "agent 'wild' diverged" -- "$mfdc" simulate --scenario "$tmp/diverge.json" --out "$tmp/none"
+check diverge "diverge.json: agent 'wild' diverged" -- "$mfdc" simulate --scenario "$tmp/diverge.json" --out "$tmp/none"
 mkdir -p "$tmp/kept"
 check diverge-existing "1 of 2 agents failed; no logs written" -- "$mfdc" simulate --scenario "$tmp/diverge.json" --out "$tmp/kept"
 [ -z "$(ls -A "$tmp/kept")" ] && ok || fail "diverge: left in --out: $(ls -A "$tmp/kept")"
@@ -110,6 +110,32 @@ dead=$(sh -c 'echo $$')
 "$mfdc" batch "$tmp/logs" --t-end 10 --out "$tmp/models" >/dev/null 2>"$tmp/err" || { fail "batch:"; cat "$tmp/err"; }
 [ ! -e "$tmp/models/osc1.json.tmp.$dead" ] && ok || fail "batch: stale temporary kept"
 [ -e "$tmp/models/osc2.json.tmp.$$" ] && ok || fail "batch: a live process's temporary removed"
+
+# Found by scripts/mutation-campaign: an edge list that leaves agents apart was refused without
+# naming the file; a network.json whose agent count is not the logs' was read as theirs.
+printf 'from,to\n' >"$tmp/no_edges.csv"
+rm -f "$tmp/models/"*.tmp.*
+check design-disconnected "--graph $tmp/no_edges.csv: graph is disconnected" -- \
+  "$mfdc" design --models "$tmp/models" --graph "$tmp/no_edges.csv" --out "$tmp/none"
+check control-disconnected "--graph $tmp/no_edges.csv: graph is disconnected" -- \
+  "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --graph "$tmp/no_edges.csv" \
+  --t-end 1 --out "$tmp/none"
+"$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --t-end 4 --excitation 0.5 \
+  --logs "$tmp/net" --out "$tmp/net_run" >/dev/null 2>"$tmp/err" || { fail "control --logs:"; cat "$tmp/err"; }
+sed -i 's/"agents": 3/"agents": 7/' "$tmp/net/network.json"
+check network-agents "network.json: agents: expected 3, the number of agent_<i>.csv logs in" -- \
+  "$mfdc" network-identify --logs "$tmp/net" --out "$tmp/none"
+# Also found by it: a diverging closed loop and an out-of-range --time-tolerance named no source.
+"$mfdc" control --scenario "$tmp/diverge.json" --graph path --protocol none --dynamics true --t-end 100 --out "$tmp/wild" \
+  >/dev/null 2>"$tmp/err" && fail "control diverge: exit 0"
+[ "$(wc -l <"$tmp/err")" -eq 1 ] && grep -qF "diverge.json: true dynamics: the network diverged" "$tmp/err" && ok ||
+  fail "control diverge: $(cat "$tmp/err")"
+check time-tolerance "--time-tolerance 1e+20: expected a number in (0, 1)" -- \
+  "$mfdc" identify "$tmp/log.csv" --time-tolerance 1e20 --out "$tmp/none/m.json"
+# Bounded work: a --t-end of 1e7 s at the 10 ms step (10^9 RK4 steps) did not end within the campaign's 20 s.
+check rk4-steps "--t-end 1e+07 / --step 0.01: expected at most 1e+08 RK4 steps, found 1e+09" -- \
+  "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --t-end 1e7 --step 0.01 \
+  --out "$tmp/none"
 
 # Valid input once refused: one agent tracking the leader it is pinned to.
 cat >"$tmp/one.json" <<'JSON'

@@ -330,5 +330,32 @@ TEST_F(StreamingCsv, RefusesAsTheInMemoryPathDoes) {
   EXPECT_NE(stream_error(file, {}, dense).find("--backend dense"), std::string::npos);
 }
 
+// A wide log (25 states and an input: 3,302 paper-library terms for 201 rows) is refused after
+// the first pass, as the in-memory path refuses it before smoothing: streaming every row of the
+// library into the factor first took 34 s in the mutation campaign.
+TEST_F(StreamingCsv, WideLogIsRefusedAfterTheFirstPass) {
+  const std::string file = File("wide.csv");
+  {
+    std::ofstream out(file);
+    out << "t";
+    for (int c = 1; c <= 25; ++c) out << ",x" << c;
+    out << ",u\n";
+    for (int r = 0; r <= 200; ++r) {
+      out << r * 0.05;
+      for (int c = 1; c <= 25; ++c) out << "," << std::sin(0.01 * r * c);
+      out << "," << (r / 10) % 3 << "\n";
+    }
+  }
+  const Log log = ReadCsvLog(file);
+  SparseModel memory, streamed;
+  IdentifySummary ms, ss;
+  EXPECT_FALSE(Identify(IdentifyOptions{}, SelectIdentificationData(log, {}, {}, true, 0), &memory, &ms));
+  StreamingStats stats;
+  EXPECT_FALSE(IdentifyCsvLogStreaming(IdentifyOptions{}, file, {}, {}, {}, &streamed, &ss, &stats));
+  EXPECT_EQ(ss.message, ms.message);
+  EXPECT_NE(ss.message.find("only 201 usable samples for 3302 library terms"), std::string::npos) << ss.message;
+  EXPECT_EQ(stats.passes, 1);
+}
+
 }  // namespace
 }  // namespace mfdc
