@@ -155,6 +155,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
         throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));
       }
       o.inner_coupling = InnerCouplings(network, network_json);
+      o.inner_coupling_source = network_json + ": inner_coupling";
     } else {
       o.inner_coupling = {ParseMatrix(a->coupling, "--coupling")};
     }

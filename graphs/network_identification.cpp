@@ -163,9 +163,9 @@ bool NetworkIdentifyOptions::IsValid(std::string* error) const {
     return fail(fmt::format("--coupling-threshold {}: expected a finite number >= 0", coupling_threshold));
   }
   if (max_sweeps < 1) return fail(fmt::format("--max-sweeps {}: expected >= 1", max_sweeps));
-  if (inner_coupling.empty()) return fail("--coupling: the inner coupling G (n x n) is needed");
+  if (inner_coupling.empty()) return fail(inner_coupling_source + ": the inner coupling G (n x n) is needed");
   for (const auto& G : inner_coupling) {
-    if (!G.allFinite()) return fail("--coupling: an inner coupling matrix has a value that is not finite");
+    if (!G.allFinite()) return fail(inner_coupling_source + ": an inner coupling matrix has a value that is not finite");
   }
   return true;
 }
@@ -193,13 +193,14 @@ NetworkRegression::NetworkRegression(const NetworkIdentifyOptions& options, cons
   for (int k = 0; k < p_; ++k)
     if (std::find(shared_terms_.begin(), shared_terms_.end(), k) == shared_terms_.end()) own_terms_.push_back(k);
   if (options.inner_coupling.size() != 1 && static_cast<Eigen::Index>(options.inner_coupling.size()) != N) {
-    throw InputError(fmt::format("--coupling: {} inner coupling matrices for {} agents (expected 1 or {})",
-                                 options.inner_coupling.size(), N, N));
+    throw InputError(fmt::format("{}: {} inner coupling matrices for {} agents (expected 1 or {})",
+                                 options.inner_coupling_source, options.inner_coupling.size(), N, N));
   }
   for (size_t c = 0; c < options.inner_coupling.size(); ++c) {
     const auto& G = options.inner_coupling[c];
     if (G.rows() != n_ || G.cols() != n_) {
-      throw InputError(fmt::format("--coupling: inner coupling {} is {} x {}, expected {} x {} (the logs' states {})", c,
+      throw InputError(fmt::format("{}: inner coupling {} is {} x {}, expected {} x {} (the logs' states {})",
+                                   options.inner_coupling_source, c,
                                    G.rows(), G.cols(), n_, n_, fmt::join(first.states, ",")));
     }
   }

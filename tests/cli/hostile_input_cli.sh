@@ -125,6 +125,10 @@ check control-disconnected "--graph $tmp/no_edges.csv: graph is disconnected" --
 sed -i 's/"agents": 3/"agents": 7/' "$tmp/net/network.json"
 check network-agents "network.json: agents: expected 3, the number of agent_<i>.csv logs in" -- \
   "$mfdc" network-identify --logs "$tmp/net" --out "$tmp/none"
+sed -i 's/"agents": 7/"agents": 3/' "$tmp/net/network.json"
+sed -i 's/"inner_coupling": \[/"inner_coupling": [[1, 2], [3, 4], [5, 6]], "old_coupling": [/' "$tmp/net/network.json"
+check network-coupling "network.json: inner_coupling: inner coupling 0 is 3 x 2, expected 2 x 2" -- \
+  "$mfdc" network-identify --logs "$tmp/net" --out "$tmp/none"
 # Also found by it: a diverging closed loop and an out-of-range --time-tolerance named no source.
 "$mfdc" control --scenario "$tmp/diverge.json" --graph path --protocol none --dynamics true --t-end 100 --out "$tmp/wild" \
   >/dev/null 2>"$tmp/err" && fail "control diverge: exit 0"
