@@ -6,14 +6,16 @@
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "cli/commands.h"
 #include "cli/options.h"
 #include "core/atomic_file.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/json_input.h"
-#include "core/json_matrix.h"
+#include "core/network_file.h"
 #include "graphs/edge_list.h"
 #include "graphs/network_identification.h"
 
@@ -29,45 +31,30 @@ Eigen::MatrixXd ParseMatrix(const std::string& text, const std::string& option) 
   std::string row;
   std::stringstream in(text);
   while (std::getline(in, row, ';')) rows.push_back(ParseNumberList(row, option));
-  if (rows.empty() || rows[0].empty()) throw InputError(fmt::format("{} '{}': expected rows 'g11,g12;g21,g22'", option, text));
+  if (rows.empty() || rows[0].empty()) throw InputError(fmt::format("{} '{}': expected rows 'g11,g12;g21,g22'", option, Echo(text)));
   Eigen::MatrixXd G(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
   for (size_t r = 0; r < rows.size(); ++r) {
     if (rows[r].size() != rows[0].size()) {
-      throw InputError(fmt::format("{} {}: row {} has {} entries, row 1 has {}", option, text, r + 1, rows[r].size(), rows[0].size()));
+      throw InputError(fmt::format("{} {}: row {} has {} entries, row 1 has {}", option, Echo(text), r + 1, rows[r].size(), rows[0].size()));
     }
     for (size_t c = 0; c < rows[r].size(); ++c) G(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) = rows[r][c];
   }
   return G;
 }
 
-// Inner couplings from network.json: one n x n matrix, or a list of one per agent.
-std::vector<Eigen::MatrixXd> InnerCouplings(const nlohmann::json& network, const std::string& path) {
-  if (!network.contains("inner_coupling")) {
-    throw InputError(fmt::format("{}: no \"inner_coupling\"; give --coupling 'g11,g12;g21,g22'", path));
+// max over the linear agents, equations and library terms of |identified - true| with the true
+// model dx_i = A_i x_i + B_i e_i (every other term zero); none when no agent is linear (null).
+std::optional<double> CoefficientMaxError(const std::vector<SparseModel>& models, const NetworkFile& network, const std::string& path) {
+  const auto& truth = network.true_dynamics;
+  if (truth.size() != models.size()) {
+    throw InputError(fmt::format("{}: true_dynamics lists {} agents, the logs {}", path, truth.size(), models.size()));
   }
-  const auto& j = network["inner_coupling"];
-  std::vector<Eigen::MatrixXd> out;
-  if (j.is_array() && !j.empty() && j[0].is_array() && !j[0].empty() && j[0][0].is_array()) {
-    for (size_t i = 0; i < j.size(); ++i) out.push_back(MatrixFromJson(j[i], fmt::format("{}: inner_coupling[{}]", path, i)));
-  } else {
-    out.push_back(MatrixFromJson(j, path + ": inner_coupling"));
-  }
-  return out;
-}
-
-// max over agents, equations and library terms of |identified - true| with the true model
-// dx_i = A_i x_i + B_i e_i (every other term zero).
-double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohmann::json& truth, const std::string& path) {
-  if (!truth.is_array() || truth.size() != models.size()) {
-    throw InputError(fmt::format("{}: \"true_dynamics\" lists {} agents, the logs {}", path, truth.size(), models.size()));
-  }
-  double worst = 0;
+  std::optional<double> worst;
   for (size_t i = 0; i < models.size(); ++i) {
+    if (!truth[i]) continue;  // a nonlinear agent
     const std::string where = fmt::format("{}: true_dynamics[{}]", path, i);
-    RequireObject(truth[i], where);
-    if (!truth[i].contains("A") || !truth[i].contains("B")) throw InputError(fmt::format("{}: expected 'A' and 'B'", where));
-    const Eigen::MatrixXd A = MatrixFromJson(truth[i]["A"], where + ".A");
-    const Eigen::MatrixXd B = MatrixFromJson(truth[i]["B"], where + ".B");
+    const Eigen::MatrixXd& A = truth[i]->A;
+    const Eigen::MatrixXd& B = truth[i]->B;
     const SparseModel& m = models[i];
     const auto n = static_cast<int>(m.states().size());
     const auto inputs = static_cast<Eigen::Index>(m.inputs().size());
@@ -75,6 +62,7 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
       throw InputError(fmt::format("{}: expected A {}x{} and B {}x{} (the logs' states and inputs), found {}x{} and {}x{}",
                                    where, n, n, n, inputs, A.rows(), A.cols(), B.rows(), B.cols()));
     }
+    if (!worst) worst = 0.0;
     for (int k = 0; k < m.library().size(); ++k) {
       const Term& term = m.library().term(k);
       for (int r = 0; r < n; ++r) {
@@ -83,7 +71,7 @@ double CoefficientMaxError(const std::vector<SparseModel>& models, const nlohman
           const auto v = static_cast<Eigen::Index>(std::find(term.exponents.begin(), term.exponents.end(), 1) - term.exponents.begin());
           expected = v < n ? A(r, v) : B(r, v - n);
         }
-        worst = std::max(worst, std::abs(m.coefficients()(k, r) - expected));
+        *worst = std::max(*worst, std::abs(m.coefficients()(k, r) - expected));
       }
     }
   }
@@ -147,13 +135,23 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
       o.sg_order = io.sg_order;
     }
     const std::string network_json = (fs::path(a->logs) / "network.json").string();
-    nlohmann::json network;
-    if (fs::exists(network_json)) network = ReadJsonFile(network_json);
+    const bool has_network = fs::exists(network_json);
+    const NetworkFile network = has_network ? NetworkFileFromJson(ReadJsonFile(network_json), network_json) : NetworkFile{};
     if (a->coupling == "auto") {
-      if (network.is_null()) {
+      if (!has_network) {
         throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));
       }
-      o.inner_coupling = InnerCouplings(network, network_json);
+      if (network.inner_coupling.empty()) {
+        throw InputError(fmt::format("{}: no \"inner_coupling\"; give --coupling 'g11,g12;g21,g22'", network_json));
+      }
+      for (size_t i = 0; i < network.inner_coupling.size(); ++i) {
+        if (!network.inner_coupling[i]) {
+          throw InputError(fmt::format("{}: inner_coupling[{}]: expected an n x n matrix, found null (the agent's gain is "
+                                       "not linear); give --coupling 'g11,g12;g21,g22'",
+                                       network_json, i));
+        }
+        o.inner_coupling.push_back(*network.inner_coupling[i]);
+      }
     } else {
       o.inner_coupling = {ParseMatrix(a->coupling, "--coupling")};
     }
@@ -200,8 +198,8 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
       metrics["true_edges"] = e.true_edges;
       metrics["correct_edges"] = e.correct_edges;
     }
-    if (ok && network.contains("true_dynamics")) {
-      metrics["agent_coefficient_max_error"] = CoefficientMaxError(result.models, network["true_dynamics"], network_json);
+    if (ok && !network.true_dynamics.empty()) {
+      if (const auto error = CoefficientMaxError(result.models, network, network_json)) metrics["agent_coefficient_max_error"] = *error;
     }
     fs::create_directories(a->out);
     if (ok) {
