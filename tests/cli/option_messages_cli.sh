@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# CLI tests of the messages about option values (found by tests/fuzz/fuzz_cli_options): each
+# names the option as the user typed it, and shows the value escaped and cut (docs/input-rules.md),
+# however long or odd the value was.
+set -u
+mfdc="$1"
+root="$2"
+source "$(dirname "$0")/cli_checks.bash"
+
+printf 't,x1,x2,u\n0,1,0,0\n0.1,1,0,0\n0.2,1,0,0\n' >"$tmp/log.csv"
+long="$(printf '1%.0s' $(seq 3000))"$'\x01'"x"
+# A message shows at most about 60 characters of a value: one short line for a 3,000-byte value.
+short_line() {  # short_line NAME: the last message is at most 300 bytes
+  local bytes
+  bytes=$(wc -c <"$tmp/err")
+  if [ "$bytes" -gt 300 ]; then fail "$1: a $bytes-byte message: $(head -c 200 "$tmp/err")"; else ok; fi
+}
+
+check memory-budget-long "--memory-budget '111111" -- "$mfdc" identify "$tmp/log.csv" --memory-budget "$long" --out "$tmp/none"
+short_line memory-budget-long
+check block-size-long "--block-size '111111" -- "$mfdc" identify "$tmp/log.csv" --block-size "$long" --out "$tmp/none"
+short_line block-size-long
+check coupling-long "--coupling 111111" -- "$mfdc" network-identify --logs "$tmp" --coupling "$long" --out "$tmp/none"
+short_line coupling-long
+check sg-window-long "--sg-window 111111" -- "$mfdc" identify "$tmp/log.csv" --sg-window "$long" --out "$tmp/none"
+short_line sg-window-long
+check threshold-long "--threshold 111111" -- "$mfdc" identify "$tmp/log.csv" --threshold "$long" --out "$tmp/none"
+short_line threshold-long
+
+# The time tolerance is named as the option, not as the library's field (time_step_tolerance).
+check time-tolerance "--time-tolerance 2: expected a number in (0, 1)" -- \
+  "$mfdc" identify "$tmp/log.csv" --time-tolerance 2 --out "$tmp/none"
+
+echo "option_messages_cli: $pass passed, $fails failed"
+[ "$fails" -eq 0 ]
