@@ -11,8 +11,14 @@ function(mfdc_fuzz_target name)
   set_target_properties(${name} PROPERTIES UNITY_BUILD OFF)
 endfunction()
 mfdc_fuzz_target(fuzz_csv_log)
+mfdc_fuzz_target(fuzz_csv_stream)
 mfdc_fuzz_target(fuzz_model_json)
 mfdc_fuzz_target(fuzz_scenario_json)
+mfdc_fuzz_target(fuzz_network_json)
 # The edge-list reader and the graph it builds need nothing above core: compiled in here, so
 # that fuzzing does not build the solvers.
 mfdc_fuzz_target(fuzz_edge_list ${PROJECT_SOURCE_DIR}/graphs/edge_list.cpp ${PROJECT_SOURCE_DIR}/graphs/graph.cpp)
+# The command line's option parsing that needs only core (cli/option_parsing.cpp); CLI11 is
+# header-only.
+mfdc_fuzz_target(fuzz_cli_options ${PROJECT_SOURCE_DIR}/cli/option_parsing.cpp)
+target_link_libraries(fuzz_cli_options PRIVATE CLI11::CLI11)

@@ -5,6 +5,8 @@
 // library; anything else (another exception, a crash, a sanitizer report, a message of another
 // form) is a finding.
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -27,6 +29,25 @@ inline void CheckMessage(const std::string& message, const char* source, std::st
     std::fprintf(stderr, "bad refusal message (%zu bytes): %s\n", message.size(), message.c_str());
     std::abort();
   }
+}
+
+/// Writes `input` to this process's scratch file for readers that take a path (the same file each
+/// time) and returns its path, or "" when it cannot be written. On /dev/shm (memory) when there
+/// is one: on a disk, writing it cost more than the reading (CSV targets ran at about 350 inputs/s).
+inline const std::string& ScratchPath() {
+  static const std::string path =
+      std::string(::access("/dev/shm", W_OK) == 0 ? "/dev/shm/" : "/tmp/") + "mfdc_fuzz_" + std::to_string(::getpid()) + ".csv";
+  return path;
+}
+inline const std::string& WriteScratchFile(std::string_view input) {
+  static const bool removed_at_exit = std::atexit([] { std::remove(ScratchPath().c_str()); }) == 0;
+  static_cast<void>(removed_at_exit);
+  static const std::string none;
+  const std::string& path = ScratchPath();
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return none;
+  const bool written = std::fwrite(input.data(), 1, input.size(), f) == input.size();
+  return std::fclose(f) == 0 && written ? path : none;
 }
 
 /// Runs `read` on `input`; a refusal must carry a message of the tool's form.

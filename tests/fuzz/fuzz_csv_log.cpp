@@ -1,7 +1,5 @@
 // libFuzzer target: the CSV log readers, in memory (ParseCsvLog) and in blocks (CsvBlockReader,
 // with 64-byte blocks so that rows straddle block ends).
-#include <unistd.h>
-
 #include <cstdio>
 #include <string>
 
@@ -18,11 +16,8 @@ extern "C" int LLVMFuzzerTestOneInput(const unsigned char* data, std::size_t siz
     irregular.irregular_time = true;
     ParseCsvLog(text, "log.csv", irregular);
   });
-  static const std::string path = "/tmp/mfdc_fuzz_csv_" + std::to_string(::getpid()) + ".csv";
-  if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
-    std::fwrite(data, 1, size, f);
-    std::fclose(f);
-  }
+  const std::string& path = fuzz::WriteScratchFile(text);
+  if (path.empty()) return 0;
   fuzz::Refusable(path.c_str(), text, [&] {
     CsvBlockReader reader(path, {}, 64);
     Eigen::MatrixXd block;
