@@ -57,7 +57,7 @@ bool LoadCurrentModel(const std::string& model_path, const nlohmann::json& prove
   const auto it = model->options.find("made_from");
   if (it == model->options.end() || !it->is_object()) {
     *why = "redone: the model records no options";
-  } else if ((*it).value("options_digest", std::string()) != provenance["options_digest"]) {
+  } else if (const auto digest = it->find("options_digest"); digest == it->end() || *digest != provenance["options_digest"]) {
     *why = "redone: the options changed";
   } else if (*it != provenance) {
     *why = "redone: the log changed";

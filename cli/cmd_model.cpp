@@ -41,16 +41,20 @@ Command AddShowCommand(CLI::App& app) {
     fmt::print("states: {}\ninputs: {}\n", fmt::join(m.states(), ", "), m.inputs().empty() ? "(none)" : fmt::format("{}", fmt::join(m.inputs(), ", ")));
     const auto roles = m.fit.find("roles");
     if (roles != m.fit.end() && roles->is_object() && roles->contains("time")) {
+      // Free-form fields: one of another type (a hand-edited model) is shown as absent.
       const auto& t = (*roles)["time"];
+      const auto guessed = roles->find("guessed");
+      const bool was_guessed = guessed != roles->end() && guessed->is_boolean() && guessed->get<bool>();
       fmt::print("time column: {}{}\n", t.is_string() ? t.get<std::string>() : std::string("(none)"),
-                 roles->value("guessed", false) ? " (roles guessed from the column names)" : "");
+                 was_guessed ? " (roles guessed from the column names)" : "");
     }
     std::string equations = m.Equations();
     if (!equations.empty() && equations.back() != '\n') equations += '\n';
     fmt::print("\n{}", equations);
     const auto se = m.fit.find("standard_errors");
     if (se != m.fit.end() && se->is_object()) {
-      fmt::print("\nstandard errors ({}):\n", m.fit.value("standard_errors_kind", std::string("least squares")));
+      const auto kind = m.fit.find("standard_errors_kind");
+      fmt::print("\nstandard errors ({}):\n", kind != m.fit.end() && kind->is_string() ? kind->get<std::string>() : "least squares");
       for (const auto& [target, terms] : se->items()) {
         if (!terms.is_object()) continue;
         for (const auto& [term, value] : terms.items()) {

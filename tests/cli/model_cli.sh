@@ -36,5 +36,12 @@ check "no input given" "give --input LOG.csv or --input-const U" -- "$mfdc" pred
 jq '.coefficients.x1.x1 = 50' "$tmp/true.json" >"$tmp/unstable.json"
 check "diverging model" "diverges" -- "$mfdc" predict "$tmp/unstable.json" --x0 1,0 --input-const 0 --t-end 100 --out "$tmp/none"
 
+# Free-form fit fields of another type than identify writes (a hand-edited model) are shown as
+# absent, not refused with the JSON library's text ("type must be boolean") after half the output.
+jq '.fit.roles = {"time": 5, "guessed": "yes"} | .fit.standard_errors = {"x1": {"x1": 0.1}} | .fit.standard_errors_kind = 3' \
+  "$tmp/true.json" >"$tmp/odd_fit.json"
+if "$mfdc" show "$tmp/odd_fit.json" >"$tmp/show" 2>"$tmp/err" && grep -q "^dx1/dt = " "$tmp/show" && grep -q "^time column: (none)$" "$tmp/show" \
+  && grep -q "^standard errors (least squares):" "$tmp/show" && [ ! -s "$tmp/err" ]; then ok; else fail "show odd fit: $(cat "$tmp/err")"; fi
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]
