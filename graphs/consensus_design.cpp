@@ -330,8 +330,9 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
   GainDesign inconclusive;  // the first design whose check proved nothing either way
   bool have_inconclusive = false;
   for (double scale : {1.0, 1e-1, 1e-2, 1e-3, 1e-4}) {
-    std::optional<GainDesign> chosen;  // the faster verified form at this coupling
-    int verified_forms = 0;
+    std::optional<GainDesign> chosen;  // the first verified form at this coupling
+    std::string other_form;            // the other form's verified decay rate, for the message
+    std::size_t tries_before = 0;      // attempts before the chosen one
     for (bool common : {options.common_gain, !options.common_gain}) {
       GainDesignOptions o = options;
       o.coupling_factor *= scale;
@@ -339,17 +340,18 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
       GainDesign d = DesignGainsOnSpectrum(o, protocol, graph, spectrum, lambda, agents, names);
       verify(&d);
       const bool ok = accepted(&d);
-      attempts.push_back(fmt::format("{}, coupling factor {:g}: {}", common ? "one common P" : "P_i per agent", o.coupling_factor,
-                                     d.verification.message));
-      if (ok) {
-        ++verified_forms;
-        if (!chosen || d.verification.decay_rate > chosen->verification.decay_rate) chosen = std::move(d);
-        // The other form is verified too only where that is cheap (the dense check): beyond, a
-        // second Arnoldi run would cost as much as the first.
-        if (chosen->verification.method != "dense") break;
-        continue;
-      }
-      if (!have_inconclusive && !reject && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
+      const char* form = common ? "one common P" : "P_i per agent";
+      attempts.push_back(fmt::format("{}, coupling factor {:g}: {}", form, o.coupling_factor, d.verification.message));
+      if (ok && chosen) {
+        other_form = fmt::format("; {} decays at {:.4g}", form, d.verification.decay_rate);
+      } else if (ok) {
+        chosen = std::move(d);
+        tries_before = attempts.size() - 1;
+        // The other form is checked too, for comparison, only where that is cheap (the dense
+        // check): beyond, a second Arnoldi run would cost as much as the first.
+        if (chosen->verification.method == "dense") continue;
+        break;
+      } else if (!have_inconclusive && !reject && d.verification.method == "arnoldi-unconverged" && d.verification.stable) {
         inconclusive = d;
         have_inconclusive = true;
       }
@@ -358,13 +360,11 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
       GainDesign& d = *chosen;
       d.condition_met = true;
       d.attempts = std::move(attempts);
-      if (verified_forms == 2) {
-        d.message += fmt::format(" (the faster of both forms at coupling factor {:g}, after {} designs)", options.coupling_factor * scale,
-                                 d.attempts.size());
-      } else if (d.attempts.size() > 1) {
-        d.message += fmt::format(" (chosen after {} designs{})", d.attempts.size() - 1,
+      if (tries_before > 0) {
+        d.message += fmt::format(" (chosen after {} designs{})", tries_before,
                                  reject ? " not verified stable or not accepted" : " whose closed loop was not verified stable");
       }
+      if (!other_form.empty()) d.message += fmt::format("; decay rate {:.4g}{}", d.verification.decay_rate, other_form);
       return std::move(d);
     }
   }

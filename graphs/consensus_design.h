@@ -112,11 +112,12 @@ GainDesign DesignGains(const GainDesignOptions& options, const ProtocolOptions& 
 /// heterogeneous agents: on long chains lambda is tiny, c huge, and the mismatch between the
 /// agents' P_i, amplified by c, can destabilize the loop. For `riccati` this therefore tries, in
 /// order, the requested form (P_i per agent, or common), the other form, then both with the
-/// coupling factor divided by 10, 100, ... (down to 1e-4). At the first coupling where a form
-/// is verified stable it keeps that one, or, when the check is dense (at most 3000 states, where
-/// a second check is cheap), the faster of the two forms by verified decay rate. Every try is
-/// recorded in `attempts` and the message. `given` and `paper16` are verified as they are. condition_met is true only when the
-/// loop is verified stable. `reject`, when given, is asked of every verified-stable try and
+/// coupling factor divided by 10, 100, ... (down to 1e-4), and keeps the first design whose loop
+/// is verified stable. When the check is dense (at most 3000 states, where a second check is
+/// cheap) the other form at that coupling is verified too and its decay rate put in the message,
+/// so that a user sees whether the other GainDesignOptions::common_gain would be faster. Every try
+/// is recorded in `attempts`. `given` and `paper16` are verified as they are. condition_met is
+/// true only when the loop is verified stable. `reject`, when given, is asked of every verified-stable try and
 /// returns why it does not do (empty: it does); a rejected try counts as not verified. Throws
 /// NumericalError naming the tries when none is.
 using DesignCheck = std::function<std::string(const GainDesign&)>;

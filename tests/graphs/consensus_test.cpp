@@ -1,6 +1,7 @@
 // Consensus (14) and tracking (19) on the paper's three oscillators: gains designed on models
 // learned from each agent's log, verified on the closed-loop eigenvalues, and simulated on the
 // true and the learned dynamics side by side.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -236,8 +237,8 @@ TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
 }
 
 // Where both forms of the Riccati design are verified stable on a dense check, the design keeps
-// the one whose loop decays faster, whichever form was asked for.
-TEST(VerifiedDesign, KeepsTheFasterOfTwoVerifiedForms) {
+// the form asked for and reports the other's decay rate beside its own.
+TEST(VerifiedDesign, ReportsTheOtherFormsDecayRate) {
   AgentPopulation pop;
   pop.count = 60;
   pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
@@ -267,16 +268,18 @@ TEST(VerifiedDesign, KeepsTheFasterOfTwoVerifiedForms) {
     ASSERT_TRUE(v.verified_stable()) << (common ? "common P: " : "P_i: ") << v.message;
     rate[common] = v.decay_rate;
   }
-  ASSERT_GT(std::abs(rate[0] - rate[1]), 1e-6 * std::max(rate[0], rate[1]));  // the forms differ
+  ASSERT_GT(std::abs(rate[0] - rate[1]), 1e-3 * std::max(rate[0], rate[1]));  // the forms differ
   for (bool asked_common : {false, true}) {
     GainDesignOptions o;
     o.common_gain = asked_common;
     const GainDesign chosen = DesignVerifiedGains(o, protocol, graph, none, agents, names);
-    EXPECT_NEAR(chosen.verification.decay_rate, std::max(rate[0], rate[1]), 1e-9) << chosen.message;
-    const GainDesign& faster = forms[rate[1] > rate[0] ? 1 : 0];
-    for (Eigen::Index i : {Eigen::Index{0}, pop.count - 1}) EXPECT_LT((chosen.K[i] - faster.K[i]).norm(), 1e-12) << chosen.message;
+    EXPECT_NEAR(chosen.verification.decay_rate, rate[asked_common ? 1 : 0], 1e-9) << chosen.message;
+    const GainDesign& asked = forms[asked_common ? 1 : 0];
+    for (Eigen::Index i : {Eigen::Index{0}, pop.count - 1}) EXPECT_LT((chosen.K[i] - asked.K[i]).norm(), 1e-12) << chosen.message;
     EXPECT_EQ(chosen.attempts.size(), 2u);
-    EXPECT_NE(chosen.message.find("the faster of both forms"), std::string::npos) << chosen.message;
+    const std::string other = fmt::format("{} decays at {:.4g}", asked_common ? "P_i per agent" : "one common P",
+                                          rate[asked_common ? 0 : 1]);
+    EXPECT_NE(chosen.message.find(other), std::string::npos) << chosen.message;
   }
 }
 
