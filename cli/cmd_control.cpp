@@ -312,7 +312,7 @@ Command AddControlCommand(CLI::App& app) {
       o.protocol = controller->ProtocolFor();
       o.controller = &*controller;
     }
-    const Graph graph = controller ? controller->graph : MakeGraph(a->graph, N, a->seed, names);
+    const Graph graph = controller ? controller->graph : MakeGraphForAgents(a->graph, N, a->seed, names, a->scenario);
     // A design on a graph without the structure consensus needs is refused naming the graph's source.
     if (!controller && a->gain.empty() && o.protocol.protocol != Protocol::kNone) {
       if (const std::string why = DisconnectedReason(graph); !why.empty()) {

@@ -233,7 +233,7 @@ int RunDesign(const DesignArgs& a) {
   const auto& names = loaded.names;
   const Eigen::Index N = static_cast<Eigen::Index>(names.size());
   protocol.leaders = {LeaderIndex(a.leader, names)};
-  const Graph graph = MakeGraph(a.graph, N, a.seed, names);
+  const Graph graph = MakeGraphForAgents(a.graph, N, a.seed, names, a.models);
   // Refused here, where the graph's source is known, before any design work.
   if (const std::string why = DisconnectedReason(graph); !why.empty()) {
     throw InputError(fmt::format("--graph {}: {}", Echo(a.graph), why));

@@ -14,10 +14,12 @@
 
 #include "core/atomic_file.h"
 #include "core/counter_random.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/json_matrix.h"
 #include "core/parallel_for.h"
 #include "core/progress.h"
+#include "graphs/graph_spec.h"
 #include "graphs/laplacian_spectrum.h"
 
 namespace mfdc::cli {
@@ -29,6 +31,15 @@ double Since(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 nlohmann::json FiniteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+Graph MakeGraphForAgents(const std::string& spec, Eigen::Index N, std::uint64_t seed, const std::vector<std::string>& names,
+                         const std::string& agents_source) {
+  try {
+    return MakeGraph(spec, N, seed, names);
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{} (the {} agents of {})", e.what(), N, Echo(agents_source)));
+  }
+}
 
 LinearAgent LinearPart(const SparseModel& model, bool* nonlinear) {
   const auto& s = model.states();

@@ -4,6 +4,7 @@
 // verification, and simulation on the true and the learned dynamics side by side.
 
 #include <nlohmann/json.hpp>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -69,6 +70,11 @@ struct ControlRunResult {
 
 /// v as JSON, or null when it is not finite (NaN, inf): what metrics.json and design.json write.
 nlohmann::json FiniteOrNull(double v);
+
+/// MakeGraph (graphs/graph_spec.h) on the N agents of `agents_source` (a scenario or a models
+/// folder): a refusal that depends on the number of agents (a ring of 2) says where N came from.
+Graph MakeGraphForAgents(const std::string& spec, Eigen::Index N, std::uint64_t seed, const std::vector<std::string>& names,
+                         const std::string& agents_source);
 
 /// The linear part of a learned dynamics model: A from the coefficients of the state terms,
 /// B from the input terms. *nonlinear is set when other terms (constant, higher degree) are active.

@@ -51,8 +51,9 @@ bool GainDesignOptions::IsValid(std::string* error) const {
     return fail(fmt::format("q = {}: expected a finite number > 0", q));
   if (!(r > 0 && std::isfinite(r)))
     return fail(fmt::format("r = {}: expected a finite number > 0", r));
-  if (!(coupling_factor > 0 && std::isfinite(coupling_factor))) {
-    return fail(fmt::format("coupling-factor = {}: expected a finite number > 0", coupling_factor));
+  // Above 1e6 the coupling c = factor / (2 lambda) of a weakly connected graph overflows the gains.
+  if (!(coupling_factor > 0 && coupling_factor <= 1e6)) {
+    return fail(fmt::format("coupling-factor = {}: expected a number in (0, 1e6]", coupling_factor));
   }
   if (method == GainDesignMethod::kGiven && (given_gain.size() == 0 || !given_gain.allFinite())) {
     return fail("gain: expected finite numbers K1,K2,...");

@@ -61,7 +61,7 @@ struct ProtocolOptions {
 struct GainDesignOptions {
   GainDesignMethod method = GainDesignMethod::kRiccati;
   double q = 1.0, r = 1.0;       // Q = q I, R = r I
-  double coupling_factor = 1.0;  // c = coupling_factor / (2 lambda); the bound is factor 1
+  double coupling_factor = 1.0;  // c = coupling_factor / (2 lambda), in (0, 1e6]; the bound is factor 1
   bool common_gain = false;
   Eigen::RowVectorXd given_gain;  // kGiven: K for every agent (1 x n; single input)
   bool IsValid(std::string* error) const;

@@ -141,6 +141,15 @@ check rk4-steps "--t-end 1e+07 / --step 0.01: expected at most 1e+08 RK4 steps, 
   "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --t-end 1e7 --step 0.01 \
   --out "$tmp/none"
 
+# Found by the campaign too: a coupling factor that overflows the gains was refused by the design
+# ladder under another name, and a graph too small for its agents did not say whose agents.
+check coupling-factor "coupling-factor = 1e+308: expected a number in (0, 1e6]" -- \
+  "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --coupling-factor 1e308 \
+  --t-end 1 --out "$tmp/none"
+jq '.agents |= .[:2]' "$root/tests/data/small_scenario.json" >"$tmp/two.json"
+check ring-of-two "ring graph needs n >= 3 agents (n = 2) (the 2 agents of $tmp/two.json)" -- \
+  "$mfdc" control --scenario "$tmp/two.json" --graph ring --t-end 1 --out "$tmp/none"
+
 # Valid input once refused: one agent tracking the leader it is pinned to.
 cat >"$tmp/one.json" <<'JSON'
 {"format": "mfdc-scenario/1", "sample_time": 1e-3, "duration": 20,

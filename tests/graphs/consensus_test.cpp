@@ -6,6 +6,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdint>
 
 #include "core/error.h"
 #include "core/scenario.h"
@@ -197,26 +198,38 @@ TEST(Tracking, IntegralGainIsTheAugmentedRiccatiGain) {
   EXPECT_TRUE(VerifyClosedLoop(ClosedLoopMatrix(pair, pinning, agent, d, protocol)).stable);
 }
 
-// On a long chain the homogeneous bound's coupling c = 1 / (2 lambda_2) is huge, and with P_i per
-// heterogeneous agent it destabilizes the loop; the verified design must not report that as met.
-TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
-  AgentPopulation pop;
-  pop.count = 200;
-  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
-  pop.B = Eigen::Vector2d(1, 0);
-  pop.spread = 0.3;
-  pop.seed = 1;
+// `count` oscillators A = [-0.1 2; -2 -0.1] (entries spread by `spread`), B = [1 0]^T, named a0, a1, ...
+struct Oscillators {
   std::vector<LinearAgent> agents;
   std::vector<std::string> names;
-  for (Eigen::Index i = 0; i < pop.count; ++i) {
+};
+Oscillators HeterogeneousOscillators(Eigen::Index count, double spread, std::uint64_t seed) {
+  AgentPopulation pop;
+  pop.count = count;
+  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
+  pop.B = Eigen::Vector2d(1, 0);
+  pop.spread = spread;
+  pop.seed = seed;
+  Oscillators o;
+  for (Eigen::Index i = 0; i < count; ++i) {
     Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
     double x0[2];
     pop.Draw(i, A.data(), x0);
-    agents.push_back({A, pop.B});
-    names.push_back("a" + std::to_string(i));
+    o.agents.push_back({A, pop.B});
+    o.names.push_back("a" + std::to_string(i));
   }
-  const Graph chain = PathGraph(pop.count);
-  const Eigen::VectorXd none = Eigen::VectorXd::Zero(pop.count);
+  return o;
+}
+
+// On a long chain the homogeneous bound's coupling c = 1 / (2 lambda_2) is huge, and with P_i per
+// heterogeneous agent it destabilizes the loop; the verified design must not report that as met.
+TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
+  const Eigen::Index count = 200;
+  const Oscillators oscillators = HeterogeneousOscillators(count, 0.3, 1);
+  const std::vector<LinearAgent>& agents = oscillators.agents;
+  const std::vector<std::string>& names = oscillators.names;
+  const Graph chain = PathGraph(count);
+  const Eigen::VectorXd none = Eigen::VectorXd::Zero(count);
   ProtocolOptions protocol;
   protocol.protocol = Protocol::kConsensus;
   // Independent eigenvalues (Eigen's own, not LAPACK's) of a design's closed loop.
@@ -239,23 +252,12 @@ TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
 // Where both forms of the Riccati design are verified stable on a dense check, the design keeps
 // the form asked for and reports the other's decay rate beside its own.
 TEST(VerifiedDesign, ReportsTheOtherFormsDecayRate) {
-  AgentPopulation pop;
-  pop.count = 60;
-  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
-  pop.B = Eigen::Vector2d(1, 0);
-  pop.spread = 0.1;
-  pop.seed = 4;
-  std::vector<LinearAgent> agents;
-  std::vector<std::string> names;
-  for (Eigen::Index i = 0; i < pop.count; ++i) {
-    Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
-    double x0[2];
-    pop.Draw(i, A.data(), x0);
-    agents.push_back({A, pop.B});
-    names.push_back("a" + std::to_string(i));
-  }
-  const Graph graph = BarabasiAlbertGraph(pop.count, 2, 3);
-  const Eigen::VectorXd none = Eigen::VectorXd::Zero(pop.count);
+  const Eigen::Index count = 60;
+  const Oscillators oscillators = HeterogeneousOscillators(count, 0.1, 4);
+  const std::vector<LinearAgent>& agents = oscillators.agents;
+  const std::vector<std::string>& names = oscillators.names;
+  const Graph graph = BarabasiAlbertGraph(count, 2, 3);
+  const Eigen::VectorXd none = Eigen::VectorXd::Zero(count);
   ProtocolOptions protocol;
   protocol.protocol = Protocol::kConsensus;
   double rate[2];
@@ -275,7 +277,7 @@ TEST(VerifiedDesign, ReportsTheOtherFormsDecayRate) {
     const GainDesign chosen = DesignVerifiedGains(o, protocol, graph, none, agents, names);
     EXPECT_NEAR(chosen.verification.decay_rate, rate[asked_common ? 1 : 0], 1e-9) << chosen.message;
     const GainDesign& asked = forms[asked_common ? 1 : 0];
-    for (Eigen::Index i : {Eigen::Index{0}, pop.count - 1}) EXPECT_LT((chosen.K[i] - asked.K[i]).norm(), 1e-12) << chosen.message;
+    for (Eigen::Index i : {Eigen::Index{0}, count - 1}) EXPECT_LT((chosen.K[i] - asked.K[i]).norm(), 1e-12) << chosen.message;
     EXPECT_EQ(chosen.attempts.size(), 2u);
     const std::string other = fmt::format("{} decays at {:.4g}", asked_common ? "P_i per agent" : "one common P",
                                           rate[asked_common ? 0 : 1]);
