@@ -87,6 +87,11 @@ size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
     const Eigen::VectorXd f = weights[larger] - weights[smaller];
     const double norm2 = f.squaredNorm();
     if (!(norm2 > 0)) return true;
+    Eigen::VectorXd mean_square(n);
+    for (Eigen::Index s = 0; s < n; ++s)
+      mean_square[s] = (derivative[larger].col(s) - derivative[smaller].col(s)).squaredNorm() / static_cast<double>(K);
+    // At or below the noise alone every state passes; the variance below costs O(W^2 / delta).
+    if ((mean_square.array() <= noise_variance.array() * norm2).all()) return true;
     // sum over lags l delta (l in Z) of rho^2, rho the autocorrelation of f.
     double rho2 = 1;
     for (Eigen::Index lag = spacing; lag < widest; lag += spacing) {
@@ -96,9 +101,7 @@ size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
     // The test's own sampling and the noise estimate's relative error, independent.
     const double sd = std::sqrt(2 * rho2 / static_cast<double>(K) + noise_variance_sd * noise_variance_sd);
     for (Eigen::Index s = 0; s < n; ++s) {
-      const double v = noise_variance[s] * norm2;
-      const double mean_square = (derivative[larger].col(s) - derivative[smaller].col(s)).squaredNorm() / static_cast<double>(K);
-      if (mean_square > v * (1 + options.balance_z * sd)) return false;
+      if (mean_square[s] > noise_variance[s] * norm2 * (1 + options.balance_z * sd)) return false;
     }
     return true;
   };
@@ -115,12 +118,13 @@ size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
 // differences' truncation error outweighs the extra noise the regression keeps of it.
 void ChooseDerivative(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vector<Segment>& segments,
                       const SavitzkyGolaySelectionOptions& options, SavitzkyGolaySelection* sel) {
+  if (sel->order < 1) return;
   const Eigen::Index n = X.cols();
   const int order3 = std::max(sel->order, 3);
   const int window3 = std::max(sel->window, 2 * order3 + 1);
   const std::vector<Eigen::Index> centres =
       EvenCentres(segments, window3 + 2, static_cast<Eigen::Index>(options.work_per_candidate / window3));
-  if (centres.empty() || sel->order < 1) return;
+  if (centres.empty()) return;
   const Eigen::VectorXd g3 = SavitzkyGolayFilter(window3, order3, 3).CenterWeights();
   // Central differences (x[k+1] - x[k-1]) / 2 of the smoothed signal: weights (w[k+1] - w[k-1]) / 2
   // over window + 2 samples.
