@@ -2,12 +2,15 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <string_view>
 
 #include "cli/commands.h"
 #include "cli/options.h"
 #include "core/csv_log.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/sparse_model.h"
 
@@ -20,6 +23,9 @@ SparseModel LoadDynamics(const std::string& path) {
   if (m.kind() != SparseModel::Kind::kDynamics) throw InputError(fmt::format("{}: a feedback law, not a dynamics model", path));
   return m;
 }
+
+// The longest line show prints of one equation or field; longer ones are cut, saying their size.
+constexpr std::size_t kMaxShownLine = 100000;
 
 std::string Scalar(const nlohmann::json& j) {
   if (j.is_number_float()) return fmt::format("{:.6g}", j.get<double>());
@@ -36,41 +42,47 @@ Command AddShowCommand(CLI::App& app) {
   sub->add_option("model", *path, "Model JSON")->required();
   return [=] {
     const SparseModel m = SparseModel::Load(*path);
-    fmt::print("{}: {} model, {} active terms\n", *path,
-               m.kind() == SparseModel::Kind::kDynamics ? "dynamics" : "feedback-law", m.NumActiveTerms());
-    fmt::print("states: {}\ninputs: {}\n", fmt::join(m.states(), ", "), m.inputs().empty() ? "(none)" : fmt::format("{}", fmt::join(m.inputs(), ", ")));
+    std::string text;  // printed line by line through Echo: names and fit fields are the file's text
+    text += fmt::format("{}: {} model, {} active terms\n", *path,
+                        m.kind() == SparseModel::Kind::kDynamics ? "dynamics" : "feedback-law", m.NumActiveTerms());
+    text += fmt::format("states: {}\ninputs: {}\n", fmt::join(m.states(), ", "), m.inputs().empty() ? "(none)" : fmt::format("{}", fmt::join(m.inputs(), ", ")));
     const auto roles = m.fit.find("roles");
     if (roles != m.fit.end() && roles->is_object() && roles->contains("time")) {
       // Free-form fields: one of another type (a hand-edited model) is shown as absent.
       const auto& t = (*roles)["time"];
       const auto guessed = roles->find("guessed");
       const bool was_guessed = guessed != roles->end() && guessed->is_boolean() && guessed->get<bool>();
-      fmt::print("time column: {}{}\n", t.is_string() ? t.get<std::string>() : std::string("(none)"),
-                 was_guessed ? " (roles guessed from the column names)" : "");
+      text += fmt::format("time column: {}{}\n", t.is_string() ? t.get<std::string>() : std::string("(none)"),
+                          was_guessed ? " (roles guessed from the column names)" : "");
     }
     std::string equations = m.Equations();
     if (!equations.empty() && equations.back() != '\n') equations += '\n';
-    fmt::print("\n{}", equations);
+    text += fmt::format("\n{}", equations);
     const auto se = m.fit.find("standard_errors");
     if (se != m.fit.end() && se->is_object()) {
       const auto kind = m.fit.find("standard_errors_kind");
-      fmt::print("\nstandard errors ({}):\n", kind != m.fit.end() && kind->is_string() ? kind->get<std::string>() : "least squares");
+      text += fmt::format("\nstandard errors ({}):\n", kind != m.fit.end() && kind->is_string() ? kind->get<std::string>() : "least squares");
       for (const auto& [target, terms] : se->items()) {
         if (!terms.is_object()) continue;
         for (const auto& [term, value] : terms.items()) {
-          fmt::print("  d{}/dt  {:<12} {}  (coefficient {:.6g})\n", target, term, Scalar(value), m.Coefficient(target, term));
+          text += fmt::format("  d{}/dt  {:<12} {}  (coefficient {:.6g})\n", target, term, Scalar(value), m.Coefficient(target, term));
         }
       }
     }
-    fmt::print("\nfit:\n");
+    text += "\nfit:\n";
     for (const auto& [key, value] : m.fit.items()) {
       if (key == "standard_errors" || key == "standard_errors_kind" || key == "warnings") continue;
       if (value.is_object()) continue;
-      fmt::print("  {:<22} {}\n", key, value.is_array() ? value.dump() : Scalar(value));
+      text += fmt::format("  {:<22} {}\n", key, value.is_array() ? value.dump() : Scalar(value));
     }
     const auto warnings = m.fit.find("warnings");
     if (warnings != m.fit.end() && warnings->is_array()) {
-      for (const auto& w : *warnings) fmt::print("warning: {}\n", Scalar(w));
+      for (const auto& w : *warnings) text += fmt::format("warning: {}\n", Scalar(w));
+    }
+    for (std::string_view rest = text; !rest.empty();) {
+      const size_t end = std::min(rest.find('\n'), rest.size());
+      fmt::print("{}\n", Echo(rest.substr(0, end), kMaxShownLine));
+      rest.remove_prefix(std::min(end + 1, rest.size()));
     }
     return 0;
   };

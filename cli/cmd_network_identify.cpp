@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "core/json_input.h"
 #include "core/network_file.h"
+#include "core/progress.h"
 #include "graphs/edge_list.h"
 #include "graphs/network_identification.h"
 
@@ -161,6 +162,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     if (!o.IsValid(&error)) throw InputError(error);
 
     auto t0 = Clock::now();
+    BeginProgressStage("reading the agents' logs");
     const NetworkLogs logs = ReadNetworkLogs(a->logs, SplitList(a->inputs));
     const double seconds_read = since(t0);
     const auto N = static_cast<Eigen::Index>(logs.agents.size());
@@ -220,6 +222,11 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
       for (const Edge& e : result.edges) graph += fmt::format("{},{},{:.17g}\n", e.from, e.to, e.weight);
       for (Eigen::Index i = 0; i < N; ++i) result.models[static_cast<size_t>(i)].Save((fs::path(a->out) / fmt::format("agent_{}.json", i)).string());
       WriteFileAtomically((fs::path(a->out) / "graph.csv").string(), graph);
+    } else {
+      // No estimate of an earlier run beside this run's failure record.
+      std::error_code ignored;
+      fs::remove(fs::path(a->out) / "graph.csv", ignored);
+      for (Eigen::Index i = 0; i < N; ++i) fs::remove(fs::path(a->out) / fmt::format("agent_{}.json", i), ignored);
     }
     metrics["seconds"] = {{"read", seconds_read},
                           {"prepare", result.seconds_prepare},

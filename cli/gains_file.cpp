@@ -93,7 +93,7 @@ void WriteGainsFile(const std::string& path, const DeployedController& c) {
       buf.clear();
     };
     nlohmann::ordered_json head = {{"format", kFormat},
-                           {"protocol", ProtocolName(c.protocol)},
+                           {"protocol", tracking ? "tracking" : "consensus"},
                            {"law", kLaw},
                            {"coupling", c.design.coupling},
                            {"design", c.design_message},
@@ -154,7 +154,11 @@ void WriteGainsFile(const std::string& path, const DeployedController& c) {
 
 DeployedController ReadGainsFile(const std::string& path, const std::vector<std::string>& names, Eigen::Index n,
                                  Eigen::Index k) {
-  const nlohmann::json j = ReadJsonFile(path);
+  return GainsFromJson(ReadJsonFile(path), path, names, n, k);
+}
+
+DeployedController GainsFromJson(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& names,
+                                 Eigen::Index n, Eigen::Index k) {
   if (!j.is_object() || !j.contains("format") || j["format"] != kFormat) {
     throw InputError(fmt::format("{}: format: expected \"{}\" (a gains file as `mfdc design` writes it)", path, kFormat));
   }

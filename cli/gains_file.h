@@ -15,6 +15,7 @@
 // (graphs/network_simulation.h, the protocol of graphs/consensus_design.h).
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -48,5 +49,9 @@ void WriteGainsFile(const std::string& path, const DeployedController& controlle
 /// neighbour that is no agent.
 DeployedController ReadGainsFile(const std::string& path, const std::vector<std::string>& names, Eigen::Index num_states,
                                  Eigen::Index num_inputs);
+
+/// ReadGainsFile of the file's parsed JSON `j`, read from `path`.
+DeployedController GainsFromJson(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& names,
+                                 Eigen::Index num_states, Eigen::Index num_inputs);
 
 }  // namespace mfdc::cli

@@ -149,6 +149,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddBatchCommand);
   add(mfdc::cli::AddNetworkIdentifyCommand);
   mfdc::cli::GroupOptionsByPurpose(app);
+  mfdc::cli::RefuseEmptyNumbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -242,4 +242,16 @@ std::string DidYouMean(const std::string& typed, const std::vector<std::string>&
   return text + "?";
 }
 
+void RefuseEmptyNumbers(CLI::App& app) {
+  // CLI11 converts an empty word to 0, a valid value of several options (--alpha-path 0: off).
+  const CLI::Validator not_empty(
+      [](std::string& value) { return value.empty() ? std::string("expected a number, found an empty value") : std::string(); }, "");
+  for (CLI::App* sub : app.get_subcommands({})) {
+    for (CLI::Option* option : sub->get_options()) {
+      const std::string type = option->get_type_name();
+      if (type == "INT" || type == "UINT" || type == "FLOAT") option->check(not_empty);
+    }
+  }
+}
+
 }  // namespace mfdc::cli

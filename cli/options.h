@@ -134,6 +134,10 @@ int EditDistance(const std::string& a, const std::string& b);
 /// most 3 edits.
 std::string DidYouMean(const std::string& typed, const std::vector<std::string>& candidates, const std::string& prefix);
 
+/// Makes every integer and floating-point option of `app`'s commands refuse an empty value, which
+/// CLI11 would read as 0. Call after the commands are added.
+void RefuseEmptyNumbers(CLI::App& app);
+
 /// The folder of mfdc's data (the paper's scenario and table, the tutorial's scenario), found
 /// from where the program is: <prefix>/share/mfdc beside an installed <prefix>/bin/mfdc; the
 /// source tree's data/ for the program in the build tree it was built in. The command-line

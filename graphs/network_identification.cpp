@@ -17,6 +17,7 @@
 #include "core/input_jumps.h"
 #include "core/json_matrix.h"
 #include "core/parallel_for.h"
+#include "core/progress.h"
 #include "core/savitzky_golay.h"
 #include "graphs/edge_list.h"
 #include "solvers/least_squares.h"
@@ -386,7 +387,11 @@ JointBlock NetworkRegression::CompressedBlock(Eigen::Index i) const {
 
 std::vector<JointBlock> NetworkRegression::CompressedBlocks() const {
   std::vector<JointBlock> blocks(agents_.size());
-  parallel_for_rethrowing(0, num_agents(), [&](std::int64_t i) { blocks[static_cast<size_t>(i)] = CompressedBlock(i); }, /*dynamic=*/true);
+  ProgressCounter compressed("compressing the agents' regressions", num_agents());
+  parallel_for_rethrowing(0, num_agents(), [&](std::int64_t i) {
+    blocks[static_cast<size_t>(i)] = CompressedBlock(i);
+    compressed.Done();
+  }, /*dynamic=*/true);
   return blocks;
 }
 
@@ -460,6 +465,7 @@ bool IdentifyNetwork(const NetworkIdentifyOptions& options, const NetworkLogs& l
   using Clock = std::chrono::steady_clock;
   *result = NetworkIdentification{};
   auto t0 = Clock::now();
+  BeginProgressStage("preparing the agents' regressions");
   const NetworkRegression problem(options, logs);
   auto t1 = Clock::now();
   result->seconds_prepare = std::chrono::duration<double>(t1 - t0).count();

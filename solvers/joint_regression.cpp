@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/progress.h"
 #include "solvers/least_squares.h"
 
 namespace mfdc {
@@ -184,6 +185,7 @@ bool JointStlsq(const JointStlsqOptions& options, const std::vector<JointBlock>&
   Eigen::VectorXd b;
   summary->status = JointStlsqSummary::Status::kMaxSweeps;
   for (int sweep = 0; sweep < options.max_sweeps; ++sweep) {
+    BeginProgressStage(fmt::format("joint sparse regression, sweep {} of at most {}", sweep + 1, options.max_sweeps));
     Assemble(blocks, at, active, &A, &b);
     Eigen::Index rank = 0;
     std::vector<Eigen::Index> dead;

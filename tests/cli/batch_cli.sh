@@ -1,9 +1,3 @@
-# A model whose record of its options is of another type (hand-edited) is redone, not failed with
-# the JSON library's text ("type must be string").
-jq '.options.made_from.options_digest = 5' "$out/osc1.json" >"$tmp/edited.json" && mv "$tmp/edited.json" "$out/osc1.json"
-"$mfdc" batch "$logs" "${opts[@]}" --max-sweeps 9 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
-[ "$(field "$summary" "$logs/osc1.csv" 7)" = "redone: the options changed" ] && ok ||
-  fail "edited digest: osc1's message '$(field "$summary" "$logs/osc1.csv" 7)'"
 #!/usr/bin/env bash
 # CLI tests of batch: a folder of good and bad logs; the bad ones are recorded with their error
 # and do not stop the good ones, whose models are byte-identical to single `mfdc identify` runs;

@@ -43,5 +43,11 @@ jq '.fit.roles = {"time": 5, "guessed": "yes"} | .fit.standard_errors = {"x1": {
 if "$mfdc" show "$tmp/odd_fit.json" >"$tmp/show" 2>"$tmp/err" && grep -q "^dx1/dt = " "$tmp/show" && grep -q "^time column: (none)$" "$tmp/show" \
   && grep -q "^standard errors (least squares):" "$tmp/show" && [ ! -s "$tmp/err" ]; then ok; else fail "show odd fit: $(cat "$tmp/err")"; fi
 
+# Names and fit fields are the file's text: show prints control bytes as \xNN, so a model cannot
+# move the cursor or recolour the terminal, and every line is printable.
+jq '.fit.warnings = ["bad\u001b[31m red"] | .fit.note = "a\u0007b"' "$tmp/true.json" >"$tmp/escape.json"
+if "$mfdc" show "$tmp/escape.json" >"$tmp/show" 2>"$tmp/err" && grep -qF 'warning: bad\x1b[31m red' "$tmp/show" \
+  && grep -qF 'a\x07b' "$tmp/show" && ! LC_ALL=C grep -q '[[:cntrl:]]' "$tmp/show"; then ok; else fail "show escapes: $(cat -v "$tmp/show")"; fi
+
 echo "$pass passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -31,5 +31,10 @@ short_line threshold-long
 check time-tolerance "--time-tolerance 2: expected a number in (0, 1)" -- \
   "$mfdc" identify "$tmp/log.csv" --time-tolerance 2 --out "$tmp/none"
 
+# CLI11 reads an empty word as 0, a valid value of --alpha-path (off) and --t-end (all).
+check empty-integer "--alpha-path: expected a number, found an empty value" -- \
+  "$mfdc" identify "$tmp/log.csv" --alpha-path "" --out "$tmp/none"
+check empty-float "--t-end: expected a number, found an empty value" -- "$mfdc" identify "$tmp/log.csv" --t-end "" --out "$tmp/none"
+
 echo "option_messages_cli: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -22,3 +22,5 @@ mfdc_fuzz_target(fuzz_edge_list ${PROJECT_SOURCE_DIR}/graphs/edge_list.cpp ${PRO
 # header-only.
 mfdc_fuzz_target(fuzz_cli_options ${PROJECT_SOURCE_DIR}/cli/option_parsing.cpp)
 target_link_libraries(fuzz_cli_options PRIVATE CLI11::CLI11)
+# The gains-file reader and writer (cli/gains_file.cpp), with the graph they build.
+mfdc_fuzz_target(fuzz_gains_file ${PROJECT_SOURCE_DIR}/cli/gains_file.cpp ${PROJECT_SOURCE_DIR}/graphs/graph.cpp)

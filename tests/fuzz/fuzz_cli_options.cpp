@@ -39,6 +39,7 @@ struct Parser {
     sub->add_option("--out", out, "out");
     mfdc::cli::AddIdentifyOptions(sub, &identify);
     mfdc::cli::AddStreamOptions(sub, &stream);
+    mfdc::cli::RefuseEmptyNumbers(app);
     for (const auto* option : sub->get_options())
       for (const auto& name : option->get_lnames()) option_names.push_back(name);
   }
