@@ -215,7 +215,7 @@ Command AddValidateCommand(CLI::App& app) {
   sub->add_option("model", *model_path, "Model JSON")->required();
   sub->add_option("log", *log_path, "CSV log")->required();
   sub->add_option("--time", *time, "Name of the time column (default: t, time or timestamp, in any case)");
-  sub->add_option("--plot", *plot, "Write a PNG of measured vs simulated states and the input");
+  sub->add_option("--plot", *plot, "Write a PNG, and an SVG beside it, of measured vs simulated states, their error, and the input");
   return [=] {
     const SparseModel model = LoadModelArgument(*model_path, *log_path);
     if (model.kind() != SparseModel::Kind::kDynamics) {

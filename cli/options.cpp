@@ -148,6 +148,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.input_hold = ParseInputHold(input_hold);
   o.derivative = ParseDerivativeMethod(derivative);
   o.split_at_input_jumps = !no_split;
+  o.stlsq.keep_significant_t = kSignificantT;
   if (threshold == "auto") {
     o.stlsq.threshold_path = kThresholdPath;
   } else {

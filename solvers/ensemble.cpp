@@ -143,6 +143,52 @@ StreamingQr RowBlockFactors::Full() const {
   return full;
 }
 
+
+namespace {
+
+// The whole library's least-squares coefficients (p x n) on the factor R of [Theta | Y], columns
+// scaled to unit norm for the solve; false when Theta's part is singular.
+bool WholeLibraryFit(const Eigen::MatrixXd& R, int p, Eigen::MatrixXd* g) {
+  Eigen::VectorXd norms = R.leftCols(p).colwise().norm().transpose();
+  if (!(norms.minCoeff() > 0)) return false;
+  const Eigen::MatrixXd scaled = R.topLeftCorner(p, p) * norms.cwiseInverse().asDiagonal();
+  const Eigen::VectorXd diagonal = scaled.diagonal().cwiseAbs();
+  if (!(diagonal.minCoeff() > 1e-12 * diagonal.maxCoeff())) return false;
+  *g = scaled.triangularView<Eigen::Upper>().solve(R.topRightCorner(p, R.cols() - p));
+  *g = norms.cwiseInverse().asDiagonal() * *g;
+  return g->allFinite();
+}
+
+}  // namespace
+
+Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p) {
+  const int B = static_cast<int>(blocks.size());
+  if (B < 3 || p > kMaxJackknifeTerms) return {};
+  const int c = static_cast<int>(blocks.front().R().cols());
+  if (p >= c) return {};
+  // Leave-one-out factors from prefix and suffix merges: 3B merges instead of B^2.
+  std::vector<StreamingQr> prefix(static_cast<size_t>(B) + 1, StreamingQr(c)), suffix(static_cast<size_t>(B) + 1, StreamingQr(c));
+  for (int b = 0; b < B; ++b) {
+    prefix[static_cast<size_t>(b) + 1] = prefix[static_cast<size_t>(b)];
+    prefix[static_cast<size_t>(b) + 1].Merge(blocks[static_cast<size_t>(b)]);
+  }
+  for (int b = B - 1; b >= 0; --b) {
+    suffix[static_cast<size_t>(b)] = suffix[static_cast<size_t>(b) + 1];
+    suffix[static_cast<size_t>(b)].Merge(blocks[static_cast<size_t>(b)]);
+  }
+  std::vector<Eigen::MatrixXd> fits(static_cast<size_t>(B));
+  for (int b = 0; b < B; ++b) {
+    StreamingQr without = prefix[static_cast<size_t>(b)];
+    without.Merge(suffix[static_cast<size_t>(b) + 1]);
+    if (!WholeLibraryFit(without.R(), p, &fits[static_cast<size_t>(b)])) return {};
+  }
+  Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(p, c - p);
+  for (const auto& g : fits) mean += g / B;
+  Eigen::MatrixXd spread = Eigen::MatrixXd::Zero(p, c - p);
+  for (const auto& g : fits) spread += (g - mean).cwiseAbs2();
+  return (spread * (static_cast<double>(B - 1) / B)).cwiseSqrt();
+}
+
 RowBlockFactors MakeRowBlockFactors(const Eigen::Ref<const Eigen::MatrixXd>& A, int blocks) {
   const std::int64_t m = A.rows();
   RowBlockFactors out(static_cast<int>(A.cols()), std::max(blocks, 1), m);

@@ -299,6 +299,10 @@ struct IdentificationStream::State {
   Eigen::Index segments_seen = 0, longest_segment = 0;
   StreamingQr qr{1};
   std::vector<Eigen::MatrixXd> gathered_x, gathered_u, gathered_y;  // dense and sparse backends
+  // With jackknife_samples > 0, the rows' factors also per stretch of jackknife_samples samples
+  // (chunk id = sample / jackknife_samples), in data order, for JackknifeStandardErrors.
+  Eigen::Index jackknife_samples = 0;
+  std::vector<std::pair<Eigen::Index, StreamingQr>> chunks;
   bool finished = false;
 
   // Rows are folded into one factor as they come; otherwise gathered (the dense and sparse
@@ -409,6 +413,7 @@ struct IdentificationStream::State {
     const auto tasks = static_cast<std::int64_t>(task_begin.size() - 1);
     struct TaskResult {
       StreamingQr qr{1};
+      std::vector<std::pair<Eigen::Index, StreamingQr>> chunks;  // jackknife_samples > 0
       Eigen::MatrixXd xs, us, ys;
       double seconds_smoothing = 0, seconds_library = 0;
       std::exception_ptr failure;
@@ -431,6 +436,18 @@ struct IdentificationStream::State {
         }
         Eigen::MatrixXd block(options.block_rows, c);
         Eigen::Index filled = 0, at = 0;
+        Eigen::Index block_chunk = -1;
+        // The filled rows of `block` into the task's factor, or into their chunk's.
+        auto fold_block = [&] {
+          auto part = block.topRows(filled);
+          if (jackknife_samples > 0) {
+            if (result.chunks.empty() || result.chunks.back().first != block_chunk) result.chunks.emplace_back(block_chunk, StreamingQr(c));
+            result.chunks.back().second.AddRowsInPlace(part);
+          } else {
+            result.qr.AddRowsInPlace(part);
+          }
+          filled = 0;
+        };
         Eigen::MatrixXd xs, us, ys;
         Eigen::VectorXd xf, d;
         for (size_t i = first; i < last; ++i) {
@@ -463,16 +480,19 @@ struct IdentificationStream::State {
           const auto t1 = Clock::now();
           if (reduced()) {
             for (Eigen::Index r = 0; r < rows;) {
-              const Eigen::Index nb = std::min<Eigen::Index>(options.block_rows - filled, rows - r);
+              Eigen::Index nb = std::min<Eigen::Index>(options.block_rows - filled, rows - r);
+              if (jackknife_samples > 0) {  // a block of rows stays within one chunk
+                const Eigen::Index sample = piece.r0 + r, id = sample / jackknife_samples;
+                if (filled > 0 && id != block_chunk) fold_block();
+                block_chunk = id;
+                nb = std::min({options.block_rows - filled, rows - r, (id + 1) * jackknife_samples - sample});
+              }
               auto b = block.middleRows(filled, nb);
               library.EvaluateRows(xs, us, r, b.leftCols(p));
               b.rightCols(targets) = ys.middleRows(r, nb);
               filled += nb;
               r += nb;
-              if (filled == options.block_rows) {
-                result.qr.AddRowsInPlace(block);
-                filled = 0;
-              }
+              if (filled == options.block_rows) fold_block();
             }
           } else {
             result.xs.middleRows(at, rows) = xs;
@@ -483,7 +503,8 @@ struct IdentificationStream::State {
           result.seconds_smoothing += std::chrono::duration<double>(t1 - t0).count();
           result.seconds_library += std::chrono::duration<double>(Clock::now() - t1).count();
         }
-        if (filled > 0) result.qr.AddRowsInPlace(block.topRows(filled));
+        if (filled > 0) fold_block();
+        for (auto& [id, factor] : result.chunks) result.qr.Merge(factor);
       } catch (...) {
         result.failure = std::current_exception();
       }
@@ -493,6 +514,13 @@ struct IdentificationStream::State {
       if (result.failure) std::rethrow_exception(result.failure);
       if (reduced()) {
         qr.Merge(result.qr);
+        for (auto& [id, factor] : result.chunks) {
+          if (!chunks.empty() && chunks.back().first == id) {
+            chunks.back().second.Merge(factor);
+          } else {
+            chunks.emplace_back(id, std::move(factor));
+          }
+        }
       } else {
         gathered_x.push_back(std::move(result.xs));
         gathered_u.push_back(std::move(result.us));
@@ -573,6 +601,13 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
 }
 
 IdentificationStream::~IdentificationStream() = default;
+
+void IdentificationStream::ExpectSamples(Eigen::Index total) {
+  const State& s = *s_;
+  const bool wanted = s.reduced() && s.options.optimizer == SparseOptimizer::kStlsq && s.options.stlsq.keep_significant_t > 0 &&
+                      s.p <= kMaxJackknifeTerms;
+  if (wanted && total >= 3 * kJackknifeBlocks && s.samples == 0) s_->jackknife_samples = (total + kJackknifeBlocks - 1) / kJackknifeBlocks;
+}
 
 Eigen::Index IdentificationStream::samples() const { return s_->samples; }
 Eigen::Index IdentificationStream::max_held_samples() const { return s_->max_held; }
@@ -659,7 +694,7 @@ bool Regress(const IdentifyOptions& options, const Eigen::Ref<const Eigen::Matri
     return ok;
   }
   if (stlsq) {
-    const bool ok = StlsqReduced(options.stlsq, R, p, rows, gamma, &summary->stlsq, names);
+    const bool ok = StlsqReduced(options.stlsq, R, p, rows, gamma, &summary->stlsq, names, summary->full_standard_errors);
     summary->message = summary->stlsq.message;
     return ok;
   }
@@ -698,10 +733,15 @@ nlohmann::json PerTerm(const CandidateLibrary& library, const std::vector<std::s
 }
 
 // The whole library's least-squares residual per target, read off the factor R of [Theta | Y]:
-// rows p .. p+k of column p+k are what no combination of Theta's columns reaches.
+// rows p .. p+k of column p+k are what no combination of Theta's columns reaches; and, where its
+// block-jackknife errors were found, that fit's coefficients.
 void FullFitResiduals(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::Index rows, IdentifySummary* summary) {
   const auto n = static_cast<int>(R.cols()) - p;
   const double scale = 1.0 / std::sqrt(static_cast<double>(std::max<Eigen::Index>(rows, 1)));
+  if (summary->full_standard_errors.rows() == p) {  // the errors came from the row blocks
+    LeastSquaresStandardErrors(R, p, rows, Eigen::MatrixXd::Ones(p, n), &summary->full_coefficients);
+    summary->term_rms = R.leftCols(p).colwise().norm().transpose() * scale;
+  }
   summary->full_residual_rms.resize(n);
   summary->target_rms.resize(n);
   for (int k = 0; k < n; ++k) {
@@ -769,6 +809,7 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
                     {"optimizer", ToString(options.optimizer)},
                     {"threshold", options.stlsq.threshold_path >= 2 ? nlohmann::json("auto") : nlohmann::json(options.stlsq.threshold)},
                     {"threshold_path", options.stlsq.threshold_path},
+                    {"keep_significant_t", options.stlsq.keep_significant_t},
                     {"normalize_columns", options.stlsq.normalize_columns},
                     {"max_sweeps", options.stlsq.max_sweeps},
                     {"ridge", options.stlsq.ridge},
@@ -824,6 +865,12 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   bool ok;
   Eigen::MatrixXd R;  // factor of [Theta | Y], for the errors and residuals of any backend
   if (s.reduced()) {
+    if (s.jackknife_samples > 0) {
+      std::vector<StreamingQr> blocks;
+      for (auto& [id, factor] : s.chunks) blocks.push_back(std::move(factor));
+      s.chunks.clear();
+      summary->full_standard_errors = JackknifeStandardErrors(blocks, s.p);
+    }
     ok = Regress(s.options, s.qr.R(), s.p, rows, nullptr, s.names, &gamma, summary);
     R = s.qr.R();
   } else {
@@ -967,6 +1014,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     IdentifyOptions streamed = options;
     streamed.refine = false;  // done below, on the data the stream does not keep
     IdentificationStream stream(streamed, data.source, data.h, data.states, data.inputs, max_abs);
+    stream.ExpectSamples(data.X.rows());
     // Each stretch (a log, or the samples between gaps) its own segments.
     bool first = true;
     for (const auto& [begin, end] : data.Stretches()) {
@@ -1161,6 +1209,36 @@ std::vector<std::string> IdentifyWarnings(const IdentifyOptions& options, const 
     warnings.push_back(fmt::format("{}: residual rms {:.4g} is {:.3g} times the whole library's least-squares fit "
                                    "({:.4g}); a term is likely missing (threshold too high?)",
                                    lhs, rms, full > 0 ? rms / full : std::numeric_limits<double>::infinity(), full));
+  }
+  // Dropped terms the whole library's fit holds significant (keep_significant_t), strongest first,
+  // at most three per target.
+  const auto& full = summary.full_coefficients;
+  const auto& full_se = summary.full_standard_errors;
+  if (options.optimizer == SparseOptimizer::kStlsq && options.stlsq.keep_significant_t > 0 && full.rows() == library.size() && full_se.rows() == library.size() &&
+      summary.term_rms.size() == library.size() && summary.target_rms.size() >= full.cols()) {
+    for (Eigen::Index k = 0; k < full.cols() && k < static_cast<Eigen::Index>(targets.size()); ++k) {
+      std::vector<std::pair<double, int>> dropped;  // (|t|, term)
+      for (int j = 0; j < library.size(); ++j) {
+        if (model.coefficients()(j, k) != 0 || !(full_se(j, k) > 0)) continue;
+        // Below the residual rule's floor a term is rounding or the derivative's bias, not structure.
+        const double share = std::abs(full(j, k)) * summary.term_rms[j] / summary.target_rms[k];
+        if (!(share > options.stlsq.residual_floor)) continue;
+        const double t = std::abs(full(j, k)) / full_se(j, k);
+        if (t > options.stlsq.keep_significant_t && std::isfinite(t)) dropped.emplace_back(t, j);
+      }
+      if (dropped.empty()) continue;
+      std::sort(dropped.rbegin(), dropped.rend());
+      std::vector<std::string> terms;
+      for (size_t i = 0; i < dropped.size() && i < 3; ++i) {
+        const int j = dropped[i].second;
+        terms.push_back(fmt::format("{} ({:.4g} +- {:.2g}, |t| = {:.1f})", library.term(j).name, full(j, k), full_se(j, k), dropped[i].first));
+      }
+      const std::string lhs = dynamics ? fmt::format("d{}/dt", targets[static_cast<size_t>(k)]) : targets[static_cast<size_t>(k)];
+      warnings.push_back(fmt::format("{}: dropped {}{}, which the whole library's least-squares fit holds significant "
+                                     "(|t| in block-jackknife standard errors): likely a true term below the threshold "
+                                     "(a lower threshold, or the threshold chosen from the data, keeps it)",
+                                     lhs, fmt::join(terms, ", "), dropped.size() > 3 ? fmt::format(" and {} more", dropped.size() - 3) : ""));
+    }
   }
   return warnings;
 }

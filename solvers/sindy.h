@@ -119,6 +119,13 @@ struct IdentifySummary {
   /// any model on this library and data: noise plus what the library cannot express) and the rms
   /// of the target. IdentifyWarnings measures the model's residual against the first.
   Eigen::VectorXd full_residual_rms, target_rms;
+  /// p x targets: that whole-library fit's coefficients and their block-jackknife standard
+  /// errors (JackknifeStandardErrors over kJackknifeBlocks row blocks), for the threshold path's
+  /// keep_significant_t and IdentifyWarnings' test of the dropped terms; empty unless
+  /// options.stlsq.keep_significant_t > 0 with the STLSQ optimizer, no ensemble and at most
+  /// kMaxJackknifeTerms terms, in memory (not streamed).
+  Eigen::MatrixXd full_coefficients, full_standard_errors;
+  Eigen::VectorXd term_rms;  // p: the rms of each library column over the regression's rows
   /// What a user should know about the model (IdentifyWarnings), also in the model's
   /// fit["warnings"].
   std::vector<std::string> warnings;
@@ -211,6 +218,12 @@ class IdentificationStream {
   /// at an input jump, except that the last sample before the cut keeps its row (it ends its data,
   /// as the last sample of the whole data does). No-op before any sample or right after a cut.
   void EndStretch();
+  /// The number of samples the data will have, when known before it (the log's size): the rows
+  /// are then also factored in kJackknifeBlocks stretches of samples, for the block-jackknife
+  /// errors of the whole library's fit (IdentifySummary::full_standard_errors) that the threshold
+  /// path's keep_significant_t and IdentifyWarnings use, when the options want them. Call before
+  /// the first Append.
+  void ExpectSamples(Eigen::Index total);
   /// Ends the data and runs Algorithm 1; same contract as Identify. Call once.
   bool Finish(SparseModel* model, IdentifySummary* summary);
 
@@ -244,10 +257,23 @@ void ResolveSavitzkyGolay(IdentifyOptions* options, const Eigen::Ref<const Eigen
 bool Identify(const IdentifyOptions& options, const IdentificationData& data, SparseModel* model,
               IdentifySummary* summary);
 
+/// The significance of a term in the whole library's fit, |g_j| / se_j with block-jackknife errors
+/// over kJackknifeBlocks blocks, above which the command line's threshold auto keeps it
+/// (StlsqOptions::keep_significant_t) and IdentifyWarnings reports it dropped: at 19 degrees of
+/// freedom |t| > 5 has probability 8e-5 under a zero coefficient (at 4 a short noisy log kept a
+/// spurious x1*x2 at |t| 4.3).
+inline constexpr double kSignificantT = 5;
+inline constexpr int kJackknifeBlocks = 20;
+
 /// The doubts about a fitted model, one sentence each: no active term; a dynamics library with no
 /// term in the inputs although there are inputs; an input no active term uses; a target whose
 /// residual rms the residual rule of the threshold path (ResidualAccepted with options.stlsq's
 /// tolerance and floor) rejects against summary.full_residual_rms (a term is likely missing).
+/// And a dropped term that the whole library's least-squares fit holds significant: nominal
+/// |g_j / se_j| > options.stlsq.keep_significant_t in summary.full_coefficients /
+/// full_standard_errors, carrying more than the residual floor of the target (|g_j| rms(theta_j) >
+/// residual_floor rms(y_k)): the path keeps such terms, so this is said only when the path found
+/// no acceptable model with them.
 /// Identify stores them in summary->warnings and the model's fit["warnings"].
 std::vector<std::string> IdentifyWarnings(const IdentifyOptions& options, const SparseModel& model,
                                           const IdentifySummary& summary);

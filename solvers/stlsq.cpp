@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/QR>
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -47,6 +48,9 @@ bool StlsqOptions::IsValid(std::string* error) const {
   if (!(std::isfinite(residual_floor) && residual_floor >= 0)) {
     return fail(fmt::format("residual_floor = {}: expected a finite number >= 0", residual_floor));
   }
+  if (!(std::isfinite(keep_significant_t) && keep_significant_t >= 0)) {
+    return fail(fmt::format("keep_significant_t = {}: expected a finite number >= 0", keep_significant_t));
+  }
   if (max_sweeps < 1) return fail(fmt::format("max_sweeps = {}: expected >= 1", max_sweeps));
   if (!(std::isfinite(ridge) && ridge >= 0)) return fail(fmt::format("ridge = {}: expected a finite number >= 0", ridge));
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) return fail(fmt::format("rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
@@ -58,6 +62,22 @@ namespace {
 // Fits target k on the active columns; returns the coefficients (size p, zeros off the active
 // set) and the squared residual.
 using SubsetFit = std::function<Eigen::VectorXd(int k, const std::vector<int>& active, double* rss)>;
+
+// The terms keep_significant_t keeps on the path for target k: |g0_j| / se_jk of the whole
+// library's fit g0 above the bar, share of the target above the floor.
+std::vector<int> SignificantTerms(const StlsqOptions& options, const Eigen::VectorXd& g0, const Eigen::VectorXd& column_rms,
+                                  double target_rms, const Eigen::MatrixXd& se, int k) {
+  std::vector<int> required;
+  const auto p = static_cast<int>(g0.size());
+  if (!(options.keep_significant_t > 0) || se.rows() != p || se.cols() <= k || !(target_rms > 0)) return required;
+  for (int j = 0; j < p; ++j) {
+    const double share = std::abs(g0[j]) * column_rms[j] / target_rms;
+    if (se(j, k) > 0 && std::abs(g0[j]) > options.keep_significant_t * se(j, k) && share > options.residual_floor) {
+      required.push_back(j);
+    }
+  }
+  return required;
+}
 
 // Algorithm 1 for one target from the least-squares fit (g0, rss0) at threshold `lambda` on the
 // scaled coefficients `scale[j] * |g_j|`: threshold, refit on the survivors, repeat until the
@@ -96,9 +116,11 @@ TargetFit RunTarget(const StlsqOptions& options, int k, const std::vector<int>& 
   return t;
 }
 
+// `full_standard_errors` (p x n, or empty) are those of the whole library's fit, for
+// keep_significant_t.
 bool RunStlsq(const StlsqOptions& options, int p, int n, Eigen::Index rows, const Eigen::VectorXd& column_rms,
-              const Eigen::VectorXd& target_rms, const SubsetFit& fit, Eigen::MatrixXd* gamma,
-              StlsqSummary* summary) {
+              const Eigen::VectorXd& target_rms, const Eigen::MatrixXd& full_standard_errors, const SubsetFit& fit,
+              Eigen::MatrixXd* gamma, StlsqSummary* summary) {
   Eigen::MatrixXd g(p, n);
   Eigen::VectorXd rss(n);
   std::vector<int> all(static_cast<size_t>(p));
@@ -134,11 +156,20 @@ bool RunStlsq(const StlsqOptions& options, int p, int n, Eigen::Index rows, cons
       if (!(hi > 0)) lo = hi = 1;
       hi *= 1 + 1e-9;
       lo = std::min(lo, hi);
+      const std::vector<int> required = SignificantTerms(options, g0, column_rms, target_rms[k], full_standard_errors, k);
       bool have = false;
       double first = 0, last = 0;  // the thresholds on the path that give the chosen model
       for (int i = 0; i < options.threshold_path; ++i) {
         const double lambda = lo * std::pow(hi / lo, static_cast<double>(i) / (options.threshold_path - 1));
         TargetFit t = RunTarget(options, k, all, g0, rss0, scale, lambda, fit);
+        if (!std::all_of(required.begin(), required.end(), [&](int j) { return t.g[j] != 0; })) {
+          // The significant terms the threshold dropped, added back to the model and refitted.
+          std::vector<int> active;
+          for (int j = 0; j < p; ++j)
+            if (t.g[j] != 0 || std::find(required.begin(), required.end(), j) != required.end()) active.push_back(j);
+          t.g = fit(k, active, &t.rss);
+          t.active = static_cast<int>(active.size());
+        }
         const double rms = std::sqrt(std::max(t.rss, 0.0) / m);
         if (!ResidualAccepted(options, rms, summary->full_residual_rms[k], target_rms[k])) continue;
         if (have && ((t.g.array() != 0) == (best.g.array() != 0)).all()) {
@@ -201,7 +232,8 @@ bool TooFewRows(Eigen::Index rows, int p, StlsqSummary* summary) {
 }  // namespace
 
 bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::Index rows,
-                  Eigen::MatrixXd* gamma, StlsqSummary* summary, const std::vector<std::string>& names) {
+                  Eigen::MatrixXd* gamma, StlsqSummary* summary, const std::vector<std::string>& names,
+                  const Eigen::MatrixXd& full_standard_errors) {
   CheckOptions(options);
   const int c = static_cast<int>(R.cols());
   const int n = c - p;
@@ -241,7 +273,7 @@ bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::Mat
     for (Eigen::Index i = 0; i < s; ++i) g[active[static_cast<size_t>(i)]] = x[i];
     return g;
   };
-  return RunStlsq(options, p, n, rows, column_rms, target_rms, fit, gamma, summary);
+  return RunStlsq(options, p, n, rows, column_rms, target_rms, full_standard_errors, fit, gamma, summary);
 }
 
 bool Stlsq(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& theta,
@@ -277,7 +309,7 @@ bool Stlsq(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>&
     for (size_t i = 0; i < active.size(); ++i) g[active[i]] = x[static_cast<Eigen::Index>(i)];
     return g;
   };
-  return RunStlsq(options, p, n, theta.rows(), column_rms, target_rms, fit, gamma, summary);
+  return RunStlsq(options, p, n, theta.rows(), column_rms, target_rms, Eigen::MatrixXd(), fit, gamma, summary);
 }
 
 bool Stlsq(const StlsqOptions& options, const Eigen::SparseMatrix<double>& theta,
@@ -313,7 +345,7 @@ bool Stlsq(const StlsqOptions& options, const Eigen::SparseMatrix<double>& theta
     for (size_t i = 0; i < active.size(); ++i) g[active[i]] = x[static_cast<Eigen::Index>(i)];
     return g;
   };
-  return RunStlsq(options, p, n, theta.rows(), column_rms, target_rms, fit, gamma, summary);
+  return RunStlsq(options, p, n, theta.rows(), column_rms, target_rms, Eigen::MatrixXd(), fit, gamma, summary);
 }
 
 }  // namespace mfdc

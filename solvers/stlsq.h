@@ -44,6 +44,18 @@ struct StlsqOptions {
   /// residual of the least-squares fit on the whole library. Defaults 0.1 and 1e-3.
   double residual_tolerance = 0.1;
   double residual_floor = 1e-3;
+  /// With threshold_path: every model on the path gets back, refitted, the terms its threshold
+  /// dropped that the whole library's least-squares fit holds significant: |g_j| above this many
+  /// of its standard errors (StlsqReduced's full_standard_errors, block-jackknife ones in the
+  /// pipeline), and
+  /// carrying more than residual_floor of the target (|g_j| rms(theta_j) > residual_floor rms(y)).
+  /// The residual rule alone drops a small true term once the derivative is noisy (a damping of
+  /// 0.1 beside a frequency of 2, at 5 % noise): its residual moves less than the tolerance, yet
+  /// it stands 5 or more standard errors out of the full fit, where spurious terms mostly stay
+  /// below 2.
+  /// 0: off. Default 0 (Identify's pipeline under the command line: kSignificantT, 5).
+  /// Only StlsqReduced takes the standard errors; the dense and sparse Stlsq ignore it.
+  double keep_significant_t = 0;
   /// Maximum number of threshold-and-refit sweeps (the paper uses 10).
   int max_sweeps = 10;
   /// Ridge weight r of every fit: minimize ||Theta g - y||^2 + r ||g||^2. Default 0.
@@ -91,10 +103,12 @@ bool ResidualAccepted(const StlsqOptions& options, double rms, double full_rms, 
 /// Algorithm 1 on the triangular factor R ((p + n) x (p + n), upper) of [Theta | Y], Theta m x p,
 /// Y m x n (from StreamingQr over m rows). Writes Gamma (p x n). Returns false (status
 /// kRankDeficient, Gamma untouched) when Theta's columns are dependent. `names` are the p term
-/// names used in messages (optional).
+/// names used in messages (optional). `full_standard_errors` (p x n) are the whole library fit's
+/// (JackknifeStandardErrors), for keep_significant_t; empty: no term is kept for its significance.
 bool StlsqReduced(const StlsqOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p,
                   Eigen::Index rows, Eigen::MatrixXd* gamma, StlsqSummary* summary,
-                  const std::vector<std::string>& names = {});
+                  const std::vector<std::string>& names = {},
+                  const Eigen::MatrixXd& full_standard_errors = Eigen::MatrixXd());
 
 /// Algorithm 1 on a dense Theta (m x p) and Y (m x n), every fit by Eigen QR on the full columns
 /// (backend kDense), or by reduction to R first (backend kReduced).

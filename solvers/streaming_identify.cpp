@@ -114,6 +114,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   Eigen::VectorXd input_max_abs(k);
   for (Eigen::Index c = 0; c < k; ++c) input_max_abs[c] = max_abs[selected.input_columns[static_cast<size_t>(c)]];
   IdentificationStream stream(resolved, path, scan.step, selected.states, selected.inputs, input_max_abs);
+  stream.ExpectSamples(rows_used);
 
   // Second pass: the selected columns of the rows used, a block at a time.
   reader.Rewind();

@@ -8,6 +8,7 @@
 
 #include "core/candidate_library.h"
 #include "core/error.h"
+#include "solvers/ensemble.h"
 #include "solvers/least_squares.h"
 
 namespace mfdc {
@@ -129,6 +130,56 @@ TEST(Stlsq, RankDeficientLibraryIsReportedWithTheCulprits) {
     EXPECT_EQ(summary.message.find("'x1'"), std::string::npos) << summary.message;
     EXPECT_EQ(summary.rank, 3);
   }
+}
+
+// keep_significant_t on a library of independent columns: y = -0.1 t0 + 2 t1 + t2 + 0.4 noise.
+// Dropping t0 raises the residual rms by about 3 %, inside the residual rule's 10 %, so the path
+// alone drops it; its |t| in the full fit is about 35 (se 0.4 / sqrt(m)), the four zero columns'
+// about 1, so the guard keeps exactly the truth. A term far above the bar in |t| but below the
+// residual floor (a clean y with a 1e-7 term) is still dropped. On independent rows the block
+// jackknife's errors agree with the nominal ones.
+TEST(Stlsq, KeepSignificantTKeepsASmallTrueTermAndOnlyIt) {
+  const int m = 20000, p = 7;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  Eigen::MatrixXd data(m, p + 2);
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < p; ++j) data(i, j) = g(rng);
+  Eigen::VectorXd truth = Eigen::VectorXd::Zero(p);
+  truth << -0.1, 2, 1, 0, 0, 0, 0;
+  data.col(p) = data.leftCols(p) * truth;
+  for (int i = 0; i < m; ++i) data(i, p) += 0.4 * g(rng);
+  data.col(p + 1) = 2 * data.col(1) + 1e-7 * data.col(3);
+  for (int i = 0; i < m; ++i) data(i, p + 1) += 1e-12 * g(rng);
+  const RowBlockFactors factors = MakeRowBlockFactors(data, 20);
+  std::vector<StreamingQr> blocks;
+  for (int b = 0; b < factors.blocks(); ++b) blocks.push_back(factors.block(b));
+  const Eigen::MatrixXd se = JackknifeStandardErrors(blocks, p);
+  ASSERT_EQ(se.rows(), p);
+  ASSERT_EQ(se.cols(), 2);
+  const Eigen::MatrixXd R = factors.Full().R();
+  const Eigen::MatrixXd nominal = LeastSquaresStandardErrors(R, p, m, Eigen::MatrixXd::Ones(p, 2));
+  for (int j = 0; j < p; ++j) EXPECT_NEAR(se(j, 0) / nominal(j, 0), 1.0, 0.4) << "term " << j;
+
+  StlsqOptions o;
+  o.normalize_columns = true;
+  o.threshold_path = 24;
+  Eigen::MatrixXd gamma;
+  StlsqSummary summary;
+  ASSERT_TRUE(StlsqReduced(o, R, p, m, &gamma, &summary, {}, se));
+  EXPECT_EQ(gamma(0, 0), 0.0) << "the residual rule alone keeps t0: " << gamma.col(0).transpose();
+  o.keep_significant_t = 5;
+  ASSERT_TRUE(StlsqReduced(o, R, p, m, &gamma, &summary, {}, se));
+  for (int j = 0; j < p; ++j) EXPECT_EQ(gamma(j, 0) != 0, truth[j] != 0) << "term " << j << ": " << gamma.col(0).transpose();
+  EXPECT_NEAR(gamma(0, 0), -0.1, 5 * 0.4 / std::sqrt(m));
+  EXPECT_EQ(gamma(3, 1), 0.0) << gamma.col(1).transpose();
+  EXPECT_NEAR(gamma(1, 1), 2, 1e-9);
+
+  StlsqOptions bad;
+  bad.keep_significant_t = -1;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("keep_significant_t = -1"), std::string::npos);
 }
 
 TEST(Stlsq, BadOptionsAreRefusedByName) {

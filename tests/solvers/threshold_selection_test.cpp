@@ -87,6 +87,52 @@ TEST(ThresholdPath, KeepsASmallTrueCoefficientThatAFixedThresholdDrops) {
   EXPECT_FALSE(HasWarning(ds, "dx2/dt: residual rms"));
 }
 
+TEST(ThresholdPath, KeepsASmallTrueTermTheNoiseHidesFromTheResidualRule) {
+  // The paper's first oscillator (a damping of 0.1 beside a frequency of 2) over its 25 s of
+  // random input, at 5 % noise: dropping -0.1 x1 moves the residual of dx1/dt less than the
+  // rule's 10 %, but the whole library's fit holds it more than kSignificantT block-jackknife
+  // standard errors out, where no spurious term is.
+  const Scenario sc = Scenario::FromJson(nlohmann::json::parse(R"({"format": "mfdc-scenario/1",
+    "sample_time": 5e-5, "duration": 25, "states": ["x1", "x2"], "inputs": ["u"],
+    "inputs_schedule": [{"type": "random", "t_start": 0, "t_end": 25, "hold": 0.5, "amplitude": 1, "seed": 2024}],
+    "noise": {"std": 0.05, "seed": 1},
+    "agents": [{"name": "osc1", "model": "linear", "A": [[-0.1, 2], [-2, -0.1]], "B": [[1], [0]], "x0": [1, 0]}]})"),
+                                         "test");
+  const auto data = AgentDataUpTo(sc, 0, 25);
+  IdentifyOptions residual_rule_only = AutoOptions();
+  SparseModel dropped;
+  IdentifySummary ds;
+  ASSERT_TRUE(Identify(residual_rule_only, data, &dropped, &ds)) << ds.message;
+  EXPECT_GT(Compare(dropped, sc.agents[0].dynamics).wrong_terms, 0) << dropped.Equations();
+
+  IdentifyOptions guarded = AutoOptions();
+  guarded.stlsq.keep_significant_t = kSignificantT;
+  SparseModel kept;
+  IdentifySummary ks;
+  ASSERT_TRUE(Identify(guarded, data, &kept, &ks)) << ks.message;
+  const Comparison c = Compare(kept, sc.agents[0].dynamics);
+  EXPECT_EQ(c.wrong_terms, 0) << kept.Equations();
+  EXPECT_LT(c.worst, 0.01) << kept.Equations();
+  EXPECT_TRUE(ks.warnings.empty()) << ks.warnings.front();
+  // The jackknife errors are several times the nominal ones (the residuals of a smoothed log are
+  // correlated over the window), and the coefficients' actual errors are within 3 of them.
+  const int x1 = kept.library().IndexOf("x1");
+  ASSERT_GE(x1, 0);
+  ASSERT_EQ(ks.full_standard_errors.rows(), kept.library().size());
+  EXPECT_GT(ks.full_standard_errors(x1, 0), 3 * ks.standard_errors(x1, 0));
+  EXPECT_LT(std::abs(kept.Coefficient("x1", "x1") + 0.1), 3 * ks.full_standard_errors(x1, 0));
+
+  // A fixed threshold above the term drops it, and the model says which term, with its |t|.
+  IdentifyOptions fixed = guarded;
+  fixed.stlsq.threshold_path = 0;
+  fixed.stlsq.threshold = 0.1;
+  SparseModel fixed_model;
+  IdentifySummary fs;
+  ASSERT_TRUE(Identify(fixed, data, &fixed_model, &fs)) << fs.message;
+  EXPECT_EQ(fixed_model.Coefficient("x1", "x1"), 0.0) << fixed_model.Equations();
+  EXPECT_TRUE(HasWarning(fs, "dx1/dt: dropped x1 (")) << fixed_model.Equations();
+}
+
 TEST(ThresholdPath, DropsTheSpuriousTermsNoiseLeavesAboveAFixedThreshold) {
   // States of rms 0.09 (small units) with 1% noise (std 1e-3): the paper's fixed 0.05 on raw
   // coefficients keeps cubic terms of |c| 0.05-0.1 the truth does not have; the path does not.
