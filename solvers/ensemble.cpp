@@ -146,26 +146,38 @@ StreamingQr RowBlockFactors::Full() const {
 
 namespace {
 
-// The whole library's least-squares coefficients (p x n) on the factor R of [Theta | Y], columns
-// scaled to unit norm for the solve; false when Theta's part is singular.
-bool WholeLibraryFit(const Eigen::MatrixXd& R, int p, Eigen::MatrixXd* g) {
-  Eigen::VectorXd norms = R.leftCols(p).colwise().norm().transpose();
-  if (!(norms.minCoeff() > 0)) return false;
-  const Eigen::MatrixXd scaled = R.topLeftCorner(p, p) * norms.cwiseInverse().asDiagonal();
-  const Eigen::VectorXd diagonal = scaled.diagonal().cwiseAbs();
-  if (!(diagonal.minCoeff() > 1e-12 * diagonal.maxCoeff())) return false;
-  *g = scaled.triangularView<Eigen::Upper>().solve(R.topRightCorner(p, R.cols() - p));
-  *g = norms.cwiseInverse().asDiagonal() * *g;
+// The least-squares coefficients (p x n) on the factor R of [Theta | Y], each target k on the
+// terms where support(:, k) is non-zero, columns scaled to unit norm for the solve; false when
+// those columns are dependent.
+bool SupportFit(const Eigen::MatrixXd& R, int p, const Eigen::MatrixXd& support, Eigen::MatrixXd* g) {
+  const Eigen::Index n = R.cols() - p;
+  *g = Eigen::MatrixXd::Zero(p, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    std::vector<Eigen::Index> active;
+    for (int j = 0; j < p; ++j)
+      if (support(j, k) != 0) active.push_back(j);
+    if (active.empty()) continue;
+    const auto s = static_cast<Eigen::Index>(active.size());
+    Eigen::MatrixXd A(R.rows(), s);
+    for (Eigen::Index i = 0; i < s; ++i) A.col(i) = R.col(active[static_cast<size_t>(i)]);
+    Eigen::VectorXd norms = A.colwise().norm().transpose();
+    if (!(norms.minCoeff() > 0)) return false;
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A * norms.cwiseInverse().asDiagonal());
+    if (qr.rank() < s) return false;
+    const Eigen::VectorXd x = qr.solve(R.col(p + k)).cwiseQuotient(norms);
+    for (Eigen::Index i = 0; i < s; ++i) (*g)(active[static_cast<size_t>(i)], k) = x[i];
+  }
   return g->allFinite();
 }
 
 }  // namespace
 
-Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p) {
+Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p, const Eigen::Ref<const Eigen::MatrixXd>& support) {
   const int B = static_cast<int>(blocks.size());
   if (B < 3 || p > kMaxJackknifeTerms) return {};
   const int c = static_cast<int>(blocks.front().R().cols());
-  if (p >= c) return {};
+  if (p >= c || support.rows() != p || support.cols() != c - p) return {};
+  const Eigen::MatrixXd pattern = support;
   // Leave-one-out factors from prefix and suffix merges: 3B merges instead of B^2.
   std::vector<StreamingQr> prefix(static_cast<size_t>(B) + 1, StreamingQr(c)), suffix(static_cast<size_t>(B) + 1, StreamingQr(c));
   for (int b = 0; b < B; ++b) {
@@ -180,7 +192,7 @@ Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, 
   for (int b = 0; b < B; ++b) {
     StreamingQr without = prefix[static_cast<size_t>(b)];
     without.Merge(suffix[static_cast<size_t>(b) + 1]);
-    if (!WholeLibraryFit(without.R(), p, &fits[static_cast<size_t>(b)])) return {};
+    if (!SupportFit(without.R(), p, pattern, &fits[static_cast<size_t>(b)])) return {};
   }
   Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(p, c - p);
   for (const auto& g : fits) mean += g / B;

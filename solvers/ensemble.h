@@ -123,17 +123,20 @@ class RowBlockFactors {
 /// parallel (core/parallel_for.h).
 RowBlockFactors MakeRowBlockFactors(const Eigen::Ref<const Eigen::MatrixXd>& A, int blocks);
 
-/// Block-jackknife standard errors of the least-squares fit on the whole library, from the factors
-/// of contiguous row blocks of [Theta | Y] ((p + n) columns each): with g_(b) the fit without block
-/// b (B blocks),
-///   se_jk = sqrt((B - 1) / B sum_b (g_(b) - mean_b g_(b))^2),  per coefficient (p x n).
-/// Unlike the nominal errors (LeastSquaresStandardErrors), these hold for residuals correlated
-/// within a block, as those of a smoothed, differentiated log are over the filter's window: on
-/// a paper oscillator at 5 % noise they are ten times the nominal ones, and match the actual
-/// error. Empty when there are fewer than 3 blocks, p > kMaxJackknifeTerms, or a fit without a
-/// block is singular (a block held all of a term's excitation).
+/// Block-jackknife standard errors of a least-squares fit, each target k on the terms where
+/// support(:, k) is non-zero (all ones: the whole library; a model's Gamma: its refit), from the
+/// factors of contiguous row blocks of [Theta | Y] ((p + n) columns each): with g_(b) the fit
+/// without block b (B blocks),
+///   se_jk = sqrt((B - 1) / B sum_b (g_(b) - mean_b g_(b))^2),  per coefficient (p x n; zero off
+/// the support). Unlike the nominal errors (LeastSquaresStandardErrors), these hold for residuals
+/// correlated within a block, as those of a smoothed, differentiated log are over the filter's
+/// window: on a paper oscillator at 5 % noise they are six to ten times the nominal ones, and
+/// match the actual error. Empty when there are fewer than 3 blocks, p > kMaxJackknifeTerms, a
+/// fit without a block is singular (a block held all of a term's excitation), or support is not
+/// p x n.
 inline constexpr int kMaxJackknifeTerms = 300;
-Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p);
+Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& support);
 
 /// One replicate of the ensemble.
 struct EnsembleReplicate {

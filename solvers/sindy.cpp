@@ -779,7 +779,7 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
   }
   if (summary.standard_errors.size() > 0) {
     model->fit["standard_errors"] = PerTerm(library, targets, summary.standard_errors, gamma);
-    model->fit["standard_errors_kind"] = options.refine ? "output-error" : "nominal-least-squares";
+    model->fit["standard_errors_kind"] = options.refine ? "output-error" : summary.standard_errors_kind;
   }
   if (options.alpha_path >= 2 && !summary.path.points.empty()) {
     nlohmann::json path = nlohmann::json::array();
@@ -864,12 +864,13 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   Eigen::MatrixXd gamma;
   bool ok;
   Eigen::MatrixXd R;  // factor of [Theta | Y], for the errors and residuals of any backend
+  std::vector<StreamingQr> jackknife_blocks;  // the rows' factors per stretch of samples, or none
   if (s.reduced()) {
     if (s.jackknife_samples > 0) {
-      std::vector<StreamingQr> blocks;
-      for (auto& [id, factor] : s.chunks) blocks.push_back(std::move(factor));
+      for (auto& [id, factor] : s.chunks) jackknife_blocks.push_back(std::move(factor));
       s.chunks.clear();
-      summary->full_standard_errors = JackknifeStandardErrors(blocks, s.p);
+      summary->full_standard_errors =
+          JackknifeStandardErrors(jackknife_blocks, s.p, Eigen::MatrixXd::Ones(s.p, s.targets));
     }
     ok = Regress(s.options, s.qr.R(), s.p, rows, nullptr, s.names, &gamma, summary);
     R = s.qr.R();
@@ -934,6 +935,15 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   summary->sg_order = s.options.sg_order;
   summary->residual_rms = ResidualRms(R, s.p, rows, gamma);
   summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
+  if (!jackknife_blocks.empty()) {
+    // The model's own coefficients' errors, right under the window's correlation as the nominal
+    // ones are not.
+    Eigen::MatrixXd jackknife = JackknifeStandardErrors(jackknife_blocks, s.p, gamma);
+    if (jackknife.size() > 0) {
+      summary->standard_errors = std::move(jackknife);
+      summary->standard_errors_kind = "block-jackknife";
+    }
+  }
   FullFitResiduals(R, s.p, rows, summary);
   BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
   RecordWarnings(s.options, summary, model);

@@ -129,9 +129,12 @@ struct IdentifySummary {
   /// What a user should know about the model (IdentifyWarnings), also in the model's
   /// fit["warnings"].
   std::vector<std::string> warnings;
-  /// p x targets: nominal standard errors of the final coefficients (LeastSquaresStandardErrors
-  /// on the regression's factor; the refinement's own when refine is on).
+  /// p x targets: standard errors of the final coefficients: block-jackknife ones where the rows
+  /// were factored in stretches (IdentificationStream::ExpectSamples), else the nominal
+  /// LeastSquaresStandardErrors on the regression's factor; the refinement's own when refine is
+  /// on. standard_errors_kind says which.
   Eigen::MatrixXd standard_errors;
+  std::string standard_errors_kind = "nominal-least-squares";
   Eigen::Index samples = 0;      // samples in the data
   Eigen::Index rows_used = 0;    // regression rows
   Eigen::Index input_jumps = 0;  // switches found in the inputs

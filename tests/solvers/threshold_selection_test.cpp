@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 
 #include "core/error.h"
 #include "core/scenario.h"
@@ -114,13 +115,27 @@ TEST(ThresholdPath, KeepsASmallTrueTermTheNoiseHidesFromTheResidualRule) {
   EXPECT_EQ(c.wrong_terms, 0) << kept.Equations();
   EXPECT_LT(c.worst, 0.01) << kept.Equations();
   EXPECT_TRUE(ks.warnings.empty()) << ks.warnings.front();
-  // The jackknife errors are several times the nominal ones (the residuals of a smoothed log are
-  // correlated over the window), and the coefficients' actual errors are within 3 of them.
+  // The jackknife errors are several times the nominal ones of the same whole-library fit (the
+  // residuals of a smoothed log are correlated over the window), and the model records its own
+  // coefficients' jackknife errors, within 3 of which the actual errors lie.
   const int x1 = kept.library().IndexOf("x1");
   ASSERT_GE(x1, 0);
   ASSERT_EQ(ks.full_standard_errors.rows(), kept.library().size());
-  EXPECT_GT(ks.full_standard_errors(x1, 0), 3 * ks.standard_errors(x1, 0));
-  EXPECT_LT(std::abs(kept.Coefficient("x1", "x1") + 0.1), 3 * ks.full_standard_errors(x1, 0));
+  IdentifyOptions whole = residual_rule_only;
+  whole.stlsq.threshold_path = 0;
+  whole.stlsq.threshold = 0;
+  SparseModel whole_model;
+  IdentifySummary ws;
+  ASSERT_TRUE(Identify(whole, data, &whole_model, &ws)) << ws.message;
+  EXPECT_EQ(ws.standard_errors_kind, "nominal-least-squares");
+  EXPECT_GT(ks.full_standard_errors(x1, 0), 3 * ws.standard_errors(x1, 0));
+  EXPECT_EQ(ks.standard_errors_kind, "block-jackknife");
+  EXPECT_EQ(kept.fit["standard_errors_kind"], "block-jackknife");
+  for (const auto& [eq, term, truth] : {std::tuple{"x1", "x1", -0.1}, {"x1", "x2", 2.0}, {"x1", "u", 1.0}, {"x2", "x1", -2.0}, {"x2", "x2", -0.1}}) {
+    const int j = kept.library().IndexOf(term), k = std::string(eq) == "x1" ? 0 : 1;
+    EXPECT_GT(ks.standard_errors(j, k), 0) << eq << " " << term;
+    EXPECT_LT(std::abs(kept.Coefficient(eq, term) - truth), 3 * ks.standard_errors(j, k)) << eq << " " << term;
+  }
 
   // A fixed threshold above the term drops it, and the model says which term, with its |t|.
   IdentifyOptions fixed = guarded;
