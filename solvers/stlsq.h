@@ -50,7 +50,7 @@ struct StlsqOptions {
   /// pipeline), and
   /// carrying more than residual_floor of the target (|g_j| rms(theta_j) > residual_floor rms(y)).
   /// The residual rule alone drops a small true term once the derivative is noisy (a damping of
-  /// 0.1 beside a frequency of 2, at 5 % noise): its residual moves less than the tolerance, yet
+  /// 0.1 beside a frequency of 2, at noise std 0.05): its residual moves less than the tolerance, yet
   /// it stands 5 or more standard errors out of the full fit, where spurious terms mostly stay
   /// below 2.
   /// 0: off. Default 0 (Identify's pipeline under the command line: kSignificantT, 5).

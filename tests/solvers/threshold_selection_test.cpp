@@ -90,7 +90,7 @@ TEST(ThresholdPath, KeepsASmallTrueCoefficientThatAFixedThresholdDrops) {
 
 TEST(ThresholdPath, KeepsASmallTrueTermTheNoiseHidesFromTheResidualRule) {
   // The paper's first oscillator (a damping of 0.1 beside a frequency of 2) over its 25 s of
-  // random input, at 5 % noise: dropping -0.1 x1 moves the residual of dx1/dt less than the
+  // random input, at noise std 0.05: dropping -0.1 x1 moves the residual of dx1/dt less than the
   // rule's 10 %, but the whole library's fit holds it more than kSignificantT block-jackknife
   // standard errors out, where no spurious term is.
   const Scenario sc = Scenario::FromJson(nlohmann::json::parse(R"({"format": "mfdc-scenario/1",
