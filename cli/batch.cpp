@@ -138,6 +138,7 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
     validation = MaxOrNone(rmse);
   }
   RecordRoles(experiments.columns, &model);
+  if (b.t_end > 0) model.fit["t_end"] = b.t_end;  // validate marks where the training ends
   model.options["made_from"] = provenance;
   model.Save(r->model);
   const std::vector<std::string> warnings = ModelWarnings(model);

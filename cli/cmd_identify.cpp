@@ -168,6 +168,7 @@ Command AddIdentifyCommand(CLI::App& app) {
       how = ExperimentsNote(experiments);
     }
     RecordRoles(columns, &model);
+    if (o->t_end > 0) model.fit["t_end"] = o->t_end;  // validate marks where the training ends
     model.options["made_from"] = ModelProvenance(*o, *log_paths);
     model.Save(*out);
     fmt::print("{}", model.Equations());
@@ -265,15 +266,21 @@ Command AddValidateCommand(CLI::App& app) {
         }
         for (Eigen::Index c = 0; c < k; ++c) d(r, 1 + 2 * n + c) = data.U(i, c);
       }
+      // Where the fit's data ended (identify --t-end), when the plotted log goes on past it.
+      std::vector<PlotMarker> split;
+      const auto t_end = model.fit.find("t_end");
+      if (t_end != model.fit.end() && t_end->is_number() && t_end->get<double>() > t[0] && t_end->get<double>() < t[m - 1]) {
+        split.push_back({t_end->get<double>(), "training | validation"});
+      }
       std::vector<PlotPanel> panels;
       for (Eigen::Index c = 0; c < n; ++c) {
         const auto& name = data.states[static_cast<size_t>(c)];
         panels.push_back({name, name,
                           {{static_cast<int>(1 + 2 * c), "measured", "lines lw 2 lc rgb '#1f77b4'"},
                            {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}},
-                          false, {}, {}});
+                          false, split, {}});
       }
-      PlotPanel error{"|measured - learned|", "error of the learned model (log scale)", {}, true, {}, {}};
+      PlotPanel error{"|measured - learned|", "error of the learned model (log scale)", {}, true, split, {}};
       const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
       for (Eigen::Index c = 0; c < n; ++c) {
         error.series.push_back({static_cast<int>(1 + 2 * n + k + c), data.states[static_cast<size_t>(c)],
@@ -282,7 +289,7 @@ Command AddValidateCommand(CLI::App& app) {
       panels.push_back(error);
       for (Eigen::Index c = 0; c < k; ++c) {
         const auto& name = data.inputs[static_cast<size_t>(c)];
-        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}, false, {}, {}});
+        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}, false, split, {}});
       }
       PlotPanels(*plot, d, panels, static_cast<int>(panels.size()), 1, "t [s]",
                  fmt::format("{} on {}", *model_path, *log_path), 1000, 300 * static_cast<int>(panels.size()));
