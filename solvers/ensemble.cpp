@@ -143,13 +143,12 @@ StreamingQr RowBlockFactors::Full() const {
   return full;
 }
 
-
 namespace {
 
 // The least-squares coefficients (p x n) on the factor R of [Theta | Y], each target k on the
 // terms where support(:, k) is non-zero, columns scaled to unit norm for the solve; false when
 // those columns are dependent.
-bool SupportFit(const Eigen::MatrixXd& R, int p, const Eigen::MatrixXd& support, Eigen::MatrixXd* g) {
+bool SupportFit(const Eigen::MatrixXd& R, int p, const Eigen::Ref<const Eigen::MatrixXd>& support, Eigen::MatrixXd* g) {
   const Eigen::Index n = R.cols() - p;
   *g = Eigen::MatrixXd::Zero(p, n);
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -177,7 +176,6 @@ Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, 
   if (B < 3 || p > kMaxJackknifeTerms) return {};
   const int c = static_cast<int>(blocks.front().R().cols());
   if (p >= c || support.rows() != p || support.cols() != c - p) return {};
-  const Eigen::MatrixXd pattern = support;
   // Leave-one-out factors from prefix and suffix merges: 3B merges instead of B^2.
   std::vector<StreamingQr> prefix(static_cast<size_t>(B) + 1, StreamingQr(c)), suffix(static_cast<size_t>(B) + 1, StreamingQr(c));
   for (int b = 0; b < B; ++b) {
@@ -192,7 +190,7 @@ Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, 
   for (int b = 0; b < B; ++b) {
     StreamingQr without = prefix[static_cast<size_t>(b)];
     without.Merge(suffix[static_cast<size_t>(b) + 1]);
-    if (!SupportFit(without.R(), p, pattern, &fits[static_cast<size_t>(b)])) return {};
+    if (!SupportFit(without.R(), p, support, &fits[static_cast<size_t>(b)])) return {};
   }
   Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(p, c - p);
   for (const auto& g : fits) mean += g / B;

@@ -121,12 +121,15 @@ TEST(ThresholdPath, KeepsASmallTrueTermTheNoiseHidesFromTheResidualRule) {
   const int x1 = kept.library().IndexOf("x1");
   ASSERT_GE(x1, 0);
   ASSERT_EQ(ks.full_standard_errors.rows(), kept.library().size());
-  IdentifyOptions whole = residual_rule_only;
-  whole.stlsq.threshold_path = 0;
-  whole.stlsq.threshold = 0;
+  // `options` at a fixed threshold instead of the path.
+  auto fixed_threshold = [&](IdentifyOptions options, double threshold, SparseModel* model, IdentifySummary* summary) {
+    options.stlsq.threshold_path = 0;
+    options.stlsq.threshold = threshold;
+    return Identify(options, data, model, summary);
+  };
   SparseModel whole_model;
   IdentifySummary ws;
-  ASSERT_TRUE(Identify(whole, data, &whole_model, &ws)) << ws.message;
+  ASSERT_TRUE(fixed_threshold(residual_rule_only, 0, &whole_model, &ws)) << ws.message;
   EXPECT_EQ(ws.standard_errors_kind, "nominal-least-squares");
   EXPECT_GT(ks.full_standard_errors(x1, 0), 3 * ws.standard_errors(x1, 0));
   EXPECT_EQ(ks.standard_errors_kind, "block-jackknife");
@@ -138,12 +141,9 @@ TEST(ThresholdPath, KeepsASmallTrueTermTheNoiseHidesFromTheResidualRule) {
   }
 
   // A fixed threshold above the term drops it, and the model says which term, with its |t|.
-  IdentifyOptions fixed = guarded;
-  fixed.stlsq.threshold_path = 0;
-  fixed.stlsq.threshold = 0.1;
   SparseModel fixed_model;
   IdentifySummary fs;
-  ASSERT_TRUE(Identify(fixed, data, &fixed_model, &fs)) << fs.message;
+  ASSERT_TRUE(fixed_threshold(guarded, 0.1, &fixed_model, &fs)) << fs.message;
   EXPECT_EQ(fixed_model.Coefficient("x1", "x1"), 0.0) << fixed_model.Equations();
   EXPECT_TRUE(HasWarning(fs, "dx1/dt: dropped x1 (")) << fixed_model.Equations();
 }
