@@ -602,10 +602,30 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
 
 IdentificationStream::~IdentificationStream() = default;
 
+namespace {
+
+// Whether the regression's rows are to be factored in stretches for the block-jackknife errors:
+// the STLSQ optimizer without an ensemble (whose bagging has blocks of its own), with the
+// significance guard on, on a library small enough.
+bool WantsJackknife(const IdentifyOptions& options, int p) {
+  return options.optimizer == SparseOptimizer::kStlsq && !options.use_ensemble && options.stlsq.keep_significant_t > 0 &&
+         p <= kMaxJackknifeTerms;
+}
+
+// The model's standard errors from the stretches' factors, when the jackknife has them.
+void UseJackknifeErrors(const std::vector<StreamingQr>& blocks, int p, const Eigen::MatrixXd& gamma, IdentifySummary* summary) {
+  if (blocks.empty()) return;
+  Eigen::MatrixXd jackknife = JackknifeStandardErrors(blocks, p, gamma);
+  if (jackknife.size() == 0) return;
+  summary->standard_errors = std::move(jackknife);
+  summary->standard_errors_kind = "block-jackknife";
+}
+
+}  // namespace
+
 void IdentificationStream::ExpectSamples(Eigen::Index total) {
   const State& s = *s_;
-  const bool wanted = s.reduced() && s.options.optimizer == SparseOptimizer::kStlsq && s.options.stlsq.keep_significant_t > 0 &&
-                      s.p <= kMaxJackknifeTerms;
+  const bool wanted = s.reduced() && WantsJackknife(s.options, s.p);
   if (wanted && total >= 3 * kJackknifeBlocks && s.samples == 0) s_->jackknife_samples = (total + kJackknifeBlocks - 1) / kJackknifeBlocks;
 }
 
@@ -935,15 +955,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   summary->sg_order = s.options.sg_order;
   summary->residual_rms = ResidualRms(R, s.p, rows, gamma);
   summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
-  if (!jackknife_blocks.empty()) {
-    // The model's own coefficients' errors, right under the window's correlation as the nominal
-    // ones are not.
-    Eigen::MatrixXd jackknife = JackknifeStandardErrors(jackknife_blocks, s.p, gamma);
-    if (jackknife.size() > 0) {
-      summary->standard_errors = std::move(jackknife);
-      summary->standard_errors_kind = "block-jackknife";
-    }
-  }
+  UseJackknifeErrors(jackknife_blocks, s.p, gamma, summary);
   FullFitResiduals(R, s.p, rows, summary);
   BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
   RecordWarnings(s.options, summary, model);
@@ -1102,11 +1114,19 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     Eigen::MatrixXd gamma;
     Eigen::MatrixXd R;
     bool ok;
+    std::vector<StreamingQr> jackknife_blocks;  // the windows' factors per stretch, or none
     if (options.use_ensemble) {
       RowBlockFactors blocks(p + n, std::max(1, options.ensemble.blocks), rows.rows());
       blocks.AddRows(rows);
       R = blocks.Full().R();
       ok = Regress(options, R, p, rows.rows(), &blocks, library.Names(), &gamma, summary);
+    } else if (WantsJackknife(options, p) && rows.rows() >= 3 * kJackknifeBlocks) {
+      // The windows in 20 contiguous stretches, for the significance guard and the errors.
+      const RowBlockFactors blocks = MakeRowBlockFactors(rows, kJackknifeBlocks);
+      for (int b = 0; b < blocks.blocks(); ++b) jackknife_blocks.push_back(blocks.block(b));
+      R = blocks.Full().R();
+      summary->full_standard_errors = JackknifeStandardErrors(jackknife_blocks, p, Eigen::MatrixXd::Ones(p, n));
+      ok = Regress(options, R, p, rows.rows(), nullptr, library.Names(), &gamma, summary);
     } else {
       StreamingQr qr(p + n);
       qr.AddRows(rows);
@@ -1121,6 +1141,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     }
     summary->residual_rms = ResidualRms(R, p, rows.rows(), gamma);
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
+    UseJackknifeErrors(jackknife_blocks, p, gamma, summary);
     FullFitResiduals(R, p, rows.rows(), summary);
     BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
     RecordWarnings(options, summary, model);
