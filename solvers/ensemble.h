@@ -130,7 +130,7 @@ RowBlockFactors MakeRowBlockFactors(const Eigen::Ref<const Eigen::MatrixXd>& A, 
 ///   se_jk = sqrt((B - 1) / B sum_b (g_(b) - mean_b g_(b))^2),  per coefficient (p x n; zero off
 /// the support). Unlike the nominal errors (LeastSquaresStandardErrors), these hold for residuals
 /// correlated within a block, as those of a smoothed, differentiated log are over the filter's
-/// window: on a paper oscillator at noise std 0.05 they are six to ten times the nominal ones, and
+/// window: on a paper oscillator at noise std 0.05 they are five to six times the nominal ones, and
 /// match the actual error. Empty when there are fewer than 3 blocks, p > kMaxJackknifeTerms, a
 /// fit without a block is singular (a block held all of a term's excitation), or support is not
 /// p x n.
