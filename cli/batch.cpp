@@ -136,6 +136,12 @@ void RunOne(const ResolvedBatch& b, BatchLogResult* r) {
     const Eigen::VectorXd rmse = b.t_end > 0 ? SimulationRmse(model, GatherExperimentLogs(logs, model.states(), model.inputs(), false, 0, b.identify.jump_ratio).data)
                                              : SimulationRmse(model, data);
     validation = MaxOrNone(rmse);
+    if (!rmse.allFinite()) {
+      // A model its own log cannot be simulated with is doubtful, whatever its residual says.
+      nlohmann::json& all = model.fit["warnings"];
+      if (!all.is_array()) all = nlohmann::json::array();
+      all.push_back("the model diverges when simulated from its log's first state under the log's input");
+    }
   }
   RecordRoles(experiments.columns, &model);
   if (b.t_end > 0) model.fit["t_end"] = b.t_end;  // validate marks where the training ends

@@ -1286,12 +1286,14 @@ Eigen::VectorXd SimulationRmse(const SparseModel& model, const IdentificationDat
   // Each stretch from its own first state.
   Eigen::Index diverged = -1;
   const Eigen::Index m = data.X.rows();
-  Eigen::MatrixXd sim(m, data.X.cols());
+  // A diverging stretch's trajectory stops at the divergence: the rows after it stay NaN.
+  Eigen::MatrixXd sim = Eigen::MatrixXd::Constant(m, data.X.cols(), std::numeric_limits<double>::quiet_NaN());
   for (const auto& [at, end] : data.Stretches()) {
     if (diverged >= 0) break;
     if (end > at) {
-      sim.middleRows(at, end - at) =
+      const Eigen::MatrixXd part =
           model.Simulate(data.X.row(at).transpose(), data.U.middleRows(at, end - at), data.h, 1, &diverged);
+      sim.middleRows(at, part.rows()) = part;
     }
   }
   Eigen::VectorXd rmse(data.X.cols());

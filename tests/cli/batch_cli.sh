@@ -144,6 +144,15 @@ if command -v script >/dev/null 2>&1; then
   if grep -q '3/3 logs, 0 failed, 0 skipped' "$tmp/tty.txt" && ! grep -q '^\[1/3\]' "$tmp/tty.txt"; then ok; else fail "terminal progress:"; cat -v "$tmp/tty.txt"; fi
 fi
 
+# A log whose model diverges when simulated on it (a mutated log of the mutation campaign, whose
+# 13-term model runs away): status warning, the reason in the message, no validation error.
+mkdir "$tmp/div"
+cp "$root/tests/data/diverging_model_log.csv" "$tmp/div/fan.csv"
+"$mfdc" batch "$tmp/div" --jobs 1 --out "$tmp/div-models" >"$tmp/stdout" 2>"$tmp/err" || fail "diverging model: batch failed"
+[ "$(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 2)" = warning ] && ok || fail "diverging model: status $(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 2)"
+case "$(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 7)" in *"diverges when simulated"*) ok ;; *) fail "diverging model: message" ;; esac
+[ -z "$(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 5)" ] && ok || fail "diverging model: a validation error"
+
 # Bad options and folders: refused before anything is written.
 check jobs-zero "--jobs = 0" -- "$mfdc" batch "$logs" --jobs 0 --out "$tmp/none"
 check jobs-negative "--jobs = -3" -- "$mfdc" batch "$logs" --jobs -3 --out "$tmp/none"
