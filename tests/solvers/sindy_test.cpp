@@ -223,26 +223,18 @@ TEST(Identify, ModelSimulatesItselfAndValidationErrorIsTiny) {
   g(model.library().IndexOf("u"), 0) *= 1.01;
   const SparseModel wrong(SparseModel::Kind::kDynamics, model.library(), model.inputs(), g);
   EXPECT_GT(SimulationRmse(wrong, all).maxCoeff(), 1e-4);
-}
-
-TEST(SimulationRmse, ADivergingModelGivesInfiniteErrorsAndNoGarbage) {
   // dx1/dt = 50 x1 leaves any bound within a second: the simulation stops there, short of the
   // log, and the errors are infinite; the trajectory's rows after the divergence are NaN, not
   // read from past its end (a finding of the sanitized mutation campaign).
-  const Scenario sc = PaperScenario();
-  const auto data = AgentDataUpTo(sc, 0, 5.0);
-  SparseModel model;
-  IdentifySummary summary;
-  ASSERT_TRUE(Identify(IdentifyOptions{}, data, &model, &summary));
-  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(model.library().size(), 2);
-  g(model.library().IndexOf("x1"), 0) = 50;
-  const SparseModel unstable(SparseModel::Kind::kDynamics, model.library(), model.inputs(), g);
+  Eigen::MatrixXd runaway = Eigen::MatrixXd::Zero(model.library().size(), 2);
+  runaway(model.library().IndexOf("x1"), 0) = 50;
+  const SparseModel unstable(SparseModel::Kind::kDynamics, model.library(), model.inputs(), runaway);
   Eigen::MatrixXd sim;
-  const Eigen::VectorXd rmse = SimulationRmse(unstable, data, &sim);
-  EXPECT_TRUE(std::isinf(rmse[0]) && std::isinf(rmse[1])) << rmse.transpose();
-  ASSERT_EQ(sim.rows(), data.X.rows());
+  const Eigen::VectorXd infinite = SimulationRmse(unstable, all, &sim);
+  EXPECT_TRUE(std::isinf(infinite[0]) && std::isinf(infinite[1])) << infinite.transpose();
+  ASSERT_EQ(sim.rows(), all.X.rows());
   EXPECT_TRUE(std::isnan(sim(sim.rows() - 1, 0)));
-  EXPECT_EQ(sim(0, 0), data.X(0, 0));
+  EXPECT_EQ(sim(0, 0), all.X(0, 0));
 }
 
 }  // namespace
