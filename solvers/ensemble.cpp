@@ -171,12 +171,11 @@ bool SupportFit(const Eigen::MatrixXd& R, int p, const Eigen::Ref<const Eigen::M
 
 }  // namespace
 
-Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p, const Eigen::Ref<const Eigen::MatrixXd>& support) {
+std::vector<StreamingQr> LeaveOneOutFactors(const std::vector<StreamingQr>& blocks) {
   const int B = static_cast<int>(blocks.size());
-  if (B < 3 || p > kMaxJackknifeTerms) return {};
+  if (B == 0) return {};
   const int c = static_cast<int>(blocks.front().R().cols());
-  if (p >= c || support.rows() != p || support.cols() != c - p) return {};
-  // Leave-one-out factors from prefix and suffix merges: 3B merges instead of B^2.
+  // Prefix and suffix merges: 3B merges instead of B^2.
   std::vector<StreamingQr> prefix(static_cast<size_t>(B) + 1, StreamingQr(c)), suffix(static_cast<size_t>(B) + 1, StreamingQr(c));
   for (int b = 0; b < B; ++b) {
     prefix[static_cast<size_t>(b) + 1] = prefix[static_cast<size_t>(b)];
@@ -186,11 +185,23 @@ Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, 
     suffix[static_cast<size_t>(b)] = suffix[static_cast<size_t>(b) + 1];
     suffix[static_cast<size_t>(b)].Merge(blocks[static_cast<size_t>(b)]);
   }
+  std::vector<StreamingQr> without(static_cast<size_t>(B), StreamingQr(c));
+  for (int b = 0; b < B; ++b) {
+    without[static_cast<size_t>(b)] = prefix[static_cast<size_t>(b)];
+    without[static_cast<size_t>(b)].Merge(suffix[static_cast<size_t>(b) + 1]);
+  }
+  return without;
+}
+
+Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& without_each, int p,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& support) {
+  const int B = static_cast<int>(without_each.size());
+  if (B < 3 || p > kMaxJackknifeTerms) return {};
+  const int c = static_cast<int>(without_each.front().R().cols());
+  if (p >= c || support.rows() != p || support.cols() != c - p) return {};
   std::vector<Eigen::MatrixXd> fits(static_cast<size_t>(B));
   for (int b = 0; b < B; ++b) {
-    StreamingQr without = prefix[static_cast<size_t>(b)];
-    without.Merge(suffix[static_cast<size_t>(b) + 1]);
-    if (!SupportFit(without.R(), p, support, &fits[static_cast<size_t>(b)])) return {};
+    if (!SupportFit(without_each[static_cast<size_t>(b)].R(), p, support, &fits[static_cast<size_t>(b)])) return {};
   }
   Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(p, c - p);
   for (const auto& g : fits) mean += g / B;

@@ -123,10 +123,15 @@ class RowBlockFactors {
 /// parallel (core/parallel_for.h).
 RowBlockFactors MakeRowBlockFactors(const Eigen::Ref<const Eigen::MatrixXd>& A, int blocks);
 
+/// The factors of all rows but those of block b, for each of the factors of contiguous row blocks
+/// `blocks` of [Theta | Y] (by prefix and suffix merges, 3B merges): what JackknifeStandardErrors
+/// fits on, computed once for any number of supports.
+std::vector<StreamingQr> LeaveOneOutFactors(const std::vector<StreamingQr>& blocks);
+
 /// Block-jackknife standard errors of a least-squares fit, each target k on the terms where
-/// support(:, k) is non-zero (all ones: the whole library; a model's Gamma: its refit), from the
-/// factors of contiguous row blocks of [Theta | Y] ((p + n) columns each): with g_(b) the fit
-/// without block b (B blocks),
+/// support(:, k) is non-zero (all ones: the whole library; a model's Gamma: its refit), from
+/// `without_each` = LeaveOneOutFactors of B row blocks ((p + n) columns each): with g_(b) the fit
+/// without block b,
 ///   se_jk = sqrt((B - 1) / B sum_b (g_(b) - mean_b g_(b))^2),  per coefficient (p x n; zero off
 /// the support). Unlike the nominal errors (LeastSquaresStandardErrors), these hold for residuals
 /// correlated within a block, as those of a smoothed, differentiated log are over the filter's
@@ -135,7 +140,7 @@ RowBlockFactors MakeRowBlockFactors(const Eigen::Ref<const Eigen::MatrixXd>& A, 
 /// fit without a block is singular (a block held all of a term's excitation), or support is not
 /// p x n.
 inline constexpr int kMaxJackknifeTerms = 300;
-Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& blocks, int p,
+Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& without_each, int p,
                                         const Eigen::Ref<const Eigen::MatrixXd>& support);
 
 /// One replicate of the ensemble.

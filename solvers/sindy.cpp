@@ -612,10 +612,11 @@ bool WantsJackknife(const IdentifyOptions& options, int p) {
          p <= kMaxJackknifeTerms;
 }
 
-// The model's standard errors from the stretches' factors, when the jackknife has them.
-void UseJackknifeErrors(const std::vector<StreamingQr>& blocks, int p, const Eigen::MatrixXd& gamma, IdentifySummary* summary) {
-  if (blocks.empty()) return;
-  Eigen::MatrixXd jackknife = JackknifeStandardErrors(blocks, p, gamma);
+// The model's standard errors from the leave-one-stretch-out factors, when the jackknife has them.
+void UseJackknifeErrors(const std::vector<StreamingQr>& without_each, int p, const Eigen::MatrixXd& gamma,
+                        IdentifySummary* summary) {
+  if (without_each.empty()) return;
+  Eigen::MatrixXd jackknife = JackknifeStandardErrors(without_each, p, gamma);
   if (jackknife.size() == 0) return;
   summary->standard_errors = std::move(jackknife);
   summary->standard_errors_kind = "block-jackknife";
@@ -884,13 +885,14 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   Eigen::MatrixXd gamma;
   bool ok;
   Eigen::MatrixXd R;  // factor of [Theta | Y], for the errors and residuals of any backend
-  std::vector<StreamingQr> jackknife_blocks;  // the rows' factors per stretch of samples, or none
+  std::vector<StreamingQr> without_each;  // the rows' factors without each stretch of samples, or none
   if (s.reduced()) {
     if (s.jackknife_samples > 0) {
-      for (auto& [id, factor] : s.chunks) jackknife_blocks.push_back(std::move(factor));
+      std::vector<StreamingQr> stretches;
+      for (auto& [id, factor] : s.chunks) stretches.push_back(std::move(factor));
       s.chunks.clear();
-      summary->full_standard_errors =
-          JackknifeStandardErrors(jackknife_blocks, s.p, Eigen::MatrixXd::Ones(s.p, s.targets));
+      without_each = LeaveOneOutFactors(stretches);
+      summary->full_standard_errors = JackknifeStandardErrors(without_each, s.p, Eigen::MatrixXd::Ones(s.p, s.targets));
     }
     ok = Regress(s.options, s.qr.R(), s.p, rows, nullptr, s.names, &gamma, summary);
     R = s.qr.R();
@@ -955,7 +957,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   summary->sg_order = s.options.sg_order;
   summary->residual_rms = ResidualRms(R, s.p, rows, gamma);
   summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
-  UseJackknifeErrors(jackknife_blocks, s.p, gamma, summary);
+  UseJackknifeErrors(without_each, s.p, gamma, summary);
   FullFitResiduals(R, s.p, rows, summary);
   BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
   RecordWarnings(s.options, summary, model);
@@ -1114,7 +1116,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     Eigen::MatrixXd gamma;
     Eigen::MatrixXd R;
     bool ok;
-    std::vector<StreamingQr> jackknife_blocks;  // the windows' factors per stretch, or none
+    std::vector<StreamingQr> without_each;  // the windows' factors without each stretch, or none
     if (options.use_ensemble) {
       RowBlockFactors blocks(p + n, std::max(1, options.ensemble.blocks), rows.rows());
       blocks.AddRows(rows);
@@ -1123,9 +1125,11 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     } else if (WantsJackknife(options, p) && rows.rows() >= 3 * kJackknifeBlocks) {
       // The windows in 20 contiguous stretches, for the significance guard and the errors.
       const RowBlockFactors blocks = MakeRowBlockFactors(rows, kJackknifeBlocks);
-      for (int b = 0; b < blocks.blocks(); ++b) jackknife_blocks.push_back(blocks.block(b));
+      std::vector<StreamingQr> stretches;
+      for (int b = 0; b < blocks.blocks(); ++b) stretches.push_back(blocks.block(b));
+      without_each = LeaveOneOutFactors(stretches);
       R = blocks.Full().R();
-      summary->full_standard_errors = JackknifeStandardErrors(jackknife_blocks, p, Eigen::MatrixXd::Ones(p, n));
+      summary->full_standard_errors = JackknifeStandardErrors(without_each, p, Eigen::MatrixXd::Ones(p, n));
       ok = Regress(options, R, p, rows.rows(), nullptr, library.Names(), &gamma, summary);
     } else {
       StreamingQr qr(p + n);
@@ -1141,7 +1145,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     }
     summary->residual_rms = ResidualRms(R, p, rows.rows(), gamma);
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
-    UseJackknifeErrors(jackknife_blocks, p, gamma, summary);
+    UseJackknifeErrors(without_each, p, gamma, summary);
     FullFitResiduals(R, p, rows.rows(), summary);
     BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
     RecordWarnings(options, summary, model);

@@ -154,7 +154,8 @@ TEST(Stlsq, KeepSignificantTKeepsASmallTrueTermAndOnlyIt) {
   const RowBlockFactors factors = MakeRowBlockFactors(data, 20);
   std::vector<StreamingQr> blocks;
   for (int b = 0; b < factors.blocks(); ++b) blocks.push_back(factors.block(b));
-  const Eigen::MatrixXd se = JackknifeStandardErrors(blocks, p, Eigen::MatrixXd::Ones(p, 2));
+  const std::vector<StreamingQr> without_each = LeaveOneOutFactors(blocks);
+  const Eigen::MatrixXd se = JackknifeStandardErrors(without_each, p, Eigen::MatrixXd::Ones(p, 2));
   ASSERT_EQ(se.rows(), p);
   ASSERT_EQ(se.cols(), 2);
   const Eigen::MatrixXd R = factors.Full().R();
@@ -175,7 +176,7 @@ TEST(Stlsq, KeepSignificantTKeepsASmallTrueTermAndOnlyIt) {
   EXPECT_EQ(gamma(3, 1), 0.0) << gamma.col(1).transpose();
   EXPECT_NEAR(gamma(1, 1), 2, 1e-9);
   // The refit's jackknife errors on the model's support agree with its nominal ones here too.
-  const Eigen::MatrixXd refit_se = JackknifeStandardErrors(blocks, p, gamma);
+  const Eigen::MatrixXd refit_se = JackknifeStandardErrors(without_each, p, gamma);
   const Eigen::MatrixXd refit_nominal = LeastSquaresStandardErrors(R, p, m, gamma);
   ASSERT_EQ(refit_se.rows(), p);
   for (int j = 0; j < p; ++j) {
