@@ -33,7 +33,7 @@ void BM_IdentifyPaperAgent(benchmark::State& state) {
   state.counters["smoothing_s"] = summary.seconds_smoothing;
   state.counters["library_qr_s"] = summary.seconds_library;
   state.counters["stlsq_s"] = summary.seconds_regression;
-  state.SetLabel(mfdc::ToString(options.stlsq.backend));
+  state.SetLabel(std::string(mfdc::NameOf(options.stlsq.backend)));
   state.SetItemsProcessed(state.iterations() * data.X.rows());
 }
 BENCHMARK(BM_IdentifyPaperAgent)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -3,6 +3,7 @@
 // reduced once to its 15 x 15 triangular factor; then each optimizer on that factor, next to
 // Algorithm 1 (StlsqReduced) on the same factor.
 #include <benchmark/benchmark.h>
+#include <fmt/format.h>
 
 #include "core/candidate_library.h"
 #include "core/scenario.h"
@@ -64,7 +65,7 @@ void BM_PenalizedPaperAgent(benchmark::State& state) {
   state.counters["kkt"] = summary.kkt_violation;
   state.counters["iterations"] = summary.iterations;
   state.counters["ceres_iterations"] = summary.smoothing_iterations;
-  state.SetLabel(mfdc::ToString(o.method) + "/" + mfdc::ToString(o.solver));
+  state.SetLabel(fmt::format("{}/{}", mfdc::NameOf(o.method), mfdc::NameOf(o.solver)));
 }
 BENCHMARK(BM_PenalizedPaperAgent)
     ->ArgsProduct({{0, 1, 2, 3}, {0, 1}})
@@ -82,7 +83,7 @@ void BM_PenalizedPathPaperAgent(benchmark::State& state) {
     benchmark::DoNotOptimize(path.best_gamma.data());
   }
   state.counters["best_active"] = path.points[static_cast<size_t>(path.best)].total_active;
-  state.SetLabel(mfdc::ToString(o.method) + "/" + mfdc::ToString(o.solver));
+  state.SetLabel(fmt::format("{}/{}", mfdc::NameOf(o.method), mfdc::NameOf(o.solver)));
 }
 BENCHMARK(BM_PenalizedPathPaperAgent)->ArgsProduct({{0, 3}, {0, 1}})->Unit(benchmark::kMillisecond);
 

@@ -184,16 +184,6 @@ bool BatchOptions::IsValid(std::string* error) const {
   return true;
 }
 
-const char* ToString(BatchStatus status) {
-  switch (status) {
-    case BatchStatus::kOk: return "ok";
-    case BatchStatus::kWarning: return "warning";
-    case BatchStatus::kFailed: return "failed";
-    case BatchStatus::kSkipped: return "skipped";
-  }
-  return "failed";
-}
-
 std::vector<std::string> ListBatchLogs(const std::string& dir, const std::string& glob, const std::string& exclude) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("{}: not a folder", dir));
@@ -315,7 +305,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
 std::string BatchSummaryCsv(const std::vector<BatchLogResult>& results) {
   std::string csv = "log,status,active_terms,residual,validation_error,seconds,message\n";
   for (const auto& r : results) {
-    csv += fmt::format("{},{},{},{},{},{:.3f},{}\n", CsvField(r.log), ToString(r.status),
+    csv += fmt::format("{},{},{},{},{},{:.3f},{}\n", CsvField(r.log), NameOf(r.status),
                        r.active_terms >= 0 ? std::to_string(r.active_terms) : std::string(), CsvNumber(r.residual),
                        CsvNumber(r.validation_error), r.seconds, CsvField(r.message));
   }

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "cli/options.h"
 #include "core/parallel_for.h"
 
@@ -45,7 +46,16 @@ enum class BatchStatus {
   kFailed,   // not identified; the message says why
   kSkipped,  // the model on disk is newer than the log (and loads)
 };
-const char* ToString(BatchStatus status);  // "ok" | "warning" | "failed" | "skipped"
+}  // namespace mfdc::cli
+namespace mfdc {
+template <>
+struct EnumNames<cli::BatchStatus> {
+  using Status = cli::BatchStatus;
+  static constexpr EnumName<Status> kTable[] = {
+      {Status::kOk, "ok"}, {Status::kWarning, "warning"}, {Status::kFailed, "failed"}, {Status::kSkipped, "skipped"}};
+};
+}  // namespace mfdc
+namespace mfdc::cli {
 
 struct BatchLogResult {
   static constexpr double kNone = std::numeric_limits<double>::quiet_NaN();

@@ -75,13 +75,6 @@ class BatchMessageReader {
   std::size_t pos_ = 0;
 };
 
-BatchStatus ParseBatchStatus(std::string_view s) {
-  if (s == "ok") return BatchStatus::kOk;
-  if (s == "skipped") return BatchStatus::kSkipped;
-  if (s == "warning") return BatchStatus::kWarning;
-  return BatchStatus::kFailed;
-}
-
 // A failed result for a log whose rank could not run its share.
 void MarkRankFailure(const std::string& what, BatchLogResult* r) {
   r->status = BatchStatus::kFailed;
@@ -155,7 +148,7 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
   for (std::size_t k = 0; k < my_results.size(); ++k) {
     const BatchLogResult& r = my_results[k];
     message.Add(static_cast<std::int64_t>(mine[k]));
-    message.Add(std::string_view(ToString(r.status)));
+    message.Add(std::string_view(NameOf(r.status)));
     message.Add(r.message);
     message.Add(static_cast<std::int64_t>(r.active_terms));
     message.Add(r.residual);
@@ -187,7 +180,7 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
           throw std::runtime_error(fmt::format("rank {} sent a result for log #{}: not one of its logs, or sent twice", from, i));
         }
         BatchLogResult& r = results[static_cast<std::size_t>(i)];
-        r.status = ParseBatchStatus(reader.Field());
+        r.status = FindEnum<BatchStatus>(reader.Field()).value_or(BatchStatus::kFailed);
         r.message = std::string(reader.Field());
         r.active_terms = static_cast<int>(reader.Integer());
         r.residual = reader.Real();

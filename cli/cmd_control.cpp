@@ -188,7 +188,7 @@ Command AddControlCommand(CLI::App& app) {
     const auto t_start = Clock::now();
     auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
     ControlRunOptions o;
-    o.protocol.protocol = ParseProtocol(a->protocol);
+    o.protocol.protocol = ParseEnum<Protocol>(a->protocol, "--protocol");
     o.protocol.reference = a->reference;
     o.protocol.feedforward = a->feedforward;
     o.protocol.integral = a->integral;
@@ -203,7 +203,7 @@ Command AddControlCommand(CLI::App& app) {
       o.design.method = GainDesignMethod::kGiven;
       o.design.given_gain = Eigen::Map<const Eigen::RowVectorXd>(g.data(), static_cast<Eigen::Index>(g.size()));
     } else {
-      o.design.method = ParseGainDesign(a->design);
+      o.design.method = ParseEnum<GainDesignMethod>(a->design, "--design");
     }
     o.design.coupling_factor = a->coupling_factor;
     o.design.common_gain = a->common_gain;
@@ -214,7 +214,7 @@ Command AddControlCommand(CLI::App& app) {
     o.simulate_learned = a->dynamics != "true";
     o.simulation.t_end = a->t_end;
     o.simulation.step = a->step;
-    o.simulation.integrator = ParseIntegrator(a->integrator);
+    o.simulation.integrator = ParseEnum<Integrator>(a->integrator, "--integrator");
     o.simulation.rtol = a->rtol;
     o.simulation.atol = a->atol;
     o.simulation.max_step = a->max_step;

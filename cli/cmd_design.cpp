@@ -201,7 +201,7 @@ int RunDesign(const DesignArgs& a) {
   const auto t_start = Clock::now();
   auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
   ProtocolOptions protocol;
-  protocol.protocol = ParseProtocol(a.protocol);
+  protocol.protocol = ParseEnum<Protocol>(a.protocol, "--protocol");
   if (protocol.protocol == Protocol::kNone) throw InputError("--protocol none: a design needs consensus or tracking");
   protocol.reference = a.reference;
   protocol.feedforward = a.feedforward;
@@ -215,7 +215,13 @@ int RunDesign(const DesignArgs& a) {
   }
   GainDesignOptions options;
   const bool robust = a.design == "robust";
-  options.method = robust ? GainDesignMethod::kRiccati : ParseGainDesign(a.design);
+  if (robust) {
+    options.method = GainDesignMethod::kRiccati;
+  } else if (const auto method = FindEnum<GainDesignMethod>(a.design)) {
+    options.method = *method;
+  } else {
+    throw InputError(fmt::format("--design {}: expected robust, {}", Echo(a.design, 40), EnumChoices<GainDesignMethod>()));
+  }
   RobustCertificateOptions certificate_options;
   certificate_options.confidence = a.confidence;
   if (!certificate_options.IsValid(nullptr)) {

@@ -100,7 +100,7 @@ void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary&
     const auto& r = summary.refinement;
     fmt::print("# trajectory refinement: {} ({} segments, {} iterations); trajectory rms [{:.4g}] -> [{:.4g}]; noise std "
                "{:.4g}{}{}\n",
-               ToString(r.status), r.segments, r.iterations, fmt::join(r.rms_before, ", "), fmt::join(r.rms_after, ", "),
+               NameOf(r.status), r.segments, r.iterations, fmt::join(r.rms_before, ", "), fmt::join(r.rms_after, ", "),
                r.noise_std, r.pruned_terms.empty() ? "" : "; pruned ", fmt::join(r.pruned_terms, ", "));
     fmt::print("# trajectory refinement: {}-sample segments; output error {:.4g} (start) -> {:.4g}{}\n", r.segment_samples,
                r.output_error_start, r.output_error_refined, r.kept_start ? "; the start is kept" : "");

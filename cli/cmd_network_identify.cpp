@@ -125,7 +125,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
     o.threshold = a->threshold;
     o.coupling_threshold = a->coupling_threshold;
     o.max_sweeps = a->max_sweeps;
-    o.solver = ParseJointSolver(a->solver);
+    o.solver = ParseEnum<JointSolver>(a->solver, "--solver");
     {
       // The Savitzky-Golay options as identify parses them.
       IdentifyCliOptions sg;

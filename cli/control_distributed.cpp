@@ -58,10 +58,10 @@ int Run(const DistributedControlRequest& r) {
   const int ranks = MpiContext::Size(), rank = MpiContext::Rank();
   RefuseUnsupported(r);
   ControlRunOptions o;
-  o.protocol.protocol = ParseProtocol(r.protocol);
+  o.protocol.protocol = ParseEnum<Protocol>(r.protocol, "--protocol");
   o.simulation.t_end = r.t_end;
   o.simulation.step = r.step;
-  o.simulation.integrator = ParseIntegrator(r.integrator);
+  o.simulation.integrator = ParseEnum<Integrator>(r.integrator, "--integrator");
   o.simulation.rtol = r.rtol;
   o.simulation.atol = r.atol;
   o.simulation.max_step = r.max_step;

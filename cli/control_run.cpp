@@ -715,7 +715,7 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
                      {"band", {s.excitation.min_frequency, s.excitation.max_frequency}},
                      {"seed", s.excitation.seed}};
   j["noise"] = {{"std", options.noise_std}, {"seed", options.noise_seed}};
-  j["protocol"] = ProtocolName(s.protocol.protocol);
+  j["protocol"] = NameOf(s.protocol.protocol);
   if (s.protocol.protocol == Protocol::kTracking) {
     j["tracking"] = {{"leaders", s.protocol.leaders}, {"reference", s.protocol.reference}, {"feedforward", s.protocol.feedforward}};
   }

@@ -95,13 +95,7 @@ std::string ExperimentsNote(const ExperimentData& e) {
 IdentifyOptions IdentifyCliOptions::Resolve() const {
   IdentifyOptions o;
   o.library = library;
-  if (target == "dynamics") {
-    o.target = RegressionTarget::kStateDerivatives;
-  } else if (target == "inputs") {
-    o.target = RegressionTarget::kInputs;
-  } else {
-    throw InputError(fmt::format("--target {}: expected dynamics or inputs", Echo(target)));
-  }
+  o.target = ParseEnum<RegressionTarget>(target, "--target");
   const auto integer = [](const std::string& option, const std::string& value) {
     int v = 0;
     const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
@@ -121,12 +115,17 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   }
   // The refinement keeps its start's pattern, so it starts from the formulation that gets the
   // pattern right at the highest noise (the weak form); otherwise the paper's.
-  o.formulation = formulation == "auto" ? (refine == "trajectory" ? Formulation::kWeak : Formulation::kStrong)
-                                        : ParseFormulation(formulation);
+  if (formulation == "auto") {
+    o.formulation = refine == "trajectory" ? Formulation::kWeak : Formulation::kStrong;
+  } else if (const auto chosen = FindEnum<Formulation>(formulation)) {
+    o.formulation = *chosen;
+  } else {
+    throw InputError(fmt::format("--formulation {}: expected auto, {}", Echo(formulation), EnumChoices<Formulation>()));
+  }
   o.weak.window = weak_window;
   o.weak.stride = weak_stride;
   o.weak.test_order = weak_test_order;
-  o.optimizer = ParseSparseOptimizer(optimizer);
+  o.optimizer = ParseEnum<SparseOptimizer>(optimizer, "--optimizer");
   o.penalized.alpha = alpha;
   o.penalized.l1_ratio = l1_ratio;
   o.penalized.normalize_columns = normalize;
@@ -145,8 +144,8 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.refinement.segment_samples = refine_segment;
   o.refinement.stride = refine_stride;
   o.refinement.prune = !refine_no_prune;
-  o.input_hold = ParseInputHold(input_hold);
-  o.derivative = ParseDerivativeMethod(derivative);
+  o.input_hold = ParseEnum<InputHold>(input_hold, "--input-hold");
+  o.derivative = ParseEnum<DerivativeMethod>(derivative, "--derivative");
   o.split_at_input_jumps = !no_split;
   o.stlsq.keep_significant_t = kSignificantT;
   if (threshold == "auto") {
@@ -168,7 +167,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.stlsq.normalize_columns = normalize;
   o.stlsq.max_sweeps = max_sweeps;
   o.stlsq.ridge = ridge;
-  o.stlsq.backend = ParseLeastSquaresBackend(backend);
+  o.stlsq.backend = ParseEnum<LeastSquaresBackend>(backend, "--backend");
   std::string error;
   if (!o.IsValid(&error)) {
     // A field's name as the option that sets it (max_sweeps = 0 is --max-sweeps 0's refusal).

@@ -82,23 +82,17 @@ AgentDynamics AgentDynamics::FromJson(const nlohmann::json& j, const std::string
   RequireObject(j, where);
   AgentDynamics d;
   const std::string model = j.contains("model") ? String(j["model"], Member(where, "model")) : "linear";
-  if (model == "linear") {
+  const auto type = FindEnum<Type>(model);
+  if (!type) throw InputError(fmt::format("{}.model: expected {}, found '{}'", where, EnumChoices<Type>(), Echo(model)));
+  d.type = *type;
+  if (d.type == Type::kLinear) {
     if (!j.contains("A") || !j.contains("B")) throw InputError(fmt::format("{}: a linear agent needs 'A' and 'B'", where));
-    d.type = Type::kLinear;
     d.A = MatrixFromJson(j["A"], where + ".A");
     d.B = MatrixFromJson(j["B"], where + ".B");
     if (d.A.rows() != d.A.cols()) throw InputError(fmt::format("{}.A: is {}x{}, expected square", where, d.A.rows(), d.A.cols()));
     if (d.B.rows() != d.A.rows()) {
       throw InputError(fmt::format("{}.B: has {} rows, expected {} (the rows of A)", where, d.B.rows(), d.A.rows()));
     }
-  } else if (model == "duffing") {
-    d.type = Type::kDuffing;
-  } else if (model == "van-der-pol") {
-    d.type = Type::kVanDerPol;
-  } else if (model == "pendulum") {
-    d.type = Type::kPendulum;
-  } else {
-    throw InputError(fmt::format("{}.model: expected linear, duffing, van-der-pol or pendulum, found '{}'", where, Echo(model)));
   }
   d.alpha = NumberOr(j, "alpha", d.alpha, where);
   d.beta = NumberOr(j, "beta", d.beta, where);
@@ -114,13 +108,13 @@ nlohmann::json AgentDynamics::ToJson() const {
   nlohmann::json j;
   switch (type) {
     case Type::kLinear:
-      j["model"] = "linear";
+      j["model"] = NameOf(type);
       j["A"] = MatrixToJson(A);
       j["B"] = MatrixToJson(B);
       break;
-    case Type::kDuffing: j = {{"model", "duffing"}, {"alpha", alpha}, {"beta", beta}, {"delta", delta}, {"gain", gain}}; break;
-    case Type::kVanDerPol: j = {{"model", "van-der-pol"}, {"mu", mu}, {"gain", gain}}; break;
-    case Type::kPendulum: j = {{"model", "pendulum"}, {"omega2", omega2}, {"damping", damping}, {"gain", gain}}; break;
+    case Type::kDuffing: j = {{"model", NameOf(type)}, {"alpha", alpha}, {"beta", beta}, {"delta", delta}, {"gain", gain}}; break;
+    case Type::kVanDerPol: j = {{"model", NameOf(type)}, {"mu", mu}, {"gain", gain}}; break;
+    case Type::kPendulum: j = {{"model", NameOf(type)}, {"omega2", omega2}, {"damping", damping}, {"gain", gain}}; break;
   }
   return j;
 }

@@ -12,6 +12,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 struct AgentDynamics {
@@ -37,6 +39,15 @@ struct AgentDynamics {
   /// Throws InputError naming `where` (e.g. "scenario.json: agents[2]") and the key.
   static AgentDynamics FromJson(const nlohmann::json& j, const std::string& where);
   nlohmann::json ToJson() const;
+};
+/// The "model" key's values.
+template <>
+struct EnumNames<AgentDynamics::Type> {
+  using Type = AgentDynamics::Type;
+  static constexpr EnumName<Type> kTable[] = {{Type::kLinear, "linear"},
+                                              {Type::kDuffing, "duffing"},
+                                              {Type::kVanDerPol, "van-der-pol"},
+                                              {Type::kPendulum, "pendulum"}};
 };
 
 }  // namespace mfdc

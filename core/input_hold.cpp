@@ -7,22 +7,6 @@
 
 namespace mfdc {
 
-InputHold ParseInputHold(const std::string& name) {
-  if (name == "zoh") return InputHold::kZeroOrderHold;
-  if (name == "linear") return InputHold::kLinear;
-  if (name == "auto") return InputHold::kAuto;
-  throw InputError(fmt::format("--input-hold {}: expected zoh, linear or auto", Echo(name, 40)));
-}
-
-std::string ToString(InputHold hold) {
-  switch (hold) {
-    case InputHold::kZeroOrderHold: return "zoh";
-    case InputHold::kLinear: return "linear";
-    case InputHold::kAuto: return "auto";
-  }
-  return "?";
-}
-
 Eigen::VectorXd ZeroIncrementFraction(const Eigen::Ref<const Eigen::MatrixXd>& U) {
   const Eigen::Index m = U.rows(), k = U.cols();
   Eigen::VectorXd fraction = Eigen::VectorXd::Ones(k);

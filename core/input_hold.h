@@ -9,6 +9,8 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 enum class InputHold {
@@ -17,9 +19,11 @@ enum class InputHold {
   kAuto,           // kZeroOrderHold when every input is piecewise constant (DetectInputHold)
 };
 
-/// "zoh" | "linear" | "auto"; throws InputError naming --input-hold and the valid names otherwise.
-InputHold ParseInputHold(const std::string& name);
-std::string ToString(InputHold hold);
+template <>
+struct EnumNames<InputHold> {
+  static constexpr EnumName<InputHold> kTable[] = {
+      {InputHold::kZeroOrderHold, "zoh"}, {InputHold::kLinear, "linear"}, {InputHold::kAuto, "auto"}};
+};
 
 /// An input column counts as piecewise constant when at least this fraction of its increments
 /// u_{i+1} - u_i are exactly zero: a held input sampled faster than it switches repeats its value,

@@ -109,11 +109,12 @@ Scenario Scenario::FromJson(const nlohmann::json& j, const std::string& source) 
       RequireObject(js, where);
       InputSegment seg;
       const std::string type = js.contains("type") ? String(js["type"], Member(where, "type")) : "";
-      if (type == "zero") seg.type = InputSegment::Type::kZero;
-      else if (type == "step") seg.type = InputSegment::Type::kStep;
-      else if (type == "sinusoid") seg.type = InputSegment::Type::kSinusoid;
-      else if (type == "random") seg.type = InputSegment::Type::kRandom;
-      else throw InputError(fmt::format("{}.type: expected random, sinusoid, step or zero, found '{}'", where, Echo(type)));
+      const auto segment_type = FindEnum<InputSegment::Type>(type);
+      if (!segment_type) {
+        throw InputError(
+            fmt::format("{}.type: expected {}, found '{}'", where, EnumChoices<InputSegment::Type>(), Echo(type)));
+      }
+      seg.type = *segment_type;
       seg.t_start = NumberOr(js, "t_start", 0.0, where);
       seg.t_end = NumberOr(js, "t_end", sc.duration, where);
       seg.amplitude = NumberOr(js, "amplitude", 1.0, where);
@@ -232,8 +233,7 @@ nlohmann::json Scenario::ToJson() const {
   if (identification_t_end > 0) j["identification"] = {{"t_end", identification_t_end}};
   nlohmann::json segs = nlohmann::json::array();
   for (const auto& s : inputs.segments()) {
-    static const char* names[] = {"zero", "step", "sinusoid", "random"};
-    nlohmann::json js = {{"type", names[static_cast<int>(s.type)]}, {"t_start", s.t_start}, {"t_end", s.t_end}};
+    nlohmann::json js = {{"type", NameOf(s.type)}, {"t_start", s.t_start}, {"t_end", s.t_end}};
     switch (s.type) {
       case InputSegment::Type::kZero: break;
       case InputSegment::Type::kStep: js["value"] = s.value; break;

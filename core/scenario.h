@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/agent_dynamics.h"
 
 namespace mfdc {
@@ -41,6 +42,12 @@ struct InputSegment {
   double t_start = 0, t_end = 0;
   double amplitude = 1, hold = 1, frequency = 1, phase = 0, offset = 0, value = 0;
   std::uint64_t seed = 1;
+};
+template <>
+struct EnumNames<InputSegment::Type> {
+  using Type = InputSegment::Type;
+  static constexpr EnumName<Type> kTable[] = {
+      {Type::kZero, "zero"}, {Type::kStep, "step"}, {Type::kSinusoid, "sinusoid"}, {Type::kRandom, "random"}};
 };
 
 class InputSchedule {

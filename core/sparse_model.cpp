@@ -117,7 +117,7 @@ Eigen::MatrixXd SparseModel::Simulate(const Eigen::Ref<const Eigen::VectorXd>& x
 nlohmann::json SparseModel::ToJson() const {
   nlohmann::json j;
   j["format"] = "mfdc-model/1";
-  j["kind"] = kind_ == Kind::kDynamics ? "dynamics" : "feedback-law";
+  j["kind"] = NameOf(kind_);
   j["states"] = states();
   j["inputs"] = inputs_;
   j["terms"] = library_.Names();
@@ -148,15 +148,17 @@ SparseModel SparseModel::FromJson(const nlohmann::json& j, const std::string& so
     if (need("format") != "mfdc-model/1") {
       throw InputError(fmt::format("{}: expected \"mfdc-model/1\", found {}", Member(top, "format"), Found(need("format"))));
     }
-    const std::string kind = j.contains("kind") ? String(j["kind"], Member(top, "kind")) : "dynamics";
-    if (kind != "dynamics" && kind != "feedback-law") {
-      throw InputError(fmt::format("{}: expected dynamics or feedback-law, found '{}'", Member(top, "kind"), Echo(kind)));
+    const std::string kind_name = j.contains("kind") ? String(j["kind"], Member(top, "kind")) : "dynamics";
+    const auto kind = FindEnum<Kind>(kind_name);
+    if (!kind) {
+      throw InputError(
+          fmt::format("{}: expected {}, found '{}'", Member(top, "kind"), EnumChoices<Kind>(), Echo(kind_name)));
     }
     const auto max_names = static_cast<size_t>(CandidateLibrary::kMaxVariables);
     const auto states = StringList(need("states"), Member(top, "states"), max_names);
     const auto inputs = StringList(need("inputs"), Member(top, "inputs"), max_names);
     const auto terms = StringList(need("terms"), Member(top, "terms"), static_cast<size_t>(CandidateLibrary::kMaxTerms));
-    const bool dynamics = kind == "dynamics";
+    const bool dynamics = *kind == Kind::kDynamics;
     // A feedback law's library is Theta(X): its terms are over the states only.
     CandidateLibrary lib = CandidateLibrary::FromTermNames(terms, states, dynamics ? inputs : std::vector<std::string>{});
     const auto& targets = dynamics ? states : inputs;

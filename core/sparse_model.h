@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/candidate_library.h"
 
 namespace mfdc {
@@ -68,6 +69,12 @@ class SparseModel {
   // Active terms only, for evaluation: indices into the library and their coefficient rows.
   std::vector<int> active_terms_;
   Eigen::MatrixXd active_gamma_;
+};
+/// The model file's "kind" values.
+template <>
+struct EnumNames<SparseModel::Kind> {
+  static constexpr EnumName<SparseModel::Kind> kTable[] = {{SparseModel::Kind::kDynamics, "dynamics"},
+                                                           {SparseModel::Kind::kFeedbackLaw, "feedback-law"}};
 };
 
 }  // namespace mfdc

@@ -20,28 +20,6 @@
 
 namespace mfdc {
 
-Protocol ParseProtocol(const std::string& name) {
-  if (name == "none") return Protocol::kNone;
-  if (name == "consensus") return Protocol::kConsensus;
-  if (name == "tracking") return Protocol::kTracking;
-  throw InputError(fmt::format("--protocol {}: expected none, consensus or tracking", name));
-}
-
-const char* ProtocolName(Protocol p) {
-  switch (p) {
-    case Protocol::kNone: return "none";
-    case Protocol::kConsensus: return "consensus";
-    case Protocol::kTracking: return "tracking";
-  }
-  return "none";
-}
-
-GainDesignMethod ParseGainDesign(const std::string& name) {
-  if (name == "riccati") return GainDesignMethod::kRiccati;
-  if (name == "paper16") return GainDesignMethod::kPaper16;
-  throw InputError(fmt::format("--design {}: expected riccati or paper16", name));
-}
-
 bool GainDesignOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);

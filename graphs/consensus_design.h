@@ -29,15 +29,24 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "graphs/graph.h"
 
 namespace mfdc {
 
 enum class Protocol { kNone, kConsensus, kTracking };
 enum class GainDesignMethod { kRiccati, kPaper16, kGiven };
-Protocol ParseProtocol(const std::string& name);            // none | consensus | tracking
-const char* ProtocolName(Protocol protocol);               // the name ParseProtocol takes
-GainDesignMethod ParseGainDesign(const std::string& name);  // riccati | paper16
+template <>
+struct EnumNames<Protocol> {
+  static constexpr EnumName<Protocol> kTable[] = {
+      {Protocol::kNone, "none"}, {Protocol::kConsensus, "consensus"}, {Protocol::kTracking, "tracking"}};
+};
+/// The designs a user chooses by name; kGiven is what giving the gains selects.
+template <>
+struct EnumNames<GainDesignMethod> {
+  static constexpr EnumName<GainDesignMethod> kTable[] = {{GainDesignMethod::kRiccati, "riccati"},
+                                                          {GainDesignMethod::kPaper16, "paper16"}};
+};
 
 /// A linear agent model dx/dt = A x + B u.
 struct LinearAgent {

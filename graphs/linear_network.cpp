@@ -31,13 +31,6 @@ std::vector<double> RowMajorValues(const Eigen::Ref<const Eigen::MatrixXd>& M) {
 }
 }  // namespace
 
-Integrator ParseIntegrator(const std::string& name) {
-  if (name == "rk4") return Integrator::kRk4;
-  if (name == "dp45") return Integrator::kDormandPrince45;
-  if (name == "taylor") return Integrator::kTaylor;
-  throw InputError(fmt::format("--integrator {}: expected rk4, dp45 or taylor", name));
-}
-
 LinearNetwork::LinearNetwork(const Graph& graph, int n, int k, const Eigen::Ref<const Eigen::VectorXd>& degree_plus_pinning,
                              NeighbourLayout layout, std::int64_t block_agents)
     : graph_(&graph), N_(graph.num_nodes()), block_(block_agents == 0 ? NetworkBlockAgents(N_) : block_agents), n_(n), k_(k) {

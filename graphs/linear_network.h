@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/integrators.h"
 #include "core/large_buffer.h"
 #include "graphs/consensus_design.h"
@@ -208,6 +209,10 @@ ClosedLoopVerification VerifyClosedLoop(const LinearNetwork& network, const Arno
 /// rk4 and dp45 take any agents; taylor (core/taylor_integrator.h) linear agents without an
 /// external input, whose closed loop is the autonomous affine system it needs.
 enum class Integrator { kRk4, kDormandPrince45, kTaylor };
-Integrator ParseIntegrator(const std::string& name);  // rk4 | dp45 | taylor
+template <>
+struct EnumNames<Integrator> {
+  static constexpr EnumName<Integrator> kTable[] = {
+      {Integrator::kRk4, "rk4"}, {Integrator::kDormandPrince45, "dp45"}, {Integrator::kTaylor, "taylor"}};
+};
 
 }  // namespace mfdc

@@ -48,20 +48,6 @@ ReducedOptimizer MakeStlsqOptimizer(const StlsqOptions& options) {
   };
 }
 
-EnsembleCoefficients ParseEnsembleCoefficients(const std::string& name) {
-  if (name == "refit") return EnsembleCoefficients::kRefit;
-  if (name == "median") return EnsembleCoefficients::kMedian;
-  throw InputError(fmt::format("--ensemble-coefficients {}: expected refit or median", name));
-}
-
-std::string ToString(EnsembleCoefficients coefficients) {
-  switch (coefficients) {
-    case EnsembleCoefficients::kRefit: return "refit";
-    case EnsembleCoefficients::kMedian: return "median";
-  }
-  return "?";
-}
-
 bool EnsembleOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
@@ -457,7 +443,7 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
   sum.gamma = final_gamma;
   sum.message = fmt::format("{} of {} replicates succeeded; {} terms kept over {} targets (inclusion >= {}, {})",
                             sum.replicates_ok, options.replicates, kept_total, n, options.inclusion_threshold,
-                            ToString(options.coefficients));
+                            NameOf(options.coefficients));
   *gamma = std::move(final_gamma);
   *summary = std::move(sum);
   return true;

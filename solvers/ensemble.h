@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "solvers/least_squares.h"
 #include "solvers/stlsq.h"
 
@@ -46,9 +47,11 @@ enum class EnsembleCoefficients {
   /// The median over the replicates in which the term was selected (the bagged estimate).
   kMedian,
 };
-/// Parses "refit" | "median"; throws InputError naming --ensemble-coefficients otherwise.
-EnsembleCoefficients ParseEnsembleCoefficients(const std::string& name);
-std::string ToString(EnsembleCoefficients coefficients);
+template <>
+struct EnumNames<EnsembleCoefficients> {
+  static constexpr EnumName<EnsembleCoefficients> kTable[] = {{EnsembleCoefficients::kRefit, "refit"},
+                                                              {EnsembleCoefficients::kMedian, "median"}};
+};
 
 struct EnsembleOptions {
   /// Number of replicates (ensemble-replicates). Default 100.

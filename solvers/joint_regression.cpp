@@ -12,12 +12,6 @@
 
 namespace mfdc {
 
-JointSolver ParseJointSolver(const std::string& name) {
-  if (name == "spqr") return JointSolver::kSparseQr;
-  if (name == "dense") return JointSolver::kDenseQr;
-  throw InputError(fmt::format("--solver {}: expected spqr or dense", name));
-}
-
 bool JointStlsqOptions::IsValid(Eigen::Index unknowns, std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);

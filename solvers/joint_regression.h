@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 /// One block of the joint problem, compressed.
@@ -35,8 +37,10 @@ enum class JointSolver {
   kSparseQr,  // SuiteSparseQR on the stacked sparse system (the default)
   kDenseQr,   // Eigen's Householder QR of the same system stored dense (small problems only)
 };
-/// "spqr" | "dense"; throws InputError naming --solver otherwise.
-JointSolver ParseJointSolver(const std::string& name);
+template <>
+struct EnumNames<JointSolver> {
+  static constexpr EnumName<JointSolver> kTable[] = {{JointSolver::kSparseQr, "spqr"}, {JointSolver::kDenseQr, "dense"}};
+};
 
 /// The stacked compressed system restricted to `active` unknowns (all when empty): rows in block
 /// order (block b's |c_b| rows), columns in the order of `active`; b the matching right-hand side.

@@ -131,19 +131,6 @@ void CheckInputs(const Paper16Options& options, const std::vector<MatrixXd>& A, 
 
 }  // namespace
 
-const char* SdpTerminationName(SdpTermination termination) {
-  switch (termination) {
-    case SdpTermination::kConverged: return "converged";
-    case SdpTermination::kMaxIterations: return "iteration limit";
-    case SdpTermination::kSmallSteps: return "short steps";
-    case SdpTermination::kIndefiniteSchurMatrix: return "indefinite Schur matrix";
-    case SdpTermination::kInfeasibleStart: return "infeasible start";
-    case SdpTermination::kNumericalError: return "numerical error";
-    case SdpTermination::kOther: return "other";
-  }
-  return "unknown";
-}
-
 bool Paper16Options::IsValid(std::string* error) const {
   auto fail = [&](const std::string& message) {
     if (error != nullptr) *error = message;
@@ -307,7 +294,7 @@ NormalizedPoint SolveNormalized(const Paper16Options& options, const NormalizedP
   DSDPGetIts(sdp.solver(), &point.iterations);
   point.status = solve_info != 0 ? SdpTermination::kNumericalError : FromDsdp(reason);
   point.note = fmt::format("DSDP {}: {}, {}, {} iterations", fixed_margin == nullptr ? "max-margin" : "min-gain",
-                           SdpTerminationName(point.status), SolutionTypeName(type), point.iterations);
+                           NameOf(point.status), SolutionTypeName(type), point.iterations);
   const std::vector<double> y = sdp.Y();
   point.Q = problem.Q0;
   for (int k = 0; k < q_count; ++k) point.Q += y[static_cast<std::size_t>(k)] * problem.q_basis[k];

@@ -32,6 +32,8 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 /// How the SDP solver stopped (DSDP's termination reasons).
@@ -45,7 +47,17 @@ enum class SdpTermination {
   kOther,
 };
 
-const char* SdpTerminationName(SdpTermination termination);
+template <>
+struct EnumNames<SdpTermination> {
+  static constexpr EnumName<SdpTermination> kTable[] = {
+      {SdpTermination::kConverged, "converged"},
+      {SdpTermination::kMaxIterations, "iteration limit"},
+      {SdpTermination::kSmallSteps, "short steps"},
+      {SdpTermination::kIndefiniteSchurMatrix, "indefinite Schur matrix"},
+      {SdpTermination::kInfeasibleStart, "infeasible start"},
+      {SdpTermination::kNumericalError, "numerical error"},
+      {SdpTermination::kOther, "other"}};
+};
 
 struct Paper16Options {
   /// DSDP's relative duality-gap stopping tolerance.

@@ -18,33 +18,6 @@
 
 namespace mfdc {
 
-PenalizedMethod ParsePenalizedMethod(const std::string& name) {
-  if (name == "lasso") return PenalizedMethod::kLasso;
-  if (name == "adaptive-lasso") return PenalizedMethod::kAdaptiveLasso;
-  if (name == "elastic-net") return PenalizedMethod::kElasticNet;
-  if (name == "group-lasso") return PenalizedMethod::kGroupLasso;
-  throw InputError(
-      fmt::format("--optimizer {}: expected lasso, adaptive-lasso, elastic-net or group-lasso", name));
-}
-
-std::string ToString(PenalizedMethod method) {
-  switch (method) {
-    case PenalizedMethod::kLasso: return "lasso";
-    case PenalizedMethod::kAdaptiveLasso: return "adaptive-lasso";
-    case PenalizedMethod::kElasticNet: return "elastic-net";
-    case PenalizedMethod::kGroupLasso: return "group-lasso";
-  }
-  return "?";
-}
-
-std::string ToString(PenalizedSolver solver) {
-  switch (solver) {
-    case PenalizedSolver::kCeres: return "ceres";
-    case PenalizedSolver::kCoordinateDescent: return "coordinate-descent";
-  }
-  return "?";
-}
-
 bool PenalizedOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);
@@ -673,10 +646,10 @@ Eigen::MatrixXd Report(const PenalizedOptions& options, const Reduced& red, doub
   const bool converged = summary->kkt_violation <= options.tolerance;
   summary->status = converged ? PenalizedSummary::Status::kConverged : PenalizedSummary::Status::kMaxIterations;
   summary->message =
-      converged ? fmt::format("{} converged: KKT violation {:.3g} (relative to alpha), {} iterations", ToString(options.method),
+      converged ? fmt::format("{} converged: KKT violation {:.3g} (relative to alpha), {} iterations", NameOf(options.method),
                               summary->kkt_violation, summary->iterations)
                 : fmt::format("{}: KKT violation {:.3g} still above --tolerance {:.3g} after {} iterations",
-                              ToString(options.method), summary->kkt_violation, options.tolerance, summary->iterations);
+                              NameOf(options.method), summary->kkt_violation, options.tolerance, summary->iterations);
   return red.scale.cwiseInverse().asDiagonal() * X;
 }
 
@@ -817,7 +790,7 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
   result->status = static_cast<PenalizedSummary::Status>(worst_status);
   const auto& best = result->points[static_cast<size_t>(result->best)];
   result->message = fmt::format("{} path of {} alphas from {:.6g}: minimal BIC {:.6g} at alpha {:.6g} ({} active terms){}",
-                                ToString(options.method), num_alphas, result->alpha_max, best.total_bic, best.alpha,
+                                NameOf(options.method), num_alphas, result->alpha_max, best.total_bic, best.alpha,
                                 best.total_active,
                                 worst_status ? "; some fits did not reach --tolerance" : "");
   return true;

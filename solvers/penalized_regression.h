@@ -56,21 +56,30 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 enum class PenalizedMethod { kLasso, kAdaptiveLasso, kElasticNet, kGroupLasso };
 
-/// Parses "lasso" | "adaptive-lasso" | "elastic-net" | "group-lasso"; throws InputError naming
-/// --optimizer and the valid names otherwise.
-PenalizedMethod ParsePenalizedMethod(const std::string& name);
-std::string ToString(PenalizedMethod method);
+template <>
+struct EnumNames<PenalizedMethod> {
+  static constexpr EnumName<PenalizedMethod> kTable[] = {{PenalizedMethod::kLasso, "lasso"},
+                                                         {PenalizedMethod::kAdaptiveLasso, "adaptive-lasso"},
+                                                         {PenalizedMethod::kElasticNet, "elastic-net"},
+                                                         {PenalizedMethod::kGroupLasso, "group-lasso"}};
+};
 
 /// How the objective is minimized; both reach the same minimizer.
 enum class PenalizedSolver {
   kCeres,              // smoothed problem with Ceres, then the exact active-set finish (above)
   kCoordinateDescent,  // cyclic (block) coordinate descent on the Gram form
 };
-std::string ToString(PenalizedSolver solver);
+template <>
+struct EnumNames<PenalizedSolver> {
+  static constexpr EnumName<PenalizedSolver> kTable[] = {{PenalizedSolver::kCeres, "ceres"},
+                                                         {PenalizedSolver::kCoordinateDescent, "coordinate-descent"}};
+};
 
 struct PenalizedOptions {
   PenalizedMethod method = PenalizedMethod::kLasso;

@@ -432,18 +432,6 @@ void CheckOptions(const char* function, const RiccatiOptions& options) {
 
 }  // namespace
 
-const char* RiccatiStatusName(RiccatiStatus status) {
-  switch (status) {
-    case RiccatiStatus::kSuccess: return "success";
-    case RiccatiStatus::kNotStabilizable: return "not stabilizable";
-    case RiccatiStatus::kImaginaryAxisEigenvalues: return "imaginary-axis eigenvalues";
-    case RiccatiStatus::kIllConditioned: return "ill-conditioned";
-    case RiccatiStatus::kNoStabilizingSolution: return "no stabilizing solution";
-    case RiccatiStatus::kLapackFailure: return "LAPACK failure";
-  }
-  return "unknown";
-}
-
 bool RiccatiOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& message) {
     if (error != nullptr) *error = message;

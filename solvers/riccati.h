@@ -18,6 +18,8 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 enum class RiccatiStatus {
@@ -36,7 +38,16 @@ enum class RiccatiStatus {
 };
 
 /// "success", "not stabilizable", ... for messages and logs.
-const char* RiccatiStatusName(RiccatiStatus status);
+template <>
+struct EnumNames<RiccatiStatus> {
+  static constexpr EnumName<RiccatiStatus> kTable[] = {
+      {RiccatiStatus::kSuccess, "success"},
+      {RiccatiStatus::kNotStabilizable, "not stabilizable"},
+      {RiccatiStatus::kImaginaryAxisEigenvalues, "imaginary-axis eigenvalues"},
+      {RiccatiStatus::kIllConditioned, "ill-conditioned"},
+      {RiccatiStatus::kNoStabilizingSolution, "no stabilizing solution"},
+      {RiccatiStatus::kLapackFailure, "LAPACK failure"}};
+};
 
 struct RiccatiOptions {
   /// An eigenvalue lambda of the symplectically balanced H_b counts as on the imaginary axis when

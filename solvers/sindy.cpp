@@ -22,42 +22,6 @@
 
 namespace mfdc {
 
-DerivativeMethod ParseDerivativeMethod(const std::string& name) {
-  if (name == "central") return DerivativeMethod::kCentralDifference;
-  if (name == "savgol") return DerivativeMethod::kSavitzkyGolay;
-  if (name == "auto") return DerivativeMethod::kAuto;
-  throw InputError(fmt::format("--derivative {}: expected central, savgol or auto", name));
-}
-
-Formulation ParseFormulation(const std::string& name) {
-  if (name == "strong") return Formulation::kStrong;
-  if (name == "weak") return Formulation::kWeak;
-  throw InputError(fmt::format("--formulation {}: expected strong, weak or auto", name));
-}
-
-std::string ToString(Formulation formulation) { return formulation == Formulation::kWeak ? "weak" : "strong"; }
-
-SparseOptimizer ParseSparseOptimizer(const std::string& name) {
-  if (name == "stlsq") return SparseOptimizer::kStlsq;
-  if (name == "lasso") return SparseOptimizer::kLasso;
-  if (name == "adaptive-lasso") return SparseOptimizer::kAdaptiveLasso;
-  if (name == "elastic-net") return SparseOptimizer::kElasticNet;
-  if (name == "group-lasso") return SparseOptimizer::kGroupLasso;
-  throw InputError(fmt::format(
-      "--optimizer {}: expected one of stlsq, lasso, adaptive-lasso, elastic-net, group-lasso", name));
-}
-
-std::string ToString(SparseOptimizer optimizer) {
-  switch (optimizer) {
-    case SparseOptimizer::kStlsq: return "stlsq";
-    case SparseOptimizer::kLasso: return "lasso";
-    case SparseOptimizer::kAdaptiveLasso: return "adaptive-lasso";
-    case SparseOptimizer::kElasticNet: return "elastic-net";
-    case SparseOptimizer::kGroupLasso: return "group-lasso";
-  }
-  return "?";
-}
-
 namespace {
 
 PenalizedMethod ToPenalizedMethod(SparseOptimizer optimizer) {
@@ -94,15 +58,15 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   if (formulation == Formulation::kWeak) {
     if (!weak.IsValid(error)) return false;
     if (!dynamics) return fail("formulation weak: identifies dynamics only (--target dynamics)");
-    if (!reduced) return fail(fmt::format("formulation weak works on the reduced factor; got --backend {}", ToString(stlsq.backend)));
+    if (!reduced) return fail(fmt::format("formulation weak works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
   }
   if (optimizer != SparseOptimizer::kStlsq) {
     PenalizedOptions p = penalized;
     p.method = ToPenalizedMethod(optimizer);
     if (!p.IsValid(error)) return false;
     if (!reduced) {
-      return fail(fmt::format("optimizer {} works on the reduced factor; got --backend {}", ToString(optimizer),
-                              ToString(stlsq.backend)));
+      return fail(fmt::format("optimizer {} works on the reduced factor; got --backend {}", NameOf(optimizer),
+                              NameOf(stlsq.backend)));
     }
   }
   if (alpha_path != 0 && alpha_path < 2) return fail(fmt::format("alpha-path = {}: expected 0 (off) or >= 2", alpha_path));
@@ -111,7 +75,7 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   }
   if (use_ensemble) {
     if (!ensemble.IsValid(error)) return false;
-    if (!reduced) return fail(fmt::format("the ensemble works on the reduced factor; got --backend {}", ToString(stlsq.backend)));
+    if (!reduced) return fail(fmt::format("the ensemble works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
     if (alpha_path != 0) return fail("alpha-path and the ensemble cannot be combined");
   }
   if (refine) {
@@ -826,8 +790,8 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
   }
   model->options = {{"library", options.library},
                     {"target", dynamics ? "dynamics" : "inputs"},
-                    {"formulation", ToString(options.formulation)},
-                    {"optimizer", ToString(options.optimizer)},
+                    {"formulation", NameOf(options.formulation)},
+                    {"optimizer", NameOf(options.optimizer)},
                     {"threshold", options.stlsq.threshold_path >= 2 ? nlohmann::json("auto") : nlohmann::json(options.stlsq.threshold)},
                     {"threshold_path", options.stlsq.threshold_path},
                     {"keep_significant_t", options.stlsq.keep_significant_t},
@@ -839,7 +803,7 @@ void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLi
                     {"sg_automatic", false},  // Identify and the streaming path say when it was
                     {"derivative", options.derivative == DerivativeMethod::kSavitzkyGolay ? "savgol" : "central"},
                     {"split_at_input_jumps", options.split_at_input_jumps},
-                    {"backend", ToString(options.stlsq.backend)}};
+                    {"backend", NameOf(options.stlsq.backend)}};
   if (options.optimizer != SparseOptimizer::kStlsq) {
     if (options.alpha_path < 2) model->options["alpha"] = options.penalized.alpha;
     if (options.optimizer == SparseOptimizer::kElasticNet) model->options["l1_ratio"] = options.penalized.l1_ratio;
@@ -1173,7 +1137,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
       model->fit.erase("standard_errors");  // the regression's no longer describe these coefficients
       model->fit["standard_errors_kind"] = "unavailable";
     }
-    model->fit["refinement"] = {{"status", ToString(r.status)},
+    model->fit["refinement"] = {{"status", NameOf(r.status)},
                                 {"message", r.message},
                                 {"iterations", r.iterations},
                                 {"segments", r.segments},
@@ -1192,7 +1156,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   }
   // The weak form and the refinement integrate between samples, so they say how the input did.
   if (options.formulation == Formulation::kWeak || options.refine) {
-    model->options["input_hold"] = ToString(input_hold);
+    model->options["input_hold"] = NameOf(input_hold);
     model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
   }
   return true;

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/csv_log.h"
 #include "core/input_hold.h"
 #include "core/savitzky_golay_selection.h"
@@ -33,15 +34,22 @@ enum class DerivativeMethod {
   kAuto,               // chosen with an automatic window (SavitzkyGolaySelectionOptions::choose_derivative),
                        // else central
 };
-DerivativeMethod ParseDerivativeMethod(const std::string& name);  // "central" | "savgol" | "auto"
+template <>
+struct EnumNames<DerivativeMethod> {
+  static constexpr EnumName<DerivativeMethod> kTable[] = {{DerivativeMethod::kCentralDifference, "central"},
+                                                          {DerivativeMethod::kSavitzkyGolay, "savgol"},
+                                                          {DerivativeMethod::kAuto, "auto"}};
+};
 
 /// How the regression's rows are formed.
 enum class Formulation {
   kStrong,  // rows are samples: Theta(x_i, u_i) Gamma = xdot_i with xdot from eq. (7) (the paper)
   kWeak,    // rows are windows: the equation integrated against test functions (solvers/weak_form.h)
 };
-Formulation ParseFormulation(const std::string& name);  // "strong" | "weak"
-std::string ToString(Formulation formulation);
+template <>
+struct EnumNames<Formulation> {
+  static constexpr EnumName<Formulation> kTable[] = {{Formulation::kStrong, "strong"}, {Formulation::kWeak, "weak"}};
+};
 
 /// Which sparse regression solves Xdot = Theta Gamma on the reduced problem.
 enum class SparseOptimizer {
@@ -51,14 +59,23 @@ enum class SparseOptimizer {
   kElasticNet,
   kGroupLasso,
 };
-/// "stlsq" | "lasso" | "adaptive-lasso" | "elastic-net" | "group-lasso"; throws InputError naming
-/// --optimizer and the valid names otherwise.
-SparseOptimizer ParseSparseOptimizer(const std::string& name);
-std::string ToString(SparseOptimizer optimizer);
+template <>
+struct EnumNames<SparseOptimizer> {
+  static constexpr EnumName<SparseOptimizer> kTable[] = {{SparseOptimizer::kStlsq, "stlsq"},
+                                                         {SparseOptimizer::kLasso, "lasso"},
+                                                         {SparseOptimizer::kAdaptiveLasso, "adaptive-lasso"},
+                                                         {SparseOptimizer::kElasticNet, "elastic-net"},
+                                                         {SparseOptimizer::kGroupLasso, "group-lasso"}};
+};
 
 enum class RegressionTarget {
   kStateDerivatives,  // eq. (10)
   kInputs,            // eq. (11): feedback-law identification, library over the states only
+};
+template <>
+struct EnumNames<RegressionTarget> {
+  static constexpr EnumName<RegressionTarget> kTable[] = {{RegressionTarget::kStateDerivatives, "dynamics"},
+                                                          {RegressionTarget::kInputs, "inputs"}};
 };
 
 struct IdentifyOptions {

@@ -13,22 +13,6 @@
 
 namespace mfdc {
 
-LeastSquaresBackend ParseLeastSquaresBackend(const std::string& name) {
-  if (name == "reduced") return LeastSquaresBackend::kReduced;
-  if (name == "dense") return LeastSquaresBackend::kDense;
-  if (name == "spqr") return LeastSquaresBackend::kSparseQr;
-  throw InputError(fmt::format("--backend {}: expected reduced, dense or spqr", name));
-}
-
-std::string ToString(LeastSquaresBackend backend) {
-  switch (backend) {
-    case LeastSquaresBackend::kReduced: return "reduced";
-    case LeastSquaresBackend::kDense: return "dense";
-    case LeastSquaresBackend::kSparseQr: return "spqr";
-  }
-  return "?";
-}
-
 bool ResidualAccepted(const StlsqOptions& options, double rms, double full_rms, double target_rms) {
   return rms <= (1 + options.residual_tolerance) * full_rms + options.residual_floor * target_rms;
 }

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
+
 namespace mfdc {
 
 /// How each least-squares fit of Algorithm 1 is solved. All give the same model on the same data.
@@ -21,9 +23,12 @@ enum class LeastSquaresBackend {
   kSparseQr,
 };
 
-/// Parses "reduced" | "dense" | "spqr"; throws InputError naming the option otherwise.
-LeastSquaresBackend ParseLeastSquaresBackend(const std::string& name);
-std::string ToString(LeastSquaresBackend backend);
+template <>
+struct EnumNames<LeastSquaresBackend> {
+  static constexpr EnumName<LeastSquaresBackend> kTable[] = {{LeastSquaresBackend::kReduced, "reduced"},
+                                                             {LeastSquaresBackend::kDense, "dense"},
+                                                             {LeastSquaresBackend::kSparseQr, "spqr"}};
+};
 
 struct StlsqOptions {
   /// lambda of Algorithm 1: coefficients with |gamma| < threshold are set to zero. Default 0.05,

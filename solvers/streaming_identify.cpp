@@ -21,7 +21,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   if (options.stlsq.backend != LeastSquaresBackend::kReduced) {
     throw InputError(fmt::format(
         "--backend {}: a log read in blocks needs --backend reduced (the {} backend holds the whole library in memory)",
-        ToString(options.stlsq.backend), ToString(options.stlsq.backend)));
+        NameOf(options.stlsq.backend), NameOf(options.stlsq.backend)));
   }
   if (!blocks.IsValid(&error)) throw InputError(error);
   const auto needs_memory = [&](const char* what) {

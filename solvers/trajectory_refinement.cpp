@@ -48,16 +48,6 @@ bool TrajectoryRefinementOptions::IsValid(std::string* error) const {
   return true;
 }
 
-std::string ToString(TrajectoryRefinementSummary::Status status) {
-  switch (status) {
-    case TrajectoryRefinementSummary::Status::kConverged: return "converged";
-    case TrajectoryRefinementSummary::Status::kNoConvergence: return "no convergence";
-    case TrajectoryRefinementSummary::Status::kDiverged: return "diverged";
-    case TrajectoryRefinementSummary::Status::kFailed: return "failed";
-  }
-  return "?";
-}
-
 namespace {
 
 using Eigen::Index;
@@ -742,7 +732,7 @@ bool RefineTrajectory(const TrajectoryRefinementOptions& given, const Identifica
       summary->pruned_terms.empty() ? "none pruned" : fmt::format("pruned {}", fmt::join(summary->pruned_terms, ", "));
   return finish(status, fmt::format("{} after {} fit(s), {} iterations over {} segments of {} samples; {}; output error "
                                     "{:.4g} -> {:.4g}; noise std {:.3g}{}",
-                                    ToString(status), summary->fits, summary->iterations, S, options.segment_samples,
+                                    NameOf(status), summary->fits, summary->iterations, S, options.segment_samples,
                                     pruned, summary->output_error_start, summary->output_error_refined,
                                     summary->noise_std, note));
 }

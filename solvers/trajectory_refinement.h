@@ -58,6 +58,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/sparse_model.h"
 #include "solvers/identification_data.h"
 
@@ -140,7 +141,14 @@ struct TrajectoryRefinementSummary {
   bool ok() const { return status == Status::kConverged || status == Status::kNoConvergence; }
 };
 
-std::string ToString(TrajectoryRefinementSummary::Status status);
+template <>
+struct EnumNames<TrajectoryRefinementSummary::Status> {
+  using Status = TrajectoryRefinementSummary::Status;
+  static constexpr EnumName<Status> kTable[] = {{Status::kConverged, "converged"},
+                                                {Status::kNoConvergence, "no convergence"},
+                                                {Status::kDiverged, "diverged"},
+                                                {Status::kFailed, "failed"}};
+};
 
 /// The data's time scale in samples, for the shooting segments: twice the smallest, over the
 /// states that vary, of the first lag at which a state's autocorrelation falls below 1/e

@@ -10,10 +10,27 @@
 #include <fstream>
 #include <string>
 
+#include "core/enum_names.h"
 #include "core/scenario.h"
 #include "solvers/identification_data.h"
 
 namespace mfdc::test {
+
+/// Checks an enum's name table: it lists the values in declaration order from the first (so a value
+/// added to the enum and not to the table shows up as a gap), every name is non-empty and unique,
+/// and parse and print invert each other.
+template <NamedEnum Enum>
+void ExpectNameTableRoundTrips() {
+  const auto& table = EnumNames<Enum>::kTable;
+  for (std::size_t i = 0; i < std::size(table); ++i) {
+    const auto& entry = table[i];
+    EXPECT_EQ(static_cast<std::size_t>(entry.value), i) << entry.name;
+    EXPECT_FALSE(entry.name.empty()) << i;
+    EXPECT_EQ(NameOf(entry.value), entry.name);
+    EXPECT_EQ(FindEnum<Enum>(entry.name), entry.value) << entry.name;
+    for (std::size_t j = 0; j < i; ++j) EXPECT_NE(table[j].name, entry.name) << "entries " << j << " and " << i;
+  }
+}
 
 /// A scratch folder named after the running test (and the process), removed with its contents.
 class TempDir {

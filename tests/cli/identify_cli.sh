@@ -154,7 +154,7 @@ check alpha "--alpha must be >= 0, got -1" -- "$mfdc" identify "$log" --optimize
 check l1-ratio "--l1-ratio must be in [0, 1], got 1.5" -- "$mfdc" identify "$log" --optimizer elastic-net --l1-ratio 1.5 --out "$tmp/model.json"
 check alpha-path "alpha-path = 1: expected 0 (off) or >= 2" -- "$mfdc" identify "$log" --optimizer lasso --alpha-path 1 --out "$tmp/model.json"
 check alpha-path-stlsq "alpha-path needs a penalized --optimizer" -- "$mfdc" identify "$log" --alpha-path 10 --out "$tmp/model.json"
-check formulation "--formulation integral: expected strong, weak or auto" -- "$mfdc" identify "$log" --formulation integral --out "$tmp/model.json"
+check formulation "--formulation integral: expected auto, strong or weak" -- "$mfdc" identify "$log" --formulation integral --out "$tmp/model.json"
 check weak-window "--weak-window = 3" -- "$mfdc" identify "$log" --formulation weak --weak-window 3 --out "$tmp/model.json"
 check refine "--refine simulation: expected none or trajectory" -- "$mfdc" identify "$log" --refine simulation --out "$tmp/model.json"
 check ensemble "ensemble-replicates = 0" -- "$mfdc" identify "$log" --ensemble --ensemble-replicates 0 --out "$tmp/model.json"

@@ -199,18 +199,18 @@ TEST(Tracking, IntegralGainIsTheAugmentedRiccatiGain) {
 }
 
 // `count` oscillators A = [-0.1 2; -2 -0.1] (entries spread by `spread`), B = [1 0]^T, named a0, a1, ...
-struct Oscillators {
+struct NamedOscillators {
   std::vector<LinearAgent> agents;
   std::vector<std::string> names;
 };
-Oscillators HeterogeneousOscillators(Eigen::Index count, double spread, std::uint64_t seed) {
+NamedOscillators HeterogeneousOscillators(Eigen::Index count, double spread, std::uint64_t seed) {
   AgentPopulation pop;
   pop.count = count;
   pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
   pop.B = Eigen::Vector2d(1, 0);
   pop.spread = spread;
   pop.seed = seed;
-  Oscillators o;
+  NamedOscillators o;
   for (Eigen::Index i = 0; i < count; ++i) {
     Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
     double x0[2];
@@ -225,7 +225,7 @@ Oscillators HeterogeneousOscillators(Eigen::Index count, double spread, std::uin
 // heterogeneous agent it destabilizes the loop; the verified design must not report that as met.
 TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
   const Eigen::Index count = 200;
-  const Oscillators oscillators = HeterogeneousOscillators(count, 0.3, 1);
+  const NamedOscillators oscillators = HeterogeneousOscillators(count, 0.3, 1);
   const std::vector<LinearAgent>& agents = oscillators.agents;
   const std::vector<std::string>& names = oscillators.names;
   const Graph chain = PathGraph(count);
@@ -253,7 +253,7 @@ TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
 // the form asked for and reports the other's decay rate beside its own.
 TEST(VerifiedDesign, ReportsTheOtherFormsDecayRate) {
   const Eigen::Index count = 60;
-  const Oscillators oscillators = HeterogeneousOscillators(count, 0.1, 4);
+  const NamedOscillators oscillators = HeterogeneousOscillators(count, 0.1, 4);
   const std::vector<LinearAgent>& agents = oscillators.agents;
   const std::vector<std::string>& names = oscillators.names;
   const Graph graph = BarabasiAlbertGraph(count, 2, 3);

@@ -117,10 +117,10 @@ TEST(NearFarAdjacency, NetworkBlocksGrowWhileTheNetworkKeepsSixtyFourOfThem) {
 }
 
 // The baseline's heterogeneous oscillators on `g`, laid out as asked.
-struct Oscillators {
+struct OscillatorNetwork {
   LinearNetwork net;
   Eigen::VectorXd x0;
-  Oscillators(const Graph& g, NeighbourLayout layout, std::int64_t block = 0)
+  OscillatorNetwork(const Graph& g, NeighbourLayout layout, std::int64_t block = 0)
       : net(g, 2, 1, g.InDegrees(), layout, block), x0(2 * g.num_nodes()) {
     AgentPopulation pop;
     pop.count = g.num_nodes();
@@ -167,7 +167,7 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
   for (const Case& c : {Case{WattsStrogatzGraph(30001, 6, 0.1, 3), true, {0, kMaxNetworkBlockAgents, 24, 6}},
                         Case{GridGraph(150, 200), false, {0}}, Case{ErdosRenyiGraph(100000, 6e-5, 2), true, {0}}}) {
     const Graph& g = c.g;
-    const Oscillators by_rows(g, NeighbourLayout::kRows);
+    const OscillatorNetwork by_rows(g, NeighbourLayout::kRows);
     ASSERT_FALSE(by_rows.net.near_far());
     const Eigen::Index M = by_rows.x0.size();
     Eigen::VectorXd f_rows(M), y_rows(M);
@@ -177,7 +177,7 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
     const Integrator integrators[] = {Integrator::kRk4, Integrator::kDormandPrince45, Integrator::kTaylor};
     for (Integrator integrator : integrators) rows_runs.push_back(Simulate(g, by_rows.net, by_rows.x0, integrator));
     for (std::int64_t block : c.blocks) {
-      const Oscillators near_far(g, NeighbourLayout::kNearFar, block);
+      const OscillatorNetwork near_far(g, NeighbourLayout::kNearFar, block);
       ASSERT_TRUE(near_far.net.near_far());
       ASSERT_EQ(near_far.net.block(), block == 0 ? kMinNetworkBlockAgents : block);
       EXPECT_EQ(near_far.net.far_values() > 0, c.far);
@@ -201,13 +201,13 @@ TEST(NearFarAdjacency, NetworkEvaluatesAndSimulatesAsTheRowKernel) {
 
 TEST(NearFarAdjacency, PerAgentGainsOrWeightsKeepTheRowKernel) {
   const Graph g = WattsStrogatzGraph(2000, 4, 0.1, 3);
-  Oscillators per_agent(g, NeighbourLayout::kNearFar);
+  OscillatorNetwork per_agent(g, NeighbourLayout::kNearFar);
   ASSERT_TRUE(per_agent.net.near_far());
   per_agent.net.SetGains(std::vector<double>(2 * 2000, 0.3));
   EXPECT_FALSE(per_agent.net.near_far());
   EXPECT_EQ(per_agent.net.far_values(), 0);
   const Graph weighted = Graph::FromEdges(4, {{0, 1, 2.0}, {1, 2, 1.0}, {2, 3, 1.0}}, false);
-  const Oscillators w(weighted, NeighbourLayout::kNearFar);
+  const OscillatorNetwork w(weighted, NeighbourLayout::kNearFar);
   EXPECT_FALSE(w.net.near_far());
 }
 

@@ -417,8 +417,8 @@ TEST(Ensemble, BadOptionsAreRefusedByName) {
   o = {};
   o.min_success_fraction = 0;
   refused(o, "ensemble-min-success = 0");
-  EXPECT_THROW(ParseEnsembleCoefficients("mean"), InputError);
-  EXPECT_EQ(ParseEnsembleCoefficients("median"), EnsembleCoefficients::kMedian);
+  EXPECT_THROW(ParseEnum<EnsembleCoefficients>("mean", "--ensemble-coefficients"), InputError);
+  EXPECT_EQ(ParseEnum<EnsembleCoefficients>("median", "--ensemble-coefficients"), EnsembleCoefficients::kMedian);
 
   // Options that depend on the data are refused by FitEnsemble, naming the option.
   const Eigen::MatrixXd data = MakePlainData(500, 0.1, 7);

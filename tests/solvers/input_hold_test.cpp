@@ -103,10 +103,10 @@ double Refined(const IdentificationData& data, bool zero_order_hold, TrajectoryR
 }
 
 TEST(InputHold, ParsesAndDetectsPiecewiseConstantInputs) {
-  EXPECT_EQ(ParseInputHold("zoh"), InputHold::kZeroOrderHold);
-  EXPECT_EQ(ParseInputHold("linear"), InputHold::kLinear);
-  EXPECT_EQ(ToString(ParseInputHold("auto")), "auto");
-  EXPECT_THROW(ParseInputHold("foh"), InputError);
+  EXPECT_EQ(ParseEnum<InputHold>("zoh", "--input-hold"), InputHold::kZeroOrderHold);
+  EXPECT_EQ(ParseEnum<InputHold>("linear", "--input-hold"), InputHold::kLinear);
+  EXPECT_EQ(NameOf(ParseEnum<InputHold>("auto", "--input-hold")), "auto");
+  EXPECT_THROW(ParseEnum<InputHold>("foh", "--input-hold"), InputError);
   const auto held = LinearSystemData(true, 400), smooth = LinearSystemData(false, 400);
   EXPECT_NEAR(ZeroIncrementFraction(held.U)[0], 380.0 / 399.0, 1e-12);
   EXPECT_EQ(ZeroIncrementFraction(smooth.U)[0], 0.0);

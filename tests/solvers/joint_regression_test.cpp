@@ -153,7 +153,7 @@ TEST(JointRegression, MalformedBlocksAndOptionsAreRefused) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("11 values for 12 unknowns"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(ParseJointSolver("cholesky"), InputError);
+  EXPECT_THROW(ParseEnum<JointSolver>("cholesky", "--solver"), InputError);
 }
 
 }  // namespace

@@ -243,27 +243,27 @@ TEST(PenalizedPath, AlphaMaxZeroesEverythingAndOneTermEntersBelowIt) {
     ASSERT_EQ(path.points.size(), 12u);
     EXPECT_DOUBLE_EQ(path.points.front().alpha, path.alpha_max);
     EXPECT_NEAR(path.points.back().alpha, 1e-4 * path.alpha_max, 1e-12 * path.alpha_max);
-    EXPECT_EQ(path.points.front().gamma.cwiseAbs().maxCoeff(), 0.0) << ToString(method);
+    EXPECT_EQ(path.points.front().gamma.cwiseAbs().maxCoeff(), 0.0) << NameOf(method);
     EXPECT_EQ(path.points.front().total_active, 0);
     ASSERT_GE(path.best, 0);
     EXPECT_EQ(path.best_gamma, path.points[static_cast<size_t>(path.best)].gamma);
     for (const auto& point : path.points) {
       EXPECT_LE(path.points[static_cast<size_t>(path.best)].total_bic, point.total_bic);
-      EXPECT_LT(point.kkt_violation, 1e-9) << ToString(method) << " alpha " << point.alpha;
+      EXPECT_LT(point.kkt_violation, 1e-9) << NameOf(method) << " alpha " << point.alpha;
     }
     // The BIC pick holds the true model x1, x2, u of dx1/dt = -0.1 x1 + 2 x2 + u (the lasso and
     // adaptive lasso exactly; the elastic net's ridge part also keeps the correlated x2^3).
     const Eigen::MatrixXd& best = path.points[static_cast<size_t>(path.best)].gamma;
-    for (int j : {1, 2, 3}) EXPECT_NE(best(j, 0), 0) << ToString(method);
+    for (int j : {1, 2, 3}) EXPECT_NE(best(j, 0), 0) << NameOf(method);
     if (method != PenalizedMethod::kElasticNet) {
-      EXPECT_EQ((best.array() != 0).count(), 3) << ToString(method);
+      EXPECT_EQ((best.array() != 0).count(), 3) << NameOf(method);
     }
     // Just below alpha_max exactly one term is in.
     o.alpha = path.alpha_max * (1 - 1e-3);
     Eigen::MatrixXd gamma;
     PenalizedSummary summary;
     ASSERT_TRUE(PenalizedRegressionReduced(o, R, p, m, &gamma, &summary));
-    EXPECT_EQ(summary.active_terms[0].size(), 1u) << ToString(method);
+    EXPECT_EQ(summary.active_terms[0].size(), 1u) << NameOf(method);
     EXPECT_LT(summary.kkt_violation, 1e-10);
     o.alpha = path.alpha_max;
     ASSERT_TRUE(PenalizedRegressionReduced(o, R, p, m, &gamma, &summary));
@@ -358,7 +358,7 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("--adaptive-gamma"), std::string::npos);
   try {
-    ParsePenalizedMethod("ridge");
+    ParseEnum<PenalizedMethod>("ridge", "--optimizer");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     const std::string what = e.what();
@@ -370,7 +370,7 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   }
   for (auto m : {PenalizedMethod::kLasso, PenalizedMethod::kAdaptiveLasso, PenalizedMethod::kElasticNet,
                  PenalizedMethod::kGroupLasso}) {
-    EXPECT_EQ(ParsePenalizedMethod(ToString(m)), m);
+    EXPECT_EQ(FindEnum<PenalizedMethod>(NameOf(m)), m);
   }
   o = PenalizedOptions{};
   o.method = PenalizedMethod::kElasticNet;

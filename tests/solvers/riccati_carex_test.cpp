@@ -38,7 +38,7 @@ Outcome Solve(const CarexCase& c) {
   }
   // One line per example for docs/riccati-carex.md.
   std::printf("CAREX %2d  n = %3d  %-26s max|res| %.2e  relative %.2e\n", c.number, static_cast<int>(c.A.rows()),
-              RiccatiStatusName(out.summary.status), out.residual, out.relative_residual);
+              std::string(NameOf(out.summary.status)).c_str(), out.residual, out.relative_residual);
   return out;
 }
 

@@ -66,7 +66,7 @@ TEST(Stlsq, RecoversKnownSparseSystemExactlyWithoutNoise) {
     StlsqSummary summary;
     ASSERT_TRUE(Stlsq(o, s.theta, s.Y, &gamma, &summary)) << summary.message;
     EXPECT_EQ(summary.status, StlsqSummary::Status::kConverged);
-    EXPECT_LT((gamma - s.gamma).cwiseAbs().maxCoeff(), 1e-12) << ToString(backend);
+    EXPECT_LT((gamma - s.gamma).cwiseAbs().maxCoeff(), 1e-12) << NameOf(backend);
     EXPECT_TRUE(((gamma.array() != 0) == (s.gamma.array() != 0)).all());
   }
 }
@@ -123,7 +123,7 @@ TEST(Stlsq, RankDeficientLibraryIsReportedWithTheCulprits) {
     const bool ok = backend == LeastSquaresBackend::kSparseQr
                         ? Stlsq(o, Eigen::SparseMatrix<double>(theta.sparseView()), X, &gamma, &summary, lib.Names())
                         : Stlsq(o, theta, X, &gamma, &summary, lib.Names());
-    EXPECT_FALSE(ok) << ToString(backend);
+    EXPECT_FALSE(ok) << NameOf(backend);
     EXPECT_EQ(summary.status, StlsqSummary::Status::kRankDeficient);
     EXPECT_NE(summary.message.find("'1'"), std::string::npos) << summary.message;
     EXPECT_NE(summary.message.find("'u'"), std::string::npos) << summary.message;
@@ -204,7 +204,7 @@ TEST(Stlsq, BadOptionsAreRefusedByName) {
   o.max_sweeps = 0;
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("max_sweeps = 0"), std::string::npos);
-  EXPECT_THROW(ParseLeastSquaresBackend("lapack"), InputError);
+  EXPECT_THROW(ParseEnum<LeastSquaresBackend>("lapack", "--backend"), InputError);
 }
 
 }  // namespace
