@@ -44,9 +44,13 @@ BENCHMARK(BM_SavitzkyGolayApply)
     ->ArgNames({"window", "order", "deriv", "threads"})
     ->Args({11, 3, 0, 1})
     ->Args({11, 3, 1, 1})
+    ->Args({257, 3, 0, 1})
+    ->Args({513, 3, 0, 1})
+    ->Args({1025, 3, 0, 1})
     ->Args({2001, 3, 0, 1})
     ->Args({2001, 3, 1, 1})
     ->Args({2001, 3, 0, 0})
+    ->Args({4603, 3, 0, 1})
     ->UseRealTime()  // the threaded case would otherwise count the calling thread only
     ->Unit(benchmark::kMillisecond);
 

@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <complex>
 #include <cassert>
 #include <cmath>
 #include <cstdint>
@@ -12,6 +13,9 @@
 
 #include "core/error.h"
 #include "core/parallel_for.h"
+
+// Eigen's FFT module (its own kissfft port, header-only, no FFTW).
+#include <unsupported/Eigen/FFT>
 
 namespace mfdc {
 
@@ -83,6 +87,59 @@ void CenterConvolution(const double* x, const Eigen::VectorXd& a, Eigen::Index b
     } else {
       acc += a[m] * (Segment(x + i + m, rest) - Segment(x + i - m, rest));
     }
+  }
+}
+
+// From this half width on the interior is convolved by FFT: the direct kernel's cost grows with M
+// (M + 1 multiply-adds per output), the FFT's with log M (about 2 FFTs of 8 W samples per 7 W
+// outputs). Where they cross on this project's machines is in docs/performance.md.
+constexpr Eigen::Index kFftHalfWidth = 512;
+
+// The FFT length for `outputs` interior outputs of a half width M: a power of two of about 8
+// windows (so that most of each block is output), no longer than all the outputs need.
+Eigen::Index FftLength(Eigen::Index M, Eigen::Index outputs) {
+  const Eigen::Index span = 2 * M + 1;
+  Eigen::Index nfft = 1;
+  while (nfft < 8 * span) nfft *= 2;
+  while (nfft / 2 >= outputs + 2 * M && nfft / 2 >= span) nfft /= 2;
+  return nfft;
+}
+
+// The same out[i] for i in [begin, end) as CenterConvolution, by overlap-save FFT: with the full
+// centre row c_j = a[|j|] (times sign for j < 0), j = -M..M, out[i] = sum_j c_j x[i+j] is the
+// linear convolution of x with h[r] = c_{M-r}, r = 0..2M, read at i + M. Each block of L = nfft - 2M
+// outputs, from `begin` on, takes nfft consecutive samples; the circular convolution's first 2M
+// values wrap and are dropped. A split of the outputs on multiples of L from the same origin gives
+// the same blocks, hence the same bits. Rounding: about eps log2(nfft) times the size of the
+// products, as for the direct sum.
+template <int kSign>
+void FftCenterConvolution(const double* x, const Eigen::VectorXd& a, Eigen::Index nfft, Eigen::Index begin,
+                          Eigen::Index end, double* out) {
+  using Complex = std::complex<double>;
+  const Eigen::Index M = a.size() - 1;
+  const Eigen::Index L = nfft - 2 * M;
+  // One per thread: it keeps the twiddle factors of every size it has done.
+  thread_local Eigen::FFT<double> fft(Eigen::FFT<double>::impl_type(), Eigen::FFT<double>::HalfSpectrum);
+  std::vector<double> block(static_cast<size_t>(nfft), 0.0), result(static_cast<size_t>(nfft));
+  std::vector<Complex> kernel(static_cast<size_t>(nfft / 2 + 1)), spectrum(kernel.size());
+  for (Eigen::Index r = 0; r <= 2 * M; ++r) {
+    const Eigen::Index j = M - r;
+    block[static_cast<size_t>(r)] = j >= 0 ? a[j] : kSign * a[-j];
+  }
+  fft.fwd(kernel.data(), block.data(), nfft);
+  for (Eigen::Index b = begin; b < end; b += L) {
+    const Eigen::Index count = std::min(L, end - b);
+    // Samples b - M .. b + count - 1 + M, zero beyond them (their outputs are not kept).
+    std::fill(block.begin(), block.end(), 0.0);
+    std::copy(x + b - M, x + b + count + M, block.begin());
+    fft.fwd(spectrum.data(), block.data(), nfft);
+    // By components: std::complex's operator* checks for infinities on every product.
+    for (size_t k = 0; k < spectrum.size(); ++k) {
+      const double re = spectrum[k].real(), im = spectrum[k].imag();
+      spectrum[k] = {re * kernel[k].real() - im * kernel[k].imag(), re * kernel[k].imag() + im * kernel[k].real()};
+    }
+    fft.inv(result.data(), spectrum.data(), nfft);
+    std::copy(result.begin() + 2 * M, result.begin() + 2 * M + count, out + b);
   }
 }
 
@@ -179,15 +236,19 @@ void SavitzkyGolayFilter::Apply(const Eigen::Ref<const Eigen::VectorXd>& x, doub
   // Interior, eq. (6): the folded centre row, a[m] = W(M, M+m) / h^d.
   const Eigen::VectorXd a = scale * center_weights_.tail(M + 1);
   const Eigen::Index begin = M, end = n - M;
+  const bool by_fft = M >= kFftHalfWidth;
+  const Eigen::Index nfft = by_fft ? FftLength(M, end - begin) : 0;
   const auto convolve = [&](Eigen::Index b, Eigen::Index e) {
-    if (derivative_ % 2 == 0) {
-      CenterConvolution<+1>(x.data(), a, b, e, out.data());
+    const bool even = derivative_ % 2 == 0;
+    if (by_fft) {
+      even ? FftCenterConvolution<+1>(x.data(), a, nfft, b, e, out.data())
+           : FftCenterConvolution<-1>(x.data(), a, nfft, b, e, out.data());
     } else {
-      CenterConvolution<-1>(x.data(), a, b, e, out.data());
+      even ? CenterConvolution<+1>(x.data(), a, b, e, out.data()) : CenterConvolution<-1>(x.data(), a, b, e, out.data());
     }
   };
   // Threads only pay off when each gets a few hundred microseconds of work.
-  const Eigen::Index work = (end - begin) * (M + 1);
+  const Eigen::Index work = (end - begin) * (by_fft ? 64 : M + 1);
   const int threads = ThreadCount();
   constexpr Eigen::Index kWorkPerThread = Eigen::Index{1} << 23;
   const Eigen::Index chunks = std::min<Eigen::Index>(threads, std::max<Eigen::Index>(1, work / kWorkPerThread));
@@ -195,11 +256,13 @@ void SavitzkyGolayFilter::Apply(const Eigen::Ref<const Eigen::VectorXd>& x, doub
     convolve(begin, end);
     return;
   }
-  // Chunk boundaries on whole register blocks so that only the last chunk has a ragged tail.
-  const Eigen::Index blocks = (end - begin + kBlock - 1) / kBlock;
+  // Chunk boundaries on whole blocks (register blocks, or FFT blocks of the same origin), so that
+  // only the last chunk has a ragged tail and every split gives the same bits.
+  const Eigen::Index block = by_fft ? nfft - 2 * M : kBlock;
+  const Eigen::Index blocks = (end - begin + block - 1) / block;
   parallel_for(0, chunks, [&](std::int64_t c) {
-    const Eigen::Index b = begin + kBlock * (blocks * c / chunks);
-    const Eigen::Index e = std::min(end, begin + kBlock * (blocks * (c + 1) / chunks));
+    const Eigen::Index b = begin + block * (blocks * c / chunks);
+    const Eigen::Index e = std::min(end, begin + block * (blocks * (c + 1) / chunks));
     if (b < e) convolve(b, e);
   });
 }

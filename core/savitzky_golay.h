@@ -1,7 +1,8 @@
 #pragma once
 // Savitzky-Golay smoothing and differentiation, eqs. (4)-(6) of the paper: a polynomial of order N
 // fitted by least squares to each window of 2M+1 samples, evaluated (or differentiated) at a point
-// of the window. The fit is linear in the samples, so each output is a fixed weighted sum, eq. (6).
+// of the window. The fit is linear in the samples, so each output is a fixed weighted sum, eq. (6)
+// (Savitzky and Golay 1964; Schafer 2011 on its properties: docs/methods.md [3, 4]).
 
 #include <Eigen/Core>
 #include <memory>
@@ -35,7 +36,8 @@ class SavitzkyGolayFilter {
   /// Filters x (n >= window samples) with sample spacing h: the centre weights for samples M..n-M-1
   /// and, at each edge, the polynomial fitted to the first (last) full window evaluated at the edge
   /// positions (no padding). The result is divided by h^d. Throws InputError when n < window or h
-  /// is not positive and finite. Cost O(n M) for the interior, O(M N) for the edges.
+  /// is not positive and finite. Cost O(n M) for the interior (O(n log M) by FFT from M = 512 on,
+  /// where that is faster), O(M N) for the edges.
   Eigen::VectorXd Apply(const Eigen::Ref<const Eigen::VectorXd>& x, double h = 1.0) const;
   /// In-place form into `out` (same size as x; must not alias x).
   void Apply(const Eigen::Ref<const Eigen::VectorXd>& x, double h, Eigen::Ref<Eigen::VectorXd> out) const;

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "core/savitzky_golay.h"
+#include "core/simd.h"
 
 namespace mfdc {
 
@@ -50,6 +51,68 @@ std::vector<Eigen::Index> EvenCentres(const std::vector<Segment>& segments, int 
     centres[static_cast<size_t>(j)] = ranges[r].begin + (idx - cumulative[r]);
   }
   return centres;
+}
+
+// s_r = a_r[0] x[c] + sum_{m=1..M} a_r[m] (x[c+m] + x[c-m]) for the R folded centre rows a_r
+// (a_r[m] = w_r[M + m] = w_r[M - m]: smoothing rows are symmetric), xc = &x[c], in one pass over
+// the window: each pair of samples is loaded and added once for all R rows, which halves the
+// loads and the multiply-adds of R plain dot products. Two accumulators per row hide the
+// multiply-add latency.
+template <int R>
+void FoldedCentreDots(const double* xc, const double* const* a, Eigen::Index M, double* s) {
+  using V = simd::Double8;
+  V acc[R][2];
+  for (auto& row : acc) row[0] = row[1] = V{};
+  Eigen::Index m = 1;
+  for (; m + 16 <= M + 1; m += 16) {
+    for (int u = 0; u < 2; ++u) {
+      const Eigen::Index k = m + 8 * u;
+      const V right = simd::LoadWindow<V>(xc + k);       // x[c+k] .. x[c+k+7]
+      const V left = simd::LoadWindow<V>(xc - k - 7);    // x[c-k-7] .. x[c-k]
+      const V pair = right + simd::Shuffle<7, 6, 5, 4, 3, 2, 1, 0>(left, left);
+      for (int r = 0; r < R; ++r) acc[r][u] += simd::LoadWindow<V>(a[r] + k) * pair;
+    }
+  }
+  for (int r = 0; r < R; ++r) {
+    double sum = a[r][0] * xc[0];
+    for (Eigen::Index k = m; k <= M; ++k) sum += a[r][k] * (xc[k] + xc[-k]);
+    const V both = acc[r][0] + acc[r][1];
+    for (int l = 0; l < 8; ++l) sum += both[l];
+    s[r] = sum;
+  }
+}
+
+// Adds to residual[r], r < R, the sum over the consecutive centres c in [begin, end) of
+// (x[c] - s_r(c))^2, s_r as in FoldedCentreDots: eight centres per vector (the taps' weights
+// broadcast), the last few one by one. Small windows are evaluated at every centre, where this
+// does the work of FoldedCentreDots without its per-centre reduction.
+template <int R>
+void FoldedRunResiduals(const double* x, const double* const* a, Eigen::Index M, Eigen::Index begin,
+                        Eigen::Index end, double* residual) {
+  using V = simd::Double8;
+  V squares[R];
+  for (auto& v : squares) v = V{};
+  Eigen::Index c = begin;
+  for (; c + 8 <= end; c += 8) {
+    const V centre = simd::LoadWindow<V>(x + c);
+    V smoothed[R];
+    for (int r = 0; r < R; ++r) smoothed[r] = a[r][0] * centre;
+    for (Eigen::Index m = 1; m <= M; ++m) {
+      const V pair = simd::LoadWindow<V>(x + c + m) + simd::LoadWindow<V>(x + c - m);
+      for (int r = 0; r < R; ++r) smoothed[r] += a[r][m] * pair;
+    }
+    for (int r = 0; r < R; ++r) {
+      const V e = centre - smoothed[r];
+      squares[r] += e * e;
+    }
+  }
+  for (int r = 0; r < R; ++r)
+    for (int l = 0; l < 8; ++l) residual[r] += squares[r][l];
+  for (; c < end; ++c) {
+    double smoothed[R];
+    FoldedCentreDots<R>(x + c, a, M, smoothed);
+    for (int r = 0; r < R; ++r) residual[r] += (x[c] - smoothed[r]) * (x[c] - smoothed[r]);
+  }
 }
 
 // Lepskii's balancing test (header): the largest window of `windows` (increasing, all with valid
@@ -240,28 +303,75 @@ SavitzkyGolaySelection SelectSavitzkyGolay(const Eigen::Ref<const Eigen::MatrixX
       }
   if (candidates.empty()) throw InputError("sg-select: no order below any window of the grid");
 
-  // Each candidate on its own centres; candidates in parallel (each writes only its own entry).
-  parallel_for(0, static_cast<std::int64_t>(candidates.size()), [&](std::int64_t ci) {
-    SavitzkyGolayCandidate& c = candidates[static_cast<size_t>(ci)];
-    const Eigen::Index half = c.window / 2;
-    c.residual = Eigen::VectorXd::Zero(n);
-    c.gcv = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  // Each window on its own centres, windows in parallel (each writes only its candidates). The
+  // orders of one window share its centres and one pass over each centre's samples; orders whose
+  // centre rows coincide (2k and 2k+1, header) share the row and hence their residuals exactly.
+  std::vector<std::vector<size_t>> by_window(grid.size());
+  for (size_t ci = 0, g = 0; ci < candidates.size(); ++ci) {
+    while (grid[g] != candidates[ci].window) ++g;
+    by_window[g].push_back(ci);
+  }
+  parallel_for(0, static_cast<std::int64_t>(grid.size()), [&](std::int64_t gi) {
+    const std::vector<size_t>& members = by_window[static_cast<size_t>(gi)];
+    if (members.empty()) return;
+    const int window = grid[static_cast<size_t>(gi)];
+    const Eigen::Index half = window / 2;
     const std::vector<Eigen::Index> centres =
-        EvenCentres(segments, c.window, static_cast<Eigen::Index>(options.work_per_candidate / c.window));
-    if (centres.empty()) return;
-    const SavitzkyGolayFilter filter(c.window, c.order, 0);
-    const Eigen::VectorXd w = filter.CenterWeights();
-    c.central_weight = w[half];
-    c.centres = static_cast<Eigen::Index>(centres.size());
-    for (Eigen::Index centre : centres) {
-      for (Eigen::Index s = 0; s < n; ++s) {
-        const double e = X(centre, s) - w.dot(X.col(s).segment(centre - half, c.window));
-        c.residual[s] += e * e;
-      }
+        EvenCentres(segments, window, static_cast<Eigen::Index>(options.work_per_candidate / window));
+    for (size_t ci : members) {
+      candidates[ci].residual = Eigen::VectorXd::Zero(n);
+      candidates[ci].gcv = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
     }
-    c.residual /= static_cast<double>(c.centres);
-    const double denom = (1 - c.central_weight) * (1 - c.central_weight);
-    c.gcv = c.residual / denom;
+    if (centres.empty()) return;
+    // The distinct centre rows (columns of rows) and the row of each member.
+    Eigen::MatrixXd rows(window, static_cast<Eigen::Index>(members.size()));
+    std::vector<Eigen::Index> row_of(members.size());
+    Eigen::Index distinct = 0;
+    for (size_t k = 0; k < members.size(); ++k) {
+      const int order = candidates[members[k]].order;
+      const auto same = std::find_if(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(k),
+                                     [&](size_t other) { return candidates[other].order / 2 == order / 2; });
+      if (same != members.begin() + static_cast<std::ptrdiff_t>(k)) {
+        row_of[k] = row_of[static_cast<size_t>(same - members.begin())];
+        continue;
+      }
+      rows.col(distinct) = SavitzkyGolayFilter(window, order, 0).CenterWeights();
+      row_of[k] = distinct++;
+    }
+    // The rows folded about their centre (symmetric: the header's smoothing rows).
+    const Eigen::MatrixXd folded = rows.bottomRows(half + 1).leftCols(distinct);
+    std::vector<const double*> folded_rows;
+    for (Eigen::Index r = 0; r < distinct; ++r) folded_rows.push_back(folded.col(r).data());
+    Eigen::MatrixXd residual = Eigen::MatrixXd::Zero(distinct, n);
+    // Runs of consecutive centres (all of them for the small windows, single ones for the large).
+    for (size_t i = 0; i < centres.size();) {
+      size_t j = i + 1;
+      while (j < centres.size() && centres[j] == centres[j - 1] + 1) ++j;
+      for (Eigen::Index s = 0; s < n; ++s) {
+        const double* x = X.col(s).data();
+        double* sums = residual.col(s).data();
+        const Eigen::Index b = centres[i], e = centres[j - 1] + 1;
+        switch (distinct) {
+          case 1: FoldedRunResiduals<1>(x, folded_rows.data(), half, b, e, sums); break;
+          case 2: FoldedRunResiduals<2>(x, folded_rows.data(), half, b, e, sums); break;
+          case 3: FoldedRunResiduals<3>(x, folded_rows.data(), half, b, e, sums); break;
+          default:
+            for (Eigen::Index r = 0; r < distinct; ++r) {
+              FoldedRunResiduals<1>(x, &folded_rows[static_cast<size_t>(r)], half, b, e, sums + r);
+            }
+        }
+      }
+      i = j;
+    }
+    residual /= static_cast<double>(centres.size());
+    for (size_t k = 0; k < members.size(); ++k) {
+      SavitzkyGolayCandidate& c = candidates[members[k]];
+      c.central_weight = rows(half, row_of[k]);
+      c.centres = static_cast<Eigen::Index>(centres.size());
+      c.residual = residual.row(row_of[k]).transpose();
+      const double denom = (1 - c.central_weight) * (1 - c.central_weight);
+      c.gcv = c.residual / denom;
+    }
   }, /*dynamic=*/true);
 
   // Per-state minima, the combined score and the choice.

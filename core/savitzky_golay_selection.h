@@ -6,7 +6,8 @@
 //
 //     GCV(W, N) = mean_i (x_i - x_hat_i)^2 / (1 - c0(W, N))^2,
 //
-// an estimate of the prediction error that needs no knowledge of the noise: minimized over a
+// an estimate of the prediction error that needs no knowledge of the noise (Craven and Wahba 1979;
+// Golub, Heath and Wahba 1979; docs/methods.md [5, 6]): minimized over a
 // geometric grid of odd windows and the given orders, per state. One choice for all states
 // minimizes the sum over states of GCV_s(W, N) / min GCV_s (each state's curve normalized by its
 // own minimum, so states of different scale weigh the same).
@@ -52,8 +53,9 @@
 //
 // Cost: each candidate is evaluated at K evenly spaced centres whose full window lies inside one
 // segment (no input jump inside it), K = min(valid centres, max(1024, work_per_candidate / W)),
-// so a candidate costs O(work_per_candidate) whatever the length of the data (the 500,001 samples
-// of the paper's logs: about 0.5 s for every candidate of both states).
+// so a candidate costs O(work_per_candidate) whatever the length of the data. The orders of one
+// window share its centres, and orders 2k and 2k+1 one centre row, so the default orders {2, 3, 4}
+// cost two dot products per centre and state (figures in docs/performance.md).
 
 #include <Eigen/Core>
 #include <string>

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/error.h"
@@ -198,32 +199,40 @@ TEST(SavitzkyGolayFilter, ApplyMatchesWeightsAtEveryLength) {
     ExpectApplyMatchesWeights(11, 4, 2, 11 + extra, 0.5);
     ExpectApplyMatchesWeights(21, 5, 3, 21 + extra, 2.0);
   }
-}
-
-TEST(SavitzkyGolayFilter, ThreadedApplyMatchesSerialAndCenterWeights) {
-  // Enough work ((n - 2M) (M + 1) >= 2^24) that the interior is split between two threads; every
-  // output is computed the same way whatever the split, so the results agree bit for bit.
-  const int window = 2001, M = window / 2, n = 20011;
-  std::mt19937 rng(7);
-  std::normal_distribution<double> normal;
-  Eigen::VectorXd x(n);
-  for (double& v : x) v = normal(rng);
-  for (const int derivative : {0, 1}) {
-    SCOPED_TRACE(testing::Message() << "derivative " << derivative);
-    const SavitzkyGolayFilter filter(window, 3, derivative);
-    SetThreadCount(1);
-    const Eigen::VectorXd serial = filter.Apply(x, 0.5);
-    SetThreadCount(2);
-    const Eigen::VectorXd threaded = filter.Apply(x, 0.5);
-    SetThreadCount(0);
-    EXPECT_EQ(serial, threaded);
-    const Eigen::VectorXd c = filter.CenterWeights() / std::pow(0.5, derivative);
-    Eigen::VectorXd expected(n - 2 * M);
-    for (int i = M; i < n - M; ++i) expected[i - M] = c.dot(x.segment(i - M, window));
-    EXPECT_LT(RelativeError(threaded.segment(M, n - 2 * M), expected), 1e-13);
+  // From half width 512 on the interior is convolved by FFT, in blocks of 15,360 outputs here:
+  // lengths with one short block, one full one and several, against the same definition.
+  for (const int extra : {0, 1, 2, 1000, 15360, 40000}) {
+    ExpectApplyMatchesWeights(1025, 3, 0, 1025 + extra, 1.0);
+    ExpectApplyMatchesWeights(1025, 4, 1, 1025 + extra, 0.1);
   }
 }
 
+TEST(SavitzkyGolayFilter, ThreadedApplyMatchesSerialAndCenterWeights) {
+  // Enough work that the interior is split between two threads: (n - 2M) (M + 1) >= 2^23 for the
+  // direct kernel (window 801), (n - 2M) 64 >= 2^23 by FFT (window 2001). Every output is computed
+  // the same way whatever the split, so the results agree bit for bit.
+  for (const auto& [window, n] : {std::pair{801, 50011}, std::pair{2001, 200011}}) {
+    const int M = window / 2;
+    std::mt19937 rng(7);
+    std::normal_distribution<double> normal;
+    Eigen::VectorXd x(n);
+    for (double& v : x) v = normal(rng);
+    for (const int derivative : {0, 1}) {
+      SCOPED_TRACE(testing::Message() << "window " << window << ", derivative " << derivative);
+      const SavitzkyGolayFilter filter(window, 3, derivative);
+      SetThreadCount(1);
+      const Eigen::VectorXd serial = filter.Apply(x, 0.5);
+      SetThreadCount(2);
+      const Eigen::VectorXd threaded = filter.Apply(x, 0.5);
+      SetThreadCount(0);
+      EXPECT_EQ(serial, threaded);
+      const Eigen::VectorXd c = filter.CenterWeights() / std::pow(0.5, derivative);
+      Eigen::VectorXd expected(n - 2 * M);
+      for (int i = M; i < n - M; ++i) expected[i - M] = c.dot(x.segment(i - M, window));
+      EXPECT_LT(RelativeError(threaded.segment(M, n - 2 * M), expected), 1e-13);
+    }
+  }
+}
 
 TEST(SavitzkyGolayFilter, LargeWindowsStayExactOnPolynomials) {
   // Plain relative error: weights() (window^2 doubles) is not built here.
