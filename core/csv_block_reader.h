@@ -19,7 +19,7 @@ namespace mfdc {
 struct CsvBlockOptions {
   /// Bytes of CSV text read and parsed at a time; a line longer than this is read whole. The
   /// default 1 MiB (about 13,000 rows of a four-column log) keeps the text and its values in cache
-  /// between the read and the parse: 8 MiB blocks were slower here, not faster.
+  /// between the read and the parse (larger blocks were slower: docs/performance.md).
   std::size_t block_bytes = std::size_t{1} << 20;
   /// Distinct time steps counted in memory to find the exact median step in the first pass
   /// (table of 32 bytes per value). A log with more (jittered time stamps) finds the median by

@@ -10,8 +10,8 @@
 // below 4 KiB, as a load whose low 12 bits match a store still in flight waits for it (4 KiB
 // aliasing). Vectors from 2 MiB boundaries all match. Buffer `stagger` k starts k x
 // kStaggerBytes (mod 4 KiB) past its boundary, and the vectors one pass takes together are given
-// different k (graphs/network_simulation.cpp): the RK4 step about 8 % faster, where starts 4 KiB
-// apart, whose low bits still match, were not (bench: NetworkRk4Step/1000000, README).
+// different k (graphs/network_simulation.cpp). Starts 4 KiB apart would not do: their low bits
+// still match. The measured gain is in docs/performance.md (Choices behind the kernels).
 
 #include <cstddef>
 #include <memory>

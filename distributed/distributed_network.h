@@ -37,7 +37,7 @@ namespace mfdc {
 
 /// What the halo carries of each neighbour on another rank: K x_j (k values: fewer bytes when the
 /// gain has fewer rows than states) or its states x_j (n values: on one shared-memory node the
-/// simpler boundary kernel makes a step about 20 % faster; see README, Over MPI ranks).
+/// simpler boundary kernel makes a step faster; docs/performance.md, Over MPI ranks).
 enum class HaloContent { kProjected, kStates };
 
 class DistributedNetwork {

@@ -45,7 +45,7 @@ namespace mfdc {
 /// large enough that its start costs nothing and small enough that its values stay in L2 between
 /// the evaluation and the pass's gather. Larger blocks help the near/far layout's gather: a block
 /// writes its far values into the slot runs of N / block destination blocks, so fewer and longer
-/// runs (bench: NetworkRk4Step/1000000, faster with 8192 than with 2048 or 16384).
+/// runs (docs/performance.md, Choices behind the kernels, compares 2048, 8192 and 16384).
 inline constexpr std::int64_t kMinNetworkBlockAgents = 2048, kMaxNetworkBlockAgents = 8192;
 constexpr std::int64_t NetworkBlockAgents(std::int64_t num_agents) {
   std::int64_t block = kMinNetworkBlockAgents;

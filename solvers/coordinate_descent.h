@@ -9,6 +9,9 @@
 // positive semi-definite), c = Theta^T y / m; from the triangular factor R of [Theta | Y]
 // (StreamingQr), G = R11^T R11 / m and c = R11^T R12 / m. Then
 //   (1/(2m)) ||y - Theta g||^2 = 0.5 g^T G g - c^T g + ||y||^2 / (2m).
+//
+// Reference (docs/methods.md [15]): Friedman, Hastie and Tibshirani 2010, coordinate descent for
+// the lasso and elastic net, with the soft-thresholding update used here.
 
 #include <Eigen/Core>
 #include <string>

@@ -16,6 +16,10 @@
 // the remaining columns S is exact on the factor: ||Theta_S g - y|| = ||R_S g - R_y||; the columns
 // [R_S | R_Y] are re-triangularized to an ((|S| + n) x (|S| + n)) factor, so every optimizer sees a
 // plain reduced problem with |S| terms.
+//
+// References (docs/methods.md [18, 19, 45]): bagging, Breiman 1996; ensemble SINDy with bagging
+// and library dropout, Fasel, Kutz, Brunton and Brunton 2022; the block jackknife of the
+// standard errors (JackknifeStandardErrors), Künsch 1989.
 
 #include <Eigen/Core>
 #include <cstdint>

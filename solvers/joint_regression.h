@@ -11,7 +11,8 @@
 //   || L_b x[c_b] - y_b ||^2 = || R_b(1:c, 1:c) x[c_b] - R_b(1:c, c+1) ||^2 + R_b(c+1, c+1)^2
 // holds for every x and, dropping columns, for every subset of them. The stacked compressed system
 // (sum_b |c_b| rows, q columns) is therefore exact, and each thresholding sweep solves it on the
-// active columns by SuiteSparseQR (or, for comparison, a dense QR of the same matrix).
+// active columns by SuiteSparseQR (Davis 2011, docs/methods.md [9]; or, for comparison, a dense QR
+// of the same matrix).
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>

@@ -24,6 +24,9 @@
 // solved with DSDP 5 (one at a time: DSDP keeps global state). The answer is checked on (16) itself
 // with Eigen, and feasibility is claimed only when that check passes for every agent.
 //
+// References (docs/methods.md [31, 32]): the Schur complement and LMI forms, Boyd, El Ghaoui,
+// Feron and Balakrishnan 1994; the solver, Benson and Ye 2008 (DSDP5).
+//
 // For n = 2, B = [1 0]^T (the paper's oscillators) Finsler's lemma gives the exact condition:
 // (16) is feasible iff some q with q_2 > 0 has a_i . q + eta_0 |q| < 0 for all i, a_i the second row
 // of A_i. For (20)-(22) that is eta_0 < |(-1, -0.21)| = 1.0218, whatever the graph and beta.

@@ -51,6 +51,10 @@
 // q_j + lambda Gamma_j / ||Gamma_j|| = 0 for a non-zero row, ||q_j|| <= lambda for a zero row,
 // q_j the row of the data gradient). The reported violation is the largest one divided by alpha
 // (by max_jk |Theta_j^T y_k| / m when alpha = 0).
+//
+// References (docs/methods.md [11-14, 46]): the lasso, Tibshirani 1996; the elastic net, Zou and
+// Hastie 2005; the adaptive lasso, Zou 2006; the group lasso, Yuan and Lin 2006; the feature-sign
+// search of the exact finish, Lee, Battle, Raina and Ng 2007.
 
 #include <Eigen/Core>
 #include <string>

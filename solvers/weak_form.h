@@ -31,6 +31,9 @@
 // taken as continuous signals (the plain trapezoid on theta(x_i, u_i)); on held inputs that
 // misplaces every switch by half a sample, a bias of about h / (2 window duration) relative on the
 // rows that contain one (about 1e-4 on the paper's data at the default window).
+//
+// Reference (docs/methods.md [10]): Messenger and Bortz 2021, weak SINDy, whose test functions
+// (1 - s^2)^q and integration by parts these are.
 
 #include <Eigen/Core>
 #include <string>

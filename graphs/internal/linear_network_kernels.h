@@ -34,9 +34,8 @@ StageSums LinearNetwork::EvaluateNearFarBlockWith(const double* x, const double*
 // agents go at a time, one lane each: z of agents i - 8 .. i + 15 sits in three vectors, each
 // agent's state is loaded once (for its z and its own A_i x_i), and z_{i + o_s} of the eight is
 // one permute of two of them (simd::Permute), selected lane by lane by the agents' mask bits.
-// That halves the stencil's work against summing the neighbours' state pairs: the RK4 step at
-// 10^6 agents about 6 % faster, Taylor's 30 s about 14 % (bench: NetworkRk4Step/1000000,
-// NetworkTaylor, README). Other stencils (a grid's +-W) take four agents at a time, each offset
+// That halves the stencil's work against summing the neighbours' state pairs (the measured gain:
+// docs/performance.md, Choices behind the kernels). Other stencils (a grid's +-W) take four agents at a time, each offset
 // one load of the four neighbours' states: e = sum_s m_s x_{i + o_s} - d_i x_i, u = K e + (far
 // sum). Rows whose stencil would read outside the network, and a block's last agents, go one by
 // one.
