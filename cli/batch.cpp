@@ -175,12 +175,8 @@ std::string CsvNumber(double v) { return std::isfinite(v) ? fmt::format("{}", v)
 }  // namespace
 
 bool BatchOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
-  if (jobs < 1) return fail(fmt::format("--jobs = {}: expected the number of logs identified at once, >= 1", jobs));
-  if (out_dir.empty()) return fail("--out: expected the folder for the models, got an empty name");
+  if (jobs < 1) return Refuse(error, fmt::format("--jobs = {}: expected the number of logs identified at once, >= 1", jobs));
+  if (out_dir.empty()) return Refuse(error, "--out: expected the folder for the models, got an empty name");
   return true;
 }
 

@@ -6,6 +6,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace mfdc {
 
@@ -25,5 +26,12 @@ class NumericalError : public Error {
  public:
   using Error::Error;
 };
+
+/// The refusal of an `IsValid(std::string* error)` check: stores `message` in *error (when
+/// given) and returns false, so that a check reads `if (bad) return Refuse(error, ...);`.
+inline bool Refuse(std::string* error, std::string message) {
+  if (error != nullptr) *error = std::move(message);
+  return false;
+}
 
 }  // namespace mfdc

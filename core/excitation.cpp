@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "core/counter_random.h"
+#include "core/error.h"
 #include "core/parallel_for.h"
 
 namespace mfdc {
@@ -22,18 +23,14 @@ double MultisineUniform(std::uint64_t bits) { return static_cast<double>(bits >>
 }  // namespace
 
 bool MultisineExcitation::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (!(amplitude >= 0 && std::isfinite(amplitude))) {
-    return fail(fmt::format("excitation {}: expected a finite RMS amplitude >= 0", amplitude));
+    return Refuse(error, fmt::format("excitation {}: expected a finite RMS amplitude >= 0", amplitude));
   }
   if (components < 1 || components > 1000) {
-    return fail(fmt::format("excitation-components {}: expected 1..1000 sines", components));
+    return Refuse(error, fmt::format("excitation-components {}: expected 1..1000 sines", components));
   }
   if (!(min_frequency > 0 && std::isfinite(min_frequency) && max_frequency >= min_frequency && std::isfinite(max_frequency))) {
-    return fail(fmt::format("excitation-band {},{}: expected frequencies 0 < min <= max (finite, rad/s)", min_frequency,
+    return Refuse(error, fmt::format("excitation-band {},{}: expected frequencies 0 < min <= max (finite, rad/s)", min_frequency,
                             max_frequency));
   }
   return true;

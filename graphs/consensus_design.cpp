@@ -21,20 +21,16 @@
 namespace mfdc {
 
 bool GainDesignOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (!(q > 0 && std::isfinite(q)))
-    return fail(fmt::format("q = {}: expected a finite number > 0", q));
+    return Refuse(error, fmt::format("q = {}: expected a finite number > 0", q));
   if (!(r > 0 && std::isfinite(r)))
-    return fail(fmt::format("r = {}: expected a finite number > 0", r));
+    return Refuse(error, fmt::format("r = {}: expected a finite number > 0", r));
   // Above 1e6 the coupling c = factor / (2 lambda) of a weakly connected graph overflows the gains.
   if (!(coupling_factor > 0 && coupling_factor <= 1e6)) {
-    return fail(fmt::format("coupling-factor = {}: expected a number in (0, 1e6]", coupling_factor));
+    return Refuse(error, fmt::format("coupling-factor = {}: expected a number in (0, 1e6]", coupling_factor));
   }
   if (method == GainDesignMethod::kGiven && (given_gain.size() == 0 || !given_gain.allFinite())) {
-    return fail("gain: expected finite numbers K1,K2,...");
+    return Refuse(error, "gain: expected finite numbers K1,K2,...");
   }
   return true;
 }

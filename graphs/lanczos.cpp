@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include "core/error.h"
+
 namespace mfdc {
 
 namespace {
@@ -88,14 +90,10 @@ struct Tridiagonal {
 }  // namespace
 
 bool LanczosOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& what) {
-    if (error) *error = what;
-    return false;
-  };
   if (!(tolerance > 0 && tolerance < 1))
-    return fail(fmt::format("tolerance = {} must be in (0, 1)", tolerance));
+    return Refuse(error, fmt::format("tolerance = {} must be in (0, 1)", tolerance));
   if (max_iterations < 1)
-    return fail(fmt::format("max_iterations = {} must be >= 1", max_iterations));
+    return Refuse(error, fmt::format("max_iterations = {} must be >= 1", max_iterations));
   return true;
 }
 

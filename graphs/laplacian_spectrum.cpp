@@ -428,26 +428,22 @@ LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::Vect
 }  // namespace
 
 bool LaplacianSpectrumOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& what) {
-    if (error) *error = what;
-    return false;
-  };
   if (dense_max_nodes < 0)
-    return fail(fmt::format("dense_max_nodes = {} must be >= 0", dense_max_nodes));
+    return Refuse(error, fmt::format("dense_max_nodes = {} must be >= 0", dense_max_nodes));
   if (directed_max_nodes < 0)
-    return fail(fmt::format("directed_max_nodes = {} must be >= 0", directed_max_nodes));
+    return Refuse(error, fmt::format("directed_max_nodes = {} must be >= 0", directed_max_nodes));
   if (!(lanczos_tolerance > 0 && lanczos_tolerance < 1)) {
-    return fail(fmt::format("lanczos_tolerance = {} must be in (0, 1)", lanczos_tolerance));
+    return Refuse(error, fmt::format("lanczos_tolerance = {} must be in (0, 1)", lanczos_tolerance));
   }
   if (lanczos_max_iterations < 1) {
-    return fail(fmt::format("lanczos_max_iterations = {} must be >= 1", lanczos_max_iterations));
+    return Refuse(error, fmt::format("lanczos_max_iterations = {} must be >= 1", lanczos_max_iterations));
   }
   if (!(disconnected_tolerance >= 0 && disconnected_tolerance < 1)) {
-    return fail(
+    return Refuse(error, 
         fmt::format("disconnected_tolerance = {} must be in [0, 1)", disconnected_tolerance));
   }
   if (!(max_eigenvector_condition >= 1)) {
-    return fail(
+    return Refuse(error, 
         fmt::format("max_eigenvector_condition = {} must be >= 1", max_eigenvector_condition));
   }
   return true;

@@ -149,24 +149,20 @@ std::vector<std::vector<Eigen::Index>> NetworkCandidates(const std::string& spec
 }
 
 bool NetworkIdentifyOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (sg_window != 0 && (sg_window < 1 || (sg_window > 1 && sg_window % 2 == 0))) {
-    return fail(fmt::format("--sg-window {}: expected auto, 1 or an odd number >= 3", sg_window));
+    return Refuse(error, fmt::format("--sg-window {}: expected auto, 1 or an odd number >= 3", sg_window));
   }
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
-    return fail(fmt::format("--sg-order {}: expected 0 <= order < window ({})", sg_order, sg_window));
+    return Refuse(error, fmt::format("--sg-order {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
-  if (!(std::isfinite(threshold) && threshold >= 0)) return fail(fmt::format("--threshold {}: expected a finite number >= 0", threshold));
+  if (!(std::isfinite(threshold) && threshold >= 0)) return Refuse(error, fmt::format("--threshold {}: expected a finite number >= 0", threshold));
   if (!(std::isfinite(coupling_threshold) && coupling_threshold >= 0)) {
-    return fail(fmt::format("--coupling-threshold {}: expected a finite number >= 0", coupling_threshold));
+    return Refuse(error, fmt::format("--coupling-threshold {}: expected a finite number >= 0", coupling_threshold));
   }
-  if (max_sweeps < 1) return fail(fmt::format("--max-sweeps {}: expected >= 1", max_sweeps));
-  if (inner_coupling.empty()) return fail(inner_coupling_source + ": the inner coupling G (n x n) is needed");
+  if (max_sweeps < 1) return Refuse(error, fmt::format("--max-sweeps {}: expected >= 1", max_sweeps));
+  if (inner_coupling.empty()) return Refuse(error, inner_coupling_source + ": the inner coupling G (n x n) is needed");
   for (const auto& G : inner_coupling) {
-    if (!G.allFinite()) return fail(inner_coupling_source + ": an inner coupling matrix has a value that is not finite");
+    if (!G.allFinite()) return Refuse(error, inner_coupling_source + ": an inner coupling matrix has a value that is not finite");
   }
   return true;
 }

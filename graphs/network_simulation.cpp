@@ -20,18 +20,14 @@
 namespace mfdc {
 
 bool NetworkSimulationOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (!(t_end > 0 && std::isfinite(t_end)))
-    return fail(fmt::format("t-end = {}: expected a finite number > 0", t_end));
+    return Refuse(error, fmt::format("t-end = {}: expected a finite number > 0", t_end));
   if (!(step > 0 && step <= t_end))
-    return fail(fmt::format("step = {}: expected 0 < step <= t-end ({})", step, t_end));
-  if (record_every < 1) return fail(fmt::format("every = {}: expected >= 1", record_every));
-  if (!(rtol > 0 && rtol < 1)) return fail(fmt::format("rtol = {}: expected a number in (0, 1)", rtol));
-  if (!(atol > 0 && std::isfinite(atol))) return fail(fmt::format("atol = {}: expected a finite number > 0", atol));
-  if (!(max_step >= 0 && std::isfinite(max_step))) return fail(fmt::format("max-step = {}: expected a finite number >= 0 (0: no bound)", max_step));
+    return Refuse(error, fmt::format("step = {}: expected 0 < step <= t-end ({})", step, t_end));
+  if (record_every < 1) return Refuse(error, fmt::format("every = {}: expected >= 1", record_every));
+  if (!(rtol > 0 && rtol < 1)) return Refuse(error, fmt::format("rtol = {}: expected a number in (0, 1)", rtol));
+  if (!(atol > 0 && std::isfinite(atol))) return Refuse(error, fmt::format("atol = {}: expected a finite number > 0", atol));
+  if (!(max_step >= 0 && std::isfinite(max_step))) return Refuse(error, fmt::format("max-step = {}: expected a finite number >= 0 (0: no bound)", max_step));
   return true;
 }
 

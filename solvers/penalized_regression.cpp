@@ -19,22 +19,18 @@
 namespace mfdc {
 
 bool PenalizedOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
-  if (!(std::isfinite(alpha) && alpha >= 0)) return fail(fmt::format("--alpha must be >= 0, got {}", alpha));
-  if (!(l1_ratio >= 0 && l1_ratio <= 1)) return fail(fmt::format("--l1-ratio must be in [0, 1], got {}", l1_ratio));
+  if (!(std::isfinite(alpha) && alpha >= 0)) return Refuse(error, fmt::format("--alpha must be >= 0, got {}", alpha));
+  if (!(l1_ratio >= 0 && l1_ratio <= 1)) return Refuse(error, fmt::format("--l1-ratio must be in [0, 1], got {}", l1_ratio));
   if (!(std::isfinite(adaptive_gamma) && adaptive_gamma > 0)) {
-    return fail(fmt::format("--adaptive-gamma must be > 0, got {}", adaptive_gamma));
+    return Refuse(error, fmt::format("--adaptive-gamma must be > 0, got {}", adaptive_gamma));
   }
   if (!(std::isfinite(adaptive_ridge) && adaptive_ridge >= 0)) {
-    return fail(fmt::format("--adaptive-ridge must be >= 0, got {}", adaptive_ridge));
+    return Refuse(error, fmt::format("--adaptive-ridge must be >= 0, got {}", adaptive_ridge));
   }
-  if (!(std::isfinite(tolerance) && tolerance > 0)) return fail(fmt::format("--tolerance must be > 0, got {}", tolerance));
-  if (max_iterations < 1) return fail(fmt::format("--max-iterations must be >= 1, got {}", max_iterations));
+  if (!(std::isfinite(tolerance) && tolerance > 0)) return Refuse(error, fmt::format("--tolerance must be > 0, got {}", tolerance));
+  if (max_iterations < 1) return Refuse(error, fmt::format("--max-iterations must be >= 1, got {}", max_iterations));
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) {
-    return fail(fmt::format("--rank-tolerance must be in (0, 1), got {}", rank_tolerance));
+    return Refuse(error, fmt::format("--rank-tolerance must be in (0, 1), got {}", rank_tolerance));
   }
   return true;
 }
@@ -752,7 +748,17 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
   const double md = static_cast<double>(rows);
   Eigen::MatrixXd X;
   double best_bic = std::numeric_limits<double>::infinity();
-  int worst_status = 0;
+  // The path's status is its worst fit's, by how far each is from a usable model (a fit without
+  // one outranks one that stopped at its iteration limit), whatever the enum's order.
+  const auto severity = [](PenalizedSummary::Status s) {
+    switch (s) {
+      case PenalizedSummary::Status::kConverged: return 0;
+      case PenalizedSummary::Status::kMaxIterations: return 1;
+      case PenalizedSummary::Status::kRankDeficient: return 2;
+    }
+    return 2;
+  };
+  PenalizedSummary::Status worst_status = PenalizedSummary::Status::kConverged;
   for (int i = 0; i < num_alphas; ++i) {
     const double alpha = result->alpha_max * std::pow(1e-4, static_cast<double>(i) / (num_alphas - 1));
     FitStats stats;
@@ -779,7 +785,7 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
     point.status = summary.status;
     point.kkt_violation = summary.kkt_violation;
     point.iterations = summary.iterations;
-    worst_status = std::max(worst_status, static_cast<int>(summary.status));
+    if (severity(summary.status) > severity(worst_status)) worst_status = summary.status;
     if (point.total_bic < best_bic) {
       best_bic = point.total_bic;
       result->best = i;
@@ -787,12 +793,15 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
     result->points.push_back(std::move(point));
   }
   result->best_gamma = result->points[static_cast<size_t>(result->best)].gamma;
-  result->status = static_cast<PenalizedSummary::Status>(worst_status);
+  result->status = worst_status;
   const auto& best = result->points[static_cast<size_t>(result->best)];
   result->message = fmt::format("{} path of {} alphas from {:.6g}: minimal BIC {:.6g} at alpha {:.6g} ({} active terms){}",
                                 NameOf(options.method), num_alphas, result->alpha_max, best.total_bic, best.alpha,
                                 best.total_active,
-                                worst_status ? "; some fits did not reach --tolerance" : "");
+                                worst_status == PenalizedSummary::Status::kMaxIterations ? "; some fits did not reach the tolerance"
+                                : worst_status == PenalizedSummary::Status::kRankDeficient
+                                    ? "; some fits had no unique minimizer (rank-deficient library)"
+                                    : "");
   return true;
 }
 

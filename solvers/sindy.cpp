@@ -36,51 +36,47 @@ PenalizedMethod ToPenalizedMethod(SparseOptimizer optimizer) {
 }  // namespace
 
 bool IdentifyOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (sg_window != 0 && sg_window != 1 && (sg_window < 3 || sg_window % 2 == 0)) {
-    return fail(fmt::format("sg-window = {}: expected auto, 1 (no smoothing) or an odd number >= 3", sg_window));
+    return Refuse(error, fmt::format("sg-window = {}: expected auto, 1 (no smoothing) or an odd number >= 3", sg_window));
   }
   if (sg_window == 0 && !sg_selection.IsValid(error)) return false;
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
-    return fail(fmt::format("sg-order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
+    return Refuse(error, fmt::format("sg-order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
   if (derivative == DerivativeMethod::kSavitzkyGolay && sg_window != 0 && (sg_window < 3 || sg_order < 1)) {
-    return fail(fmt::format("derivative = savgol needs sg-window auto or >= 3, and sg-order >= 1 (have {} and {})", sg_window, sg_order));
+    return Refuse(error, fmt::format("derivative = savgol needs sg-window auto or >= 3, and sg-order >= 1 (have {} and {})", sg_window, sg_order));
   }
-  if (!(jump_ratio > 1)) return fail(fmt::format("jump_ratio = {}: expected > 1", jump_ratio));
-  if (block_rows < 1) return fail(fmt::format("block_rows = {}: expected >= 1", block_rows));
+  if (!(jump_ratio > 1)) return Refuse(error, fmt::format("jump_ratio = {}: expected > 1", jump_ratio));
+  if (block_rows < 1) return Refuse(error, fmt::format("block_rows = {}: expected >= 1", block_rows));
   if (!stlsq.IsValid(error)) return false;
   const bool reduced = stlsq.backend == LeastSquaresBackend::kReduced;
   const bool dynamics = target == RegressionTarget::kStateDerivatives;
   if (formulation == Formulation::kWeak) {
     if (!weak.IsValid(error)) return false;
-    if (!dynamics) return fail("formulation weak: identifies dynamics only (--target dynamics)");
-    if (!reduced) return fail(fmt::format("formulation weak works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
+    if (!dynamics) return Refuse(error, "formulation weak: identifies dynamics only (--target dynamics)");
+    if (!reduced) return Refuse(error, fmt::format("formulation weak works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
   }
   if (optimizer != SparseOptimizer::kStlsq) {
     PenalizedOptions p = penalized;
     p.method = ToPenalizedMethod(optimizer);
     if (!p.IsValid(error)) return false;
     if (!reduced) {
-      return fail(fmt::format("optimizer {} works on the reduced factor; got --backend {}", NameOf(optimizer),
+      return Refuse(error, fmt::format("optimizer {} works on the reduced factor; got --backend {}", NameOf(optimizer),
                               NameOf(stlsq.backend)));
     }
   }
-  if (alpha_path != 0 && alpha_path < 2) return fail(fmt::format("alpha-path = {}: expected 0 (off) or >= 2", alpha_path));
+  if (alpha_path != 0 && alpha_path < 2) return Refuse(error, fmt::format("alpha-path = {}: expected 0 (off) or >= 2", alpha_path));
   if (alpha_path != 0 && optimizer == SparseOptimizer::kStlsq) {
-    return fail("alpha-path needs a penalized --optimizer (lasso, adaptive-lasso, elastic-net, group-lasso)");
+    return Refuse(error, "alpha-path needs a penalized --optimizer (lasso, adaptive-lasso, elastic-net, group-lasso)");
   }
   if (use_ensemble) {
     if (!ensemble.IsValid(error)) return false;
-    if (!reduced) return fail(fmt::format("the ensemble works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
-    if (alpha_path != 0) return fail("alpha-path and the ensemble cannot be combined");
+    if (!reduced) return Refuse(error, fmt::format("the ensemble works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
+    if (alpha_path != 0) return Refuse(error, "alpha-path and the ensemble cannot be combined");
   }
   if (refine) {
     if (!refinement.IsValid(error)) return false;
-    if (!dynamics) return fail("refine trajectory: refines dynamics only (--target dynamics)");
+    if (!dynamics) return Refuse(error, "refine trajectory: refines dynamics only (--target dynamics)");
   }
   return true;
 }

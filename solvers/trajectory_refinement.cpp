@@ -20,30 +20,26 @@
 namespace mfdc {
 
 bool TrajectoryRefinementOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (segment_samples != 0 && segment_samples < 2) {
-    return fail(fmt::format("segment_samples = {}: expected 0 (automatic) or >= 2", segment_samples));
+    return Refuse(error, fmt::format("segment_samples = {}: expected 0 (automatic) or >= 2", segment_samples));
   }
   if (stride < 1 || (segment_samples > 0 && stride >= segment_samples)) {
-    return fail(fmt::format("stride = {}: expected 1 <= stride < segment_samples ({})", stride, segment_samples));
+    return Refuse(error, fmt::format("stride = {}: expected 1 <= stride < segment_samples ({})", stride, segment_samples));
   }
   if (!(std::isfinite(continuity_weight) && continuity_weight >= 0)) {
-    return fail(fmt::format("continuity_weight = {}: expected a finite number >= 0 (0: automatic)", continuity_weight));
+    return Refuse(error, fmt::format("continuity_weight = {}: expected a finite number >= 0 (0: automatic)", continuity_weight));
   }
-  if (max_iterations < 1) return fail(fmt::format("max_iterations = {}: expected >= 1", max_iterations));
+  if (max_iterations < 1) return Refuse(error, fmt::format("max_iterations = {}: expected >= 1", max_iterations));
   if (!(function_tolerance > 0 && function_tolerance < 1)) {
-    return fail(fmt::format("function_tolerance = {}: expected a number in (0, 1)", function_tolerance));
+    return Refuse(error, fmt::format("function_tolerance = {}: expected a number in (0, 1)", function_tolerance));
   }
   if (!(std::isfinite(threshold) && threshold >= 0)) {
-    return fail(fmt::format("threshold = {}: expected a finite number >= 0", threshold));
+    return Refuse(error, fmt::format("threshold = {}: expected a finite number >= 0", threshold));
   }
-  if (max_prune_rounds < 0) return fail(fmt::format("max_prune_rounds = {}: expected >= 0", max_prune_rounds));
-  if (num_threads < 0) return fail(fmt::format("num_threads = {}: expected >= 0 (0: all)", num_threads));
+  if (max_prune_rounds < 0) return Refuse(error, fmt::format("max_prune_rounds = {}: expected >= 0", max_prune_rounds));
+  if (num_threads < 0) return Refuse(error, fmt::format("num_threads = {}: expected >= 0 (0: all)", num_threads));
   if (!(std::isfinite(divergence_factor) && divergence_factor > 1)) {
-    return fail(fmt::format("divergence_factor = {}: expected a finite number > 1", divergence_factor));
+    return Refuse(error, fmt::format("divergence_factor = {}: expected a finite number > 1", divergence_factor));
   }
   return true;
 }

@@ -34,16 +34,12 @@ int WeakFormOptions::ResolvedStride(Eigen::Index m) const {
 }
 
 bool WeakFormOptions::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
   if (window != 0 && window < 5) {
-    return fail(fmt::format("--weak-window = {}: expected 0 (automatic) or at least 5 samples", window));
+    return Refuse(error, fmt::format("--weak-window = {}: expected 0 (automatic) or at least 5 samples", window));
   }
-  if (stride < 0) return fail(fmt::format("--weak-stride = {}: expected 0 (automatic) or at least 1 sample", stride));
+  if (stride < 0) return Refuse(error, fmt::format("--weak-stride = {}: expected 0 (automatic) or at least 1 sample", stride));
   if (test_order < 1 || test_order > 64) {
-    return fail(fmt::format("--weak-test-order = {}: expected 1 <= order <= 64 (phi = (1 - s^2)^order)", test_order));
+    return Refuse(error, fmt::format("--weak-test-order = {}: expected 1 <= order <= 64 (phi = (1 - s^2)^order)", test_order));
   }
   return true;
 }
