@@ -7,6 +7,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "cli/commands.h"
 #include "cli/gnuplot.h"
@@ -224,6 +226,9 @@ Command AddValidateCommand(CLI::App& app) {
     }
     CsvReadOptions csv;
     csv.time_column = *time;
+    // Jitter and gaps as identify reads them: resampled onto the step, each stretch simulated from
+    // its own first sample.
+    csv.irregular_time = true;
     // The time column the model was identified with, unless --time names another.
     const auto roles = model.fit.find("roles");
     if (time->empty() && roles != model.fit.end() && roles->is_object()) {
@@ -241,7 +246,17 @@ Command AddValidateCommand(CLI::App& app) {
         return ReadCsvLog(*log_path, guess);
       }
     }();
-    const IdentificationData data = SelectIdentificationData(log, model.states(), model.inputs(), false);
+    const ExperimentData experiment = GatherExperimentLogs({log}, model.states(), model.inputs(), false);
+    const IdentificationData& data = experiment.data;
+    std::vector<std::string> irregular;
+    if (experiment.gaps > 0) irregular.push_back(fmt::format("{} gap{} in the time", experiment.gaps, experiment.gaps == 1 ? "" : "s"));
+    if (experiment.resampled_stretches > 0) {
+      irregular.push_back(fmt::format("{} jittered stretch{} resampled onto the step {:.6g} s", experiment.resampled_stretches,
+                                      experiment.resampled_stretches == 1 ? "" : "es", data.h));
+    }
+    if (!irregular.empty()) {
+      fmt::print("{}: {}; each stretch simulated from its first sample\n", Echo(*log_path), fmt::join(irregular, ", "));
+    }
     Eigen::MatrixXd sim;
     const Eigen::VectorXd rmse = SimulationRmse(model, data, &sim);
     for (size_t k = 0; k < data.states.size(); ++k) {
@@ -255,7 +270,7 @@ Command AddValidateCommand(CLI::App& app) {
       const Eigen::Index rows = (m + stride - 1) / stride;
       // Columns: t, per state measured and learned, per input u, per state |measured - learned|.
       Eigen::MatrixXd d(rows, 1 + 3 * n + k);
-      const auto t = log.Time();
+      const Eigen::VectorXd& t = experiment.times;
       for (Eigen::Index r = 0; r < rows; ++r) {
         const Eigen::Index i = r * stride;
         d(r, 0) = t[i];

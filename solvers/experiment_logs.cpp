@@ -78,10 +78,12 @@ void CheckLikeFirst(const Log& first, const Log& log, double h) {
 
 void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::MatrixXd>& X,
                      const Eigen::Ref<const Eigen::MatrixXd>& U, const std::vector<Eigen::Index>& jumps, double h,
-                     std::vector<Eigen::MatrixXd>* X_runs, std::vector<Eigen::MatrixXd>* U_runs) {
+                     std::vector<Eigen::MatrixXd>* X_runs, std::vector<Eigen::MatrixXd>* U_runs,
+                     std::vector<Eigen::VectorXd>* t_runs) {
   const Eigen::Index m = t.size();
   X_runs->clear();
   U_runs->clear();
+  if (t_runs) t_runs->clear();
   for (std::size_t run = 0; run <= jumps.size(); ++run) {
     const Eigen::Index run_begin = run == 0 ? 0 : jumps[run - 1];
     const Eigen::Index run_last = run < jumps.size() ? jumps[run] - 1 : m - 1;
@@ -93,9 +95,11 @@ void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Re
     if (run < jumps.size() && t[run_begin] + static_cast<double>(rows - 1) * h >= t_stop - 1e-9 * h) --rows;
     rows = std::max<Eigen::Index>(rows, 1);
     Eigen::MatrixXd Xr(rows, X.cols()), Ur(rows, U.cols());
+    Eigen::VectorXd tr(rows);
     Eigen::Index j = run_begin;  // last sample at or before tau
     for (Eigen::Index i = 0; i < rows; ++i) {
       const double tau = std::min(t[run_begin] + static_cast<double>(i) * h, t[x_hi]);
+      tr[i] = tau;
       while (j < run_last && t[j + 1] <= tau) ++j;
       for (Eigen::Index c = 0; c < X.cols(); ++c) {
         Xr(i, c) = Interpolate(t, X.data() + c * X.outerStride(), 1, j, run_begin, x_hi, tau);
@@ -106,6 +110,7 @@ void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Re
     }
     X_runs->push_back(std::move(Xr));
     U_runs->push_back(std::move(Ur));
+    if (t_runs) t_runs->push_back(std::move(tr));
   }
 }
 
@@ -121,6 +126,7 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
   out.logs = static_cast<Eigen::Index>(logs.size());
   const double h = first.step;
   std::vector<Eigen::MatrixXd> xs, us;
+  std::vector<Eigen::VectorXd> ts;
   Eigen::Index total = 0;
   for (const Log& log : logs) {
     if (&log != &first) CheckLikeFirst(first, log, h);
@@ -154,21 +160,23 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
         on_grid = true;
         for (Eigen::Index k = a + 1; k < a + len && on_grid; ++k) on_grid = !csv::StepIsNonUniform(t[k] - t[k - 1], h, 1e-3);
       }
-      auto add = [&](Eigen::MatrixXd&& x, Eigen::MatrixXd&& u) {
+      auto add = [&](Eigen::MatrixXd&& x, Eigen::MatrixXd&& u, Eigen::VectorXd&& times) {
         if (total > 0) out.data.stretch_starts.push_back(total);
         total += x.rows();
         xs.push_back(std::move(x));
         us.push_back(std::move(u));
+        ts.push_back(std::move(times));
       };
       if (!on_grid && len >= 2) {
         // Each run between input jumps on its own grid, a stretch of its own.
         std::vector<Eigen::MatrixXd> x_runs, u_runs;
+        std::vector<Eigen::VectorXd> t_runs;
         ResampleStretch(t.segment(a, len), X, U, U.cols() > 0 ? FindInputJumps(U, jump_ratio) : std::vector<Eigen::Index>{},
-                        h, &x_runs, &u_runs);
-        for (std::size_t r = 0; r < x_runs.size(); ++r) add(std::move(x_runs[r]), std::move(u_runs[r]));
+                        h, &x_runs, &u_runs, &t_runs);
+        for (std::size_t r = 0; r < x_runs.size(); ++r) add(std::move(x_runs[r]), std::move(u_runs[r]), std::move(t_runs[r]));
         ++out.resampled_stretches;
       } else {
-        add(std::move(X), std::move(U));
+        add(std::move(X), std::move(U), t.segment(a, len));
       }
     }
   }
@@ -178,10 +186,12 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
   d.h = h;
   d.X.resize(total, static_cast<Eigen::Index>(columns.states.size()));
   d.U.resize(total, static_cast<Eigen::Index>(columns.inputs.size()));
+  out.times.resize(total);
   Eigen::Index at = 0;
   for (std::size_t s = 0; s < xs.size(); ++s) {
     d.X.middleRows(at, xs[s].rows()) = xs[s];
     d.U.middleRows(at, us[s].rows()) = us[s];
+    out.times.segment(at, xs[s].rows()) = ts[s];
     at += xs[s].rows();
   }
   d.states = columns.states;

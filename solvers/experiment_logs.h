@@ -37,6 +37,7 @@ struct ExperimentData {
   IdentificationData data;  // X, U of every stretch, stacked in log order; h the common step;
                             // data.stretch_starts where each stretch after the first starts
   IdentificationColumns columns;  // the roles, as SelectIdentificationColumns chose them on the first log
+  Eigen::VectorXd times;          // the time of each row of data: as logged, or its resampled grid time
   Eigen::Index logs = 0;
   Eigen::Index gaps = 0;                // gaps inside the logs (each starts a stretch)
   Eigen::Index resampled_stretches = 0; // stretches with jitter, resampled onto the grid
@@ -59,9 +60,11 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
 /// `jumps` are the input jumps of U (FindInputJumps), and the run starting at sample s (0 or a
 /// jump) is resampled onto t[s] + i h, i = 0 .. while before the next jump's sample (the last run:
 /// while <= t[m-1]), so every switch is a grid time and each run becomes a stretch of its own.
-/// X (m x n), U (m x k); appends one pair of matrices per run.
+/// X (m x n), U (m x k); sets one pair of matrices per run (and, when t_runs is given, the grid
+/// times of each run's rows).
 void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::MatrixXd>& X,
                      const Eigen::Ref<const Eigen::MatrixXd>& U, const std::vector<Eigen::Index>& jumps, double h,
-                     std::vector<Eigen::MatrixXd>* X_runs, std::vector<Eigen::MatrixXd>* U_runs);
+                     std::vector<Eigen::MatrixXd>* X_runs, std::vector<Eigen::MatrixXd>* U_runs,
+                     std::vector<Eigen::VectorXd>* t_runs = nullptr);
 
 }  // namespace mfdc

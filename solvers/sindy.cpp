@@ -965,11 +965,6 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     throw InputError(fmt::format("{}: {} state samples but {} input samples", data.source, m, data.U.rows()));
   }
   IdentifyOptions options = given;
-  if (options.refine && !data.stretch_starts.empty()) {
-    throw InputError(fmt::format("{}: --refine trajectory simulates one continuous log, and the data has {} stretches "
-                                 "(several logs, or gaps in the time); identify without --refine",
-                                 data.source, data.stretch_starts.size() + 1));
-  }
   SavitzkyGolaySelection selection;
   const InputHold input_hold = ResolveInputHold(options.input_hold, data.U);
   options.weak.zero_order_hold = input_hold == InputHold::kZeroOrderHold;

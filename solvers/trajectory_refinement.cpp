@@ -95,7 +95,6 @@ class Shooting {
     n_ = static_cast<int>(data.X.cols());
     k_ = static_cast<int>(data.U.cols());
     P_ = static_cast<int>(entries.size());
-    const Index m = data.X.rows();
     std::vector<int> library_terms;
     for (const auto& [term, target] : entries) {
       auto it = std::find(library_terms.begin(), library_terms.end(), term);
@@ -107,9 +106,22 @@ class Shooting {
       target_of_.push_back(target);
     }
     for (int j : library_terms) terms_.push_back(model.library().term(j));
-    const Index segments = std::max<Index>(1, std::min<Index>(m - 1, std::llround(static_cast<double>(m - 1) / static_cast<double>(options.segment_samples))));
-    bounds_.resize(static_cast<size_t>(segments + 1));
-    for (Index s = 0; s <= segments; ++s) bounds_[static_cast<size_t>(s)] = s * (m - 1) / segments;
+    // Segments spread evenly over each stretch (several logs, or the parts of a gapped one): a
+    // stretch's last segment compares its end sample and has no continuity residual, so no
+    // simulation runs across a gap or from one experiment into the next. A stretch of one sample
+    // has nothing to simulate.
+    for (const auto& [first, stop] : data.Stretches()) {
+      const Index steps = stop - 1 - first;
+      if (steps < 1) continue;
+      const Index segments = std::max<Index>(
+          1, std::min<Index>(steps, std::llround(static_cast<double>(steps) / static_cast<double>(options.segment_samples))));
+      for (Index s = 0; s < segments; ++s) {
+        begin_.push_back(first + s * steps / segments);
+        end_.push_back(first + (s + 1) * steps / segments);
+        last_.push_back(s + 1 == segments);
+      }
+    }
+    if (begin_.empty()) throw InputError(fmt::format("{}: no stretch of the data has two samples to simulate between", data.source));
     stride_ = options.stride;
     w_ = options.continuity_weight > 0 ? options.continuity_weight : 10.0 * std::sqrt(static_cast<double>(Compared(0)));
     bound_ = options.divergence_factor * (1.0 + X_.cwiseAbs().maxCoeff());
@@ -117,11 +129,12 @@ class Shooting {
 
   int n() const { return n_; }
   int P() const { return P_; }
-  int S() const { return static_cast<int>(bounds_.size()) - 1; }
+  int S() const { return static_cast<int>(begin_.size()); }
   double w() const { return w_; }
-  Index begin(int s) const { return bounds_[static_cast<size_t>(s)]; }
-  Index end(int s) const { return bounds_[static_cast<size_t>(s) + 1]; }
-  bool last(int s) const { return s + 1 == S(); }
+  Index begin(int s) const { return begin_[static_cast<size_t>(s)]; }
+  Index end(int s) const { return end_[static_cast<size_t>(s)]; }
+  /// The last segment of its stretch: compared at its end sample, not continued by s + 1.
+  bool last(int s) const { return last_[static_cast<size_t>(s)]; }
   int target_of(int e) const { return target_of_[static_cast<size_t>(e)]; }
   double h() const { return h_; }
   /// Samples of segment s that are compared with the data.
@@ -230,7 +243,8 @@ class Shooting {
   int n_ = 0, k_ = 0, P_ = 0;
   std::vector<Term> terms_;                   // the distinct active terms
   std::vector<int> distinct_of_, target_of_;  // per entry
-  std::vector<Index> bounds_;
+  std::vector<Index> begin_, end_;  // segment s simulates samples begin_[s] .. end_[s]
+  std::vector<bool> last_;
   Index stride_ = 1;
   double w_ = 1, bound_ = 1e12;
   bool zoh_ = true;

@@ -29,6 +29,11 @@
 // the problem almost linear in the parameters and keep a poor starting model from diverging.
 // Every state is weighted alike (equal measurement noise on each state, as in the scenarios).
 //
+// Several stretches (IdentificationData::stretch_starts: several logs of one agent, or a log cut
+// at its gaps): each stretch is split into segments as above on its own, and the continuity sum
+// runs over consecutive segments of one stretch only; the last segment of each stretch covers the
+// stretch's last sample. No simulation crosses from one stretch into the next.
+//
 // Solution: Levenberg-Marquardt (Ceres), one residual block per segment over the blocks
 // (gamma, s_k, s_{k+1}); exact Jacobians of the discrete RK4 map by forward sensitivity through
 // the four stages (dPhi/dx needs df/dx = Gamma^T dtheta/dx, dPhi/dgamma needs df/dgamma = theta),

@@ -66,6 +66,18 @@ else
   fail "identify gapped:"; cat "$tmp/err"
 fi
 
+# validate reads jitter and gaps as identify does: the uniform log's model scores on them as on
+# the uniform log (within 2x).
+for variant in jittered gapped; do
+  if "$mfdc" validate "$tmp/uniform.json" "$tmp/$variant.csv" >"$tmp/out" 2>"$tmp/err"; then
+    grep -q "each stretch simulated from its first sample" "$tmp/out" && ok || { fail "validate $variant: no note"; cat "$tmp/out"; }
+    e=$(awk '/rmse/ { if ($3 + 0 > m) m = $3 + 0 } END { print m + 0 }' "$tmp/out")
+    below "$e" "$(awk -v b="$base" 'BEGIN { print 2 * b + 1e-6 }')" && ok || fail "validate $variant: rmse $e vs uniform $base"
+  else
+    fail "validate $variant:"; cat "$tmp/err"
+  fi
+done
+
 # Several logs of one agent: the two halves of the log give the model of the whole.
 head -501 "$tmp/uniform.csv" >"$tmp/A.csv"
 { head -1 "$tmp/uniform.csv"; tail -n +502 "$tmp/uniform.csv"; } >"$tmp/B.csv"
@@ -89,7 +101,13 @@ check short-step "short_step.csv:40:1: expected steps within a factor of 2" -- "
 grep -q -- "--time NAME" "$tmp/err" && ok || fail "short-step: no --time hint"
 sed '3s/"x1 \[m\]"/"x1 [m]/' "$tmp/dialect.csv" >"$tmp/unclosed.csv"
 check unclosed-quote "unclosed.csv:3:" -- "$mfdc" identify "$tmp/unclosed.csv" --out "$tmp/none"
-check refine-two-logs "--refine trajectory simulates one continuous log" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B.csv" --refine trajectory --out "$tmp/none"
+# The refinement simulates each log on its own and gives back the model of the whole.
+if "$mfdc" identify "$tmp/A.csv" "$tmp/B.csv" --refine trajectory --out "$tmp/AB_refined.json" >"$tmp/out" 2>"$tmp/err"; then
+  e=$(rmse "$tmp/AB_refined.json")
+  below "$e" "$(awk -v b="$base" 'BEGIN { print 2 * b + 1e-6 }')" && ok || fail "refined two-log model: rmse $e vs uniform $base"
+else
+  fail "identify A B --refine:"; cat "$tmp/err"
+fi
 
 # batch: a subfolder is one agent, its CSVs its experiments; a plain file beside it one log.
 mkdir -p "$tmp/batch/rig.2"

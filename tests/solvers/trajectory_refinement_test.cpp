@@ -78,6 +78,34 @@ TEST(RefineTrajectory, NoiseFreeConvergesToTheTruthFromAPerturbedStart) {
   EXPECT_EQ(summary.segments, 10);
 }
 
+// Two experiments of one agent (4 s each, 2 s apart: the state jumps between them) as one
+// identification: the segments stay inside each stretch, so the fit reaches the truth; the same
+// rows taken as one continuous log cannot be fitted across the jump.
+TEST(RefineTrajectory, SeveralStretchesAreSimulatedEachOnItsOwn) {
+  const Scenario sc = SmallScenario(0, 1);
+  const auto full = AgentDataUpTo(sc, 1, 10);
+  IdentificationData data = full;
+  const Eigen::Index first = 4001, gap = 2000, rest = full.X.rows() - first - gap;
+  data.X.resize(first + rest, full.X.cols());
+  data.U.resize(first + rest, full.U.cols());
+  data.X << full.X.topRows(first), full.X.bottomRows(rest);
+  data.U << full.U.topRows(first), full.U.bottomRows(rest);
+  data.stretch_starts = {first};
+  const nlohmann::json start = {{"x1", {{"x1", -0.25}, {"x2", 2.8}, {"u", 1.1}}}, {"x2", {{"x1", -2.1}, {"x2", -0.3}}}};
+  SparseModel model = ModelFrom(start);
+  TrajectoryRefinementSummary summary;
+  ASSERT_TRUE(RefineTrajectory(SmallOptions(), data, &model, &summary)) << summary.message;
+  EXPECT_EQ(summary.segments, 8);  // 4 per stretch of 4 s
+  const auto [worst, pattern] = CompareToTruth(model, Truth(sc, 1));
+  EXPECT_TRUE(pattern) << model.Equations();
+  EXPECT_LT(worst, 1e-9) << model.Equations();
+
+  data.stretch_starts.clear();
+  SparseModel joined = ModelFrom(start);
+  RefineTrajectory(SmallOptions(), data, &joined, &summary);
+  EXPECT_GT(CompareToTruth(joined, Truth(sc, 1)).first, 1e-4) << joined.Equations();
+}
+
 TEST(RefineTrajectory, NoisyStlsqStartIsImprovedManyTimesOverWithTheExactPattern) {
   const double sigma = 1e-2;
   const Scenario sc = SmallScenario(sigma, 7);
