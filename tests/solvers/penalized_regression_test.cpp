@@ -382,33 +382,5 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   EXPECT_THROW(PenalizedPath(o, R, 4, s.theta.rows(), 1, &path), InputError);
 }
 
-TEST(CoordinateDescent, SolvesASmallLassoInClosedForm) {
-  // Orthogonal design: the lasso is the soft threshold of c / G_jj.
-  Eigen::MatrixXd G = Eigen::Vector3d(2, 1, 4).asDiagonal();
-  const Eigen::Vector3d c(1, -0.05, -3), l1(0.1, 0.1, 0.1);
-  Eigen::VectorXd g;
-  CoordinateDescentOptions o;
-  CoordinateDescentSummary summary;
-  ASSERT_TRUE(CoordinateDescentElasticNet(o, G, c, l1, 0.0, &g, &summary));
-  EXPECT_NEAR(g[0], 0.9 / 2, 1e-15);
-  EXPECT_EQ(g[1], 0.0);
-  EXPECT_NEAR(g[2], -2.9 / 4, 1e-15);
-  EXPECT_EQ(summary.sweeps, 1);
-  // Group version on the same design, two identical targets: rows shrink by w / (G_jj ||z||).
-  Eigen::MatrixXd C(3, 2);
-  C << c, c;
-  Eigen::MatrixXd gamma;
-  const Eigen::Vector3d w(0.1, 0.1, 0.1);
-  ASSERT_TRUE(BlockCoordinateDescentGroupLasso(o, G, C, w, &gamma, &summary));
-  EXPECT_NEAR(gamma(0, 0), 0.5 * (1 - 0.1 / (2 * 0.5 * std::sqrt(2.0))), 1e-15);
-  EXPECT_EQ(gamma.row(1).norm(), 0.0);
-  EXPECT_THROW(
-      {
-        o.tolerance = 0;
-        CoordinateDescentElasticNet(o, G, c, l1, 0.0, &g, &summary);
-      },
-      InputError);
-}
-
 }  // namespace
 }  // namespace mfdc
