@@ -57,6 +57,10 @@ bool LoadCurrentModel(const std::string& model_path, const nlohmann::json& prove
   const auto it = model->options.find("made_from");
   if (it == model->options.end() || !it->is_object()) {
     *why = "redone: the model records no options";
+  } else if (const auto program = it->find("program"); program == it->end() || *program != provenance["program"]) {
+    *why = fmt::format("redone: made by {}, not by this {}",
+                       program != it->end() && program->is_string() ? Echo(program->get<std::string>()) : "an older mfdc",
+                       provenance["program"].get<std::string>());
   } else if (const auto digest = it->find("options_digest"); digest == it->end() || *digest != provenance["options_digest"]) {
     *why = "redone: the options changed";
   } else if (*it != provenance) {

@@ -15,6 +15,7 @@
 
 #include "core/echo.h"
 #include "core/error.h"
+#include "mfdc_build_info.h"
 
 namespace mfdc::cli {
 
@@ -42,9 +43,12 @@ std::pair<std::int64_t, std::int64_t> LogStamp(const std::string& log) {
 }
 }  // namespace
 
+std::string ProgramName() { return fmt::format("mfdc {} (commit {})", MFDC_VERSION, MFDC_GIT_COMMIT); }
+
 nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log) {
   const auto [bytes, mtime_ns] = LogStamp(log);
-  return {{"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
+  return {{"program", ProgramName()},
+          {"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
           {"log_bytes", bytes},
           {"log_mtime_ns", mtime_ns}};
 }
@@ -58,7 +62,8 @@ nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vec
     h = Fnv1a(fmt::format("{}\n{}\n{}\n", log, bytes, mtime_ns), h);
     total += std::max<std::int64_t>(bytes, 0);
   }
-  return {{"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
+  return {{"program", ProgramName()},
+          {"options_digest", fmt::format("{:016x}", Fnv1a(options.Canonical()))},
           {"log_bytes", total},
           {"logs", logs.size()},
           {"logs_digest", fmt::format("{:016x}", h)}};

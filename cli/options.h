@@ -76,10 +76,14 @@ std::vector<std::string> ModelWarnings(const SparseModel& model);
 /// and every warning of the model, each line prefixed "mfdc: note: " or "mfdc: warning: ".
 void PrintIdentifyNotes(const std::string& log, const IdentificationColumns& columns, const SparseModel& model);
 
-/// What a model records of how it was made (its options' "made_from"): a digest of the options'
-/// Canonical() text (FNV-1a, 64 bits, hex) and the log's size and modification time. identify and
-/// batch write it; batch skips a log only when its model's record equals the one it would write.
+/// What a model records of how it was made (its options' "made_from"): the program that made it
+/// (ProgramName(): another build of mfdc may identify the same log differently), a digest of the
+/// options' Canonical() text (FNV-1a, 64 bits, hex) and the log's size and modification time.
+/// identify and batch write it; batch skips a log only when its model's record equals the one it
+/// would write.
 nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::string& log);
+/// "mfdc VERSION (commit C)", as `mfdc --version` begins.
+std::string ProgramName();
 /// The same for a model made from several logs (one agent's experiments): for one log the record
 /// above; for more, the sum of their sizes and a digest (FNV-1a) of each one's path, size and
 /// modification time, in order, so that a change to any of them makes the record differ.

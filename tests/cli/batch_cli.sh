@@ -105,6 +105,14 @@ jq '.options.made_from.options_digest = 5' "$out/osc1.json" >"$tmp/edited.json" 
 "$mfdc" batch "$logs" "${opts[@]}" --max-sweeps 9 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
 [ "$(field "$summary" "$logs/osc1.csv" 7)" = "redone: the options changed" ] && ok ||
   fail "edited digest: osc1's message '$(field "$summary" "$logs/osc1.csv" 7)'"
+# A model made by another build of mfdc is redone: its numbers may differ from this one's.
+jq '.options.made_from.program = "mfdc 0.0.1 (commit 0123456789ab)"' "$out/osc2.json" >"$tmp/edited.json" && mv "$tmp/edited.json" "$out/osc2.json"
+"$mfdc" batch "$logs" "${opts[@]}" --max-sweeps 9 --out "$out" >"$tmp/stdout" 2>"$tmp/err"
+case "$(field "$summary" "$logs/osc2.csv" 7)" in
+  "redone: made by mfdc 0.0.1 (commit 0123456789ab), not by this mfdc "*) ok ;;
+  *) fail "other program: osc2's message '$(field "$summary" "$logs/osc2.csv" 7)'" ;;
+esac
+[ "$(field "$summary" "$logs/osc1.csv" 2)" = skipped ] && ok || fail "other program: osc1 not skipped"
 # --force redoes everything, on one thread too, with the same bytes.
 for jobs in 1 2; do
   "$mfdc" batch "$logs" "${opts[@]}" --force --jobs "$jobs" --out "$out" >"$tmp/stdout" 2>"$tmp/err"
