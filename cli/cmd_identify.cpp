@@ -111,6 +111,48 @@ void PrintIdentifySummary(const IdentifyOptions& options, const IdentifySummary&
 
 }  // namespace
 
+namespace {
+
+// What identify's two ways of reading give besides the model: the roles and a note on how.
+struct IdentifiedLog {
+  IdentificationColumns columns;
+  std::string how;
+};
+
+// One log read a block at a time (core/csv_block_reader.h), for logs beyond the memory budget.
+IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptions& stream, const IdentifyOptions& options,
+                               const std::string& log_path, SparseModel* model, IdentifySummary* summary) {
+  CsvBlockOptions blocks;
+  blocks.block_bytes = static_cast<std::size_t>(stream.BlockSize());
+  const LogSelection selection{o.States(), o.Inputs(), o.inputs.empty(), o.t_end};
+  StreamingStats stats;
+  if (!IdentifyCsvLogStreaming(options, log_path, o.CsvOptions(), selection, blocks, model, summary, &stats)) {
+    throw NumericalError(summary->message);
+  }
+  return {stats.columns, fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes)};
+}
+
+// One or several logs of one agent in memory, with jitter and gaps (solvers/experiment_logs.h).
+IdentifiedLog IdentifyInMemory(const IdentifyCliOptions& o, const IdentifyOptions& options,
+                               const std::vector<std::string>& log_paths, SparseModel* model, IdentifySummary* summary) {
+  CsvReadOptions csv = o.CsvOptions();
+  csv.irregular_time = true;
+  std::vector<Log> logs;
+  for (const std::string& path : log_paths) logs.push_back(ReadCsvLog(path, csv));
+  const Log& log = logs.front();
+  if (o.time.empty() && log.names[static_cast<size_t>(log.time_index)] != "t") {
+    fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", log.path,
+               Echo(log.names[static_cast<size_t>(log.time_index)]));
+  }
+  const ExperimentData experiments =
+      GatherExperimentLogs(logs, o.States(), o.Inputs(), o.inputs.empty(), o.t_end, options.jump_ratio);
+  if (!Identify(options, experiments.data, model, summary)) throw NumericalError(summary->message);
+  RecordExperiments(experiments, model);
+  return {experiments.columns, ExperimentsNote(experiments)};
+}
+
+}  // namespace
+
 Command AddIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("identify", "Learn a sparse model from a log (SINDy with control)");
   sub->footer(
@@ -130,11 +172,6 @@ Command AddIdentifyCommand(CLI::App& app) {
   return [=] {
     const auto t0 = std::chrono::steady_clock::now();
     const IdentifyOptions options = o->Resolve();
-    const CsvReadOptions csv = o->CsvOptions();
-    SparseModel model;
-    IdentifySummary summary;
-    std::string how;
-    IdentificationColumns columns;
     const std::string& log_path = log_paths->front();
     const bool streaming = stream->ShouldStream(log_path);
     if (streaming && log_paths->size() > 1) {
@@ -142,45 +179,22 @@ Command AddIdentifyCommand(CLI::App& app) {
                                    "--memory-budget, several logs of one agent are read in memory and fitted as one model)",
                                    log_paths->size()));
     }
-    if (streaming) {
-      CsvBlockOptions blocks;
-      blocks.block_bytes = static_cast<std::size_t>(stream->BlockSize());
-      const LogSelection selection{o->States(), o->Inputs(), o->inputs.empty(), o->t_end};
-      StreamingStats stats;
-      if (!IdentifyCsvLogStreaming(options, log_path, csv, selection, blocks, &model, &summary, &stats)) {
-        throw NumericalError(summary.message);
-      }
-      columns = stats.columns;
-      how = fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes);
-    } else {
-      CsvReadOptions irregular = csv;
-      irregular.irregular_time = true;
-      std::vector<Log> logs;
-      for (const std::string& path : *log_paths) logs.push_back(ReadCsvLog(path, irregular));
-      const Log& log = logs.front();
-      if (o->time.empty() && log.names[static_cast<size_t>(log.time_index)] != "t") {
-        fmt::print(stderr, "mfdc: note: {}: time column '{}', found by its name (--time NAME names another)\n", log_path,
-                   Echo(log.names[static_cast<size_t>(log.time_index)]));
-      }
-      const ExperimentData experiments =
-          GatherExperimentLogs(logs, o->States(), o->Inputs(), o->inputs.empty(), o->t_end, options.jump_ratio);
-      columns = experiments.columns;
-      if (!Identify(options, experiments.data, &model, &summary)) throw NumericalError(summary.message);
-      RecordExperiments(experiments, &model);
-      how = ExperimentsNote(experiments);
-    }
-    RecordRoles(columns, &model);
+    SparseModel model;
+    IdentifySummary summary;
+    const IdentifiedLog read = streaming ? IdentifyStreamed(*o, *stream, options, log_path, &model, &summary)
+                                         : IdentifyInMemory(*o, options, *log_paths, &model, &summary);
+    RecordRoles(read.columns, &model);
     if (o->t_end > 0) model.fit["t_end"] = o->t_end;  // validate marks where the training ends
     model.options["made_from"] = ModelProvenance(*o, *log_paths);
     model.Save(*out);
     fmt::print("{}", model.Equations());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     PrintIdentifySummary(options, summary);
-    PrintIdentifyNotes(log_path, columns, model);
+    PrintIdentifyNotes(log_path, read.columns, model);
     fmt::print("# {} samples, {} rows in {} segments ({} input jumps), {} active terms, {}; residual rms [{}]; "
                "{:.3f} s{} -> {}\n",
                summary.samples, summary.rows_used, summary.segments, summary.input_jumps, model.NumActiveTerms(),
-               summary.message, fmt::join(summary.residual_rms, ", "), seconds, how, *out);
+               summary.message, fmt::join(summary.residual_rms, ", "), seconds, read.how, *out);
     return 0;
   };
 }
@@ -208,6 +222,94 @@ SparseModel LoadModelArgument(const std::string& model_path, const std::string& 
 }
 }  // namespace
 
+namespace {
+
+// validate's log as identify reads it: the model's time column unless `time` names another (a log
+// naming it otherwise still finds it by the usual names), jitter resampled onto the step, each
+// stretch between gaps its own; says so when the log is not uniform.
+ExperimentData ReadValidationLog(const SparseModel& model, const std::string& log_path, const std::string& time) {
+  CsvReadOptions csv;
+  csv.time_column = time;
+  csv.irregular_time = true;
+  const auto roles = model.fit.find("roles");
+  if (time.empty() && roles != model.fit.end() && roles->is_object()) {
+    const auto t = roles->find("time");
+    if (t != roles->end() && t->is_string()) csv.time_column = t->get<std::string>();
+  }
+  const Log log = [&] {
+    if (!time.empty() || csv.time_column.empty()) return ReadCsvLog(log_path, csv);
+    try {
+      return ReadCsvLog(log_path, csv);
+    } catch (const InputError&) {
+      CsvReadOptions guess = csv;
+      guess.time_column.clear();
+      return ReadCsvLog(log_path, guess);
+    }
+  }();
+  ExperimentData experiment = GatherExperimentLogs({log}, model.states(), model.inputs(), false);
+  std::vector<std::string> irregular;
+  if (experiment.gaps > 0) irregular.push_back(fmt::format("{} gap{} in the time", experiment.gaps, experiment.gaps == 1 ? "" : "s"));
+  if (experiment.resampled_stretches > 0) {
+    irregular.push_back(fmt::format("{} jittered stretch{} resampled onto the step {:.6g} s", experiment.resampled_stretches,
+                                    experiment.resampled_stretches == 1 ? "" : "es", experiment.data.h));
+  }
+  if (!irregular.empty()) {
+    fmt::print("{}: {}; each stretch simulated from its first sample\n", Echo(log_path), fmt::join(irregular, ", "));
+  }
+  return experiment;
+}
+
+// validate --plot: measured against simulated states, their difference on a log scale, the
+// inputs, and where the fit's data ended (identify --t-end) when the log goes on past it.
+void PlotValidation(const std::string& plot, const SparseModel& model, const ExperimentData& experiment,
+                    const Eigen::MatrixXd& sim, const std::string& title) {
+  const IdentificationData& data = experiment.data;
+  const Eigen::Index m = data.X.rows(), n = data.X.cols(), k = data.U.cols();
+  const Eigen::Index stride = std::max<Eigen::Index>(1, m / 4000);
+  const Eigen::Index rows = (m + stride - 1) / stride;
+  // Columns: t, per state measured and learned, per input u, per state |measured - learned|.
+  Eigen::MatrixXd d(rows, 1 + 3 * n + k);
+  const Eigen::VectorXd& t = experiment.times;
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    const Eigen::Index i = r * stride;
+    d(r, 0) = t[i];
+    for (Eigen::Index c = 0; c < n; ++c) {
+      d(r, 1 + 2 * c) = data.X(i, c);
+      d(r, 2 + 2 * c) = sim(i, c);
+      d(r, 1 + 2 * n + k + c) = std::abs(data.X(i, c) - sim(i, c));
+    }
+    for (Eigen::Index c = 0; c < k; ++c) d(r, 1 + 2 * n + c) = data.U(i, c);
+  }
+  std::vector<PlotMarker> split;
+  const auto t_end = model.fit.find("t_end");
+  if (t_end != model.fit.end() && t_end->is_number() && t_end->get<double>() > t[0] && t_end->get<double>() < t[m - 1]) {
+    split.push_back({t_end->get<double>(), "training | validation"});
+  }
+  std::vector<PlotPanel> panels;
+  for (Eigen::Index c = 0; c < n; ++c) {
+    const auto& name = data.states[static_cast<size_t>(c)];
+    panels.push_back({name, name,
+                      {{static_cast<int>(1 + 2 * c), "measured", "lines lw 2 lc rgb '#1f77b4'"},
+                       {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}},
+                      false, split, {}});
+  }
+  PlotPanel error{"|measured - learned|", "error of the learned model (log scale)", {}, true, split, {}};
+  const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
+  for (Eigen::Index c = 0; c < n; ++c) {
+    error.series.push_back({static_cast<int>(1 + 2 * n + k + c), data.states[static_cast<size_t>(c)],
+                            fmt::format("lines lc rgb '{}'", colors[c % 5])});
+  }
+  panels.push_back(error);
+  for (Eigen::Index c = 0; c < k; ++c) {
+    const auto& name = data.inputs[static_cast<size_t>(c)];
+    panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}, false, split, {}});
+  }
+  PlotPanels(plot, d, panels, static_cast<int>(panels.size()), 1, "t [s]", title, 1000, 300 * static_cast<int>(panels.size()));
+  fmt::print("plot: {} and {}\n", plot, SvgBeside(plot));
+}
+
+}  // namespace
+
 Command AddValidateCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("validate", "Simulate a learned model under a log's input and compare");
   sub->footer("Example:\n  mfdc validate models/pump.json logs/pump.csv --plot pump.png");
@@ -224,39 +326,8 @@ Command AddValidateCommand(CLI::App& app) {
     if (model.kind() != SparseModel::Kind::kDynamics) {
       throw InputError(fmt::format("{}: a feedback-law model has no dynamics to validate", *model_path));
     }
-    CsvReadOptions csv;
-    csv.time_column = *time;
-    // Jitter and gaps as identify reads them: resampled onto the step, each stretch simulated from
-    // its own first sample.
-    csv.irregular_time = true;
-    // The time column the model was identified with, unless --time names another.
-    const auto roles = model.fit.find("roles");
-    if (time->empty() && roles != model.fit.end() && roles->is_object()) {
-      const auto t = roles->find("time");
-      if (t != roles->end() && t->is_string()) csv.time_column = t->get<std::string>();
-    }
-    // A log whose time column is named otherwise than the model's still finds it by the usual names.
-    const Log log = [&] {
-      if (!time->empty() || csv.time_column.empty()) return ReadCsvLog(*log_path, csv);
-      try {
-        return ReadCsvLog(*log_path, csv);
-      } catch (const InputError&) {
-        CsvReadOptions guess = csv;
-        guess.time_column.clear();
-        return ReadCsvLog(*log_path, guess);
-      }
-    }();
-    const ExperimentData experiment = GatherExperimentLogs({log}, model.states(), model.inputs(), false);
+    const ExperimentData experiment = ReadValidationLog(model, *log_path, *time);
     const IdentificationData& data = experiment.data;
-    std::vector<std::string> irregular;
-    if (experiment.gaps > 0) irregular.push_back(fmt::format("{} gap{} in the time", experiment.gaps, experiment.gaps == 1 ? "" : "s"));
-    if (experiment.resampled_stretches > 0) {
-      irregular.push_back(fmt::format("{} jittered stretch{} resampled onto the step {:.6g} s", experiment.resampled_stretches,
-                                      experiment.resampled_stretches == 1 ? "" : "es", data.h));
-    }
-    if (!irregular.empty()) {
-      fmt::print("{}: {}; each stretch simulated from its first sample\n", Echo(*log_path), fmt::join(irregular, ", "));
-    }
     Eigen::MatrixXd sim;
     const Eigen::VectorXd rmse = SimulationRmse(model, data, &sim);
     for (size_t k = 0; k < data.states.size(); ++k) {
@@ -264,52 +335,7 @@ Command AddValidateCommand(CLI::App& app) {
                  std::sqrt(data.X.col(static_cast<Eigen::Index>(k)).squaredNorm() / static_cast<double>(data.X.rows())));
     }
     if (!rmse.allFinite()) throw NumericalError(fmt::format("{}: the learned model diverges on this input", *model_path));
-    if (!plot->empty()) {
-      const Eigen::Index m = data.X.rows(), n = data.X.cols(), k = data.U.cols();
-      const Eigen::Index stride = std::max<Eigen::Index>(1, m / 4000);
-      const Eigen::Index rows = (m + stride - 1) / stride;
-      // Columns: t, per state measured and learned, per input u, per state |measured - learned|.
-      Eigen::MatrixXd d(rows, 1 + 3 * n + k);
-      const Eigen::VectorXd& t = experiment.times;
-      for (Eigen::Index r = 0; r < rows; ++r) {
-        const Eigen::Index i = r * stride;
-        d(r, 0) = t[i];
-        for (Eigen::Index c = 0; c < n; ++c) {
-          d(r, 1 + 2 * c) = data.X(i, c);
-          d(r, 2 + 2 * c) = sim(i, c);
-          d(r, 1 + 2 * n + k + c) = std::abs(data.X(i, c) - sim(i, c));
-        }
-        for (Eigen::Index c = 0; c < k; ++c) d(r, 1 + 2 * n + c) = data.U(i, c);
-      }
-      // Where the fit's data ended (identify --t-end), when the plotted log goes on past it.
-      std::vector<PlotMarker> split;
-      const auto t_end = model.fit.find("t_end");
-      if (t_end != model.fit.end() && t_end->is_number() && t_end->get<double>() > t[0] && t_end->get<double>() < t[m - 1]) {
-        split.push_back({t_end->get<double>(), "training | validation"});
-      }
-      std::vector<PlotPanel> panels;
-      for (Eigen::Index c = 0; c < n; ++c) {
-        const auto& name = data.states[static_cast<size_t>(c)];
-        panels.push_back({name, name,
-                          {{static_cast<int>(1 + 2 * c), "measured", "lines lw 2 lc rgb '#1f77b4'"},
-                           {static_cast<int>(2 + 2 * c), "learned model", "lines lw 1 dt 2 lc rgb '#d62728'"}},
-                          false, split, {}});
-      }
-      PlotPanel error{"|measured - learned|", "error of the learned model (log scale)", {}, true, split, {}};
-      const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
-      for (Eigen::Index c = 0; c < n; ++c) {
-        error.series.push_back({static_cast<int>(1 + 2 * n + k + c), data.states[static_cast<size_t>(c)],
-                                fmt::format("lines lc rgb '{}'", colors[c % 5])});
-      }
-      panels.push_back(error);
-      for (Eigen::Index c = 0; c < k; ++c) {
-        const auto& name = data.inputs[static_cast<size_t>(c)];
-        panels.push_back({name, name, {{static_cast<int>(1 + 2 * n + c), name, "lines lc rgb '#2ca02c'"}}, false, split, {}});
-      }
-      PlotPanels(*plot, d, panels, static_cast<int>(panels.size()), 1, "t [s]",
-                 fmt::format("{} on {}", *model_path, *log_path), 1000, 300 * static_cast<int>(panels.size()));
-      fmt::print("plot: {} and {}\n", *plot, SvgBeside(*plot));
-    }
+    if (!plot->empty()) PlotValidation(*plot, model, experiment, sim, fmt::format("{} on {}", *model_path, *log_path));
     return 0;
   };
 }

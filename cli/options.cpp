@@ -97,27 +97,68 @@ std::string ExperimentsNote(const ExperimentData& e) {
   return fmt::format(" ({})", fmt::join(parts, ", "));
 }
 
+namespace {
+
+int IntegerOrAuto(const std::string& option, const std::string& value) {
+  int v = 0;
+  const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
+  if (r.ec != std::errc() || r.ptr != value.data() + value.size()) {
+    throw InputError(fmt::format("{} {}: expected auto or an integer", option, Echo(value)));
+  }
+  return v;
+}
+
+// --sg-window and --sg-order: auto chooses both from the data (window 0), else the window and an
+// order (by default 3, below the window).
+void ResolveSmoothing(const std::string& sg_window, const std::string& sg_order, IdentifyOptions* o) {
+  if (sg_window == "auto") {
+    if (sg_order != "auto") throw InputError(fmt::format("--sg-order {}: give --sg-window too (auto chooses both)", Echo(sg_order)));
+    o->sg_window = 0;
+    return;
+  }
+  o->sg_window = IntegerOrAuto("--sg-window", sg_window);
+  if (o->sg_window == 0) throw InputError("--sg-window 0: expected auto, 1 (no smoothing) or an odd number >= 3");
+  o->sg_order = sg_order == "auto" ? 3 : IntegerOrAuto("--sg-order", sg_order);
+  if (o->sg_window > 1 && sg_order == "auto") o->sg_order = std::min(3, o->sg_window - 1);
+}
+
+// --threshold: auto (the path of thresholds, solvers/stlsq.h) or one number, which is also the
+// refinement's pruning level.
+void ResolveThreshold(const std::string& threshold, IdentifyOptions* o) {
+  if (threshold == "auto") {
+    o->stlsq.threshold_path = kThresholdPath;
+    return;
+  }
+  size_t used = 0;
+  double value = 0;
+  try {
+    value = std::stod(threshold, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != threshold.size() || !std::isfinite(value)) {
+    throw InputError(fmt::format("--threshold {}: expected auto or a number >= 0", Echo(threshold)));
+  }
+  o->stlsq.threshold = value;
+  o->refinement.threshold = value;
+}
+
+// A refusal of IdentifyOptions::IsValid that begins with a field's name, as the option that sets
+// it: "max_sweeps = 0: ..." is --max-sweeps 0's refusal.
+std::string AsOptionName(std::string error) {
+  if (error.rfind("--", 0) == 0) return error;
+  const std::size_t end = std::min(error.find_first_of(" =:"), error.size());
+  std::replace(error.begin(), error.begin() + static_cast<std::ptrdiff_t>(end), '_', '-');
+  return "--" + error;
+}
+
+}  // namespace
+
 IdentifyOptions IdentifyCliOptions::Resolve() const {
   IdentifyOptions o;
   o.library = library;
   o.target = ParseEnum<RegressionTarget>(target, "--target");
-  const auto integer = [](const std::string& option, const std::string& value) {
-    int v = 0;
-    const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
-    if (r.ec != std::errc() || r.ptr != value.data() + value.size()) {
-      throw InputError(fmt::format("{} {}: expected auto or an integer", option, Echo(value)));
-    }
-    return v;
-  };
-  if (sg_window == "auto") {
-    if (sg_order != "auto") throw InputError(fmt::format("--sg-order {}: give --sg-window too (auto chooses both)", Echo(sg_order)));
-    o.sg_window = 0;
-  } else {
-    o.sg_window = integer("--sg-window", sg_window);
-    if (o.sg_window == 0) throw InputError("--sg-window 0: expected auto, 1 (no smoothing) or an odd number >= 3");
-    o.sg_order = sg_order == "auto" ? 3 : integer("--sg-order", sg_order);
-    if (o.sg_window > 1 && sg_order == "auto") o.sg_order = std::min(3, o.sg_window - 1);
-  }
+  ResolveSmoothing(sg_window, sg_order, &o);
   // The refinement keeps its start's pattern, so it starts from the formulation that gets the
   // pattern right at the highest noise (the weak form); otherwise the paper's.
   if (formulation == "auto") {
@@ -153,36 +194,13 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.derivative = ParseEnum<DerivativeMethod>(derivative, "--derivative");
   o.split_at_input_jumps = !no_split;
   o.stlsq.keep_significant_t = kSignificantT;
-  if (threshold == "auto") {
-    o.stlsq.threshold_path = kThresholdPath;
-  } else {
-    size_t used = 0;
-    double value = 0;
-    try {
-      value = std::stod(threshold, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != threshold.size() || !std::isfinite(value)) {
-      throw InputError(fmt::format("--threshold {}: expected auto or a number >= 0", Echo(threshold)));
-    }
-    o.stlsq.threshold = value;
-    o.refinement.threshold = value;
-  }
+  ResolveThreshold(threshold, &o);
   o.stlsq.normalize_columns = normalize;
   o.stlsq.max_sweeps = max_sweeps;
   o.stlsq.ridge = ridge;
   o.stlsq.backend = ParseEnum<LeastSquaresBackend>(backend, "--backend");
   std::string error;
-  if (!o.IsValid(&error)) {
-    // A field's name as the option that sets it (max_sweeps = 0 is --max-sweeps 0's refusal).
-    if (error.rfind("--", 0) != 0) {
-      const std::size_t end = std::min(error.find_first_of(" =:"), error.size());
-      std::replace(error.begin(), error.begin() + static_cast<std::ptrdiff_t>(end), '_', '-');
-      error = "--" + error;
-    }
-    throw InputError(error);
-  }
+  if (!o.IsValid(&error)) throw InputError(AsOptionName(std::move(error)));
   return o;
 }
 
