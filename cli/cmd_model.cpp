@@ -88,18 +88,68 @@ Command AddShowCommand(CLI::App& app) {
   };
 }
 
+namespace {
+
+struct PredictArgs {
+  std::string model, x0, input_log, input_const, time, out;
+  double t_end = 0, step = 0.01;
+  int substeps = 1;
+};
+
+// The sample times, the inputs (rows x k) and the step that drive predict's simulation.
+struct DrivingInput {
+  Eigen::VectorXd t;
+  Eigen::MatrixXd U;
+  double h = 0;
+};
+
+// --input LOG.csv: the log's times and the model's input columns, up to --t-end when given.
+DrivingInput InputFromLog(const PredictArgs& a, const SparseModel& m) {
+  CsvReadOptions csv;
+  csv.time_column = a.time;
+  const Log log = ReadCsvLog(a.input_log, csv);
+  Eigen::Index rows = log.rows();
+  if (a.t_end > 0) {
+    const auto time = log.Time();
+    while (rows > 2 && time[rows - 1] > time[0] + a.t_end * (1 + 1e-12)) --rows;
+  }
+  return {log.Time().head(rows), log.Select(m.inputs()).topRows(rows), log.step};
+}
+
+// --input-const U (or none for a model without inputs) over --t-end at --step.
+DrivingInput ConstantInput(const PredictArgs& a, const SparseModel& m) {
+  const auto k = static_cast<Eigen::Index>(m.inputs().size());
+  if (k > 0 && a.input_const.empty()) {
+    throw InputError(fmt::format("{}: the model has inputs ({}): give --input LOG.csv or --input-const U", a.model,
+                                 fmt::join(m.inputs(), ", ")));
+  }
+  if (!(a.t_end > 0 && std::isfinite(a.t_end))) throw InputError(fmt::format("--t-end {}: expected a time > 0", a.t_end));
+  if (!(a.step > 0 && std::isfinite(a.step))) throw InputError(fmt::format("--step {}: expected a time > 0", a.step));
+  const double samples = std::floor(a.t_end / a.step + 1e-9) + 1;
+  if (samples > 1e8) throw InputError(fmt::format("--t-end {} / --step {}: {:.3g} samples, more than 1e8", a.t_end, a.step, samples));
+  const auto rows = static_cast<Eigen::Index>(samples);
+  DrivingInput input{Eigen::VectorXd::LinSpaced(rows, 0, static_cast<double>(rows - 1) * a.step), Eigen::MatrixXd::Zero(rows, k),
+                     a.step};
+  if (k > 0) {
+    const std::vector<double> u = ParseNumberList(a.input_const, "--input-const");
+    if (static_cast<Eigen::Index>(u.size()) != k) {
+      throw InputError(fmt::format("--input-const {}: expected {} values, one per input ({})", a.input_const.substr(0, 60), k,
+                                   fmt::join(m.inputs(), ", ")));
+    }
+    for (Eigen::Index c = 0; c < k; ++c) input.U.col(c).setConstant(u[static_cast<size_t>(c)]);
+  }
+  return input;
+}
+
+}  // namespace
+
 Command AddPredictCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("predict", "Simulate a saved model from an initial state under a given input");
   sub->footer(
       "Examples:\n"
       "  mfdc predict models/osc1.json --x0 1,0 --input-const 0.5 --t-end 10 --out pred.csv\n"
       "  mfdc predict models/osc1.json --x0 1,0 --input logs/osc1.csv --out pred.csv");
-  struct Args {
-    std::string model, x0, input_log, input_const, time, out;
-    double t_end = 0, step = 0.01;
-    int substeps = 1;
-  };
-  auto a = std::make_shared<Args>();
+  auto a = std::make_shared<PredictArgs>();
   sub->add_option("model", a->model, "Model JSON")->required();
   sub->add_option("--x0", a->x0, "Initial state X1,X2,... (one value per state)")->required();
   auto* log_option = sub->add_option("--input", a->input_log, "CSV log whose time and input columns drive the model (held over each sample)");
@@ -118,46 +168,12 @@ Command AddPredictCommand(CLI::App& app) {
       throw InputError(fmt::format("--x0 {}: expected {} values, one per state ({})", a->x0.substr(0, 60), n, fmt::join(m.states(), ", ")));
     }
     if (a->substeps < 1 || a->substeps > 1000) throw InputError(fmt::format("--substeps {}: expected 1 to 1000", a->substeps));
-    Eigen::VectorXd t;
-    Eigen::MatrixXd U;
-    double h = 0;
-    if (!a->input_log.empty()) {
-      CsvReadOptions csv;
-      csv.time_column = a->time;
-      const Log log = ReadCsvLog(a->input_log, csv);
-      Eigen::Index rows = log.rows();
-      if (a->t_end > 0) {
-        const auto time = log.Time();
-        while (rows > 2 && time[rows - 1] > time[0] + a->t_end * (1 + 1e-12)) --rows;
-      }
-      t = log.Time().head(rows);
-      U = log.Select(m.inputs()).topRows(rows);
-      h = log.step;
-    } else {
-      if (k > 0 && a->input_const.empty()) {
-        throw InputError(fmt::format("{}: the model has inputs ({}): give --input LOG.csv or --input-const U", a->model,
-                                     fmt::join(m.inputs(), ", ")));
-      }
-      if (!(a->t_end > 0 && std::isfinite(a->t_end))) throw InputError(fmt::format("--t-end {}: expected a time > 0", a->t_end));
-      if (!(a->step > 0 && std::isfinite(a->step))) throw InputError(fmt::format("--step {}: expected a time > 0", a->step));
-      const double samples = std::floor(a->t_end / a->step + 1e-9) + 1;
-      if (samples > 1e8) throw InputError(fmt::format("--t-end {} / --step {}: {:.3g} samples, more than 1e8", a->t_end, a->step, samples));
-      const auto m_rows = static_cast<Eigen::Index>(samples);
-      t = Eigen::VectorXd::LinSpaced(m_rows, 0, static_cast<double>(m_rows - 1) * a->step);
-      U = Eigen::MatrixXd::Zero(m_rows, k);
-      if (k > 0) {
-        const std::vector<double> u = ParseNumberList(a->input_const, "--input-const");
-        if (static_cast<Eigen::Index>(u.size()) != k) {
-          throw InputError(fmt::format("--input-const {}: expected {} values, one per input ({})", a->input_const.substr(0, 60), k,
-                                       fmt::join(m.inputs(), ", ")));
-        }
-        for (Eigen::Index c = 0; c < k; ++c) U.col(c).setConstant(u[static_cast<size_t>(c)]);
-      }
-      h = a->step;
-    }
+    const DrivingInput input = a->input_log.empty() ? ConstantInput(*a, m) : InputFromLog(*a, m);
+    const Eigen::VectorXd& t = input.t;
+    const Eigen::MatrixXd& U = input.U;
     Eigen::Index diverged_at = -1;
     const Eigen::MatrixXd X =
-        m.Simulate(Eigen::Map<const Eigen::VectorXd>(x0.data(), n), U, h, a->substeps, &diverged_at);
+        m.Simulate(Eigen::Map<const Eigen::VectorXd>(x0.data(), n), U, input.h, a->substeps, &diverged_at);
     if (diverged_at >= 0) {
       throw NumericalError(fmt::format("{}: the model diverges at t = {:.6g} s under this input; nothing written", a->model,
                                        t[diverged_at]));
