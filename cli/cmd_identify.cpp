@@ -247,14 +247,8 @@ ExperimentData ReadValidationLog(const SparseModel& model, const std::string& lo
     }
   }();
   ExperimentData experiment = GatherExperimentLogs({log}, model.states(), model.inputs(), false);
-  std::vector<std::string> irregular;
-  if (experiment.gaps > 0) irregular.push_back(fmt::format("{} gap{} in the time", experiment.gaps, experiment.gaps == 1 ? "" : "s"));
-  if (experiment.resampled_stretches > 0) {
-    irregular.push_back(fmt::format("{} jittered stretch{} resampled onto the step {:.6g} s", experiment.resampled_stretches,
-                                    experiment.resampled_stretches == 1 ? "" : "es", experiment.data.h));
-  }
-  if (!irregular.empty()) {
-    fmt::print("{}: {}; each stretch simulated from its first sample\n", Echo(log_path), fmt::join(irregular, ", "));
+  if (const std::string note = ExperimentsNote(experiment); !note.empty()) {
+    fmt::print("{}{}: each stretch simulated from its first sample\n", Echo(log_path), note);
   }
   return experiment;
 }

@@ -608,8 +608,7 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
 
 bool NetworkLogOptions::IsValid(std::string* error) const {
   if (!(noise_std >= 0 && std::isfinite(noise_std))) {
-    if (error) *error = fmt::format("log-noise {}: expected a finite standard deviation >= 0", noise_std);
-    return false;
+    return Refuse(error, fmt::format("log-noise {}: expected a finite standard deviation >= 0", noise_std));
   }
   return true;
 }

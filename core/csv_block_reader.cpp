@@ -95,12 +95,10 @@ void ForEachStep(CsvBlockReader& reader, Visit&& visit) {
 
 bool CsvBlockOptions::IsValid(std::string* error) const {
   if (block_bytes == 0) {
-    if (error) *error = "block_bytes = 0: expected a positive number of bytes";
-    return false;
+    return Refuse(error, "block_bytes = 0: expected a positive number of bytes");
   }
   if (max_distinct_steps == 0) {
-    if (error) *error = "max_distinct_steps = 0: expected a positive count";
-    return false;
+    return Refuse(error, "max_distinct_steps = 0: expected a positive count");
   }
   return true;
 }

@@ -130,8 +130,8 @@ void FftCenterConvolution(const double* x, const Eigen::VectorXd& a, Eigen::Inde
   for (Eigen::Index b = begin; b < end; b += L) {
     const Eigen::Index count = std::min(L, end - b);
     // Samples b - M .. b + count - 1 + M, zero beyond them (their outputs are not kept).
-    std::fill(block.begin(), block.end(), 0.0);
-    std::copy(x + b - M, x + b + count + M, block.begin());
+    const auto filled = std::copy(x + b - M, x + b + count + M, block.begin());
+    std::fill(filled, block.end(), 0.0);
     fft.fwd(spectrum.data(), block.data(), nfft);
     // By components: std::complex's operator* checks for infinities on every product.
     for (size_t k = 0; k < spectrum.size(); ++k) {

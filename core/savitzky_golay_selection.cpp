@@ -16,6 +16,7 @@ namespace mfdc {
 namespace {
 
 constexpr Eigen::Index kMinCentres = 1024;
+constexpr int kMaxOrder = 12;  // SavitzkyGolaySelectionOptions::orders
 constexpr int kLargestAutomaticWindow = 20001;
 
 int OddAtMost(double v) {
@@ -232,7 +233,7 @@ bool SavitzkyGolaySelectionOptions::IsValid(std::string* error) const {
   }
   if (orders.empty()) return Refuse(error, "sg-select orders: expected at least one order");
   for (int o : orders)
-    if (o < 0 || o > 12) return Refuse(error, fmt::format("sg-select orders: {} is not in 0..12", o));
+    if (o < 0 || o > kMaxOrder) return Refuse(error, fmt::format("sg-select orders: {} is not in 0..{}", o, kMaxOrder));
   if (!(work_per_candidate > 0)) {
     return Refuse(error, fmt::format("sg-select work_per_candidate = {}: expected > 0", work_per_candidate));
   }
@@ -319,25 +320,23 @@ SavitzkyGolaySelection SelectSavitzkyGolay(const Eigen::Ref<const Eigen::MatrixX
       candidates[ci].gcv = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
     }
     if (centres.empty()) return;
-    // The distinct centre rows (columns of rows) and the row of each member.
+    // The distinct centre rows (columns of rows), one per pair of orders 2k, 2k+1, and the row of
+    // each member.
     Eigen::MatrixXd rows(window, static_cast<Eigen::Index>(members.size()));
-    std::vector<Eigen::Index> row_of(members.size());
+    std::vector<Eigen::Index> row_of_pair(static_cast<size_t>(kMaxOrder / 2 + 1), -1), row_of(members.size());
     Eigen::Index distinct = 0;
     for (size_t k = 0; k < members.size(); ++k) {
       const int order = candidates[members[k]].order;
-      const auto same = std::find_if(members.begin(), members.begin() + static_cast<std::ptrdiff_t>(k),
-                                     [&](size_t other) { return candidates[other].order / 2 == order / 2; });
-      if (same != members.begin() + static_cast<std::ptrdiff_t>(k)) {
-        row_of[k] = row_of[static_cast<size_t>(same - members.begin())];
-        continue;
+      Eigen::Index& row = row_of_pair[static_cast<size_t>(order / 2)];
+      if (row < 0) {
+        rows.col(distinct) = SavitzkyGolayFilter(window, order, 0).CenterWeights();
+        row = distinct++;
       }
-      rows.col(distinct) = SavitzkyGolayFilter(window, order, 0).CenterWeights();
-      row_of[k] = distinct++;
+      row_of[k] = row;
     }
-    // The rows folded about their centre (symmetric: the header's smoothing rows).
-    const Eigen::MatrixXd folded = rows.bottomRows(half + 1).leftCols(distinct);
+    // Each row folded about its centre is its own second half (the smoothing rows are symmetric).
     std::vector<const double*> folded_rows;
-    for (Eigen::Index r = 0; r < distinct; ++r) folded_rows.push_back(folded.col(r).data());
+    for (Eigen::Index r = 0; r < distinct; ++r) folded_rows.push_back(rows.col(r).data() + half);
     Eigen::MatrixXd residual = Eigen::MatrixXd::Zero(distinct, n);
     // Runs of consecutive centres (all of them for the small windows, single ones for the large).
     for (size_t i = 0; i < centres.size();) {

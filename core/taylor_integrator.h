@@ -30,6 +30,7 @@
 #include <string>
 #include <utility>
 
+#include "core/error.h"
 #include "core/integrators.h"
 #include "core/trapezoid_error.h"
 
@@ -47,14 +48,10 @@ struct TaylorSettings {
 };
 
 inline bool TaylorSettings::IsValid(std::string* error) const {
-  auto fail = [&](std::string m) {
-    if (error) *error = std::move(m);
-    return false;
-  };
-  if (!(norm_bound >= 0 && std::isfinite(norm_bound))) return fail(fmt::format("taylor: norm bound {}: expected a finite number >= 0", norm_bound));
-  if (!(theta > 0 && theta <= 30)) return fail(fmt::format("taylor: theta = {}: expected 0 < theta <= 30", theta));
-  if (max_terms < 2 || max_terms > 200) return fail(fmt::format("taylor: max_terms = {}: expected 2 .. 200", max_terms));
-  if (!(max_step > 0)) return fail(fmt::format("taylor: max_step = {}: expected > 0", max_step));
+  if (!(norm_bound >= 0 && std::isfinite(norm_bound))) return Refuse(error, fmt::format("taylor: norm bound {}: expected a finite number >= 0", norm_bound));
+  if (!(theta > 0 && theta <= 30)) return Refuse(error, fmt::format("taylor: theta = {}: expected 0 < theta <= 30", theta));
+  if (max_terms < 2 || max_terms > 200) return Refuse(error, fmt::format("taylor: max_terms = {}: expected 2 .. 200", max_terms));
+  if (!(max_step > 0)) return Refuse(error, fmt::format("taylor: max_step = {}: expected > 0", max_step));
   return true;
 }
 

@@ -14,12 +14,10 @@ namespace mfdc {
 
 bool RobustCertificateOptions::IsValid(std::string* error) const {
   if (!(confidence > 0 && std::isfinite(confidence))) {
-    if (error) *error = fmt::format("RobustCertificateOptions::confidence = {}: expected a finite number > 0", confidence);
-    return false;
+    return Refuse(error, fmt::format("RobustCertificateOptions::confidence = {}: expected a finite number > 0", confidence));
   }
   if (max_states < 1) {
-    if (error) *error = fmt::format("RobustCertificateOptions::max_states = {}: expected at least 1", max_states);
-    return false;
+    return Refuse(error, fmt::format("RobustCertificateOptions::max_states = {}: expected at least 1", max_states));
   }
   return true;
 }

@@ -10,11 +10,25 @@
 #include <fstream>
 #include <string>
 
+#include "core/csv_log.h"
 #include "core/enum_names.h"
+#include "core/error.h"
 #include "core/scenario.h"
 #include "solvers/identification_data.h"
 
 namespace mfdc::test {
+
+/// The message of the InputError that parsing `text` as the CSV file `path` throws, or a test
+/// failure when none is thrown.
+inline std::string CsvParseError(const std::string& text, const std::string& path, const CsvReadOptions& options = {}) {
+  try {
+    ParseCsvLog(text, path, options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError for:\n" << text;
+  return {};
+}
 
 /// Checks an enum's name table: it lists the values in declaration order from the first (so a value
 /// added to the enum and not to the table shows up as a gap), every name is non-empty and unique,

@@ -30,15 +30,8 @@ namespace {
 
 using test::TempDir;
 
-// The message of the InputError that parsing `text` throws, or a test failure when none is thrown.
 std::string ParseError(const std::string& text, const CsvReadOptions& options = {}) {
-  try {
-    ParseCsvLog(text, "sample.csv", options);
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError for:\n" << text;
-  return {};
+  return test::CsvParseError(text, "sample.csv", options);
 }
 
 CsvReadOptions NoTime() {

@@ -255,13 +255,7 @@ TEST(CsvLogParallel, MinBytesPerThreadMustBePositive) {
 // Dialects real loggers write: comment lines, ';' or tab separators, quoted names, units.
 
 std::string DialectError(const std::string& text, const CsvReadOptions& options = {}) {
-  try {
-    ParseCsvLog(text, "logger.csv", options);
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError for:\n" << text;
-  return {};
+  return test::CsvParseError(text, "logger.csv", options);
 }
 
 TEST(CsvDialect, CommentsSemicolonsQuotedNamesAndUnits) {
