@@ -1,6 +1,5 @@
 #include "graphs/consensus_design.h"
 
-#include <Spectra/GenEigsSolver.h>
 #include <fmt/format.h>
 
 #include <Eigen/Eigenvalues>
@@ -13,10 +12,12 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/parallel_for.h"
 #include "graphs/laplacian_spectrum.h"
 #include "solvers/dense_eigenvalues.h"
 #include "solvers/lmi.h"
 #include "solvers/riccati.h"
+#include "solvers/rightmost_arnoldi.h"
 
 namespace mfdc {
 
@@ -264,9 +265,9 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
     d->verification.message += "; rejected: " + why;
     return false;
   };
-  // Each try's Arnoldi run is kept short (300 restarts): an inconclusive try moves on to the next.
+  // Each try's Arnoldi run is kept short (100 rounds): an inconclusive try moves on to the next.
   auto verify = [&](GainDesign* d) {
-    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 300);
+    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 100);
   };
   if (PrepareDesign(options, protocol, graph, pinning, agents, names, &open_loop, &spectrum, &lambda)) {
     verify(&open_loop);
@@ -428,24 +429,9 @@ Eigen::SparseMatrix<double> ClosedLoopMatrix(const Graph& graph,
   return A;
 }
 
-namespace {
-
-// Spectra's operator concept over a function y = A x.
-struct FunctionOperator {
-  using Scalar = double;
-  Eigen::Index dim;
-  const std::function<void(const double*, double*)>& apply;
-  Eigen::Index rows() const { return dim; }
-  Eigen::Index cols() const { return dim; }
-  void perform_op(const double* x, double* y) const { apply(x, y); }
-};
-
-}  // namespace
-
 ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double*, double*)>& apply,
                                                 const ArnoldiOptions& o) {
   ClosedLoopVerification v;
-  bool partial = false;  // Arnoldi proved instability with some Ritz values unconverged
   if (dim <= o.dense_max) {
     Eigen::MatrixXd M(dim, dim);
     Eigen::VectorXd e = Eigen::VectorXd::Zero(dim);
@@ -455,93 +441,79 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
       e[c] = 0;
     }
     v.eigenvalues = DenseEigenvalues(M);
+    std::sort(v.eigenvalues.begin(), v.eigenvalues.end(),
+              [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
     v.rightmost_real = v.eigenvalues.real().maxCoeff();
     v.method = "dense";
-  } else {
-    FunctionOperator op{dim, apply};
-    const Eigen::Index ncv = std::min(o.ncv, dim - 1), nev = std::min(o.nev, ncv - 2);
-    Spectra::GenEigsSolver<FunctionOperator> solver(op, nev, ncv);
-    solver.init();
-    solver.compute(Spectra::SortRule::LargestReal, o.max_restarts, o.tolerance);
-    // Spectra's Ritz values are checked against the operator itself: a pair (lambda, v) counts
-    // only when ||A v - lambda v|| <= 1e-6 max(1, |lambda|) ||v||. On tightly clustered spectra
-    // (large heterogeneous networks) the implicitly restarted Arnoldi can report as converged
-    // values that are no eigenvalues at all, far outside the operator's numerical range.
-    const Eigen::VectorXcd ritz = solver.eigenvalues();
-    const Eigen::MatrixXcd vectors = ritz.size() ? solver.eigenvectors() : Eigen::MatrixXcd();
-    Eigen::VectorXd re(dim), im(dim), are(dim), aim(dim);
-    double rightmost = -std::numeric_limits<double>::infinity(), worst_residual = 0;
-    Eigen::Index verified = 0;
-    std::vector<double> verified_residual;  // absolute residual of each verified pair, unit vector
-    for (Eigen::Index k = 0; k < ritz.size(); ++k) {
-      re = vectors.col(k).real();
-      im = vectors.col(k).imag();
-      apply(re.data(), are.data());
-      apply(im.data(), aim.data());
-      const double lr = ritz[k].real(), li = ritz[k].imag();
-      const double residual = std::sqrt((are - lr * re + li * im).squaredNorm() + (aim - lr * im - li * re).squaredNorm());
-      const double scale = std::max(1.0, std::abs(ritz[k])) * vectors.col(k).norm();
-      worst_residual = std::max(worst_residual, residual / scale);
-      if (residual <= 1e-6 * scale) {
-        rightmost = std::max(rightmost, lr);
-        ++verified;
-        v.eigenvalues.conservativeResize(verified);
-        v.eigenvalues[verified - 1] = ritz[k];
-        verified_residual.push_back(residual / vectors.col(k).norm());
-      }
-    }
-    const bool converged = solver.info() == Spectra::CompInfo::Successful;
-    // A verified pair right of the axis by more than its residual proves instability whether or not
-    // the others converged (a tracking loop of 2,274 states was called "not verified" with one).
-    Eigen::Index unstable_proof = -1;
-    for (Eigen::Index k = 0; k < verified; ++k) {
-      if (v.eigenvalues[k].real() > verified_residual[static_cast<size_t>(k)] &&
-          (unstable_proof < 0 || v.eigenvalues[k].real() > v.eigenvalues[unstable_proof].real()))
-        unstable_proof = k;
-    }
-    if ((converged && verified == ritz.size() && verified > 0) || unstable_proof >= 0) {
-      v.rightmost_real = rightmost;
-      v.method = "arnoldi";
-      partial = !(converged && verified == ritz.size());
-    } else {
-      // Not converged, or Ritz values that fail the check: report what was verified, and call the
-      // loop unstable only if a verified eigenvalue lies to the right of the axis.
-      v.rightmost_real = verified ? rightmost : std::numeric_limits<double>::quiet_NaN();
-      v.method = "arnoldi-unconverged";
-      std::sort(v.eigenvalues.begin(), v.eigenvalues.end(),
-                [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
-      v.decay_rate = -v.rightmost_real;
-      v.stable = !(v.rightmost_real >= 0);
-      const std::string why = converged ? fmt::format("Arnoldi's Ritz values fail the residual check (worst relative "
-                                                      "residual {:.3g})",
-                                                      worst_residual)
-                                        : fmt::format("Arnoldi did not converge in {} restarts", o.max_restarts);
-      v.message = fmt::format("closed loop not verified: {} on {} states ({} operator products); {}", why, dim,
-                              solver.num_operations(),
-                              verified ? fmt::format("rightmost verified eigenvalue real part {:.6g}", v.rightmost_real)
-                                       : std::string("no eigenvalue verified"));
-      return v;
-    }
+    v.decay_rate = -v.rightmost_real;
+    v.stable = v.rightmost_real < 0;
+    v.message = fmt::format("closed loop {}: rightmost eigenvalue real part {:.6g} (dense)", v.stable ? "stable" : "UNSTABLE",
+                            v.rightmost_real);
+    return v;
   }
-  std::sort(v.eigenvalues.begin(), v.eigenvalues.end(),
-            [](const std::complex<double>& a, const std::complex<double>& b) { return a.real() > b.real(); });
+  RightmostArnoldiOptions ao;
+  ao.krylov_dimension = o.ncv;
+  ao.max_restarts = o.max_restarts;
+  ao.tolerance = o.tolerance;
+  ao.pairs = o.nev;
+  RightmostArnoldiSummary summary;
+  ComputeRightmostEigenvalues(ao, dim, apply, &summary);
+  // A pair counts as an eigenvalue when its residual on the operator is at most
+  // 1e-6 max(1, |lambda|); the rightmost must have converged for the check to be conclusive.
+  std::vector<std::complex<double>> verified;
+  bool unstable_proof = false;  // a verified eigenvalue right of the axis by more than its residual
+  for (Eigen::Index k = 0; k < summary.ritz_values.size(); ++k) {
+    const std::complex<double> lambda = summary.ritz_values[k];
+    if (summary.residuals[k] > 1e-6 * std::max(1.0, std::abs(lambda))) continue;
+    verified.push_back(lambda);
+    unstable_proof = unstable_proof || lambda.real() > summary.residuals[k];
+  }
+  v.eigenvalues = Eigen::Map<const Eigen::VectorXcd>(verified.data(), static_cast<Eigen::Index>(verified.size()));
+  v.rightmost_real = verified.empty() ? std::numeric_limits<double>::quiet_NaN() : verified.front().real();
+  for (const auto& lambda : verified) v.rightmost_real = std::max(v.rightmost_real, lambda.real());
   v.decay_rate = -v.rightmost_real;
-  v.stable = v.rightmost_real < 0;
-  v.message = fmt::format("closed loop {}: rightmost {}eigenvalue real part {:.6g} ({})", v.stable ? "stable" : "UNSTABLE",
-                          partial ? "verified " : "", v.rightmost_real, v.method);
-  if (partial) v.message += fmt::format("; the other Ritz values did not converge, so the rightmost may lie further right");
+  if (summary.converged || unstable_proof) {
+    v.method = "arnoldi";
+    v.stable = v.rightmost_real < 0;
+    v.message = fmt::format("closed loop {}: rightmost {}eigenvalue real part {:.6g} (arnoldi, {} operator products)",
+                            v.stable ? "stable" : "UNSTABLE", summary.converged ? "" : "verified ", v.rightmost_real,
+                            summary.operator_products);
+    if (!summary.converged) v.message += "; the rightmost Ritz value did not converge, so the rightmost may lie further right";
+    return v;
+  }
+  v.method = "arnoldi-unconverged";
+  v.stable = !(v.rightmost_real >= 0);
+  v.message = fmt::format("closed loop not verified: Arnoldi did not converge in {} restarts on {} states ({}); {}",
+                          o.max_restarts, dim, summary.message,
+                          verified.empty() ? std::string("no eigenvalue verified")
+                                           : fmt::format("rightmost verified eigenvalue real part {:.6g}", v.rightmost_real));
   return v;
 }
 
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl, Eigen::Index dense_max, Eigen::Index max_restarts) {
   ArnoldiOptions o;
-  o.ncv = 40;
+  o.ncv = 30;
   o.max_restarts = max_restarts;
-  o.tolerance = 1e-10;
+  o.tolerance = 1e-8;
   o.dense_max = dense_max;
+  if (A_cl.rows() <= dense_max) {
+    return VerifyClosedLoopOperator(
+        A_cl.rows(), [&](const double* x, double* y) {
+          Eigen::Map<Eigen::VectorXd>(y, A_cl.rows()) = A_cl * Eigen::Map<const Eigen::VectorXd>(x, A_cl.cols());
+        },
+        o);
+  }
+  // By rows, so that the products run in parallel over blocks of rows.
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> rows = A_cl;
+  constexpr Eigen::Index kRows = 1 << 14;
   return VerifyClosedLoopOperator(
-      A_cl.rows(), [&](const double* x, double* y) {
-        Eigen::Map<Eigen::VectorXd>(y, A_cl.rows()) = A_cl * Eigen::Map<const Eigen::VectorXd>(x, A_cl.cols());
+      rows.rows(),
+      [&](const double* x, double* y) {
+        const Eigen::Map<const Eigen::VectorXd> in(x, rows.cols());
+        parallel_for(0, (rows.rows() + kRows - 1) / kRows, [&](std::int64_t b) {
+          const Eigen::Index start = b * kRows, count = std::min(kRows, rows.rows() - start);
+          Eigen::Map<Eigen::VectorXd>(y + start, count).noalias() = rows.middleRows(start, count) * in;
+        });
       },
       o);
 }

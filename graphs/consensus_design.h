@@ -160,31 +160,33 @@ Eigen::SparseMatrix<double> ClosedLoopMatrix(const Graph& graph,
                                              const ProtocolOptions& protocol);
 
 struct ArnoldiOptions {
-  /// Eigenvalues wanted and Krylov dimension (ncv vectors of N n values are stored: at N = 1e6,
-  /// n = 2, each is 16 MB). Defaults 4 and 20.
+  /// Ritz pairs reported (their residuals computed on the operator) and Krylov dimension of each
+  /// round (ncv + 1 vectors of N n values are stored: at N = 1e6, n = 2, each is 16 MB). Defaults
+  /// 4 and 20.
   Eigen::Index nev = 4, ncv = 20;
-  /// Restarts before giving up, and the relative accuracy of the Ritz values. Defaults 300, 1e-8.
+  /// Rounds (explicit restarts) before giving up, and the relative residual of the rightmost pair
+  /// that counts as converged. Defaults 300, 1e-8.
   Eigen::Index max_restarts = 300;
   double tolerance = 1e-8;
   /// Closed loops of at most this many states get all their eigenvalues (dense, LAPACK dgeev:
-  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores; a 2,274-state tracking loop took 13 s
-  /// dense against 40-45 s of Arnoldi that did not converge). Default 3000.
+  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores). Default 3000.
   Eigen::Index dense_max = 3000;
 };
 
 /// The rightmost eigenvalue of a closed loop given as the operator y = A x on dim states (a
 /// stored matrix and the matrix-free network share this one path): all eigenvalues of the
-/// assembled matrix below options.dense_max states, else Arnoldi (Spectra, SortRule::LargestReal).
-/// Each Ritz pair is checked on the operator (relative residual <= 1e-6); when Arnoldi does not
-/// converge or a pair fails the check, the method is "arnoldi-unconverged", `stable` is false only
-/// if a verified eigenvalue lies in the right half plane, and the message says the check is
-/// inconclusive - unless a verified eigenvalue lies right of the axis by more than its residual:
-/// that proves instability, and the method is "arnoldi" with stable = false.
+/// assembled matrix below options.dense_max states, else Arnoldi with explicit restarts
+/// (solvers/rightmost_arnoldi.h). A Ritz pair counts as an eigenvalue when its residual on the
+/// operator is at most 1e-6 max(1, |lambda|). When the rightmost Ritz pair does not converge,
+/// the method is "arnoldi-unconverged", `stable` is false only if a verified eigenvalue lies in
+/// the right half plane, and the message says the check is inconclusive - unless a verified
+/// eigenvalue lies right of the axis by more than its residual: that proves instability, and the
+/// method is "arnoldi" with stable = false.
 ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::function<void(const double* x, double* y)>& apply,
                                                 const ArnoldiOptions& options);
 
-/// VerifyClosedLoopOperator on a stored A_cl (Arnoldi with 40 vectors, `max_restarts` restarts,
-/// 1e-10).
+/// VerifyClosedLoopOperator on a stored A_cl (Krylov dimension 30, `max_restarts` rounds,
+/// tolerance 1e-8; products in parallel over rows).
 ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
                                         Eigen::Index dense_max = 3000, Eigen::Index max_restarts = 5000);
 

@@ -330,10 +330,9 @@ TEST(Consensus, Paper16IsReportedInfeasibleInThePapersOwnSetting) {
 namespace mfdc {
 namespace {
 
-TEST(ClosedLoopVerification, UnconvergedArnoldiWithVerifiedUnstableEigenvalueIsUnstable) {
+TEST(ClosedLoopVerification, ArnoldiProvesAnIsolatedUnstableEigenvalue) {
   // A diagonal operator: one eigenvalue at +0.5, the rest spread over [-1.01, -1] (gaps 2.5e-6). The
-  // isolated one converges at once; the others cannot in 2 restarts. The verified +0.5 proves
-  // instability, which the check used to report as "not verified".
+  // isolated one converges in the first rounds, however clustered the others are.
   const Eigen::Index dim = 4000;
   Eigen::VectorXd d(dim);
   for (Eigen::Index i = 0; i < dim; ++i) d[i] = -1.0 - 0.01 * static_cast<double>(i) / static_cast<double>(dim);
@@ -350,7 +349,24 @@ TEST(ClosedLoopVerification, UnconvergedArnoldiWithVerifiedUnstableEigenvalueIsU
   EXPECT_EQ(v.method, "arnoldi") << v.message;
   EXPECT_NEAR(v.rightmost_real, 0.5, 1e-8) << v.message;
   EXPECT_NE(v.message.find("UNSTABLE"), std::string::npos) << v.message;
-  EXPECT_NE(v.message.find("did not converge"), std::string::npos) << v.message;  // the unconverged path
+}
+
+TEST(ClosedLoopVerification, UnconvergedArnoldiIsInconclusive) {
+  // The same operator without the isolated eigenvalue: the cluster cannot converge in 2 rounds of
+  // 5, and the check says so instead of calling the loop stable.
+  const Eigen::Index dim = 4000;
+  ArnoldiOptions o;
+  o.dense_max = 0;
+  o.max_restarts = 2;
+  o.ncv = 5;
+  const ClosedLoopVerification v = VerifyClosedLoopOperator(
+      dim, [&](const double* x, double* y) {
+        for (Eigen::Index i = 0; i < dim; ++i) y[i] = (-1.0 - 0.01 * static_cast<double>(i) / static_cast<double>(dim)) * x[i];
+      },
+      o);
+  EXPECT_EQ(v.method, "arnoldi-unconverged") << v.message;
+  EXPECT_FALSE(v.verified_stable());
+  EXPECT_NE(v.message.find("not verified"), std::string::npos) << v.message;
 }
 
 TEST(ClosedLoopVerification, DenseUpTo3000States) {

@@ -512,12 +512,8 @@ TEST(LinearNetwork, ArnoldiFindsTheDenseRightmostEigenvalue) {
   ArnoldiOptions arnoldi;
   arnoldi.dense_max = 0;
   const ClosedLoopVerification v = VerifyClosedLoop(net, arnoldi);
-  if (v.method == "arnoldi") {
-    EXPECT_NEAR(v.rightmost_real, dense, 1e-6) << v.message;
-  } else {
-    EXPECT_EQ(v.method, "arnoldi-unconverged");
-    EXPECT_TRUE(v.stable) << v.message;
-  }
+  EXPECT_EQ(v.method, "arnoldi") << v.message;
+  EXPECT_NEAR(v.rightmost_real, dense, 1e-6) << v.message;
 }
 
 }  // namespace
