@@ -96,6 +96,9 @@ struct DesignArgs {
   std::uint64_t seed = 1;
 };
 
+// Tracking offsets are predicted (a sparse solve on the closed loop) up to this many agents.
+constexpr Eigen::Index kMaxOffsetAgents = 20000;
+
 struct LoadedModels {
   std::vector<std::string> names;
   std::vector<SparseModel> models;
@@ -234,7 +237,7 @@ int RunDesign(const DesignArgs& a) {
   const std::string out = a.out.empty() ? a.models : a.out;
 
   auto t0 = Clock::now();
-  const LoadedModels loaded = LoadModels(a.models);
+  LoadedModels loaded = LoadModels(a.models);
   const double t_load = since(t0);
   const auto& names = loaded.names;
   const Eigen::Index N = static_cast<Eigen::Index>(names.size());
@@ -286,6 +289,8 @@ int RunDesign(const DesignArgs& a) {
       missing_errors = fmt::format("model '{}' has no standard errors (fit.standard_errors)", names[static_cast<size_t>(i)]);
     }
   }
+  const std::vector<std::string> state_names = loaded.models[0].states(), input_names = loaded.models[0].inputs();
+  loaded.models = {};  // parsed models are no longer needed: at 10^6 agents they hold most of the memory
   if (robust && !missing_errors.empty()) {
     throw InputError(fmt::format("--design robust: {}; identify it again with identify or batch", missing_errors));
   }
@@ -304,8 +309,14 @@ int RunDesign(const DesignArgs& a) {
     };
   }
   const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names, robust_check);
-  // The chosen design's loop on the models, for its certificate and its predicted offsets.
-  const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(graph, pinning, agents, design, protocol);
+  // The chosen design's loop on the models, for its certificate and its predicted offsets;
+  // assembled only when one of them will use it (an empty one of the right size says "too large"
+  // to the certificate).
+  const Eigen::Index states = N * (n + (protocol.integral ? 1 : 0));
+  const bool offsets_wanted = tracking && N <= kMaxOffsetAgents && design.verification.stable;
+  const Eigen::SparseMatrix<double> A_cl = states <= certificate_options.max_states || offsets_wanted
+                                               ? ClosedLoopMatrix(graph, pinning, agents, design, protocol)
+                                               : Eigen::SparseMatrix<double>(states, states);
   RobustCertificate robust_certificate;
   if (missing_errors.empty()) {
     robust_certificate = certify(A_cl, design);
@@ -317,8 +328,8 @@ int RunDesign(const DesignArgs& a) {
   DeployedController c;
   c.protocol = protocol.protocol;
   c.names = names;
-  c.states = first.states();
-  c.inputs = first.inputs();
+  c.states = state_names;
+  c.inputs = input_names;
   c.controlled = ControlledStates(agents[0].B);
   c.reference = protocol.reference;
   c.graph = graph;
@@ -381,7 +392,7 @@ int RunDesign(const DesignArgs& a) {
   if (design.integral_gain.size()) {
     j["integral_gain"] = {{"min", design.integral_gain.minCoeff()}, {"max", design.integral_gain.maxCoeff()}};
   }
-  if (tracking && N <= 20000 && v.stable) {
+  if (offsets_wanted) {
     const Eigen::VectorXd offsets = PredictedOffsets(A_cl, c, agents);
     nlohmann::json per_agent = nlohmann::json::object();
     for (Eigen::Index i = 0; i < N; ++i) per_agent[names[static_cast<size_t>(i)]] = FiniteOrNull(offsets[i]);

@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "graphs/laplacian_spectrum.h"
+#include "graphs/linear_network.h"
 #include "solvers/dense_eigenvalues.h"
 #include "solvers/lmi.h"
 #include "solvers/riccati.h"
@@ -266,8 +267,19 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
     return false;
   };
   // Each try's Arnoldi run is kept short (100 rounds): an inconclusive try moves on to the next.
+  // Beyond the dense check the loop without integral states is applied matrix-free by the network
+  // kernels (graphs/linear_network.h): at 10^6 agents that saves assembling 1.6e7 non-zeros
+  // twice (triplets, then by rows for parallel products).
+  const bool matrix_free = !protocol.integral && !agents.empty() && graph.num_nodes() * agents[0].A.rows() > 3000;
   auto verify = [&](GainDesign* d) {
-    d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 100);
+    if (matrix_free) {
+      ArnoldiOptions o;
+      o.ncv = 30;
+      o.max_restarts = 100;
+      d->verification = VerifyClosedLoop(ClosedLoopNetwork(graph, pinning, agents, *d, protocol), o);
+    } else {
+      d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 100);
+    }
   };
   if (PrepareDesign(options, protocol, graph, pinning, agents, names, &open_loop, &spectrum, &lambda)) {
     verify(&open_loop);

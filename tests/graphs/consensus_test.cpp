@@ -249,6 +249,24 @@ TEST(VerifiedDesign, HeterogeneousChainGetsAVerifiedStableLoop) {
   EXPECT_NEAR(independent, verified.verification.rightmost_real, 1e-8);
 }
 
+// Beyond the dense check the design verifies its loop matrix-free, on the network kernels: the
+// same rightmost eigenvalue as Arnoldi on the assembled A_cl (the dense comparison of the
+// Krylov-Schur check is in linear_network_test.cpp and rightmost_arnoldi_test.cpp).
+TEST(VerifiedDesign, MatrixFreeCheckAgreesWithTheAssembledLoop) {
+  const Eigen::Index count = 1600;  // 3,200 states: past the dense check
+  const NamedOscillators oscillators = HeterogeneousOscillators(count, 0.3, 2);
+  const Graph graph = WattsStrogatzGraph(count, 6, 0.1, 3);
+  const Eigen::VectorXd none = Eigen::VectorXd::Zero(count);
+  ProtocolOptions protocol;
+  const GainDesign d = DesignVerifiedGains(GainDesignOptions{}, protocol, graph, none, oscillators.agents, oscillators.names);
+  ASSERT_TRUE(d.verification.verified_stable()) << d.verification.message;
+  EXPECT_EQ(d.verification.method, "arnoldi");
+  const Eigen::SparseMatrix<double> A_cl = ClosedLoopMatrix(graph, none, oscillators.agents, d, protocol);
+  const ClosedLoopVerification assembled = VerifyClosedLoop(A_cl, 0);
+  EXPECT_EQ(assembled.method, "arnoldi") << assembled.message;
+  EXPECT_NEAR(assembled.rightmost_real, d.verification.rightmost_real, 1e-7);
+}
+
 // Where both forms of the Riccati design are verified stable on a dense check, the design keeps
 // the form asked for and reports the other's decay rate beside its own.
 TEST(VerifiedDesign, ReportsTheOtherFormsDecayRate) {
