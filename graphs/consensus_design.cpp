@@ -274,8 +274,8 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
   auto verify = [&](GainDesign* d) {
     if (matrix_free) {
       ArnoldiOptions o;
-      o.ncv = 30;
-      o.max_restarts = 100;
+      o.ncv = 20;
+      o.max_restarts = 150;
       d->verification = VerifyClosedLoop(ClosedLoopNetwork(graph, pinning, agents, *d, protocol), o);
     } else {
       d->verification = VerifyClosedLoop(ClosedLoopMatrix(graph, pinning, agents, *d, protocol), 3000, 100);

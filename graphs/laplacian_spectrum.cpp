@@ -50,6 +50,8 @@ LanczosSummary RunLanczos(const LaplacianOperator& m, bool deflate,
 // point operations, so that paths, rings and lattices (narrow separators, factors of O(N) entries)
 // get it and expanders (small worlds, random graphs: quadratic fill, see the header) do not.
 constexpr double kShiftInvertMaxFlops = 2e9;
+// Iterations of the first, plain Lanczos run on a symmetric Laplacian (see SymmetricSpectrum).
+constexpr Eigen::Index kQuickLanczosIterations = 1000;
 
 class SparseCholesky {
  public:
@@ -213,32 +215,46 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
     s.lambda_max = eig.eigenvalues()[n - 1];
   } else {
     s.method = SpectrumMethod::kLanczos;
-    // lambda_2 by shift-invert when the sparse factor is cheap, exact to rounding in a few dozen
-    // steps; lambda_max (well separated for every graph) and expanders by plain Lanczos.
-    const double lambda_2 =
-        SmallestByShiftInvert(graph.Laplacian(), true, options, "lambda_2", &s.lanczos_operations);
-    const bool shift_invert = std::isfinite(lambda_2);
-    LanczosSummary lanczos;
-    if (shift_invert) {
-      // lambda_max only: the top of a ring lattice's spectrum is clustered too, so a Ritz value whose
-      // residual bound is within 1e-4 of it (the eigenvalue is then that close) is taken as it is;
-      // lambda_max only scales the disconnection test and the report.
-      LanczosOptions top;
-      top.tolerance = options.lanczos_tolerance;
-      top.max_iterations = options.lanczos_max_iterations;
-      top.deflate_constant = true;
-      top.want_smallest = false;
-      lanczos = LanczosExtremeEigenvalues(LaplacianOperator(graph), top);
-      if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest)) {
-        throw NumericalError(fmt::format("{} (for lambda_max): the spectrum is too clustered at this end for Lanczos on {} agents",
-                                         lanczos.message, n));
-      }
+    // Expanders (small worlds, random graphs) first, by plain Lanczos on a short budget: their ends
+    // are well separated, and the ordering that decides a sparse factor too expensive for them
+    // costs more than the Lanczos run (about 10 s of AMD/METIS at 10^6 agents on ws:k=6,p=0.1).
+    LanczosOptions quick;
+    quick.tolerance = options.lanczos_tolerance;
+    quick.max_iterations = std::min<Index>(kQuickLanczosIterations, options.lanczos_max_iterations);
+    quick.deflate_constant = true;
+    const LanczosSummary expander = LanczosExtremeEigenvalues(LaplacianOperator(graph), quick);
+    s.lanczos_operations += expander.iterations;
+    if (expander.Succeeded()) {
+      s.lambda_2 = expander.smallest;
+      s.lambda_max = expander.largest;
     } else {
-      lanczos = RunLanczos(LaplacianOperator(graph), true, options, "lambda_2 and lambda_max");
+      // Otherwise lambda_2 by shift-invert when the sparse factor is cheap, exact to rounding in a
+      // few dozen steps; lambda_max (well separated for every graph) and the rest by plain Lanczos.
+      const double lambda_2 =
+          SmallestByShiftInvert(graph.Laplacian(), true, options, "lambda_2", &s.lanczos_operations);
+      const bool shift_invert = std::isfinite(lambda_2);
+      LanczosSummary lanczos;
+      if (shift_invert) {
+        // lambda_max only: the top of a ring lattice's spectrum is clustered too, so a Ritz value whose
+        // residual bound is within 1e-4 of it (the eigenvalue is then that close) is taken as it is;
+        // lambda_max only scales the disconnection test and the report.
+        LanczosOptions top;
+        top.tolerance = options.lanczos_tolerance;
+        top.max_iterations = options.lanczos_max_iterations;
+        top.deflate_constant = true;
+        top.want_smallest = false;
+        lanczos = LanczosExtremeEigenvalues(LaplacianOperator(graph), top);
+        if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest)) {
+          throw NumericalError(fmt::format("{} (for lambda_max): the spectrum is too clustered at this end for Lanczos on {} agents",
+                                           lanczos.message, n));
+        }
+      } else {
+        lanczos = RunLanczos(LaplacianOperator(graph), true, options, "lambda_2 and lambda_max");
+      }
+      s.lambda_2 = shift_invert ? lambda_2 : lanczos.smallest;
+      s.lambda_max = lanczos.largest;
+      s.lanczos_operations += lanczos.iterations;
     }
-    s.lambda_2 = shift_invert ? lambda_2 : lanczos.smallest;
-    s.lambda_max = lanczos.largest;
-    s.lanczos_operations += lanczos.iterations;
   }
   CheckNumericallyConnected(s.lambda_2, s.lambda_max, options, "lambda_2");
   s.beta = s.lambda_2;
