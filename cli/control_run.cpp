@@ -425,7 +425,8 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   }
   // From 10^6 states on, 3 restarts: no million-agent population tried converged in 10 (spread 0.3
   // and 0, gains [0.5 0.2] and [1 0], on ws:k=6,p=0.1), and 10 cost about twice the simulation
-  // with --integrator taylor.
+  // with --integrator taylor. (Measured with the implicitly restarted Arnoldi that preceded the
+  // Krylov-Schur check; `mfdc design` verifies 10^6 agents with 20 vectors in about 400 products.)
   if (net.rows() >= 1000000) arnoldi.max_restarts = 3;
   BeginProgressStage("verifying the closed loop");
   run.verify_true = VerifyClosedLoop(net, arnoldi);

@@ -266,7 +266,8 @@ GainDesign DesignVerifiedGains(const GainDesignOptions& options, const ProtocolO
     d->verification.message += "; rejected: " + why;
     return false;
   };
-  // Each try's Arnoldi run is kept short (100 rounds): an inconclusive try moves on to the next.
+  // Each try's Arnoldi run is kept short (100 rounds; 150 of the smaller basis matrix-free): an
+  // inconclusive try moves on to the next.
   // Beyond the dense check the loop without integral states is applied matrix-free by the network
   // kernels (graphs/linear_network.h): at 10^6 agents that saves assembling 1.6e7 non-zeros
   // twice (triplets, then by rows for parallel products).
