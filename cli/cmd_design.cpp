@@ -66,7 +66,12 @@ std::vector<fs::path> ModelFiles(const std::string& dir) {
   }
   if (ec) throw InputError(fmt::format("--models {}: cannot list the folder ({})", dir, ec.message()));
   if (files.empty()) throw InputError(fmt::format("--models {}: no model files (<agent>.json, as identify and batch write them)", dir));
-  std::sort(files.begin(), files.end(), [](const fs::path& a, const fs::path& b) { return NaturalLess(a.stem().string(), b.stem().string()); });
+  // Stems taken once: taken in the comparisons, they cost more than the sort at 10^6 files.
+  std::vector<std::pair<std::string, fs::path>> named;
+  named.reserve(files.size());
+  for (auto& f : files) named.emplace_back(f.stem().string(), std::move(f));
+  std::sort(named.begin(), named.end(), [](const auto& a, const auto& b) { return NaturalLess(a.first, b.first); });
+  for (size_t i = 0; i < named.size(); ++i) files[i] = std::move(named[i].second);
   return files;
 }
 

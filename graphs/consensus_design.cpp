@@ -173,16 +173,21 @@ GainDesign DesignGainsOnSpectrum(const GainDesignOptions& options, const Protoco
         const Eigen::MatrixXd Pc = StabilizingRiccati(mean.A, mean.B, Q, options.r, "mean of the agents");
         for (auto& Pi : P) Pi = Pc;
       } else {
-        for (size_t i = 0; i < N; ++i) P[i] = StabilizingRiccati(design[i].A, design[i].B, Q, options.r, names[i]);
+        parallel_for_rethrowing(0, static_cast<std::int64_t>(N), [&](std::int64_t i) {
+          const size_t a = static_cast<size_t>(i);
+          P[a] = StabilizingRiccati(design[a].A, design[a].B, Q, options.r, names[a]);
+        }, /*dynamic=*/false, /*serial_below=*/256);
       }
-      d.margin = -std::numeric_limits<double>::infinity();
       if (integral) d.integral_gain.resize(static_cast<Eigen::Index>(N));
-      for (size_t i = 0; i < N; ++i) {
-        const Eigen::MatrixXd Ki = RiccatiGain(design[i], P[i], options, d.coupling);
-        d.K[i] = Ki.leftCols(n);
-        if (integral) d.integral_gain[static_cast<Eigen::Index>(i)] = Ki(0, n);
-        d.margin = std::max(d.margin, RiccatiMargin(design[i], P[i], options, d.coupling, d.lambda));
-      }
+      Eigen::VectorXd margins(static_cast<Eigen::Index>(N));
+      parallel_for(0, static_cast<std::int64_t>(N), [&](std::int64_t i) {
+        const size_t a = static_cast<size_t>(i);
+        const Eigen::MatrixXd Ki = RiccatiGain(design[a], P[a], options, d.coupling);
+        d.K[a] = Ki.leftCols(n);
+        if (integral) d.integral_gain[i] = Ki(0, n);
+        margins[i] = RiccatiMargin(design[a], P[a], options, d.coupling, d.lambda);
+      }, /*dynamic=*/false, /*serial_below=*/256);
+      d.margin = N ? margins.maxCoeff() : -std::numeric_limits<double>::infinity();
       d.condition_met = d.margin < 0;
       d.message = RiccatiMessage(options, d.coupling, d.lambda) +
                   (integral ? fmt::format(", LQI (integral weight {:g})", Q(n, n)) : "");
@@ -496,8 +501,7 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
   }
   v.method = "arnoldi-unconverged";
   v.stable = !(v.rightmost_real >= 0);
-  v.message = fmt::format("closed loop not verified: Arnoldi did not converge in {} restarts on {} states ({}); {}",
-                          o.max_restarts, dim, summary.message,
+  v.message = fmt::format("closed loop not verified on {} states: {}; {}", dim, summary.message,
                           verified.empty() ? std::string("no eigenvalue verified")
                                            : fmt::format("rightmost verified eigenvalue real part {:.6g}", v.rightmost_real));
   return v;
