@@ -256,8 +256,9 @@ int RunDesign(const DesignArgs& a) {
   // The design models: each model's linear part, or its Jacobian at the operating point (the
   // origin for consensus, its feedforward equilibrium for tracking) where it has other terms.
   t0 = Clock::now();
-  const SparseModel& first = loaded.models[0];
-  const Eigen::Index n = static_cast<Eigen::Index>(first.states().size()), k = static_cast<Eigen::Index>(first.inputs().size());
+  // Names kept by value: the parsed models are released once linearized.
+  const std::vector<std::string> state_names = loaded.models[0].states(), input_names = loaded.models[0].inputs();
+  const Eigen::Index n = static_cast<Eigen::Index>(state_names.size()), k = static_cast<Eigen::Index>(input_names.size());
   std::vector<LinearAgent> agents(static_cast<size_t>(N));
   std::vector<std::string> notes;
   for (Eigen::Index i = 0; i < N; ++i) {
@@ -294,7 +295,6 @@ int RunDesign(const DesignArgs& a) {
       missing_errors = fmt::format("model '{}' has no standard errors (fit.standard_errors)", names[static_cast<size_t>(i)]);
     }
   }
-  const std::vector<std::string> state_names = loaded.models[0].states(), input_names = loaded.models[0].inputs();
   loaded.models = {};  // parsed models are no longer needed: at 10^6 agents they hold most of the memory
   if (robust && !missing_errors.empty()) {
     throw InputError(fmt::format("--design robust: {}; identify it again with identify or batch", missing_errors));

@@ -487,8 +487,8 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
     unstable_proof = unstable_proof || lambda.real() > summary.residuals[k];
   }
   v.eigenvalues = Eigen::Map<const Eigen::VectorXcd>(verified.data(), static_cast<Eigen::Index>(verified.size()));
+  // The summary's pairs come by decreasing real part, so the first verified one is the rightmost.
   v.rightmost_real = verified.empty() ? std::numeric_limits<double>::quiet_NaN() : verified.front().real();
-  for (const auto& lambda : verified) v.rightmost_real = std::max(v.rightmost_real, lambda.real());
   v.decay_rate = -v.rightmost_real;
   if (summary.converged || unstable_proof) {
     v.method = "arnoldi";
