@@ -43,7 +43,6 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(FastFloat REQUIRED)
 find_package(LAPACK REQUIRED)
-find_package(spectra REQUIRED)
 find_package(DSDP REQUIRED)                   # cmake/FindDSDP.cmake
 if(MFDC_BUILD_TESTS)
   find_package(GTest REQUIRED)
@@ -53,7 +52,10 @@ if(MFDC_BUILD_BENCH)
 endif()
 
 add_library(mfdc_warnings INTERFACE)
-target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+# -Wno-psabi: the kernels' 8-wide vector types (core/simd.h) are passed between inline functions of
+# one translation unit only, never across a library's interface, so the note that their calling
+# convention differs without AVX-512 does not apply.
+target_compile_options(mfdc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter -Wno-psabi)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(mfdc_warnings INTERFACE
                          # GCC 12 false positives inside Eigen's AVX-512 kernels
@@ -93,7 +95,7 @@ mfdc_layer(core PUBLIC_DEPS Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json 
                 PRIVATE_DEPS $<BUILD_INTERFACE:FastFloat::fast_float>)
 mfdc_layer(solvers PUBLIC_DEPS mfdc_core
                    PRIVATE_DEPS SuiteSparse::SPQR SuiteSparse::CHOLMOD Ceres::ceres DSDP::DSDP LAPACK::LAPACK)
-mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS $<BUILD_INTERFACE:Spectra::Spectra> SuiteSparse::CHOLMOD)
+mfdc_layer(graphs PUBLIC_DEPS mfdc_solvers PRIVATE_DEPS SuiteSparse::CHOLMOD)
 
 # The layers as an installed package: find_package(mfdc) gives mfdc::core, mfdc::solvers and
 # mfdc::graphs (static libraries, headers under include/mfdc). Eigen's fixed-size types change

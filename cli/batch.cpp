@@ -11,6 +11,7 @@
 #include <mutex>
 #include <new>
 
+#include "cli/option_names.h"
 #include "core/atomic_file.h"
 #include "core/csv_log.h"
 #include "core/echo.h"
@@ -179,7 +180,7 @@ std::string CsvNumber(double v) { return std::isfinite(v) ? fmt::format("{}", v)
 }  // namespace
 
 bool BatchOptions::IsValid(std::string* error) const {
-  if (jobs < 1) return Refuse(error, fmt::format("--jobs = {}: expected the number of logs identified at once, >= 1", jobs));
+  if (jobs < 1) return Refuse(error, fmt::format("--jobs {}: expected the number of logs identified at once, >= 1", jobs));
   if (out_dir.empty()) return Refuse(error, "--out: expected the folder for the models, got an empty name");
   return true;
 }
@@ -281,7 +282,7 @@ std::vector<BatchLogResult> RunBatch(const std::vector<std::string>& logs, const
     } catch (const std::exception& e) {
       r.status = BatchStatus::kFailed;
       // One printable line for the display and summary.csv, whatever the log held.
-      r.message = dynamic_cast<const std::bad_alloc*>(&e) ? "out of memory" : Echo(e.what(), kMaxMessageBytes);
+      r.message = dynamic_cast<const std::bad_alloc*>(&e) ? "out of memory" : Echo(InCommandLineTerms(e.what()), kMaxMessageBytes);
       // Every library error names its file already; anything else (e.g. out of memory) gets it here.
       if (r.message.find(r.log) == std::string::npos) r.message = fmt::format("{}: {}", r.log, r.message);
       r.active_terms = -1;

@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "cli/option_names.h"
 #include "core/error.h"
 #include "distributed/mpi_context.h"
 #include "distributed/work_split.h"
@@ -140,7 +141,7 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
     for (std::size_t k = 0; k < my_logs.size(); ++k) {
       my_results[k].log = my_logs[k];
       my_results[k].model = BatchModelPath(options.out_dir, my_logs[k]);
-      MarkRankFailure(e.what(), &my_results[k]);
+      MarkRankFailure(InCommandLineTerms(e.what()), &my_results[k]);
     }
   }
 
@@ -191,7 +192,7 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
       }
     } catch (const std::exception& e) {
       for (const std::size_t i : split.items[from]) {
-        if (!have[i]) MarkRankFailure(fmt::format("no result from rank {}: {}", from, e.what()), &results[i]);
+        if (!have[i]) MarkRankFailure(fmt::format("no result from rank {}: {}", from, InCommandLineTerms(e.what())), &results[i]);
       }
     }
     // A log without a result (a rank that sent too little) is a failed row, never a missing one.

@@ -222,7 +222,7 @@ Command AddControlCommand(CLI::App& app) {
       throw InputError(fmt::format("--trajectories {}: expected all, summary or auto", a->trajectories));
     }
     std::string error;
-    if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
+    if (!o.simulation.IsValid(&error)) throw InputError(error);
     o.excitation.amplitude = a->excitation;
     o.excitation.seed = a->excitation_seed;
     o.excitation.components = a->excitation_components;
@@ -234,7 +234,7 @@ Command AddControlCommand(CLI::App& app) {
       o.excitation.min_frequency = band[0];
       o.excitation.max_frequency = band[1];
     }
-    if (!o.excitation.IsValid(&error)) throw InputError("--" + error);
+    if (!o.excitation.IsValid(&error)) throw InputError(error);
     if (o.simulation.integrator == Integrator::kTaylor && (o.excitation.enabled() || a->integral)) {
       // Refused before any identification or design: the series needs an autonomous linear loop.
       throw InputError(fmt::format("--integrator taylor takes the linear closed loop without a time-dependent input: {} "
@@ -250,7 +250,7 @@ Command AddControlCommand(CLI::App& app) {
     NetworkLogOptions log_options;
     log_options.noise_std = a->log_noise;
     log_options.noise_seed = a->log_noise_seed;
-    if (!log_options.IsValid(&error)) throw InputError("--" + error);
+    if (!log_options.IsValid(&error)) throw InputError(error);
     if (logs && o.protocol.integral) {
       throw InputError("--logs with --integral: integral action adds states the logs' closed-loop model does not describe");
     }

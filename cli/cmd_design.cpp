@@ -238,7 +238,7 @@ int RunDesign(const DesignArgs& a) {
   options.coupling_factor = a.coupling_factor;
   options.common_gain = a.common_gain;
   std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
+  if (!options.IsValid(&error)) throw InputError(error);
   const std::string out = a.out.empty() ? a.models : a.out;
 
   auto t0 = Clock::now();

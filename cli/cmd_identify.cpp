@@ -122,6 +122,16 @@ struct IdentifiedLog {
 // One log read a block at a time (core/csv_block_reader.h), for logs beyond the memory budget.
 IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptions& stream, const IdentifyOptions& options,
                                const std::string& log_path, SparseModel* model, IdentifySummary* summary) {
+  // The library refuses these on a log read in blocks too; here the message names what helps.
+  const char* needs_memory = options.refine                                 ? "--refine trajectory"
+                             : options.formulation == Formulation::kWeak ? "--formulation weak"
+                             : options.use_ensemble                      ? "--ensemble"
+                                                                         : nullptr;
+  if (needs_memory != nullptr) {
+    throw InputError(fmt::format("{}: {} needs the log in memory; drop --stream or raise --memory-budget above the "
+                                 "log's size",
+                                 log_path, needs_memory));
+  }
   CsvBlockOptions blocks;
   blocks.block_bytes = static_cast<std::size_t>(stream.BlockSize());
   const LogSelection selection{o.States(), o.Inputs(), o.inputs.empty(), o.t_end};

@@ -10,8 +10,10 @@
 #include <optional>
 
 #include "cli/control_run.h"
+#include "cli/option_names.h"
 #include "cli/options.h"
 #include "core/atomic_file.h"
+#include "core/echo.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
 #include "distributed/distributed_network.h"
@@ -67,7 +69,7 @@ int Run(const DistributedControlRequest& r) {
   o.simulation.max_step = r.max_step;
   o.simulation.record_states = false;
   std::string error;
-  if (!o.simulation.IsValid(&error)) throw InputError("--" + error);
+  if (!o.simulation.IsValid(&error)) throw InputError(error);
   if (r.every < 0) throw InputError(fmt::format("--every {}: expected >= 0", r.every));
   const auto steps = static_cast<Eigen::Index>(std::llround(r.t_end / r.step));
 
@@ -304,7 +306,7 @@ int RunDistributedControl(const DistributedControlRequest& request) {
   } catch (const std::exception& e) {
     // Every rank meets the same error (each is decided from the command line, the scenario file
     // or a reduced value), so rank 0 alone reports it.
-    if (MpiContext::Rank() == 0) fmt::print(stderr, "mfdc: error: {}\n", e.what());
+    if (MpiContext::Rank() == 0) fmt::print(stderr, "mfdc: error: {}\n", Echo(InCommandLineTerms(e.what()), kMaxMessageBytes));
     return 1;
   }
 }

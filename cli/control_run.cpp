@@ -325,7 +325,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   if (o.design.method == GainDesignMethod::kPaper16) throw InputError("--design paper16 needs explicit agents (at most 20,000)");
   if (graph.num_nodes() != N) throw InputError(fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));
   std::string error;
-  if (!o.design.IsValid(&error)) throw InputError("--" + error);
+  if (!o.design.IsValid(&error)) throw InputError(error);
   ControlRunResult run;
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
   const bool tracking = o.protocol.protocol == Protocol::kTracking, coupled = o.protocol.protocol != Protocol::kNone;
@@ -609,7 +609,7 @@ void WriteTrajectories(const std::string& path, const ControlRunResult& run, con
 
 bool NetworkLogOptions::IsValid(std::string* error) const {
   if (!(noise_std >= 0 && std::isfinite(noise_std))) {
-    return Refuse(error, fmt::format("log-noise {}: expected a finite standard deviation >= 0", noise_std));
+    return Refuse(error, fmt::format("--log-noise {}: expected a finite standard deviation >= 0", noise_std));
   }
   return true;
 }
@@ -634,7 +634,7 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
                       const Graph& graph, const NetworkSimulationOptions& simulation) {
   namespace fs = std::filesystem;
   std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
+  if (!options.IsValid(&error)) throw InputError(error);
   const NetworkSystem& s = run.system_true;
   const NetworkTrajectory& tr = run.true_run;
   const Eigen::Index N = graph.num_nodes(), n = s.n, k = s.k, R = tr.t.size();

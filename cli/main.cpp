@@ -13,6 +13,7 @@
 
 #include "cli/commands.h"
 #include "cli/help_groups.h"
+#include "cli/option_names.h"
 #include "cli/options.h"
 #include "cli/progress_line.h"
 #include "core/echo.h"
@@ -172,13 +173,13 @@ int main(int argc, char** argv) {
     }
   } catch (const mfdc::Error& e) {
     // Echo once more: one printable line, whatever a message took from the input.
-    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(mfdc::cli::InCommandLineTerms(e.what()), mfdc::kMaxMessageBytes));
     return 1;
   } catch (const std::bad_alloc&) {
     fmt::print(stderr, "mfdc: error: out of memory: the input asks for more than this machine has\n");
     return 1;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(e.what(), mfdc::kMaxMessageBytes));
+    fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(mfdc::cli::InCommandLineTerms(e.what()), mfdc::kMaxMessageBytes));
     return 1;
   }
   return 1;

@@ -13,6 +13,7 @@
 #include <string_view>
 #include <utility>
 
+#include "cli/option_names.h"
 #include "core/echo.h"
 #include "core/error.h"
 #include "mfdc_build_info.h"
@@ -143,15 +144,6 @@ void ResolveThreshold(const std::string& threshold, IdentifyOptions* o) {
   o->refinement.threshold = value;
 }
 
-// A refusal of IdentifyOptions::IsValid that begins with a field's name, as the option that sets
-// it: "max_sweeps = 0: ..." is --max-sweeps 0's refusal.
-std::string AsOptionName(std::string error) {
-  if (error.rfind("--", 0) == 0) return error;
-  const std::size_t end = std::min(error.find_first_of(" =:"), error.size());
-  std::replace(error.begin(), error.begin() + static_cast<std::ptrdiff_t>(end), '_', '-');
-  return "--" + error;
-}
-
 }  // namespace
 
 IdentifyOptions IdentifyCliOptions::Resolve() const {
@@ -200,7 +192,7 @@ IdentifyOptions IdentifyCliOptions::Resolve() const {
   o.stlsq.ridge = ridge;
   o.stlsq.backend = ParseEnum<LeastSquaresBackend>(backend, "--backend");
   std::string error;
-  if (!o.IsValid(&error)) throw InputError(AsOptionName(std::move(error)));
+  if (!o.IsValid(&error)) throw InputError(error);
   return o;
 }
 
@@ -213,7 +205,7 @@ void RecordRoles(const IdentificationColumns& columns, SparseModel* model) {
   if (warnings.empty()) return;
   nlohmann::json& all = model->fit["warnings"];
   if (!all.is_array()) all = nlohmann::json::array();
-  for (const auto& w : warnings) all.push_back(w);
+  for (const auto& w : warnings) all.push_back(InCommandLineTerms(w));
 }
 
 std::vector<std::string> ModelWarnings(const SparseModel& model) {
@@ -227,7 +219,7 @@ std::vector<std::string> ModelWarnings(const SparseModel& model) {
 
 void PrintIdentifyNotes(const std::string& log, const IdentificationColumns& columns, const SparseModel& model) {
   if (columns.states_guessed || columns.inputs_guessed) {
-    fmt::print(stderr, "mfdc: note: {}: roles: {}\n", Echo(log, 200), columns.Describe());
+    fmt::print(stderr, "mfdc: note: {}: roles: {}\n", Echo(log, 200), InCommandLineTerms(columns.Describe()));
   }
   const auto path = model.fit.find("threshold_path");
   const auto chosen = model.fit.find("threshold");

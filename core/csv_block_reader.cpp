@@ -95,10 +95,10 @@ void ForEachStep(CsvBlockReader& reader, Visit&& visit) {
 
 bool CsvBlockOptions::IsValid(std::string* error) const {
   if (block_bytes == 0) {
-    return Refuse(error, "block_bytes = 0: expected a positive number of bytes");
+    return Refuse(error, "CsvBlockOptions::block_bytes = 0: expected a positive number of bytes");
   }
   if (max_distinct_steps == 0) {
-    return Refuse(error, "max_distinct_steps = 0: expected a positive count");
+    return Refuse(error, "CsvBlockOptions::max_distinct_steps = 0: expected a positive count");
   }
   return true;
 }

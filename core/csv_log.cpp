@@ -230,10 +230,10 @@ class LogFileBytes {
 
 bool CsvReadOptions::IsValid(std::string* error) const {
   if (!std::isfinite(time_step_tolerance) || !(time_step_tolerance > 0) || !(time_step_tolerance < 1)) {
-    return Refuse(error, fmt::format("time_step_tolerance = {}: expected a number in (0, 1)", time_step_tolerance));
+    return Refuse(error, fmt::format("CsvReadOptions::time_step_tolerance = {}: expected a number in (0, 1)", time_step_tolerance));
   }
   if (min_bytes_per_thread == 0) {
-    return Refuse(error, "min_bytes_per_thread = 0: expected a positive number of bytes");
+    return Refuse(error, "CsvReadOptions::min_bytes_per_thread = 0: expected a positive number of bytes");
   }
   return true;
 }

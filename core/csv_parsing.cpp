@@ -369,7 +369,7 @@ Eigen::Index FindTimeColumn(const std::vector<std::string>& names, const std::st
         if (lower(names[k]) == candidate) return static_cast<Eigen::Index>(k);
     }
     Fail(path, header_line, 1,
-         fmt::format("expected a time column (t, time or timestamp, in any case; --time NAME names another) in the header, "
+         fmt::format("expected a time column (t, time or timestamp, in any case; CsvReadOptions::time_column names another) in the header, "
                      "found columns: {}{}",
                      JoinNames(names),
                      HeaderLooksLikeData(names) ? " (the first row looks like data: a header row of names is required)" : ""));
@@ -494,15 +494,15 @@ std::string NonUniformStepMessage(const std::string& time_name, double previous,
                                   double tolerance) {
   return fmt::format(
       "expected a uniform time step in column '{}', found step {} (from {} to {}) but the median step is {} "
-      "(tolerance {} relative; --time-tolerance widens it, and mfdc identify accepts jittered and gapped time when it "
-      "reads the log in memory, not in blocks)",
+      "(tolerance {} relative; CsvReadOptions::time_step_tolerance widens it; a log read whole, not in blocks, may "
+      "have jittered and gapped time)",
       Echo(time_name), t - previous, previous, t, median, tolerance);
 }
 
 std::string ShortStepMessage(const std::string& time_name, double previous, double t, double median) {
   return fmt::format(
       "expected steps within a factor of {} of the median step {} in column '{}', found step {} (from {} to {}): "
-      "a repeated sample, or the wrong time column (--time NAME names another)",
+      "a repeated sample, or the wrong time column (CsvReadOptions::time_column names another)",
       kJitterFactor, median, Echo(time_name), t - previous, previous, t);
 }
 

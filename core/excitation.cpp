@@ -24,13 +24,13 @@ double MultisineUniform(std::uint64_t bits) { return static_cast<double>(bits >>
 
 bool MultisineExcitation::IsValid(std::string* error) const {
   if (!(amplitude >= 0 && std::isfinite(amplitude))) {
-    return Refuse(error, fmt::format("excitation {}: expected a finite RMS amplitude >= 0", amplitude));
+    return Refuse(error, fmt::format("MultisineExcitation::amplitude = {}: expected a finite RMS amplitude >= 0", amplitude));
   }
   if (components < 1 || components > 1000) {
-    return Refuse(error, fmt::format("excitation-components {}: expected 1..1000 sines", components));
+    return Refuse(error, fmt::format("MultisineExcitation::components = {}: expected 1..1000 sines", components));
   }
   if (!(min_frequency > 0 && std::isfinite(min_frequency) && max_frequency >= min_frequency && std::isfinite(max_frequency))) {
-    return Refuse(error, fmt::format("excitation-band {},{}: expected frequencies 0 < min <= max (finite, rad/s)", min_frequency,
+    return Refuse(error, fmt::format("MultisineExcitation::min_frequency, max_frequency = {},{}: expected frequencies 0 < min <= max (finite, rad/s)", min_frequency,
                             max_frequency));
   }
   return true;

@@ -153,14 +153,14 @@ struct SavitzkyGolayFilter::WeightsCache {
 SavitzkyGolayFilter::SavitzkyGolayFilter(int window, int order, int derivative)
     : window_(window), order_(order), derivative_(derivative) {
   if (window < 3 || window % 2 == 0) {
-    throw InputError(fmt::format("sg-window = {}: expected an odd number >= 3", window));
+    throw InputError(fmt::format("SavitzkyGolayFilter: window = {}: expected an odd number >= 3", window));
   }
   if (order < 0 || order >= window) {
-    throw InputError(fmt::format("sg-order = {}: expected 0 <= order < window ({})", order, window));
+    throw InputError(fmt::format("SavitzkyGolayFilter: order = {}: expected 0 <= order < window ({})", order, window));
   }
   if (derivative < 0 || derivative > order) {
     throw InputError(
-        fmt::format("derivative = {}: expected 0 <= derivative <= order ({})", derivative, order));
+        fmt::format("SavitzkyGolayFilter: derivative = {}: expected 0 <= derivative <= order ({})", derivative, order));
   }
   const int M = half_width();
   const int cols = order + 1;

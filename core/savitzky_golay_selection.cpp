@@ -222,27 +222,27 @@ void ChooseDerivative(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
 
 bool SavitzkyGolaySelectionOptions::IsValid(std::string* error) const {
   if (min_window < 3 || min_window % 2 == 0) {
-    return Refuse(error, fmt::format("sg-select min_window = {}: expected an odd number >= 3", min_window));
+    return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::min_window = {}: expected an odd number >= 3", min_window));
   }
   if (max_window != 0 && (max_window < min_window || max_window % 2 == 0)) {
-    return Refuse(error, fmt::format("sg-select max_window = {}: expected 0 (automatic) or an odd number >= min_window ({})",
+    return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::max_window = {}: expected 0 (automatic) or an odd number >= min_window ({})",
                             max_window, min_window));
   }
   if (!(window_ratio > 1) || !std::isfinite(window_ratio)) {
-    return Refuse(error, fmt::format("sg-select window_ratio = {}: expected a finite number > 1", window_ratio));
+    return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::window_ratio = {}: expected a finite number > 1", window_ratio));
   }
-  if (orders.empty()) return Refuse(error, "sg-select orders: expected at least one order");
+  if (orders.empty()) return Refuse(error, "SavitzkyGolaySelectionOptions::orders: expected at least one order");
   for (int o : orders)
-    if (o < 0 || o > kMaxOrder) return Refuse(error, fmt::format("sg-select orders: {} is not in 0..{}", o, kMaxOrder));
+    if (o < 0 || o > kMaxOrder) return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::orders: {} is not in 0..{}", o, kMaxOrder));
   if (!(work_per_candidate > 0)) {
-    return Refuse(error, fmt::format("sg-select work_per_candidate = {}: expected > 0", work_per_candidate));
+    return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::work_per_candidate = {}: expected > 0", work_per_candidate));
   }
   if (!(balance_z > 0) || !std::isfinite(balance_z)) {
-    return Refuse(error, fmt::format("sg-select balance_z = {}: expected a finite number > 0", balance_z));
+    return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::balance_z = {}: expected a finite number > 0", balance_z));
   }
   for (size_t i = 0; i < segment_starts.size(); ++i) {
     if (segment_starts[i] < 1 || (i > 0 && segment_starts[i] <= segment_starts[i - 1])) {
-      return Refuse(error, fmt::format("sg-select segment_starts: {} at position {} is not increasing and >= 1",
+      return Refuse(error, fmt::format("SavitzkyGolaySelectionOptions::segment_starts: {} at position {} is not increasing and >= 1",
                               segment_starts[i], i));
     }
   }

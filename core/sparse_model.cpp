@@ -103,7 +103,8 @@ Eigen::MatrixXd SparseModel::Simulate(const Eigen::Ref<const Eigen::VectorXd>& x
   const double dt = h / substeps;
   X.row(0) = x.transpose();
   for (Eigen::Index i = 0; i + 1 < m; ++i) {
-    u = U.row(i).transpose();
+    // No row of a matrix without columns: its data pointer is null, and Eigen's row would offset it.
+    if (U.cols() > 0) u = U.row(i).transpose();
     Rk4Step(rhs, u.data(), dt, substeps, x, work);
     if (!x.allFinite() || x.cwiseAbs().maxCoeff() > divergence_bound) {
       if (diverged_at) *diverged_at = i + 1;

@@ -48,10 +48,10 @@ struct TaylorSettings {
 };
 
 inline bool TaylorSettings::IsValid(std::string* error) const {
-  if (!(norm_bound >= 0 && std::isfinite(norm_bound))) return Refuse(error, fmt::format("taylor: norm bound {}: expected a finite number >= 0", norm_bound));
-  if (!(theta > 0 && theta <= 30)) return Refuse(error, fmt::format("taylor: theta = {}: expected 0 < theta <= 30", theta));
-  if (max_terms < 2 || max_terms > 200) return Refuse(error, fmt::format("taylor: max_terms = {}: expected 2 .. 200", max_terms));
-  if (!(max_step > 0)) return Refuse(error, fmt::format("taylor: max_step = {}: expected > 0", max_step));
+  if (!(norm_bound >= 0 && std::isfinite(norm_bound))) return Refuse(error, fmt::format("TaylorSettings::norm_bound = {}: expected a finite number >= 0", norm_bound));
+  if (!(theta > 0 && theta <= 30)) return Refuse(error, fmt::format("TaylorSettings::theta = {}: expected 0 < theta <= 30", theta));
+  if (max_terms < 2 || max_terms > 200) return Refuse(error, fmt::format("TaylorSettings::max_terms = {}: expected 2 .. 200", max_terms));
+  if (!(max_step > 0)) return Refuse(error, fmt::format("TaylorSettings::max_step = {}: expected > 0", max_step));
   return true;
 }
 

@@ -24,15 +24,15 @@ namespace mfdc {
 
 bool GainDesignOptions::IsValid(std::string* error) const {
   if (!(q > 0 && std::isfinite(q)))
-    return Refuse(error, fmt::format("q = {}: expected a finite number > 0", q));
+    return Refuse(error, fmt::format("GainDesignOptions::q = {}: expected a finite number > 0", q));
   if (!(r > 0 && std::isfinite(r)))
-    return Refuse(error, fmt::format("r = {}: expected a finite number > 0", r));
+    return Refuse(error, fmt::format("GainDesignOptions::r = {}: expected a finite number > 0", r));
   // Above 1e6 the coupling c = factor / (2 lambda) of a weakly connected graph overflows the gains.
   if (!(coupling_factor > 0 && coupling_factor <= 1e6)) {
-    return Refuse(error, fmt::format("coupling-factor = {}: expected a number in (0, 1e6]", coupling_factor));
+    return Refuse(error, fmt::format("GainDesignOptions::coupling_factor = {}: expected a number in (0, 1e6]", coupling_factor));
   }
   if (method == GainDesignMethod::kGiven && (given_gain.size() == 0 || !given_gain.allFinite())) {
-    return Refuse(error, "gain: expected finite numbers K1,K2,...");
+    return Refuse(error, "GainDesignOptions::given_gain: expected finite numbers K1,K2,...");
   }
   return true;
 }
@@ -143,7 +143,7 @@ GainDesign DesignGainsOnSpectrum(const GainDesignOptions& options, const Protoco
   switch (options.method) {
     case GainDesignMethod::kGiven: {
       if (options.given_gain.size() != n * k) {
-        throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})",
+        throw InputError(fmt::format("GainDesignOptions::given_gain has {} entries, expected {} (k x n = {} x {})",
                                      options.given_gain.size(), n * k, k, n));
       }
       const Eigen::MatrixXd K =
@@ -217,7 +217,7 @@ bool PrepareDesign(const GainDesignOptions& options, const ProtocolOptions& prot
                    const std::vector<std::string>& names, GainDesign* open_loop, LaplacianSpectrum* spectrum,
                    double* lambda) {
   std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
+  if (!options.IsValid(&error)) throw InputError(error);
   const size_t N = agents.size();
   if (static_cast<Eigen::Index>(N) != graph.num_nodes()) {
     throw InputError(fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));

@@ -91,9 +91,9 @@ struct Tridiagonal {
 
 bool LanczosOptions::IsValid(std::string* error) const {
   if (!(tolerance > 0 && tolerance < 1))
-    return Refuse(error, fmt::format("tolerance = {} must be in (0, 1)", tolerance));
+    return Refuse(error, fmt::format("LanczosOptions::tolerance = {}: expected a number in (0, 1)", tolerance));
   if (max_iterations < 1)
-    return Refuse(error, fmt::format("max_iterations = {} must be >= 1", max_iterations));
+    return Refuse(error, fmt::format("LanczosOptions::max_iterations = {}: expected >= 1", max_iterations));
   return true;
 }
 

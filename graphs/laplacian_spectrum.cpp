@@ -445,22 +445,22 @@ LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::Vect
 
 bool LaplacianSpectrumOptions::IsValid(std::string* error) const {
   if (dense_max_nodes < 0)
-    return Refuse(error, fmt::format("dense_max_nodes = {} must be >= 0", dense_max_nodes));
+    return Refuse(error, fmt::format("LaplacianSpectrumOptions::dense_max_nodes = {}: expected >= 0", dense_max_nodes));
   if (directed_max_nodes < 0)
-    return Refuse(error, fmt::format("directed_max_nodes = {} must be >= 0", directed_max_nodes));
+    return Refuse(error, fmt::format("LaplacianSpectrumOptions::directed_max_nodes = {}: expected >= 0", directed_max_nodes));
   if (!(lanczos_tolerance > 0 && lanczos_tolerance < 1)) {
-    return Refuse(error, fmt::format("lanczos_tolerance = {} must be in (0, 1)", lanczos_tolerance));
+    return Refuse(error, fmt::format("LaplacianSpectrumOptions::lanczos_tolerance = {}: expected a number in (0, 1)", lanczos_tolerance));
   }
   if (lanczos_max_iterations < 1) {
-    return Refuse(error, fmt::format("lanczos_max_iterations = {} must be >= 1", lanczos_max_iterations));
+    return Refuse(error, fmt::format("LaplacianSpectrumOptions::lanczos_max_iterations = {}: expected >= 1", lanczos_max_iterations));
   }
   if (!(disconnected_tolerance >= 0 && disconnected_tolerance < 1)) {
     return Refuse(error, 
-        fmt::format("disconnected_tolerance = {} must be in [0, 1)", disconnected_tolerance));
+        fmt::format("LaplacianSpectrumOptions::disconnected_tolerance = {}: expected a number in [0, 1)", disconnected_tolerance));
   }
   if (!(max_eigenvector_condition >= 1)) {
     return Refuse(error, 
-        fmt::format("max_eigenvector_condition = {} must be >= 1", max_eigenvector_condition));
+        fmt::format("LaplacianSpectrumOptions::max_eigenvector_condition = {}: expected >= 1", max_eigenvector_condition));
   }
   return true;
 }

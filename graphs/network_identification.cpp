@@ -42,7 +42,7 @@ bool IsExcitationName(const std::string& name) {
 NetworkLogs ReadNetworkLogs(const std::string& dir, const std::vector<std::string>& inputs) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("--logs {}: not a directory", dir));
+  if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("{}: not a directory (expected a folder of agent_<i>.csv logs)", dir));
   const std::regex pattern("agent_([0-9]+)\\.csv");
   std::map<Eigen::Index, std::string> files;
   for (const auto& entry : fs::directory_iterator(dir)) {
@@ -123,7 +123,7 @@ std::vector<std::vector<Eigen::Index>> NetworkCandidates(const std::string& spec
       used = 0;
     }
     if (used == 0 || used != spec.size() - 4 || K < 1) {
-      throw InputError(fmt::format("--candidates {}: expected knn:K with K a whole number >= 1", spec));
+      throw InputError(fmt::format("NetworkIdentifyOptions::candidates {}: expected all or knn:K with K a whole number >= 1", spec));
     }
     const Eigen::Index k = std::min<Eigen::Index>(K, N - 1);
     for (Eigen::Index i = 0; i < N; ++i) {
@@ -150,16 +150,16 @@ std::vector<std::vector<Eigen::Index>> NetworkCandidates(const std::string& spec
 
 bool NetworkIdentifyOptions::IsValid(std::string* error) const {
   if (sg_window != 0 && (sg_window < 1 || (sg_window > 1 && sg_window % 2 == 0))) {
-    return Refuse(error, fmt::format("--sg-window {}: expected auto, 1 or an odd number >= 3", sg_window));
+    return Refuse(error, fmt::format("NetworkIdentifyOptions::sg_window = {}: expected auto, 1 or an odd number >= 3", sg_window));
   }
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
-    return Refuse(error, fmt::format("--sg-order {}: expected 0 <= order < window ({})", sg_order, sg_window));
+    return Refuse(error, fmt::format("NetworkIdentifyOptions::sg_order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
-  if (!(std::isfinite(threshold) && threshold >= 0)) return Refuse(error, fmt::format("--threshold {}: expected a finite number >= 0", threshold));
+  if (!(std::isfinite(threshold) && threshold >= 0)) return Refuse(error, fmt::format("NetworkIdentifyOptions::threshold = {}: expected a finite number >= 0", threshold));
   if (!(std::isfinite(coupling_threshold) && coupling_threshold >= 0)) {
-    return Refuse(error, fmt::format("--coupling-threshold {}: expected a finite number >= 0", coupling_threshold));
+    return Refuse(error, fmt::format("NetworkIdentifyOptions::coupling_threshold = {}: expected a finite number >= 0", coupling_threshold));
   }
-  if (max_sweeps < 1) return Refuse(error, fmt::format("--max-sweeps {}: expected >= 1", max_sweeps));
+  if (max_sweeps < 1) return Refuse(error, fmt::format("NetworkIdentifyOptions::max_sweeps = {}: expected >= 1", max_sweeps));
   if (inner_coupling.empty()) return Refuse(error, inner_coupling_source + ": the inner coupling G (n x n) is needed");
   for (const auto& G : inner_coupling) {
     if (!G.allFinite()) return Refuse(error, inner_coupling_source + ": an inner coupling matrix has a value that is not finite");
@@ -182,7 +182,7 @@ NetworkRegression::NetworkRegression(const NetworkIdentifyOptions& options, cons
   for (const auto& name : options.shared) {
     const int k = library_.IndexOf(name);
     if (k < 0) {
-      throw InputError(fmt::format("--shared {}: not a term of the library '{}' (terms: {})", name, options.library,
+      throw InputError(fmt::format("NetworkIdentifyOptions::shared {}: not a term of the library '{}' (terms: {})", name, options.library,
                                    fmt::join(library_.Names(), ", ")));
     }
     if (std::find(shared_terms_.begin(), shared_terms_.end(), k) == shared_terms_.end()) shared_terms_.push_back(k);

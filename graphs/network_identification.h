@@ -72,9 +72,9 @@ struct NetworkIdentifyOptions {
   std::vector<std::string> shared;
   /// Inner coupling G_i (n x n): one matrix for every agent, or one per agent.
   std::vector<Eigen::MatrixXd> inner_coupling;
-  /// Where the inner coupling came from, the start of a message refusing it. Default "--coupling";
-  /// the command line names network.json when it was read from there.
-  std::string inner_coupling_source = "--coupling";
+  /// Where the inner coupling came from, the start of a message refusing it (the command line
+  /// names network.json when it was read from there).
+  std::string inner_coupling_source = "NetworkIdentifyOptions::inner_coupling";
   /// Algorithm 1's thresholds on own (and shared) coefficients and on weights. Defaults 0.05, as
   /// identify's.
   double threshold = 0.05;

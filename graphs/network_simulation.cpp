@@ -21,13 +21,13 @@ namespace mfdc {
 
 bool NetworkSimulationOptions::IsValid(std::string* error) const {
   if (!(t_end > 0 && std::isfinite(t_end)))
-    return Refuse(error, fmt::format("t-end = {}: expected a finite number > 0", t_end));
+    return Refuse(error, fmt::format("NetworkSimulationOptions::t_end = {}: expected a finite number > 0", t_end));
   if (!(step > 0 && step <= t_end))
-    return Refuse(error, fmt::format("step = {}: expected 0 < step <= t-end ({})", step, t_end));
-  if (record_every < 1) return Refuse(error, fmt::format("every = {}: expected >= 1", record_every));
-  if (!(rtol > 0 && rtol < 1)) return Refuse(error, fmt::format("rtol = {}: expected a number in (0, 1)", rtol));
-  if (!(atol > 0 && std::isfinite(atol))) return Refuse(error, fmt::format("atol = {}: expected a finite number > 0", atol));
-  if (!(max_step >= 0 && std::isfinite(max_step))) return Refuse(error, fmt::format("max-step = {}: expected a finite number >= 0 (0: no bound)", max_step));
+    return Refuse(error, fmt::format("NetworkSimulationOptions::step = {}: expected 0 < step <= t_end ({})", step, t_end));
+  if (record_every < 1) return Refuse(error, fmt::format("NetworkSimulationOptions::record_every = {}: expected >= 1", record_every));
+  if (!(rtol > 0 && rtol < 1)) return Refuse(error, fmt::format("NetworkSimulationOptions::rtol = {}: expected a number in (0, 1)", rtol));
+  if (!(atol > 0 && std::isfinite(atol))) return Refuse(error, fmt::format("NetworkSimulationOptions::atol = {}: expected a finite number > 0", atol));
+  if (!(max_step >= 0 && std::isfinite(max_step))) return Refuse(error, fmt::format("NetworkSimulationOptions::max_step = {}: expected a finite number >= 0 (0: no bound)", max_step));
   return true;
 }
 
@@ -733,7 +733,7 @@ NetworkTrajectory Integrate(const NetworkSimulationOptions& o, const NetworkSyst
 NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const NetworkSystem& system,
                                   const Eigen::Ref<const Eigen::VectorXd>& x0) {
   std::string error;
-  if (!options.IsValid(&error)) throw InputError("--" + error);
+  if (!options.IsValid(&error)) throw InputError(error);
   if (system.n > 64 || system.k > 16) throw InputError("network agents are limited to 64 states and 16 inputs");
   const Eigen::Index N = system.graph->num_nodes(), n = system.n;
   if (x0.size() != N * n) {
@@ -742,11 +742,11 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
   if (options.integrator == Integrator::kTaylor) {
     // Its series is that of an autonomous affine system: a linear closed loop, no input in time.
     if (system.linear == nullptr) {
-      throw InputError("--integrator taylor needs linear agents (the compact linear closed loop); these agents are "
+      throw InputError("NetworkSimulationOptions::integrator taylor needs linear agents (the compact linear closed loop); these agents are "
                        "nonlinear or take integral action: use rk4 or dp45");
     }
     if (system.excitation.enabled()) {
-      throw InputError(fmt::format("--integrator taylor takes no external input (--excitation {:g} is time-dependent): use "
+      throw InputError(fmt::format("NetworkSimulationOptions::integrator taylor takes no external input (MultisineExcitation::amplitude {:g} is time-dependent): use "
                                    "rk4 or dp45",
                                    system.excitation.amplitude));
     }
@@ -754,7 +754,7 @@ NetworkTrajectory SimulateNetwork(const NetworkSimulationOptions& options, const
   // The excitation's frequencies and phases, drawn once for the run (N k C pairs).
   std::unique_ptr<MultisineTable> excitation;
   if (system.excitation.enabled()) {
-    if (!system.excitation.IsValid(&error)) throw InputError("--" + error);
+    if (!system.excitation.IsValid(&error)) throw InputError(error);
     excitation = std::make_unique<MultisineTable>(system.excitation, N, system.k);
   }
   if (system.linear != nullptr) {

@@ -11,9 +11,9 @@
 namespace mfdc {
 
 bool CoordinateDescentOptions::IsValid(std::string* error) const {
-  if (!(tolerance > 0 && std::isfinite(tolerance))) return Refuse(error, fmt::format("tolerance must be > 0, got {}", tolerance));
-  if (!(kkt_scale > 0 && std::isfinite(kkt_scale))) return Refuse(error, fmt::format("kkt_scale must be > 0, got {}", kkt_scale));
-  if (max_sweeps < 1) return Refuse(error, fmt::format("max_sweeps must be >= 1, got {}", max_sweeps));
+  if (!(tolerance > 0 && std::isfinite(tolerance))) return Refuse(error, fmt::format("CoordinateDescentOptions::tolerance = {}: expected > 0", tolerance));
+  if (!(kkt_scale > 0 && std::isfinite(kkt_scale))) return Refuse(error, fmt::format("CoordinateDescentOptions::kkt_scale = {}: expected > 0", kkt_scale));
+  if (max_sweeps < 1) return Refuse(error, fmt::format("CoordinateDescentOptions::max_sweeps = {}: expected >= 1", max_sweeps));
   return true;
 }
 

@@ -49,22 +49,22 @@ ReducedOptimizer MakeStlsqOptimizer(const StlsqOptions& options) {
 }
 
 bool EnsembleOptions::IsValid(std::string* error) const {
-  if (replicates < 1) return Refuse(error, fmt::format("ensemble-replicates = {}: expected >= 1", replicates));
-  if (blocks < 0) return Refuse(error, fmt::format("ensemble-blocks = {}: expected 0 or 1 (no bagging) or >= 2", blocks));
-  if (!(dropout >= 0 && dropout < 1)) return Refuse(error, fmt::format("ensemble-dropout = {}: expected a number in [0, 1)", dropout));
-  if (dropout_terms < 0) return Refuse(error, fmt::format("ensemble-dropout-terms = {}: expected >= 0", dropout_terms));
+  if (replicates < 1) return Refuse(error, fmt::format("EnsembleOptions::replicates = {}: expected >= 1", replicates));
+  if (blocks < 0) return Refuse(error, fmt::format("EnsembleOptions::blocks = {}: expected 0 or 1 (no bagging) or >= 2", blocks));
+  if (!(dropout >= 0 && dropout < 1)) return Refuse(error, fmt::format("EnsembleOptions::dropout = {}: expected a number in [0, 1)", dropout));
+  if (dropout_terms < 0) return Refuse(error, fmt::format("EnsembleOptions::dropout_terms = {}: expected >= 0", dropout_terms));
   if (dropout_terms > 0 && dropout > 0) {
-    return Refuse(error, fmt::format("ensemble-dropout-terms = {} and ensemble-dropout = {}: give one of them, not both",
+    return Refuse(error, fmt::format("EnsembleOptions::dropout_terms = {} and EnsembleOptions::dropout = {}: give one of them, not both",
                             dropout_terms, dropout));
   }
   if (!(inclusion_threshold > 0 && inclusion_threshold <= 1)) {
-    return Refuse(error, fmt::format("ensemble-inclusion = {}: expected a number in (0, 1]", inclusion_threshold));
+    return Refuse(error, fmt::format("EnsembleOptions::inclusion_threshold = {}: expected a number in (0, 1]", inclusion_threshold));
   }
   if (!(min_success_fraction > 0 && min_success_fraction <= 1)) {
-    return Refuse(error, fmt::format("ensemble-min-success = {}: expected a number in (0, 1]", min_success_fraction));
+    return Refuse(error, fmt::format("EnsembleOptions::min_success_fraction = {}: expected a number in (0, 1]", min_success_fraction));
   }
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) {
-    return Refuse(error, fmt::format("ensemble rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
+    return Refuse(error, fmt::format("EnsembleOptions::rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
   }
   return true;
 }
@@ -249,11 +249,11 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
   if (factors.blocks() == 0) throw InputError("FitEnsemble: no rows");
   const bool bagging = options.blocks >= 2;
   if (bagging && factors.blocks() < 2) {
-    throw InputError(fmt::format("ensemble-blocks = {}: the data holds only {} row block ({} rows); bagging needs >= 2",
+    throw InputError(fmt::format("EnsembleOptions::blocks = {}: the data holds only {} row block ({} rows); bagging needs >= 2",
                                  options.blocks, factors.blocks(), factors.rows()));
   }
   if (options.dropout_terms >= p) {
-    throw InputError(fmt::format("ensemble-dropout-terms = {}: expected fewer than the {} library terms",
+    throw InputError(fmt::format("EnsembleOptions::dropout_terms = {}: expected fewer than the {} library terms",
                                  options.dropout_terms, p));
   }
   if (!optimizer) throw InputError("FitEnsemble: no optimizer");

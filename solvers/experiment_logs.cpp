@@ -63,7 +63,7 @@ void CheckLikeFirst(const Log& first, const Log& log, double h) {
   }
   if (log.time_index < 0 || log.names[static_cast<std::size_t>(log.time_index)] !=
                                 first.names[static_cast<std::size_t>(first.time_index)]) {
-    throw InputError(fmt::format("{}: time column '{}', but {} has '{}' (--time NAME names one for all logs)", log.path,
+    throw InputError(fmt::format("{}: time column '{}', but {} has '{}' (CsvReadOptions::time_column names one for all logs)", log.path,
                                  log.time_index < 0 ? "" : Echo(log.names[static_cast<std::size_t>(log.time_index)]),
                                  first.path, Echo(first.names[static_cast<std::size_t>(first.time_index)])));
   }

@@ -14,14 +14,14 @@ namespace mfdc {
 
 bool JointStlsqOptions::IsValid(Eigen::Index unknowns, std::string* error) const {
   if (static_cast<Eigen::Index>(threshold.size()) != unknowns) {
-    return Refuse(error, fmt::format("threshold: {} values for {} unknowns", threshold.size(), unknowns));
+    return Refuse(error, fmt::format("JointStlsqOptions::threshold: {} values for {} unknowns", threshold.size(), unknowns));
   }
   for (size_t j = 0; j < threshold.size(); ++j) {
     if (!(std::isfinite(threshold[j]) && threshold[j] >= 0)) {
-      return Refuse(error, fmt::format("threshold = {} (unknown {}): expected a finite number >= 0", threshold[j], j));
+      return Refuse(error, fmt::format("JointStlsqOptions::threshold = {} (unknown {}): expected a finite number >= 0", threshold[j], j));
     }
   }
-  if (max_sweeps < 1) return Refuse(error, fmt::format("max_sweeps = {}: expected >= 1", max_sweeps));
+  if (max_sweeps < 1) return Refuse(error, fmt::format("JointStlsqOptions::max_sweeps = {}: expected >= 1", max_sweeps));
   return true;
 }
 

@@ -133,17 +133,17 @@ void CheckInputs(const Paper16Options& options, const std::vector<MatrixXd>& A, 
 
 bool Paper16Options::IsValid(std::string* error) const {
   if (!(std::isfinite(gap_tolerance) && gap_tolerance > 0.0 && gap_tolerance < 1.0)) {
-    return Refuse(error, fmt::format("Paper16Options::gap_tolerance must be in (0, 1), got {}", gap_tolerance));
+    return Refuse(error, fmt::format("Paper16Options::gap_tolerance = {}: expected a number in (0, 1)", gap_tolerance));
   }
   if (max_iterations < 1) {
-    return Refuse(error, fmt::format("Paper16Options::max_iterations must be >= 1, got {}", max_iterations));
+    return Refuse(error, fmt::format("Paper16Options::max_iterations = {}: expected >= 1", max_iterations));
   }
   if (!(std::isfinite(max_relative_input_weight) && max_relative_input_weight > 0.0)) {
-    return Refuse(error, fmt::format("Paper16Options::max_relative_input_weight must be finite and > 0, got {}",
+    return Refuse(error, fmt::format("Paper16Options::max_relative_input_weight = {}: expected a finite number > 0",
                             max_relative_input_weight));
   }
   if (!(std::isfinite(certification_tolerance) && certification_tolerance >= 0.0)) {
-    return Refuse(error, fmt::format("Paper16Options::certification_tolerance must be finite and >= 0, got {}",
+    return Refuse(error, fmt::format("Paper16Options::certification_tolerance = {}: expected a finite number >= 0",
                             certification_tolerance));
   }
   return true;

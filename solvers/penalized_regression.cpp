@@ -19,18 +19,18 @@
 namespace mfdc {
 
 bool PenalizedOptions::IsValid(std::string* error) const {
-  if (!(std::isfinite(alpha) && alpha >= 0)) return Refuse(error, fmt::format("--alpha must be >= 0, got {}", alpha));
-  if (!(l1_ratio >= 0 && l1_ratio <= 1)) return Refuse(error, fmt::format("--l1-ratio must be in [0, 1], got {}", l1_ratio));
+  if (!(std::isfinite(alpha) && alpha >= 0)) return Refuse(error, fmt::format("PenalizedOptions::alpha = {}: expected >= 0", alpha));
+  if (!(l1_ratio >= 0 && l1_ratio <= 1)) return Refuse(error, fmt::format("PenalizedOptions::l1_ratio = {}: expected a number in [0, 1]", l1_ratio));
   if (!(std::isfinite(adaptive_gamma) && adaptive_gamma > 0)) {
-    return Refuse(error, fmt::format("--adaptive-gamma must be > 0, got {}", adaptive_gamma));
+    return Refuse(error, fmt::format("PenalizedOptions::adaptive_gamma = {}: expected > 0", adaptive_gamma));
   }
   if (!(std::isfinite(adaptive_ridge) && adaptive_ridge >= 0)) {
-    return Refuse(error, fmt::format("--adaptive-ridge must be >= 0, got {}", adaptive_ridge));
+    return Refuse(error, fmt::format("PenalizedOptions::adaptive_ridge = {}: expected >= 0", adaptive_ridge));
   }
-  if (!(std::isfinite(tolerance) && tolerance > 0)) return Refuse(error, fmt::format("--tolerance must be > 0, got {}", tolerance));
-  if (max_iterations < 1) return Refuse(error, fmt::format("--max-iterations must be >= 1, got {}", max_iterations));
+  if (!(std::isfinite(tolerance) && tolerance > 0)) return Refuse(error, fmt::format("PenalizedOptions::tolerance = {}: expected > 0", tolerance));
+  if (max_iterations < 1) return Refuse(error, fmt::format("PenalizedOptions::max_iterations = {}: expected >= 1", max_iterations));
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) {
-    return Refuse(error, fmt::format("--rank-tolerance must be in (0, 1), got {}", rank_tolerance));
+    return Refuse(error, fmt::format("PenalizedOptions::rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
   }
   return true;
 }
@@ -644,7 +644,7 @@ Eigen::MatrixXd Report(const PenalizedOptions& options, const Reduced& red, doub
   summary->message =
       converged ? fmt::format("{} converged: KKT violation {:.3g} (relative to alpha), {} iterations", NameOf(options.method),
                               summary->kkt_violation, summary->iterations)
-                : fmt::format("{}: KKT violation {:.3g} still above --tolerance {:.3g} after {} iterations",
+                : fmt::format("{}: KKT violation {:.3g} still above PenalizedOptions::tolerance {:.3g} after {} iterations",
                               NameOf(options.method), summary->kkt_violation, options.tolerance, summary->iterations);
   return red.scale.cwiseInverse().asDiagonal() * X;
 }
@@ -722,7 +722,7 @@ double PenalizedAlphaMax(const PenalizedOptions& options, const Eigen::Ref<const
   CheckOptions(options);
   CheckReduced(R, p);
   if (options.method == PenalizedMethod::kElasticNet && options.l1_ratio == 0) {
-    throw InputError("--l1-ratio must be > 0 for a regularization path (no alpha zeroes a ridge fit), got 0");
+    throw InputError("PenalizedOptions::l1_ratio = 0: expected > 0 for a regularization path (no alpha zeroes a ridge fit)");
   }
   Reduced red = MakeReduced(options, R, p, rows);
   if (red.adaptive) SetAdaptiveWeights(options, &red);
@@ -734,7 +734,7 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
                    const std::vector<std::string>& names) {
   CheckOptions(options);
   CheckReduced(R, p);
-  if (num_alphas < 2) throw InputError(fmt::format("--num-alphas must be >= 2, got {}", num_alphas));
+  if (num_alphas < 2) throw InputError(fmt::format("PenalizedPath: num_alphas = {}: expected >= 2", num_alphas));
   *result = PenalizedPathResult{};
   PenalizedSummary check;
   if (Refuse(options, R, p, rows, StrictlyConvex(options, true), &check, names)) {

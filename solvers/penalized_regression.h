@@ -111,7 +111,7 @@ struct PenalizedOptions {
   double rank_tolerance = 1e-10;
   PenalizedSolver solver = PenalizedSolver::kCeres;
 
-  /// Messages name the command-line option: "--alpha must be >= 0, got -1".
+  /// Messages name the field: "PenalizedOptions::alpha = -1: expected >= 0".
   bool IsValid(std::string* error) const;
 };
 

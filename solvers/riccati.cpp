@@ -436,27 +436,27 @@ bool RiccatiOptions::IsValid(std::string* error) const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
   if (!positive(imaginary_axis_tolerance)) {
     return Refuse(error, 
-        fmt::format("RiccatiOptions::imaginary_axis_tolerance must be finite and > 0, got {}", imaginary_axis_tolerance));
+        fmt::format("RiccatiOptions::imaginary_axis_tolerance = {}: expected a finite number > 0", imaginary_axis_tolerance));
   }
   if (!positive(min_reciprocal_condition) || min_reciprocal_condition >= 1.0) {
     return Refuse(error, 
-        fmt::format("RiccatiOptions::min_reciprocal_condition must be in (0, 1), got {}", min_reciprocal_condition));
+        fmt::format("RiccatiOptions::min_reciprocal_condition = {}: expected a number in (0, 1)", min_reciprocal_condition));
   }
   if (max_refinement_steps < 0) {
-    return Refuse(error, fmt::format("RiccatiOptions::max_refinement_steps must be >= 0, got {}", max_refinement_steps));
+    return Refuse(error, fmt::format("RiccatiOptions::max_refinement_steps = {}: expected >= 0", max_refinement_steps));
   }
   if (!(std::isfinite(refinement_tolerance) && refinement_tolerance >= 0.0)) {
     return Refuse(error, 
-        fmt::format("RiccatiOptions::refinement_tolerance must be finite and >= 0, got {}", refinement_tolerance));
+        fmt::format("RiccatiOptions::refinement_tolerance = {}: expected a finite number >= 0", refinement_tolerance));
   }
   if (!positive(max_relative_residual)) {
-    return Refuse(error, fmt::format("RiccatiOptions::max_relative_residual must be > 0, got {}", max_relative_residual));
+    return Refuse(error, fmt::format("RiccatiOptions::max_relative_residual = {}: expected > 0", max_relative_residual));
   }
   if (!positive(rank_tolerance) || rank_tolerance >= 1.0) {
-    return Refuse(error, fmt::format("RiccatiOptions::rank_tolerance must be in (0, 1), got {}", rank_tolerance));
+    return Refuse(error, fmt::format("RiccatiOptions::rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
   }
   if (!(std::isfinite(symmetry_tolerance) && symmetry_tolerance >= 0.0)) {
-    return Refuse(error, fmt::format("RiccatiOptions::symmetry_tolerance must be finite and >= 0, got {}", symmetry_tolerance));
+    return Refuse(error, fmt::format("RiccatiOptions::symmetry_tolerance = {}: expected a finite number >= 0", symmetry_tolerance));
   }
   return true;
 }

@@ -37,46 +37,46 @@ PenalizedMethod ToPenalizedMethod(SparseOptimizer optimizer) {
 
 bool IdentifyOptions::IsValid(std::string* error) const {
   if (sg_window != 0 && sg_window != 1 && (sg_window < 3 || sg_window % 2 == 0)) {
-    return Refuse(error, fmt::format("sg-window = {}: expected auto, 1 (no smoothing) or an odd number >= 3", sg_window));
+    return Refuse(error, fmt::format("IdentifyOptions::sg_window = {}: expected auto, 1 (no smoothing) or an odd number >= 3", sg_window));
   }
   if (sg_window == 0 && !sg_selection.IsValid(error)) return false;
   if (sg_window > 1 && (sg_order < 0 || sg_order >= sg_window)) {
-    return Refuse(error, fmt::format("sg-order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
+    return Refuse(error, fmt::format("IdentifyOptions::sg_order = {}: expected 0 <= order < window ({})", sg_order, sg_window));
   }
   if (derivative == DerivativeMethod::kSavitzkyGolay && sg_window != 0 && (sg_window < 3 || sg_order < 1)) {
-    return Refuse(error, fmt::format("derivative = savgol needs sg-window auto or >= 3, and sg-order >= 1 (have {} and {})", sg_window, sg_order));
+    return Refuse(error, fmt::format("IdentifyOptions::derivative savgol needs IdentifyOptions::sg_window auto or >= 3 and IdentifyOptions::sg_order >= 1 (have {} and {})", sg_window, sg_order));
   }
-  if (!(jump_ratio > 1)) return Refuse(error, fmt::format("jump_ratio = {}: expected > 1", jump_ratio));
-  if (block_rows < 1) return Refuse(error, fmt::format("block_rows = {}: expected >= 1", block_rows));
+  if (!(jump_ratio > 1)) return Refuse(error, fmt::format("IdentifyOptions::jump_ratio = {}: expected > 1", jump_ratio));
+  if (block_rows < 1) return Refuse(error, fmt::format("IdentifyOptions::block_rows = {}: expected >= 1", block_rows));
   if (!stlsq.IsValid(error)) return false;
   const bool reduced = stlsq.backend == LeastSquaresBackend::kReduced;
   const bool dynamics = target == RegressionTarget::kStateDerivatives;
   if (formulation == Formulation::kWeak) {
     if (!weak.IsValid(error)) return false;
-    if (!dynamics) return Refuse(error, "formulation weak: identifies dynamics only (--target dynamics)");
-    if (!reduced) return Refuse(error, fmt::format("formulation weak works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
+    if (!dynamics) return Refuse(error, "IdentifyOptions::formulation weak identifies dynamics only (IdentifyOptions::target dynamics)");
+    if (!reduced) return Refuse(error, fmt::format("IdentifyOptions::formulation weak works on the reduced factor; got StlsqOptions::backend {}", NameOf(stlsq.backend)));
   }
   if (optimizer != SparseOptimizer::kStlsq) {
     PenalizedOptions p = penalized;
     p.method = ToPenalizedMethod(optimizer);
     if (!p.IsValid(error)) return false;
     if (!reduced) {
-      return Refuse(error, fmt::format("optimizer {} works on the reduced factor; got --backend {}", NameOf(optimizer),
+      return Refuse(error, fmt::format("IdentifyOptions::optimizer {} works on the reduced factor; got StlsqOptions::backend {}", NameOf(optimizer),
                               NameOf(stlsq.backend)));
     }
   }
-  if (alpha_path != 0 && alpha_path < 2) return Refuse(error, fmt::format("alpha-path = {}: expected 0 (off) or >= 2", alpha_path));
+  if (alpha_path != 0 && alpha_path < 2) return Refuse(error, fmt::format("IdentifyOptions::alpha_path = {}: expected 0 (off) or >= 2", alpha_path));
   if (alpha_path != 0 && optimizer == SparseOptimizer::kStlsq) {
-    return Refuse(error, "alpha-path needs a penalized --optimizer (lasso, adaptive-lasso, elastic-net, group-lasso)");
+    return Refuse(error, "IdentifyOptions::alpha_path needs a penalized IdentifyOptions::optimizer (lasso, adaptive-lasso, elastic-net, group-lasso)");
   }
   if (use_ensemble) {
     if (!ensemble.IsValid(error)) return false;
-    if (!reduced) return Refuse(error, fmt::format("the ensemble works on the reduced factor; got --backend {}", NameOf(stlsq.backend)));
-    if (alpha_path != 0) return Refuse(error, "alpha-path and the ensemble cannot be combined");
+    if (!reduced) return Refuse(error, fmt::format("IdentifyOptions::use_ensemble works on the reduced factor; got StlsqOptions::backend {}", NameOf(stlsq.backend)));
+    if (alpha_path != 0) return Refuse(error, "IdentifyOptions::alpha_path and IdentifyOptions::use_ensemble cannot be combined");
   }
   if (refine) {
     if (!refinement.IsValid(error)) return false;
-    if (!dynamics) return Refuse(error, "refine trajectory: refines dynamics only (--target dynamics)");
+    if (!dynamics) return Refuse(error, "IdentifyOptions::refine refines dynamics only (IdentifyOptions::target dynamics)");
   }
   return true;
 }
@@ -98,7 +98,7 @@ bool LooksLikeInput(const std::string& name) {
 std::string IdentificationColumns::Describe() const {
   std::string guessed;
   if (states_guessed || inputs_guessed) {
-    guessed = fmt::format(" (guessed: {}{}{}; --states and --inputs set them)", inputs_guessed ? "inputs by name" : "",
+    guessed = fmt::format(" (guessed: {}{}{}; LogSelection::states and LogSelection::inputs set them)", inputs_guessed ? "inputs by name" : "",
                           states_guessed && inputs_guessed ? ", " : "", states_guessed ? "states are the other columns" : "");
   }
   return fmt::format("time {}, states [{}], inputs [{}]{}", time.empty() ? std::string("(none)") : fmt::format("'{}'", Echo(time)),
@@ -111,7 +111,7 @@ std::vector<std::string> IdentificationColumns::Warnings() const {
   if (!unused.empty()) {
     w.push_back(fmt::format("column{} [{}] left out: neither the time, a state nor an input{}", unused.size() > 1 ? "s" : "",
                             Echo(fmt::format("{}", fmt::join(unused, ", ")), 400),
-                            !states_guessed && inputs_guessed ? " (--states without --inputs; name inputs with --inputs)"
+                            !states_guessed && inputs_guessed ? " (LogSelection::states without LogSelection::inputs; name inputs with LogSelection::inputs)"
                                                               : ""));
   }
   return w;
@@ -183,11 +183,11 @@ void CheckIdentificationData(const IdentifyOptions& options, const std::string& 
   if (!(h > 0)) throw InputError(fmt::format("{}: sample time must be > 0 (got {})", source, h));
   const int needed = std::max(options.sg_window, 3);
   if (samples < needed) {
-    throw InputError(fmt::format("{}: {} samples, fewer than the {} the filter needs (sg-window {})", source, samples,
+    throw InputError(fmt::format("{}: {} samples, fewer than the {} the filter needs (IdentifyOptions::sg_window = {})", source, samples,
                                  needed, options.sg_window));
   }
   if (options.target == RegressionTarget::kInputs && num_inputs == 0) {
-    throw InputError(fmt::format("{}: --target inputs needs at least one input column", source));
+    throw InputError(fmt::format("{}: IdentifyOptions::target inputs needs at least one input column", source));
   }
 }
 
@@ -532,7 +532,7 @@ IdentificationStream::IdentificationStream(const IdentifyOptions& options, std::
   s.dynamics = options.target == RegressionTarget::kStateDerivatives;
   s.n = static_cast<Eigen::Index>(states.size());
   s.k = static_cast<Eigen::Index>(inputs.size());
-  if (!s.dynamics && s.k == 0) throw InputError(fmt::format("{}: --target inputs needs at least one input column", s.source));
+  if (!s.dynamics && s.k == 0) throw InputError(fmt::format("{}: IdentifyOptions::target inputs needs at least one input column", s.source));
   // Theta(X, U) for the dynamics, Theta(X) (eq. 12) for a feedback law.
   s.library = LogLibrary(options.library, s.source, states, s.dynamics ? inputs : std::vector<std::string>{});
   s.p = s.library.size();
@@ -831,7 +831,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   if (s.summary.segments == 0) {
     throw InputError(fmt::format(
         "{}: no stretch between input jumps is as long as the filter needs ({} samples): {} segments, the longest "
-        "{} samples; use a smaller --sg-window or a slower input",
+        "{} samples; use a smaller IdentifyOptions::sg_window or a slower input",
         s.source, s.needed, s.segments_seen, s.longest_segment));
   }
   s.ProcessHeld();

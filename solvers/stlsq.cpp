@@ -18,22 +18,22 @@ bool ResidualAccepted(const StlsqOptions& options, double rms, double full_rms, 
 }
 
 bool StlsqOptions::IsValid(std::string* error) const {
-  if (!(std::isfinite(threshold) && threshold >= 0)) return Refuse(error, fmt::format("threshold = {}: expected a finite number >= 0", threshold));
+  if (!(std::isfinite(threshold) && threshold >= 0)) return Refuse(error, fmt::format("StlsqOptions::threshold = {}: expected a finite number >= 0", threshold));
   if (threshold_path != 0 && (threshold_path < 2 || threshold_path > 1000)) {
-    return Refuse(error, fmt::format("threshold_path = {}: expected 0 (a fixed threshold) or 2 to 1000 thresholds", threshold_path));
+    return Refuse(error, fmt::format("StlsqOptions::threshold_path = {}: expected 0 (a fixed threshold) or 2 to 1000 thresholds", threshold_path));
   }
   if (!(std::isfinite(residual_tolerance) && residual_tolerance >= 0)) {
-    return Refuse(error, fmt::format("residual_tolerance = {}: expected a finite number >= 0", residual_tolerance));
+    return Refuse(error, fmt::format("StlsqOptions::residual_tolerance = {}: expected a finite number >= 0", residual_tolerance));
   }
   if (!(std::isfinite(residual_floor) && residual_floor >= 0)) {
-    return Refuse(error, fmt::format("residual_floor = {}: expected a finite number >= 0", residual_floor));
+    return Refuse(error, fmt::format("StlsqOptions::residual_floor = {}: expected a finite number >= 0", residual_floor));
   }
   if (!(std::isfinite(keep_significant_t) && keep_significant_t >= 0)) {
-    return Refuse(error, fmt::format("keep_significant_t = {}: expected a finite number >= 0", keep_significant_t));
+    return Refuse(error, fmt::format("StlsqOptions::keep_significant_t = {}: expected a finite number >= 0", keep_significant_t));
   }
-  if (max_sweeps < 1) return Refuse(error, fmt::format("max_sweeps = {}: expected >= 1", max_sweeps));
-  if (!(std::isfinite(ridge) && ridge >= 0)) return Refuse(error, fmt::format("ridge = {}: expected a finite number >= 0", ridge));
-  if (!(rank_tolerance > 0 && rank_tolerance < 1)) return Refuse(error, fmt::format("rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
+  if (max_sweeps < 1) return Refuse(error, fmt::format("StlsqOptions::max_sweeps = {}: expected >= 1", max_sweeps));
+  if (!(std::isfinite(ridge) && ridge >= 0)) return Refuse(error, fmt::format("StlsqOptions::ridge = {}: expected a finite number >= 0", ridge));
+  if (!(rank_tolerance > 0 && rank_tolerance < 1)) return Refuse(error, fmt::format("StlsqOptions::rank_tolerance = {}: expected a number in (0, 1)", rank_tolerance));
   return true;
 }
 

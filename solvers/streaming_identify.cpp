@@ -20,18 +20,17 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   if (!options.IsValid(&error)) throw InputError(error);
   if (options.stlsq.backend != LeastSquaresBackend::kReduced) {
     throw InputError(fmt::format(
-        "--backend {}: a log read in blocks needs --backend reduced (the {} backend holds the whole library in memory)",
+        "StlsqOptions::backend {}: a log read in blocks needs StlsqOptions::backend reduced (the {} backend holds the whole library in memory)",
         NameOf(options.stlsq.backend), NameOf(options.stlsq.backend)));
   }
   if (!blocks.IsValid(&error)) throw InputError(error);
   const auto needs_memory = [&](const char* what) {
-    return InputError(fmt::format("{}: {} needs the log in memory; drop --stream or raise --memory-budget above the "
-                                  "log's size",
+    return InputError(fmt::format("{}: {} needs the whole log in memory, not read in blocks",
                                   path, what));
   };
-  if (options.refine) throw needs_memory("--refine trajectory");
-  if (options.formulation == Formulation::kWeak) throw needs_memory("--formulation weak");
-  if (options.use_ensemble) throw needs_memory("the ensemble (its row blocks are cut once the rows are counted)");
+  if (options.refine) throw needs_memory("IdentifyOptions::refine");
+  if (options.formulation == Formulation::kWeak) throw needs_memory("IdentifyOptions::formulation weak");
+  if (options.use_ensemble) throw needs_memory("IdentifyOptions::use_ensemble (its row blocks are cut once the rows are counted)");
 
   const auto start = Clock::now();
   CsvBlockReader reader(path, csv, blocks.block_bytes);

@@ -40,7 +40,7 @@ struct StreamingStats {
 /// Identify(options, SelectIdentificationData(ReadCsvLog(path, csv), selection...)) without
 /// holding the log: the same checks in the same order, refused with the same messages (the log's
 /// errors with file:line:column, then the columns, then the data), and the same model to rounding.
-/// Needs the reduced backend (the others hold the whole library: InputError naming --backend) and
+/// Needs the reduced backend (the others hold the whole library: InputError naming StlsqOptions::backend) and
 /// a regular file (read twice).
 bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
                              const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,

@@ -21,25 +21,25 @@ namespace mfdc {
 
 bool TrajectoryRefinementOptions::IsValid(std::string* error) const {
   if (segment_samples != 0 && segment_samples < 2) {
-    return Refuse(error, fmt::format("segment_samples = {}: expected 0 (automatic) or >= 2", segment_samples));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::segment_samples = {}: expected 0 (automatic) or >= 2", segment_samples));
   }
   if (stride < 1 || (segment_samples > 0 && stride >= segment_samples)) {
-    return Refuse(error, fmt::format("stride = {}: expected 1 <= stride < segment_samples ({})", stride, segment_samples));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::stride = {}: expected 1 <= stride < segment_samples ({})", stride, segment_samples));
   }
   if (!(std::isfinite(continuity_weight) && continuity_weight >= 0)) {
-    return Refuse(error, fmt::format("continuity_weight = {}: expected a finite number >= 0 (0: automatic)", continuity_weight));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::continuity_weight = {}: expected a finite number >= 0 (0: automatic)", continuity_weight));
   }
-  if (max_iterations < 1) return Refuse(error, fmt::format("max_iterations = {}: expected >= 1", max_iterations));
+  if (max_iterations < 1) return Refuse(error, fmt::format("TrajectoryRefinementOptions::max_iterations = {}: expected >= 1", max_iterations));
   if (!(function_tolerance > 0 && function_tolerance < 1)) {
-    return Refuse(error, fmt::format("function_tolerance = {}: expected a number in (0, 1)", function_tolerance));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::function_tolerance = {}: expected a number in (0, 1)", function_tolerance));
   }
   if (!(std::isfinite(threshold) && threshold >= 0)) {
-    return Refuse(error, fmt::format("threshold = {}: expected a finite number >= 0", threshold));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::threshold = {}: expected a finite number >= 0", threshold));
   }
-  if (max_prune_rounds < 0) return Refuse(error, fmt::format("max_prune_rounds = {}: expected >= 0", max_prune_rounds));
-  if (num_threads < 0) return Refuse(error, fmt::format("num_threads = {}: expected >= 0 (0: all)", num_threads));
+  if (max_prune_rounds < 0) return Refuse(error, fmt::format("TrajectoryRefinementOptions::max_prune_rounds = {}: expected >= 0", max_prune_rounds));
+  if (num_threads < 0) return Refuse(error, fmt::format("TrajectoryRefinementOptions::num_threads = {}: expected >= 0 (0: all)", num_threads));
   if (!(std::isfinite(divergence_factor) && divergence_factor > 1)) {
-    return Refuse(error, fmt::format("divergence_factor = {}: expected a finite number > 1", divergence_factor));
+    return Refuse(error, fmt::format("TrajectoryRefinementOptions::divergence_factor = {}: expected a finite number > 1", divergence_factor));
   }
   return true;
 }
@@ -176,12 +176,14 @@ class Shooting {
     for (Index i = b;; ++i) {
       if ((i - b) % stride_ == 0 && (i < e || is_last)) visit(row++, i, w.x, w.S);
       if (i == e) break;
-      w.ua = U_.row(i).transpose();
-      if (zoh_) {
-        w.um = w.ub = w.ua;
-      } else {
-        w.ub = U_.row(i + 1).transpose();
-        w.um = 0.5 * (w.ua + w.ub);
+      if (k_ > 0) {  // a row of an input-less U_ would offset its null data pointer
+        w.ua = U_.row(i).transpose();
+        if (zoh_) {
+          w.um = w.ub = w.ua;
+        } else {
+          w.ub = U_.row(i + 1).transpose();
+          w.um = 0.5 * (w.ua + w.ub);
+        }
       }
       Step(gamma, sens, w);
       for (int t = 0; t < n_; ++t)

@@ -35,11 +35,11 @@ int WeakFormOptions::ResolvedStride(Eigen::Index m) const {
 
 bool WeakFormOptions::IsValid(std::string* error) const {
   if (window != 0 && window < 5) {
-    return Refuse(error, fmt::format("--weak-window = {}: expected 0 (automatic) or at least 5 samples", window));
+    return Refuse(error, fmt::format("WeakFormOptions::window = {}: expected 0 (automatic) or at least 5 samples", window));
   }
-  if (stride < 0) return Refuse(error, fmt::format("--weak-stride = {}: expected 0 (automatic) or at least 1 sample", stride));
+  if (stride < 0) return Refuse(error, fmt::format("WeakFormOptions::stride = {}: expected 0 (automatic) or at least 1 sample", stride));
   if (test_order < 1 || test_order > 64) {
-    return Refuse(error, fmt::format("--weak-test-order = {}: expected 1 <= order <= 64 (phi = (1 - s^2)^order)", test_order));
+    return Refuse(error, fmt::format("WeakFormOptions::test_order = {}: expected 1 <= order <= 64 (phi = (1 - s^2)^order)", test_order));
   }
   return true;
 }
@@ -85,7 +85,7 @@ WeakFormSummary PrepareWeakForm(const WeakFormOptions& options, const CandidateL
   if (!(h > 0) || !std::isfinite(h)) throw InputError(fmt::format("weak form: sample time must be > 0 (got {})", h));
   const int window = options.ResolvedWindow(m), stride = options.ResolvedStride(m);
   if (window > m || window < 5) {
-    throw InputError(fmt::format("--weak-window = {}: the data has {} samples, fewer than one window (at least 5)",
+    throw InputError(fmt::format("WeakFormOptions::window = {}: the data has {} samples, fewer than one window (at least 5)",
                                  window, m));
   }
 
@@ -175,8 +175,8 @@ WeakFormSummary ReduceWeakForm(const WeakFormOptions& options, const CandidateLi
   if (summary.windows < p) {
     summary.status = WeakFormSummary::Status::kTooFewWindows;
     summary.message = fmt::format(
-        "weak form: {} windows of {} samples (stride {}) for {} library terms; use a shorter --weak-window or "
-        "--weak-stride, or more data",
+        "weak form: {} windows of {} samples (stride {}) for {} library terms; use a shorter WeakFormOptions::window "
+        "or WeakFormOptions::stride, or more data",
         summary.windows, window, stride, p);
   } else {
     summary.message = fmt::format("weak form: {} windows of {} samples ({:.4g} s), stride {}, test order {}",

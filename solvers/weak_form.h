@@ -67,8 +67,7 @@ struct WeakFormOptions {
   int ResolvedWindow(Eigen::Index m) const;
   int ResolvedStride(Eigen::Index m) const;
 
-  /// Messages name the option as on the command line (--weak-window, --weak-stride,
-  /// --weak-test-order) with its value.
+  /// Messages name the field and its value: "WeakFormOptions::window = 3: expected ...".
   bool IsValid(std::string* error) const;
 };
 

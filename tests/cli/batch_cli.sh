@@ -162,10 +162,10 @@ case "$(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 7)" in *"diverges
 [ -z "$(field "$tmp/div-models/summary.csv" "$tmp/div/fan.csv" 5)" ] && ok || fail "diverging model: a validation error"
 
 # Bad options and folders: refused before anything is written.
-check jobs-zero "--jobs = 0" -- "$mfdc" batch "$logs" --jobs 0 --out "$tmp/none"
-check jobs-negative "--jobs = -3" -- "$mfdc" batch "$logs" --jobs -3 --out "$tmp/none"
+check jobs-zero "--jobs 0: expected" -- "$mfdc" batch "$logs" --jobs 0 --out "$tmp/none"
+check jobs-negative "--jobs -3: expected" -- "$mfdc" batch "$logs" --jobs -3 --out "$tmp/none"
 check jobs-text "--jobs" -- "$mfdc" batch "$logs" --jobs many --out "$tmp/none"
-check sg-window "sg-window = 10" -- "$mfdc" batch "$logs" --sg-window 10 --out "$tmp/none"
+check sg-window "--sg-window 10: expected" -- "$mfdc" batch "$logs" --sg-window 10 --out "$tmp/none"
 check backend "--backend lapack" -- "$mfdc" batch "$logs" --backend lapack --out "$tmp/none"
 check no-match "no file matches --glob '*.log'" -- "$mfdc" batch "$logs" --glob '*.log' --out "$tmp/none"
 check no-folder "$tmp/missing: not a folder" -- "$mfdc" batch "$tmp/missing" --out "$tmp/none"

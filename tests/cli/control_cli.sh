@@ -124,11 +124,11 @@ check leader "--leader 9" -- "$mfdc" control --scenario "$scenario" --protocol t
 check protocol "--protocol flock" -- "$mfdc" control --scenario "$scenario" --protocol flock --out "$tmp/out"
 check gain-size "--gain has 3 entries" -- "$mfdc" control --scenario "$scenario" --gain 1,2,3 --out "$tmp/out"
 check graph-spec "ws:k=3" -- "$mfdc" control --scenario "$scenario" --graph ws:k=3,p=0.1 --out "$tmp/out"
-check step "step = 0" -- "$mfdc" control --scenario "$scenario" --step 0 --out "$tmp/out"
+check step "--step 0" -- "$mfdc" control --scenario "$scenario" --step 0 --out "$tmp/out"
 check agents "--agents 0" -- "$mfdc" scenario --agents 0 --out "$tmp/out"
 
 check integrator "--integrator rk5" -- "$mfdc" control --scenario "$scenario" --integrator rk5 --out "$tmp/out"
-check rtol "rtol = 2" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --rtol 2 --out "$tmp/out"
+check rtol "--rtol 2" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --rtol 2 --out "$tmp/out"
 check trajectories "--trajectories some" -- "$mfdc" control --scenario "$scenario" --trajectories some --out "$tmp/out"
 jq '.agents[0] = {"name": "d1", "model": "duffing", "x0": [0.5, 0]}' "$scenario" >"$tmp/duffing.json"
 check nonlinear-true "--dynamics true designs on the true models" -- "$mfdc" control --scenario "$tmp/duffing.json" --dynamics true --out "$tmp/out"
@@ -174,7 +174,7 @@ jq -e '.simulation.true.message | test("^taylor: [0-9]+ steps")' "$tmp/pop_taylo
   fail "taylor message: $(jq .simulation.true.message "$tmp/pop_taylor/metrics.json")"
 check taylor-excitation "--integrator taylor takes the linear closed loop without a time-dependent input" -- \
   "$mfdc" control --scenario "$tmp/big.json" --dynamics true --gain 1,0 --integrator taylor --excitation 0.5 --out "$tmp/out"
-check max-step "max-step = -1" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --max-step -1 --out "$tmp/out"
+check max-step "--max-step -1" -- "$mfdc" control --scenario "$scenario" --integrator dp45 --max-step -1 --out "$tmp/out"
 
 # The baseline's gain [0.5 0.2] destabilises the modes with lambda > 11.5 (det(A - lambda B K) =
 # 4.01 - 0.35 lambda for the nominal agent): a large network's unconverged Arnoldi check cannot

@@ -143,7 +143,7 @@ check rk4-steps "--t-end 1e+07 / --step 0.01: expected at most 1e+08 RK4 steps, 
 
 # Found by the campaign too: a coupling factor that overflows the gains was refused by the design
 # ladder under another name, and a graph too small for its agents did not say whose agents.
-check coupling-factor "coupling-factor = 1e+308: expected a number in (0, 1e6]" -- \
+check coupling-factor "--coupling-factor 1e+308: expected a number in (0, 1e6]" -- \
   "$mfdc" control --scenario "$root/tests/data/small_scenario.json" --models "$tmp/models" --coupling-factor 1e308 \
   --t-end 1 --out "$tmp/none"
 jq '.agents |= .[:2]' "$root/tests/data/small_scenario.json" >"$tmp/two.json"

@@ -36,5 +36,25 @@ check empty-integer "--alpha-path: expected a number, found an empty value" -- \
   "$mfdc" identify "$tmp/log.csv" --alpha-path "" --out "$tmp/none"
 check empty-float "--t-end: expected a number, found an empty value" -- "$mfdc" identify "$tmp/log.csv" --t-end "" --out "$tmp/none"
 
+# The layers name the fields they refuse (StlsqOptions::threshold); the command line shows the
+# flag that sets each instead (cli/option_names.cpp). No library field name reaches the user.
+check_flag() {  # as check, and the message names no library field
+  check "$@"
+  if grep -q "Options::\|Excitation::\|LogSelection::" "$tmp/err"; then fail "$1: a library field in: $(cat "$tmp/err")"; fi
+}
+scenario="$root/tests/data/small_scenario.json"
+check_flag refine-target "--refine trajectory refines dynamics only (--target dynamics)" -- \
+  "$mfdc" identify "$tmp/log.csv" --formulation strong --refine trajectory --target inputs --out "$tmp/none"
+check_flag weak-backend "--formulation weak works on the reduced factor; got --backend dense" -- \
+  "$mfdc" identify "$tmp/log.csv" --formulation weak --backend dense --out "$tmp/none"
+check_flag alpha-path "--alpha-path needs a penalized --optimizer" -- \
+  "$mfdc" identify "$tmp/log.csv" --alpha-path 5 --out "$tmp/none"
+check_flag refine-segment "--refine-segment 1: expected 0 (automatic) or >= 2" -- \
+  "$mfdc" identify "$tmp/log.csv" --refine trajectory --refine-segment 1 --out "$tmp/none"
+check_flag excitation-components "--excitation-components 0: expected 1..1000 sines" -- \
+  "$mfdc" control --scenario "$scenario" --excitation 1 --excitation-components 0 --out "$tmp/none"
+check_flag t-end "--t-end -1: expected a finite number > 0" -- \
+  "$mfdc" control --scenario "$scenario" --dynamics true --t-end -1 --out "$tmp/none"
+
 echo "option_messages_cli: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -98,7 +98,7 @@ check stream-two-logs "--stream reads one log" -- "$mfdc" identify "$tmp/A.csv" 
 check comment-inside "comment_inside.csv:21:1: expected a data row, found a comment line" -- "$mfdc" identify "$tmp/comment_inside.csv" --out "$tmp/none"
 awk -F, 'NR == 40 { $1 = $1 - 0.007 } { print }' OFS=, "$tmp/uniform.csv" >"$tmp/short_step.csv"
 check short-step "short_step.csv:40:1: expected steps within a factor of 2" -- "$mfdc" identify "$tmp/short_step.csv" --out "$tmp/none"
-grep -q -- "--time NAME" "$tmp/err" && ok || fail "short-step: no --time hint"
+grep -q -- "--time names another" "$tmp/err" && ok || fail "short-step: no --time hint"
 sed '3s/"x1 \[m\]"/"x1 [m]/' "$tmp/dialect.csv" >"$tmp/unclosed.csv"
 check unclosed-quote "unclosed.csv:3:" -- "$mfdc" identify "$tmp/unclosed.csv" --out "$tmp/none"
 # The refinement simulates each log on its own and gives back the model of the whole.

@@ -312,7 +312,7 @@ TEST(CsvLog, FindsTheTimeColumnByItsUsualNames) {
 
 TEST(CsvLog, RefusesMissingTimeColumn) {
   const std::string error = ParseError("a,b\n1,2\n3,4\n");
-  EXPECT_NE(error.find("sample.csv:1:1: expected a time column (t, time or timestamp, in any case; --time NAME names another) "
+  EXPECT_NE(error.find("sample.csv:1:1: expected a time column (t, time or timestamp, in any case; CsvReadOptions::time_column names another) "
                        "in the header, found columns: a, b"),
             std::string::npos)
       << error;
@@ -410,7 +410,7 @@ TEST(CsvLog, OptionsValidity) {
     CsvReadOptions options;
     options.time_step_tolerance = -1;
     options.IsValid(&error);
-    EXPECT_NE(error.find("time_step_tolerance = -1: expected a number in (0, 1)"), std::string::npos) << error;
+    EXPECT_NE(error.find("CsvReadOptions::time_step_tolerance = -1: expected a number in (0, 1)"), std::string::npos) << error;
   }
   CsvReadOptions no_name;  // no name: the time column is found by its usual names
   no_name.time_column = "";

@@ -246,7 +246,7 @@ TEST(CsvLogParallel, MinBytesPerThreadMustBePositive) {
   options.min_bytes_per_thread = 0;
   std::string error;
   EXPECT_FALSE(options.IsValid(&error));
-  EXPECT_EQ(error, "min_bytes_per_thread = 0: expected a positive number of bytes");
+  EXPECT_EQ(error, "CsvReadOptions::min_bytes_per_thread = 0: expected a positive number of bytes");
   EXPECT_THROW(ParseCsvLog("t,x\n0,1\n1,2\n", "sample.csv", options), InputError);
 }
 
@@ -290,7 +290,7 @@ TEST(CsvDialect, LineNumbersCountTheCommentLines) {
   EXPECT_NE(error.find("logger.csv:5:1: expected time strictly increasing"), std::string::npos) << error;
   error = DialectError("# a\nclock,x\n0,1\n");
   EXPECT_NE(error.find("logger.csv:2:1: expected a time column"), std::string::npos) << error;
-  EXPECT_NE(error.find("--time NAME"), std::string::npos) << error;
+  EXPECT_NE(error.find("CsvReadOptions::time_column"), std::string::npos) << error;
 }
 
 TEST(CsvDialect, Refusals) {
@@ -322,7 +322,7 @@ TEST(CsvIrregularTime, JitterAndGapsAcceptedOnlyWhenAsked) {
   // The default reader refuses the first step off the median (0.1) by more than the tolerance.
   std::string error = DialectError(text);
   EXPECT_NE(error.find("logger.csv:3:1: expected a uniform time step"), std::string::npos) << error;
-  EXPECT_NE(error.find("--time-tolerance"), std::string::npos) << error;
+  EXPECT_NE(error.find("CsvReadOptions::time_step_tolerance"), std::string::npos) << error;
   CsvReadOptions irregular;
   irregular.irregular_time = true;
   const Log log = ParseCsvLog(text, "logger.csv", irregular);
@@ -338,7 +338,7 @@ TEST(CsvIrregularTime, JitterAndGapsAcceptedOnlyWhenAsked) {
   error = DialectError("t,x\n0,0\n0.1,1\n0.2,2\n0.24,3\n0.34,4\n0.44,5\n", irregular);
   EXPECT_NE(error.find("logger.csv:5:1: expected steps within a factor of 2 of the median step"), std::string::npos)
       << error;
-  EXPECT_NE(error.find("--time NAME"), std::string::npos) << error;
+  EXPECT_NE(error.find("CsvReadOptions::time_column"), std::string::npos) << error;
 }
 
 }  // namespace

@@ -116,19 +116,19 @@ TEST(MultisineExcitation, IsValidNamesTheOption) {
   EXPECT_TRUE(e.IsValid(&error));
   e.amplitude = -1;
   EXPECT_FALSE(e.IsValid(&error));
-  EXPECT_NE(error.find("excitation -1"), std::string::npos) << error;
+  EXPECT_NE(error.find("MultisineExcitation::amplitude = -1"), std::string::npos) << error;
   e.amplitude = std::nan("");
   EXPECT_FALSE(e.IsValid(&error));
-  EXPECT_NE(error.find("excitation nan"), std::string::npos) << error;
+  EXPECT_NE(error.find("MultisineExcitation::amplitude = nan"), std::string::npos) << error;
   e.amplitude = 1;
   e.components = 0;
   EXPECT_FALSE(e.IsValid(&error));
-  EXPECT_NE(error.find("excitation-components 0"), std::string::npos) << error;
+  EXPECT_NE(error.find("MultisineExcitation::components = 0"), std::string::npos) << error;
   e.components = 8;
   e.min_frequency = 3;
   e.max_frequency = 1;
   EXPECT_FALSE(e.IsValid(&error));
-  EXPECT_NE(error.find("excitation-band 3,1"), std::string::npos) << error;
+  EXPECT_NE(error.find("MultisineExcitation::min_frequency, max_frequency = 3,1"), std::string::npos) << error;
   e.min_frequency = 0;
   EXPECT_FALSE(e.IsValid(&error));
 }

@@ -273,15 +273,15 @@ void ExpectInputError(F&& f, const std::string& message) {
 }
 
 TEST(SavitzkyGolayFilter, RefusesBadArguments) {
-  ExpectInputError([] { SavitzkyGolayFilter(10, 3); }, "sg-window = 10: expected an odd number >= 3");
-  ExpectInputError([] { SavitzkyGolayFilter(1, 0); }, "sg-window = 1: expected an odd number >= 3");
-  ExpectInputError([] { SavitzkyGolayFilter(-3, 0); }, "sg-window = -3: expected an odd number >= 3");
-  ExpectInputError([] { SavitzkyGolayFilter(11, 11); }, "sg-order = 11: expected 0 <= order < window (11)");
-  ExpectInputError([] { SavitzkyGolayFilter(11, -1); }, "sg-order = -1: expected 0 <= order < window (11)");
+  ExpectInputError([] { SavitzkyGolayFilter(10, 3); }, "SavitzkyGolayFilter: window = 10: expected an odd number >= 3");
+  ExpectInputError([] { SavitzkyGolayFilter(1, 0); }, "SavitzkyGolayFilter: window = 1: expected an odd number >= 3");
+  ExpectInputError([] { SavitzkyGolayFilter(-3, 0); }, "SavitzkyGolayFilter: window = -3: expected an odd number >= 3");
+  ExpectInputError([] { SavitzkyGolayFilter(11, 11); }, "SavitzkyGolayFilter: order = 11: expected 0 <= order < window (11)");
+  ExpectInputError([] { SavitzkyGolayFilter(11, -1); }, "SavitzkyGolayFilter: order = -1: expected 0 <= order < window (11)");
   ExpectInputError([] { SavitzkyGolayFilter(11, 3, 4); },
-                   "derivative = 4: expected 0 <= derivative <= order (3)");
+                   "SavitzkyGolayFilter: derivative = 4: expected 0 <= derivative <= order (3)");
   ExpectInputError([] { SavitzkyGolayFilter(11, 3, -1); },
-                   "derivative = -1: expected 0 <= derivative <= order (3)");
+                   "SavitzkyGolayFilter: derivative = -1: expected 0 <= derivative <= order (3)");
   const SavitzkyGolayFilter filter(11, 3);
   ExpectInputError([&] { filter.Apply(Eigen::VectorXd::Ones(7)); },
                    "signal has 7 samples, fewer than the Savitzky-Golay window (11) needs");

@@ -71,8 +71,8 @@ grep -q "^7 logs: 0 ok, 0 warning, 3 skipped, 4 failed" "$tmp/mpi.out" && ok || 
 cmp -s "$tmp/one/osc1.json" "$tmp/single/osc1.json" && [ "$(wc -l <"$tmp/one/summary.csv")" -eq 2 ] && ok || fail "one log over two ranks: output"
 
 # Refused on rank 0 with one message, exit code 1 from every rank, nothing written.
-check jobs-zero "--jobs = 0" -- "${mpi[@]}" "$mfdc" batch "$logs" --jobs 0 --out "$tmp/none"
-check sg-window "sg-window = 10" -- "${mpi[@]}" "$mfdc" batch "$logs" --sg-window 10 --out "$tmp/none"
+check jobs-zero "--jobs 0: expected" -- "${mpi[@]}" "$mfdc" batch "$logs" --jobs 0 --out "$tmp/none"
+check sg-window "--sg-window 10: expected" -- "${mpi[@]}" "$mfdc" batch "$logs" --sg-window 10 --out "$tmp/none"
 check no-match "no file matches --glob '*.log'" -- "${mpi[@]}" "$mfdc" batch "$logs" --glob '*.log' --out "$tmp/none"
 check no-folder "$tmp/missing: not a folder" -- "${mpi[@]}" "$mfdc" batch "$tmp/missing" --out "$tmp/none"
 

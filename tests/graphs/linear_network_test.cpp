@@ -302,7 +302,7 @@ TEST(NetworkIntegrators, TaylorFollowsTheAffineClosedLoop) {
     SimulateNetwork(o, c.general, x0);
     ADD_FAILURE() << "taylor on nonlinear agents ran";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--integrator taylor needs linear agents"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("NetworkSimulationOptions::integrator taylor needs linear agents"), std::string::npos) << e.what();
   }
 }
 

@@ -197,7 +197,7 @@ TEST(NetworkExcitation, TaylorRefusesTheTimeDependentInput) {
     SimulateNetwork(o, CompactSystem(c, net), c.x0);
     FAIL() << "expected InputError";
   } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("--integrator taylor takes no external input (--excitation 0.8"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("NetworkSimulationOptions::integrator taylor takes no external input (MultisineExcitation::amplitude 0.8"), std::string::npos)
         << e.what();
   }
 }
@@ -214,7 +214,7 @@ TEST(NetworkExcitation, InvalidExcitationIsRefused) {
     SimulateNetwork(o, s, c.x0);
     FAIL() << "expected InputError";
   } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("--excitation-components 0"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("MultisineExcitation::components = 0"), std::string::npos) << e.what();
   }
 }
 

@@ -283,7 +283,7 @@ TEST(NetworkIdentification, BadOptionsAreNamed) {
     NetworkRegression problem(o, logs);
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--shared x7"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("NetworkIdentifyOptions::shared x7"), std::string::npos) << e.what();
   }
   o = Options(net);
   o.inner_coupling = {Eigen::Matrix3d::Identity()};

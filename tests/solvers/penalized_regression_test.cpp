@@ -342,7 +342,7 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   EXPECT_TRUE(o.IsValid(&error));
   o.alpha = -1;
   EXPECT_FALSE(o.IsValid(&error));
-  EXPECT_EQ(error, "--alpha must be >= 0, got -1");
+  EXPECT_EQ(error, "PenalizedOptions::alpha = -1: expected >= 0");
   const Confounded s = MakeConfounded();
   Eigen::MatrixXd gamma;
   PenalizedSummary summary;
@@ -350,13 +350,13 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   o = PenalizedOptions{};
   o.l1_ratio = 1.5;
   EXPECT_FALSE(o.IsValid(&error));
-  EXPECT_EQ(error, "--l1-ratio must be in [0, 1], got 1.5");
+  EXPECT_EQ(error, "PenalizedOptions::l1_ratio = 1.5: expected a number in [0, 1]");
   o.l1_ratio = -0.1;
   EXPECT_FALSE(o.IsValid(&error));
   o = PenalizedOptions{};
   o.adaptive_gamma = 0;
   EXPECT_FALSE(o.IsValid(&error));
-  EXPECT_NE(error.find("--adaptive-gamma"), std::string::npos);
+  EXPECT_NE(error.find("PenalizedOptions::adaptive_gamma"), std::string::npos);
   try {
     ParseEnum<PenalizedMethod>("ridge", "--optimizer");
     FAIL() << "expected InputError";

@@ -327,7 +327,7 @@ TEST_F(StreamingCsv, RefusesAsTheInMemoryPathDoes) {
   }
   IdentifyOptions dense;
   dense.stlsq.backend = LeastSquaresBackend::kDense;
-  EXPECT_NE(stream_error(file, {}, dense).find("--backend dense"), std::string::npos);
+  EXPECT_NE(stream_error(file, {}, dense).find("StlsqOptions::backend dense"), std::string::npos);
 }
 
 // A wide log (25 states and an input: 3,302 paper-library terms for 201 rows) is refused after

@@ -210,13 +210,13 @@ void ExpectRefused(const WeakFormOptions& options, const std::string& option) {
 TEST(WeakForm, BadOptionsAreRefusedByName) {
   WeakFormOptions o;
   o.window = 3;
-  ExpectRefused(o, "--weak-window = 3");
+  ExpectRefused(o, "WeakFormOptions::window = 3");
   o = {};
   o.stride = -2;
-  ExpectRefused(o, "--weak-stride = -2");
+  ExpectRefused(o, "WeakFormOptions::stride = -2");
   o = {};
   o.test_order = 0;
-  ExpectRefused(o, "--weak-test-order = 0");
+  ExpectRefused(o, "WeakFormOptions::test_order = 0");
   o = {};
   o.window = 101;  // longer than the 100 samples
   const CandidateLibrary library = CandidateLibrary::FromSpec("poly:1", {"x1"}, {});
@@ -225,7 +225,7 @@ TEST(WeakForm, BadOptionsAreRefusedByName) {
   try {
     ReduceWeakForm(o, library, Eigen::MatrixXd::Zero(100, 1), Eigen::MatrixXd(100, 0), 0.1, &qr);
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--weak-window = 101"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("WeakFormOptions::window = 101"), std::string::npos) << e.what();
   }
   // Fewer windows than terms: reported, not solved.
   o.window = 91;
