@@ -547,7 +547,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   if (design.integral_gain.size()) j["integral_gains_first"] = design.integral_gain.head(std::min<Eigen::Index>(design.integral_gain.size(), 10));
   j["seconds"] = seconds;
   // What the timings depend on beyond the command line: the threads, and glibc's tunables as this
-  // process sees them (cli/main.cpp's restart adds glibc.malloc.hugetlb=1: huge-page malloc).
+  // process saw them (glibc.malloc.hugetlb changes how large arrays are paged).
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   j["process"] = {{"threads", ThreadCount()}, {"glibc_tunables", tunables != nullptr ? tunables : ""}};
   return j;

@@ -1,9 +1,6 @@
 // mfdc: model-free distributed control. See README.md and docs/user-guide.md for the commands.
 #include <fmt/core.h>
-#include <unistd.h>
 
-#include <cstdlib>
-#include <cstring>
 #include <exception>
 #include <map>
 #include <new>
@@ -38,31 +35,6 @@ struct MpiRun {
 #endif
   }
 };
-
-// Large allocations on transparent huge pages. The machines here offer them on request only
-// (madvise), and the graph's arrays, Spectra's Krylov basis and their temporaries are plain
-// allocations that would otherwise fault in 4 KiB at a time: at 10^6 agents that made `graph`
-// about 3x and `verify` about 1.7x slower (docs/performance.md). glibc's malloc asks for huge
-// pages when its tunable glibc.malloc.hugetlb is 1, which it reads only at start-up, so the
-// process starts itself once more with it set. Nothing happens when GLIBC_TUNABLES names the
-// tunable already (glibc.malloc.hugetlb=0 keeps 4 KiB pages), under valgrind (the new image
-// would run outside it) or when the restart fails.
-void RestartWithHugePageMalloc(char** argv) {
-  const char* tunables = std::getenv("GLIBC_TUNABLES");
-  if (tunables != nullptr && std::strstr(tunables, "glibc.malloc.hugetlb") != nullptr) return;
-  const char* preload = std::getenv("LD_PRELOAD");
-  if (preload != nullptr && std::strstr(preload, "vgpreload") != nullptr) return;
-  std::string value = tunables != nullptr && *tunables != '\0' ? std::string(tunables) + ":" : std::string();
-  value += "glibc.malloc.hugetlb=1";
-  if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
-  execv("/proc/self/exe", argv);
-  // Still here: the restart failed; run on as is, the environment as it was.
-  if (tunables != nullptr) {
-    setenv("GLIBC_TUNABLES", tunables, 1);
-  } else {
-    unsetenv("GLIBC_TUNABLES");
-  }
-}
 
 // Under MPI every rank parses the same command line: rank 0 alone reports a parse error.
 bool ReportsParseErrors() {
@@ -124,7 +96,6 @@ std::string ExplainParseError(CLI::App& app, int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  RestartWithHugePageMalloc(argv);
   const MpiRun mpi(&argc, &argv);
   CLI::App app{"mfdc: sparse identification of agent dynamics and distributed consensus control"};
   app.require_subcommand(1);

@@ -27,25 +27,19 @@ json_number() { grep "\"$2\":" "$1" | head -1 | sed 's/.*: *\([-0-9.eE+]*\).*/\1
 
 scenario="$root/tests/data/small_scenario.json"
 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" --out "$tmp/pop.json" >/dev/null || fail "scenario"
-# The start-up restart onto huge-page malloc (cli/main.cpp) changes the pages only: turned off by
-# the tunable, or with other tunables set, the same command writes the same file.
-GLIBC_TUNABLES=glibc.malloc.hugetlb=0 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" \
-  --out "$tmp/pop_small_pages.json" >/dev/null || fail "scenario with glibc.malloc.hugetlb=0"
+# glibc's tunables change how memory is paged, not what is computed: with huge-page malloc or
+# another tunable set the same command writes the same file, and metrics.json records the
+# tunables the process was given (mfdc does not set any itself).
+GLIBC_TUNABLES=glibc.malloc.hugetlb=1 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" \
+  --out "$tmp/pop_huge_pages.json" >/dev/null || fail "scenario with glibc.malloc.hugetlb=1"
 GLIBC_TUNABLES=glibc.malloc.check=0 "$mfdc" scenario --agents 40 --spread 0.3 --seed 5 --base "$scenario" \
   --out "$tmp/pop_other_tunable.json" >/dev/null || fail "scenario with another tunable set"
-cmp -s "$tmp/pop.json" "$tmp/pop_small_pages.json" || fail "scenario differs with glibc.malloc.hugetlb=0"
+cmp -s "$tmp/pop.json" "$tmp/pop_huge_pages.json" || fail "scenario differs with glibc.malloc.hugetlb=1"
 cmp -s "$tmp/pop.json" "$tmp/pop_other_tunable.json" || fail "scenario differs with another tunable set"
-# The restart itself, as metrics.json's process record shows it: huge-page malloc by default (the
-# tunables unset or empty), kept off by the tunable, and added to other tunables without dropping
-# them.
-for tunables in unset "" glibc.malloc.hugetlb=0 glibc.malloc.check=0; do
-  case "$tunables" in
-    unset | "") want=glibc.malloc.hugetlb=1 ;;
-    glibc.malloc.hugetlb=0) want=glibc.malloc.hugetlb=0 ;;
-    *) want=glibc.malloc.check=0:glibc.malloc.hugetlb=1 ;;
-  esac
+for tunables in unset glibc.malloc.check=0; do
+  want="$tunables"
   run=(env GLIBC_TUNABLES="$tunables")
-  [ "$tunables" = unset ] && run=(env -u GLIBC_TUNABLES)
+  [ "$tunables" = unset ] && run=(env -u GLIBC_TUNABLES) && want=""
   "${run[@]}" "$mfdc" control --scenario "$tmp/pop.json" --graph ring --dynamics true --gain 1,0 --t-end 1 \
     --out "$tmp/tunables" >/dev/null 2>&1 || fail "control with GLIBC_TUNABLES $tunables"
   seen=$(jq -r .process.glibc_tunables "$tmp/tunables/metrics.json")
