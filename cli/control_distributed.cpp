@@ -33,7 +33,7 @@ double DistributedSince(std::chrono::steady_clock::time_point t0) {
 
 // The options the distributed run cannot honour, refused alike on every rank (they depend on the
 // command line only).
-void RefuseUnsupported(const DistributedControlRequest& r) {
+void RefuseUnsupported(const ControlRequest& r) {
   const std::string under = fmt::format("under MPI ({} ranks)", MpiContext::Size());
   auto refuse = [&](const std::string& what, const std::string& instead) {
     throw InputError(fmt::format("{} is not available {}: {}", what, under, instead));
@@ -54,22 +54,15 @@ void RefuseUnsupported(const DistributedControlRequest& r) {
   }
 }
 
-int Run(const DistributedControlRequest& r) {
+int Run(const ControlRequest& r) {
   using Clock = std::chrono::steady_clock;
   const auto t_start = Clock::now();
   const int ranks = MpiContext::Size(), rank = MpiContext::Rank();
   RefuseUnsupported(r);
   ControlRunOptions o;
   o.protocol.protocol = ParseEnum<Protocol>(r.protocol, "--protocol");
-  o.simulation.t_end = r.t_end;
-  o.simulation.step = r.step;
-  o.simulation.integrator = ParseEnum<Integrator>(r.integrator, "--integrator");
-  o.simulation.rtol = r.rtol;
-  o.simulation.atol = r.atol;
-  o.simulation.max_step = r.max_step;
+  o.simulation = SimulationOf(r);
   o.simulation.record_states = false;
-  std::string error;
-  if (!o.simulation.IsValid(&error)) throw InputError(error);
   if (r.every < 0) throw InputError(fmt::format("--every {}: expected >= 0", r.every));
   const auto steps = static_cast<Eigen::Index>(std::llround(r.t_end / r.step));
 
@@ -300,7 +293,7 @@ int Run(const DistributedControlRequest& r) {
 
 }  // namespace
 
-int RunDistributedControl(const DistributedControlRequest& request) {
+int RunDistributedControl(const ControlRequest& request) {
   try {
     return Run(request);
   } catch (const std::exception& e) {

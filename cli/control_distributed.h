@@ -13,23 +13,12 @@
 // logs, per-agent trajectories) is refused on every rank alike before any collective: one line on rank 0's
 // stderr, exit code 1 on every rank.
 
-#include <cstdint>
-#include <string>
+#include "cli/control_request.h"
 
 namespace mfdc::cli {
 
-/// The options of `mfdc control` as given on the command line (defaults as there).
-struct DistributedControlRequest {
-  std::string scenario, models, graph = "ring", protocol = "consensus", design = "riccati", gain, out;
-  std::string dynamics = "both", integrator = "rk4", trajectories = "auto", logs, partition = "auto", halo = "projected";
-  double t_end = 60, step = 1e-3, excitation = 0, rtol = 1e-6, atol = 1e-9, max_step = 0, coupling_factor = 1.0;
-  long every = 0;
-  std::uint64_t seed = 1;
-  bool feedforward = false, integral = false, common_gain = false;
-};
-
 /// Runs the request on every rank (collective); returns the exit code (0 or 1, the same on every
 /// rank). Errors are reported on rank 0's stderr, never thrown.
-int RunDistributedControl(const DistributedControlRequest& request);
+int RunDistributedControl(const ControlRequest& request);
 
 }  // namespace mfdc::cli
