@@ -317,10 +317,6 @@ void WriteControlMetrics(const ControlRequest& a, const ControlRunResult& run, c
   WriteFileAtomically((std::filesystem::path(a.out) / "metrics.json").string(), metrics.dump(2) + "\n");
 }
 
-double SecondsSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
 // The single-process run: the scenario's agents (explicit, or a population drawn on demand) on
 // the graph, true and learned, then trajectories.csv, metrics.json and the logs.
 int RunControlRequest(const ControlRequest& a) {

@@ -14,6 +14,7 @@
 #include "cli/commands.h"
 #include "cli/control_run.h"
 #include "cli/gains_file.h"
+#include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/parallel_for.h"
@@ -204,71 +205,64 @@ Eigen::VectorXd PredictedOffsets(const Eigen::SparseMatrix<double>& A_cl, const 
   return offsets;
 }
 
-int RunDesign(const DesignArgs& a) {
-  using Clock = std::chrono::steady_clock;
-  const auto t_start = Clock::now();
-  auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+// The design's settings from the command line, checked before any model is read.
+struct DesignSettings {
   ProtocolOptions protocol;
+  GainDesignOptions options;
+  RobustCertificateOptions certificate;
+  bool robust = false;  // --design robust: Riccati designs kept only when the certificate holds
+  bool tracking() const { return protocol.protocol == Protocol::kTracking; }
+};
+
+DesignSettings ResolveDesign(const DesignArgs& a) {
+  DesignSettings d;
+  ProtocolOptions& protocol = d.protocol;
   protocol.protocol = ParseEnum<Protocol>(a.protocol, "--protocol");
   if (protocol.protocol == Protocol::kNone) throw InputError("--protocol none: a design needs consensus or tracking");
   protocol.reference = a.reference;
   protocol.feedforward = a.feedforward;
   protocol.integral = a.integral;
   protocol.integral_weight = a.integral_weight;
-  const bool tracking = protocol.protocol == Protocol::kTracking;
-  if (!tracking && (a.feedforward || a.integral)) throw InputError("--feedforward and --integral act on tracking: add --protocol tracking");
+  if (!d.tracking() && (a.feedforward || a.integral)) throw InputError("--feedforward and --integral act on tracking: add --protocol tracking");
   if (!(std::isfinite(a.reference))) throw InputError(fmt::format("--reference {}: expected a finite number", a.reference));
   if (!(a.integral_weight >= 0 && std::isfinite(a.integral_weight))) {
     throw InputError(fmt::format("--integral-weight {}: expected a finite number > 0 (or 0: chosen)", a.integral_weight));
   }
-  GainDesignOptions options;
-  const bool robust = a.design == "robust";
-  if (robust) {
-    options.method = GainDesignMethod::kRiccati;
+  d.robust = a.design == "robust";
+  if (d.robust) {
+    d.options.method = GainDesignMethod::kRiccati;
   } else if (const auto method = FindEnum<GainDesignMethod>(a.design)) {
-    options.method = *method;
+    d.options.method = *method;
   } else {
     throw InputError(fmt::format("--design {}: expected robust, {}", Echo(a.design, 40), EnumChoices<GainDesignMethod>()));
   }
-  RobustCertificateOptions certificate_options;
-  certificate_options.confidence = a.confidence;
-  if (!certificate_options.IsValid(nullptr)) {
+  d.certificate.confidence = a.confidence;
+  if (!d.certificate.IsValid(nullptr)) {
     throw InputError(fmt::format("--confidence {}: expected a finite number of standard errors > 0", a.confidence));
   }
-  options.coupling_factor = a.coupling_factor;
-  options.common_gain = a.common_gain;
+  d.options.coupling_factor = a.coupling_factor;
+  d.options.common_gain = a.common_gain;
   std::string error;
-  if (!options.IsValid(&error)) throw InputError(error);
-  const std::string out = a.out.empty() ? a.models : a.out;
+  if (!d.options.IsValid(&error)) throw InputError(error);
+  return d;
+}
 
-  auto t0 = Clock::now();
-  LoadedModels loaded = LoadModels(a.models);
-  const double t_load = since(t0);
-  const auto& names = loaded.names;
-  const Eigen::Index N = static_cast<Eigen::Index>(names.size());
-  protocol.leaders = {LeaderIndex(a.leader, names)};
-  const Graph graph = MakeGraphForAgents(a.graph, N, a.seed, names, a.models);
-  // Refused here, where the graph's source is known, before any design work.
-  if (const std::string why = DisconnectedReason(graph); !why.empty()) {
-    throw InputError(fmt::format("--graph {}: {}", Echo(a.graph), why));
-  }
-
-  // The design models: each model's linear part, or its Jacobian at the operating point (the
-  // origin for consensus, its feedforward equilibrium for tracking) where it has other terms.
-  t0 = Clock::now();
-  // Names kept by value: the parsed models are released once linearized.
-  const std::vector<std::string> state_names = loaded.models[0].states(), input_names = loaded.models[0].inputs();
-  const Eigen::Index n = static_cast<Eigen::Index>(state_names.size()), k = static_cast<Eigen::Index>(input_names.size());
+// The design models: each model's linear part, or its Jacobian at the operating point (the
+// origin for consensus, its feedforward equilibrium for tracking) where it has other terms.
+// `notes` says which were linearized (the first 100).
+std::vector<LinearAgent> DesignModels(const LoadedModels& loaded, const ProtocolOptions& protocol, const std::string& source,
+                                      std::vector<std::string>* notes) {
+  const auto N = static_cast<Eigen::Index>(loaded.names.size());
+  const Eigen::Index n = static_cast<Eigen::Index>(loaded.models[0].states().size());
+  const Eigen::Index k = static_cast<Eigen::Index>(loaded.models[0].inputs().size());
   std::vector<LinearAgent> agents(static_cast<size_t>(N));
-  std::vector<std::string> notes;
-  for (Eigen::Index i = 0; i < N; ++i) {
-    const size_t s = static_cast<size_t>(i);
+  for (size_t s = 0; s < agents.size(); ++s) {
     bool nonlinear = false;
     agents[s] = LinearPart(loaded.models[s], &nonlinear);
     if (!nonlinear) continue;
     Eigen::VectorXd x = Eigen::VectorXd::Zero(n), u = Eigen::VectorXd::Zero(k);
     std::string where = "the origin";
-    if (tracking && protocol.feedforward) {
+    if (protocol.protocol == Protocol::kTracking && protocol.feedforward) {
       try {
         SteadyState(agents[s], ControlledStates(agents[s].B), protocol.reference, &x, &u);
         where = "the feedforward equilibrium of its linear part";
@@ -278,58 +272,35 @@ int RunDesign(const DesignArgs& a) {
       }
     }
     agents[s] = Linearization(loaded.models[s], x, u);
-    if (notes.size() < 100) notes.push_back(fmt::format("{}: nonlinear terms; designed on its linearization at {}", names[s], where));
+    if (notes->size() < 100) notes->push_back(fmt::format("{}: nonlinear terms; designed on its linearization at {}", loaded.names[s], where));
   }
-  for (const auto& note : notes) fmt::print(stderr, "mfdc: note: {}\n", note);
-  for (Eigen::Index i = 0; i < N; ++i) {
-    if (agents[static_cast<size_t>(i)].B.isZero(0)) {
-      throw InputError(fmt::format("{}: no term of the model holds an input: a controller cannot act on agent '{}'", a.models, names[static_cast<size_t>(i)]));
+  for (size_t s = 0; s < agents.size(); ++s) {
+    if (agents[s].B.isZero(0)) {
+      throw InputError(fmt::format("{}: no term of the model holds an input: a controller cannot act on agent '{}'", source,
+                                   loaded.names[s]));
     }
   }
-  const double t_linearize = since(t0);
+  return agents;
+}
 
-  std::vector<AgentUncertainty> uncertainty(static_cast<size_t>(N));
-  std::string missing_errors;
-  for (Eigen::Index i = 0; i < N && missing_errors.empty(); ++i) {
-    if (!LinearStandardErrors(loaded.models[static_cast<size_t>(i)], &uncertainty[static_cast<size_t>(i)])) {
-      missing_errors = fmt::format("model '{}' has no standard errors (fit.standard_errors)", names[static_cast<size_t>(i)]);
+// Each model's standard errors for the robust certificate; the first model without them named
+// in the result ("" when all have them).
+std::string ModelUncertainty(const LoadedModels& loaded, std::vector<AgentUncertainty>* uncertainty) {
+  uncertainty->assign(loaded.models.size(), AgentUncertainty{});
+  for (size_t i = 0; i < loaded.models.size(); ++i) {
+    if (!LinearStandardErrors(loaded.models[i], &(*uncertainty)[i])) {
+      return fmt::format("model '{}' has no standard errors (fit.standard_errors)", loaded.names[i]);
     }
   }
-  loaded.models = {};  // parsed models are no longer needed: at 10^6 agents they hold most of the memory
-  if (robust && !missing_errors.empty()) {
-    throw InputError(fmt::format("--design robust: {}; identify it again with identify or batch", missing_errors));
-  }
+  return "";
+}
 
-  t0 = Clock::now();
-  Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
-  if (tracking) pinning = LeaderPinning(N, protocol.leaders);
-  auto certify = [&](const Eigen::SparseMatrix<double>& A_cl, const GainDesign& d) {
-    return CertifyRobustStability(certificate_options, A_cl, graph, pinning, d, protocol, uncertainty);
-  };
-  DesignCheck robust_check = nullptr;
-  if (robust) {
-    robust_check = [&](const GainDesign& d) {
-      const RobustCertificate r = certify(ClosedLoopMatrix(graph, pinning, agents, d, protocol), d);
-      return r.holds ? std::string() : r.message;
-    };
-  }
-  const GainDesign design = DesignVerifiedGains(options, protocol, graph, pinning, agents, names, robust_check);
-  // The chosen design's loop on the models, for its certificate and its predicted offsets;
-  // assembled only when one of them will use it (an empty one of the right size says "too large"
-  // to the certificate).
-  const Eigen::Index states = N * (n + (protocol.integral ? 1 : 0));
-  const bool offsets_wanted = tracking && N <= kMaxOffsetAgents && design.verification.stable;
-  const Eigen::SparseMatrix<double> A_cl = states <= certificate_options.max_states || offsets_wanted
-                                               ? ClosedLoopMatrix(graph, pinning, agents, design, protocol)
-                                               : Eigen::SparseMatrix<double>(states, states);
-  RobustCertificate robust_certificate;
-  if (missing_errors.empty()) {
-    robust_certificate = certify(A_cl, design);
-  } else {
-    robust_certificate.message = "robust certificate not computed: " + missing_errors;
-  }
-  const double t_design = since(t0);
-
+// What gains.json holds: the design, the graph and, for tracking with feedforward, each agent's
+// steady state and input.
+DeployedController MakeController(const ProtocolOptions& protocol, const GainDesign& design, const Graph& graph,
+                                  const Eigen::VectorXd& pinning, const std::vector<LinearAgent>& agents,
+                                  const std::vector<std::string>& names, const std::vector<std::string>& state_names,
+                                  const std::vector<std::string>& input_names) {
   DeployedController c;
   c.protocol = protocol.protocol;
   c.names = names;
@@ -341,7 +312,7 @@ int RunDesign(const DesignArgs& a) {
   c.pinning = pinning;
   c.design = design;
   c.design_message = design.message;
-  if (tracking && protocol.feedforward) {
+  if (protocol.protocol == Protocol::kTracking && protocol.feedforward) {
     for (const auto& agent : agents) {
       Eigen::VectorXd xs, us;
       SteadyState(agent, c.controlled, protocol.reference, &xs, &us);
@@ -349,13 +320,35 @@ int RunDesign(const DesignArgs& a) {
       c.u_ff.push_back(us);
     }
   }
+  return c;
+}
 
-  // Predictions on the design models.
+// design.json's certificate: the check of the loop on the models and the robust certificate.
+nlohmann::json CertificateJson(const GainDesign& design, const RobustCertificate& robust, double confidence) {
+  const ClosedLoopVerification& v = design.verification;
+  return {{"verified_stable", design.condition_met},
+          {"method", v.method},
+          {"message", v.message},
+          {"riccati_margin", FiniteOrNull(design.margin)},
+          {"attempts", design.attempts},
+          {"robust",
+           {{"computed", robust.computed},
+            {"holds", robust.holds},
+            {"confidence", confidence},
+            {"margin", FiniteOrNull(robust.margin)},
+            {"largest_confidence", FiniteOrNull(robust.largest_confidence)},
+            {"lyapunov_norm", FiniteOrNull(robust.lyapunov_norm)},
+            {"perturbation_per_sigma", FiniteOrNull(robust.perturbation_per_sigma)},
+            {"message", robust.message}}}};
+}
+
+// design.json without its timings and offsets: the design's predictions on the models.
+nlohmann::json DesignJson(const DesignArgs& a, const GainDesign& design, const Graph& graph, const RobustCertificate& robust) {
   const ClosedLoopVerification& v = design.verification;
   nlohmann::json j;
   j["format"] = "mfdc-design/1";
   j["status"] = design.condition_met ? "verified" : "not verified";
-  j["agents"] = N;
+  j["agents"] = graph.num_nodes();
   j["models"] = a.models;
   j["graph"] = {{"spec", a.graph}, {"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};
   j["protocol"] = a.protocol;
@@ -373,20 +366,7 @@ int RunDesign(const DesignArgs& a) {
   j["decay_rate"] = FiniteOrNull(v.decay_rate);
   // ||eta(t)|| ~ e^(-decay t): below 2 % of its start after ln(50) / decay.
   j["settling_time"] = v.decay_rate > 0 ? nlohmann::json(std::log(50.0) / v.decay_rate) : nlohmann::json(nullptr);
-  j["certificate"] = {{"verified_stable", design.condition_met},
-                      {"method", v.method},
-                      {"message", v.message},
-                      {"riccati_margin", FiniteOrNull(design.margin)},
-                      {"attempts", design.attempts},
-                      {"robust",
-                       {{"computed", robust_certificate.computed},
-                        {"holds", robust_certificate.holds},
-                        {"confidence", a.confidence},
-                        {"margin", FiniteOrNull(robust_certificate.margin)},
-                        {"largest_confidence", FiniteOrNull(robust_certificate.largest_confidence)},
-                        {"lyapunov_norm", FiniteOrNull(robust_certificate.lyapunov_norm)},
-                        {"perturbation_per_sigma", FiniteOrNull(robust_certificate.perturbation_per_sigma)},
-                        {"message", robust_certificate.message}}}};
+  j["certificate"] = CertificateJson(design, robust, a.confidence);
   double kmax = 0, ksum = 0;
   for (const auto& K : design.K) {
     const double norm = K.operatorNorm();
@@ -397,8 +377,101 @@ int RunDesign(const DesignArgs& a) {
   if (design.integral_gain.size()) {
     j["integral_gain"] = {{"min", design.integral_gain.minCoeff()}, {"max", design.integral_gain.maxCoeff()}};
   }
-  if (offsets_wanted) {
-    const Eigen::VectorXd offsets = PredictedOffsets(A_cl, c, agents);
+  return j;
+}
+
+// The chosen design and what is certified of it.
+struct CertifiedDesign {
+  GainDesign design;
+  Eigen::SparseMatrix<double> A_cl;  // its loop on the models (empty when nothing needs it)
+  RobustCertificate robust;
+  bool offsets_wanted = false;  // tracking offsets predicted (a stable loop, at most kMaxOffsetAgents)
+};
+
+// DesignVerifiedGains (under --design robust, a try counts only when its certificate holds), then
+// the robust certificate of the design kept. The loop is assembled only when the certificate (up
+// to its max_states) or the offsets will use it; an empty one of the right size says "too large"
+// to the certificate.
+CertifiedDesign DesignAndCertify(const DesignSettings& d, const ProtocolOptions& protocol, const Graph& graph,
+                                 const Eigen::VectorXd& pinning, const std::vector<LinearAgent>& agents,
+                                 const std::vector<std::string>& names, const std::vector<AgentUncertainty>& uncertainty,
+                                 const std::string& missing_errors) {
+  auto certify = [&](const Eigen::SparseMatrix<double>& A_cl, const GainDesign& g) {
+    return CertifyRobustStability(d.certificate, A_cl, graph, pinning, g, protocol, uncertainty);
+  };
+  DesignCheck robust_check = nullptr;
+  if (d.robust) {
+    robust_check = [&](const GainDesign& g) {
+      const RobustCertificate r = certify(ClosedLoopMatrix(graph, pinning, agents, g, protocol), g);
+      return r.holds ? std::string() : r.message;
+    };
+  }
+  CertifiedDesign c;
+  c.design = DesignVerifiedGains(d.options, protocol, graph, pinning, agents, names, robust_check);
+  const auto N = static_cast<Eigen::Index>(agents.size());
+  const Eigen::Index states = N * (agents[0].A.rows() + (protocol.integral ? 1 : 0));
+  c.offsets_wanted = d.tracking() && N <= kMaxOffsetAgents && c.design.verification.stable;
+  c.A_cl = states <= d.certificate.max_states || c.offsets_wanted ? ClosedLoopMatrix(graph, pinning, agents, c.design, protocol)
+                                                                  : Eigen::SparseMatrix<double>(states, states);
+  if (missing_errors.empty()) {
+    c.robust = certify(c.A_cl, c.design);
+  } else {
+    c.robust.message = "robust certificate not computed: " + missing_errors;
+  }
+  return c;
+}
+
+// The design's messages and decay rate on stdout; a warning when the loop was not verified.
+void PrintDesignSummary(const GainDesign& design, const RobustCertificate& robust, const std::string& out) {
+  const ClosedLoopVerification& v = design.verification;
+  fmt::print("{}\n{}\n{}\n", design.message, v.message, robust.message);
+  fmt::print("decay rate {} (settling time {} s); wrote {}/gains.json, {}/design.json\n",
+             std::isfinite(v.decay_rate) ? fmt::format("{:.4g}", v.decay_rate) : "n/a",
+             v.decay_rate > 0 ? fmt::format("{:.4g}", std::log(50.0) / v.decay_rate) : "n/a", out, out);
+  if (!design.condition_met) {
+    fmt::print(stderr, "mfdc: warning: the closed loop on the models could not be verified stable: {}\n", v.message);
+  }
+}
+
+int RunDesign(const DesignArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const auto t_start = Clock::now();
+  const DesignSettings d = ResolveDesign(a);
+  const std::string out = a.out.empty() ? a.models : a.out;
+  auto t0 = Clock::now();
+  LoadedModels loaded = LoadModels(a.models);
+  const double t_load = SecondsSince(t0);
+  const std::vector<std::string>& names = loaded.names;
+  const auto N = static_cast<Eigen::Index>(names.size());
+  ProtocolOptions protocol = d.protocol;
+  protocol.leaders = {LeaderIndex(a.leader, names)};
+  const Graph graph = MakeGraphForAgents(a.graph, N, a.seed, names, a.models);
+  // Refused here, where the graph's source is known, before any design work.
+  if (const std::string why = DisconnectedReason(graph); !why.empty()) throw InputError(fmt::format("--graph {}: {}", Echo(a.graph), why));
+  t0 = Clock::now();
+  // Names kept by value: the parsed models are released once linearized.
+  const std::vector<std::string> state_names = loaded.models[0].states(), input_names = loaded.models[0].inputs();
+  std::vector<std::string> notes;
+  const std::vector<LinearAgent> agents = DesignModels(loaded, protocol, a.models, &notes);
+  for (const auto& note : notes) fmt::print(stderr, "mfdc: note: {}\n", note);
+  const double t_linearize = SecondsSince(t0);
+  std::vector<AgentUncertainty> uncertainty;
+  const std::string missing_errors = ModelUncertainty(loaded, &uncertainty);
+  loaded.models = {};  // parsed models are no longer needed: at 10^6 agents they hold most of the memory
+  if (d.robust && !missing_errors.empty()) {
+    throw InputError(fmt::format("--design robust: {}; identify it again with identify or batch", missing_errors));
+  }
+
+  t0 = Clock::now();
+  const Eigen::VectorXd pinning = d.tracking() ? LeaderPinning(N, protocol.leaders) : Eigen::VectorXd(Eigen::VectorXd::Zero(N));
+  const CertifiedDesign certified = DesignAndCertify(d, protocol, graph, pinning, agents, names, uncertainty, missing_errors);
+  const GainDesign& design = certified.design;
+  const double t_design = SecondsSince(t0);
+
+  const DeployedController c = MakeController(protocol, design, graph, pinning, agents, names, state_names, input_names);
+  nlohmann::json j = DesignJson(a, design, graph, certified.robust);
+  if (certified.offsets_wanted) {
+    const Eigen::VectorXd offsets = PredictedOffsets(certified.A_cl, c, agents);
     nlohmann::json per_agent = nlohmann::json::object();
     for (Eigen::Index i = 0; i < N; ++i) per_agent[names[static_cast<size_t>(i)]] = FiniteOrNull(offsets[i]);
     j["steady_offset"] = per_agent;
@@ -406,21 +479,14 @@ int RunDesign(const DesignArgs& a) {
   }
   j["linearization"] = notes;
   j["seconds"] = {{"load", t_load}, {"linearize", t_linearize}, {"design", t_design}};
-
   t0 = Clock::now();
   std::error_code ec;
   fs::create_directories(out, ec);
   WriteGainsFile((fs::path(out) / "gains.json").string(), c);
-  j["seconds"]["write"] = since(t0);
-  j["seconds"]["total"] = since(t_start);
+  j["seconds"]["write"] = SecondsSince(t0);
+  j["seconds"]["total"] = SecondsSince(t_start);
   WriteFileAtomically((fs::path(out) / "design.json").string(), j.dump(2) + "\n");
-  fmt::print("{}\n{}\n{}\n", design.message, v.message, robust_certificate.message);
-  fmt::print("decay rate {} (settling time {} s); wrote {}/gains.json, {}/design.json\n",
-             std::isfinite(v.decay_rate) ? fmt::format("{:.4g}", v.decay_rate) : "n/a",
-             v.decay_rate > 0 ? fmt::format("{:.4g}", std::log(50.0) / v.decay_rate) : "n/a", out, out);
-  if (!design.condition_met) {
-    fmt::print(stderr, "mfdc: warning: the closed loop on the models could not be verified stable: {}\n", v.message);
-  }
+  PrintDesignSummary(design, certified.robust, out);
   return 0;
 }
 

@@ -26,11 +26,6 @@ namespace mfdc::cli {
 
 namespace {
 
-double DistributedSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-
 // The options the distributed run cannot honour, refused alike on every rank (they depend on the
 // command line only).
 void RefuseUnsupported(const ControlRequest& r) {
@@ -69,7 +64,7 @@ int Run(const ControlRequest& r) {
   auto t0 = Clock::now();
   const Scenario sc = Scenario::Load(r.scenario);
   nlohmann::json seconds = nlohmann::json::object();
-  seconds["scenario"] = DistributedSince(t0);
+  seconds["scenario"] = SecondsSince(t0);
   if (!sc.population) {
     throw InputError(fmt::format("{}: explicit agents are not available under MPI ({} ranks): the distributed run takes a "
                                  "population (mfdc scenario --agents N)",
@@ -98,7 +93,7 @@ int Run(const ControlRequest& r) {
   // Every rank builds the (seeded, identical) graph, keeps its own rows and drops the rest.
   t0 = Clock::now();
   auto graph = std::make_unique<Graph>(MakeGraph(r.graph, N, r.seed));
-  seconds["graph"] = DistributedSince(t0);
+  seconds["graph"] = SecondsSince(t0);
   const Eigen::Index num_edges = graph->NumEdges();
   const bool directed = graph->directed();
   t0 = Clock::now();
@@ -130,11 +125,11 @@ int Run(const ControlRequest& r) {
     if (!spectrum_error.empty()) throw NumericalError(spectrum_error);
     d.lambda = MpiContext::AllreduceSum(rank == 0 ? lambda : 0.0);
     d.coupling = r.coupling_factor / (2 * d.lambda);
-    seconds["spectrum"] = MpiContext::AllreduceMax(DistributedSince(t_design));
+    seconds["spectrum"] = MpiContext::AllreduceMax(SecondsSince(t_design));
   }
   const Partition partition = method == "metis" ? PartitionMetis(*graph, ranks) : PartitionContiguous(*graph, ranks);
   if (!partition.order.empty()) *graph = RenumberedGraph(*graph, partition.order);
-  seconds["partition"] = MpiContext::AllreduceMax(DistributedSince(t0));
+  seconds["partition"] = MpiContext::AllreduceMax(SecondsSince(t0));
   t0 = Clock::now();
   const std::int64_t cut = CutEdges(*graph, partition);
   std::atomic<double> margin_max(-HUGE_VAL);
@@ -181,7 +176,7 @@ int Run(const ControlRequest& r) {
     d.message = RiccatiMessage(design_options, d.coupling, d.lambda);
   }
   graph.reset();
-  seconds["agents"] = MpiContext::AllreduceMax(DistributedSince(t0));
+  seconds["agents"] = MpiContext::AllreduceMax(SecondsSince(t0));
   const DistributedRun dr = SimulateDistributed(o.simulation, network);
   // One exchange per right-hand side: 4 per RK4 step, 6 per DP45 attempt, one per Taylor term
   // (their mean per step, the one figure that is not a whole number).
@@ -231,8 +226,8 @@ int Run(const ControlRequest& r) {
     try {
       t0 = Clock::now();
       WriteTrajectories((fs::path(r.out) / "trajectories.csv").string(), run, sc, 1, /*per_agent=*/false);
-      seconds["write"] = DistributedSince(t0);
-      seconds["total"] = DistributedSince(t_start);
+      seconds["write"] = SecondsSince(t0);
+      seconds["total"] = SecondsSince(t_start);
       run.seconds = seconds;
       nlohmann::json metrics = run.Metrics(network.local_network().graph(), sc);
       metrics["graph"] = {{"nodes", N}, {"edges", num_edges}, {"directed", directed}};

@@ -12,6 +12,7 @@
 #include <iterator>
 #include <numbers>
 
+#include "cli/options.h"
 #include "core/atomic_file.h"
 #include "core/counter_random.h"
 #include "core/echo.h"
@@ -24,11 +25,6 @@
 
 namespace mfdc::cli {
 
-namespace {
-double Since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
 
 nlohmann::json FiniteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
@@ -196,7 +192,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
     BeginProgressStage("designing and verifying the gains");
     run.design = DesignVerifiedGains(o.design, o.protocol, graph, pinning, design_models, names);
   }
-  run.seconds["design"] = Since(t0);
+  run.seconds["design"] = SecondsSince(t0);
 
   t0 = Clock::now();
   const bool designed_here = o.controller == nullptr;
@@ -216,7 +212,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   }
   if (!have_learned) run.verify_learned = run.verify_true;
   if (o.controller != nullptr) run.design.condition_met = run.verify_true.verified_stable();
-  run.seconds["verify"] = Since(t0);
+  run.seconds["verify"] = SecondsSince(t0);
 
   // The RK4 step against the spectra of the loops that are stable (an unstable one diverges anyway).
   NetworkSimulationOptions simulation = o.simulation;
@@ -298,7 +294,7 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   t0 = Clock::now();
   if (o.simulate_true) SimulateSide("true", simulation, run.system_true, x0, &run.true_run, &run.metrics_true);
   if (o.simulate_learned && have_learned) SimulateSide("learned", simulation, run.system_learned, x0, &run.learned_run, &run.metrics_learned);
-  run.seconds["simulate"] = Since(t0);
+  run.seconds["simulate"] = SecondsSince(t0);
   if (o.simulate_true && o.simulate_learned && have_learned && !run.true_run.diverged && !run.learned_run.diverged &&
       run.true_run.x.size() && run.true_run.x.rows() == run.learned_run.x.rows()) {
     run.learned_vs_true_max_abs = (run.true_run.x - run.learned_run.x).cwiseAbs().maxCoeff();
@@ -337,7 +333,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   net.SetInputMatrix(pop.B);
   Eigen::VectorXd x0(N * n);
   parallel_for_rethrowing(0, N, [&](std::int64_t i) { pop.Draw(i, net.A().data() + i * n * n, x0.data() + i * n); }, false, 4096);
-  run.seconds["agents"] = Since(t0);
+  run.seconds["agents"] = SecondsSince(t0);
 
   t0 = Clock::now();
   GainDesign& d = run.design;
@@ -410,7 +406,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   } else {
     d.message = "open loop: no gains";
   }
-  run.seconds["design"] = Since(t0);
+  run.seconds["design"] = SecondsSince(t0);
 
   t0 = Clock::now();
   // Above 10^5 states the Krylov basis is kept small (10 vectors: 160 MB at N = 10^6) and the
@@ -432,7 +428,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   run.verify_true = VerifyClosedLoop(net, arnoldi);
   run.verify_learned = run.verify_true;
   d.condition_met = d.condition_met && run.verify_true.verified_stable();
-  run.seconds["verify"] = Since(t0);
+  run.seconds["verify"] = SecondsSince(t0);
 
   run.network_true = std::make_shared<LinearNetwork>(std::move(net));
   NetworkSystem& s = run.system_true;
@@ -448,7 +444,7 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   t0 = Clock::now();
   run.simulation = o.simulation;
   SimulateSide("true", o.simulation, s, x0, &run.true_run, &run.metrics_true);
-  run.seconds["simulate"] = Since(t0);
+  run.seconds["simulate"] = SecondsSince(t0);
   run.learned_vs_true_max_abs = std::numeric_limits<double>::quiet_NaN();
   return run;
 }

@@ -3,6 +3,7 @@
 // command line's other helpers: sizes, lists, typo suggestions, the data folder.
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -147,5 +148,10 @@ void RefuseEmptyNumbers(CLI::App& app);
 /// source tree's data/ for the program in the build tree it was built in. The command-line
 /// defaults that name data files start here, so a moved or packaged installation finds them.
 std::string DataDir();
+
+/// Wall-clock seconds since t0 (the steady clock): the phases commands report under "seconds".
+inline double SecondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
 }  // namespace mfdc::cli
