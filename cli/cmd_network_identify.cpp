@@ -81,20 +81,199 @@ std::optional<double> CoefficientMaxError(const std::vector<SparseModel>& models
 
 }  // namespace
 
+namespace {
+
+// The options of `mfdc network-identify`, with the command line's defaults.
+struct NetworkIdentifyRequest {
+  std::string logs, out, candidates = "all", shared, truth, coupling = "auto", library = "paper", inputs, solver = "spqr";
+  std::string sg_window = "auto", sg_order = "auto";
+  bool symmetric = false;
+  double threshold = 0.05, coupling_threshold = 0.05;
+  int max_sweeps = 10;
+};
+
+// LOGS/network.json, when the run that wrote the logs left one.
+struct NetworkJson {
+  std::string path;
+  nlohmann::json value;  // null without the file
+  NetworkFile file;
+};
+
+NetworkJson ReadNetworkJson(const std::string& logs) {
+  NetworkJson n;
+  n.path = (fs::path(logs) / "network.json").string();
+  if (fs::exists(n.path)) {
+    n.value = ReadJsonFile(n.path);
+    n.file = NetworkFileFromJson(n.value, n.path);
+  }
+  return n;
+}
+
+// The inner couplings G_i: given (--coupling), or network.json's (auto).
+void ResolveInnerCoupling(const NetworkIdentifyRequest& a, const NetworkJson& network, NetworkIdentifyOptions* o) {
+  if (a.coupling != "auto") {
+    o->inner_coupling = {ParseMatrix(a.coupling, "--coupling")};
+    return;
+  }
+  if (network.value.is_null()) {
+    throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network.path));
+  }
+  if (network.file.inner_coupling.empty()) {
+    throw InputError(fmt::format("{}: no \"inner_coupling\"; give --coupling 'g11,g12;g21,g22'", network.path));
+  }
+  for (size_t i = 0; i < network.file.inner_coupling.size(); ++i) {
+    if (!network.file.inner_coupling[i]) {
+      throw InputError(fmt::format("{}: inner_coupling[{}]: expected an n x n matrix, found null (the agent's gain is "
+                                   "not linear); give --coupling 'g11,g12;g21,g22'",
+                                   network.path, i));
+    }
+    o->inner_coupling.push_back(*network.file.inner_coupling[i]);
+  }
+  o->inner_coupling_source = network.path + ": inner_coupling";
+}
+
+// The options of the request, checked; reads LOGS/network.json into *network on the way.
+NetworkIdentifyOptions ResolveNetworkIdentify(const NetworkIdentifyRequest& a, NetworkJson* network) {
+  NetworkIdentifyOptions o;
+  o.candidates = a.candidates;
+  o.symmetric = a.symmetric;
+  o.shared = SplitList(a.shared);
+  o.library = a.library;
+  o.threshold = a.threshold;
+  o.coupling_threshold = a.coupling_threshold;
+  o.max_sweeps = a.max_sweeps;
+  o.solver = ParseEnum<JointSolver>(a.solver, "--solver");
+  // The Savitzky-Golay options as identify parses them.
+  IdentifyCliOptions sg;
+  sg.sg_window = a.sg_window;
+  sg.sg_order = a.sg_order;
+  const IdentifyOptions io = sg.Resolve();
+  o.sg_window = io.sg_window;
+  o.sg_order = io.sg_order;
+  *network = ReadNetworkJson(a.logs);
+  ResolveInnerCoupling(a, *network, &o);
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError(error);
+  return o;
+}
+
+// network.json describes the run that wrote the logs: an agent count that is not theirs means
+// the file (and its inner coupling) belongs to another run.
+void CheckNetworkJsonAgents(const NetworkJson& network, Eigen::Index N, const std::string& logs) {
+  if (!network.value.is_object() || !network.value.contains("agents")) return;
+  const std::string where = network.path + ": agents";
+  if (Integer(network.value["agents"], where, 1, 10000001) != N) {
+    throw InputError(fmt::format("{}: expected {}, the number of agent_<i>.csv logs in {}, found {}", where, N, Echo(logs),
+                                 Found(network.value["agents"])));
+  }
+}
+
+// network_metrics.json without its timings: the regression's sizes, and the estimate against
+// the true graph (--truth) and the true agents (network.json) where they are known.
+nlohmann::json NetworkMetrics(const NetworkIdentifyRequest& a, const NetworkIdentifyOptions& o, const NetworkLogs& logs,
+                              const NetworkIdentification& result, bool ok, const std::vector<Edge>& truth,
+                              const NetworkJson& network) {
+  nlohmann::json metrics;
+  metrics["status"] = ok ? "ok" : "rank_deficient";
+  metrics["message"] = result.message;
+  metrics["agents"] = logs.agents.size();
+  metrics["samples"] = logs.t.size();
+  metrics["candidates"] = a.candidates;
+  metrics["symmetric"] = a.symmetric;
+  metrics["shared"] = o.shared;
+  metrics["solver"] = a.solver;
+  const auto& s = result.regression;
+  metrics["unknowns"] = s.unknowns;
+  metrics["compressed_rows"] = s.rows;
+  metrics["data_rows"] = s.data_rows;
+  metrics["nonzeros"] = s.nonzeros;
+  metrics["sweeps"] = s.sweeps;
+  metrics["rank"] = s.rank;
+  for (const char* key : {"precision", "recall", "weight_max_error", "weight_rms_error", "agent_coefficient_max_error"}) {
+    metrics[key] = nullptr;
+  }
+  metrics["edges_recovered"] = result.edges.size();
+  if (ok && !a.truth.empty()) {
+    const EdgeRecovery e = CompareEdges(result.edges, truth);
+    metrics["precision"] = e.precision;
+    metrics["recall"] = e.recall;
+    metrics["weight_max_error"] = e.weight_max_error;
+    metrics["weight_rms_error"] = e.weight_rms_error;
+    metrics["true_edges"] = e.true_edges;
+    metrics["correct_edges"] = e.correct_edges;
+  }
+  if (ok && !network.file.true_dynamics.empty()) {
+    if (const auto error = CoefficientMaxError(result.models, network.file, network.path)) metrics["agent_coefficient_max_error"] = *error;
+  }
+  return metrics;
+}
+
+// OUT/graph.csv and OUT/agent_<i>.json of an estimate; without one (a failed run), removes an
+// earlier run's so that none lies beside this run's failure record.
+void WriteNetworkEstimate(const std::string& out, const NetworkIdentification& result, bool ok, bool symmetric, Eigen::Index N) {
+  fs::create_directories(out);
+  if (!ok) {
+    std::error_code ignored;
+    fs::remove(fs::path(out) / "graph.csv", ignored);
+    for (Eigen::Index i = 0; i < N; ++i) fs::remove(fs::path(out) / fmt::format("agent_{}.json", i), ignored);
+    return;
+  }
+  // The estimate's arcs, each with its own weight: a directed edge list, unless the weights were
+  // fitted symmetric (graphs/edge_list.h's rule reads either back as written).
+  std::string graph = symmetric ? "from,to,weight\n" : "from,to,weight\n# directed\n";
+  for (const Edge& e : result.edges) graph += fmt::format("{},{},{:.17g}\n", e.from, e.to, e.weight);
+  for (Eigen::Index i = 0; i < N; ++i) result.models[static_cast<size_t>(i)].Save((fs::path(out) / fmt::format("agent_{}.json", i)).string());
+  WriteFileAtomically((fs::path(out) / "graph.csv").string(), graph);
+}
+
+int RunNetworkIdentify(const NetworkIdentifyRequest& a) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  NetworkJson network;
+  const NetworkIdentifyOptions o = ResolveNetworkIdentify(a, &network);
+  auto t0 = Clock::now();
+  BeginProgressStage("reading the agents' logs");
+  const NetworkLogs logs = ReadNetworkLogs(a.logs, SplitList(a.inputs));
+  const double seconds_read = SecondsSince(t0);
+  const auto N = static_cast<Eigen::Index>(logs.agents.size());
+  CheckNetworkJsonAgents(network, N, a.logs);
+  std::vector<Edge> truth;
+  if (!a.truth.empty()) truth = ReadEdgeList(a.truth, N, {}, /*directed=*/true).Edges();
+
+  NetworkIdentification result;
+  const bool ok = IdentifyNetwork(o, logs, &result);
+  nlohmann::json metrics = NetworkMetrics(a, o, logs, result, ok, truth, network);
+  WriteNetworkEstimate(a.out, result, ok, a.symmetric, N);
+  metrics["seconds"] = {{"read", seconds_read},
+                        {"prepare", result.seconds_prepare},
+                        {"compress", result.seconds_compress},
+                        {"solve", result.seconds_solve},
+                        {"first_sweep", result.regression.seconds_first_sweep},
+                        {"total", SecondsSince(start)}};
+  metrics["peak_rss_mib"] = PeakResidentMib();
+  WriteFileAtomically((fs::path(a.out) / "network_metrics.json").string(), metrics.dump(2) + "\n");
+  if (!ok) throw NumericalError(fmt::format("{}: {}", a.logs, result.message));
+  auto number = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.6g}", v.get<double>()); };
+  fmt::print("{} agents, {} unknowns: {}\n", N, result.regression.unknowns, result.message);
+  fmt::print("{} edges recovered; precision {}, recall {}, weight max error {}, agent coefficient max error {}\n",
+             result.edges.size(), number(metrics["precision"]), number(metrics["recall"]), number(metrics["weight_max_error"]),
+             number(metrics["agent_coefficient_max_error"]));
+  fmt::print("{:.2f} s (read {:.2f}, prepare {:.2f}, compress {:.2f}, solve {:.2f}), peak {:.0f} MiB; wrote {}/graph.csv, "
+             "{}/agent_<i>.json, {}/network_metrics.json\n",
+             SecondsSince(start), seconds_read, result.seconds_prepare, result.seconds_compress, result.seconds_solve,
+             PeakResidentMib(), a.out, a.out, a.out);
+  return 0;
+}
+
+}  // namespace
+
 Command AddNetworkIdentifyCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("network-identify", "Identify the agents and the graph of a coupled network from its agents' logs");
   sub->footer(
       "Examples:\n"
       "  mfdc network-identify --logs out/logs --out out/network\n"
       "  mfdc network-identify --logs out/logs --candidates knn:20 --symmetric --out out/network");
-  struct Args {
-    std::string logs, out, candidates = "all", shared, truth, coupling = "auto", library = "paper", inputs, solver = "spqr";
-    std::string sg_window = "auto", sg_order = "auto";
-    bool symmetric = false;
-    double threshold = 0.05, coupling_threshold = 0.05;
-    int max_sweeps = 10;
-  };
-  auto a = std::make_shared<Args>();
+  auto a = std::make_shared<NetworkIdentifyRequest>();
   sub->add_option("--logs", a->logs, "Folder of agent_<i>.csv logs (t, states, external input), e.g. from control --logs")->required();
   sub->add_option("--candidates", a->candidates, "Possible neighbours: all, knn:K (by index distance) or an edge-list CSV")
       ->capture_default_str();
@@ -113,141 +292,7 @@ Command AddNetworkIdentifyCommand(CLI::App& app) {
   sub->add_option("--max-sweeps", a->max_sweeps, "Threshold-and-refit sweeps")->capture_default_str();
   sub->add_option("--solver", a->solver, "spqr (SuiteSparseQR) or dense (Householder QR of the same system)")->capture_default_str();
   sub->add_option("--out", a->out, "Output folder: graph.csv, agent_<i>.json, network_metrics.json")->required();
-  return [=] {
-    using Clock = std::chrono::steady_clock;
-    const auto start = Clock::now();
-    auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
-    NetworkIdentifyOptions o;
-    o.candidates = a->candidates;
-    o.symmetric = a->symmetric;
-    o.shared = SplitList(a->shared);
-    o.library = a->library;
-    o.threshold = a->threshold;
-    o.coupling_threshold = a->coupling_threshold;
-    o.max_sweeps = a->max_sweeps;
-    o.solver = ParseEnum<JointSolver>(a->solver, "--solver");
-    {
-      // The Savitzky-Golay options as identify parses them.
-      IdentifyCliOptions sg;
-      sg.sg_window = a->sg_window;
-      sg.sg_order = a->sg_order;
-      const IdentifyOptions io = sg.Resolve();
-      o.sg_window = io.sg_window;
-      o.sg_order = io.sg_order;
-    }
-    const std::string network_json = (fs::path(a->logs) / "network.json").string();
-    const bool has_network = fs::exists(network_json);
-    const nlohmann::json network_json_value = has_network ? ReadJsonFile(network_json) : nlohmann::json();
-    const NetworkFile network = has_network ? NetworkFileFromJson(network_json_value, network_json) : NetworkFile{};
-    if (a->coupling == "auto") {
-      if (!has_network) {
-        throw InputError(fmt::format("--coupling auto: no {}; give the inner coupling, e.g. --coupling '0.5,0.2;0,0'", network_json));
-      }
-      if (network.inner_coupling.empty()) {
-        throw InputError(fmt::format("{}: no \"inner_coupling\"; give --coupling 'g11,g12;g21,g22'", network_json));
-      }
-      for (size_t i = 0; i < network.inner_coupling.size(); ++i) {
-        if (!network.inner_coupling[i]) {
-          throw InputError(fmt::format("{}: inner_coupling[{}]: expected an n x n matrix, found null (the agent's gain is "
-                                       "not linear); give --coupling 'g11,g12;g21,g22'",
-                                       network_json, i));
-        }
-        o.inner_coupling.push_back(*network.inner_coupling[i]);
-      }
-      o.inner_coupling_source = network_json + ": inner_coupling";
-    } else {
-      o.inner_coupling = {ParseMatrix(a->coupling, "--coupling")};
-    }
-    std::string error;
-    if (!o.IsValid(&error)) throw InputError(error);
-
-    auto t0 = Clock::now();
-    BeginProgressStage("reading the agents' logs");
-    const NetworkLogs logs = ReadNetworkLogs(a->logs, SplitList(a->inputs));
-    const double seconds_read = since(t0);
-    const auto N = static_cast<Eigen::Index>(logs.agents.size());
-    // network.json describes the run that wrote the logs: an agent count that is not theirs means
-    // the file (and its inner coupling) belongs to another run.
-    if (network_json_value.is_object() && network_json_value.contains("agents")) {
-      const std::string where = network_json + ": agents";
-      if (Integer(network_json_value["agents"], where, 1, 10000001) != N) {
-        throw InputError(fmt::format("{}: expected {}, the number of agent_<i>.csv logs in {}, found {}", where, N,
-                                     Echo(a->logs), Found(network_json_value["agents"])));
-      }
-    }
-    std::vector<Edge> truth;
-    if (!a->truth.empty()) truth = ReadEdgeList(a->truth, N, {}, /*directed=*/true).Edges();
-
-    NetworkIdentification result;
-    const bool ok = IdentifyNetwork(o, logs, &result);
-    nlohmann::json metrics;
-    metrics["status"] = ok ? "ok" : "rank_deficient";
-    metrics["message"] = result.message;
-    metrics["agents"] = N;
-    metrics["samples"] = logs.t.size();
-    metrics["candidates"] = a->candidates;
-    metrics["symmetric"] = a->symmetric;
-    metrics["shared"] = o.shared;
-    metrics["solver"] = a->solver;
-    const auto& s = result.regression;
-    metrics["unknowns"] = s.unknowns;
-    metrics["compressed_rows"] = s.rows;
-    metrics["data_rows"] = s.data_rows;
-    metrics["nonzeros"] = s.nonzeros;
-    metrics["sweeps"] = s.sweeps;
-    metrics["rank"] = s.rank;
-    metrics["precision"] = nullptr;
-    metrics["recall"] = nullptr;
-    metrics["weight_max_error"] = nullptr;
-    metrics["weight_rms_error"] = nullptr;
-    metrics["agent_coefficient_max_error"] = nullptr;
-    metrics["edges_recovered"] = result.edges.size();
-    if (ok && !a->truth.empty()) {
-      const EdgeRecovery e = CompareEdges(result.edges, truth);
-      metrics["precision"] = e.precision;
-      metrics["recall"] = e.recall;
-      metrics["weight_max_error"] = e.weight_max_error;
-      metrics["weight_rms_error"] = e.weight_rms_error;
-      metrics["true_edges"] = e.true_edges;
-      metrics["correct_edges"] = e.correct_edges;
-    }
-    if (ok && !network.true_dynamics.empty()) {
-      if (const auto error = CoefficientMaxError(result.models, network, network_json)) metrics["agent_coefficient_max_error"] = *error;
-    }
-    fs::create_directories(a->out);
-    if (ok) {
-      // The estimate's arcs, each with its own weight: a directed edge list, unless the weights were
-      // fitted symmetric (graphs/edge_list.h's rule reads either back as written).
-      std::string graph = a->symmetric ? "from,to,weight\n" : "from,to,weight\n# directed\n";
-      for (const Edge& e : result.edges) graph += fmt::format("{},{},{:.17g}\n", e.from, e.to, e.weight);
-      for (Eigen::Index i = 0; i < N; ++i) result.models[static_cast<size_t>(i)].Save((fs::path(a->out) / fmt::format("agent_{}.json", i)).string());
-      WriteFileAtomically((fs::path(a->out) / "graph.csv").string(), graph);
-    } else {
-      // No estimate of an earlier run beside this run's failure record.
-      std::error_code ignored;
-      fs::remove(fs::path(a->out) / "graph.csv", ignored);
-      for (Eigen::Index i = 0; i < N; ++i) fs::remove(fs::path(a->out) / fmt::format("agent_{}.json", i), ignored);
-    }
-    metrics["seconds"] = {{"read", seconds_read},
-                          {"prepare", result.seconds_prepare},
-                          {"compress", result.seconds_compress},
-                          {"solve", result.seconds_solve},
-                          {"first_sweep", s.seconds_first_sweep},
-                          {"total", since(start)}};
-    metrics["peak_rss_mib"] = PeakResidentMib();
-    WriteFileAtomically((fs::path(a->out) / "network_metrics.json").string(), metrics.dump(2) + "\n");
-    if (!ok) throw NumericalError(fmt::format("{}: {}", a->logs, result.message));
-    auto number = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.6g}", v.get<double>()); };
-    fmt::print("{} agents, {} unknowns: {}\n", N, s.unknowns, result.message);
-    fmt::print("{} edges recovered; precision {}, recall {}, weight max error {}, agent coefficient max error {}\n",
-               result.edges.size(), number(metrics["precision"]), number(metrics["recall"]), number(metrics["weight_max_error"]),
-               number(metrics["agent_coefficient_max_error"]));
-    fmt::print("{:.2f} s (read {:.2f}, prepare {:.2f}, compress {:.2f}, solve {:.2f}), peak {:.0f} MiB; wrote {}/graph.csv, "
-               "{}/agent_<i>.json, {}/network_metrics.json\n",
-               since(start), seconds_read, result.seconds_prepare, result.seconds_compress, result.seconds_solve, PeakResidentMib(), a->out,
-               a->out, a->out);
-    return 0;
-  };
+  return [a] { return RunNetworkIdentify(*a); };
 }
 
 }  // namespace mfdc::cli
