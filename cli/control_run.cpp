@@ -142,6 +142,159 @@ void SimulateSide(const char* side, const NetworkSimulationOptions& simulation, 
 
 }  // namespace
 
+namespace {
+
+// The agents of an explicit scenario as the design and the simulations need them.
+struct ExplicitAgents {
+  std::vector<std::string> names;
+  std::vector<LinearAgent> learned_linear;  // the learned models' linear parts (with learned models)
+  std::vector<LinearAgent> true_linear;     // the true agents (a learned model's part for a nonlinear one)
+  bool all_true_linear = true, all_learned_linear = true;
+  // The models the gains are designed on: the learned ones when there are any.
+  const std::vector<LinearAgent>& design_models() const { return learned_linear.empty() ? true_linear : learned_linear; }
+};
+
+ExplicitAgents CollectAgents(const Scenario& sc, const std::vector<SparseModel>& learned) {
+  ExplicitAgents e;
+  for (size_t i = 0; i < sc.agents.size(); ++i) {
+    e.names.push_back(sc.agents[i].name);
+    const auto& d = sc.agents[i].dynamics;
+    e.all_true_linear &= d.type == AgentDynamics::Type::kLinear;
+    if (learned.empty()) {
+      if (d.type != AgentDynamics::Type::kLinear) {
+        throw InputError(fmt::format("agent '{}' is nonlinear: --dynamics true designs on the true models, which must be linear "
+                                     "(use --dynamics both to design on learned ones)",
+                                     e.names[i]));
+      }
+      e.true_linear.push_back(LinearAgent{d.A, d.B});
+      continue;
+    }
+    bool nonlinear = false;
+    e.learned_linear.push_back(LinearPart(learned[i], &nonlinear));
+    e.all_learned_linear &= !nonlinear;
+    if (nonlinear) {
+      fmt::print(stderr, "mfdc: note: agent '{}': its learned model has nonlinear terms; the gain design uses its linear part\n",
+                 e.names[i]);
+    }
+    e.true_linear.push_back(d.type == AgentDynamics::Type::kLinear ? LinearAgent{d.A, d.B} : e.learned_linear.back());
+  }
+  return e;
+}
+
+// The design (or a given controller, o.controller, as it is) and its pinning vector.
+void DesignOrTake(const ControlRunOptions& o, const Graph& graph, const ExplicitAgents& agents, ControlRunResult* run,
+                  Eigen::VectorXd* pinning) {
+  *pinning = Eigen::VectorXd::Zero(graph.num_nodes());
+  if (o.controller != nullptr) {
+    // A given controller: its gains and pinning as they are, verified on the agents below.
+    run->design = o.controller->design;
+    if (run->design.K.size() == 1) run->design.K.assign(agents.names.size(), run->design.K[0]);
+    run->design.r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
+    run->design.message = o.controller->design_message.empty() ? "given controller" : o.controller->design_message;
+    *pinning = o.controller->pinning;
+    return;
+  }
+  if (o.protocol.protocol == Protocol::kTracking) *pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
+  // The design checks the graph (connected; the leader reaches everyone), computes its spectrum,
+  // and verifies the closed loop on the models it designs on.
+  BeginProgressStage("designing and verifying the gains");
+  run->design = DesignVerifiedGains(o.design, o.protocol, graph, *pinning, agents.design_models(), agents.names);
+}
+
+// The closed loops on the learned and the true agents, assembled, and their verification (the
+// design's own where it was made on them). Nonlinear true agents take the learned loop's.
+void VerifyLoops(const ControlRunOptions& o, const Graph& graph, const Eigen::VectorXd& pinning, const ExplicitAgents& agents,
+                 ControlRunResult* run, Eigen::SparseMatrix<double>* A_true, Eigen::SparseMatrix<double>* A_learned) {
+  const bool designed_here = o.controller == nullptr, have_learned = !agents.learned_linear.empty();
+  BeginProgressStage("verifying the closed loops");
+  if (have_learned) {
+    *A_learned = ClosedLoopMatrix(graph, pinning, agents.learned_linear, run->design, o.protocol);
+    run->verify_learned = designed_here ? run->design.verification : VerifyClosedLoop(*A_learned);
+  }
+  if (agents.all_true_linear) {
+    *A_true = ClosedLoopMatrix(graph, pinning, agents.true_linear, run->design, o.protocol);
+    run->verify_true = designed_here && !have_learned ? run->design.verification : VerifyClosedLoop(*A_true);
+  } else {
+    run->verify_true = run->verify_learned;
+    *A_true = *A_learned;
+    run->verify_true.message = "true dynamics are nonlinear: verified on the learned models' linear part";
+  }
+  if (!have_learned) run->verify_learned = run->verify_true;
+  if (o.controller != nullptr) run->design.condition_met = run->verify_true.verified_stable();
+}
+
+// The simulation settings with the RK4 step shortened to the stability region of the loops that
+// are stable (an unstable one diverges anyway); refused when --step was given or the steps would
+// be too many.
+NetworkSimulationOptions StableSimulation(const ControlRunOptions& o, const ControlRunResult& run, bool have_learned,
+                                          const Eigen::SparseMatrix<double>& A_true, const Eigen::SparseMatrix<double>& A_learned) {
+  NetworkSimulationOptions simulation = o.simulation;
+  if (simulation.integrator != Integrator::kRk4) return simulation;
+  double h = simulation.step;
+  if (run.verify_true.stable) h = std::min(h, StableRk4Step(simulation.step, A_true, run.verify_true));
+  if (have_learned && run.verify_learned.stable) h = std::min(h, StableRk4Step(simulation.step, A_learned, run.verify_learned));
+  if (h >= simulation.step) return simulation;
+  const double steps = std::ceil(simulation.t_end / h);
+  const double shorter = simulation.t_end / steps;
+  if (o.step_given) {
+    throw InputError(fmt::format("--step {:g}: fixed-step RK4 is unstable on this closed loop (its stability region needs h "
+                                 "<= {:.3g}); give --step {:.3g} or less, or --integrator dp45",
+                                 simulation.step, h, shorter));
+  }
+  if (!(steps <= kMaxRk4Steps)) {
+    throw InputError(fmt::format("fixed-step RK4 is unstable on this closed loop at --step {:g}, and its stability region "
+                                 "needs h <= {:.3g}: {:.3g} steps, more than {:g}; use --integrator dp45",
+                                 simulation.step, h, steps, kMaxRk4Steps));
+  }
+  fmt::print(stderr, "mfdc: note: rk4 step {:.4g} s instead of {:g} s: a longer step is unstable on this closed loop\n", shorter,
+             simulation.step);
+  simulation.record_every = std::max<Eigen::Index>(
+      1, static_cast<Eigen::Index>(std::llround(static_cast<double>(simulation.record_every) * simulation.step / shorter)));
+  simulation.step = shorter;
+  return simulation;
+}
+
+// One side's network system: the design, the protocol and the steady states (a given
+// controller's, or from the design models for tracking with feedforward), and the agents either
+// as the compact LinearNetwork (`linear` given, no integral action) or as per-agent evaluators.
+NetworkSystem MakeNetworkSystem(const ControlRunOptions& o, const Graph& graph, const Eigen::VectorXd& pinning,
+                                const ControlRunResult& run, const ExplicitAgents& agents, const std::vector<LinearAgent>* linear,
+                                const std::function<AgentRhs(size_t)>& rhs, std::shared_ptr<LinearNetwork>* net) {
+  const std::vector<LinearAgent>& design_models = agents.design_models();
+  NetworkSystem s;
+  s.graph = &graph;
+  s.pinning = pinning;
+  s.r = run.design.r;
+  s.n = static_cast<int>(design_models[0].A.rows());
+  s.k = static_cast<int>(design_models[0].B.cols());
+  s.design = run.design;
+  s.protocol = o.protocol;
+  s.controlled = ControlledStates(design_models[0].B);
+  s.excitation = o.excitation;
+  if (o.controller != nullptr) {
+    s.x_star = o.controller->x_ref;
+    s.u_star = o.controller->u_ff;
+  } else if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
+    // The steady state each agent must hold, from the model the design used: what the agent knows.
+    for (const auto& a : design_models) {
+      Eigen::VectorXd xs, us;
+      SteadyState(a, s.controlled, o.protocol.reference, &xs, &us);
+      s.x_star.push_back(xs);
+      s.u_star.push_back(us);
+    }
+  }
+  const bool compact = !(o.protocol.integral && o.protocol.protocol != Protocol::kNone);
+  if (linear != nullptr && compact) {
+    *net = std::make_shared<LinearNetwork>(ClosedLoopNetwork(graph, pinning, *linear, run.design, o.protocol, s.x_star, s.u_star));
+    s.linear = net->get();
+  } else {
+    for (size_t i = 0; i < agents.names.size(); ++i) s.f.push_back(rhs(i));
+  }
+  return s;
+}
+
+}  // namespace
+
 ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, const Graph& graph,
                             const std::vector<SparseModel>& learned) {
   using Clock = std::chrono::steady_clock;
@@ -149,145 +302,34 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   ControlRunResult run;
   const size_t N = sc.agents.size();
   const bool have_learned = !learned.empty();
-  std::vector<std::string> names;
-  std::vector<LinearAgent> learned_linear, true_linear;
-  std::vector<char> learned_nonlinear;
-  bool all_true_linear = true;
-  for (size_t i = 0; i < N; ++i) {
-    names.push_back(sc.agents[i].name);
-    const auto& d = sc.agents[i].dynamics;
-    all_true_linear &= d.type == AgentDynamics::Type::kLinear;
-    if (!have_learned) {
-      if (d.type != AgentDynamics::Type::kLinear) {
-        throw InputError(fmt::format("agent '{}' is nonlinear: --dynamics true designs on the true models, which must be linear "
-                                     "(use --dynamics both to design on learned ones)",
-                                     names[i]));
-      }
-      true_linear.push_back(LinearAgent{d.A, d.B});
-      continue;
-    }
-    bool nonlinear = false;
-    learned_linear.push_back(LinearPart(learned[i], &nonlinear));
-    learned_nonlinear.push_back(nonlinear);
-    if (nonlinear) {
-      fmt::print(stderr, "mfdc: note: agent '{}': its learned model has nonlinear terms; the gain design uses its linear part\n",
-                 names[i]);
-    }
-    true_linear.push_back(d.type == AgentDynamics::Type::kLinear ? LinearAgent{d.A, d.B} : learned_linear.back());
-  }
-  const std::vector<LinearAgent>& design_models = have_learned ? learned_linear : true_linear;
-  Eigen::VectorXd pinning = Eigen::VectorXd::Zero(graph.num_nodes());
+  const ExplicitAgents agents = CollectAgents(sc, learned);
+  Eigen::VectorXd pinning;
   auto t0 = Clock::now();
-  if (o.controller != nullptr) {
-    // A given controller: its gains and pinning as they are, verified on the agents below.
-    run.design = o.controller->design;
-    if (run.design.K.size() == 1) run.design.K.assign(N, run.design.K[0]);
-    run.design.r = Eigen::VectorXd::Constant(graph.num_nodes(), 1.0 / static_cast<double>(graph.num_nodes()));
-    run.design.message = o.controller->design_message.empty() ? "given controller" : o.controller->design_message;
-    pinning = o.controller->pinning;
-  } else {
-    if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(graph.num_nodes(), o.protocol.leaders);
-    // The design checks the graph (connected; the leader reaches everyone), computes its spectrum,
-    // and verifies the closed loop on the models it designs on.
-    BeginProgressStage("designing and verifying the gains");
-    run.design = DesignVerifiedGains(o.design, o.protocol, graph, pinning, design_models, names);
-  }
+  DesignOrTake(o, graph, agents, &run, &pinning);
   run.seconds["design"] = SecondsSince(t0);
-
   t0 = Clock::now();
-  const bool designed_here = o.controller == nullptr;
   Eigen::SparseMatrix<double> A_learned, A_true;
-  BeginProgressStage("verifying the closed loops");
-  if (have_learned) {
-    A_learned = ClosedLoopMatrix(graph, pinning, learned_linear, run.design, o.protocol);
-    run.verify_learned = designed_here ? run.design.verification : VerifyClosedLoop(A_learned);
-  }
-  if (all_true_linear) {
-    A_true = ClosedLoopMatrix(graph, pinning, true_linear, run.design, o.protocol);
-    run.verify_true = designed_here && !have_learned ? run.design.verification : VerifyClosedLoop(A_true);
-  } else {
-    run.verify_true = run.verify_learned;
-    A_true = A_learned;
-    run.verify_true.message = "true dynamics are nonlinear: verified on the learned models' linear part";
-  }
-  if (!have_learned) run.verify_learned = run.verify_true;
-  if (o.controller != nullptr) run.design.condition_met = run.verify_true.verified_stable();
+  VerifyLoops(o, graph, pinning, agents, &run, &A_true, &A_learned);
   run.seconds["verify"] = SecondsSince(t0);
-
-  // The RK4 step against the spectra of the loops that are stable (an unstable one diverges anyway).
-  NetworkSimulationOptions simulation = o.simulation;
-  if (simulation.integrator == Integrator::kRk4) {
-    double h = simulation.step;
-    if (run.verify_true.stable) h = std::min(h, StableRk4Step(simulation.step, A_true, run.verify_true));
-    if (have_learned && run.verify_learned.stable) h = std::min(h, StableRk4Step(simulation.step, A_learned, run.verify_learned));
-    if (h < simulation.step) {
-      const double steps = std::ceil(simulation.t_end / h);
-      const double shorter = simulation.t_end / steps;
-      if (o.step_given) {
-        throw InputError(fmt::format("--step {:g}: fixed-step RK4 is unstable on this closed loop (its stability region needs h "
-                                     "<= {:.3g}); give --step {:.3g} or less, or --integrator dp45",
-                                     simulation.step, h, shorter));
-      }
-      if (!(steps <= kMaxRk4Steps)) {
-        throw InputError(fmt::format("fixed-step RK4 is unstable on this closed loop at --step {:g}, and its stability region "
-                                     "needs h <= {:.3g}: {:.3g} steps, more than {:g}; use --integrator dp45",
-                                     simulation.step, h, steps, kMaxRk4Steps));
-      }
-      fmt::print(stderr, "mfdc: note: rk4 step {:.4g} s instead of {:g} s: a longer step is unstable on this closed loop\n", shorter,
-                 simulation.step);
-      simulation.record_every = std::max<Eigen::Index>(
-          1, static_cast<Eigen::Index>(std::llround(static_cast<double>(simulation.record_every) * simulation.step / shorter)));
-      simulation.step = shorter;
-    }
-  }
+  const NetworkSimulationOptions simulation = StableSimulation(o, run, have_learned, A_true, A_learned);
   run.simulation = simulation;
 
   // Linear agents (true or learned) without integral action run on the compact LinearNetwork;
   // the general per-agent evaluators serve the others.
-  const bool compact = !(o.protocol.integral && o.protocol.protocol != Protocol::kNone);
-  auto make_system = [&](const std::vector<LinearAgent>* linear, const std::function<AgentRhs(size_t)>& rhs,
-                         std::shared_ptr<LinearNetwork>* net) {
-    NetworkSystem s;
-    s.graph = &graph;
-    s.pinning = pinning;
-    s.r = run.design.r;
-    s.n = static_cast<int>(design_models[0].A.rows());
-    s.k = static_cast<int>(design_models[0].B.cols());
-    s.design = run.design;
-    s.protocol = o.protocol;
-    s.controlled = ControlledStates(design_models[0].B);
-    s.excitation = o.excitation;
-    if (o.controller != nullptr) {
-      s.x_star = o.controller->x_ref;
-      s.u_star = o.controller->u_ff;
-    } else if (o.protocol.feedforward && o.protocol.protocol == Protocol::kTracking) {
-      // The steady state each agent must hold, from the model the design used: what the agent knows.
-      for (const auto& a : design_models) {
-        Eigen::VectorXd xs, us;
-        SteadyState(a, s.controlled, o.protocol.reference, &xs, &us);
-        s.x_star.push_back(xs);
-        s.u_star.push_back(us);
-      }
-    }
-    if (linear != nullptr && compact) {
-      *net = std::make_shared<LinearNetwork>(ClosedLoopNetwork(graph, pinning, *linear, run.design, o.protocol, s.x_star, s.u_star));
-      s.linear = net->get();
-    } else {
-      for (size_t i = 0; i < N; ++i) s.f.push_back(rhs(i));
-    }
-    return s;
-  };
-  bool all_learned_linear = true;
-  for (char c : learned_nonlinear) all_learned_linear &= !c;
-  run.system_true = make_system(all_true_linear ? &true_linear : nullptr, [&](size_t i) -> AgentRhs {
-    const AgentDynamics* d = &sc.agents[i].dynamics;
-    return [d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); };
-  }, &run.network_true);
+  run.system_true = MakeNetworkSystem(o, graph, pinning, run, agents, agents.all_true_linear ? &agents.true_linear : nullptr,
+                                      [&](size_t i) -> AgentRhs {
+                                        const AgentDynamics* d = &sc.agents[i].dynamics;
+                                        return [d](const double* x, const double* u, double* dx) { d->Evaluate(x, u, dx); };
+                                      },
+                                      &run.network_true);
   if (have_learned) {
-    run.system_learned = make_system(all_learned_linear ? &learned_linear : nullptr, [&](size_t i) -> AgentRhs {
-      const SparseModel* m = &learned[i];
-      return [m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); };
-    }, &run.network_learned);
+    run.system_learned = MakeNetworkSystem(o, graph, pinning, run, agents,
+                                           agents.all_learned_linear ? &agents.learned_linear : nullptr,
+                                           [&](size_t i) -> AgentRhs {
+                                             const SparseModel* m = &learned[i];
+                                             return [m](const double* x, const double* u, double* dx) { m->Evaluate(x, u, dx); };
+                                           },
+                                           &run.network_learned);
   }
   Eigen::VectorXd x0(static_cast<Eigen::Index>(N) * run.system_true.n);
   for (size_t i = 0; i < N; ++i) x0.segment(static_cast<Eigen::Index>(i) * run.system_true.n, run.system_true.n) = sc.agents[i].x0;
