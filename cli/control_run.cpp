@@ -346,12 +346,10 @@ ControlRunResult RunControl(const ControlRunOptions& o, const Scenario& sc, cons
   return run;
 }
 
-ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario& sc, const Graph& graph) {
-  using Clock = std::chrono::steady_clock;
-  if (!sc.population) throw InputError("the scenario has explicit agents, not a population");
-  const AgentPopulation& pop = *sc.population;
-  const Eigen::Index N = pop.count;
-  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+namespace {
+
+// What a population run cannot do: it is kept compact, so nothing per agent beyond its draw.
+void CheckPopulationRun(const ControlRunOptions& o, const Graph& graph, Eigen::Index N) {
   if (o.simulate_learned) {
     throw InputError(fmt::format("a population of {} agents is kept compact: run it with --dynamics true (identifying that many "
                                  "agents is a job for `mfdc batch`)",
@@ -364,10 +362,117 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   if (graph.num_nodes() != N) throw InputError(fmt::format("the graph has {} nodes but there are {} agents", graph.num_nodes(), N));
   std::string error;
   if (!o.design.IsValid(&error)) throw InputError(error);
+}
+
+// The Riccati gains of a population, written into the network: one from the mean agent's P
+// (--common-gain) or one per agent, with each agent's margin under its P (d->margin the largest).
+void PopulationRiccatiGains(const ControlRunOptions& o, const Scenario& sc, const AgentPopulation& pop, LinearNetwork* net,
+                            GainDesign* d) {
+  const Eigen::Index N = pop.count;
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  auto agent = [&](Eigen::Index i) { return LinearAgent{net->AgentA(i), pop.B}; };
+  std::vector<double> margins(static_cast<size_t>(N));
+  if (o.design.common_gain) {
+    LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
+    for (Eigen::Index i = 0; i < N; ++i) mean.A += net->AgentA(i) / static_cast<double>(N);
+    const Eigen::MatrixXd P = RiccatiSolution(mean, o.design, "mean of the agents");
+    d->K = {RiccatiGain(mean, P, o.design, d->coupling)};
+    net->SetGain(d->K[0]);
+    parallel_for(0, N, [&](std::int64_t i) { margins[static_cast<size_t>(i)] = RiccatiMargin(agent(i), P, o.design, d->coupling, d->lambda); },
+                 false, 4096);
+  } else {
+    std::vector<double> K(static_cast<size_t>(N * k * n));
+    parallel_for_rethrowing(0, N, [&](std::int64_t i) {
+      const LinearAgent a = agent(i);
+      const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
+      const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d->coupling);
+      for (int r = 0; r < k; ++r)
+        for (int c = 0; c < n; ++c) K[static_cast<size_t>((i * k + r) * n + c)] = Ki(r, c);
+      margins[static_cast<size_t>(i)] = RiccatiMargin(a, P, o.design, d->coupling, d->lambda);
+    }, true, 256);
+    for (Eigen::Index i = 0; i < std::min<Eigen::Index>(N, 1000); ++i) {
+      d->K.push_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(K.data() + i * k * n, k, n));
+    }
+    net->SetGains(std::move(K));
+  }
+  d->margin = *std::max_element(margins.begin(), margins.end());
+  d->condition_met = d->margin < 0;
+  d->message = RiccatiMessage(o.design, d->coupling, d->lambda);
+}
+
+// The population's gains (given, or designed on the spectrum) and, for tracking, the pinned
+// agents' constant input K_i a_0i x_0.
+void DesignPopulationGains(const ControlRunOptions& o, const Scenario& sc, const Graph& graph, const Eigen::VectorXd& pinning,
+                           LinearNetwork* net, GainDesign* d) {
+  const AgentPopulation& pop = *sc.population;
+  const Eigen::Index N = pop.count;
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  const bool tracking = o.protocol.protocol == Protocol::kTracking;
+  // A given gain skips the design, and with it the spectrum unless a directed graph's consensus
+  // needs its left eigenvector r (for eta); graph_eigenvalue is then null, as over MPI ranks.
+  const bool given = o.design.method == GainDesignMethod::kGiven;
+  if (!given || (graph.directed() && !tracking)) {
+    const LaplacianSpectrum spectrum = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
+    d->lambda = tracking ? spectrum.pinned_min_eigenvalue : spectrum.beta;
+    if (spectrum.r.size() == N) d->r = spectrum.r;
+  } else {
+    d->lambda = std::numeric_limits<double>::quiet_NaN();
+  }
+  if (given) {
+    if (o.design.given_gain.size() != n * k) {
+      throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", o.design.given_gain.size(), n * k, k, n));
+    }
+    const Eigen::MatrixXd K = Eigen::Map<const Eigen::MatrixXd>(o.design.given_gain.data(), n, k).transpose();
+    net->SetGain(K);
+    d->K = {K};
+    d->message = "given gain";
+  } else {
+    d->coupling = o.design.coupling_factor / (2 * d->lambda);
+    PopulationRiccatiGains(o, sc, pop, net, d);
+  }
+  if (!tracking) return;
+  std::vector<double> u0(static_cast<size_t>(N * k), 0.0);
+  const auto controlled = ControlledStates(pop.B);
+  for (Eigen::Index i = 0; i < N; ++i) {
+    if (pinning[i] == 0) continue;
+    const Eigen::MatrixXd Ki = net->AgentK(i);
+    for (int r = 0; r < k; ++r)
+      for (int c : controlled) u0[static_cast<size_t>(i * k + r)] += Ki(r, c) * pinning[i] * o.protocol.reference;
+  }
+  net->SetInputOffsets(std::move(u0));
+}
+
+// The Arnoldi check's limits on a population's loop. Above 10^5 states the Krylov basis is kept
+// small (10 vectors: 160 MB at N = 10^6) and the restarts few: the rightmost eigenvalues of a
+// large heterogeneous network are tightly clustered, Arnoldi then converges slowly, and an
+// unconverged check is reported as such rather than allowed to cost more than the simulation.
+// From 10^6 states on, 3 restarts: no million-agent population tried converged in 10 (spread 0.3
+// and 0, gains [0.5 0.2] and [1 0], on ws:k=6,p=0.1), and 10 cost about twice the simulation
+// with --integrator taylor. (Measured with the implicitly restarted Arnoldi that preceded the
+// Krylov-Schur check; `mfdc design` verifies 10^6 agents with 20 vectors in about 400 products.)
+ArnoldiOptions PopulationArnoldi(Eigen::Index states) {
+  ArnoldiOptions arnoldi;
+  if (states > 20000) {
+    arnoldi.ncv = 10;
+    arnoldi.nev = 3;
+    arnoldi.max_restarts = 10;
+  }
+  if (states >= 1000000) arnoldi.max_restarts = 3;
+  return arnoldi;
+}
+
+}  // namespace
+
+ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario& sc, const Graph& graph) {
+  using Clock = std::chrono::steady_clock;
+  if (!sc.population) throw InputError("the scenario has explicit agents, not a population");
+  const AgentPopulation& pop = *sc.population;
+  const Eigen::Index N = pop.count;
+  const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
+  CheckPopulationRun(o, graph, N);
   ControlRunResult run;
   Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
-  const bool tracking = o.protocol.protocol == Protocol::kTracking, coupled = o.protocol.protocol != Protocol::kNone;
-  if (tracking) pinning = LeaderPinning(N, o.protocol.leaders);
+  if (o.protocol.protocol == Protocol::kTracking) pinning = LeaderPinning(N, o.protocol.leaders);
 
   auto t0 = Clock::now();
   // The agents, drawn in parallel straight into the network's arrays.
@@ -381,93 +486,16 @@ ControlRunResult RunPopulationControl(const ControlRunOptions& o, const Scenario
   GainDesign& d = run.design;
   d.r = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
   d.condition_met = true;
-  if (coupled) {
-    // A given gain skips the design, and with it the spectrum unless a directed graph's consensus
-    // needs its left eigenvector r (for eta); graph_eigenvalue is then null, as over MPI ranks.
-    const bool given = o.design.method == GainDesignMethod::kGiven;
-    if (!given || (graph.directed() && !tracking)) {
-      const LaplacianSpectrum spectrum = tracking ? ComputeLaplacianSpectrum(graph, pinning) : ComputeLaplacianSpectrum(graph);
-      d.lambda = tracking ? spectrum.pinned_min_eigenvalue : spectrum.beta;
-      if (spectrum.r.size() == N) d.r = spectrum.r;
-    } else {
-      d.lambda = std::numeric_limits<double>::quiet_NaN();
-    }
-    auto agent = [&](Eigen::Index i) {
-      return LinearAgent{net.AgentA(i), pop.B};
-    };
-    if (o.design.method == GainDesignMethod::kGiven) {
-      if (o.design.given_gain.size() != n * k) {
-        throw InputError(fmt::format("--gain has {} entries, expected {} (k x n = {} x {})", o.design.given_gain.size(), n * k, k, n));
-      }
-      const Eigen::MatrixXd K = Eigen::Map<const Eigen::MatrixXd>(o.design.given_gain.data(), n, k).transpose();
-      net.SetGain(K);
-      d.K = {K};
-      d.message = "given gain";
-    } else {
-      d.coupling = o.design.coupling_factor / (2 * d.lambda);
-      if (o.design.common_gain) {
-        LinearAgent mean{Eigen::MatrixXd::Zero(n, n), pop.B};
-        for (Eigen::Index i = 0; i < N; ++i) mean.A += net.AgentA(i) / static_cast<double>(N);
-        const Eigen::MatrixXd P = RiccatiSolution(mean, o.design, "mean of the agents");
-        d.K = {RiccatiGain(mean, P, o.design, d.coupling)};
-        net.SetGain(d.K[0]);
-        std::vector<double> margins(static_cast<size_t>(N));
-        parallel_for(0, N, [&](std::int64_t i) { margins[static_cast<size_t>(i)] = RiccatiMargin(agent(i), P, o.design, d.coupling, d.lambda); },
-                     false, 4096);
-        d.margin = *std::max_element(margins.begin(), margins.end());
-      } else {
-        std::vector<double> K(static_cast<size_t>(N * k * n)), margins(static_cast<size_t>(N));
-        parallel_for_rethrowing(0, N, [&](std::int64_t i) {
-          const LinearAgent a = agent(i);
-          const Eigen::MatrixXd P = RiccatiSolution(a, o.design, AgentName(sc, i));
-          const Eigen::MatrixXd Ki = RiccatiGain(a, P, o.design, d.coupling);
-          for (int r = 0; r < k; ++r)
-            for (int c = 0; c < n; ++c) K[static_cast<size_t>((i * k + r) * n + c)] = Ki(r, c);
-          margins[static_cast<size_t>(i)] = RiccatiMargin(a, P, o.design, d.coupling, d.lambda);
-        }, true, 256);
-        d.margin = *std::max_element(margins.begin(), margins.end());
-        for (Eigen::Index i = 0; i < std::min<Eigen::Index>(N, 1000); ++i) {
-          d.K.push_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(K.data() + i * k * n, k, n));
-        }
-        net.SetGains(std::move(K));
-      }
-      d.condition_met = d.margin < 0;
-      d.message = RiccatiMessage(o.design, d.coupling, d.lambda);
-    }
-    if (tracking) {
-      std::vector<double> u0(static_cast<size_t>(N * k), 0.0);
-      const auto controlled = ControlledStates(pop.B);
-      for (Eigen::Index i = 0; i < N; ++i) {
-        if (pinning[i] == 0) continue;
-        const Eigen::MatrixXd Ki = net.AgentK(i);
-        for (int r = 0; r < k; ++r)
-          for (int c : controlled) u0[static_cast<size_t>(i * k + r)] += Ki(r, c) * pinning[i] * o.protocol.reference;
-      }
-      net.SetInputOffsets(std::move(u0));
-    }
+  if (o.protocol.protocol != Protocol::kNone) {
+    DesignPopulationGains(o, sc, graph, pinning, &net, &d);
   } else {
     d.message = "open loop: no gains";
   }
   run.seconds["design"] = SecondsSince(t0);
 
   t0 = Clock::now();
-  // Above 10^5 states the Krylov basis is kept small (10 vectors: 160 MB at N = 10^6) and the
-  // restarts few: the rightmost eigenvalues of a large heterogeneous network are tightly
-  // clustered, Arnoldi then converges slowly, and an unconverged check is reported as such
-  // rather than allowed to cost more than the simulation.
-  ArnoldiOptions arnoldi;
-  if (net.rows() > 20000) {
-    arnoldi.ncv = 10;
-    arnoldi.nev = 3;
-    arnoldi.max_restarts = 10;
-  }
-  // From 10^6 states on, 3 restarts: no million-agent population tried converged in 10 (spread 0.3
-  // and 0, gains [0.5 0.2] and [1 0], on ws:k=6,p=0.1), and 10 cost about twice the simulation
-  // with --integrator taylor. (Measured with the implicitly restarted Arnoldi that preceded the
-  // Krylov-Schur check; `mfdc design` verifies 10^6 agents with 20 vectors in about 400 products.)
-  if (net.rows() >= 1000000) arnoldi.max_restarts = 3;
   BeginProgressStage("verifying the closed loop");
-  run.verify_true = VerifyClosedLoop(net, arnoldi);
+  run.verify_true = VerifyClosedLoop(net, PopulationArnoldi(net.rows()));
   run.verify_learned = run.verify_true;
   d.condition_met = d.condition_met && run.verify_true.verified_stable();
   run.seconds["verify"] = SecondsSince(t0);
