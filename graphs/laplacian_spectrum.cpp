@@ -237,14 +237,19 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
       if (shift_invert) {
         // lambda_max only: the top of a ring lattice's spectrum is clustered too, so a Ritz value whose
         // residual bound is within 1e-4 of it (the eigenvalue is then that close) is taken as it is;
-        // lambda_max only scales the disconnection test and the report.
+        // lambda_max only scales the disconnection test and the report. So is one that Gershgorin's
+        // bound meets within 1e-4: the largest Ritz value is at most lambda_max, and lambda_max at
+        // most 2 max_i d_i (a ring's top cluster, 4 - O(1/N^2), stalls the residual at 1e-2 on
+        // 3,000 agents, where the bound is 4).
         LanczosOptions top;
         top.tolerance = options.lanczos_tolerance;
         top.max_iterations = options.lanczos_max_iterations;
         top.deflate_constant = true;
         top.want_smallest = false;
         lanczos = LanczosExtremeEigenvalues(LaplacianOperator(graph), top);
-        if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest)) {
+        const double gershgorin = 2 * graph.InDegrees().maxCoeff();
+        if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest) &&
+            !(gershgorin - lanczos.largest <= 1e-4 * gershgorin)) {
           throw NumericalError(fmt::format("{} (for lambda_max): the spectrum is too clustered at this end for Lanczos on {} agents",
                                            lanczos.message, n));
         }

@@ -361,6 +361,19 @@ TEST(LaplacianSpectrum, ShiftInvertLambda2OfRingLattice) {
   EXPECT_NEAR(s.lambda_2, exact, 1e-10 * exact) << s.message;
 }
 
+// A ring's top end is as clustered as its bottom: Lanczos stalls at a residual of about 1e-2 on
+// lambda_max = 4 for 3,000 agents. Gershgorin's bound 2 max d_i = 4 meets the largest Ritz value,
+// so lambda_max is known to 1e-4 all the same.
+TEST(LaplacianSpectrum, RingLambdaMaxBracketedByGershgorin) {
+  const Eigen::Index n = 3000;
+  const LaplacianSpectrum s = ComputeLaplacianSpectrum(MakeGraph("ring", n, 1));
+  ASSERT_EQ(s.method, SpectrumMethod::kLanczos);
+  EXPECT_LE(s.lambda_max, 4.0);
+  EXPECT_NEAR(s.lambda_max, 4.0, 4e-4) << s.message;
+  const double exact_2 = 2 - 2 * std::cos(2 * std::numbers::pi / static_cast<double>(n));
+  EXPECT_NEAR(s.lambda_2, exact_2, 1e-10 * exact_2) << s.message;
+}
+
 TEST(LaplacianSpectrum, ShiftInvertPinnedPath) {
   // L + e_1 e_1^T of a path (leader pinned to the first agent): eigenvalues 2 - 2 cos((2j - 1) pi / (2n + 1)).
   const Eigen::Index n = 3000;
