@@ -548,8 +548,42 @@ std::string ControlRunResult::Problem() const {
   return "";
 }
 
-nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc) const {
+namespace {
+
+// |C x_i - x_0| of each of the first 1,000 agents at the end of the run.
+nlohmann::json TrackingErrorPerAgent(const NetworkTrajectory& trajectory, const NetworkSystem& system, const Scenario& sc) {
   const auto num_agents = static_cast<size_t>(sc.NumAgents());
+  nlohmann::json per_agent = nlohmann::json::object();
+  const Eigen::Index last = trajectory.t.size() - 1;
+  for (size_t i = 0; i < num_agents && i < 1000 && last >= 0 && trajectory.x.rows() > last; ++i) {
+    double e = 0;
+    for (int c : system.controlled)
+      e = std::max(e, std::abs(trajectory.x(last, static_cast<Eigen::Index>(i) * system.n + c) - system.protocol.reference));
+    per_agent[AgentName(sc, static_cast<Eigen::Index>(i))] = FiniteOrNull(e);
+  }
+  return per_agent;
+}
+
+// "gain_common" (one gain for every agent) or "gains" of the first 1,000 agents, row-major.
+void AddGainsJson(const GainDesign& design, const Scenario& sc, nlohmann::json* j) {
+  auto flat = [](const Eigen::MatrixXd& K) {
+    nlohmann::json g = nlohmann::json::array();
+    for (Eigen::Index r = 0; r < K.rows(); ++r)
+      for (Eigen::Index c = 0; c < K.cols(); ++c) g.push_back(K(r, c));
+    return g;
+  };
+  nlohmann::json gains = nlohmann::json::object();
+  if (design.K.size() == 1 && sc.NumAgents() > 1) {
+    (*j)["gain_common"] = flat(design.K[0]);
+  } else {
+    for (size_t i = 0; i < std::min<size_t>(design.K.size(), 1000); ++i) gains[AgentName(sc, static_cast<Eigen::Index>(i))] = flat(design.K[i]);
+  }
+  (*j)["gains"] = gains;
+}
+
+}  // namespace
+
+nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc) const {
   nlohmann::json j;
   const bool tracking = system_true.protocol.protocol == Protocol::kTracking;
   j["feasible"] = design.condition_met && verify_true.stable && verify_learned.stable;
@@ -568,19 +602,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["settling_time"] = FiniteOrNull(shown.settling_time);
   j["tracking_error"] = tracking ? FiniteOrNull(shown.tracking_error) : nlohmann::json(nullptr);
   j["steady_offset"] = tracking ? FiniteOrNull(shown.offset) : nlohmann::json(nullptr);
-  if (tracking) {
-    // |C x_i - x_0| of every agent at the end of the run (true dynamics).
-    nlohmann::json per_agent = nlohmann::json::object();
-    const Eigen::Index last = shown_trajectory.t.size() - 1;
-    for (size_t i = 0; i < num_agents && i < 1000 && last >= 0 && shown_trajectory.x.rows() > last; ++i) {
-      double e = 0;
-      for (int c : system_true.controlled)
-        e = std::max(e, std::abs(shown_trajectory.x(last, static_cast<Eigen::Index>(i) * system_true.n + c) -
-                                 system_true.protocol.reference));
-      per_agent[AgentName(sc, static_cast<Eigen::Index>(i))] = FiniteOrNull(e);
-    }
-    j["tracking_error_per_agent"] = per_agent;
-  }
+  if (tracking) j["tracking_error_per_agent"] = TrackingErrorPerAgent(shown_trajectory, system_true, sc);
   j["tracking_error_learned"] = tracking ? FiniteOrNull(metrics_learned.tracking_error) : nlohmann::json(nullptr);
   j["learned_vs_true_max_abs"] = FiniteOrNull(learned_vs_true_max_abs);
   j["control_effort"] = FiniteOrNull(shown_trajectory.control_effort);
@@ -591,19 +613,7 @@ nlohmann::json ControlRunResult::Metrics(const Graph& graph, const Scenario& sc)
   j["design_attempts"] = design.attempts;
   j["verification"] = {{"true", verify_true.message}, {"learned", verify_learned.message}};
   j["graph"] = {{"nodes", graph.num_nodes()}, {"edges", graph.NumEdges()}, {"directed", graph.directed()}};
-  nlohmann::json gains = nlohmann::json::object();
-  auto flat = [](const Eigen::MatrixXd& K) {
-    nlohmann::json g = nlohmann::json::array();
-    for (Eigen::Index r = 0; r < K.rows(); ++r)
-      for (Eigen::Index c = 0; c < K.cols(); ++c) g.push_back(K(r, c));
-    return g;
-  };
-  if (design.K.size() == 1 && num_agents > 1) {
-    j["gain_common"] = flat(design.K[0]);
-  } else {
-    for (size_t i = 0; i < std::min<size_t>(design.K.size(), 1000); ++i) gains[AgentName(sc, static_cast<Eigen::Index>(i))] = flat(design.K[i]);
-  }
-  j["gains"] = gains;  // the first 1000 agents
+  AddGainsJson(design, sc, &j);
   j["agents"] = sc.NumAgents();
   auto simulation = [](const NetworkTrajectory& tr) {
     return nlohmann::json{{"steps", tr.steps}, {"rejected_steps", tr.rejected_steps}, {"evaluations", tr.evaluations},
@@ -696,41 +706,35 @@ double LogNoise(std::uint64_t seed, Eigen::Index agent, Eigen::Index sample, Eig
 
 }  // namespace
 
-void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,
-                      const Graph& graph, const NetworkSimulationOptions& simulation) {
-  namespace fs = std::filesystem;
-  std::string error;
-  if (!options.IsValid(&error)) throw InputError(error);
+namespace {
+
+// Agent i's linear model and gain as the simulation used them; false (K alone set) for a
+// nonlinear true agent.
+bool SimulatedAgentModel(const ControlRunResult& run, const Scenario& sc, Eigen::Index i, Eigen::MatrixXd* A, Eigen::MatrixXd* B,
+                         Eigen::MatrixXd* K) {
+  const NetworkSystem& s = run.system_true;
+  if (run.network_true) {
+    *A = run.network_true->AgentA(i);
+    *B = run.network_true->AgentB(i);
+    *K = run.network_true->AgentK(i);
+    return true;
+  }
+  const AgentDynamics& d = sc.agents[static_cast<size_t>(i)].dynamics;
+  *K = s.protocol.protocol == Protocol::kNone ? Eigen::MatrixXd::Zero(s.k, s.n)
+                                              : s.design.K[s.design.K.size() == 1 ? 0 : static_cast<size_t>(i)];
+  if (d.type != AgentDynamics::Type::kLinear) return false;
+  *A = d.A;
+  *B = d.B;
+  return true;
+}
+
+// DIR/agent_<i>.csv, in parallel: t, the agent's states (with the log noise) and its external
+// input; each file is formatted in memory, then written atomically.
+void WriteAgentLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,
+                    const std::vector<std::string>& states, const std::vector<std::string>& inputs) {
   const NetworkSystem& s = run.system_true;
   const NetworkTrajectory& tr = run.true_run;
-  const Eigen::Index N = graph.num_nodes(), n = s.n, k = s.k, R = tr.t.size();
-  if (!s.excitation.enabled()) throw InputError("--logs needs --excitation AMP > 0");
-  if (R == 0 || tr.x.rows() != R || tr.x.cols() != N * n) {
-    throw InputError("--logs needs the true run with every agent's states recorded");
-  }
-  const std::vector<std::string>& states = sc.agents.empty() ? sc.state_names : sc.agents[0].states;
-  std::vector<std::string> inputs;
-  for (Eigen::Index r = 0; r < k; ++r) inputs.push_back(k == 1 ? std::string("e") : fmt::format("e{}", r + 1));
-  fs::create_directories(dir);
-
-  // Per agent: the linear model and gain the simulation used.
-  auto agent_model = [&](Eigen::Index i, Eigen::MatrixXd* A, Eigen::MatrixXd* B, Eigen::MatrixXd* K) {
-    if (run.network_true) {
-      *A = run.network_true->AgentA(i);
-      *B = run.network_true->AgentB(i);
-      *K = run.network_true->AgentK(i);
-      return true;
-    }
-    const AgentDynamics& d = sc.agents[static_cast<size_t>(i)].dynamics;
-    *K = s.protocol.protocol == Protocol::kNone ? Eigen::MatrixXd::Zero(k, n)
-                                                : s.design.K[s.design.K.size() == 1 ? 0 : static_cast<size_t>(i)];
-    if (d.type != AgentDynamics::Type::kLinear) return false;
-    *A = d.A;
-    *B = d.B;
-    return true;
-  };
-
-  // The agents' logs, in parallel: each file is formatted in memory, then written atomically.
+  const Eigen::Index N = tr.x.cols() / s.n, n = s.n, k = s.k, R = tr.t.size();
   const MultisineTable excitation(s.excitation, N, static_cast<int>(k));
   parallel_for_rethrowing(0, N, [&](std::int64_t i) {
     const std::vector<std::string>& names =
@@ -749,11 +753,13 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
       for (Eigen::Index q = 0; q < k; ++q) fmt::format_to(std::back_inserter(buf), ",{:.17g}", e[q]);
       buf.push_back('\n');
     }
-    WriteFileAtomically((fs::path(dir) / fmt::format("agent_{}.csv", i)).string(), std::string(buf.data(), buf.size()));
+    WriteFileAtomically((std::filesystem::path(dir) / fmt::format("agent_{}.csv", i)).string(), std::string(buf.data(), buf.size()));
   }, /*dynamic=*/false, 2);
+}
 
-  // The graph: row i of the adjacency lists the agents i hears, a_ij = weight of the edge j -> i.
-  WriteFileAtomically((fs::path(dir) / "graph.csv").string(), [&](std::ostream& out) {
+// DIR/graph.csv: row i of the adjacency lists the agents i hears, a_ij = weight of the edge j -> i.
+void WriteGraphCsv(const std::string& dir, const Graph& graph) {
+  WriteFileAtomically((std::filesystem::path(dir) / "graph.csv").string(), [&](std::ostream& out) {
     fmt::memory_buffer buf;
     fmt::format_to(std::back_inserter(buf), "from,to,weight\n");
     const auto& adj = graph.adjacency();
@@ -763,7 +769,13 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
       }
     out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
   });
+}
 
+// DIR/network.json (core/network_file.h): what network-identify needs beside the logs.
+nlohmann::json NetworkJsonOf(const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,
+                             const std::vector<std::string>& states, const std::vector<std::string>& inputs,
+                             const NetworkSimulationOptions& simulation, Eigen::Index N) {
+  const NetworkSystem& s = run.system_true;
   nlohmann::json j;
   j["agents"] = N;
   j["states"] = states;
@@ -788,7 +800,7 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
   nlohmann::json coupling = nlohmann::json::array(), truth = nlohmann::json::array();
   for (Eigen::Index i = 0; i < N; ++i) {
     Eigen::MatrixXd A, B, K;
-    if (agent_model(i, &A, &B, &K)) {
+    if (SimulatedAgentModel(run, sc, i, &A, &B, &K)) {
       coupling.push_back(MatrixToJson(B * K));
       truth.push_back({{"A", MatrixToJson(A)}, {"B", MatrixToJson(B)}});
     } else {
@@ -798,7 +810,30 @@ void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, 
   }
   j["inner_coupling"] = std::move(coupling);
   j["true_dynamics"] = std::move(truth);
-  WriteFileAtomically((fs::path(dir) / "network.json").string(), j.dump(1) + "\n");
+  return j;
+}
+
+}  // namespace
+
+void WriteNetworkLogs(const std::string& dir, const NetworkLogOptions& options, const ControlRunResult& run, const Scenario& sc,
+                      const Graph& graph, const NetworkSimulationOptions& simulation) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error);
+  const NetworkSystem& s = run.system_true;
+  const NetworkTrajectory& tr = run.true_run;
+  const Eigen::Index N = graph.num_nodes(), n = s.n, k = s.k, R = tr.t.size();
+  if (!s.excitation.enabled()) throw InputError("--logs needs --excitation AMP > 0");
+  if (R == 0 || tr.x.rows() != R || tr.x.cols() != N * n) {
+    throw InputError("--logs needs the true run with every agent's states recorded");
+  }
+  const std::vector<std::string>& states = sc.agents.empty() ? sc.state_names : sc.agents[0].states;
+  std::vector<std::string> inputs;
+  for (Eigen::Index r = 0; r < k; ++r) inputs.push_back(k == 1 ? std::string("e") : fmt::format("e{}", r + 1));
+  std::filesystem::create_directories(dir);
+  WriteAgentLogs(dir, options, run, sc, states, inputs);
+  WriteGraphCsv(dir, graph);
+  WriteFileAtomically((std::filesystem::path(dir) / "network.json").string(),
+                      NetworkJsonOf(options, run, sc, states, inputs, simulation, N).dump(1) + "\n");
 }
 
 }  // namespace mfdc::cli
