@@ -50,7 +50,7 @@ class BatchMessageReader {
     const auto r = std::from_chars(text_.data() + pos_, text_.data() + (colon == std::string::npos ? pos_ : colon), length);
     if (colon == std::string::npos || r.ec != std::errc() || r.ptr != text_.data() + colon ||
         length > text_.size() - colon - 1) {
-      throw std::runtime_error(fmt::format("malformed batch message at byte {}", pos_));
+      throw Error(fmt::format("malformed batch message at byte {}", pos_));
     }
     pos_ = colon + 1 + length;
     return std::string_view(text_).substr(colon + 1, length);
@@ -59,7 +59,7 @@ class BatchMessageReader {
     const std::string_view f = Field();
     std::int64_t v = 0;
     const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
-    if (r.ec != std::errc() || r.ptr != f.data() + f.size()) throw std::runtime_error("malformed integer in a batch message");
+    if (r.ec != std::errc() || r.ptr != f.data() + f.size()) throw Error("malformed integer in a batch message");
     return v;
   }
   double Real() {
@@ -67,7 +67,7 @@ class BatchMessageReader {
     if (f == "nan") return BatchLogResult::kNone;
     double v = 0;
     const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
-    if (r.ec != std::errc() || r.ptr != f.data() + f.size()) throw std::runtime_error("malformed number in a batch message");
+    if (r.ec != std::errc() || r.ptr != f.data() + f.size()) throw Error("malformed number in a batch message");
     return v;
   }
 
@@ -120,31 +120,31 @@ std::optional<BatchWork> ShareBatchWork(const std::function<std::vector<std::str
   return work;
 }
 
-std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const BatchOptions& options,
-                                              const BatchProgress& progress) {
-  const int rank = MpiContext::Rank();
-  const std::size_t total = work.logs.size();
-  const WorkSplit split = SplitByWeight(work.bytes, MpiContext::Size());
-  const std::vector<std::size_t>& mine = split.items[static_cast<std::size_t>(rank)];
+namespace {
 
-  std::vector<std::string> my_logs;
-  my_logs.reserve(mine.size());
-  for (const std::size_t i : mine) my_logs.push_back(work.logs[i]);
-  std::vector<BatchLogResult> my_results;
+// This rank's share of the logs through RunBatch (progress shown on rank 0 only). An error of
+// the whole share (checked on rank 0 before the split, so not a user's) fails each of its logs.
+std::vector<BatchLogResult> RunMyLogs(const std::vector<std::string>& my_logs, const BatchOptions& options,
+                                      const BatchProgress& progress, std::size_t total) {
+  const int rank = MpiContext::Rank();
   try {
-    my_results = RunBatch(my_logs, options, [&](const BatchLogResult& r, std::size_t done, std::size_t) {
+    return RunBatch(my_logs, options, [&](const BatchLogResult& r, std::size_t done, std::size_t) {
       if (rank == 0 && progress) progress(r, done, total);
     });
   } catch (const std::exception& e) {
-    // Checked on rank 0 before the split, so this is not a user error; the rank's logs carry it.
-    my_results.assign(my_logs.size(), BatchLogResult{});
+    std::vector<BatchLogResult> failed(my_logs.size(), BatchLogResult{});
     for (std::size_t k = 0; k < my_logs.size(); ++k) {
-      my_results[k].log = my_logs[k];
-      my_results[k].model = BatchModelPath(options.out_dir, my_logs[k]);
-      MarkRankFailure(InCommandLineTerms(e.what()), &my_results[k]);
+      failed[k].log = my_logs[k];
+      failed[k].model = BatchModelPath(options.out_dir, my_logs[k]);
+      MarkRankFailure(InCommandLineTerms(e.what()), &failed[k]);
     }
+    return failed;
   }
+}
 
+// This rank's results as one message for rank 0: per log its index, status, message, active
+// terms, residual, validation error and seconds.
+std::string ResultsMessage(const std::vector<std::size_t>& mine, const std::vector<BatchLogResult>& my_results) {
   BatchMessageWriter message;
   for (std::size_t k = 0; k < my_results.size(); ++k) {
     const BatchLogResult& r = my_results[k];
@@ -156,7 +156,59 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
     message.Add(r.validation_error);
     message.Add(r.seconds);
   }
-  const std::vector<std::string> gathered = MpiContext::GatherToRoot(message.text());
+  return message.text();
+}
+
+// Rank `from`'s message into the results; the logs it brought are appended to *arrived. Any log
+// of that rank left without a result (a malformed or short message) becomes a failed row, never a
+// missing one.
+void ReadRankResults(std::size_t from, const std::string& text, const WorkSplit& split, std::vector<BatchLogResult>* results,
+                     std::vector<bool>* have, std::vector<std::size_t>* arrived) {
+  const std::size_t total = results->size();
+  try {
+    BatchMessageReader reader(text);
+    while (!reader.AtEnd()) {
+      const std::int64_t i = reader.Integer();
+      if (i < 0 || static_cast<std::size_t>(i) >= total || split.owner[static_cast<std::size_t>(i)] != static_cast<int>(from) ||
+          (*have)[static_cast<std::size_t>(i)]) {
+        throw Error(fmt::format("rank {} sent a result for log #{}: not one of its logs, or sent twice", from, i));
+      }
+      BatchLogResult& r = (*results)[static_cast<std::size_t>(i)];
+      r.status = FindEnum<BatchStatus>(reader.Field()).value_or(BatchStatus::kFailed);
+      r.message = std::string(reader.Field());
+      r.active_terms = static_cast<int>(reader.Integer());
+      r.residual = reader.Real();
+      r.validation_error = reader.Real();
+      r.seconds = reader.Real();
+      (*have)[static_cast<std::size_t>(i)] = true;
+      arrived->push_back(static_cast<std::size_t>(i));
+    }
+  } catch (const std::exception& e) {
+    for (const std::size_t i : split.items[from]) {
+      if (!(*have)[i]) MarkRankFailure(fmt::format("no result from rank {}: {}", from, InCommandLineTerms(e.what())), &(*results)[i]);
+    }
+  }
+  for (const std::size_t i : split.items[from]) {
+    if ((*have)[i]) continue;
+    if ((*results)[i].message.empty()) MarkRankFailure(fmt::format("no result from rank {}", from), &(*results)[i]);
+    (*have)[i] = true;
+    arrived->push_back(i);
+  }
+}
+
+}  // namespace
+
+std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const BatchOptions& options,
+                                              const BatchProgress& progress) {
+  const int rank = MpiContext::Rank();
+  const std::size_t total = work.logs.size();
+  const WorkSplit split = SplitByWeight(work.bytes, MpiContext::Size());
+  const std::vector<std::size_t>& mine = split.items[static_cast<std::size_t>(rank)];
+  std::vector<std::string> my_logs;
+  my_logs.reserve(mine.size());
+  for (const std::size_t i : mine) my_logs.push_back(work.logs[i]);
+  const std::vector<BatchLogResult> my_results = RunMyLogs(my_logs, options, progress, total);
+  const std::vector<std::string> gathered = MpiContext::GatherToRoot(ResultsMessage(mine, my_results));
   if (rank != 0) return {};
 
   std::vector<BatchLogResult> results(total);
@@ -172,37 +224,7 @@ std::vector<BatchLogResult> RunBatchOverRanks(const BatchWork& work, const Batch
   std::size_t done = my_results.size();
   for (std::size_t from = 1; from < gathered.size(); ++from) {
     std::vector<std::size_t> arrived;
-    try {
-      BatchMessageReader reader(gathered[from]);
-      while (!reader.AtEnd()) {
-        const std::int64_t i = reader.Integer();
-        if (i < 0 || static_cast<std::size_t>(i) >= total || split.owner[static_cast<std::size_t>(i)] != static_cast<int>(from) ||
-            have[static_cast<std::size_t>(i)]) {
-          throw std::runtime_error(fmt::format("rank {} sent a result for log #{}: not one of its logs, or sent twice", from, i));
-        }
-        BatchLogResult& r = results[static_cast<std::size_t>(i)];
-        r.status = FindEnum<BatchStatus>(reader.Field()).value_or(BatchStatus::kFailed);
-        r.message = std::string(reader.Field());
-        r.active_terms = static_cast<int>(reader.Integer());
-        r.residual = reader.Real();
-        r.validation_error = reader.Real();
-        r.seconds = reader.Real();
-        have[static_cast<std::size_t>(i)] = true;
-        arrived.push_back(static_cast<std::size_t>(i));
-      }
-    } catch (const std::exception& e) {
-      for (const std::size_t i : split.items[from]) {
-        if (!have[i]) MarkRankFailure(fmt::format("no result from rank {}: {}", from, InCommandLineTerms(e.what())), &results[i]);
-      }
-    }
-    // A log without a result (a rank that sent too little) is a failed row, never a missing one.
-    for (const std::size_t i : split.items[from]) {
-      if (!have[i]) {
-        if (results[i].message.empty()) MarkRankFailure(fmt::format("no result from rank {}", from), &results[i]);
-        have[i] = true;
-        arrived.push_back(i);
-      }
-    }
+    ReadRankResults(from, gathered[from], split, &results, &have, &arrived);
     std::sort(arrived.begin(), arrived.end());
     for (const std::size_t i : arrived) {
       ++done;

@@ -91,6 +91,35 @@ int FinishBatch(const std::vector<BatchLogResult>& results, const std::string& s
 
 }  // namespace
 
+namespace {
+
+#ifdef MFDC_HAVE_MPI
+// Rank 0 lists, reports and writes the summary; a refusal is its one message and exit code 1 on
+// every rank (cli/batch_distributed.h).
+int RunBatchUnderMpi(const BatchOptions& o, const std::function<std::vector<std::string>()>& list, const std::string& summary_path,
+                     std::chrono::steady_clock::time_point t0) {
+  const std::optional<BatchWork> work = ShareBatchWork(list);
+  if (!work) return 1;
+  BatchProgressDisplay display;
+  const std::vector<BatchLogResult> results = RunBatchOverRanks(
+      *work, o, [&](const BatchLogResult& r, std::size_t done, std::size_t total) { display.Report(r, done, total); });
+  int code = 1;
+  std::exception_ptr error;
+  if (MpiContext::Rank() == 0) {
+    try {
+      code = FinishBatch(results, summary_path, t0, fmt::format("{} ranks x {} threads", MpiContext::Size(), o.jobs));
+    } catch (...) {
+      error = std::current_exception();
+    }
+  }
+  code = ShareExitCode(code);
+  if (error) std::rethrow_exception(error);
+  return code;
+}
+#endif
+
+}  // namespace
+
 Command AddBatchCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("batch", "Identify every log of a folder in parallel: one model per log and summary.csv");
   sub->footer(
@@ -122,28 +151,8 @@ Command AddBatchCommand(CLI::App& app) {
 #ifdef MFDC_HAVE_MPI
     if (MpiContext::Active() && MpiContext::Size() > 1) {
       // Ranks sharing a node share its cores: by default each takes its part of them.
-      const int on_node = MpiContext::RanksOnThisNode();
-      if (jobs->count() == 0) o->jobs = std::max(1, o->jobs / on_node);
-      // Rank 0 lists, reports and writes the summary; a refusal is its one message and exit code
-      // 1 on every rank (cli/batch_distributed.h).
-      const std::optional<BatchWork> work = ShareBatchWork(list);
-      if (!work) return 1;
-      const bool root = MpiContext::Rank() == 0;
-      BatchProgressDisplay display;
-      const std::vector<BatchLogResult> results = RunBatchOverRanks(
-          *work, *o, [&](const BatchLogResult& r, std::size_t done, std::size_t total) { display.Report(r, done, total); });
-      int code = 1;
-      std::exception_ptr error;
-      if (root) {
-        try {
-          code = FinishBatch(results, summary_path, t0, fmt::format("{} ranks x {} threads", MpiContext::Size(), o->jobs));
-        } catch (...) {
-          error = std::current_exception();
-        }
-      }
-      code = ShareExitCode(code);
-      if (error) std::rethrow_exception(error);
-      return code;
+      if (jobs->count() == 0) o->jobs = std::max(1, o->jobs / MpiContext::RanksOnThisNode());
+      return RunBatchUnderMpi(*o, list, summary_path, t0);
     }
 #endif
     const std::vector<std::string> logs = list();

@@ -20,13 +20,17 @@ namespace mfdc::cli {
 std::vector<double> ParseNumberList(const std::string& s, const std::string& option) {
   std::vector<double> v;
   for (const auto& item : SplitList(s)) {
+    size_t used = 0;
+    double value = 0;
     try {
-      size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
+      value = std::stod(item, &used);
+    } catch (const std::exception&) {  // stod's own: no number, or out of range
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(value)) {
       throw InputError(fmt::format("{} {}: expected comma-separated numbers, found '{}'", option, Echo(s), Echo(item)));
     }
+    v.push_back(value);
   }
   return v;
 }
@@ -70,7 +74,10 @@ CsvReadOptions IdentifyCliOptions::CsvOptions() const {
   return csv;
 }
 
-void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
+namespace {
+
+// The log's columns and rows, the library and the thresholded least squares (Algorithm 1).
+void AddLogAndRegressionOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--time", o->time, "Name of the time column (default: t, time or timestamp, in any case)");
   sub->add_option("--states", o->states, "State columns, comma separated (default: all but time and inputs)");
   sub->add_option("--inputs", o->inputs, "Input columns, comma separated (default: columns starting with 'u')");
@@ -86,6 +93,15 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
                 "raw coefficients, as the paper)");
   sub->add_option("--max-sweeps", o->max_sweeps, "Maximum threshold-and-refit sweeps")->capture_default_str();
   sub->add_option("--ridge", o->ridge, "Ridge weight of every least-squares fit")->capture_default_str();
+  sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
+      ->capture_default_str();
+  sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
+  sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->default_str("all");
+  sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
+}
+
+// The derivatives: smoothing, the strong or weak formulation and how inputs were held.
+void AddDerivativeOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--sg-window", o->sg_window,
                   "Savitzky-Golay window 2M+1 (1: no smoothing; auto: window and order by generalized cross-validation)")
       ->capture_default_str();
@@ -100,6 +116,19 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
       ->default_str("window/4");
   sub->add_option("--weak-test-order", o->weak_test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
       ->capture_default_str();
+  sub->add_option("--input-hold", o->input_hold,
+                  "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
+                  "or auto (zoh when every input is piecewise constant)")
+      ->capture_default_str();
+  sub->add_option("--derivative", o->derivative,
+                  "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
+                  "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "
+                  "central)")
+      ->capture_default_str();
+}
+
+// The sparse optimizers beside STLSQ, the ensemble and the trajectory refinement.
+void AddOptimizerOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--optimizer", o->optimizer, "Sparse regression: stlsq, lasso, adaptive-lasso, elastic-net, group-lasso")
       ->capture_default_str();
   sub->add_option("--alpha", o->alpha, "Penalty weight of the penalized optimizers")->capture_default_str();
@@ -128,20 +157,14 @@ void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
       ->capture_default_str();
   sub->add_flag("--refine-no-prune", o->refine_no_prune,
                 "Trajectory refinement: keep terms whose refined coefficient falls below --threshold");
-  sub->add_option("--input-hold", o->input_hold,
-                  "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
-                  "or auto (zoh when every input is piecewise constant)")
-      ->capture_default_str();
-  sub->add_option("--derivative", o->derivative,
-                  "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
-                  "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "
-                  "central)")
-      ->capture_default_str();
-  sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
-      ->capture_default_str();
-  sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
-  sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->default_str("all");
-  sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
+}
+
+}  // namespace
+
+void AddIdentifyOptions(CLI::App* sub, IdentifyCliOptions* o) {
+  AddLogAndRegressionOptions(sub, o);
+  AddDerivativeOptions(sub, o);
+  AddOptimizerOptions(sub, o);
 }
 
 std::uint64_t ParseByteSize(const std::string& option, const std::string& value) {

@@ -53,7 +53,7 @@ void FoldRows(Eigen::MatrixXd& R, Eigen::Ref<Eigen::MatrixXd> B) {
 
 void StreamingQr::AddRows(const Eigen::Ref<const Eigen::MatrixXd>& block) {
   if (block.cols() != r_.cols()) {
-    throw std::invalid_argument(fmt::format("StreamingQr: block has {} columns, expected {}", block.cols(), r_.cols()));
+    throw InputError(fmt::format("StreamingQr::AddRows: block has {} columns, expected {}", block.cols(), r_.cols()));
   }
   work_ = block;
   FoldRows(r_, work_);
