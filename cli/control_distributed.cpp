@@ -299,6 +299,26 @@ std::string WriteDistributedOutputs(const ControlRequest& r, const Scenario& sc,
   return "";
 }
 
+// The distributed run takes a population, drawn on demand on each agent's rank.
+const AgentPopulation& PopulationOf(const Scenario& sc, const std::string& source) {
+  if (!sc.population) {
+    throw InputError(fmt::format("{}: explicit agents are not available under MPI ({} ranks): the distributed run takes a "
+                                 "population (mfdc scenario --agents N)",
+                                 source, MpiContext::Size()));
+  }
+  return *sc.population;
+}
+
+// --partition: index blocks where the numbering is local (lattices and small worlds before
+// rewiring), the graph partitioner where it says nothing (the graph is then renumbered rank by
+// rank); or as given.
+std::string PartitionMethod(const ControlRequest& r) {
+  if (r.partition != "auto") return r.partition;
+  const bool local_numbering = r.graph == "path" || r.graph == "ring" || r.graph.rfind("grid:", 0) == 0 ||
+                               r.graph.rfind("ws:", 0) == 0;
+  return local_numbering ? "contiguous" : "metis";
+}
+
 int Run(const ControlRequest& r) {
   using Clock = std::chrono::steady_clock;
   const auto t_start = Clock::now();
@@ -309,13 +329,7 @@ int Run(const ControlRequest& r) {
   const Scenario sc = Scenario::Load(r.scenario);
   nlohmann::json seconds = nlohmann::json::object();
   seconds["scenario"] = SecondsSince(t0);
-  if (!sc.population) {
-    throw InputError(fmt::format("{}: explicit agents are not available under MPI ({} ranks): the distributed run takes a "
-                                 "population (mfdc scenario --agents N)",
-                                 r.scenario, ranks));
-  }
-  const AgentPopulation& pop = *sc.population;
-  const Eigen::Index N = pop.count;
+  const AgentPopulation& pop = PopulationOf(sc, r.scenario);
   const int n = static_cast<int>(pop.A.rows()), k = static_cast<int>(pop.B.cols());
   const bool design = o.protocol.protocol != Protocol::kNone && r.gain.empty();
   Eigen::MatrixXd K = o.protocol.protocol != Protocol::kNone && !design ? GivenGain(r.gain, n, k) : Eigen::MatrixXd::Zero(k, n);
@@ -323,15 +337,11 @@ int Run(const ControlRequest& r) {
 
   // Every rank builds the (seeded, identical) graph, keeps its own rows and drops the rest.
   t0 = Clock::now();
-  auto graph = std::make_unique<Graph>(MakeGraph(r.graph, N, r.seed));
+  auto graph = std::make_unique<Graph>(MakeGraph(r.graph, pop.count, r.seed));
   seconds["graph"] = SecondsSince(t0);
-  const nlohmann::json graph_summary = {{"nodes", N}, {"edges", graph->NumEdges()}, {"directed", graph->directed()}};
+  const nlohmann::json graph_summary = {{"nodes", pop.count}, {"edges", graph->NumEdges()}, {"directed", graph->directed()}};
   t0 = Clock::now();
-  // Index blocks where the numbering is local (lattices and small worlds before rewiring), the
-  // graph partitioner where it says nothing (then the graph is renumbered rank by rank).
-  const bool local_numbering = r.graph == "path" || r.graph == "ring" || r.graph.rfind("grid:", 0) == 0 ||
-                               r.graph.rfind("ws:", 0) == 0;
-  const std::string method = r.partition == "auto" ? (local_numbering ? "contiguous" : "metis") : r.partition;
+  const std::string method = PartitionMethod(r);
   GainDesign d;
   if (design) {
     const auto t_design = Clock::now();
@@ -354,10 +364,8 @@ int Run(const ControlRequest& r) {
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
   seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
   seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));
-  const double rss_max = MpiContext::AllreduceMax(PeakResidentMib());
-  const double rss_sum = MpiContext::AllreduceSum(PeakResidentMib());
+  const double rss_max = MpiContext::AllreduceMax(PeakResidentMib()), rss_sum = MpiContext::AllreduceSum(PeakResidentMib());
   ControlRunResult run = DistributedResult(r, o, pop, design, d, K, dr.trajectory);
-
   // Rank 0 writes; a failure there is every rank's.
   const std::string write_error =
       FirstErrorOnAnyRank(rank == 0 ? WriteDistributedOutputs(r, sc, *network, partition, traffic, graph_summary, design, t_start,
