@@ -54,8 +54,15 @@ bool NaturalLess(const std::string& a, const std::string& b) {
   return a.size() - i < b.size() - j;
 }
 
-// The model files of a folder (every *.json but the design's own outputs), in natural order.
-std::vector<fs::path> ModelFiles(const std::string& dir) {
+// A model file and its stem, the agent's name.
+struct ModelFile {
+  std::string name;
+  fs::path path;
+};
+
+// The model files of a folder (every *.json but the design's own outputs), in natural order of
+// their names.
+std::vector<ModelFile> ModelFiles(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("--models {}: not a folder", dir));
   std::vector<fs::path> files;
@@ -68,12 +75,11 @@ std::vector<fs::path> ModelFiles(const std::string& dir) {
   if (ec) throw InputError(fmt::format("--models {}: cannot list the folder ({})", dir, ec.message()));
   if (files.empty()) throw InputError(fmt::format("--models {}: no model files (<agent>.json, as identify and batch write them)", dir));
   // Stems taken once: taken in the comparisons, they cost more than the sort at 10^6 files.
-  std::vector<std::pair<std::string, fs::path>> named;
+  std::vector<ModelFile> named;
   named.reserve(files.size());
-  for (auto& f : files) named.emplace_back(f.stem().string(), std::move(f));
-  std::sort(named.begin(), named.end(), [](const auto& a, const auto& b) { return NaturalLess(a.first, b.first); });
-  for (size_t i = 0; i < named.size(); ++i) files[i] = std::move(named[i].second);
-  return files;
+  for (auto& f : files) named.push_back({f.stem().string(), std::move(f)});
+  std::sort(named.begin(), named.end(), [](const ModelFile& a, const ModelFile& b) { return NaturalLess(a.name, b.name); });
+  return named;
 }
 
 // The Jacobian of a model's right-hand side at (x, u), by central differences (exact up to
@@ -111,14 +117,15 @@ struct LoadedModels {
 };
 
 LoadedModels LoadModels(const std::string& dir) {
-  const std::vector<fs::path> files = ModelFiles(dir);
+  std::vector<ModelFile> files = ModelFiles(dir);
   LoadedModels l;
   l.models.resize(files.size());
-  for (const auto& f : files) l.names.push_back(f.stem().string());
+  l.names.reserve(files.size());
+  for (auto& f : files) l.names.push_back(std::move(f.name));  // the paths stay for the messages
   parallel_for_rethrowing(0, static_cast<std::int64_t>(files.size()), [&](std::int64_t i) {
-    SparseModel m = SparseModel::Load(files[static_cast<size_t>(i)].string());
+    SparseModel m = SparseModel::Load(files[static_cast<size_t>(i)].path.string());
     if (m.kind() != SparseModel::Kind::kDynamics) {
-      throw InputError(fmt::format("{}: a feedback law, not a dynamics model", files[static_cast<size_t>(i)].string()));
+      throw InputError(fmt::format("{}: a feedback law, not a dynamics model", files[static_cast<size_t>(i)].path.string()));
     }
     l.models[static_cast<size_t>(i)] = std::move(m);
   }, /*dynamic=*/true);
@@ -126,11 +133,11 @@ LoadedModels LoadModels(const std::string& dir) {
   for (size_t i = 0; i < files.size(); ++i) {
     const SparseModel& m = l.models[i];
     if (m.inputs().empty()) {
-      throw InputError(fmt::format("{}: the model has no input: a controller cannot act on agent '{}'", files[i].string(), l.names[i]));
+      throw InputError(fmt::format("{}: the model has no input: a controller cannot act on agent '{}'", files[i].path.string(), l.names[i]));
     }
     if (m.states().size() != first.states().size() || m.inputs().size() != first.inputs().size()) {
       throw InputError(fmt::format("{}: {} states and {} inputs, but {} has {} and {}: the protocol needs agents of one shape",
-                                   files[i].string(), m.states().size(), m.inputs().size(), files[0].string(),
+                                   files[i].path.string(), m.states().size(), m.inputs().size(), files[0].path.string(),
                                    first.states().size(), first.inputs().size()));
     }
   }

@@ -205,8 +205,10 @@ struct HaloTraffic {
 };
 
 HaloTraffic MeasureHaloTraffic(const NetworkSimulationOptions& simulation, const DistributedNetwork& network,
-                               const NetworkTrajectory& trajectory) {
+                               const NetworkTrajectory& trajectory, std::int64_t cut_edges, const std::string& partition_method) {
   HaloTraffic h;
+  h.cut_edges = cut_edges;
+  h.partition_method = partition_method;
   h.exchanges_per_step = 4;
   if (simulation.integrator == Integrator::kDormandPrince45) h.exchanges_per_step = 6;
   if (simulation.integrator == Integrator::kTaylor) {
@@ -358,9 +360,7 @@ int Run(const ControlRequest& r) {
   graph.reset();
   seconds["agents"] = MpiContext::AllreduceMax(SecondsSince(t0));
   const DistributedRun dr = SimulateDistributed(o.simulation, *network);
-  HaloTraffic traffic = MeasureHaloTraffic(o.simulation, *network, dr.trajectory);
-  traffic.cut_edges = cut;
-  traffic.partition_method = method;
+  const HaloTraffic traffic = MeasureHaloTraffic(o.simulation, *network, dr.trajectory, cut, method);
   seconds["simulate"] = MpiContext::AllreduceMax(dr.seconds);
   seconds["halo_wait_max"] = MpiContext::AllreduceMax(dr.seconds_wait);
   seconds["per_step"] = seconds["simulate"].get<double>() / static_cast<double>(std::max<Eigen::Index>(1, dr.trajectory.steps));

@@ -86,11 +86,6 @@ const FieldFlag* FieldAt(std::string_view text) {
 
 }  // namespace
 
-std::string_view FlagOf(std::string_view field) {
-  const FieldFlag* entry = FieldAt(field);
-  return entry != nullptr && entry->field.size() == field.size() ? entry->flag : std::string_view();
-}
-
 std::string InCommandLineTerms(std::string_view message) {
   std::string out;
   out.reserve(message.size());

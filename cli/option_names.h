@@ -10,10 +10,6 @@
 
 namespace mfdc::cli {
 
-/// The flag that sets `field` ("StlsqOptions::threshold" -> "--threshold"); empty when no flag
-/// does (the field keeps its library name in messages).
-std::string_view FlagOf(std::string_view field);
-
 /// `message` with every `Struct::field` of the table written as its flag: "Struct::field = v"
 /// becomes "--flag v", any other mention "--flag". A field name counts only as a whole word, so
 /// StlsqOptions::threshold_path is not StlsqOptions::threshold. Text without such names comes

@@ -43,6 +43,17 @@ void parallel_for(std::int64_t begin, std::int64_t end, Body&& body, bool dynami
   detail::ParallelFor(begin, end, dynamic ? detail::Schedule::kDynamic : detail::Schedule::kStatic, serial_below, body);
 }
 
+/// Calls body(start, count) in parallel for the blocks of `block` consecutive indices (the last
+/// one shorter) that cover [0, size): a loop whose per-index work is too small to schedule one
+/// index at a time, and whose blocks are always the same whatever the thread count.
+template <typename Body>
+void parallel_for_blocks(std::int64_t size, std::int64_t block, Body&& body) {
+  parallel_for(0, (size + block - 1) / block, [&](std::int64_t b) {
+    const std::int64_t start = b * block;
+    body(start, size - start < block ? size - start : block);
+  });
+}
+
 /// parallel_for for the passes of a large network, iterations of equal work that each stream
 /// memory: each thread takes a contiguous share front to back, as the static schedule does (so
 /// the prefetchers follow one stream per array), and a thread done with its share takes the

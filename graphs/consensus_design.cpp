@@ -522,13 +522,11 @@ ClosedLoopVerification VerifyClosedLoop(const Eigen::SparseMatrix<double>& A_cl,
   }
   // By rows, so that the products run in parallel over blocks of rows.
   const Eigen::SparseMatrix<double, Eigen::RowMajor> rows = A_cl;
-  constexpr Eigen::Index kRows = 1 << 14;
   return VerifyClosedLoopOperator(
       rows.rows(),
       [&](const double* x, double* y) {
         const Eigen::Map<const Eigen::VectorXd> in(x, rows.cols());
-        parallel_for(0, (rows.rows() + kRows - 1) / kRows, [&](std::int64_t b) {
-          const Eigen::Index start = b * kRows, count = std::min(kRows, rows.rows() - start);
+        parallel_for_blocks(rows.rows(), 1 << 14, [&](Eigen::Index start, Eigen::Index count) {
           Eigen::Map<Eigen::VectorXd>(y + start, count).noalias() = rows.middleRows(start, count) * in;
         });
       },

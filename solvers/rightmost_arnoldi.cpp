@@ -42,36 +42,42 @@ constexpr Eigen::Index kRowBlock = 1 << 15;
 
 // h = V^T w, over row blocks (V: dim x k).
 Eigen::VectorXd Projections(const Eigen::Ref<const Eigen::MatrixXd>& V, const Eigen::VectorXd& w) {
-  const Eigen::Index blocks = (V.rows() + kRowBlock - 1) / kRowBlock;
-  Eigen::MatrixXd partial(V.cols(), blocks);
-  parallel_for(0, blocks, [&](std::int64_t b) {
-    const Eigen::Index start = b * kRowBlock, rows = std::min(kRowBlock, V.rows() - start);
-    partial.col(b).noalias() = V.middleRows(start, rows).transpose() * w.segment(start, rows);
+  Eigen::MatrixXd partial(V.cols(), (V.rows() + kRowBlock - 1) / kRowBlock);
+  parallel_for_blocks(V.rows(), kRowBlock, [&](Eigen::Index start, Eigen::Index rows) {
+    partial.col(start / kRowBlock).noalias() = V.middleRows(start, rows).transpose() * w.segment(start, rows);
   });
   return partial.rowwise().sum();
 }
 
 // w -= V h, over row blocks.
 void SubtractCombination(const Eigen::Ref<const Eigen::MatrixXd>& V, const Eigen::VectorXd& h, Eigen::VectorXd* w) {
-  const Eigen::Index blocks = (V.rows() + kRowBlock - 1) / kRowBlock;
-  parallel_for(0, blocks, [&](std::int64_t b) {
-    const Eigen::Index start = b * kRowBlock, rows = std::min(kRowBlock, V.rows() - start);
+  parallel_for_blocks(V.rows(), kRowBlock, [&](Eigen::Index start, Eigen::Index rows) {
     w->segment(start, rows).noalias() -= V.middleRows(start, rows) * h;
   });
 }
 
-// ||A x - theta x|| / ||x|| for the complex x = xr + i xi.
-double Residual(const std::function<void(const double*, double*)>& apply, std::complex<double> theta, const Eigen::VectorXd& xr,
-                const Eigen::VectorXd& xi, Eigen::Index* products) {
-  Eigen::VectorXd ar(xr.size()), ai(xi.size());
-  apply(xr.data(), ar.data());
+// V y, over row blocks: a Ritz vector's real or imaginary part.
+Eigen::VectorXd Combination(const Eigen::Ref<const Eigen::MatrixXd>& V, const Eigen::VectorXd& y) {
+  Eigen::VectorXd x(V.rows());
+  parallel_for_blocks(V.rows(), kRowBlock, [&](Eigen::Index start, Eigen::Index rows) {
+    x.segment(start, rows).noalias() = V.middleRows(start, rows) * y;
+  });
+  return x;
+}
+
+// ||A x - theta x|| / ||x|| for the Ritz vector x = V y = xr + i xi.
+double Residual(const std::function<void(const double*, double*)>& apply, std::complex<double> theta,
+                const Eigen::Ref<const Eigen::MatrixXd>& V, const Eigen::VectorXcd& y, Eigen::Index* products) {
+  const Eigen::VectorXd xr = Combination(V, y.real()), xi = Combination(V, y.imag());
+  Eigen::VectorXd a(xr.size());
+  apply(xr.data(), a.data());
   ++*products;
   const double lr = theta.real(), li = theta.imag();
-  double r2 = (ar - lr * xr + li * xi).squaredNorm();
+  double r2 = (a - lr * xr + li * xi).squaredNorm();
   if (li != 0) {
-    apply(xi.data(), ai.data());
+    apply(xi.data(), a.data());
     ++*products;
-    r2 += (ai - lr * xi - li * xr).squaredNorm();
+    r2 += (a - lr * xi - li * xr).squaredNorm();
   }
   return std::sqrt(r2 / (xr.squaredNorm() + xi.squaredNorm()));
 }
@@ -111,9 +117,7 @@ Eigen::Index KrylovSchurRestart(Eigen::Index keep, Eigen::MatrixXd* V, Eigen::Ma
   if (kept >= m) kept = static_cast<int>(m) - 1;
   const double beta = (*H)(m, m - 1);
   // V_k = V_m U_k by blocks of rows, in place.
-  const Eigen::Index blocks = (V->rows() + kRowBlock - 1) / kRowBlock;
-  parallel_for(0, blocks, [&](std::int64_t b) {
-    const Eigen::Index start = b * kRowBlock, rows = std::min(kRowBlock, V->rows() - start);
+  parallel_for_blocks(V->rows(), kRowBlock, [&](Eigen::Index start, Eigen::Index rows) {
     const Eigen::MatrixXd rotated = V->block(start, 0, rows, m) * U.leftCols(std::max(kept, 1));
     V->block(start, 0, rows, rotated.cols()) = rotated;
   });
@@ -185,8 +189,7 @@ void ComputeRightmostEigenvalues(const RightmostArnoldiOptions& options, Eigen::
     if (estimate <= wanted || last) {
       // The Arnoldi relation says converged (or this is the last round): the residual on the
       // operator decides, since rounding can make the relation's estimate optimistic.
-      const double residual =
-          Residual(apply, theta, V.leftCols(steps) * y.real(), V.leftCols(steps) * y.imag(), &s->operator_products);
+      const double residual = Residual(apply, theta, V.leftCols(steps), y, &s->operator_products);
       if (residual <= wanted || last) {
         s->converged = residual <= wanted;
         const Eigen::Index count = std::min<Eigen::Index>(options.pairs, steps);
@@ -197,8 +200,7 @@ void ComputeRightmostEigenvalues(const RightmostArnoldiOptions& options, Eigen::
         for (Eigen::Index k = 1; k < count; ++k) {
           const Eigen::VectorXcd yk = ritz.eigenvectors().col(order[static_cast<size_t>(k)]);
           s->ritz_values[k] = ritz.eigenvalues()[order[static_cast<size_t>(k)]];
-          s->residuals[k] = Residual(apply, s->ritz_values[k], V.leftCols(steps) * yk.real(), V.leftCols(steps) * yk.imag(),
-                                     &s->operator_products);
+          s->residuals[k] = Residual(apply, s->ritz_values[k], V.leftCols(steps), yk, &s->operator_products);
         }
         ++s->restarts;
         s->message = fmt::format("rightmost Ritz value {:.6g}{:+.6g}i, relative residual {:.3g}, {} after {} rounds of {} "
