@@ -77,7 +77,7 @@ void BM_PenalizedPathPaperAgent(benchmark::State& state) {
   mfdc::PenalizedOptions o;
   o.method = static_cast<mfdc::PenalizedMethod>(state.range(0));
   o.solver = static_cast<mfdc::PenalizedSolver>(state.range(1));
-  mfdc::PenalizedPathResult path;
+  mfdc::PenalizedPathSummary path;
   for (auto _ : state) {
     if (!mfdc::PenalizedPath(o, a.R, a.p, a.rows, 20, &path)) state.SkipWithError(path.message.c_str());
     benchmark::DoNotOptimize(path.best_gamma.data());

@@ -75,7 +75,7 @@ void BM_Paper16LmiOscillators(benchmark::State& state) {
   const std::vector<MatrixXd> agents{A1, A2, A3};
   const mfdc::Paper16Options options;
   for (auto _ : state) {
-    const mfdc::Paper16Result result = mfdc::SolvePaper16Lmi(options, agents, B, 1.0, 0.5);
+    const mfdc::Paper16Summary result = mfdc::SolvePaper16Lmi(options, agents, B, 1.0, 0.5);
     if (!result.feasible) {
       state.SkipWithError(result.message.c_str());
       break;

@@ -28,6 +28,7 @@
 #include <utility>
 
 #include "core/integrators.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -55,9 +56,15 @@ struct Dp45Settings {
   double max_step = HUGE_VAL;  // no step longer than this
 };
 
-struct Dp45Outcome {
+struct Dp45Summary {
+  /// kDone: t_end reached. kStopped: a record asked to stop (it says why, e.g. a divergence).
+  /// kStepTooSmall, kNotFinite: the step fell below its floor, or a value stopped being finite.
+  /// All but kDone end short of t_end, hence failures. The message is the caller's (the run's
+  /// report names the network and the time reached).
   enum class Status { kDone, kStopped, kStepTooSmall, kNotFinite };
   Status status = Status::kDone;
+  Termination termination() const { return status == Status::kDone ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   double t = 0;  // the time reached (of the last accepted step)
   double h = 0;  // the step size at the end (of the failed attempt for kStepTooSmall)
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
@@ -67,7 +74,7 @@ struct Dp45Outcome {
 };
 
 /// What a run that ended with kStepTooSmall says (one wording for one process and for ranks).
-inline std::string Dp45StepTooSmallMessage(const Dp45Outcome& r, const Dp45Settings& s) {
+inline std::string Dp45StepTooSmallMessage(const Dp45Summary& r, const Dp45Settings& s) {
   return fmt::format("dp45: the step size fell to {:.3g} s at t = {:.6g} s (the system is too stiff for rtol {:g}, atol {:g}, "
                      "or diverging)",
                      r.h, r.t, s.rtol, s.atol);
@@ -85,9 +92,9 @@ inline std::string Dp45StepTooSmallMessage(const Dp45Outcome& r, const Dp45Setti
 ///       true stops the run (a record found it diverged, say) with status kStopped.
 /// Per accepted step without rejections: 6 stages and one call of global() (the error norm).
 template <typename Ops>
-Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], double* YA, double* YB, Ops& ops) {
+Dp45Summary IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], double* YA, double* YB, Ops& ops) {
   using T = Dp45Tableau;
-  Dp45Outcome out;
+  Dp45Summary out;
   const double M = s.global_size, rtol = s.rtol, atol = s.atol;
   auto rms = [&](auto&& g) { return std::sqrt(ops.sum(g) / M); };
 
@@ -108,7 +115,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
     const bool last = t + h >= s.t_end * (1 - 1e-14);
     if (last) h = s.t_end - t;
     if (!(h > 16 * std::numeric_limits<double>::epsilon() * std::max(1.0, t))) {
-      out.status = Dp45Outcome::Status::kStepTooSmall;
+      out.status = Dp45Summary::Status::kStepTooSmall;
       break;
     }
     bool rejected = false;
@@ -172,7 +179,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
       out.evaluations += 6;
       const double err = std::sqrt(ops.global(last_stage.op) / M);
       if (!std::isfinite(err)) {
-        out.status = Dp45Outcome::Status::kNotFinite;
+        out.status = Dp45Summary::Status::kNotFinite;
         out.t = t + h;
         out.h = h;
         out.y = Y;
@@ -201,7 +208,7 @@ Dp45Outcome IntegrateDp45Fused(const Dp45Settings& s, double* Y, double* K[7], d
     }
     ++out.accepted;
     if (ops.accept(t, Y, out.accepted)) {
-      out.status = Dp45Outcome::Status::kStopped;
+      out.status = Dp45Summary::Status::kStopped;
       break;
     }
   }

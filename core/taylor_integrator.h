@@ -8,6 +8,8 @@
 //   err_k = sqrt( (1/M) sum_p (v_k,p / (atol + rtol |s_k,p|))^2 ),   s_k = y + v_1 + ... + v_k,
 // the step taking s_k at the first k with err_{k-1} + err_k <= 1 (the stopping rule of Al-Mohy &
 // Higham's expmv, SIAM J. Sci. Comput. 33 (2011), in this norm).
+// Reference: A. Jorba, M. Zou, "A software package for the numerical integration of ODEs by means
+// of high-order Taylor methods", Experiment. Math. 14 (2005) 99-117.
 //
 // The step is h = theta / R with R >= ||M||_inf (LinearNetwork::InfinityNormBound): then
 // ||(h M)^k||_inf / k! <= theta^k / k!, so every mode's series converges within a known number of
@@ -16,9 +18,9 @@
 // whose series has not converged within max_terms is rejected and halved; the step grows back by
 // 2 per accepted step. Unlike an explicit Runge-Kutta pair, whose step the fastest modes bound to
 // its small stability region, the step here is the same for any tolerance and the tolerance only
-// sets the number of terms: 30 s of the 10^6-agent network of bench/bench_network.cpp at rtol 1e-6
-// take 516 passes where Dormand-Prince takes 1,496 evaluations, and each pass moves about half the
-// bytes of a Dormand-Prince stage (one term read, one written, the sum updated).
+// sets the number of terms: a stiff network takes fewer passes than Dormand-Prince takes
+// evaluations (bench/bench_network.cpp), and each pass moves about half the bytes of a
+// Dormand-Prince stage (one term read, one written, the sum updated).
 
 #include <fmt/format.h>
 
@@ -33,6 +35,7 @@
 #include "core/error.h"
 #include "core/integrators.h"
 #include "core/trapezoid_error.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -55,9 +58,15 @@ inline bool TaylorSettings::IsValid(std::string* error) const {
   return true;
 }
 
-struct TaylorOutcome {
+struct TaylorSummary {
+  /// kDone: t_end reached. kStopped: a record asked to stop (it says why, e.g. a divergence).
+  /// kStepTooSmall, kNotFinite: the step fell below its floor, or a value stopped being finite.
+  /// All but kDone end short of t_end, hence failures. The message is the caller's (the run's
+  /// report names the network and the time reached).
   enum class Status { kDone, kStopped, kStepTooSmall, kNotFinite };
   Status status = Status::kDone;
+  Termination termination() const { return status == Status::kDone ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   double t = 0;  // the time reached (of the last accepted step)
   double h = 0;  // the full step min(theta / R, max_step, t_end) (the failed one for kStepTooSmall)
   Eigen::Index accepted = 0, rejected = 0, evaluations = 0;
@@ -70,7 +79,7 @@ struct TaylorOutcome {
 };
 
 /// What a run that ended with kStepTooSmall says (one wording for one process and for ranks).
-inline std::string TaylorStepTooSmallMessage(const TaylorOutcome& r, const TaylorSettings& s) {
+inline std::string TaylorStepTooSmallMessage(const TaylorSummary& r, const TaylorSettings& s) {
   return fmt::format("taylor: the step fell to {:.3g} s at t = {:.6g} s without the series converging in {} terms (rtol {:g}, "
                      "atol {:g})",
                      r.h, r.t, s.max_terms, s.rtol, s.atol);
@@ -89,8 +98,8 @@ inline std::string TaylorStepTooSmallMessage(const TaylorOutcome& r, const Taylo
 ///       true stops the run with status kStopped.
 /// Per accepted step of k terms: k passes and k reductions of one double.
 template <typename Ops>
-TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S, double* V0, double* V1, Ops& ops) {
-  TaylorOutcome out;
+TaylorSummary IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S, double* V0, double* V1, Ops& ops) {
+  TaylorSummary out;
   const double M = s.global_size, rtol = s.rtol, atol = s.atol;
   // A term's contribution to the stopping norm: (v / (atol + rtol |partial sum|))^2.
   auto scaled_square = [rtol, atol](double v, double sum) {
@@ -109,7 +118,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     const bool last = t + h >= s.t_end * (1 - 1e-14);
     if (last) h = s.t_end - t;
     if (!(h > 16 * std::numeric_limits<double>::epsilon() * std::max(1.0, t))) {
-      out.status = TaylorOutcome::Status::kStepTooSmall;
+      out.status = TaylorSummary::Status::kStepTooSmall;
       out.t = t;
       out.h = h;
       out.y = Y;
@@ -155,7 +164,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     }
     out.evaluations += k;
     if (!finite) {
-      out.status = TaylorOutcome::Status::kNotFinite;
+      out.status = TaylorSummary::Status::kNotFinite;
       out.t = t + h;
       out.h = h;
       out.y = Y;
@@ -176,7 +185,7 @@ TaylorOutcome IntegrateTaylorFused(const TaylorSettings& s, double* Y, double* S
     ++out.accepted;
     h = std::min(2 * h, h_full);
     if (ops.accept(t, Y, out.accepted)) {
-      out.status = TaylorOutcome::Status::kStopped;
+      out.status = TaylorSummary::Status::kStopped;
       out.effort += h_left * effort_left;
       out.t = t;
       out.y = Y;

@@ -407,22 +407,22 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     record(0.0, y.data());
     const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(N) * n,
                                                       MpiContext::AllreduceMax(network.local_network().InfinityNormBound()));
-    const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
+    const TaylorSummary r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
     // The solution may end in `sum`, which this block frees: back into y.
     if (r.y != y.data()) std::copy(r.y, r.y + owned * n, y.data());
     effort_local = r.effort;
     effort_difference_local = r.effort_difference;
     out.evaluations = r.evaluations;
     out.rejected_steps = r.rejected;
-    if (r.status == TaylorOutcome::Status::kDone) {
+    if (r.status == TaylorSummary::Status::kDone) {
       out.message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), rtol "
                                 "{:g}, atol {:g} over {} ranks",
                                 r.accepted, r.h, r.rejected, r.evaluations, r.min_terms, r.max_terms, o.rtol, o.atol,
                                 MpiContext::Size());
-    } else if (r.status == TaylorOutcome::Status::kNotFinite) {
+    } else if (r.status == TaylorSummary::Status::kNotFinite) {
       out.diverged = true;
       out.message = fmt::format("the network diverged by t = {:.6g} s (a Taylor term is not finite)", r.t);
-    } else if (r.status == TaylorOutcome::Status::kStepTooSmall) {
+    } else if (r.status == TaylorSummary::Status::kStepTooSmall) {
       out.diverged = true;
       out.message = TaylorStepTooSmallMessage(r, settings);
     }
@@ -436,18 +436,18 @@ DistributedRun SimulateDistributed(const NetworkSimulationOptions& o, const Dist
     for (int s = 0; s < 7; ++s) K[s] = kv[static_cast<size_t>(s)].data();
     record(0.0, y.data());
     const Dp45Settings settings = Dp45SettingsFor(o, static_cast<double>(N) * n);
-    const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
+    const Dp45Summary r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
     final_state = r.y;
     effort_local = r.effort;
     out.evaluations = r.evaluations;
     out.rejected_steps = r.rejected;
-    if (r.status == Dp45Outcome::Status::kDone) {
+    if (r.status == Dp45Summary::Status::kDone) {
       out.message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g} over {} ranks",
                                 r.accepted, r.rejected, r.evaluations, o.rtol, o.atol, MpiContext::Size());
-    } else if (r.status == Dp45Outcome::Status::kNotFinite) {
+    } else if (r.status == Dp45Summary::Status::kNotFinite) {
       out.diverged = true;
       out.message = fmt::format("the network diverged by t = {:.6g} s (the error estimate is not finite)", r.t);
-    } else if (r.status == Dp45Outcome::Status::kStepTooSmall) {
+    } else if (r.status == Dp45Summary::Status::kStepTooSmall) {
       out.diverged = true;
       out.message = Dp45StepTooSmallMessage(r, settings);
     }

@@ -196,7 +196,7 @@ GainDesign DesignGainsOnSpectrum(const GainDesignOptions& options, const Protoco
     case GainDesignMethod::kPaper16: {
       std::vector<Eigen::MatrixXd> A;
       for (const auto& a : agents) A.push_back(a.A);
-      const Paper16Result res =
+      const Paper16Summary res =
           SolvePaper16Lmi(Paper16Options{}, A, agents[0].B, spectrum.beta, spectrum.eta_0);
       d.coupling = 1.0;
       d.margin = res.margin;
@@ -490,13 +490,13 @@ ClosedLoopVerification VerifyClosedLoopOperator(Eigen::Index dim, const std::fun
   // The summary's pairs come by decreasing real part, so the first verified one is the rightmost.
   v.rightmost_real = verified.empty() ? std::numeric_limits<double>::quiet_NaN() : verified.front().real();
   v.decay_rate = -v.rightmost_real;
-  if (summary.converged || unstable_proof) {
+  if (summary.converged() || unstable_proof) {
     v.method = "arnoldi";
     v.stable = v.rightmost_real < 0;
     v.message = fmt::format("closed loop {}: rightmost {}eigenvalue real part {:.6g} (arnoldi, {} operator products)",
-                            v.stable ? "stable" : "UNSTABLE", summary.converged ? "" : "verified ", v.rightmost_real,
+                            v.stable ? "stable" : "UNSTABLE", summary.converged() ? "" : "verified ", v.rightmost_real,
                             summary.operator_products);
-    if (!summary.converged) v.message += "; the rightmost Ritz value did not converge, so the rightmost may lie further right";
+    if (!summary.converged()) v.message += "; the rightmost Ritz value did not converge, so the rightmost may lie further right";
     return v;
   }
   v.method = "arnoldi-unconverged";

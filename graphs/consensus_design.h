@@ -168,8 +168,8 @@ struct ArnoldiOptions {
   /// that counts as converged. Defaults 300, 1e-8.
   Eigen::Index max_restarts = 300;
   double tolerance = 1e-8;
-  /// Closed loops of at most this many states get all their eigenvalues (dense, LAPACK dgeev:
-  /// 4.6 s for 1,000 oscillators, 2,000 states, on 2 cores). Default 3000.
+  /// Closed loops of at most this many states get all their eigenvalues (dense, LAPACK dgeev,
+  /// O(states^3)). Default 3000.
   Eigen::Index dense_max = 3000;
 };
 

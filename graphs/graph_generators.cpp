@@ -212,7 +212,7 @@ Graph WattsStrogatzGraph(Index n, Index k, double p, std::uint64_t seed) {
     // Each slot is visited once, so it loses its lattice partner at most once: an edge {a, b} is
     // present if it is a lattice edge whose slot still holds it, or one of the rewired edges. Only
     // those (about p n k / 2) need a set, not all n k / 2, whose insertions each miss the cache
-    // (a quarter of the generator's time at 10^6 nodes: bench WattsStrogatzGenerate).
+    // (a large share of the generator's time: bench WattsStrogatzGenerate).
     EdgeSet rewired(static_cast<std::size_t>(p * static_cast<double>(num_edges)) + 16);
     auto lattice_slot_holds = [&](Index a, Index b) {  // slot (d, a) with b = a + d (mod n) holds b
       const Index d = (b - a + n) % n;

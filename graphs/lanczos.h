@@ -1,6 +1,7 @@
 #pragma once
 // Extreme eigenvalues of a large symmetric Laplacian-type operator by the Lanczos three-term
 // recurrence, in O(N) memory and one operator product per step.
+// Reference (docs/methods.md [26]): Lanczos 1950, the three-term recurrence.
 //
 // Only the two ends of the spectrum are wanted, not eigenvectors, so no basis is stored and no
 // reorthogonalization is done (besides a local one against the current vector): in finite
@@ -22,6 +23,7 @@
 #include <string>
 
 #include "graphs/laplacian_operator.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -72,7 +74,10 @@ struct LanczosSummary {
   /// One line: status, values, residuals, iterations.
   std::string message;
 
-  bool Succeeded() const { return status != LanczosStatus::kMaxIterations; }
+  Termination termination() const {
+    return status == LanczosStatus::kMaxIterations ? Termination::kNoConvergence : Termination::kSuccess;
+  }
+  bool ok() const { return termination() != Termination::kFailure; }
 };
 
 /// Smallest and largest eigenvalue of the symmetric operator `m` (its rows() >= 2, or >= 3 when

@@ -36,7 +36,7 @@ LanczosSummary RunLanczos(const LaplacianOperator& m, bool deflate,
   lanczos.deflate_constant = deflate;
   lanczos.want_smallest = want_smallest;
   LanczosSummary summary = LanczosExtremeEigenvalues(m, lanczos);
-  if (!summary.Succeeded()) {
+  if (summary.termination() != Termination::kSuccess) {
     // No advice naming options here: the command line has no Lanczos settings to raise.
     throw NumericalError(fmt::format(
         "{} (for {}): the spectrum is too clustered at this end for Lanczos on {} agents",
@@ -121,7 +121,7 @@ double SmallestByShiftInvert(const Eigen::SparseMatrix<double>& m, bool grounded
       },
       lanczos);
   *operations += summary.iterations;
-  if (!summary.Succeeded() || !(summary.largest > 0)) {
+  if (summary.termination() != Termination::kSuccess || !(summary.largest > 0)) {
     throw NumericalError(fmt::format("shift-invert {} (for {} = 1 / largest)", summary.message, what));
   }
   return 1.0 / summary.largest;
@@ -217,14 +217,14 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
     s.method = SpectrumMethod::kLanczos;
     // Expanders (small worlds, random graphs) first, by plain Lanczos on a short budget: their ends
     // are well separated, and the ordering that decides a sparse factor too expensive for them
-    // costs more than the Lanczos run (about 10 s of AMD/METIS at 10^6 agents on ws:k=6,p=0.1).
+    // costs more than the Lanczos run (AMD/METIS on a large small world).
     LanczosOptions quick;
     quick.tolerance = options.lanczos_tolerance;
     quick.max_iterations = std::min<Index>(kQuickLanczosIterations, options.lanczos_max_iterations);
     quick.deflate_constant = true;
     const LanczosSummary expander = LanczosExtremeEigenvalues(LaplacianOperator(graph), quick);
     s.lanczos_operations += expander.iterations;
-    if (expander.Succeeded()) {
+    if (expander.termination() == Termination::kSuccess) {
       s.lambda_2 = expander.smallest;
       s.lambda_max = expander.largest;
     } else {
@@ -248,7 +248,7 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
         top.want_smallest = false;
         lanczos = LanczosExtremeEigenvalues(LaplacianOperator(graph), top);
         const double gershgorin = 2 * graph.InDegrees().maxCoeff();
-        if (!lanczos.Succeeded() && !(lanczos.largest_residual <= 1e-4 * lanczos.largest) &&
+        if (lanczos.termination() != Termination::kSuccess && !(lanczos.largest_residual <= 1e-4 * lanczos.largest) &&
             !(gershgorin - lanczos.largest <= 1e-4 * gershgorin)) {
           throw NumericalError(fmt::format("{} (for lambda_max): the spectrum is too clustered at this end for Lanczos on {} agents",
                                            lanczos.message, n));

@@ -36,11 +36,11 @@ namespace mfdc {
 
 struct LaplacianSpectrumOptions {
   /// Symmetric Laplacians with at most this many agents use the dense eigensolver (all
-  /// eigenvalues, O(N^3): about 1 s at N = 2000); larger ones use Lanczos. Default 2000; 0 forces
+  /// eigenvalues, O(N^3)); larger ones use Lanczos. Default 2000; 0 forces
   /// Lanczos.
   Eigen::Index dense_max_nodes = 2000;
   /// Largest directed (non-symmetric) graph accepted; its dense eigen decomposition with
-  /// eigenvectors costs O(N^3) (about 4 s at N = 1000). Default 2000.
+  /// eigenvectors costs O(N^3). Default 2000.
   Eigen::Index directed_max_nodes = 2000;
   /// Relative accuracy asked of Lanczos for both ends of the spectrum (LanczosOptions::tolerance
   /// gives the exact test). Default 1e-10.

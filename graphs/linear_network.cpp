@@ -156,7 +156,7 @@ double LinearNetwork::EvaluatePlainPairs(const double* x, std::int64_t begin, st
   int p = outer_[begin];
   // Neighbour states kPrefetchEntries adjacency entries ahead are requested early: the rewired
   // edges of a small world point anywhere, and each such load would otherwise wait out a full
-  // memory latency (the ring lattice alone runs at the bandwidth; 10 % rewiring made it 6x slower).
+  // memory latency (the ring lattice alone runs at the bandwidth; its rewired edges do not).
   const int nnz = outer_[N_];
   for (std::int64_t i = begin; i < end; ++i) {
     const int p_end = outer_[i + 1];

@@ -14,8 +14,8 @@
 // load, which the mask bits select lane by lane (LinearNetwork's kernel, graphs/internal/linear_network_kernels.h,
 // takes eight agents' z_j = K x_j per 512-bit vector where the stencil lies within 8 agents, else
 // four two-state agents; the Laplacian product eight agents). The graph
-// then costs two bytes per agent plus its far entries. On 10^6 agents one right-hand side takes
-// 5-7 ms by rows and about 2.4-3.3 ms in this layout (bench: --benchmark_filter=NetworkEvaluation).
+// then costs two bytes per agent plus its far entries, and a large network's right-hand side
+// takes markedly less time than by rows (bench: --benchmark_filter=NetworkEvaluation).
 //
 // Far entries (the rest) have slots grouped by the evaluation block of their destination i
 // (`block` agents, the block of the integrators' passes) and, within a block, in source order.
@@ -98,7 +98,7 @@ class NearFarAdjacency {
     // A block's far values are a short stream (about 5,000 entries at 10^6 agents on a
     // Watts-Strogatz graph, p = 0.1) that the hardware prefetchers barely start on, so its loads
     // wait on memory that the passes' streams keep busy. Asked for 256 entries ahead, a line per
-    // 8 entries, the far sums take about 40 % less time (bench: NetworkRk4Step/1000000, README).
+    // 8 entries, they are in cache when the sums reach them (bench: NetworkRk4Step/1000000, README).
     const std::int64_t last = block_start(b + 1);
     std::int64_t q = block_start(b);
     for (; q + 8 <= last; q += 8) {
@@ -116,8 +116,8 @@ class NearFarAdjacency {
   /// A source block's runs sweep its states once for each destination block (N / block sweeps of
   /// a few dozen entries each at 10^6 agents), which the hardware prefetchers do not follow: each
   /// entry waited on memory. Asked for a line at a time before the runs, the block's states are in
-  /// cache for them, and one evaluation of 10^6 agents with its own gather (dp45's stages, the
-  /// Krylov products) takes about a sixth less time (bench: NetworkEvaluation/1000000/10/1, README).
+  /// cache for them, so an evaluation with its own gather (dp45's stages, the Krylov products)
+  /// no longer waits on them (bench: NetworkEvaluation/1000000/10/1, README).
   template <typename Value>
   void Gather(Value&& value, const double* states, std::int64_t per_agent, double* far) const {
     parallel_for(0, (N_ + block_ - 1) / block_, [&](std::int64_t b) {

@@ -476,7 +476,6 @@ bool IdentifyNetwork(const NetworkIdentifyOptions& options, const NetworkLogs& l
   const bool ok = JointStlsq(so, blocks, problem.unknowns(), &x, &result->regression,
                              [&](Eigen::Index g) { return problem.UnknownName(g); });
   result->seconds_solve = std::chrono::duration<double>(Clock::now() - t2).count();
-  result->ok = ok;
   result->message = result->regression.message;
   if (!ok) return false;
   const Eigen::Index N = problem.num_agents();

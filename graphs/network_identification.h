@@ -150,8 +150,8 @@ class NetworkRegression {
 };
 
 struct NetworkIdentification {
-  bool ok = false;
   std::string message;
+  bool ok() const { return regression.ok(); }
   std::vector<SparseModel> models;  // agent i's own dynamics (shared terms included)
   std::vector<Edge> edges;          // recovered: from j to i with weight a_ij, sorted by (to, from)
   JointStlsqSummary regression;

@@ -374,7 +374,7 @@ double MaxAbs(const double* y, std::int64_t size) {
 // `stride` values (kStride > 0: stride known when compiled). Agent begin + 4 g + l adds into lane
 // l, and the lanes are combined in a fixed order at the chunk's end, so a sum does not depend on
 // the thread count. Four chains instead of one: a single dependent chain of adds, 4 cycles each,
-// made a record of 10^6 agents cost 3.8-4.3 ms, nearly half an RK4 step.
+// made a large network's record wait on the adds' latency rather than on memory.
 constexpr int kRecordLanes = 4;
 
 // Lane l of value c at l * stride + c: a group's values in a row, so that with the stride known
@@ -654,21 +654,21 @@ void IntegrateDp45(const NetworkSimulationOptions& o, const Rhs& rhs, LargeBuffe
   LocalOps<Rhs> ops{rhs, partial, M, o, rec, out};
   rec.Record(0.0, y.data(), rhs);
   const Dp45Settings settings = Dp45SettingsFor(o, static_cast<double>(M));
-  const Dp45Outcome r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
+  const Dp45Summary r = IntegrateDp45Fused(settings, y.data(), K, ya.data(), yb.data(), ops);
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
   out->control_effort = r.effort;
   switch (r.status) {
-    case Dp45Outcome::Status::kDone:
+    case Dp45Summary::Status::kDone:
       out->message = fmt::format("dp45: {} steps ({} rejected), {} evaluations, rtol {:g}, atol {:g}", r.accepted,
                                  r.rejected, r.evaluations, o.rtol, o.atol);
       break;
-    case Dp45Outcome::Status::kStopped:  // the record said why
+    case Dp45Summary::Status::kStopped:  // the record said why
       break;
-    case Dp45Outcome::Status::kNotFinite:
+    case Dp45Summary::Status::kNotFinite:
       Diverged(HUGE_VAL, o.divergence_bound, r.t, out);
       break;
-    case Dp45Outcome::Status::kStepTooSmall:
+    case Dp45Summary::Status::kStepTooSmall:
       out->diverged = true;
       out->message = Dp45StepTooSmallMessage(r, settings);
       break;
@@ -687,23 +687,23 @@ void IntegrateTaylor(const NetworkSimulationOptions& o, const LinearRhs& rhs, La
   LocalOps<LinearRhs> ops{rhs, partial, M, o, rec, out, &linear};
   rec.Record(0.0, y.data(), rhs);
   const TaylorSettings settings = TaylorSettingsFor(o, static_cast<double>(M), rhs.net.InfinityNormBound());
-  const TaylorOutcome r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
+  const TaylorSummary r = IntegrateTaylorFused(settings, y.data(), sum.data(), v0.data(), v1.data(), ops);
   out->evaluations = r.evaluations;
   out->rejected_steps = r.rejected;
   out->control_effort = r.effort;
   out->control_effort_error = TrapezoidErrorEstimate::ErrorOf(r.effort_difference);
   switch (r.status) {
-    case TaylorOutcome::Status::kDone:
+    case TaylorSummary::Status::kDone:
       out->message = fmt::format("taylor: {} steps of up to {:.4g} s ({} rejected), {} evaluations ({}-{} terms a step), "
                                  "rtol {:g}, atol {:g}",
                                  r.accepted, r.h, r.rejected, r.evaluations, r.min_terms, r.max_terms, o.rtol, o.atol);
       break;
-    case TaylorOutcome::Status::kStopped:  // the record said why
+    case TaylorSummary::Status::kStopped:  // the record said why
       break;
-    case TaylorOutcome::Status::kNotFinite:
+    case TaylorSummary::Status::kNotFinite:
       Diverged(HUGE_VAL, o.divergence_bound, r.t, out);
       break;
-    case TaylorOutcome::Status::kStepTooSmall:
+    case TaylorSummary::Status::kStepTooSmall:
       out->diverged = true;
       out->message = TaylorStepTooSmallMessage(r, settings);
       break;

@@ -37,8 +37,8 @@ struct AgentUncertainty {
 struct RobustCertificateOptions {
   /// kappa, in standard errors. Default 3.
   double confidence = 3;
-  /// Closed loops of more states are not certified (the Lyapunov equation is dense, O(states^3):
-  /// about 10 s at 2,000 on 2 cores). Default 2000.
+  /// Closed loops of more states are not certified (the Lyapunov equation is dense, O(states^3)).
+  /// Default 2000.
   Eigen::Index max_states = 2000;
   bool IsValid(std::string* error) const;
 };

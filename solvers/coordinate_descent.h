@@ -16,6 +16,8 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "core/termination.h"
+
 namespace mfdc {
 
 struct CoordinateDescentOptions {
@@ -38,6 +40,8 @@ struct CoordinateDescentSummary {
   };
   Status status = Status::kConverged;
   std::string message;
+  Termination termination() const { return status == Status::kConverged ? Termination::kSuccess : Termination::kNoConvergence; }
+  bool ok() const { return termination() != Termination::kFailure; }
   int sweeps = 0;
   /// Largest KKT violation of the result divided by kkt_scale (see each solver for the terms).
   double kkt_violation = 0;

@@ -1,8 +1,9 @@
 #pragma once
 // All eigenvalues of a dense real square matrix by LAPACK's dgeev (balancing, Hessenberg
 // reduction, the shifted QR algorithm; no eigenvectors). The closed-loop check takes it for the
-// networks small enough to assemble (graphs/consensus_design.h). On 2 cores a random 1,600 x 1,600
-// matrix takes 3.0 s where Eigen's EigenSolver takes 14.0 s (BM_DenseEigenvalues).
+// networks small enough to assemble (graphs/consensus_design.h). LAPACK rather than Eigen's
+// EigenSolver, which is much slower on matrices of that size (BM_DenseEigenvalues; figures in
+// docs/performance.md).
 
 #include <Eigen/Core>
 

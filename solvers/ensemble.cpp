@@ -309,7 +309,7 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
           const int s = static_cast<int>(kept.size());
           rep.gamma = Eigen::MatrixXd::Zero(p, n);
           if (s == 0) {  // every term dropped: the empty model, nothing to fit
-            rep.ok = true;
+            rep.fitted = true;
             return;
           }
           if (dropping && s < p) {
@@ -334,7 +334,7 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
             return;
           }
           for (int i = 0; i < s; ++i) rep.gamma.row(kept[static_cast<size_t>(i)]) = g.row(i);
-          rep.ok = true;
+          rep.fitted = true;
         } catch (...) {
           out.error = std::current_exception();
         }
@@ -350,7 +350,7 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
   std::vector<std::vector<double>> values(static_cast<size_t>(p) * static_cast<size_t>(n));
   for (auto& o : outcomes) {
     EnsembleReplicate& rep = o.replicate;
-    if (!rep.ok) {
+    if (!rep.fitted) {
       ++sum.replicates_failed;
       if (sum.first_failure.empty()) sum.first_failure = rep.message;
       continue;
@@ -435,7 +435,7 @@ bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors,
     const double rss = (Rf.leftCols(p) * final_gamma.col(k) - Rf.col(p + k)).squaredNorm();
     sum.residual_rms[k] = std::sqrt(rss / static_cast<double>(std::max<std::int64_t>(full.rows(), 1)));
   }
-  sum.status = EnsembleSummary::Status::kSuccess;
+  sum.status = EnsembleSummary::Status::kFitted;
   sum.gamma = final_gamma;
   sum.message = fmt::format("{} of {} replicates succeeded; {} terms kept over {} targets (inclusion >= {}, {})",
                             sum.replicates_ok, options.replicates, kept_total, n, options.inclusion_threshold,

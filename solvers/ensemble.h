@@ -20,6 +20,8 @@
 // References (docs/methods.md [18, 19, 45]): bagging, Breiman 1996; ensemble SINDy with bagging
 // and library dropout, Fasel, Kutz, Brunton and Brunton 2022; the block jackknife of the
 // standard errors (JackknifeStandardErrors), Künsch 1989.
+// Reference (keeping the terms selected in a stated fraction of the resamples): N. Meinshausen,
+// P. Buhlmann, "Stability selection", J. R. Statist. Soc. B 72 (2010) 417-473.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -30,6 +32,7 @@
 #include "core/enum_names.h"
 #include "solvers/least_squares.h"
 #include "solvers/stlsq.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -152,22 +155,24 @@ Eigen::MatrixXd JackknifeStandardErrors(const std::vector<StreamingQr>& without_
 
 /// One replicate of the ensemble.
 struct EnsembleReplicate {
-  bool ok = false;
-  std::string message;            // the optimizer's message when !ok
+  bool fitted = false;            // the optimizer returned a model
+  std::string message;            // the optimizer's message when !fitted
   Eigen::Index rows = 0;          // rows of the resampled data (a block drawn twice counts twice)
   std::vector<int> block_counts;  // times each block was drawn (empty without bagging)
   std::vector<bool> offered;      // p: term in this replicate's library (not dropped)
-  Eigen::MatrixXd gamma;          // p x n, zero for dropped terms (empty when !ok)
+  Eigen::MatrixXd gamma;          // p x n, zero for dropped terms (empty when !fitted)
 };
 
 struct EnsembleSummary {
   enum class Status {
-    kSuccess,             // final model from the kept support
+    kFitted,              // final model from the kept support
     kTooFewReplicates,    // fewer successful replicates than min_success_fraction asks; no model
     kRefitRankDeficient,  // the kept support is rank deficient on the full data; no model
   };
-  Status status = Status::kSuccess;
+  Status status = Status::kFitted;
   std::string message;
+  Termination termination() const { return status == Status::kFitted ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   int replicates_ok = 0;
   int replicates_failed = 0;  // the optimizer returned false (e.g. rank deficient on the resample)
   std::string first_failure;  // message of the lowest-numbered failed replicate
@@ -185,13 +190,12 @@ struct EnsembleSummary {
   /// n: the final model's residual on all the data, sqrt(||Theta g_k - y_k||^2 / m).
   Eigen::VectorXd residual_rms;
   std::vector<EnsembleReplicate> replicates;
-  bool ok() const { return status == Status::kSuccess; }
 };
 
 /// Runs options.replicates replicates of `optimizer` on resampled factors of `factors` (bagging
 /// over its blocks when options.blocks >= 2, dropout as options say), in parallel and
 /// deterministically for a given seed, with p library terms (factors.cols() = p + n). Writes the
-/// final Gamma (p x n) and returns true on kSuccess; returns false with gamma untouched otherwise.
+/// final Gamma (p x n) and returns true on kFitted; returns false with gamma untouched otherwise.
 /// Throws InputError on invalid options or shapes, and rethrows what the optimizer throws.
 bool FitEnsemble(const EnsembleOptions& options, const RowBlockFactors& factors, int p,
                  const ReducedOptimizer& optimizer, Eigen::MatrixXd* gamma, EnsembleSummary* summary);

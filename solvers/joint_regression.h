@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "core/enum_names.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -75,6 +76,10 @@ struct JointStlsqSummary {
   };
   Status status = Status::kConverged;
   std::string message;
+  Termination termination() const {
+    return status == Status::kConverged ? Termination::kSuccess : status == Status::kMaxSweeps ? Termination::kNoConvergence : Termination::kFailure;
+  }
+  bool ok() const { return termination() != Termination::kFailure; }
   int sweeps = 0;
   Eigen::Index unknowns = 0, active = 0;  // q, and the non-zeros of the result
   Eigen::Index rows = 0;                  // rows of the compressed system
@@ -84,7 +89,6 @@ struct JointStlsqSummary {
   std::vector<Eigen::Index> dependent;    // kRankDeficient: unknowns declared dependent
   double residual_sum_of_squares = 0;     // sum_b ||L_b x - y_b||^2 at the result
   double seconds_first_sweep = 0, seconds = 0;
-  bool ok() const { return status != Status::kRankDeficient; }
 };
 
 /// Algorithm 1 on the joint problem: solve on every unknown, zero those below their threshold,

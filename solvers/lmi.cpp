@@ -350,17 +350,17 @@ Certificate Certify(const Paper16Options& options, const NormalizedProblem& prob
 
 }  // namespace
 
-Paper16Result SolvePaper16Lmi(const Paper16Options& options, const std::vector<MatrixXd>& A, const ConstMatrixRef& B,
+Paper16Summary SolvePaper16Lmi(const Paper16Options& options, const std::vector<MatrixXd>& A, const ConstMatrixRef& B,
                               double beta, double eta0) {
   CheckInputs(options, A, B, beta, eta0);
   const NormalizedProblem problem = MakeProblem(options, A, B, eta0);
 
-  Paper16Result result;
+  Paper16Summary result;
   result.margin = std::numeric_limits<double>::infinity();
   result.xi = std::numeric_limits<double>::quiet_NaN();
   const NormalizedPoint best = SolveNormalized(options, problem, nullptr);
   result.normalized_margin = best.t;
-  result.solver_status = best.status;
+  result.status = best.status;
   result.solver_iterations = best.iterations;
   std::string notes = best.note;
 

@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "core/enum_names.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -79,7 +80,7 @@ struct Paper16Options {
   bool IsValid(std::string* error) const;
 };
 
-struct Paper16Result {
+struct Paper16Summary {
   /// True only when the independent check of (16) passed for every agent.
   bool feasible = false;
   /// max over agents of lambda_max(A_i^T P + P A_i - 2 beta P B B^T P + xi P P + eta_0^2/xi I);
@@ -92,8 +93,15 @@ struct Paper16Result {
   /// P = Q^-1 (n x n) for the given beta, K = B^T P (k x n), xi > 0 (empty / NaN when not recovered).
   Eigen::MatrixXd P, K;
   double xi = 0;
-  /// How the max-margin SDP stopped; solver_iterations counts both SDPs.
-  SdpTermination solver_status = SdpTermination::kOther;
+  /// How the max-margin SDP stopped; solver_iterations counts both SDPs. termination() is the
+  /// solver's, not the verdict on (16): a converged SDP may well find it infeasible.
+  SdpTermination status = SdpTermination::kOther;
+  Termination termination() const {
+    return status == SdpTermination::kConverged       ? Termination::kSuccess
+           : status == SdpTermination::kMaxIterations ? Termination::kNoConvergence
+                                                      : Termination::kFailure;
+  }
+  bool ok() const { return termination() != Termination::kFailure; }
   int solver_iterations = 0;
   std::string message;
 };
@@ -108,8 +116,8 @@ Eigen::MatrixXd Paper16LeftHandSide(const Eigen::Ref<const Eigen::MatrixXd>& A,
 /// (lambda_2 of the Laplacian for an undirected graph) and eta0 > 0 (eq. 17; 2 sqrt(N) for an
 /// undirected graph of N agents). Throws InputError on empty or mismatched inputs, non-finite
 /// entries, beta <= 0, eta0 <= 0 or invalid options. An SDP that stops early is reported in
-/// solver_status and the message, not thrown; `feasible` follows the check of (16) alone.
-Paper16Result SolvePaper16Lmi(const Paper16Options& options, const std::vector<Eigen::MatrixXd>& A,
+/// status and the message, not thrown; `feasible` follows the check of (16) alone.
+Paper16Summary SolvePaper16Lmi(const Paper16Options& options, const std::vector<Eigen::MatrixXd>& A,
                               const Eigen::Ref<const Eigen::MatrixXd>& B, double beta, double eta0);
 
 }  // namespace mfdc

@@ -730,12 +730,12 @@ double PenalizedAlphaMax(const PenalizedOptions& options, const Eigen::Ref<const
 }
 
 bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p,
-                   Eigen::Index rows, int num_alphas, PenalizedPathResult* result,
+                   Eigen::Index rows, int num_alphas, PenalizedPathSummary* result,
                    const std::vector<std::string>& names) {
   CheckOptions(options);
   CheckReduced(R, p);
   if (num_alphas < 2) throw InputError(fmt::format("PenalizedPath: num_alphas = {}: expected >= 2", num_alphas));
-  *result = PenalizedPathResult{};
+  *result = PenalizedPathSummary{};
   PenalizedSummary check;
   if (Refuse(options, R, p, rows, StrictlyConvex(options, true), &check, names)) {
     result->status = check.status;
@@ -748,16 +748,6 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
   const double md = static_cast<double>(rows);
   Eigen::MatrixXd X;
   double best_bic = std::numeric_limits<double>::infinity();
-  // The path's status is its worst fit's, by how far each is from a usable model (a fit without
-  // one outranks one that stopped at its iteration limit), whatever the enum's order.
-  const auto severity = [](PenalizedSummary::Status s) {
-    switch (s) {
-      case PenalizedSummary::Status::kConverged: return 0;
-      case PenalizedSummary::Status::kMaxIterations: return 1;
-      case PenalizedSummary::Status::kRankDeficient: return 2;
-    }
-    return 2;
-  };
   PenalizedSummary::Status worst_status = PenalizedSummary::Status::kConverged;
   for (int i = 0; i < num_alphas; ++i) {
     const double alpha = result->alpha_max * std::pow(1e-4, static_cast<double>(i) / (num_alphas - 1));
@@ -785,7 +775,7 @@ bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen
     point.status = summary.status;
     point.kkt_violation = summary.kkt_violation;
     point.iterations = summary.iterations;
-    if (severity(summary.status) > severity(worst_status)) worst_status = summary.status;
+    if (Worse(summary.termination(), TerminationOf(worst_status)) != TerminationOf(worst_status)) worst_status = summary.status;
     if (point.total_bic < best_bic) {
       best_bic = point.total_bic;
       result->best = i;

@@ -61,6 +61,7 @@
 #include <vector>
 
 #include "core/enum_names.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -124,6 +125,8 @@ struct PenalizedSummary {
   };
   Status status = Status::kConverged;
   std::string message;
+  Termination termination() const;
+  bool ok() const { return termination() != Termination::kFailure; }
   /// Objective value of each target (n). Group lasso: the target's data term plus 1/n of the
   /// penalty, so the entries sum to the joint objective.
   Eigen::VectorXd objective;
@@ -143,8 +146,20 @@ struct PenalizedSummary {
   int rank = 0;
   double condition_number = 0;       // of the column-normalized library
   std::vector<int> dependent_terms;  // kRankDeficient: the columns involved
-  bool ok() const { return status != Status::kRankDeficient; }
 };
+template <>
+struct EnumNames<PenalizedSummary::Status> {
+  static constexpr EnumName<PenalizedSummary::Status> kTable[] = {
+      {PenalizedSummary::Status::kConverged, "converged"},
+      {PenalizedSummary::Status::kMaxIterations, "max-iterations"},
+      {PenalizedSummary::Status::kRankDeficient, "rank-deficient"}};
+};
+constexpr Termination TerminationOf(PenalizedSummary::Status status) {
+  return status == PenalizedSummary::Status::kConverged       ? Termination::kSuccess
+         : status == PenalizedSummary::Status::kMaxIterations ? Termination::kNoConvergence
+                                                              : Termination::kFailure;
+}
+inline Termination PenalizedSummary::termination() const { return TerminationOf(status); }
 
 /// Fits on the triangular factor R ((p + n) x (p + n), upper) of [Theta | Y], Theta m x p with
 /// m = rows, Y m x n (from StreamingQr). Writes Gamma (p x n). Returns false (status
@@ -179,6 +194,7 @@ struct PenalizedPathPoint {
   /// the number of non-zero coefficients of target k and RSS_k the residual of the penalized
   /// coefficients (RSS_k / m floored at the smallest normal double). Totals are sums over the
   /// targets (each target a Gaussian model with its own variance).
+  /// Reference (docs/methods.md [16]): Schwarz 1978, the BIC.
   Eigen::VectorXd aic, bic;
   double total_aic = 0, total_bic = 0;
   PenalizedSummary::Status status = PenalizedSummary::Status::kConverged;
@@ -186,15 +202,19 @@ struct PenalizedPathPoint {
   int iterations = 0;
 };
 
-struct PenalizedPathResult {
+struct PenalizedPathSummary {
   double alpha_max = 0;
   /// num_alphas points, alpha_max first, then alpha_max * 1e-4^(i / (num_alphas - 1)).
   std::vector<PenalizedPathPoint> points;
   /// Index of the point of minimal total BIC (the first one on ties), and its model.
   int best = -1;
   Eigen::MatrixXd best_gamma;
-  PenalizedSummary::Status status = PenalizedSummary::Status::kConverged;  // worst over the points
+  /// The worst point's status (by termination(): a fit without a model outranks one that
+  /// stopped at its iteration limit).
+  PenalizedSummary::Status status = PenalizedSummary::Status::kConverged;
   std::string message;
+  Termination termination() const { return TerminationOf(status); }
+  bool ok() const { return termination() != Termination::kFailure; }
 };
 
 /// Regularization path of options.method (options.alpha is ignored): num_alphas >= 2 values of
@@ -202,8 +222,10 @@ struct PenalizedPathResult {
 /// the previous one; picks the alpha of minimal total BIC. Returns false (kRankDeficient, as
 /// PenalizedRegressionReduced) with no points. Throws InputError for invalid options or
 /// num_alphas < 2.
+/// Reference (docs/methods.md [15]): Friedman, Hastie and Tibshirani 2010, the warm-started path
+/// down from alpha_max.
 bool PenalizedPath(const PenalizedOptions& options, const Eigen::Ref<const Eigen::MatrixXd>& R, int p,
-                   Eigen::Index rows, int num_alphas, PenalizedPathResult* result,
+                   Eigen::Index rows, int num_alphas, PenalizedPathSummary* result,
                    const std::vector<std::string>& names = {});
 
 }  // namespace mfdc

@@ -420,7 +420,7 @@ bool SolveWithG(const RiccatiOptions& options, const MatrixXd& A, const MatrixXd
                                    summary->relative_residual, options.max_relative_residual);
     return false;
   }
-  summary->status = RiccatiStatus::kSuccess;
+  summary->status = RiccatiStatus::kSolved;
   summary->message.clear();
   return true;
 }

@@ -19,11 +19,12 @@
 #include <string>
 
 #include "core/enum_names.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
 enum class RiccatiStatus {
-  kSuccess,
+  kSolved,  // P is the stabilizing solution, its residual checked
   /// Some eigenvalue lambda of A with Re(lambda) >= 0 fails the PBH test rank [A - lambda I, B] = n:
   /// no feedback can move it, so no stabilizing solution exists.
   kNotStabilizable,
@@ -37,11 +38,11 @@ enum class RiccatiStatus {
   kLapackFailure,
 };
 
-/// "success", "not stabilizable", ... for messages and logs.
+/// "solved", "not stabilizable", ... for messages and logs.
 template <>
 struct EnumNames<RiccatiStatus> {
   static constexpr EnumName<RiccatiStatus> kTable[] = {
-      {RiccatiStatus::kSuccess, "success"},
+      {RiccatiStatus::kSolved, "solved"},
       {RiccatiStatus::kNotStabilizable, "not stabilizable"},
       {RiccatiStatus::kImaginaryAxisEigenvalues, "imaginary-axis eigenvalues"},
       {RiccatiStatus::kIllConditioned, "ill-conditioned"},
@@ -70,6 +71,8 @@ struct RiccatiOptions {
   /// eigenvalue of A with Re >= 0) so an unstabilizable pair is reported as such. A successful solve
   /// needs no test: A - B K is then Hurwitz, which proves stabilizability. For the G form the test is
   /// on (A, G) and only when G is positive semidefinite (for an indefinite G it is not the question).
+  /// Reference: M. L. J. Hautus, "Controllability and observability conditions of linear
+  /// autonomous systems", Indag. Math. 31 (1969) 443-448 (the PBH test).
   bool check_stabilizability = true;
   /// A PBH matrix is rank deficient when its smallest singular value is below rank_tolerance times
   /// its largest. Only eigenvalues of A that are not clearly stable are tested: Re(lambda) >=
@@ -90,6 +93,8 @@ struct RiccatiSummary {
   RiccatiStatus status = RiccatiStatus::kLapackFailure;
   /// Empty on success; otherwise says what failed, with the offending eigenvalue or number.
   std::string message;
+  Termination termination() const { return status == RiccatiStatus::kSolved ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   /// ||A^T P + P A - P G P + Q||_F at the returned P.
   double residual_norm = 0;
   /// residual_norm / ||P||_F (residual_norm itself when P = 0).
@@ -108,7 +113,7 @@ struct RiccatiSummary {
 
 /// Stabilizing solution P (n x n, symmetric) of A^T P + P A - P B R^-1 B^T P + Q = 0.
 /// A: n x n, B: n x k, Q: n x n symmetric, R: k x k symmetric positive definite.
-/// Returns true when summary->status is kSuccess; *P is then the solution. On failure *P holds
+/// Returns true when summary->status is kSolved; *P is then the solution. On failure *P holds
 /// the best candidate found (possibly empty) and the summary says why.
 /// Throws InputError on mismatched sizes, non-finite entries, non-symmetric Q/R, R not positive
 /// definite or invalid options.

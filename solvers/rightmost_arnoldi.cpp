@@ -173,6 +173,7 @@ void ComputeRightmostEigenvalues(const RightmostArnoldiOptions& options, Eigen::
     }
     const Eigen::EigenSolver<Eigen::MatrixXd> ritz(H.topLeftCorner(steps, steps));
     if (ritz.info() != Eigen::Success) {
+      s->status = RightmostArnoldiSummary::Status::kEigensolverFailed;
       s->message = "the Ritz values of the Arnoldi matrix could not be computed";
       return;
     }
@@ -191,7 +192,7 @@ void ComputeRightmostEigenvalues(const RightmostArnoldiOptions& options, Eigen::
       // operator decides, since rounding can make the relation's estimate optimistic.
       const double residual = Residual(apply, theta, V.leftCols(steps), y, &s->operator_products);
       if (residual <= wanted || last) {
-        s->converged = residual <= wanted;
+        s->status = residual <= wanted ? RightmostArnoldiSummary::Status::kConverged : RightmostArnoldiSummary::Status::kMaxRestarts;
         const Eigen::Index count = std::min<Eigen::Index>(options.pairs, steps);
         s->ritz_values.resize(count);
         s->residuals.resize(count);
@@ -205,7 +206,7 @@ void ComputeRightmostEigenvalues(const RightmostArnoldiOptions& options, Eigen::
         ++s->restarts;
         s->message = fmt::format("rightmost Ritz value {:.6g}{:+.6g}i, relative residual {:.3g}, {} after {} rounds of {} "
                                  "({} operator products)",
-                                 theta.real(), theta.imag(), residual, s->converged ? "converged" : "not converged",
+                                 theta.real(), theta.imag(), residual, s->converged() ? "converged" : "not converged",
                                  s->restarts, m, s->operator_products);
         return;
       }

@@ -12,6 +12,7 @@
 // from the true residuals after some restarts, so that it reports values far outside the
 // spectrum as converged, or never converges (10^5 oscillators: 300 restarts without a verified
 // value). Here the rightmost pair's residual is computed on the operator itself before it counts.
+// Reference (docs/methods.md [33]): Sorensen 1992, the implicitly restarted Arnoldi method.
 //
 // A Krylov method can miss an eigenvalue its start vector hardly excites; the result is the
 // rightmost eigenvalue the Krylov spaces found, not a proof that none lies further right.
@@ -20,6 +21,8 @@
 #include <complex>
 #include <functional>
 #include <string>
+
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -39,13 +42,23 @@ struct RightmostArnoldiOptions {
 };
 
 struct RightmostArnoldiSummary {
-  bool converged = false;  // the rightmost Ritz pair met the tolerance on the operator
+  enum class Status {
+    kConverged,        // the rightmost Ritz pair met the tolerance on the operator
+    kMaxRestarts,      // max_restarts rounds (or an exhausted space) without it; the values are the last round's
+    kEigensolverFailed,  // the Ritz values of the Arnoldi matrix could not be computed; no values
+  };
+  Status status = Status::kEigensolverFailed;
+  std::string message;
+  Termination termination() const {
+    return status == Status::kConverged ? Termination::kSuccess : status == Status::kMaxRestarts ? Termination::kNoConvergence : Termination::kFailure;
+  }
+  bool ok() const { return termination() != Termination::kFailure; }
+  bool converged() const { return status == Status::kConverged; }
   Eigen::Index restarts = 0, operator_products = 0;
   /// The last round's Ritz values, by decreasing real part (at most `pairs`), and for each the
   /// residual ||A x - theta x|| / ||x|| computed on the operator.
   Eigen::VectorXcd ritz_values;
   Eigen::VectorXd residuals;
-  std::string message;
 };
 
 /// The rightmost eigenvalues of the operator `apply` (y = A x on `dim` values, dim >= 3).

@@ -692,11 +692,8 @@ bool Regress(const IdentifyOptions& options, const Eigen::Ref<const Eigen::Matri
 
 std::string RegressionStatus(const IdentifyOptions& options, const IdentifySummary& summary) {
   if (options.use_ensemble) return "ensemble";
-  if (options.optimizer == SparseOptimizer::kStlsq) {
-    return summary.stlsq.status == StlsqSummary::Status::kConverged ? "converged" : "max-sweeps";
-  }
-  const auto status = options.alpha_path >= 2 ? summary.path.status : summary.penalized.status;
-  return status == PenalizedSummary::Status::kConverged ? "converged" : "max-iterations";
+  if (options.optimizer == SparseOptimizer::kStlsq) return std::string(NameOf(summary.stlsq.status));
+  return std::string(NameOf(options.alpha_path >= 2 ? summary.path.status : summary.penalized.status));
 }
 
 std::vector<double> ToVector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
@@ -908,7 +905,7 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
     }
   }
   summary->seconds_regression = std::chrono::duration<double>(Clock::now() - t0).count();
-  summary->ok = ok;
+  summary->status = ok ? IdentifySummary::Status::kIdentified : IdentifySummary::Status::kFailed;
   if (!ok) {
     summary->message = fmt::format("{}: {}", s.source, summary->message);
     return false;
@@ -1093,7 +1090,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
       ok = Regress(options, R, p, rows.rows(), nullptr, library.Names(), &gamma, summary);
     }
     summary->seconds_regression = std::chrono::duration<double>(Clock::now() - t1).count();
-    summary->ok = ok;
+    summary->status = ok ? IdentifySummary::Status::kIdentified : IdentifySummary::Status::kFailed;
     if (!ok) {
       summary->message = fmt::format("{}: {}", data.source, summary->message);
       return false;
@@ -1110,7 +1107,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     const bool ok = RefineTrajectory(refinement, data, model, &summary->refinement);
     summary->seconds_refinement = summary->refinement.seconds;
     if (!ok) {
-      summary->ok = false;
+      summary->status = IdentifySummary::Status::kFailed;
       summary->message = fmt::format("{}: trajectory refinement: {}", data.source, summary->refinement.message);
       return false;
     }

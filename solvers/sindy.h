@@ -3,6 +3,8 @@
 // U (m x k) sampled every h -> Savitzky-Golay smoothing (eqs. 4-6) -> derivatives (eq. 7) ->
 // candidate library Theta(X, U) (eqs. 8-9, 23) -> sparse regression Xdot = Theta Gamma (eq. 10)
 // by Algorithm 1; or the feedback law U = Theta(X) Gamma_u (eqs. 11-12).
+// Reference (docs/methods.md [1, 2]): Brunton, Proctor and Kutz 2016, SINDy, and its extension
+// to inputs, SINDy with control (SINDYc), by the same authors, IFAC-PapersOnLine 2016.
 //
 // Input jumps: a held random input makes dx/dt jump at each switch; the log is cut there into
 // smooth segments, each smoothed and differentiated on its own (edge windows fitted inside the
@@ -25,6 +27,7 @@
 #include "solvers/stlsq.h"
 #include "solvers/trajectory_refinement.h"
 #include "solvers/weak_form.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -120,11 +123,17 @@ struct IdentifyOptions {
 };
 
 struct IdentifySummary {
-  bool ok = false;
+  enum class Status {
+    kIdentified,  // a model (the stage summaries below say how each stage ended)
+    kFailed,      // no model: message says which stage failed and why
+  };
+  Status status = Status::kFailed;
   std::string message;
+  Termination termination() const { return status == Status::kIdentified ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   StlsqSummary stlsq;              // optimizer kStlsq (the ensemble's final refit otherwise)
   PenalizedSummary penalized;      // a penalized optimizer at one alpha
-  PenalizedPathResult path;        // alpha_path >= 2
+  PenalizedPathSummary path;        // alpha_path >= 2
   EnsembleSummary ensemble;        // use_ensemble
   WeakFormSummary weak;            // Formulation::kWeak
   SavitzkyGolaySelection sg_selection;  // sg_window = 0

@@ -2,6 +2,8 @@
 // Sequentially thresholded least squares, Algorithm 1 of the paper: solve Xdot = Theta Gamma
 // (eq. 10) by least squares, zero every coefficient below the threshold, refit each state's
 // equation on its remaining terms, and repeat until the active sets stop changing.
+// Reference (docs/methods.md [1, 7]): Brunton, Proctor and Kutz 2016, SINDy by sequentially
+// thresholded least squares; Zhang and Schaeffer 2019, its convergence.
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
@@ -9,6 +11,7 @@
 #include <vector>
 
 #include "core/enum_names.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -81,6 +84,8 @@ struct StlsqSummary {
   };
   Status status = Status::kConverged;
   std::string message;
+  Termination termination() const;
+  bool ok() const { return termination() != Termination::kFailure; }
   int sweeps = 0;
   int rank = 0;
   double condition_number = 0;       // of the column-normalized library
@@ -93,8 +98,16 @@ struct StlsqSummary {
   Eigen::VectorXd threshold;
   int path_length = 0;  // thresholds tried per target (threshold_path); 0 with a fixed threshold
   Eigen::Index rows = 0;
-  bool ok() const { return status != Status::kRankDeficient; }
 };
+template <>
+struct EnumNames<StlsqSummary::Status> {
+  static constexpr EnumName<StlsqSummary::Status> kTable[] = {{StlsqSummary::Status::kConverged, "converged"},
+                                                              {StlsqSummary::Status::kMaxSweeps, "max-sweeps"},
+                                                              {StlsqSummary::Status::kRankDeficient, "rank-deficient"}};
+};
+inline Termination StlsqSummary::termination() const {
+  return status == Status::kConverged ? Termination::kSuccess : status == Status::kMaxSweeps ? Termination::kNoConvergence : Termination::kFailure;
+}
 
 /// The residual rule of the threshold path: whether a sparse model of a target, residual rms
 /// `rms`, explains the data about as well as the whole library's least-squares fit (`full_rms`):

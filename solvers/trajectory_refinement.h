@@ -66,6 +66,7 @@
 #include "core/enum_names.h"
 #include "core/sparse_model.h"
 #include "solvers/identification_data.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -115,6 +116,10 @@ struct TrajectoryRefinementSummary {
   };
   Status status = Status::kFailed;
   std::string message;
+  Termination termination() const {
+    return status == Status::kConverged ? Termination::kSuccess : status == Status::kNoConvergence ? Termination::kNoConvergence : Termination::kFailure;
+  }
+  bool ok() const { return termination() != Termination::kFailure; }
   int iterations = 0;   // Levenberg-Marquardt iterations, every round
   int fits = 0;         // fits run (1 + refits after pruning)
   Eigen::Index segments = 0;
@@ -142,8 +147,6 @@ struct TrajectoryRefinementSummary {
   bool kept_start = false;
   std::string warning;
   double seconds = 0;
-
-  bool ok() const { return status == Status::kConverged || status == Status::kNoConvergence; }
 };
 
 template <>

@@ -42,6 +42,7 @@
 #include "core/candidate_library.h"
 #include "solvers/least_squares.h"
 #include "solvers/stlsq.h"
+#include "core/termination.h"
 
 namespace mfdc {
 
@@ -73,18 +74,19 @@ struct WeakFormOptions {
 
 struct WeakFormSummary {
   enum class Status {
-    kOk,
+    kAssembled,
     kTooFewWindows,  // fewer windows than library terms: the regression is underdetermined
   };
-  Status status = Status::kOk;
+  Status status = Status::kAssembled;
   std::string message;
+  Termination termination() const { return status == Status::kAssembled ? Termination::kSuccess : Termination::kFailure; }
+  bool ok() const { return termination() != Termination::kFailure; }
   int window = 0, stride = 0, test_order = 0;  // as resolved
   double window_seconds = 0;   // (window - 1) h
   Eigen::Index samples = 0;    // m
   Eigen::Index samples_used = 0;  // samples inside some window (the tail beyond the last is unused)
   Eigen::Index windows = 0;    // regression rows
   Eigen::Index input_switches = 0;  // samples where some input differs from the previous sample
-  bool ok() const { return status == Status::kOk; }
 };
 
 /// Quadrature weights of one window of W samples spaced h: phi_weights[i] = c h phi(t_i) and

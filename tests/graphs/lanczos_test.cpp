@@ -39,7 +39,7 @@ TEST(Lanczos, ExtremesOfWeightedRandomGraphMatchDense) {
 
   // Without deflation the bottom is the Laplacian's eigenvalue 0.
   const LanczosSummary plain = LanczosExtremeEigenvalues(LaplacianOperator(g), LanczosOptions());
-  ASSERT_TRUE(plain.Succeeded()) << plain.message;
+  ASSERT_TRUE(plain.termination() == Termination::kSuccess) << plain.message;
   EXPECT_NEAR(plain.smallest, 0.0, 1e-9 * exact[599]);
   EXPECT_NEAR(plain.largest, exact[599], 1e-9 * exact[599]);
 }
@@ -53,7 +53,7 @@ TEST(Lanczos, StoredOperatorTakesTheSamePath) {
   const LanczosSummary free = LanczosExtremeEigenvalues(LaplacianOperator(g, a0));
   const LanczosSummary stored =
       LanczosExtremeEigenvalues(LaplacianOperator(Eigen::SparseMatrix<double, Eigen::RowMajor>(m)));
-  ASSERT_TRUE(free.Succeeded() && stored.Succeeded());
+  ASSERT_TRUE(free.termination() == Termination::kSuccess && stored.termination() == Termination::kSuccess);
   EXPECT_NEAR(free.smallest, exact[0], 1e-9 * exact[0]);
   EXPECT_NEAR(stored.smallest, exact[0], 1e-9 * exact[0]);
   EXPECT_NEAR(free.largest, exact[399], 1e-9 * exact[399]);
@@ -82,7 +82,7 @@ TEST(Lanczos, ReportsNonConvergence) {
   o.max_iterations = 5;
   const LanczosSummary s = LanczosExtremeEigenvalues(LaplacianOperator(PathGraph(500)), o);
   EXPECT_EQ(s.status, LanczosStatus::kMaxIterations);
-  EXPECT_FALSE(s.Succeeded());
+  EXPECT_NE(s.termination(), Termination::kSuccess);
   EXPECT_EQ(s.iterations, 5);
   EXPECT_NE(s.message.find("not converged"), std::string::npos) << s.message;
 

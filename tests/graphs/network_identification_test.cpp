@@ -267,7 +267,7 @@ TEST(NetworkIdentification, ACandidateThatNeverDiffersIsReportedRankDeficient) {
   o.candidates = "knn:2";
   NetworkIdentification r;
   EXPECT_FALSE(IdentifyNetwork(o, logs, &r));
-  EXPECT_FALSE(r.ok);
+  EXPECT_FALSE(r.ok());
   EXPECT_TRUE(r.models.empty());
   EXPECT_NE(r.message.find("rank deficient"), std::string::npos) << r.message;
   EXPECT_NE(r.message.find("weight 1 -> 0"), std::string::npos) << r.message;

@@ -252,7 +252,7 @@ TEST(Ensemble, DropoutFitsAreExactOnTheColumnSubset) {
   }
   int checked = 0;
   for (const auto& rep : summary.replicates) {
-    ASSERT_TRUE(rep.ok);
+    ASSERT_TRUE(rep.fitted);
     EXPECT_EQ(rep.rows, m);
     std::vector<int> S;
     for (int j = 0; j < kTerms; ++j) {
@@ -347,7 +347,7 @@ TEST(Ensemble, FailedReplicatesAreCountedAndThrownErrorsPropagate) {
   int odd = 0;
   std::string first;
   for (const auto& rep : summary.replicates) {
-    EXPECT_EQ(rep.ok, rep.rows % 2 == 0);
+    EXPECT_EQ(rep.fitted, rep.rows % 2 == 0);
     if (rep.rows % 2 == 1) {
       if (odd++ == 0) first = fmt::format("odd rows ({})", rep.rows);
     }

@@ -27,6 +27,8 @@ TEST(EnumNames, SolverTablesRoundTrip) {
   test::ExpectNameTableRoundTrips<RiccatiStatus>();
   test::ExpectNameTableRoundTrips<SdpTermination>();
   test::ExpectNameTableRoundTrips<TrajectoryRefinementSummary::Status>();
+  test::ExpectNameTableRoundTrips<StlsqSummary::Status>();
+  test::ExpectNameTableRoundTrips<PenalizedSummary::Status>();
 }
 
 // The sparse optimizers the identification takes by name include every penalized method, under

@@ -47,7 +47,7 @@ double FinslerThreshold(const std::vector<MatrixXd>& A) {
 }
 
 // Checks a feasible result on (16) written out here, independently of Paper16LeftHandSide.
-void ExpectCertificate(const Paper16Result& result, const std::vector<MatrixXd>& A, const MatrixXd& B, double beta,
+void ExpectCertificate(const Paper16Summary& result, const std::vector<MatrixXd>& A, const MatrixXd& B, double beta,
                        double eta0) {
   ASSERT_TRUE(result.feasible) << result.message;
   const Eigen::Index n = B.rows();
@@ -84,12 +84,12 @@ TEST(Paper16LmiTest, PaperOscillatorsSwitchAtTheFinslerThreshold) {
   EXPECT_NEAR(threshold, std::hypot(1.0, 0.21), 1e-6);
 
   for (double eta0 : {0.5, 0.97 * threshold}) {
-    const Paper16Result result = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, eta0);
+    const Paper16Summary result = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, eta0);
     ExpectCertificate(result, A, B, 1.0, eta0);
-    EXPECT_EQ(result.solver_status, SdpTermination::kConverged);
+    EXPECT_EQ(result.status, SdpTermination::kConverged);
   }
   for (double eta0 : {1.03 * threshold, 2.0}) {
-    const Paper16Result result = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, eta0);
+    const Paper16Summary result = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, eta0);
     EXPECT_FALSE(result.feasible) << "eta0 = " << eta0 << ": " << result.message;
     EXPECT_LT(result.normalized_margin, 0.0) << "eta0 = " << eta0;
     EXPECT_NE(result.message.find("cannot be met"), std::string::npos) << result.message;
@@ -109,7 +109,7 @@ TEST(Paper16LmiTest, PaperSettingWithLaplacianBetaIsInfeasible) {
   const std::vector<MatrixXd> A = PaperOscillators();
   for (const MatrixXd& laplacian : {path, complete}) {
     const double lambda2 = Eigen::SelfAdjointEigenSolver<MatrixXd>(laplacian).eigenvalues()(1);
-    const Paper16Result result = SolvePaper16Lmi(Paper16Options{}, A, InputX1(), lambda2, eta0);
+    const Paper16Summary result = SolvePaper16Lmi(Paper16Options{}, A, InputX1(), lambda2, eta0);
     EXPECT_FALSE(result.feasible) << result.message;
     EXPECT_LT(result.normalized_margin, 0.0);
     // No P > 0 certifies it: either none was recovered or the check is violated.
@@ -121,8 +121,8 @@ TEST(Paper16LmiTest, PaperSettingWithLaplacianBetaIsInfeasible) {
 TEST(Paper16LmiTest, BetaOnlyScalesTheGain) {
   const std::vector<MatrixXd> A = PaperOscillators();
   const MatrixXd B = InputX1();
-  const Paper16Result one = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, 0.5);
-  const Paper16Result three = SolvePaper16Lmi(Paper16Options{}, A, B, 3.0, 0.5);
+  const Paper16Summary one = SolvePaper16Lmi(Paper16Options{}, A, B, 1.0, 0.5);
+  const Paper16Summary three = SolvePaper16Lmi(Paper16Options{}, A, B, 3.0, 0.5);
   ExpectCertificate(one, A, B, 1.0, 0.5);
   ExpectCertificate(three, A, B, 3.0, 0.5);
   EXPECT_NEAR(one.normalized_margin, three.normalized_margin, 1e-12);
@@ -136,10 +136,10 @@ TEST(Paper16LmiTest, UnstableAgentDependsOnEta0NotBeta) {
   A << 1, 1, -1, 0.5;
   ASSERT_GT(Eigen::EigenSolver<MatrixXd>(A).eigenvalues().real().maxCoeff(), 0.0);
   const std::vector<MatrixXd> agents{A};
-  const Paper16Result hopeless = SolvePaper16Lmi(Paper16Options{}, agents, InputX1(), 1e-3, 5.0);
+  const Paper16Summary hopeless = SolvePaper16Lmi(Paper16Options{}, agents, InputX1(), 1e-3, 5.0);
   EXPECT_FALSE(hopeless.feasible) << hopeless.message;
   EXPECT_LT(hopeless.normalized_margin, 0.0);
-  const Paper16Result tiny_beta = SolvePaper16Lmi(Paper16Options{}, agents, InputX1(), 1e-3, 0.5);
+  const Paper16Summary tiny_beta = SolvePaper16Lmi(Paper16Options{}, agents, InputX1(), 1e-3, 0.5);
   ExpectCertificate(tiny_beta, agents, InputX1(), 1e-3, 0.5);
 }
 
@@ -149,11 +149,11 @@ TEST(Paper16LmiTest, ThreeStatesTwoInputs) {
   A2 << 0.2, 2.0, 0.0, -2.0, -0.1, 1.0, 0.0, -1.0, -0.3;
   B << 1, 0, 0, 0, 0, 1;
   const std::vector<MatrixXd> A{A1, A2};
-  const Paper16Result result = SolvePaper16Lmi(Paper16Options{}, A, B, 0.7, 0.3);
+  const Paper16Summary result = SolvePaper16Lmi(Paper16Options{}, A, B, 0.7, 0.3);
   ExpectCertificate(result, A, B, 0.7, 0.3);
   EXPECT_EQ(result.K.rows(), 2);
   EXPECT_EQ(result.K.cols(), 3);
-  const Paper16Result hopeless = SolvePaper16Lmi(Paper16Options{}, A, B, 0.7, 20.0);
+  const Paper16Summary hopeless = SolvePaper16Lmi(Paper16Options{}, A, B, 0.7, 20.0);
   EXPECT_FALSE(hopeless.feasible);
   EXPECT_LT(hopeless.normalized_margin, 0.0);
 }

@@ -160,7 +160,7 @@ TEST(PenalizedRegression, AdaptiveAndGroupLassoRecoverSupportWhereLassoDoesNot) 
   // Lasso path: whenever x1 and x2 are in y1's model, so is x3.
   PenalizedOptions o;
   o.method = PenalizedMethod::kLasso;
-  PenalizedPathResult lasso;
+  PenalizedPathSummary lasso;
   ASSERT_TRUE(PenalizedPath(o, R, 4, m, 30, &lasso)) << lasso.message;
   int with_true_terms = 0;
   for (const auto& point : lasso.points) {
@@ -199,7 +199,7 @@ TEST(PenalizedRegression, AdaptiveAndGroupLassoRecoverSupportWhereLassoDoesNot) 
   // Group lasso: some alpha on its path selects exactly rows x1, x2.
   o = PenalizedOptions{};
   o.method = PenalizedMethod::kGroupLasso;
-  PenalizedPathResult group;
+  PenalizedPathSummary group;
   ASSERT_TRUE(PenalizedPath(o, R, 4, m, 30, &group)) << group.message;
   int exact = 0;
   for (const auto& point : group.points) {
@@ -238,7 +238,7 @@ TEST(PenalizedPath, AlphaMaxZeroesEverythingAndOneTermEntersBelowIt) {
   for (auto method : {PenalizedMethod::kLasso, PenalizedMethod::kElasticNet, PenalizedMethod::kAdaptiveLasso}) {
     PenalizedOptions o;
     o.method = method;
-    PenalizedPathResult path;
+    PenalizedPathSummary path;
     ASSERT_TRUE(PenalizedPath(o, R, p, m, 12, &path)) << path.message;
     ASSERT_EQ(path.points.size(), 12u);
     EXPECT_DOUBLE_EQ(path.points.front().alpha, path.alpha_max);
@@ -376,7 +376,7 @@ TEST(PenalizedOptions, BadOptionsAreRefusedNamingTheOption) {
   o.method = PenalizedMethod::kElasticNet;
   o.l1_ratio = 0;
   const Eigen::MatrixXd R = Reduce(s.theta, s.Y);
-  PenalizedPathResult path;
+  PenalizedPathSummary path;
   EXPECT_THROW(PenalizedPath(o, R, 4, s.theta.rows(), 10, &path), InputError);
   o.l1_ratio = 1;
   EXPECT_THROW(PenalizedPath(o, R, 4, s.theta.rows(), 1, &path), InputError);

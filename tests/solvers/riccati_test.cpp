@@ -151,7 +151,7 @@ TEST(RiccatiTest, ReportsUnstabilizablePair) {
   RiccatiOptions no_pbh;
   no_pbh.check_stabilizability = false;
   EXPECT_FALSE(SolveContinuousRiccati(no_pbh, A, B, MatrixXd::Identity(2, 2), MatrixXd::Identity(1, 1), &P, &summary));
-  EXPECT_NE(summary.status, RiccatiStatus::kSuccess);
+  EXPECT_NE(summary.status, RiccatiStatus::kSolved);
 
   // An uncontrollable but stable mode is fine.
   MatrixXd A_stable(2, 2);

@@ -55,7 +55,7 @@ TEST(RightmostArnoldi, FindsTheKnownRightmostPairOfANonNormalOperator) {
   // Off-diagonal coupling of half the diagonal's size: far from normal.
   const KnownSpectrum k = BlockTriangular(20000, 5000, -0.2, 0.5, 1);
   const RightmostArnoldiSummary s = RightmostOf(k, RightmostArnoldiOptions{});
-  ASSERT_TRUE(s.converged) << s.message;
+  ASSERT_TRUE(s.converged()) << s.message;
   ASSERT_GE(s.ritz_values.size(), 1);
   EXPECT_NEAR(s.ritz_values[0].real(), k.rightmost.real(), 1e-7) << s.message;
   EXPECT_NEAR(std::abs(s.ritz_values[0].imag()), k.rightmost.imag(), 1e-7) << s.message;
@@ -71,7 +71,7 @@ TEST(RightmostArnoldi, FindsAnUnstableRealEigenvalue) {
   KnownSpectrum k = BlockTriangular(3000, 2000, -0.4, 1.0, 2);
   k.A.coeffRef(6000 + 7, 6000 + 7) = 0.3;  // a real eigenvalue right of the axis
   const RightmostArnoldiSummary s = RightmostOf(k, RightmostArnoldiOptions{});
-  ASSERT_TRUE(s.converged) << s.message;
+  ASSERT_TRUE(s.converged()) << s.message;
   EXPECT_NEAR(s.ritz_values[0].real(), 0.3, 1e-8);
   EXPECT_EQ(s.ritz_values[0].imag(), 0.0);
 }
@@ -82,7 +82,7 @@ TEST(RightmostArnoldi, SaysWhenItDidNotConverge) {
   o.krylov_dimension = 5;
   o.max_restarts = 2;
   const RightmostArnoldiSummary s = RightmostOf(k, o);
-  EXPECT_FALSE(s.converged);
+  EXPECT_FALSE(s.converged());
   EXPECT_EQ(s.restarts, 2);
   EXPECT_GT(s.residuals[0], o.tolerance);
   EXPECT_NE(s.message.find("not converged"), std::string::npos) << s.message;

@@ -192,6 +192,8 @@ TEST(Identify, ConstantInputIsReportedAsRankDeficient) {
   IdentifySummary summary;
   EXPECT_FALSE(Identify(IdentifyOptions{}, data, &model, &summary));
   EXPECT_EQ(summary.stlsq.status, StlsqSummary::Status::kRankDeficient);
+  EXPECT_FALSE(summary.ok());
+  EXPECT_EQ(summary.status, IdentifySummary::Status::kFailed);
   EXPECT_NE(summary.message.find("'1'"), std::string::npos) << summary.message;
   EXPECT_NE(summary.message.find("'u'"), std::string::npos) << summary.message;
 }

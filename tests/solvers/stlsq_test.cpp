@@ -71,6 +71,22 @@ TEST(Stlsq, RecoversKnownSparseSystemExactlyWithoutNoise) {
   }
 }
 
+TEST(Stlsq, SweepLimitEndsWithoutConvergenceButWithTheLastRefit) {
+  // One sweep drops the zero terms and refits: on clean data that refit is the truth, but the
+  // active set changed in the last sweep allowed, so the solver cannot call it converged.
+  const auto s = MakeSystem(400, 15, 3, 0.0, 2);
+  StlsqOptions o;
+  o.threshold = 0.1;
+  o.max_sweeps = 1;
+  Eigen::MatrixXd gamma;
+  StlsqSummary summary;
+  ASSERT_TRUE(Stlsq(o, s.theta, s.Y, &gamma, &summary)) << summary.message;
+  EXPECT_EQ(summary.status, StlsqSummary::Status::kMaxSweeps);
+  EXPECT_EQ(summary.termination(), Termination::kNoConvergence);
+  EXPECT_TRUE(summary.ok());
+  EXPECT_LT((gamma - s.gamma).cwiseAbs().maxCoeff(), 1e-12);
+}
+
 TEST(Stlsq, NoisyRecoveryKeepsPatternAndDenseEqualsSparseQr) {
   const auto s = MakeSystem(3000, 15, 2, 0.05, 3);
   StlsqOptions o;
@@ -125,6 +141,7 @@ TEST(Stlsq, RankDeficientLibraryIsReportedWithTheCulprits) {
                         : Stlsq(o, theta, X, &gamma, &summary, lib.Names());
     EXPECT_FALSE(ok) << NameOf(backend);
     EXPECT_EQ(summary.status, StlsqSummary::Status::kRankDeficient);
+    EXPECT_EQ(summary.termination(), Termination::kFailure);
     EXPECT_NE(summary.message.find("'1'"), std::string::npos) << summary.message;
     EXPECT_NE(summary.message.find("'u'"), std::string::npos) << summary.message;
     EXPECT_EQ(summary.message.find("'x1'"), std::string::npos) << summary.message;

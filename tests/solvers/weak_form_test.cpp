@@ -166,7 +166,7 @@ TEST(WeakForm, RowsEqualDirectQuadrature) {
   ASSERT_EQ(rows.rows(), (m - 21) / 7 + 1);
   ASSERT_EQ(rows.rows(), direct.rows());
   EXPECT_LT((rows - direct).cwiseAbs().maxCoeff(), 1e-12 * direct.cwiseAbs().maxCoeff());
-  EXPECT_EQ(summary.status, WeakFormSummary::Status::kOk);
+  EXPECT_EQ(summary.status, WeakFormSummary::Status::kAssembled);
   EXPECT_EQ(summary.samples_used, (summary.windows - 1) * 7 + 21);
 
   // The streamed factor is a triangular factor of exactly these rows.
