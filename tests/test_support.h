@@ -30,6 +30,17 @@ inline std::string CsvParseError(const std::string& text, const std::string& pat
   return {};
 }
 
+/// The message of the InputError that f() throws, or "" when it does not throw.
+template <typename F>
+std::string InputRefusal(F f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
 /// Checks an enum's name table: it lists the values in declaration order from the first (so a value
 /// added to the enum and not to the table shows up as a gap), every name is non-empty and unique,
 /// and parse and print invert each other.
@@ -61,6 +72,7 @@ class TempDir {
   }
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
   /// The path of `name` inside the folder.
   std::string File(const std::string& name) const { return (path_ / name).string(); }
   /// Writes `text` (bytes as given) to `name` and returns its path.

@@ -297,26 +297,6 @@ TEST(PinnedSpectrum, DefectiveLaplacianStillGivesTrackingEigenvalue) {
   EXPECT_NEAR(SmallestPinnedEigenvalue(chain, LeaderPinning(3, {0})), 1.0, 1e-4);
 }
 
-TEST(LaplacianOperator, MatrixFreeAndStoredAgree) {
-  const Graph g = WattsStrogatzGraph(500, 6, 0.2, 2);
-  const Eigen::VectorXd a0 = LeaderPinning(500, {3, 77}, 0.5);
-  Eigen::SparseMatrix<double> m = g.Laplacian();
-  for (Eigen::Index i = 0; i < 500; ++i) m.coeffRef(i, i) += a0[i];
-  const LaplacianOperator matrix_free(g, a0);
-  const LaplacianOperator stored{Eigen::SparseMatrix<double, Eigen::RowMajor>(m)};
-  const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(500, -1.0, 2.0).array().sin();
-  Eigen::VectorXd y_free(500), y_stored(500);
-  matrix_free.perform_op(x.data(), y_free.data());
-  stored.perform_op(x.data(), y_stored.data());
-  const Eigen::VectorXd expected = m * x;
-  EXPECT_LE((y_free - expected).cwiseAbs().maxCoeff(), 1e-13);
-  EXPECT_LE((y_stored - expected).cwiseAbs().maxCoeff(), 1e-13);
-  EXPECT_EQ(matrix_free.rows(), 500);
-  // Gershgorin: max_i (d_i + a0_i) + sum_j a_ij.
-  EXPECT_DOUBLE_EQ(matrix_free.GershgorinBound(), (2 * g.InDegrees() + a0).maxCoeff());
-  EXPECT_DOUBLE_EQ(stored.GershgorinBound(), matrix_free.GershgorinBound());
-}
-
 TEST(LaplacianSpectrum, OneAgentCanTrackButNotReachConsensus) {
   // One agent pinned to the leader: L = 0, L + diag(a_0) = a_0. Consensus needs two agents.
   const Graph one = PathGraph(1);

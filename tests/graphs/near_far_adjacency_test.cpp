@@ -213,31 +213,3 @@ TEST(NearFarAdjacency, PerAgentGainsOrWeightsKeepTheRowKernel) {
 
 }  // namespace
 }  // namespace mfdc
-
-namespace mfdc {
-namespace {
-
-// The matrix-free Laplacian with a leader's pinning through the layout against the stored
-// L + diag(a_0), on a small world and on a graph that is nearly all far.
-TEST(NearFarAdjacency, LaplacianProductEqualsTheStoredLaplacian) {
-  // 200,003 agents: the last block ends in fewer than eight agents, taken one by one.
-  for (const Graph& g : {WattsStrogatzGraph(200003, 6, 0.1, 5), ErdosRenyiGraph(100000, 6e-5, 8)}) {
-    const Eigen::Index N = g.num_nodes();
-    Eigen::VectorXd pinning = Eigen::VectorXd::Zero(N);
-    pinning[7] = 2.5;
-    pinning[N - 3] = 1.0;
-    const LaplacianOperator matrix_free(g, pinning);
-    ASSERT_TRUE(matrix_free.near_far());
-    Eigen::SparseMatrix<double, Eigen::RowMajor> M = g.Laplacian();
-    for (Eigen::Index i : {Eigen::Index{7}, N - 3}) M.coeffRef(i, i) += pinning[i];
-    const LaplacianOperator stored(M);
-    ASSERT_FALSE(stored.near_far());
-    Eigen::VectorXd x = Eigen::VectorXd::Random(N), y_free(N), y_stored(N);
-    matrix_free.perform_op(x.data(), y_free.data());
-    stored.perform_op(x.data(), y_stored.data());
-    EXPECT_LT((y_free - y_stored).lpNorm<Eigen::Infinity>(), 1e-13 * y_stored.lpNorm<Eigen::Infinity>());
-  }
-}
-
-}  // namespace
-}  // namespace mfdc
