@@ -261,6 +261,9 @@ void SymmetricSpectrum(const Graph& graph, const LaplacianSpectrumOptions& optio
       s.lanczos_operations += lanczos.iterations;
     }
   }
+  // A Ritz value is at most lambda_max in exact arithmetic; rounding can put it an ulp above
+  // Gershgorin's bound 2 max_i d_i, which holds for the matrix itself (a ring's 4 read 4 + 9e-16).
+  if (s.method == SpectrumMethod::kLanczos) s.lambda_max = std::min(s.lambda_max, 2 * graph.InDegrees().maxCoeff());
   CheckNumericallyConnected(s.lambda_2, s.lambda_max, options, "lambda_2");
   s.beta = s.lambda_2;
   s.r = Eigen::VectorXd::Constant(n, 1.0 / static_cast<double>(n));
@@ -369,14 +372,19 @@ void PinnedSpectrum(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>&
     for (Index i = 0; i < n; ++i) pinned.coeffRef(i, i) += a0[i];
     const double smallest = SmallestByShiftInvert(pinned, false, options, "the smallest eigenvalue of L + diag(a_0)",
                                                   &s.lanczos_operations);
-    const bool shift_invert = std::isfinite(smallest);
-    const LanczosSummary lanczos = RunLanczos(LaplacianOperator(graph, a0), false, options,
-                                              shift_invert ? "the largest eigenvalue of L + diag(a_0)"
-                                                           : "the smallest eigenvalue of L + diag(a_0)",
-                                              !shift_invert);
-    s.pinned_min_eigenvalue = shift_invert ? smallest : lanczos.smallest;
-    s.lanczos_operations += lanczos.iterations;
-    scale = lanczos.largest;
+    const LaplacianOperator op(graph, a0);
+    if (std::isfinite(smallest)) {
+      // The scale of the singularity test need not be an eigenvalue: Gershgorin's bound
+      // max_i (2 d_i + a_0i) is within a factor 2 above lambda_max (which is at least every diagonal
+      // entry d_i + a_0i), and Lanczos on the clustered top of a long path may not converge at all.
+      s.pinned_min_eigenvalue = smallest;
+      scale = op.GershgorinBound();
+    } else {
+      const LanczosSummary lanczos = RunLanczos(op, false, options, "the smallest eigenvalue of L + diag(a_0)", true);
+      s.pinned_min_eigenvalue = lanczos.smallest;
+      s.lanczos_operations += lanczos.iterations;
+      scale = lanczos.largest;
+    }
   } else {
     Eigen::MatrixXd m(graph.Laplacian());
     m.diagonal() += pinning;
