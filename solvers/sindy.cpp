@@ -19,6 +19,7 @@
 #include "core/parallel_for.h"
 #include "core/savitzky_golay.h"
 #include "solvers/least_squares.h"
+#include "solvers/model_record.h"
 
 namespace mfdc {
 
@@ -690,26 +691,6 @@ bool Regress(const IdentifyOptions& options, const Eigen::Ref<const Eigen::Matri
   return ok;
 }
 
-std::string RegressionStatus(const IdentifyOptions& options, const IdentifySummary& summary) {
-  if (options.use_ensemble) return "ensemble";
-  if (options.optimizer == SparseOptimizer::kStlsq) return std::string(NameOf(summary.stlsq.status));
-  return std::string(NameOf(options.alpha_path >= 2 ? summary.path.status : summary.penalized.status));
-}
-
-std::vector<double> ToVector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
-
-nlohmann::json PerTerm(const CandidateLibrary& library, const std::vector<std::string>& targets,
-                       const Eigen::MatrixXd& values, const Eigen::MatrixXd& gamma) {
-  nlohmann::json j = nlohmann::json::object();
-  for (Eigen::Index k = 0; k < values.cols(); ++k) {
-    nlohmann::json t = nlohmann::json::object();
-    for (int r = 0; r < library.size(); ++r)
-      if (gamma(r, k) != 0) t[library.term(r).name] = values(r, k);
-    j[targets[static_cast<size_t>(k)]] = std::move(t);
-  }
-  return j;
-}
-
 // The whole library's least-squares residual per target, read off the factor R of [Theta | Y]:
 // rows p .. p+k of column p+k are what no combination of Theta's columns reaches; and, where its
 // block-jackknife errors were found, that fit's coefficients.
@@ -728,91 +709,14 @@ void FullFitResiduals(const Eigen::Ref<const Eigen::MatrixXd>& R, int p, Eigen::
   }
 }
 
-// Warnings into the summary and the model's fit record.
-void RecordWarnings(const IdentifyOptions& options, IdentifySummary* summary, SparseModel* model) {
-  summary->warnings = IdentifyWarnings(options, *model, *summary);
-  model->fit["warnings"] = summary->warnings;
-}
-
-// The model and its fit record from Gamma and the summary.
+// The model from Gamma, its warnings, and its record.
 void BuildModel(const IdentifyOptions& options, bool dynamics, const CandidateLibrary& library,
-                const std::vector<std::string>& inputs, const Eigen::MatrixXd& gamma, double h,
-                const IdentifySummary& summary, SparseModel* model) {
+                const std::vector<std::string>& inputs, const Eigen::MatrixXd& gamma, IdentifySummary* summary,
+                SparseModel* model) {
   *model = SparseModel(dynamics ? SparseModel::Kind::kDynamics : SparseModel::Kind::kFeedbackLaw, library, inputs,
                        gamma);
-  const auto& targets = model->targets();
-  model->fit = {{"samples", summary.samples},
-                {"rows", summary.rows_used},
-                {"sample_time", h},
-                {"input_jumps", summary.input_jumps},
-                {"segments", summary.segments},
-                {"status", RegressionStatus(options, summary)},
-                {"residual_rms", ToVector(summary.residual_rms)}};
-  model->fit["full_residual_rms"] = ToVector(summary.full_residual_rms);
-  if (options.optimizer == SparseOptimizer::kStlsq && !options.use_ensemble) {
-    model->fit["sweeps"] = summary.stlsq.sweeps;
-    model->fit["condition_number"] = summary.stlsq.condition_number;
-    model->fit["threshold"] = ToVector(summary.stlsq.threshold);
-    model->fit["threshold_path"] = summary.stlsq.path_length;
-  }
-  if (summary.standard_errors.size() > 0) {
-    model->fit["standard_errors"] = PerTerm(library, targets, summary.standard_errors, gamma);
-    model->fit["standard_errors_kind"] = options.refine ? "output-error" : summary.standard_errors_kind;
-  }
-  if (options.alpha_path >= 2 && !summary.path.points.empty()) {
-    nlohmann::json path = nlohmann::json::array();
-    for (const auto& point : summary.path.points) {
-      path.push_back({{"alpha", point.alpha}, {"active_terms", point.total_active}, {"residual_rms", ToVector(point.residual_rms)},
-                      {"aic", point.total_aic}, {"bic", point.total_bic}});
-    }
-    model->fit["alpha_path"] = std::move(path);
-    model->fit["alpha"] = summary.path.points[static_cast<size_t>(summary.path.best)].alpha;
-  }
-  if (options.use_ensemble) {
-    // Every term some replicate selected, kept or not.
-    const Eigen::MatrixXd selected = (summary.ensemble.inclusion_probability.array() > 0).cast<double>();
-    model->fit["ensemble"] = {
-        {"replicates_ok", summary.ensemble.replicates_ok},
-        {"replicates_failed", summary.ensemble.replicates_failed},
-        {"inclusion_threshold", options.ensemble.inclusion_threshold},
-        {"inclusion_probability", PerTerm(library, targets, summary.ensemble.inclusion_probability, selected)},
-        {"coefficient_std", PerTerm(library, targets, summary.ensemble.coefficient_std, selected)}};
-  }
-  if (options.formulation == Formulation::kWeak) {
-    model->fit["weak_windows"] = summary.weak.windows;
-  }
-  model->options = {{"library", options.library},
-                    {"target", dynamics ? "dynamics" : "inputs"},
-                    {"formulation", NameOf(options.formulation)},
-                    {"optimizer", NameOf(options.optimizer)},
-                    {"threshold", options.stlsq.threshold_path >= 2 ? nlohmann::json("auto") : nlohmann::json(options.stlsq.threshold)},
-                    {"threshold_path", options.stlsq.threshold_path},
-                    {"keep_significant_t", options.stlsq.keep_significant_t},
-                    {"normalize_columns", options.stlsq.normalize_columns},
-                    {"max_sweeps", options.stlsq.max_sweeps},
-                    {"ridge", options.stlsq.ridge},
-                    {"sg_window", summary.sg_window},
-                    {"sg_order", summary.sg_order},
-                    {"sg_automatic", false},  // Identify and the streaming path say when it was
-                    {"derivative", options.derivative == DerivativeMethod::kSavitzkyGolay ? "savgol" : "central"},
-                    {"split_at_input_jumps", options.split_at_input_jumps},
-                    {"backend", NameOf(options.stlsq.backend)}};
-  if (options.optimizer != SparseOptimizer::kStlsq) {
-    if (options.alpha_path < 2) model->options["alpha"] = options.penalized.alpha;
-    if (options.optimizer == SparseOptimizer::kElasticNet) model->options["l1_ratio"] = options.penalized.l1_ratio;
-    model->options["alpha_path"] = options.alpha_path;
-  }
-  if (options.formulation == Formulation::kWeak) {
-    model->options["weak_window"] = summary.weak.window;
-    model->options["weak_stride"] = summary.weak.stride;
-    model->options["weak_test_order"] = summary.weak.test_order;
-  }
-  if (options.use_ensemble) {
-    model->options["ensemble_replicates"] = options.ensemble.replicates;
-    model->options["ensemble_blocks"] = options.ensemble.blocks;
-    model->options["ensemble_dropout"] = options.ensemble.dropout;
-    model->options["ensemble_seed"] = options.ensemble.seed;
-  }
+  summary->warnings = IdentifyWarnings(options, *model, *summary);
+  RecordIdentification(options, *summary, model);
 }
 
 }  // namespace
@@ -916,8 +820,8 @@ bool IdentificationStream::Finish(SparseModel* model, IdentifySummary* summary) 
   summary->standard_errors = LeastSquaresStandardErrors(R, s.p, rows, gamma);
   UseJackknifeErrors(without_each, s.p, gamma, summary);
   FullFitResiduals(R, s.p, rows, summary);
-  BuildModel(s.options, dynamics, s.library, s.inputs, gamma, s.h, *summary, model);
-  RecordWarnings(s.options, summary, model);
+  summary->sample_time = s.h;
+  BuildModel(s.options, dynamics, s.library, s.inputs, gamma, summary, model);
   return true;
 }
 
@@ -1002,10 +906,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     if (!stream.Finish(model, summary)) return false;
     summary->seconds_smoothing += selecting;
     summary->sg_selection = std::move(selection);
-    if (given.sg_window == 0) {
-      model->options["sg_automatic"] = true;
-      model->options["sg_selection"] = summary->sg_selection.message;
-    }
+    summary->sg_automatic = given.sg_window == 0;
   } else {
     // Weak form: the rows are windows of the whole data (solvers/weak_form.h); no smoothing and no
     // cut at input jumps (the integrals do not differentiate the data).
@@ -1099,12 +1000,11 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
     summary->standard_errors = LeastSquaresStandardErrors(R, p, rows.rows(), gamma);
     UseJackknifeErrors(without_each, p, gamma, summary);
     FullFitResiduals(R, p, rows.rows(), summary);
-    BuildModel(options, true, library, data.inputs, gamma, data.h, *summary, model);
-    RecordWarnings(options, summary, model);
+    summary->sample_time = data.h;
+    BuildModel(options, true, library, data.inputs, gamma, summary, model);
   }
   if (options.refine) {
-    TrajectoryRefinementOptions refinement = options.refinement;
-    const bool ok = RefineTrajectory(refinement, data, model, &summary->refinement);
+    const bool ok = RefineTrajectory(options.refinement, data, model, &summary->refinement);
     summary->seconds_refinement = summary->refinement.seconds;
     if (!ok) {
       summary->status = IdentifySummary::Status::kFailed;
@@ -1112,41 +1012,15 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
       return false;
     }
     const auto& r = summary->refinement;
-    const auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-    if (r.standard_errors.size() > 0) summary->standard_errors = r.standard_errors;
     if (r.kept_start) {
-      // The start's coefficients, and their standard errors, stand.
-      if (!model->fit.contains("warnings")) model->fit["warnings"] = nlohmann::json::array();
-      model->fit["warnings"].push_back(r.warning);
-    } else if (r.standard_errors.size() > 0) {
-      model->fit["standard_errors"] = PerTerm(model->library(), model->targets(), r.standard_errors, model->coefficients());
-      model->fit["standard_errors_kind"] = "output-error";
+      summary->warnings.push_back(r.warning);  // the start's coefficients, and their errors, stand
     } else {
-      model->fit.erase("standard_errors");  // the regression's no longer describe these coefficients
-      model->fit["standard_errors_kind"] = "unavailable";
+      summary->standard_errors = r.standard_errors;  // the regression's no longer describe these coefficients
+      summary->standard_errors_kind = r.standard_errors.size() > 0 ? "output-error" : "unavailable";
     }
-    model->fit["refinement"] = {{"status", NameOf(r.status)},
-                                {"message", r.message},
-                                {"iterations", r.iterations},
-                                {"segments", r.segments},
-                                {"rms_before", ToVector(r.rms_before)},
-                                {"rms_after", ToVector(r.rms_after)},
-                                {"noise_std", r.noise_std},
-                                {"pruned_terms", r.pruned_terms},
-                                {"kept_start", r.kept_start},
-                                {"output_error_start", finite_or_null(r.output_error_start)},
-                                {"output_error_refined", finite_or_null(r.output_error_refined)},
-                                {"evaluation_segment_samples", r.evaluation_segment_samples}};
-    model->options["refine"] = "trajectory";
-    model->options["refine_segment_samples"] = r.segment_samples;
-    model->options["refine_segment_automatic"] = refinement.segment_samples == 0;
-    model->options["refine_stride"] = refinement.stride;
   }
-  // The weak form and the refinement integrate between samples, so they say how the input did.
-  if (options.formulation == Formulation::kWeak || options.refine) {
-    model->options["input_hold"] = NameOf(input_hold);
-    model->options["input_hold_automatic"] = options.input_hold == InputHold::kAuto;
-  }
+  summary->input_hold = input_hold;
+  RecordIdentification(options, *summary, model);
   return true;
 }
 

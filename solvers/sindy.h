@@ -136,9 +136,14 @@ struct IdentifySummary {
   PenalizedPathSummary path;        // alpha_path >= 2
   EnsembleSummary ensemble;        // use_ensemble
   WeakFormSummary weak;            // Formulation::kWeak
-  SavitzkyGolaySelection sg_selection;  // sg_window = 0
+  SavitzkyGolaySelection sg_selection;  // sg_automatic
   TrajectoryRefinementSummary refinement;  // refine
   int sg_window = 0, sg_order = 0;     // as used
+  bool sg_automatic = false;           // the window was chosen from the data (sg_selection says how)
+  double sample_time = 0;              // h of the data
+  InputHold input_hold = InputHold::kZeroOrderHold;  // as resolved (the weak form and the refinement)
+  /// (column, unit) of the state and input columns whose header gave a unit (the streamed path).
+  std::vector<std::pair<std::string, std::string>> units;
   /// Per target, sqrt(||Theta g - y||^2 / rows) of the final coefficients on the regression's rows.
   Eigen::VectorXd residual_rms;
   /// Per target: the residual rms of the least-squares fit on the whole library (the floor of
@@ -157,8 +162,8 @@ struct IdentifySummary {
   std::vector<std::string> warnings;
   /// p x targets: standard errors of the final coefficients: block-jackknife ones where the rows
   /// were factored in stretches (IdentificationStream::ExpectSamples), else the nominal
-  /// LeastSquaresStandardErrors on the regression's factor; the refinement's own when refine is
-  /// on. standard_errors_kind says which.
+  /// LeastSquaresStandardErrors on the regression's factor; the refinement's own when it replaced
+  /// the coefficients (empty, "unavailable", when it has none). standard_errors_kind says which.
   Eigen::MatrixXd standard_errors;
   std::string standard_errors_kind = "nominal-least-squares";
   Eigen::Index samples = 0;      // samples in the data

@@ -8,6 +8,7 @@
 #include "core/candidate_library.h"
 #include "core/error.h"
 #include "core/progress.h"
+#include "solvers/model_record.h"
 
 namespace mfdc {
 
@@ -140,17 +141,15 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   }
   const bool ok = stream.Finish(model, summary);
   summary->seconds_reading = seconds_reading;
-  if (ok && options.sg_window == 0) {
-    model->options["sg_automatic"] = true;
-    model->options["sg_selection"] = sg_choice.message;
-    summary->sg_selection = std::move(sg_choice);
-  }
   if (ok) {
+    if (options.sg_window == 0) {
+      summary->sg_automatic = true;
+      summary->sg_selection = std::move(sg_choice);
+    }
     // Units from the header, as the in-memory path records them (cli RecordExperiments).
-    nlohmann::json units = nlohmann::json::object();
     for (std::size_t c = 0; c < reader.units().size(); ++c)
-      if (!reader.units()[c].empty()) units[reader.names()[c]] = reader.units()[c];
-    if (!units.empty()) model->options["units"] = std::move(units);
+      if (!reader.units()[c].empty()) summary->units.emplace_back(reader.names()[c], reader.units()[c]);
+    RecordIdentification(resolved, *summary, model);
   }
   if (stats) {
     stats->file_bytes = reader.file_bytes();

@@ -384,5 +384,33 @@ TEST(RefineTrajectory, AFitThatDoesNotConvergeKeepsTheStart) {
   EXPECT_GT(summary.output_error_start, 0);
 }
 
+TEST(RefineTrajectory, TheModelRecordSaysWhoseStandardErrorsItHolds) {
+  const Scenario sc = SmallScenario(1e-2, 7);
+  const auto data = AgentDataUpTo(sc, 0, 10);
+  IdentifyOptions plain;
+  SparseModel start, kept, refined;
+  IdentifySummary s0, s1, s2;
+  ASSERT_TRUE(Identify(plain, data, &start, &s0)) << s0.message;
+  IdentifyOptions o = plain;
+  o.refine = true;
+  o.refinement.max_iterations = 1;  // stops short: the start is kept
+  ASSERT_TRUE(Identify(o, data, &kept, &s1)) << s1.message;
+  ASSERT_TRUE(s1.refinement.kept_start) << s1.refinement.message;
+  EXPECT_EQ(kept.coefficients(), start.coefficients());
+  // The start's errors stand, under their own name, and the warning is in both records.
+  EXPECT_EQ(kept.fit["standard_errors_kind"], s0.standard_errors_kind);
+  EXPECT_EQ(kept.fit["standard_errors"], start.fit["standard_errors"]);
+  EXPECT_EQ(s1.warnings.back(), s1.refinement.warning);
+  EXPECT_EQ(kept.fit["warnings"].back(), s1.refinement.warning);
+  EXPECT_EQ(kept.fit["refinement"]["kept_start"], true);
+  o.refinement.max_iterations = TrajectoryRefinementOptions{}.max_iterations;
+  ASSERT_TRUE(Identify(o, data, &refined, &s2)) << s2.message;
+  ASSERT_FALSE(s2.refinement.kept_start) << s2.refinement.warning;
+  EXPECT_EQ(refined.fit["standard_errors_kind"], "output-error");
+  EXPECT_EQ(s2.standard_errors, s2.refinement.standard_errors);
+  EXPECT_NE(refined.fit["standard_errors"], start.fit["standard_errors"]);
+  EXPECT_EQ(refined.fit["refinement"]["kept_start"], false);
+}
+
 }  // namespace
 }  // namespace mfdc
