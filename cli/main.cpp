@@ -93,6 +93,32 @@ std::string ExplainParseError(CLI::App& app, int argc, char** argv) {
   return "";
 }
 
+// Parses the command line: -1 to go on, else the exit code (help or version printed: 0; a
+// refusal printed: 1).
+int Parse(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return ReportsParseErrors() ? app.exit(e) : 0;
+  } catch (const CLI::CallForAllHelp& e) {
+    return ReportsParseErrors() ? app.exit(e) : 0;
+  } catch (const CLI::CallForVersion& e) {
+    return ReportsParseErrors() ? app.exit(e) : 0;
+  } catch (const CLI::ParseError& e) {
+    if (ReportsParseErrors()) {
+      const std::string typo = ExplainParseError(app, argc, argv);
+      fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(typo.empty() ? std::string(e.what()) : typo, mfdc::kMaxMessageBytes));
+    }
+    return 1;
+  } catch (const mfdc::Error& e) {  // a value refused by its option's own parser (an enum's table)
+    if (ReportsParseErrors()) {
+      fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(mfdc::cli::InCommandLineTerms(e.what()), mfdc::kMaxMessageBytes));
+    }
+    return 1;
+  }
+  return -1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -122,21 +148,7 @@ int main(int argc, char** argv) {
   add(mfdc::cli::AddNetworkIdentifyCommand);
   mfdc::cli::GroupOptionsByPurpose(app);
   mfdc::cli::RefuseEmptyNumbers(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return ReportsParseErrors() ? app.exit(e) : 0;
-  } catch (const CLI::CallForAllHelp& e) {
-    return ReportsParseErrors() ? app.exit(e) : 0;
-  } catch (const CLI::CallForVersion& e) {
-    return ReportsParseErrors() ? app.exit(e) : 0;
-  } catch (const CLI::ParseError& e) {
-    if (ReportsParseErrors()) {
-      const std::string typo = ExplainParseError(app, argc, argv);
-      fmt::print(stderr, "mfdc: error: {}\n", mfdc::Echo(typo.empty() ? std::string(e.what()) : typo, mfdc::kMaxMessageBytes));
-    }
-    return 1;
-  }
+  if (const int refused = Parse(app, argc, argv); refused >= 0) return refused;
   try {
     for (auto* sub : app.get_subcommands()) {
       const mfdc::cli::ProgressLine progress(sub->get_name(), !quiet && ReportsParseErrors());

@@ -49,17 +49,28 @@ std::vector<std::string> SplitList(const std::string& s) {
   return out;
 }
 
+IdentifyOptions CommandLineIdentifyOptions() {
+  IdentifyOptions o;
+  o.derivative = DerivativeMethod::kAuto;
+  o.stlsq.normalize_columns = true;
+  o.stlsq.keep_significant_t = kSignificantT;
+  return o;
+}
+
 std::string IdentifyCliOptions::Canonical() const {
+  const IdentifyOptions& o = options;
   return fmt::format(
       "time={:?} states={:?} inputs={:?} library={:?} target={:?} threshold={:?} normalize={} max_sweeps={} ridge={:a} "
       "sg_window={:?} sg_order={:?} formulation={:?} weak_window={} weak_stride={} weak_test_order={} optimizer={:?} "
       "alpha={:a} l1_ratio={:a} alpha_path={} ensemble={} replicates={} blocks={} dropout={:a} inclusion={:a} "
       "ensemble_seed={} refine={:?} refine_segment={} refine_stride={} refine_no_prune={} input_hold={:?} derivative={:?} backend={:?} "
       "no_split={} t_end={:a} time_tolerance={:a}",
-      time, states, inputs, library, target, threshold, normalize, max_sweeps, ridge, sg_window, sg_order, formulation,
-      weak_window, weak_stride, weak_test_order, optimizer, alpha, l1_ratio, alpha_path, ensemble, ensemble_replicates,
-      ensemble_blocks, ensemble_dropout, ensemble_inclusion, ensemble_seed, refine, refine_segment, refine_stride,
-      refine_no_prune, input_hold, derivative, backend, no_split, t_end, time_tolerance);
+      time, states, inputs, o.library, std::string(NameOf(o.target)), threshold, o.stlsq.normalize_columns, o.stlsq.max_sweeps,
+      o.stlsq.ridge, sg_window, sg_order, formulation, o.weak.window, o.weak.stride, o.weak.test_order, std::string(NameOf(o.optimizer)),
+      o.penalized.alpha, o.penalized.l1_ratio, o.alpha_path, o.use_ensemble, o.ensemble.replicates, o.ensemble.blocks,
+      o.ensemble.dropout, o.ensemble.inclusion_threshold, o.ensemble.seed, refine, o.refinement.segment_samples,
+      o.refinement.stride, !o.refinement.prune, std::string(NameOf(o.input_hold)), std::string(NameOf(o.derivative)), std::string(NameOf(o.stlsq.backend)),
+      !o.split_at_input_jumps, t_end, time_tolerance);
 }
 
 std::vector<std::string> IdentifyCliOptions::States() const { return SplitList(states); }
@@ -76,26 +87,39 @@ CsvReadOptions IdentifyCliOptions::CsvOptions() const {
 
 namespace {
 
+// A flag naming a value of Enum: parsed by its EnumNames table into *value (refusals read
+// "--flag NAME: expected a, b or c"), its default shown as the table's name.
+template <NamedEnum Enum>
+CLI::Option* AddEnumOption(CLI::App* sub, const std::string& flag, Enum* value, const std::string& help) {
+  return sub->add_option_function<std::string>(flag, [flag, value](const std::string& name) { *value = ParseEnum<Enum>(name, flag); }, help)
+      ->default_str(std::string(NameOf(*value)));
+}
+
+// A yes/no flag of a field that reads the other way round (--no-split sets split_at_input_jumps false).
+CLI::Option* AddNegatedFlag(CLI::App* sub, const std::string& flag, bool* value, const std::string& help) {
+  return sub->add_flag_callback(flag, [value] { *value = false; }, help);
+}
+
 // The log's columns and rows, the library and the thresholded least squares (Algorithm 1).
 void AddLogAndRegressionOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--time", o->time, "Name of the time column (default: t, time or timestamp, in any case)");
   sub->add_option("--states", o->states, "State columns, comma separated (default: all but time and inputs)");
   sub->add_option("--inputs", o->inputs, "Input columns, comma separated (default: columns starting with 'u')");
-  sub->add_option("--library", o->library, "Candidate library: paper, or families const,poly:D,input,state*input,polyxu:D,trig:K")
+  sub->add_option("--library", o->options.library, "Candidate library: paper, or families const,poly:D,input,state*input,polyxu:D,trig:K")
       ->capture_default_str();
-  sub->add_option("--target", o->target, "dynamics (eq. 10) or inputs (feedback law, eq. 11)")->capture_default_str();
+  AddEnumOption(sub, "--target", &o->options.target, "dynamics (eq. 10) or inputs (feedback law, eq. 11)");
   sub->add_option("--threshold", o->threshold,
                   "Threshold lambda of Algorithm 1 on the scaled coefficients, or auto: chosen per equation on a path "
                   "by the residual rule")
       ->capture_default_str();
-  sub->add_flag("--normalize-columns,!--no-normalize-columns", o->normalize,
+  sub->add_flag("--normalize-columns,!--no-normalize-columns", o->options.stlsq.normalize_columns,
                 "Threshold |gamma_j| rms(theta_j) / rms(dx/dt), the same at any units (default; --no-normalize-columns: "
                 "raw coefficients, as the paper)");
-  sub->add_option("--max-sweeps", o->max_sweeps, "Maximum threshold-and-refit sweeps")->capture_default_str();
-  sub->add_option("--ridge", o->ridge, "Ridge weight of every least-squares fit")->capture_default_str();
-  sub->add_option("--backend", o->backend, "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)")
-      ->capture_default_str();
-  sub->add_flag("--no-split", o->no_split, "Do not cut the log into smooth segments at input jumps");
+  sub->add_option("--max-sweeps", o->options.stlsq.max_sweeps, "Maximum threshold-and-refit sweeps")->capture_default_str();
+  sub->add_option("--ridge", o->options.stlsq.ridge, "Ridge weight of every least-squares fit")->capture_default_str();
+  AddEnumOption(sub, "--backend", &o->options.stlsq.backend,
+                "Least squares: reduced (QR factor once), dense (Eigen QR), spqr (SuiteSparseQR)");
+  AddNegatedFlag(sub, "--no-split", &o->options.split_at_input_jumps, "Do not cut the log into smooth segments at input jumps");
   sub->add_option("--t-end", o->t_end, "Use only samples with t <= T (0: all)")->default_str("all");
   sub->add_option("--time-tolerance", o->time_tolerance, "Relative tolerance on the uniform time step")->capture_default_str();
 }
@@ -111,52 +135,50 @@ void AddDerivativeOptions(CLI::App* sub, IdentifyCliOptions* o) {
                   "strong (regress on derivatives, eq. 7), weak (integrate against test functions over windows), or auto "
                   "(weak with --refine trajectory, else strong)")
       ->capture_default_str();
-  sub->add_option("--weak-window", o->weak_window, "Weak form: samples per window (0: automatic)")->default_str("auto");
-  sub->add_option("--weak-stride", o->weak_stride, "Weak form: samples between window starts (0: window / 4)")
+  sub->add_option("--weak-window", o->options.weak.window, "Weak form: samples per window (0: automatic)")->default_str("auto");
+  sub->add_option("--weak-stride", o->options.weak.stride, "Weak form: samples between window starts (0: window / 4)")
       ->default_str("window/4");
-  sub->add_option("--weak-test-order", o->weak_test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
+  sub->add_option("--weak-test-order", o->options.weak.test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
       ->capture_default_str();
-  sub->add_option("--input-hold", o->input_hold,
-                  "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
-                  "or auto (zoh when every input is piecewise constant)")
-      ->capture_default_str();
-  sub->add_option("--derivative", o->derivative,
-                  "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
-                  "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "
-                  "central)")
-      ->capture_default_str();
+  AddEnumOption(sub, "--input-hold", &o->options.input_hold,
+                "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
+                "or auto (zoh when every input is piecewise constant)");
+  AddEnumOption(sub, "--derivative", &o->options.derivative,
+                "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
+                "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "
+                "central)");
 }
 
 // The sparse optimizers beside STLSQ, the ensemble and the trajectory refinement.
 void AddOptimizerOptions(CLI::App* sub, IdentifyCliOptions* o) {
-  sub->add_option("--optimizer", o->optimizer, "Sparse regression: stlsq, lasso, adaptive-lasso, elastic-net, group-lasso")
-      ->capture_default_str();
-  sub->add_option("--alpha", o->alpha, "Penalty weight of the penalized optimizers")->capture_default_str();
-  sub->add_option("--l1-ratio", o->l1_ratio, "Elastic net: share of the l1 penalty, in [0, 1]")->capture_default_str();
-  sub->add_option("--alpha-path", o->alpha_path,
+  AddEnumOption(sub, "--optimizer", &o->options.optimizer,
+                "Sparse regression: stlsq, lasso, adaptive-lasso, elastic-net, group-lasso");
+  sub->add_option("--alpha", o->options.penalized.alpha, "Penalty weight of the penalized optimizers")->capture_default_str();
+  sub->add_option("--l1-ratio", o->options.penalized.l1_ratio, "Elastic net: share of the l1 penalty, in [0, 1]")->capture_default_str();
+  sub->add_option("--alpha-path", o->options.alpha_path,
                   "Penalized optimizers: fit N alphas from the smallest all-zero one down to 1e-4 of it, keep the least BIC (0: off)")
       ->default_str("off");
-  sub->add_flag("--ensemble", o->ensemble, "Bagging over row blocks (and term dropout) around the optimizer");
-  sub->add_option("--ensemble-replicates", o->ensemble_replicates, "Ensemble: replicates")->capture_default_str();
-  sub->add_option("--ensemble-blocks", o->ensemble_blocks, "Ensemble: row blocks for bagging (0 or 1: no bagging)")
+  sub->add_flag("--ensemble", o->options.use_ensemble, "Bagging over row blocks (and term dropout) around the optimizer");
+  sub->add_option("--ensemble-replicates", o->options.ensemble.replicates, "Ensemble: replicates")->capture_default_str();
+  sub->add_option("--ensemble-blocks", o->options.ensemble.blocks, "Ensemble: row blocks for bagging (0 or 1: no bagging)")
       ->capture_default_str();
-  sub->add_option("--ensemble-dropout", o->ensemble_dropout, "Ensemble: probability a term is left out of a replicate")
+  sub->add_option("--ensemble-dropout", o->options.ensemble.dropout, "Ensemble: probability a term is left out of a replicate")
       ->capture_default_str();
-  sub->add_option("--ensemble-inclusion", o->ensemble_inclusion,
+  sub->add_option("--ensemble-inclusion", o->options.ensemble.inclusion_threshold,
                   "Ensemble: keep terms selected in at least this fraction of the replicates")
       ->capture_default_str();
-  sub->add_option("--ensemble-seed", o->ensemble_seed, "Ensemble: seed of the replicates")->capture_default_str();
+  sub->add_option("--ensemble-seed", o->options.ensemble.seed, "Ensemble: seed of the replicates")->capture_default_str();
   sub->add_option("--refine", o->refine,
                   "none, or trajectory: adjust the active coefficients to fit the simulated trajectory (output error, "
                   "multiple shooting)")
       ->capture_default_str();
-  sub->add_option("--refine-segment", o->refine_segment,
+  sub->add_option("--refine-segment", o->options.refinement.segment_samples,
                   "Trajectory refinement: samples per shooting segment (0: two correlation times of the fastest state)")
       ->default_str("auto");
-  sub->add_option("--refine-stride", o->refine_stride, "Trajectory refinement: compare every K-th sample")
+  sub->add_option("--refine-stride", o->options.refinement.stride, "Trajectory refinement: compare every K-th sample")
       ->capture_default_str();
-  sub->add_flag("--refine-no-prune", o->refine_no_prune,
-                "Trajectory refinement: keep terms whose refined coefficient falls below --threshold");
+  AddNegatedFlag(sub, "--refine-no-prune", &o->options.refinement.prune,
+                 "Trajectory refinement: keep terms whose refined coefficient falls below --threshold");
 }
 
 }  // namespace

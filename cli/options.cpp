@@ -141,56 +141,31 @@ void ResolveThreshold(const std::string& threshold, IdentifyOptions* o) {
     throw InputError(fmt::format("--threshold {}: expected auto or a number >= 0", Echo(threshold)));
   }
   o->stlsq.threshold = value;
+  o->stlsq.threshold_path = StlsqOptions{}.threshold_path;
   o->refinement.threshold = value;
 }
 
 }  // namespace
 
 IdentifyOptions IdentifyCliOptions::Resolve() const {
-  IdentifyOptions o;
-  o.library = library;
-  o.target = ParseEnum<RegressionTarget>(target, "--target");
+  IdentifyOptions o = options;
   ResolveSmoothing(sg_window, sg_order, &o);
-  // The refinement keeps its start's pattern, so it starts from the formulation that gets the
-  // pattern right at the highest noise (the weak form); otherwise the paper's.
-  if (formulation == "auto") {
-    o.formulation = refine == "trajectory" ? Formulation::kWeak : Formulation::kStrong;
-  } else if (const auto chosen = FindEnum<Formulation>(formulation)) {
-    o.formulation = *chosen;
-  } else {
-    throw InputError(fmt::format("--formulation {}: expected auto, {}", Echo(formulation), EnumChoices<Formulation>()));
-  }
-  o.weak.window = weak_window;
-  o.weak.stride = weak_stride;
-  o.weak.test_order = weak_test_order;
-  o.optimizer = ParseEnum<SparseOptimizer>(optimizer, "--optimizer");
-  o.penalized.alpha = alpha;
-  o.penalized.l1_ratio = l1_ratio;
-  o.penalized.normalize_columns = normalize;
-  o.alpha_path = alpha_path;
-  o.use_ensemble = ensemble;
-  o.ensemble.replicates = ensemble_replicates;
-  o.ensemble.blocks = ensemble_blocks;
-  o.ensemble.dropout = ensemble_dropout;
-  o.ensemble.inclusion_threshold = ensemble_inclusion;
-  o.ensemble.seed = ensemble_seed;
   if (refine == "trajectory") {
     o.refine = true;
   } else if (refine != "none") {
     throw InputError(fmt::format("--refine {}: expected none or trajectory", Echo(refine)));
   }
-  o.refinement.segment_samples = refine_segment;
-  o.refinement.stride = refine_stride;
-  o.refinement.prune = !refine_no_prune;
-  o.input_hold = ParseEnum<InputHold>(input_hold, "--input-hold");
-  o.derivative = ParseEnum<DerivativeMethod>(derivative, "--derivative");
-  o.split_at_input_jumps = !no_split;
-  o.stlsq.keep_significant_t = kSignificantT;
+  // The refinement keeps its start's pattern, so it starts from the formulation that gets the
+  // pattern right at the highest noise (the weak form); otherwise the paper's.
+  if (formulation == "auto") {
+    o.formulation = o.refine ? Formulation::kWeak : Formulation::kStrong;
+  } else if (const auto chosen = FindEnum<Formulation>(formulation)) {
+    o.formulation = *chosen;
+  } else {
+    throw InputError(fmt::format("--formulation {}: expected auto, {}", Echo(formulation), EnumChoices<Formulation>()));
+  }
   ResolveThreshold(threshold, &o);
-  o.stlsq.normalize_columns = normalize;
-  o.stlsq.max_sweeps = max_sweeps;
-  o.stlsq.ridge = ridge;
-  o.stlsq.backend = ParseEnum<LeastSquaresBackend>(backend, "--backend");
+  o.penalized.normalize_columns = o.stlsq.normalize_columns;  // one flag for both
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error);
   return o;

@@ -19,38 +19,24 @@ namespace mfdc::cli {
 /// Thresholds on the path of --threshold auto (StlsqOptions::threshold_path).
 constexpr int kThresholdPath = 24;
 
+/// IdentifyOptions as the command line starts from them: the derivative chosen from the data,
+/// coefficients thresholded at any units (so the same at any units) and the t test on dropped
+/// terms (kSignificantT). The threshold and the window, auto by default, are set by Resolve().
+IdentifyOptions CommandLineIdentifyOptions();
+
+/// identify's options as parsed. Most flags set a field of `options` directly (the enum ones
+/// through their EnumNames tables); the few whose text needs another flag to be read, or chooses
+/// between a word and a number, are kept as text until Resolve().
 struct IdentifyCliOptions {
-  std::string time;  // empty: t, time or timestamp, in any case
-  std::string states, inputs;  // comma-separated; empty: defaults
-  std::string library = "paper";
-  std::string target = "dynamics";
-  std::string threshold = "auto";  // "auto" (a path of kThresholdPath, Resolve) or a number
-  bool normalize = true;  // threshold scaled coefficients (StlsqOptions::normalize_columns)
-  int max_sweeps = StlsqOptions{}.max_sweeps;
-  double ridge = 0;
+  IdentifyOptions options = CommandLineIdentifyOptions();
+  std::string threshold = "auto";  // "auto" (a path of kThresholdPath) or a number
   std::string sg_window = "auto";  // "auto" or 2M+1
   std::string sg_order = "auto";   // "auto" (3 with a given window) or N
   std::string formulation = "auto";  // strong, weak, or auto: weak when refining, else strong
-  int weak_window = 0, weak_stride = 0;
-  int weak_test_order = WeakFormOptions{}.test_order;
-  std::string optimizer = "stlsq";
-  double alpha = PenalizedOptions{}.alpha;
-  double l1_ratio = PenalizedOptions{}.l1_ratio;
-  int alpha_path = 0;
-  bool ensemble = false;
-  int ensemble_replicates = EnsembleOptions{}.replicates;
-  int ensemble_blocks = EnsembleOptions{}.blocks;
-  double ensemble_dropout = EnsembleOptions{}.dropout;
-  double ensemble_inclusion = EnsembleOptions{}.inclusion_threshold;
-  std::uint64_t ensemble_seed = EnsembleOptions{}.seed;
-  std::string refine = "none";
-  Eigen::Index refine_segment = TrajectoryRefinementOptions{}.segment_samples;
-  Eigen::Index refine_stride = TrajectoryRefinementOptions{}.stride;
-  bool refine_no_prune = false;
-  std::string input_hold = "auto";  // zoh, linear or auto
-  std::string derivative = "auto";
-  std::string backend = "reduced";
-  bool no_split = false;
+  std::string refine = "none";     // none or trajectory
+  // The log's columns and rows, outside IdentifyOptions.
+  std::string time;  // empty: t, time or timestamp, in any case
+  std::string states, inputs;  // comma-separated; empty: defaults
   double t_end = 0;
   double time_tolerance = CsvReadOptions{}.time_step_tolerance;
 
@@ -60,7 +46,7 @@ struct IdentifyCliOptions {
   /// Every option as one canonical line, so that two runs with the same options (and only they)
   /// give the same text: what batch keeps in a model to tell whether it is still current.
   std::string Canonical() const;
-  /// Validated options; throws InputError naming the option.
+  /// `options` with the text options read, validated; throws InputError naming the option.
   IdentifyOptions Resolve() const;
 };
 

@@ -56,5 +56,13 @@ check_flag excitation-components "--excitation-components 0: expected 1..1000 si
 check_flag t-end "--t-end -1: expected a finite number > 0" -- \
   "$mfdc" control --scenario "$scenario" --dynamics true --t-end -1 --out "$tmp/none"
 
+# A flag naming an enum value is read by the value's table while the line is parsed: the same
+# message as any refusal, exit 1 and nothing written; a long value is cut.
+check optimizer-name "--optimizer foo: expected one of stlsq, lasso, adaptive-lasso, elastic-net or group-lasso" -- \
+  "$mfdc" identify "$tmp/log.csv" --optimizer foo --out "$tmp/none"
+check input-hold-long "--input-hold 111111" -- "$mfdc" identify "$tmp/log.csv" --input-hold "$long" --out "$tmp/none"
+short_line input-hold-long
+if [ -e "$tmp/none" ]; then fail "a refused run wrote $tmp/none"; else ok; fi
+
 echo "option_messages_cli: $pass passed, $fails failed"
 [ "$fails" -eq 0 ]

@@ -54,6 +54,8 @@ struct Parser {
       app.parse(static_cast<int>(argv.size()), argv.data());
     } catch (const CLI::ParseError&) {
       return false;
+    } catch (const mfdc::InputError&) {  // an enum flag's value, refused by its table while parsing
+      return false;
     }
     return true;
   }
