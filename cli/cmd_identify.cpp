@@ -136,10 +136,18 @@ IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptio
   blocks.block_bytes = static_cast<std::size_t>(stream.BlockSize());
   const LogSelection selection{o.States(), o.Inputs(), o.inputs.empty(), o.t_end};
   StreamingStats stats;
-  if (!IdentifyCsvLogStreaming(options, log_path, o.CsvOptions(), selection, blocks, model, summary, &stats)) {
+  CsvReadOptions csv = o.CsvOptions();
+  csv.irregular_time = true;  // gaps cut the log in blocks too; jitter is refused there
+  if (!IdentifyCsvLogStreaming(options, log_path, csv, selection, blocks, model, summary, &stats)) {
     throw NumericalError(summary->message);
   }
-  return {stats.columns, fmt::format(" (read in blocks: {} blocks, {} passes)", stats.blocks, stats.passes)};
+  std::string gaps;
+  if (stats.gaps > 0) {
+    model->fit["time"] = {{"logs", 1}, {"stretches", stats.gaps + 1}, {"gaps", stats.gaps}, {"resampled_stretches", 0},
+                          {"max_step_deviation", 0.0}};
+    gaps = fmt::format(", {} gap{} in the time", stats.gaps, stats.gaps == 1 ? "" : "s");
+  }
+  return {stats.columns, fmt::format(" (read in blocks: {} blocks, {} passes{})", stats.blocks, stats.passes, gaps)};
 }
 
 // One or several logs of one agent in memory, with jitter and gaps (solvers/experiment_logs.h).

@@ -322,18 +322,32 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
     median = std::bit_cast<double>(prefix);
   }
   const double tolerance = reader.options().time_step_tolerance;
+  const bool irregular = reader.options().irregular_time;
+  scan.step = (previous - first) / static_cast<double>(m - 1);
   if (csv::StepIsNonUniform(smallest, median, tolerance) || csv::StepIsNonUniform(largest, median, tolerance)) {
-    // Some step is off: find the first, for its position.
+    // Some step is off: find the first that is not a gap, for its position; with irregular time,
+    // the gaps, and h as ReadCsvLog finds it, the mean of the other steps summed in order.
     std::optional<Failure> off;
+    double span = 0;
+    Eigen::Index steps_in_stretches = 0;
     ForEachStep(reader, [&](Eigen::Index k, double before, double t, Eigen::Index r) {
-      if (!off && csv::StepIsNonUniform(t - before, median, tolerance)) {
-        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::NonUniformStepMessage(time_name, before, t, median, tolerance)};
+      const double step = t - before;
+      if (irregular && step > csv::kJitterFactor * median) {
+        scan.gaps.push_back(k);
+        return;
       }
+      span += step;
+      ++steps_in_stretches;
+      if (off || !csv::StepIsNonUniform(step, median, tolerance)) return;
+      const std::string what = !irregular                           ? csv::NonUniformStepMessage(time_name, before, t, median, tolerance)
+                               : step * csv::kJitterFactor < median ? csv::ShortStepMessage(time_name, before, t, median)
+                                                                    : csv::JitterInBlocksMessage(time_name, before, t, median, tolerance);
+      off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), what};
     });
     ++scan.passes;
     if (off) csv::Fail(path, off->line, off->column, off->what);
+    if (!scan.gaps.empty() && steps_in_stretches > 0) scan.step = span / static_cast<double>(steps_in_stretches);
   }
-  scan.step = (previous - first) / static_cast<double>(m - 1);
   return scan;
 }
 

@@ -97,7 +97,11 @@ struct CsvLogScan {
   std::vector<std::string> names;
   Eigen::Index time_index = -1;
   Eigen::Index rows = 0;  // data rows
-  double step = 0;        // h = (t_last - t_first) / (rows - 1), as Log::step; 0 without require_time
+  double step = 0;        // h as Log::step: (t_last - t_first) / (rows - 1), or the mean step over the stretches; 0 without require_time
+  /// With CsvReadOptions::irregular_time, the rows that start a stretch after a gap (a step over
+  /// csv::kJitterFactor median steps), as Log::gaps. Jitter is not resampled in blocks: a step
+  /// off the median by more than the tolerance, and not a gap, is refused.
+  std::vector<Eigen::Index> gaps;
   Eigen::Index blocks = 0;
   int passes = 0;         // reads of the whole file (1, or 5 when the median needed them)
 };
@@ -105,7 +109,7 @@ struct CsvLogScan {
 /// Reads the whole log once, from its first row, and runs every check ReadCsvLog runs, refusing
 /// with the same message for the same file: the first bad row (any column), then too few samples,
 /// then the first time not strictly increasing, then the first step farther than the tolerance
-/// from the median step. The exact median (the element of rank (rows - 1) / 2 of the steps, as
+/// from the median step (a gap is none with CsvReadOptions::irregular_time). The exact median (the element of rank (rows - 1) / 2 of the steps, as
 /// ReadCsvLog's) comes from a table of the distinct steps, or, beyond
 /// options.max_distinct_steps of them, from four more passes that fix 16 bits of it each (steps
 /// are positive, so their bit patterns sort as they do). on_block (optional) sees every block of

@@ -506,4 +506,12 @@ std::string ShortStepMessage(const std::string& time_name, double previous, doub
       kJitterFactor, median, Echo(time_name), t - previous, previous, t);
 }
 
+std::string JitterInBlocksMessage(const std::string& time_name, double previous, double t, double median, double tolerance) {
+  return fmt::format(
+      "expected a uniform time step in column '{}' between gaps, found step {} (from {} to {}) against the median step "
+      "{} (tolerance {} relative): a log read in blocks takes gaps (steps over {} medians) but not jitter, which is "
+      "resampled when the log is read whole",
+      Echo(time_name), t - previous, previous, t, median, tolerance, kJitterFactor);
+}
+
 }  // namespace mfdc::csv

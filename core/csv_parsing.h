@@ -100,6 +100,9 @@ std::string NonUniformStepMessage(const std::string& time_name, double previous,
                                   double tolerance);
 /// A step shorter than half the median step (jitter is accepted within a factor of 2).
 std::string ShortStepMessage(const std::string& time_name, double previous, double t, double median);
+/// A jittered step in a log read in blocks, where only gaps are taken (jitter is resampled, which
+/// needs the whole log).
+std::string JitterInBlocksMessage(const std::string& time_name, double previous, double t, double median, double tolerance);
 /// Irregular time (CsvReadOptions::irregular_time): a step is jitter when within a factor of
 /// kJitterFactor of the median step, a gap (a segment break) when longer than that.
 inline constexpr double kJitterFactor = 2.0;

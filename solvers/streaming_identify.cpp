@@ -72,6 +72,11 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
       blocks);
   double seconds_reading = std::chrono::duration<double>(Clock::now() - start).count();
 
+  // The stretches between gaps (irregular time) inside the rows used, cut as the in-memory path
+  // cuts them (IdentificationData::stretch_starts).
+  std::vector<Eigen::Index> stretch_starts;
+  for (const Eigen::Index g : scan.gaps)
+    if (g < rows_used) stretch_starts.push_back(g);
   const IdentificationColumns selected = SelectIdentificationColumns(
       path, scan.names, time_index, selection.states, selection.inputs, selection.default_inputs);
   if (stats) stats->columns = selected;
@@ -108,7 +113,10 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
     for (Eigen::Index c = 0; c < n; ++c) xs.col(c) = prefix.col(selected.state_columns[static_cast<size_t>(c)]);
     for (Eigen::Index c = 0; c < k; ++c) us.col(c) = prefix.col(selected.input_columns[static_cast<size_t>(c)]);
     prefix.resize(0, 0);
-    ResolveSavitzkyGolay(&resolved, xs, us, &sg_choice);
+    std::vector<Eigen::Index> prefix_starts;
+    for (const Eigen::Index g : stretch_starts)
+      if (g < xs.rows()) prefix_starts.push_back(g);
+    ResolveSavitzkyGolay(&resolved, xs, us, &sg_choice, prefix_starts);
   }
   CheckIdentificationData(resolved, path, rows_used, scan.step, k);
   Eigen::VectorXd input_max_abs(k);
@@ -121,6 +129,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
   BeginProgressStage("identifying from the log (pass 2 of 2)");
   Eigen::MatrixXd block, X, U;
   Eigen::Index fed = 0;
+  std::size_t next_gap = 0;
   for (;;) {
     const auto t0 = Clock::now();
     const bool more = fed < rows_used && reader.Next(&block);
@@ -128,11 +137,21 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
     if (!more) break;
     ReportProgress(static_cast<double>(fed) / static_cast<double>(std::max<Eigen::Index>(rows_used, 1)));
     const Eigen::Index rows = std::min(block.rows(), rows_used - fed);
-    X.resize(rows, n);
-    U.resize(rows, k);
-    for (Eigen::Index c = 0; c < n; ++c) X.col(c) = block.col(selected.state_columns[static_cast<size_t>(c)]).head(rows);
-    for (Eigen::Index c = 0; c < k; ++c) U.col(c) = block.col(selected.input_columns[static_cast<size_t>(c)]).head(rows);
-    stream.Append(X, U);
+    // The block's rows in pieces cut at the gaps, each gap ending a stretch of the stream.
+    for (Eigen::Index at = 0; at < rows;) {
+      while (next_gap < stretch_starts.size() && stretch_starts[next_gap] == fed + at) {
+        stream.EndStretch();
+        ++next_gap;
+      }
+      const Eigen::Index until =
+          next_gap < stretch_starts.size() ? std::min(rows, stretch_starts[next_gap] - fed) : rows;
+      X.resize(until - at, n);
+      U.resize(until - at, k);
+      for (Eigen::Index c = 0; c < n; ++c) X.col(c) = block.col(selected.state_columns[static_cast<size_t>(c)]).segment(at, until - at);
+      for (Eigen::Index c = 0; c < k; ++c) U.col(c) = block.col(selected.input_columns[static_cast<size_t>(c)]).segment(at, until - at);
+      stream.Append(X, U);
+      at = until;
+    }
     fed += rows;
   }
   if (fed != rows_used) {
@@ -156,6 +175,7 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& 
     stats->blocks = scan.blocks;
     stats->passes = scan.passes + 1;
     stats->max_held_samples = stream.max_held_samples();
+    stats->gaps = static_cast<Eigen::Index>(stretch_starts.size());
   }
   return ok;
 }

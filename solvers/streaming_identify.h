@@ -34,6 +34,7 @@ struct StreamingStats {
   Eigen::Index blocks = 0;            // blocks of the first pass
   int passes = 0;                     // reads of the file: 2, more when the median step needed them
   Eigen::Index max_held_samples = 0;  // IdentificationStream::max_held_samples
+  Eigen::Index gaps = 0;              // gaps in the time of the rows used (CsvReadOptions::irregular_time)
   IdentificationColumns columns;      // the roles of the log's columns
 };
 
@@ -41,7 +42,8 @@ struct StreamingStats {
 /// holding the log: the same checks in the same order, refused with the same messages (the log's
 /// errors with file:line:column, then the columns, then the data), and the same model to rounding.
 /// Needs the reduced backend (the others hold the whole library: InputError naming StlsqOptions::backend) and
-/// a regular file (read twice).
+/// a regular file (read twice). With csv.irregular_time, gaps in the time cut the log into
+/// stretches as in memory; jitter is refused (resampling it needs the whole log).
 bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
                              const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,
                              IdentifySummary* summary, StreamingStats* stats = nullptr);

@@ -54,7 +54,7 @@ else
 fi
 # ... but not in blocks, where the refusal says what to do.
 check stream-jitter "jittered.csv:3:1: expected a uniform time step" -- "$mfdc" identify "$tmp/jittered.csv" --stream --out "$tmp/none"
-grep -q "not in blocks" "$tmp/err" && ok || fail "stream-jitter: no hint"
+grep -q "resampled when the log is read whole" "$tmp/err" && ok || fail "stream-jitter: no hint"
 
 # A gap (0.3 s of samples lost): a segment break, the model as good.
 awk 'NR < 300 || NR > 330' "$tmp/uniform.csv" >"$tmp/gapped.csv"

@@ -92,8 +92,17 @@ for bad in token time; do
   "$mfdc" identify "$tmp/$bad.csv" --out "$tmp/model.json" >/dev/null 2>"$tmp/memory.err"
   check "stream-$bad" "$(cat "$tmp/memory.err")" -- "$mfdc" identify "$tmp/$bad.csv" --stream --block-size 1K --out "$tmp/model.json"
 done
-# A dropped sample: read in memory, jitter (tests/cli/reallogs_cli.sh); in blocks, a refusal.
-check stream-gap "gap.csv:2600:1: expected a uniform time step" -- "$mfdc" identify "$tmp/gap.csv" --stream --block-size 1K --out "$tmp/model.json"
+# A dropped sample, a step of twice the median: a gap, taken in blocks as in memory (the same
+# coefficients to rounding, and the gap said).
+"$mfdc" identify "$tmp/gap.csv" --out "$tmp/gap-memory.json" >/dev/null 2>&1
+if "$mfdc" identify "$tmp/gap.csv" --stream --block-size 1K --out "$tmp/gap-stream.json" >"$tmp/out" 2>"$tmp/err" &&
+  grep -q "1 gap in the time" "$tmp/out"; then
+  difference=$(jq -n --slurpfile a "$tmp/gap-memory.json" --slurpfile b "$tmp/gap-stream.json" \
+    '[$a[0].coefficients | paths(numbers)] | map(. as $q | ($a[0].coefficients | getpath($q)) - ($b[0].coefficients | getpath($q)) | fabs) | max')
+  awk -v d="$difference" 'BEGIN { exit !(d + 0 < 1e-9) }' && pass=$((pass + 1)) || fail "stream-gap: coefficients differ by $difference"
+else
+  fail "stream-gap: $(cat "$tmp/err" "$tmp/out")"
+fi
 check stream-missing-column "no column 'x9'" -- "$mfdc" identify "$log" --stream --states x1,x9 --out "$tmp/model.json"
 
 echo "$pass passed, $fails failed"

@@ -206,6 +206,41 @@ TEST(CsvBlockReader, MedianStepByRadixPassesEqualsTheExactOne) {
   }
 }
 
+TEST(CsvBlockReader, IrregularTimeTakesTheGapsTheWholeFileReaderFindsButNotJitter) {
+  TempDir dir("mfdc_blocks_");
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> jitter(-3e-7, 3e-7);
+  std::string gaps = "t,x\n", jittered = gaps;
+  for (int k = 0; k < 3000; ++k) {
+    if (k < 1200 || k > 1210) gaps += fmt::format("{:.17g},{}\n", k * 1e-3, k % 7);  // two gaps: 11 and 3 samples
+    if (k == 2500 || k == 2501 || k == 2502) gaps.resize(gaps.rfind('\n', gaps.size() - 2) + 1);
+    jittered += fmt::format("{:.17g},{}\n", k * 1e-3 + (k > 2000 ? jitter(rng) : 0.0), k % 7);
+  }
+  CsvReadOptions options;
+  options.irregular_time = true;
+  options.time_step_tolerance = 1e-4;  // the jitter (up to 3e-4 of the step) is beyond it
+  const std::string gap_file = dir.Write("gaps.csv", gaps), jitter_file = dir.Write("jitter.csv", jittered);
+  const Log whole = ReadCsvLog(gap_file, options);
+  ASSERT_EQ(whole.gaps.size(), 2u);
+  for (std::size_t block_bytes : {std::size_t{300}, std::size_t{1} << 20}) {
+    CsvBlockReader reader(gap_file, options, block_bytes);
+    CsvBlockOptions blocks;
+    blocks.block_bytes = block_bytes;
+    const CsvLogScan scan = ScanCsvLog(reader, {}, blocks);
+    EXPECT_EQ(scan.gaps, whole.gaps) << block_bytes;
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(scan.step), std::bit_cast<std::uint64_t>(whole.step)) << block_bytes;
+    EXPECT_EQ(scan.rows, whole.rows());
+  }
+  // Without irregular time the gap is refused where the whole-file reader refuses it.
+  EXPECT_EQ(ScanError(gap_file, 300), WholeFileError(gap_file));
+  // Jitter the whole-file reader resamples; in blocks it is refused at its first step, by line.
+  EXPECT_NO_THROW(ReadCsvLog(jitter_file, options));
+  const std::string refusal = ScanError(jitter_file, 300, options);
+  EXPECT_EQ(refusal.rfind(jitter_file + ":", 0), 0u) << refusal;
+  EXPECT_NE(refusal.find(": expected a uniform time step in column 't' between gaps"), std::string::npos) << refusal;
+  EXPECT_NE(refusal.find("not jitter"), std::string::npos) << refusal;
+}
+
 TEST(CsvBlockReader, RefusesFoldersPipesAndBadOptions) {
   TempDir dir("mfdc_blocks_");
   const std::string folder = std::filesystem::temp_directory_path().string();

@@ -21,6 +21,7 @@
 #include "core/input_jumps.h"
 #include "core/savitzky_golay.h"
 #include "core/scenario.h"
+#include "solvers/experiment_logs.h"
 #include "solvers/stlsq.h"
 
 namespace mfdc {
@@ -283,6 +284,37 @@ TEST_F(StreamingCsv, LogInManyBlocksGivesTheInMemoryModelWithATEndCut) {
     EXPECT_EQ(streamed.fit["sample_time"], memory.fit["sample_time"]);
     EXPECT_EQ(streamed.states(), memory.states());
   }
+}
+
+TEST_F(StreamingCsv, GapsCutTheLogInBlocksAsInMemory) {
+  const Scenario sc = SmallScenario();
+  const Eigen::MatrixXd all = SimulateAgent(sc, 1);
+  // Two stretches of the log dropped (a logger that stopped twice).
+  std::vector<Eigen::Index> kept;
+  for (Eigen::Index i = 0; i < all.rows(); ++i)
+    if ((i < 3000 || i >= 3050) && (i < 7000 || i >= 7004)) kept.push_back(i);
+  Eigen::MatrixXd gapped(static_cast<Eigen::Index>(kept.size()), all.cols());
+  for (std::size_t r = 0; r < kept.size(); ++r) gapped.row(static_cast<Eigen::Index>(r)) = all.row(kept[r]);
+  const std::string file = File("gapped.csv");
+  WriteCsvLog(file, AgentLogColumns(sc.agents[1]), gapped);
+  CsvReadOptions csv;
+  csv.irregular_time = true;
+  const ExperimentData memory_data = GatherExperimentLogs({ReadCsvLog(file, csv)}, {}, {}, true);
+  ASSERT_EQ(memory_data.gaps, 2);
+  SparseModel memory, streamed;
+  IdentifySummary ms, ss;
+  ASSERT_TRUE(Identify(IdentifyOptions{}, memory_data.data, &memory, &ms)) << ms.message;
+  CsvBlockOptions blocks;
+  blocks.block_bytes = 3000;
+  StreamingStats stats;
+  ASSERT_TRUE(IdentifyCsvLogStreaming(IdentifyOptions{}, file, csv, {{}, {}, true, 0}, blocks, &streamed, &ss, &stats)) << ss.message;
+  EXPECT_EQ(stats.gaps, 2);
+  EXPECT_LE(MaxCoefficientDifference(streamed, memory), 1e-9);
+  EXPECT_EQ(ss.segments, ms.segments);
+  EXPECT_EQ(ss.rows_used, ms.rows_used);
+  EXPECT_EQ(streamed.fit["sample_time"], memory.fit["sample_time"]);
+  // Without irregular time the first gap is refused, as the whole-file reader refuses it.
+  EXPECT_THROW(IdentifyCsvLogStreaming(IdentifyOptions{}, file, {}, {{}, {}, true, 0}, blocks, &streamed, &ss), InputError);
 }
 
 TEST_F(StreamingCsv, RefusesAsTheInMemoryPathDoes) {
