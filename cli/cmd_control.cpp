@@ -32,6 +32,8 @@ namespace mfdc::cli {
 namespace {
 // The control effort's estimated quadrature error, relative, above which `control` notes it.
 constexpr double kEffortErrorNote = 1e-3;
+// A steady tracking offset above this fraction of the reference gets a note on what removes it.
+constexpr double kTrackingOffsetNote = 1e-2;
 }  // namespace
 
 Command AddScenarioCommand(CLI::App& app) {
@@ -297,6 +299,15 @@ void PrintControlSummary(const ControlRequest& a, const ControlRunOptions& o, co
   if (!a.logs.empty()) {
     fmt::print("wrote {}/agent_<i>.csv for {} agents ({} rows each), {}/graph.csv, {}/network.json\n", a.logs, N,
                run.true_run.t.size(), a.logs, a.logs);
+  }
+  // Proportional tracking of a leader leaves an offset wherever the agents need a nonzero steady input.
+  if (o.protocol.protocol == Protocol::kTracking && !a.feedforward && !a.integral && std::isfinite(shown.offset) &&
+      shown.offset > kTrackingOffsetNote * std::abs(a.reference)) {
+    fmt::print(stderr,
+               "mfdc: note: the agents settle {:.3g} away from the reference {:g}: proportional tracking leaves an offset "
+               "where the agents need a steady input; --feedforward (that input from the learned model) or --integral "
+               "(integral action) removes it\n",
+               shown.offset, a.reference);
   }
   // The trapezoid rule over long steps (taylor's are seconds long) can be far off: say so.
   const double effort = run.shown_run().control_effort, effort_error = run.shown_run().control_effort_error;

@@ -69,6 +69,19 @@ if "$mfdc" control --scenario "$scenario" --graph path --protocol tracking --lea
 else
   fail "tracking run:"; cat "$tmp/err"
 fi
+# Without feedforward or integral action the agents settle off the reference, and the run says
+# what removes the offset; with feedforward (above) it says nothing.
+grep -q "proportional tracking leaves an offset" "$tmp/err" && fail "offset note with --feedforward"
+if "$mfdc" control --scenario "$scenario" --graph path --protocol tracking --leader 0 --reference 1 --t-end 40 --out "$tmp/track-p" >/dev/null 2>"$tmp/err"; then
+  offset=$(json_number "$tmp/track-p/metrics.json" steady_offset)
+  if awk -v o="$offset" 'BEGIN { exit !(o + 0 > 1e-2) }' && grep -q -- "--feedforward (that input from the learned model) or --integral" "$tmp/err"; then
+    pass=$((pass + 1))
+  else
+    fail "proportional tracking (offset $offset) without the note: $(cat "$tmp/err")"
+  fi
+else
+  fail "proportional tracking run:"; cat "$tmp/err"
+fi
 
 # The control effort's quadrature error estimate (core/trapezoid_error.h), against the effort of
 # a Dormand-Prince run at rtol 1e-10 (the effort one more state of its error-controlled step): on
