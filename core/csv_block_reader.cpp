@@ -175,6 +175,7 @@ CsvBlockReader::CsvBlockReader(const std::string& path, const CsvReadOptions& op
                             csv::JoinNames(names_)));
     }
     data_begin_ = begin + static_cast<std::uint64_t>(newline - header.data()) + 1;
+    dialect_.comments = &comments_;
     if (options_.require_time) time_index_ = csv::FindTimeColumn(names_, options_.time_column, path_, dialect_.header_line);
   } catch (...) {
     ::close(fd_);
@@ -207,44 +208,74 @@ void CsvBlockReader::Rewind() {
   position_ = data_begin_;
   filled_ = 0;
   consumed_ = 0;
+  parsed_ = 0;
   first_row_ = 0;
   rows_read_ = 0;
 }
 
 bool CsvBlockReader::Next(Eigen::MatrixXd* values) {
-  // What is left of the last read after the last block: the start of a row.
-  std::memmove(buffer_.data(), buffer_.data() + consumed_, filled_ - consumed_);
-  filled_ -= consumed_;
-  consumed_ = 0;
-  if (filled_ == 0 && position_ == data_end_) return false;
-  std::size_t block_end = 0;
   for (;;) {
-    const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(buffer_.size() - filled_, data_end_ - position_));
-    ReadFully(buffer_.data() + filled_, n, position_);
-    position_ += n;
-    filled_ += n;
-    if (position_ == data_end_) {
-      block_end = filled_;
-      break;
+    // What is left of the last read after the last block: the start of a row.
+    std::memmove(buffer_.data(), buffer_.data() + consumed_, filled_ - consumed_);
+    filled_ -= consumed_;
+    consumed_ = 0;
+    if (filled_ == 0 && position_ == data_end_) {
+      if (rows_read_ == 0) {  // every line after the header a comment (ReadCsvLog's refusal)
+        csv::Fail(path_, dialect_.DataLine(0), 1,
+                  fmt::format("expected data rows after the header, found only comment lines (columns: {})",
+                              csv::JoinNames(names_)));
+      }
+      return false;
     }
-    const void* last = ::memrchr(buffer_.data(), '\n', filled_);
-    if (last) {
-      block_end = static_cast<std::size_t>(static_cast<const char*>(last) - buffer_.data()) + 1;
-      break;
+    const std::uint64_t block_start = position_ - filled_;  // the file offset of the buffer's first byte
+    std::size_t block_end = 0;
+    for (;;) {
+      const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(buffer_.size() - filled_, data_end_ - position_));
+      ReadFully(buffer_.data() + filled_, n, position_);
+      position_ += n;
+      filled_ += n;
+      if (position_ == data_end_) {
+        block_end = filled_;
+        break;
+      }
+      const void* last = ::memrchr(buffer_.data(), '\n', filled_);
+      if (last) {
+        block_end = static_cast<std::size_t>(static_cast<const char*>(last) - buffer_.data()) + 1;
+        break;
+      }
+      buffer_.resize(2 * buffer_.size());  // a row longer than the buffer
     }
-    buffer_.resize(2 * buffer_.size());  // a row longer than the buffer
+    char* text = buffer_.data();
+    consumed_ = block_end;
+    parsed_ = block_end;
+    const auto parse = [&] {
+      csv::ParseRows(text, text + parsed_, rows_read_, names_, path_,
+                     csv::ChunkCount(parsed_, options_.min_bytes_per_thread), dialect_, values);
+    };
+    try {
+      parse();
+    } catch (const csv::CommentLineInRows&) {
+      // Comment lines out, in place; where they were is recorded the first time through only.
+      const bool first_time = block_start >= comments_known_;
+      parsed_ = csv::RemoveCommentLines(text, text + block_end, text, rows_read_, first_time ? &comments_ : nullptr);
+      comments_known_ = std::max(comments_known_, block_start + block_end);
+      if (comments_.runs() > kMaxCommentRuns) {
+        csv::Fail(path_, dialect_.DataLine(rows_read_), 1,
+                  fmt::format("expected at most {} runs of comment lines among the data rows of a log read in blocks, "
+                              "found more (a log read whole takes any number)",
+                              kMaxCommentRuns));
+      }
+      if (parsed_ == 0) continue;  // a block of comment lines only
+      parse();
+    }
+    first_row_ = rows_read_;
+    rows_read_ += values->rows();
+    return true;
   }
-  const char* text = buffer_.data();
-  csv::ParseRows(text, text + block_end, rows_read_, names_, path_,
-                 csv::ChunkCount(block_end, options_.min_bytes_per_thread), dialect_, values);
-  consumed_ = block_end;
-  first_row_ = rows_read_;
-  rows_read_ += values->rows();
-  return true;
 }
 
 std::int64_t CsvBlockReader::FieldColumn(Eigen::Index row, Eigen::Index field) const {
-  return csv::FieldColumn(buffer_.data(), buffer_.data() + consumed_, row, field, dialect_);
+  return csv::FieldColumn(buffer_.data(), buffer_.data() + parsed_, row, field, dialect_);
 }
 
 CsvLogScan ScanCsvLog(CsvBlockReader& reader,

@@ -35,9 +35,13 @@ struct CsvBlockOptions {
 /// column); each block is parsed by ReadCsvLog's row parser, so values are bit-identical and a
 /// bad row is refused with the same "<file>:<line>:<column>: ..." message. Time checks are not
 /// done here (they need the whole column): see ScanCsvLog. The file must be a regular file, so
-/// that it can be read again from the start (Rewind).
+/// that it can be read again from the start (Rewind). Comment lines among the rows are skipped, as
+/// ReadCsvLog skips them; the reader keeps one entry per run of them (at most kMaxCommentRuns).
 class CsvBlockReader {
  public:
+  /// Runs of comment lines among the data rows the reader keeps track of (16 bytes each), beyond
+  /// which a log is refused: its memory would grow with the log.
+  static constexpr std::size_t kMaxCommentRuns = std::size_t{1} << 20;
   /// Throws InputError naming the file when it cannot be opened, is a folder, a pipe or a
   /// device, or its header is refused; and naming the option when an option is invalid.
   CsvBlockReader(const std::string& path, const CsvReadOptions& options = {},
@@ -83,11 +87,14 @@ class CsvBlockReader {
   std::vector<std::string> names_;
   std::vector<std::string> units_;
   csv::Dialect dialect_;
+  csv::CommentLines comments_;          // comment lines among the data rows (dialect_.comments)
+  std::uint64_t comments_known_ = 0;    // file bytes whose comment lines comments_ holds
   Eigen::Index time_index_ = -1;
   std::vector<char> buffer_;
   std::uint64_t position_ = 0;  // next byte of the file to read into the buffer
   std::size_t filled_ = 0;      // bytes of the buffer holding text
-  std::size_t consumed_ = 0;    // bytes of the buffer parsed as the last block
+  std::size_t consumed_ = 0;    // bytes of the buffer taken as the last block
+  std::size_t parsed_ = 0;      // bytes of its rows, comment lines taken out (FieldColumn reads them)
   Eigen::Index first_row_ = 0;
   Eigen::Index rows_read_ = 0;
 };

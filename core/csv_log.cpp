@@ -69,9 +69,12 @@ class CsvParser {
     Eigen::Index time_index = -1;
     if (options_.require_time) time_index = csv::FindTimeColumn(names_, options_.time_column, path_, dialect_.header_line);
 
-    const auto bytes = static_cast<std::size_t>(end_ - data_begin_);
-    csv::ParseRows(data_begin_, end_, 0, names_, path_, csv::ChunkCount(bytes, options_.min_bytes_per_thread),
-                   dialect_, &log.values);
+    try {
+      ParseRows(&log.values);
+    } catch (const csv::CommentLineInRows&) {
+      TakeOutCommentLines();
+      ParseRows(&log.values);
+    }
 
     if (options_.require_time) {
       log.time_index = time_index;
@@ -81,6 +84,28 @@ class CsvParser {
   }
 
  private:
+  void ParseRows(Eigen::MatrixXd* values) const {
+    const auto bytes = static_cast<std::size_t>(end_ - data_begin_);
+    csv::ParseRows(data_begin_, end_, 0, names_, path_, csv::ChunkCount(bytes, options_.min_bytes_per_thread), dialect_, values);
+  }
+
+  // Comment lines among the data rows (a logger's notes) are taken out of a copy of the rows,
+  // which is then parsed instead; messages still give the file's lines (dialect_.comments). The
+  // parser meets the first of them (CommentLineInRows), so a log without one is parsed where it
+  // lies, at no cost.
+  void TakeOutCommentLines() {
+    without_comments_.resize(static_cast<std::size_t>(end_ - data_begin_));
+    const std::size_t n = csv::RemoveCommentLines(data_begin_, end_, without_comments_.data(), 0, &comments_);
+    without_comments_.resize(n);
+    data_begin_ = without_comments_.data();
+    end_ = data_begin_ + without_comments_.size();
+    dialect_.comments = &comments_;
+    if (data_begin_ == end_) {
+      Fail(path_, dialect_.DataLine(0), 1,
+           fmt::format("expected data rows after the header, found only comment lines (columns: {})", csv::JoinNames(names_)));
+    }
+  }
+
   // The time column must be strictly increasing with a uniform step h (the paper's sample time).
   // Monotonicity is checked over the whole column first: h is meaningless otherwise.
   double CheckTime(const Eigen::Ref<const Eigen::VectorXd>& t, Eigen::Index time_index, Log* log) const {
@@ -142,6 +167,8 @@ class CsvParser {
   const char* end_ = nullptr;
   const char* data_begin_ = nullptr;
   csv::Dialect dialect_;
+  csv::CommentLines comments_;         // comment lines among the data rows (dialect_.comments)
+  std::string without_comments_;       // the data rows without them, parsed instead of the file's bytes
   std::vector<std::string> names_;
 };
 

@@ -70,7 +70,8 @@ struct Log {
 /// Index of a column by name among `names`; throws InputError "<path>: no column '<name>' (columns: ...)".
 Eigen::Index FindColumn(const std::string& path, const std::vector<std::string>& names, std::string_view name);
 
-/// Reads and validates a CSV log. Accepts: `#` comment lines before the header, fields separated
+/// Reads and validates a CSV log. Accepts: `#` comment lines before the header and among the rows
+/// (skipped; messages still count them as lines of the file), fields separated
 /// by ',', ';' or tabs (the one most frequent in the header), quoted header names, units in header
 /// names (Log::units), columns in any order, LF or CRLF line ends, spaces or
 /// tabs around separators, scientific notation, a leading '+', a UTF-8 byte-order mark, a trailing

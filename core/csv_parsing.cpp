@@ -97,16 +97,12 @@ class RowParser {
     if (content_end > line && content_end[-1] == '\r') --content_end;
     const std::size_t n = names_.size();
 
+    if (IsCommentLine(line, content_end)) throw CommentLineInRows();
     if (std::all_of(line, content_end, IsBlank)) {
       Fail(path_, line_no, 1,
            fmt::format("expected {} as in the header, found a blank line (blank lines are allowed only at "
                        "the end of the file)",
                        FieldCount(n)));
-    }
-    if (IsCommentLine(line, content_end)) {
-      Fail(path_, line_no, CharColumn(line, std::find(line, content_end, '#')),
-           "expected a data row, found a comment line (comment lines starting with '#' are allowed only before "
-           "the header)");
     }
     const std::size_t fields = 1 + static_cast<std::size_t>(std::count(line, content_end, sep));
     if (fields > n) {
@@ -215,6 +211,45 @@ std::size_t CountLineEnds(const char* p, const char* end) {
 bool IsCommentLine(const char* p, const char* end) {
   while (p < end && IsBlank(*p)) ++p;
   return p < end && *p == '#';
+}
+
+void CommentLines::Add(std::int64_t row, std::int64_t count) {
+  assert(rows_.empty() || row >= rows_.back());
+  if (count <= 0) return;
+  if (!rows_.empty() && rows_.back() == row) {
+    total_.back() += count;  // a run that a block boundary cut in two
+    return;
+  }
+  rows_.push_back(row);
+  total_.push_back((total_.empty() ? 0 : total_.back()) + count);
+}
+
+std::int64_t CommentLines::Before(std::int64_t row) const {
+  // The last run whose following row is at most `row` (comments just before `row` count).
+  const auto it = std::upper_bound(rows_.begin(), rows_.end(), row);
+  return it == rows_.begin() ? 0 : total_[static_cast<std::size_t>(it - rows_.begin() - 1)];
+}
+
+std::size_t RemoveCommentLines(const char* begin, const char* end, char* out, std::int64_t first_row,
+                               CommentLines* comments) {
+  char* const start = out;
+  std::int64_t row = first_row, run = 0;
+  for (const char* line = begin; line < end;) {
+    const char* newline = static_cast<const char*>(std::memchr(line, '\n', static_cast<std::size_t>(end - line)));
+    const char* next = newline ? newline + 1 : end;
+    if (IsCommentLine(line, next)) {
+      ++run;
+    } else {
+      if (run > 0 && comments) comments->Add(row, run);
+      run = 0;
+      std::memmove(out, line, static_cast<std::size_t>(next - line));
+      out += next - line;
+      ++row;
+    }
+    line = next;
+  }
+  if (run > 0 && comments) comments->Add(row, run);
+  return static_cast<std::size_t>(out - start);
 }
 
 bool FindDialect(const char* begin, const char* end, bool complete, const std::string& path, Dialect* dialect) {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <exception>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -19,6 +20,33 @@ inline constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
 inline bool IsBlank(char c) { return c == ' ' || c == '\t'; }
 inline bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
 
+/// Comment lines among the data rows, taken out before the rows are parsed (RemoveCommentLines):
+/// for each run of them, the data row that follows it, so that a row's line in the file is known
+/// again. One entry per run, not per line.
+class CommentLines {
+ public:
+  /// `count` comment lines just before data row `row`; rows do not decrease from call to call.
+  void Add(std::int64_t row, std::int64_t count);
+  /// Comment lines before data row `row` (0-based).
+  std::int64_t Before(std::int64_t row) const;
+  std::size_t runs() const { return rows_.size(); }
+
+ private:
+  std::vector<std::int64_t> rows_;   // the row after each run, increasing
+  std::vector<std::int64_t> total_;  // comment lines up to and including each run
+};
+
+/// What ParseRows throws at a comment line among the rows (not an error: see ParseRows).
+struct CommentLineInRows : std::exception {
+  const char* what() const noexcept override { return "a comment line among the data rows"; }
+};
+
+/// Copies the lines of [begin, end) that are not comment lines (IsCommentLine) to `out`, in order,
+/// and returns the bytes written; `out` may be `begin` (the lines only move forward). Records each
+/// run of comment lines in *comments (when not null), numbering the data rows from `first_row`.
+std::size_t RemoveCommentLines(const char* begin, const char* end, char* out, std::int64_t first_row,
+                               CommentLines* comments);
+
 /// How a log is written, found from its first lines (FindDialect): comment lines before the
 /// header, the field separator. Loggers write `# key: value` preambles, tab- or semicolon-separated
 /// files (the latter where the decimal mark of the locale is a comma; the numbers must still use
@@ -29,8 +57,10 @@ struct Dialect {
   std::size_t header_offset = 0;   // byte of the header's first character in the text
   /// Blanks around fields: spaces, and tabs unless they separate the fields.
   bool IsFieldBlank(char c) const { return c == ' ' || (c == '\t' && separator != '\t'); }
+  /// Comment lines among the data rows (owned by the reader), or none.
+  const CommentLines* comments = nullptr;
   /// 1-based line in the file of data row `row` (0-based).
-  std::int64_t DataLine(std::int64_t row) const { return header_line + 1 + row; }
+  std::int64_t DataLine(std::int64_t row) const { return header_line + 1 + row + (comments ? comments->Before(row) : 0); }
 };
 
 /// Whether the line starting at p is a comment: its first non-blank character is '#'.
@@ -84,7 +114,8 @@ Eigen::Index CountRows(const char* begin, const char* end);
 /// first byte of data row `first_row`, 0-based, of the file, which numbers the lines in messages)
 /// into values (resized to rows x names.size(), column-major). Uses up to `chunks` threads over
 /// contiguous row ranges; the values and the error (always that of the first bad line) do not
-/// depend on it.
+/// depend on it. Throws CommentLineInRows when the first bad line is a comment line: the caller
+/// takes them out (RemoveCommentLines) and parses again, so a log without one pays nothing.
 void ParseRows(const char* begin, const char* end, Eigen::Index first_row, const std::vector<std::string>& names,
                const std::string& path, std::size_t chunks, const Dialect& dialect, Eigen::MatrixXd* values);
 

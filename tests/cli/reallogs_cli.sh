@@ -95,7 +95,17 @@ cut -d, -f1-3 "$tmp/B.csv" >"$tmp/B_no_u.csv"
 check logs-columns "B_no_u.csv: no column 'u', which" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B_no_u.csv" --out "$tmp/none"
 check stream-two-logs "--stream reads one log" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B.csv" --stream --out "$tmp/none"
 { head -3 "$tmp/dialect.csv"; sed -n '4,20p' "$tmp/dialect.csv"; echo "# paused"; sed -n '21,200p' "$tmp/dialect.csv"; } >"$tmp/comment_inside.csv"
-check comment-inside "comment_inside.csv:21:1: expected a data row, found a comment line" -- "$mfdc" identify "$tmp/comment_inside.csv" --out "$tmp/none"
+# A note among the rows is skipped: the same equations as without it.
+head -200 "$tmp/dialect.csv" >"$tmp/no_comment_inside.csv"
+if "$mfdc" identify "$tmp/comment_inside.csv" --states x1,x2 "${opts[@]}" --out "$tmp/comment_inside.json" >"$tmp/ci.out" 2>"$tmp/err" &&
+  "$mfdc" identify "$tmp/no_comment_inside.csv" --states x1,x2 "${opts[@]}" --out "$tmp/no_comment_inside.json" >"$tmp/nci.out" 2>&1; then
+  diff <(grep '^d' "$tmp/ci.out") <(grep '^d' "$tmp/nci.out") >/dev/null && ok || { fail "comment-inside: equations differ"; cat "$tmp/ci.out" "$tmp/nci.out"; }
+else
+  fail "comment-inside:"; cat "$tmp/err"
+fi
+# ... and a bad row after it is named by its line in the file.
+sed '25s/^\([^;]*\);[^;]*;/\1;abc;/' "$tmp/comment_inside.csv" >"$tmp/comment_bad.csv"
+check comment-then-bad-row "comment_bad.csv:25:" -- "$mfdc" identify "$tmp/comment_bad.csv" --out "$tmp/none"
 awk -F, 'NR == 40 { $1 = $1 - 0.007 } { print }' OFS=, "$tmp/uniform.csv" >"$tmp/short_step.csv"
 check short-step "short_step.csv:40:1: expected steps within a factor of 2" -- "$mfdc" identify "$tmp/short_step.csv" --out "$tmp/none"
 grep -q -- "--time names another" "$tmp/err" && ok || fail "short-step: no --time hint"

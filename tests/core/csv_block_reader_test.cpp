@@ -155,7 +155,9 @@ TEST(CsvBlockReader, ScanRefusesEveryBadLogAsTheWholeFileReaderDoes) {
       {"duplicate", "t,x,x\n0,1,2\n1,2,3\n"},
       {"no_time", "clock,x\n0,1\n1,2\n"},
       {"one_sample", "t,x\n0,1\n"},
-      {"comment_inside", "# a\nt;x\n0;1\n# b\n1;2\n"},
+      {"token_after_comments", "# a\nt;x\n0;1\n# b\n1;abc\n"},
+      {"time_after_comments", "t;x\n0;1\n# b\n# c\n0;2\n1;3\n"},
+      {"only_comments_after_header", "t;x\n# b\n# c\n"},
       {"tab_empty_field", "# a\nt\tx\tu\n0\t1\t2\n1\t\t3\n"},
       {"unclosed_quote", "# a\n\"t,x\n0,1\n"},
       {"comments_only", "# a\n# b\n"},
@@ -239,6 +241,51 @@ TEST(CsvBlockReader, IrregularTimeTakesTheGapsTheWholeFileReaderFindsButNotJitte
   EXPECT_EQ(refusal.rfind(jitter_file + ":", 0), 0u) << refusal;
   EXPECT_NE(refusal.find(": expected a uniform time step in column 't' between gaps"), std::string::npos) << refusal;
   EXPECT_NE(refusal.find("not jitter"), std::string::npos) << refusal;
+}
+
+TEST(CsvBlockReader, CommentLinesAmongTheRowsAreSkippedInBlocksAsWhole) {
+  // Notes in every form a logger writes them: runs, leading blanks, CRLF, before the first row,
+  // across any block boundary, at the end.
+  TempDir dir("mfdc_blocks_");
+  const std::string plain = LogText(700);
+  std::string noted;
+  std::size_t line = 0;
+  for (std::size_t at = 0; at < plain.size(); ++line) {
+    const std::size_t next = plain.find('\n', at) + 1;
+    noted += plain.substr(at, next - at);
+    if (line % 37 == 5) noted += "# valve opened\n";
+    if (line % 91 == 0) noted += "  # two\r\n#\n";
+    at = next;
+  }
+  noted += "# end of run\n";
+  const std::string plain_file = dir.Write("plain.csv", plain), noted_file = dir.Write("noted.csv", noted);
+  const Log expected = ReadCsvLog(plain_file);
+  EXPECT_EQ(ReadCsvLog(noted_file).values, expected.values);
+  CsvReadOptions parallel;
+  parallel.min_bytes_per_thread = 1024;  // chunks parsed at once, the first comment in any of them
+  EXPECT_EQ(ReadCsvLog(noted_file, parallel).values, expected.values);
+  // A bad row after the notes is named by its line in the file, however the rows are split.
+  std::string bad = noted;
+  const std::size_t row_600 = bad.find(fmt::format("\n{:.17g},", 600 * 1e-3)) + 1;
+  bad.insert(row_600, "x");
+  const std::string bad_file = dir.Write("bad.csv", bad);
+  const std::string sequential = WholeFileError(bad_file);
+  const std::int64_t line_600 = 2 + 600 + (600 / 37 + 1) + 2 * (600 / 91 + 1);
+  EXPECT_EQ(sequential.rfind(fmt::format("{}:{}:1: expected a number in column 't'", bad_file, line_600), 0), 0u) << sequential;
+  EXPECT_EQ(WholeFileError(bad_file, parallel), sequential);
+  EXPECT_EQ(ScanError(bad_file, 50), sequential);
+  for (std::size_t block_bytes : {std::size_t{1}, std::size_t{50}, std::size_t{4096}}) {
+    CsvBlockReader reader(noted_file, {}, block_bytes);
+    EXPECT_EQ(ReadAllBlocks(reader), expected.values) << block_bytes;
+    CsvBlockOptions blocks;
+    blocks.block_bytes = block_bytes;
+    const CsvLogScan scan = ScanCsvLog(reader, {}, blocks);  // a second pass over the blocks
+    EXPECT_EQ(scan.rows, expected.rows());
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(scan.step), std::bit_cast<std::uint64_t>(expected.step));
+    // Where a row is in the file, after a rewind: header, then 700 rows and the notes before row 650.
+    const std::int64_t notes_before = static_cast<std::int64_t>(650 / 37 + 1 + 2 * (650 / 91 + 1));
+    EXPECT_EQ(reader.dialect().DataLine(650), 2 + 650 + notes_before) << block_bytes;
+  }
 }
 
 TEST(CsvBlockReader, RefusesFoldersPipesAndBadOptions) {

@@ -291,12 +291,18 @@ TEST(CsvDialect, LineNumbersCountTheCommentLines) {
   error = DialectError("# a\nclock,x\n0,1\n");
   EXPECT_NE(error.find("logger.csv:2:1: expected a time column"), std::string::npos) << error;
   EXPECT_NE(error.find("CsvReadOptions::time_column"), std::string::npos) << error;
+  // Comment lines among the rows (a logger's notes) are skipped and still counted.
+  error = DialectError("# a\nt,x\n0,1\n# b\n  # c\n1,abc\n");
+  EXPECT_NE(error.find("logger.csv:6:3: expected a number in column 'x', found 'abc'"), std::string::npos) << error;
+  error = DialectError("t,x\n0,1\n# b\n0.1,2\n0.1,3\n");
+  EXPECT_NE(error.find("logger.csv:5:1: expected time strictly increasing"), std::string::npos) << error;
+  error = DialectError("t,x\n# only comments\n# after the header\n");
+  EXPECT_NE(error.find("logger.csv:4:1: expected data rows after the header, found only comment lines"), std::string::npos)
+      << error;
 }
 
 TEST(CsvDialect, Refusals) {
-  std::string error = DialectError("# a\nt,x\n0,1\n# b\n1,2\n");
-  EXPECT_NE(error.find("logger.csv:4:1: expected a data row, found a comment line"), std::string::npos) << error;
-  error = DialectError("# only\n# comments\n");
+  std::string error = DialectError("# only\n# comments\n");
   EXPECT_NE(error.find("logger.csv:2:1: expected a header row of column names after the comment lines"),
             std::string::npos)
       << error;
