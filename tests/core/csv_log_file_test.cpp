@@ -29,7 +29,6 @@ namespace mfdc {
 namespace {
 
 using test::Bits;
-using test::NoTime;
 using test::ParseError;
 using test::TempDir;
 

@@ -1,37 +1,18 @@
 // CSV logs that are refused, each refusal naming file:line:column and what was expected.
 #include "core/csv_log.h"
 
-#include <fcntl.h>
-#include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <charconv>
-#include <cmath>
-#include <cstdint>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <limits>
-#include <random>
 #include <string>
-#include <vector>
 
 #include "core/error.h"
-#include "core/parallel_for.h"
 #include "tests/core/csv_log_cases.h"
 
 namespace mfdc {
 namespace {
 
-using test::Bits;
 using test::NoTime;
 using test::ParseError;
-using test::TempDir;
 
 // Refusals: each names file:line:column and what was expected.
 

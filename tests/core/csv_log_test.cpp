@@ -1,28 +1,14 @@
 // CSV logs that are read: the accepted forms of a log, its accessors and options.
 #include "core/csv_log.h"
 
-#include <fcntl.h>
-#include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <charconv>
 #include <cmath>
-#include <cstdint>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <limits>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "core/error.h"
-#include "core/parallel_for.h"
 #include "tests/core/csv_log_cases.h"
 
 namespace mfdc {
@@ -31,7 +17,6 @@ namespace {
 using test::Bits;
 using test::NoTime;
 using test::ParseError;
-using test::TempDir;
 
 // Accepted variants
 

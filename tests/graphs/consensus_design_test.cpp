@@ -13,6 +13,7 @@
 #include "graphs/consensus_design.h"
 #include "graphs/graph_generators.h"
 #include "graphs/network_simulation.h"
+#include "tests/graphs/network_cases.h"
 #include "solvers/riccati.h"
 #include "solvers/sindy.h"
 
@@ -204,20 +205,10 @@ struct NamedOscillators {
   std::vector<std::string> names;
 };
 NamedOscillators HeterogeneousOscillators(Eigen::Index count, double spread, std::uint64_t seed) {
-  AgentPopulation pop;
-  pop.count = count;
-  pop.A = (Eigen::Matrix2d() << -0.1, 2, -2, -0.1).finished();
-  pop.B = Eigen::Vector2d(1, 0);
-  pop.spread = spread;
-  pop.seed = seed;
   NamedOscillators o;
-  for (Eigen::Index i = 0; i < count; ++i) {
-    Eigen::Matrix<double, 2, 2, Eigen::RowMajor> A;
-    double x0[2];
-    pop.Draw(i, A.data(), x0);
-    o.agents.push_back({A, pop.B});
-    o.names.push_back("a" + std::to_string(i));
-  }
+  Eigen::VectorXd x0;
+  o.agents = test::Agents(test::Oscillators(count, spread, seed), &x0);
+  for (Eigen::Index i = 0; i < count; ++i) o.names.push_back("a" + std::to_string(i));
   return o;
 }
 

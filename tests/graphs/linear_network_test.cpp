@@ -20,10 +20,7 @@ namespace mfdc {
 namespace {
 
 using test::Agents;
-using test::ExactEffort;
 using test::Oscillators;
-using test::System;
-using test::TrackingCase;
 
 TEST(LinearNetwork, OperatorEqualsAssembledClosedLoop) {
   const Graph g = WattsStrogatzGraph(60, 4, 0.2, 9);
