@@ -357,8 +357,9 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
   scan.step = (previous - first) / static_cast<double>(m - 1);
   if (csv::StepIsNonUniform(smallest, median, tolerance) || csv::StepIsNonUniform(largest, median, tolerance)) {
     // Some step is off: find the first that is not a gap, for its position; with irregular time,
-    // the gaps, and h as ReadCsvLog finds it, the mean of the other steps summed in order.
-    std::optional<Failure> off;
+    // the gaps, and h as ReadCsvLog finds it, the mean of the other steps summed in order. A short
+    // step anywhere is ReadCsvLog's refusal and comes first; jitter is refused only without one.
+    std::optional<Failure> off, jitter;
     double span = 0;
     Eigen::Index steps_in_stretches = 0;
     ForEachStep(reader, [&](Eigen::Index k, double before, double t, Eigen::Index r) {
@@ -370,12 +371,16 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
       span += step;
       ++steps_in_stretches;
       if (off || !csv::StepIsNonUniform(step, median, tolerance)) return;
-      const std::string what = !irregular                           ? csv::NonUniformStepMessage(time_name, before, t, median, tolerance)
-                               : step * csv::kJitterFactor < median ? csv::ShortStepMessage(time_name, before, t, median)
-                                                                    : csv::JitterInBlocksMessage(time_name, before, t, median, tolerance);
-      off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), what};
+      if (!irregular) {
+        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::NonUniformStepMessage(time_name, before, t, median, tolerance)};
+      } else if (step * csv::kJitterFactor < median) {
+        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::ShortStepMessage(time_name, before, t, median)};
+      } else if (!jitter) {
+        jitter = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::JitterInBlocksMessage(time_name, before, t, median, tolerance)};
+      }
     });
     ++scan.passes;
+    if (!off) off = jitter;
     if (off) csv::Fail(path, off->line, off->column, off->what);
     if (!scan.gaps.empty() && steps_in_stretches > 0) scan.step = span / static_cast<double>(steps_in_stretches);
   }
