@@ -410,18 +410,6 @@ void PinnedSpectrum(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>&
   }
 }
 
-const char* MethodName(SpectrumMethod m) {
-  switch (m) {
-    case SpectrumMethod::kDenseSymmetric:
-      return "dense symmetric";
-    case SpectrumMethod::kDenseGeneral:
-      return "dense general";
-    case SpectrumMethod::kLanczos:
-      return "Lanczos";
-  }
-  return "?";
-}
-
 LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::VectorXd>* pinning,
                           const LaplacianSpectrumOptions& options) {
   CheckCommon(graph, options, pinning != nullptr);
@@ -445,7 +433,7 @@ LaplacianSpectrum Compute(const Graph& graph, const Eigen::Ref<const Eigen::Vect
   s.eta_0 = 2 * n * s.sing_T * s.sing_T_inv * s.r_norm;
   s.message = fmt::format(
       "{} graph, N = {}, {}: lambda_2 = {:.9g}, lambda_max = {:.9g}, beta = {:.9g}, eta_0 = {:.9g}",
-      s.directed ? "directed" : "undirected", s.num_nodes, MethodName(s.method), s.lambda_2,
+      s.directed ? "directed" : "undirected", s.num_nodes, NameOf(s.method), s.lambda_2,
       s.lambda_max, s.beta, s.eta_0);
   if (pinning) {
     PinnedSpectrum(graph, *pinning, s.symmetric, options, s);

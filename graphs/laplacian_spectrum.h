@@ -30,6 +30,7 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "core/enum_names.h"
 #include "graphs/graph.h"
 
 namespace mfdc {
@@ -63,6 +64,12 @@ enum class SpectrumMethod {
   kDenseSymmetric,  // all eigenvalues of a symmetric Laplacian
   kDenseGeneral,    // eigenvalues and eigenvectors of a non-symmetric Laplacian
   kLanczos,         // extreme eigenvalues of a symmetric Laplacian, matrix-free
+};
+template <>
+struct EnumNames<SpectrumMethod> {
+  static constexpr EnumName<SpectrumMethod> kTable[] = {{SpectrumMethod::kDenseSymmetric, "dense symmetric"},
+                                                        {SpectrumMethod::kDenseGeneral, "dense general"},
+                                                        {SpectrumMethod::kLanczos, "Lanczos"}};
 };
 
 /// Spectral summary of L (and of L + diag(a_0) when a pinning vector was given).

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "graphs/consensus_design.h"
+#include "graphs/laplacian_spectrum.h"
 #include "graphs/linear_network.h"
 #include "tests/test_support.h"
 
@@ -12,6 +13,7 @@ TEST(EnumNames, GraphTablesRoundTrip) {
   test::ExpectNameTableRoundTrips<Protocol>();
   test::ExpectNameTableRoundTrips<GainDesignMethod>();
   test::ExpectNameTableRoundTrips<Integrator>();
+  test::ExpectNameTableRoundTrips<SpectrumMethod>();
   // kGiven is chosen by giving gains, never by name.
   EXPECT_FALSE(FindEnum<GainDesignMethod>("given").has_value());
   EXPECT_EQ(ParseEnum<Integrator>("dp45", "--integrator"), Integrator::kDormandPrince45);
