@@ -141,12 +141,8 @@ IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptio
   if (!IdentifyCsvLogStreaming(options, log_path, csv, selection, blocks, model, summary, &stats)) {
     throw NumericalError(summary->message);
   }
-  std::string gaps;
-  if (stats.gaps > 0) {
-    model->fit["time"] = {{"logs", 1}, {"stretches", stats.gaps + 1}, {"gaps", stats.gaps}, {"resampled_stretches", 0},
-                          {"max_step_deviation", 0.0}};
-    gaps = fmt::format(", {} gap{} in the time", stats.gaps, stats.gaps == 1 ? "" : "s");
-  }
+  RecordTimeGaps(stats.gaps, model);
+  const std::string gaps = stats.gaps > 0 ? ", " + GapsPhrase(stats.gaps) : "";
   return {stats.columns, fmt::format(" (read in blocks: {} blocks, {} passes{})", stats.blocks, stats.passes, gaps)};
 }
 

@@ -171,8 +171,9 @@ void CheckNetworkJsonAgents(const NetworkJson& network, Eigen::Index N, const st
 // network_metrics.json without its timings: the regression's sizes, and the estimate against
 // the true graph (--truth) and the true agents (network.json) where they are known.
 nlohmann::json NetworkMetrics(const NetworkIdentifyRequest& a, const NetworkIdentifyOptions& o, const NetworkLogs& logs,
-                              const NetworkIdentification& result, bool ok, const std::vector<Edge>& truth,
+                              const NetworkIdentification& result, const std::vector<Edge>& truth,
                               const NetworkJson& network) {
+  const bool ok = result.ok();
   nlohmann::json metrics;
   metrics["status"] = ok ? "ok" : "rank_deficient";
   metrics["message"] = result.message;
@@ -210,9 +211,9 @@ nlohmann::json NetworkMetrics(const NetworkIdentifyRequest& a, const NetworkIden
 
 // OUT/graph.csv and OUT/agent_<i>.json of an estimate; without one (a failed run), removes an
 // earlier run's so that none lies beside this run's failure record.
-void WriteNetworkEstimate(const std::string& out, const NetworkIdentification& result, bool ok, bool symmetric, Eigen::Index N) {
+void WriteNetworkEstimate(const std::string& out, const NetworkIdentification& result, bool symmetric, Eigen::Index N) {
   fs::create_directories(out);
-  if (!ok) {
+  if (!result.ok()) {
     std::error_code ignored;
     fs::remove(fs::path(out) / "graph.csv", ignored);
     for (Eigen::Index i = 0; i < N; ++i) fs::remove(fs::path(out) / fmt::format("agent_{}.json", i), ignored);
@@ -241,9 +242,9 @@ int RunNetworkIdentify(const NetworkIdentifyRequest& a) {
   if (!a.truth.empty()) truth = ReadEdgeList(a.truth, N, {}, /*directed=*/true).Edges();
 
   NetworkIdentification result;
-  const bool ok = IdentifyNetwork(o, logs, &result);
-  nlohmann::json metrics = NetworkMetrics(a, o, logs, result, ok, truth, network);
-  WriteNetworkEstimate(a.out, result, ok, a.symmetric, N);
+  IdentifyNetwork(o, logs, &result);  // false exactly when !result.ok()
+  nlohmann::json metrics = NetworkMetrics(a, o, logs, result, truth, network);
+  WriteNetworkEstimate(a.out, result, a.symmetric, N);
   metrics["seconds"] = {{"read", seconds_read},
                         {"prepare", result.seconds_prepare},
                         {"compress", result.seconds_compress},
@@ -252,7 +253,7 @@ int RunNetworkIdentify(const NetworkIdentifyRequest& a) {
                         {"total", SecondsSince(start)}};
   metrics["peak_rss_mib"] = PeakResidentMib();
   WriteFileAtomically((fs::path(a.out) / "network_metrics.json").string(), metrics.dump(2) + "\n");
-  if (!ok) throw NumericalError(fmt::format("{}: {}", a.logs, result.message));
+  if (!result.ok()) throw NumericalError(fmt::format("{}: {}", a.logs, result.message));
   auto number = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.6g}", v.get<double>()); };
   fmt::print("{} agents, {} unknowns: {}\n", N, result.regression.unknowns, result.message);
   fmt::print("{} edges recovered; precision {}, recall {}, weight max error {}, agent coefficient max error {}\n",

@@ -70,6 +70,19 @@ nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vec
           {"logs_digest", fmt::format("{:016x}", h)}};
 }
 
+namespace {
+
+void RecordTime(Eigen::Index logs, Eigen::Index stretches, Eigen::Index gaps, Eigen::Index resampled_stretches,
+                double max_step_deviation, SparseModel* model) {
+  model->fit["time"] = {{"logs", logs},
+                        {"stretches", stretches},
+                        {"gaps", gaps},
+                        {"resampled_stretches", resampled_stretches},
+                        {"max_step_deviation", max_step_deviation}};
+}
+
+}  // namespace
+
 void RecordExperiments(const ExperimentData& experiments, SparseModel* model) {
   if (!experiments.units.empty()) {
     nlohmann::json units = nlohmann::json::object();
@@ -77,18 +90,21 @@ void RecordExperiments(const ExperimentData& experiments, SparseModel* model) {
     model->options["units"] = std::move(units);
   }
   if (experiments.logs > 1 || experiments.gaps > 0 || experiments.resampled_stretches > 0) {
-    model->fit["time"] = {{"logs", experiments.logs},
-                          {"stretches", experiments.data.stretch_starts.size() + 1},
-                          {"gaps", experiments.gaps},
-                          {"resampled_stretches", experiments.resampled_stretches},
-                          {"max_step_deviation", experiments.max_step_deviation}};
+    RecordTime(experiments.logs, static_cast<Eigen::Index>(experiments.data.stretch_starts.size()) + 1, experiments.gaps,
+               experiments.resampled_stretches, experiments.max_step_deviation, model);
   }
 }
+
+void RecordTimeGaps(Eigen::Index gaps, SparseModel* model) {
+  if (gaps > 0) RecordTime(1, gaps + 1, gaps, 0, 0.0, model);
+}
+
+std::string GapsPhrase(Eigen::Index gaps) { return fmt::format("{} gap{} in the time", gaps, gaps == 1 ? "" : "s"); }
 
 std::string ExperimentsNote(const ExperimentData& e) {
   std::vector<std::string> parts;
   if (e.logs > 1) parts.push_back(fmt::format("{} logs", e.logs));
-  if (e.gaps > 0) parts.push_back(fmt::format("{} gap{} in the time", e.gaps, e.gaps == 1 ? "" : "s"));
+  if (e.gaps > 0) parts.push_back(GapsPhrase(e.gaps));
   if (e.resampled_stretches > 0) {
     parts.push_back(fmt::format("{} jittered stretch{} (steps up to {:.3g} % off the median) resampled onto h = {:g} s",
                                 e.resampled_stretches, e.resampled_stretches == 1 ? "" : "es", 100 * e.max_step_deviation,

@@ -80,8 +80,12 @@ nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vec
 /// fit "time": logs, stretches, gaps, jittered stretches resampled and the largest step deviation,
 /// when there is more than one log, a gap or jitter).
 void RecordExperiments(const ExperimentData& experiments, SparseModel* model);
+/// fit "time" alone, for a log read in blocks (one log, its gaps, no jitter: it is refused there).
+void RecordTimeGaps(Eigen::Index gaps, SparseModel* model);
 /// " (3 logs, 2 gaps, 1 jittered stretch resampled onto h)" for the summary line, or "".
 std::string ExperimentsNote(const ExperimentData& experiments);
+/// "2 gaps in the time", as the summary line says it.
+std::string GapsPhrase(Eigen::Index gaps);
 
 /// How identify reads a log: whole, or in blocks (IdentifyCsvLogStreaming) when --stream is given
 /// or the file is larger than --memory-budget.
