@@ -7,7 +7,9 @@
 // evaluated at every stage's time (a smooth input is applied as the smooth signal it is, not
 // held): steps of h / 200 (1e-5 for Lorenz at h = 2e-3, 5e-5 for the others), where RK4's local
 // error, about (L h / 200)^5 for L the largest rate of the system, is below 1e-15. Measurement
-// noise: Gaussian, std LEVEL times the rms of each state over the log, from counter-based draws
+// noise: Gaussian, std LEVEL times each state's standard deviation over the log (about its
+// mean, so a state that oscillates about an offset, as Lotka-Volterra's or Lorenz's z, is not
+// given more noise than its motion), from counter-based draws
 // (core/counter_random.h) of seed S, added to the logged states only. The truth is written as
 // a model's "coefficients" ({state: {term: value}}) in the names of the candidate
 // library the study uses for the system (LIBRARY in --list).
@@ -244,8 +246,9 @@ int main(int argc, char** argv) {
     }
   }
   for (int c = 0; c < n; ++c) {
-    const double rms = std::sqrt(X.col(c).squaredNorm() / static_cast<double>(m));
-    for (long i = 0; i < m; ++i) X(i, c) += noise * rms * Gaussian(seed, static_cast<std::uint64_t>(i * n + c));
+    const double mean = X.col(c).mean();
+    const double sd = std::sqrt((X.col(c).array() - mean).square().sum() / static_cast<double>(m));
+    for (long i = 0; i < m; ++i) X(i, c) += noise * sd * Gaussian(seed, static_cast<std::uint64_t>(i * n + c));
   }
 
   std::FILE* csv = std::fopen(out.c_str(), "w");
