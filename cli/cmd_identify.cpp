@@ -119,9 +119,9 @@ struct IdentifiedLog {
   std::string how;
 };
 
-// One log read a block at a time (core/csv_block_reader.h), for logs beyond the memory budget.
+// Logs read a block at a time (core/csv_block_reader.h), for logs beyond the memory budget.
 IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptions& stream, const IdentifyOptions& options,
-                               const std::string& log_path, SparseModel* model, IdentifySummary* summary) {
+                               const std::vector<std::string>& log_paths, SparseModel* model, IdentifySummary* summary) {
   // The library refuses these on a log read in blocks too; here the message names what helps.
   const char* needs_memory = options.refine                                 ? "--refine trajectory"
                              : options.formulation == Formulation::kWeak ? "--formulation weak"
@@ -130,7 +130,7 @@ IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptio
   if (needs_memory != nullptr) {
     throw InputError(fmt::format("{}: {} needs the log in memory; drop --stream or raise --memory-budget above the "
                                  "log's size",
-                                 log_path, needs_memory));
+                                 log_paths.front(), needs_memory));
   }
   CsvBlockOptions blocks;
   blocks.block_bytes = static_cast<std::size_t>(stream.BlockSize());
@@ -138,12 +138,13 @@ IdentifiedLog IdentifyStreamed(const IdentifyCliOptions& o, const StreamCliOptio
   StreamingStats stats;
   CsvReadOptions csv = o.CsvOptions();
   csv.irregular_time = true;  // gaps cut the log in blocks too; jitter is refused there
-  if (!IdentifyCsvLogStreaming(options, log_path, csv, selection, blocks, model, summary, &stats)) {
+  if (!IdentifyCsvLogStreaming(options, log_paths, csv, selection, blocks, model, summary, &stats)) {
     throw NumericalError(summary->message);
   }
-  RecordTimeGaps(stats.gaps, model);
+  RecordStreamedTime(stats.logs, stats.stretches, stats.gaps, model);
+  const std::string logs = stats.logs > 1 ? fmt::format("{} logs, ", stats.logs) : "";
   const std::string gaps = stats.gaps > 0 ? ", " + GapsPhrase(stats.gaps) : "";
-  return {stats.columns, fmt::format(" (read in blocks: {} blocks, {} passes{})", stats.blocks, stats.passes, gaps)};
+  return {stats.columns, fmt::format(" (read in blocks: {}{} blocks, {} passes{})", logs, stats.blocks, stats.passes, gaps)};
 }
 
 // One or several logs of one agent in memory, with jitter and gaps (solvers/experiment_logs.h).
@@ -187,15 +188,10 @@ Command AddIdentifyCommand(CLI::App& app) {
     const auto t0 = std::chrono::steady_clock::now();
     const IdentifyOptions options = o->Resolve();
     const std::string& log_path = log_paths->front();
-    const bool streaming = stream->ShouldStream(log_path);
-    if (streaming && log_paths->size() > 1) {
-      throw InputError(fmt::format("--stream reads one log in blocks; got {} logs (without --stream, and within "
-                                   "--memory-budget, several logs of one agent are read in memory and fitted as one model)",
-                                   log_paths->size()));
-    }
+    const bool streaming = stream->ShouldStream(*log_paths);
     SparseModel model;
     IdentifySummary summary;
-    const IdentifiedLog read = streaming ? IdentifyStreamed(*o, *stream, options, log_path, &model, &summary)
+    const IdentifiedLog read = streaming ? IdentifyStreamed(*o, *stream, options, *log_paths, &model, &summary)
                                          : IdentifyInMemory(*o, options, *log_paths, &model, &summary);
     RecordRoles(read.columns, &model);
     if (o->t_end > 0) model.fit["t_end"] = o->t_end;  // validate marks where the training ends

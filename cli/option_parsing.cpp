@@ -225,13 +225,17 @@ std::uint64_t ParseByteSize(const std::string& option, const std::string& value)
 std::uint64_t StreamCliOptions::MemoryBudget() const { return ParseByteSize("--memory-budget", memory_budget); }
 std::uint64_t StreamCliOptions::BlockSize() const { return ParseByteSize("--block-size", block_size); }
 
-bool StreamCliOptions::ShouldStream(const std::string& path) const {
+bool StreamCliOptions::ShouldStream(const std::vector<std::string>& paths) const {
   const std::uint64_t budget = MemoryBudget();
   BlockSize();  // refused even when unused
   if (stream) return true;
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return false;  // the reader says what is wrong
-  return static_cast<std::uint64_t>(st.st_size) > budget;
+  std::uint64_t bytes = 0;
+  for (const std::string& path : paths) {
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return false;  // the reader says what is wrong
+    bytes += static_cast<std::uint64_t>(st.st_size);
+  }
+  return bytes > budget;
 }
 
 void AddStreamOptions(CLI::App* sub, StreamCliOptions* o) {

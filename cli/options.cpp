@@ -95,8 +95,8 @@ void RecordExperiments(const ExperimentData& experiments, SparseModel* model) {
   }
 }
 
-void RecordTimeGaps(Eigen::Index gaps, SparseModel* model) {
-  if (gaps > 0) RecordTime(1, gaps + 1, gaps, 0, 0.0, model);
+void RecordStreamedTime(Eigen::Index logs, Eigen::Index stretches, Eigen::Index gaps, SparseModel* model) {
+  if (logs > 1 || gaps > 0) RecordTime(logs, stretches, gaps, 0, 0.0, model);
 }
 
 std::string GapsPhrase(Eigen::Index gaps) { return fmt::format("{} gap{} in the time", gaps, gaps == 1 ? "" : "s"); }

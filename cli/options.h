@@ -80,8 +80,9 @@ nlohmann::json ModelProvenance(const IdentifyCliOptions& options, const std::vec
 /// fit "time": logs, stretches, gaps, jittered stretches resampled and the largest step deviation,
 /// when there is more than one log, a gap or jitter).
 void RecordExperiments(const ExperimentData& experiments, SparseModel* model);
-/// fit "time" alone, for a log read in blocks (one log, its gaps, no jitter: it is refused there).
-void RecordTimeGaps(Eigen::Index gaps, SparseModel* model);
+/// fit "time" alone, for logs read in blocks (their gaps; no jitter: it is refused there), when
+/// there is more than one log or a gap.
+void RecordStreamedTime(Eigen::Index logs, Eigen::Index stretches, Eigen::Index gaps, SparseModel* model);
 /// " (3 logs, 2 gaps, 1 jittered stretch resampled onto h)" for the summary line, or "".
 std::string ExperimentsNote(const ExperimentData& experiments);
 /// "2 gaps in the time", as the summary line says it.
@@ -97,9 +98,9 @@ struct StreamCliOptions {
   /// Bytes, validated; throw InputError naming the option and its value.
   std::uint64_t MemoryBudget() const;
   std::uint64_t BlockSize() const;
-  /// Whether to stream the log at `path`: --stream, or a regular file larger than the budget
-  /// (a pipe cannot be read twice, so it is read whole).
-  bool ShouldStream(const std::string& path) const;
+  /// Whether to stream the logs at `paths`: --stream, or regular files larger than the budget
+  /// together (a pipe cannot be read twice, so a log with one is read whole).
+  bool ShouldStream(const std::vector<std::string>& paths) const;
 };
 
 void AddStreamOptions(CLI::App* sub, StreamCliOptions* o);

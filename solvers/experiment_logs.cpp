@@ -32,30 +32,36 @@ double Interpolate(const Eigen::Ref<const Eigen::VectorXd>& t, const double* val
   return sum;
 }
 
-std::string UnitOf(const Log& log, Eigen::Index column) {
-  const auto c = static_cast<std::size_t>(column);
-  return c < log.units.size() ? log.units[c] : std::string();
+std::string UnitOf(const LogHeader& log, std::size_t column) {
+  return column < log.units.size() ? log.units[column] : std::string();
 }
 
-// A log of the same agent as `first`: the same columns in any order, the same units and time
-// column, a sample time within csv::kJitterFactor of h. Throws InputError naming the file.
-void CheckLikeFirst(const Log& first, const Log& log, double h) {
+bool Has(const LogHeader& log, const std::string& name) {
+  return std::find(log.names.begin(), log.names.end(), name) != log.names.end();
+}
+
+}  // namespace
+
+LogHeader LogHeader::Of(const Log& log) { return {log.path, log.names, log.units, log.time_index, log.step}; }
+
+void CheckSameAgentLog(const LogHeader& first, const LogHeader& log) {
+  const double h = first.step;
   for (std::size_t c = 0; c < first.names.size(); ++c) {
-    if (!log.HasColumn(first.names[c])) {
+    if (!Has(log, first.names[c])) {
       throw InputError(fmt::format("{}: no column '{}', which {} has: several logs of one agent need the same columns "
                                    "(columns: {})",
                                    log.path, Echo(first.names[c]), first.path, csv::JoinNames(log.names)));
     }
-    const std::string unit = UnitOf(log, log.Column(first.names[c]));
-    if (unit != UnitOf(first, static_cast<Eigen::Index>(c))) {
+    const auto at = static_cast<std::size_t>(std::find(log.names.begin(), log.names.end(), first.names[c]) - log.names.begin());
+    const std::string unit = UnitOf(log, at);
+    if (unit != UnitOf(first, c)) {
       throw InputError(fmt::format("{}: column '{}' is in [{}], in {} it is in [{}]: several logs of one agent need "
                                    "the same units",
-                                   log.path, Echo(first.names[c]), Echo(unit), first.path,
-                                   Echo(UnitOf(first, static_cast<Eigen::Index>(c)))));
+                                   log.path, Echo(first.names[c]), Echo(unit), first.path, Echo(UnitOf(first, c))));
     }
   }
   for (const std::string& name : log.names) {
-    if (!first.HasColumn(name)) {
+    if (!Has(first, name)) {
       throw InputError(fmt::format("{}: column '{}' is not in {}: several logs of one agent need the same columns "
                                    "(columns of {}: {})",
                                    log.path, Echo(name), first.path, first.path, csv::JoinNames(first.names)));
@@ -73,8 +79,6 @@ void CheckLikeFirst(const Log& first, const Log& log, double h) {
                                  log.path, log.step, first.path, h, csv::kJitterFactor));
   }
 }
-
-}  // namespace
 
 void ResampleStretch(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::MatrixXd>& X,
                      const Eigen::Ref<const Eigen::MatrixXd>& U, const std::vector<Eigen::Index>& jumps, double h,
@@ -129,7 +133,7 @@ ExperimentData GatherExperimentLogs(const std::vector<Log>& logs, std::vector<st
   std::vector<Eigen::VectorXd> ts;
   Eigen::Index total = 0;
   for (const Log& log : logs) {
-    if (&log != &first) CheckLikeFirst(first, log, h);
+    if (&log != &first) CheckSameAgentLog(LogHeader::Of(first), LogHeader::Of(log));
     std::vector<Eigen::Index> sc, ic;
     for (const auto& s : columns.states) sc.push_back(log.Column(s));
     for (const auto& u : columns.inputs) ic.push_back(log.Column(u));

@@ -45,6 +45,21 @@ struct ExperimentData {
   std::map<std::string, std::string> units;  // column -> unit, for the columns with one
 };
 
+/// What identifies a log as one of an agent's experiments: its columns, their units, its time
+/// column and sample time (Log's, or a log read in blocks: CsvBlockReader and ScanCsvLog).
+struct LogHeader {
+  std::string path;
+  std::vector<std::string> names, units;  // units: one per name ("" for none) or empty
+  Eigen::Index time_index = -1;
+  double step = 0;
+
+  static LogHeader Of(const Log& log);
+};
+
+/// Throws InputError naming log.path unless `log` is like `first`: the same columns in any order,
+/// the same units and time column, a sample time within a factor csv::kJitterFactor of first's.
+void CheckSameAgentLog(const LogHeader& first, const LogHeader& log);
+
 /// Picks the named columns (SelectIdentificationColumns on the first log) of every log, drops
 /// rows with t > t_end (t_end > 0), cuts each log at its gaps and resamples jittered stretches
 /// onto the sample time h of the first log (its mean step when uniform, its median step

@@ -1,6 +1,7 @@
 #pragma once
-// Identification of a CSV log larger than memory (a 20 kHz log of one hour is 72 million rows):
-// the log is read twice in blocks through a bounded buffer and never held. The first pass runs
+// Identification of a CSV log larger than memory (a 20 kHz log of one hour is 72 million rows),
+// or of several such logs of one agent: each log is read twice in blocks through a bounded
+// buffer and never held. The first pass runs
 // every check ReadCsvLog runs and learns what the pipeline needs before its first row: the sample
 // time h (from the first and last times), the rows under --t-end, and each input's largest
 // magnitude over them (the input-jump floor of FindInputJumps uses it). The second pass feeds the
@@ -35,6 +36,8 @@ struct StreamingStats {
   int passes = 0;                     // reads of the file: 2, more when the median step needed them
   Eigen::Index max_held_samples = 0;  // IdentificationStream::max_held_samples
   Eigen::Index gaps = 0;              // gaps in the time of the rows used (CsvReadOptions::irregular_time)
+  Eigen::Index logs = 0;              // logs read
+  Eigen::Index stretches = 0;         // runs of rows without a gap or a new log (0 when refused)
   IdentificationColumns columns;      // the roles of the log's columns
 };
 
@@ -44,8 +47,21 @@ struct StreamingStats {
 /// Needs the reduced backend (the others hold the whole library: InputError naming StlsqOptions::backend) and
 /// a regular file (read twice). With csv.irregular_time, gaps in the time cut the log into
 /// stretches as in memory; jitter is refused (resampling it needs the whole log).
-bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
-                             const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,
-                             IdentifySummary* summary, StreamingStats* stats = nullptr);
+///
+/// Several logs of one agent are fitted as one model, as GatherExperimentLogs fits them: the
+/// roles are chosen on the first, every later log is checked against it (CheckSameAgentLog, and
+/// its sample time within csv.time_step_tolerance of the first's, as one stream has one h), the
+/// t_end cut applies to each, each log (as each gap) ends a stretch of the stream, and the
+/// Savitzky-Golay choice sees the first 2^19 rows over the logs in order.
+bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::vector<std::string>& paths,
+                             const CsvReadOptions& csv, const LogSelection& selection, const CsvBlockOptions& blocks,
+                             SparseModel* model, IdentifySummary* summary, StreamingStats* stats = nullptr);
+
+/// One log.
+inline bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::string& path, const CsvReadOptions& csv,
+                                    const LogSelection& selection, const CsvBlockOptions& blocks, SparseModel* model,
+                                    IdentifySummary* summary, StreamingStats* stats = nullptr) {
+  return IdentifyCsvLogStreaming(options, std::vector<std::string>{path}, csv, selection, blocks, model, summary, stats);
+}
 
 }  // namespace mfdc

@@ -93,7 +93,16 @@ fi
 # Refusals, each naming file:line:column or the option.
 cut -d, -f1-3 "$tmp/B.csv" >"$tmp/B_no_u.csv"
 check logs-columns "B_no_u.csv: no column 'u', which" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B_no_u.csv" --out "$tmp/none"
-check stream-two-logs "--stream reads one log" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B.csv" --stream --out "$tmp/none"
+# ... and read in blocks: the same equations and time record as in memory, and the same refusal.
+if "$mfdc" identify "$tmp/A.csv" "$tmp/B.csv" "${opts[@]}" --stream --block-size 4K --out "$tmp/AB_stream.json" >"$tmp/out" 2>"$tmp/err"; then
+  grep -q "read in blocks: 2 logs" "$tmp/out" && ok || { fail "stream: logs not reported"; cat "$tmp/out"; }
+  [[ $(jq -c .fit.time "$tmp/AB_stream.json") == $(jq -c .fit.time "$tmp/AB.json") ]] && ok || fail "stream: time record differs"
+  e=$(rmse "$tmp/AB_stream.json")
+  below "$e" "$(awk -v b="$base" 'BEGIN { print 2 * b + 1e-6 }')" && ok || fail "two logs in blocks: rmse $e vs uniform $base"
+else
+  fail "identify A B --stream:"; cat "$tmp/err"
+fi
+check stream-logs-columns "B_no_u.csv: no column 'u', which" -- "$mfdc" identify "$tmp/A.csv" "$tmp/B_no_u.csv" --stream --out "$tmp/none"
 { head -3 "$tmp/dialect.csv"; sed -n '4,20p' "$tmp/dialect.csv"; echo "# paused"; sed -n '21,200p' "$tmp/dialect.csv"; } >"$tmp/comment_inside.csv"
 # A note among the rows is skipped: the same equations as without it.
 head -200 "$tmp/dialect.csv" >"$tmp/no_comment_inside.csv"

@@ -317,6 +317,64 @@ TEST_F(StreamingCsv, GapsCutTheLogInBlocksAsInMemory) {
   EXPECT_THROW(IdentifyCsvLogStreaming(IdentifyOptions{}, file, {}, {{}, {}, true, 0}, blocks, &streamed, &ss), InputError);
 }
 
+TEST_F(StreamingCsv, SeveralLogsOfOneAgentGiveTheInMemoryModel) {
+  const Scenario sc = SmallScenario();
+  const Eigen::MatrixXd all = SimulateAgent(sc, 1);
+  const std::vector<std::string> names = AgentLogColumns(sc.agents[1]);
+  // Two experiments: the first 6,000 samples, and the rest with its columns in reverse order and
+  // a stretch dropped (a gap).
+  const std::string a = File("a.csv"), b = File("b.csv");
+  WriteCsvLog(a, names, all.topRows(6000));
+  std::vector<Eigen::Index> kept;
+  for (Eigen::Index i = 6000; i < all.rows(); ++i)
+    if (i < 8000 || i >= 8040) kept.push_back(i);
+  Eigen::MatrixXd second(static_cast<Eigen::Index>(kept.size()), all.cols());
+  for (std::size_t r = 0; r < kept.size(); ++r) second.row(static_cast<Eigen::Index>(r)) = all.row(kept[r]).reverse();
+  WriteCsvLog(b, std::vector<std::string>(names.rbegin(), names.rend()), second);
+  CsvReadOptions csv;
+  csv.irregular_time = true;
+  const double t_cut = all(9000, 0);
+  for (double t_end : {0.0, t_cut}) {
+    SCOPED_TRACE(fmt::format("t_end {}", t_end));
+    const ExperimentData memory_data =
+        GatherExperimentLogs({ReadCsvLog(a, csv), ReadCsvLog(b, csv)}, {}, {}, true, t_end);
+    SparseModel memory, streamed;
+    IdentifySummary ms, ss;
+    ASSERT_TRUE(Identify(IdentifyOptions{}, memory_data.data, &memory, &ms)) << ms.message;
+    CsvBlockOptions blocks;
+    blocks.block_bytes = 3000;
+    StreamingStats stats;
+    ASSERT_TRUE(IdentifyCsvLogStreaming(IdentifyOptions{}, std::vector<std::string>{a, b}, csv, {{}, {}, true, t_end},
+                                        blocks, &streamed, &ss, &stats))
+        << ss.message;
+    EXPECT_EQ(stats.logs, 2);
+    EXPECT_EQ(stats.gaps, 1);
+    EXPECT_EQ(stats.stretches, 3);
+    EXPECT_EQ(stats.stretches, static_cast<Eigen::Index>(memory_data.data.stretch_starts.size()) + 1);
+    EXPECT_EQ(ss.samples, memory_data.data.X.rows());
+    EXPECT_EQ(ss.rows_used, ms.rows_used);
+    EXPECT_EQ(ss.segments, ms.segments);
+    EXPECT_LE(MaxCoefficientDifference(streamed, memory), 1e-9);
+    // The second log's columns were matched by name: the true coefficients come back.
+    EXPECT_NEAR(streamed.coefficients()(streamed.library().IndexOf("x2"), 0), sc.agents[1].dynamics.A(0, 1), 1e-3);
+  }
+  // A later log on another grid, or without a column of the first, is refused naming it.
+  Eigen::MatrixXd slower = all.topRows(3000);
+  slower.col(0) *= 1.01;
+  const std::string c = File("c.csv"), d = File("d.csv");
+  WriteCsvLog(c, names, slower);
+  WriteCsvLog(d, std::vector<std::string>(names.begin(), names.end() - 1), all.topRows(3000).leftCols(all.cols() - 1));
+  SparseModel m;
+  IdentifySummary sum;
+  const std::string other_grid = test::InputRefusal(
+      [&] { IdentifyCsvLogStreaming(IdentifyOptions{}, std::vector<std::string>{a, c}, csv, {}, {}, &m, &sum); });
+  EXPECT_EQ(other_grid.rfind(c + ": sample time", 0), 0u) << other_grid;
+  EXPECT_NE(other_grid.find("CsvReadOptions::time_step_tolerance"), std::string::npos) << other_grid;
+  const std::string missing = test::InputRefusal(
+      [&] { IdentifyCsvLogStreaming(IdentifyOptions{}, std::vector<std::string>{a, d}, csv, {}, {}, &m, &sum); });
+  EXPECT_EQ(missing.rfind(d + ": no column '" + names.back() + "'", 0), 0u) << missing;
+}
+
 TEST_F(StreamingCsv, RefusesAsTheInMemoryPathDoes) {
   const Scenario sc = SmallScenario();
   const std::string file = File("osc.csv");
