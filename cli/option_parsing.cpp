@@ -141,8 +141,8 @@ void AddDerivativeOptions(CLI::App* sub, IdentifyCliOptions* o) {
   sub->add_option("--weak-test-order", o->options.weak.test_order, "Weak form: exponent q of the test function (1 - s^2)^q")
       ->capture_default_str();
   AddEnumOption(sub, "--input-hold", &o->options.input_hold,
-                "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear, "
-                "or auto (zoh when every input is piecewise constant)");
+                "How inputs were applied between samples, for the weak form and the refinement: zoh (held), linear or "
+                "cubic (interpolated), or auto (zoh when every input is piecewise constant, else cubic)");
   AddEnumOption(sub, "--derivative", &o->options.derivative,
                 "central (eq. 7 on the smoothed signal), savgol (the fitted polynomial's derivative), or auto (with "
                 "--sg-window auto: savgol on clean logs, where central differences' truncation error dominates; else "

@@ -22,7 +22,7 @@ Eigen::VectorXd ZeroIncrementFraction(const Eigen::Ref<const Eigen::MatrixXd>& U
 InputHold ResolveInputHold(InputHold requested, const Eigen::Ref<const Eigen::MatrixXd>& U) {
   if (requested != InputHold::kAuto) return requested;
   const Eigen::VectorXd fraction = ZeroIncrementFraction(U);
-  return (fraction.array() >= kPiecewiseConstantFraction).all() ? InputHold::kZeroOrderHold : InputHold::kLinear;
+  return (fraction.array() >= kPiecewiseConstantFraction).all() ? InputHold::kZeroOrderHold : InputHold::kCubic;
 }
 
 }  // namespace mfdc

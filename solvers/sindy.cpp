@@ -869,7 +869,7 @@ bool Identify(const IdentifyOptions& given, const IdentificationData& data, Spar
   SavitzkyGolaySelection selection;
   const InputHold input_hold = ResolveInputHold(options.input_hold, data.U);
   options.weak.zero_order_hold = input_hold == InputHold::kZeroOrderHold;
-  options.refinement.zero_order_hold = input_hold == InputHold::kZeroOrderHold;
+  options.refinement.input_hold = input_hold;
   if (options.formulation == Formulation::kStrong) {
     if (m < 3) throw InputError(fmt::format("{}: {} samples, too few to choose a Savitzky-Golay window", data.source, m));
     CheckIdentificationData(options, data.source, m, data.h, data.U.cols());

@@ -36,6 +36,9 @@ bool TrajectoryRefinementOptions::IsValid(std::string* error) const {
   if (!(std::isfinite(threshold) && threshold >= 0)) {
     return Refuse(error, fmt::format("TrajectoryRefinementOptions::threshold = {}: expected a finite number >= 0", threshold));
   }
+  if (input_hold == InputHold::kAuto) {
+    return Refuse(error, "TrajectoryRefinementOptions::input_hold = auto: expected zoh, linear or cubic (ResolveInputHold resolves auto)");
+  }
   if (max_prune_rounds < 0) return Refuse(error, fmt::format("TrajectoryRefinementOptions::max_prune_rounds = {}: expected >= 0", max_prune_rounds));
   if (num_threads < 0) return Refuse(error, fmt::format("TrajectoryRefinementOptions::num_threads = {}: expected >= 0 (0: all)", num_threads));
   if (!(std::isfinite(divergence_factor) && divergence_factor > 1)) {
@@ -91,7 +94,7 @@ class Shooting {
  public:
   Shooting(const IdentificationData& data, const SparseModel& model, const std::vector<std::pair<int, int>>& entries,
            const TrajectoryRefinementOptions& options)
-      : X_(data.X), U_(data.U), h_(data.h), zoh_(options.zero_order_hold) {
+      : X_(data.X), U_(data.U), h_(data.h), hold_(options.input_hold) {
     n_ = static_cast<int>(data.X.cols());
     k_ = static_cast<int>(data.U.cols());
     P_ = static_cast<int>(entries.size());
@@ -119,6 +122,7 @@ class Shooting {
         begin_.push_back(first + s * steps / segments);
         end_.push_back(first + (s + 1) * steps / segments);
         last_.push_back(s + 1 == segments);
+        stretch_.push_back({first, stop - 1});
       }
     }
     if (begin_.empty()) throw InputError(fmt::format("{}: no stretch of the data has two samples to simulate between", data.source));
@@ -178,11 +182,11 @@ class Shooting {
       if (i == e) break;
       if (k_ > 0) {  // a row of an input-less U_ would offset its null data pointer
         w.ua = U_.row(i).transpose();
-        if (zoh_) {
+        if (hold_ == InputHold::kZeroOrderHold) {
           w.um = w.ub = w.ua;
         } else {
           w.ub = U_.row(i + 1).transpose();
-          w.um = 0.5 * (w.ua + w.ub);
+          Midpoint(s, i, w);
         }
       }
       Step(gamma, sens, w);
@@ -219,6 +223,20 @@ class Shooting {
     K.noalias() = w.fx.lazyProduct(w.Ss);
     for (int e = 0; e < P_; ++e) K(target_of_[static_cast<size_t>(e)], e) += w.theta[distinct_of_[static_cast<size_t>(e)]];
   }
+  // The input at t_i + h/2 into w.um (header), the cubic's samples taken inside segment s's
+  // stretch only; w.ua, w.ub hold samples i and i + 1.
+  void Midpoint(int s, Index i, Work& w) const {
+    const auto [lo, hi] = stretch_[static_cast<size_t>(s)];
+    if (hold_ == InputHold::kLinear || hi - lo < 2) {
+      w.um = 0.5 * (w.ua + w.ub);
+    } else if (i > lo && i + 2 <= hi) {
+      w.um = (9.0 / 16.0) * (w.ua + w.ub) - (1.0 / 16.0) * (U_.row(i - 1).transpose() + U_.row(i + 2).transpose());
+    } else if (i == lo) {
+      w.um = (3.0 / 8.0) * w.ua + (6.0 / 8.0) * w.ub - (1.0 / 8.0) * U_.row(i + 2).transpose();
+    } else {
+      w.um = (6.0 / 8.0) * w.ua + (3.0 / 8.0) * w.ub - (1.0 / 8.0) * U_.row(i - 1).transpose();
+    }
+  }
   // One RK4 step of length h (the arithmetic of core/integrators.h Rk4Step) and its sensitivity,
   // the stages seeing the inputs w.ua, w.um, w.um, w.ub.
   void Step(const double* gamma, bool sens, Work& w) const {
@@ -247,9 +265,10 @@ class Shooting {
   std::vector<int> distinct_of_, target_of_;  // per entry
   std::vector<Index> begin_, end_;  // segment s simulates samples begin_[s] .. end_[s]
   std::vector<bool> last_;
+  std::vector<std::pair<Index, Index>> stretch_;  // segment s's stretch: its first and last sample
   Index stride_ = 1;
   double w_ = 1, bound_ = 1e12;
-  bool zoh_ = true;
+  InputHold hold_ = InputHold::kZeroOrderHold;
 };
 
 // Residual block of segment s over (gamma, s_s[, s_{s+1}]): the compared samples' errors

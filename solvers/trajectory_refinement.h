@@ -10,9 +10,10 @@
 // the logs are produced (core/scenario.h SimulateAgent, SparseModel::Simulate): one classical RK4
 // step of length h per sample with the input held at its sample value (zero-order hold),
 //   x_{i+1} = Phi(x_i, u_i; gamma),  Phi = the RK4 map of dx/dt = f(x, u_i) over [t_i, t_i + h];
-// or, with zero_order_hold off (a smooth input, core/input_hold.h), the input interpolated
-// linearly between the samples: the RK4 stages at t_i, t_i + h/2, t_i + h see u_i, (u_i + u_{i+1})/2
-// and u_{i+1}.
+// or, for a smooth input (core/input_hold.h), the input interpolated between the samples: the
+// RK4 stages at t_i, t_i + h/2, t_i + h see u_i, u(t_i + h/2) and u_{i+1}, the midpoint value
+// (u_i + u_{i+1}) / 2 (linear) or (-u_{i-1} + 9 u_i + 9 u_{i+1} - u_{i+2}) / 16 (cubic; at the
+// ends of a stretch (3 u_i + 6 u_{i+1} - u_{i+2}) / 8 and (-u_{i-1} + 6 u_i + 3 u_{i+1}) / 8).
 //
 // Multiple shooting. The samples 0..m-1 are split into S segments of about `segment_samples`
 // samples, boundaries a_0 = 0 < a_1 < ... < a_S = m - 1 (evenly spread). Parameters: the active
@@ -64,6 +65,7 @@
 #include <vector>
 
 #include "core/enum_names.h"
+#include "core/input_hold.h"
 #include "core/sparse_model.h"
 #include "solvers/identification_data.h"
 #include "core/termination.h"
@@ -94,9 +96,10 @@ struct TrajectoryRefinementOptions {
   double threshold = 0.05;
   /// At most this many prune-and-refit rounds. Default 5.
   int max_prune_rounds = 5;
-  /// Inputs held at their sample value over each step (true, default), or interpolated linearly
-  /// between samples (false; core/input_hold.h).
-  bool zero_order_hold = true;
+  /// How the inputs go between samples (core/input_hold.h): held at their sample value over each
+  /// step (kZeroOrderHold, default), or interpolated (kLinear, kCubic). kAuto is resolved by the
+  /// caller (ResolveInputHold) and refused here.
+  InputHold input_hold = InputHold::kZeroOrderHold;
   /// Threads for evaluating the segments; 0 (default): ThreadCount() of core/parallel_for.h.
   int num_threads = 0;
   /// A segment's simulation has diverged when a state leaves divergence_factor (1 + max |X|).

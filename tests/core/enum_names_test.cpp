@@ -20,12 +20,12 @@ TEST(EnumNames, CoreTablesRoundTrip) {
 
 TEST(EnumNames, RefusalListsTheTableAndEscapesTheName) {
   EXPECT_EQ(EnumChoices<SparseModel::Kind>(), "dynamics or feedback-law");
-  EXPECT_EQ(EnumChoices<InputHold>(), "one of zoh, linear or auto");
+  EXPECT_EQ(EnumChoices<InputHold>(), "one of zoh, linear, cubic or auto");
   try {
     ParseEnum<InputHold>("fo\x01h", "--input-hold");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_STREQ(e.what(), "--input-hold fo\\x01h: expected one of zoh, linear or auto");
+    EXPECT_STREQ(e.what(), "--input-hold fo\\x01h: expected one of zoh, linear, cubic or auto");
   }
   // Names are matched exactly: no case folding, no prefixes.
   EXPECT_FALSE(FindEnum<InputHold>("ZOH").has_value());

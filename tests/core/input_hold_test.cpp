@@ -23,8 +23,8 @@ TEST(InputHold, AutoHoldsStepInputsAndInterpolatesSmoothOnes) {
   EXPECT_NEAR(f[1], 998.0 / 999.0, 1e-15);
   EXPECT_EQ(ZeroIncrementFraction(smooth)[0], 0.0);
   EXPECT_EQ(ResolveInputHold(InputHold::kAuto, held), InputHold::kZeroOrderHold);
-  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, smooth), InputHold::kLinear);
-  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, mixed), InputHold::kLinear);  // every input must be held
+  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, smooth), InputHold::kCubic);
+  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, mixed), InputHold::kCubic);  // every input must be held
   EXPECT_EQ(ResolveInputHold(InputHold::kAuto, Eigen::MatrixXd(m, 0)), InputHold::kZeroOrderHold);
   // An explicit choice is kept whatever the data.
   EXPECT_EQ(ResolveInputHold(InputHold::kLinear, held), InputHold::kLinear);

@@ -94,10 +94,10 @@ SparseModel PerturbedTruth() {
   return SparseModel(SparseModel::Kind::kDynamics, lib, {"u"}, g);
 }
 
-double Refined(const IdentificationData& data, bool zero_order_hold, TrajectoryRefinementSummary* summary) {
+double Refined(const IdentificationData& data, InputHold hold, TrajectoryRefinementSummary* summary) {
   SparseModel model = PerturbedTruth();
   TrajectoryRefinementOptions o;
-  o.zero_order_hold = zero_order_hold;
+  o.input_hold = hold;
   EXPECT_TRUE(RefineTrajectory(o, data, &model, summary)) << summary->message;
   return MaxCoefficientError(model);
 }
@@ -105,13 +105,14 @@ double Refined(const IdentificationData& data, bool zero_order_hold, TrajectoryR
 TEST(InputHold, ParsesAndDetectsPiecewiseConstantInputs) {
   EXPECT_EQ(ParseEnum<InputHold>("zoh", "--input-hold"), InputHold::kZeroOrderHold);
   EXPECT_EQ(ParseEnum<InputHold>("linear", "--input-hold"), InputHold::kLinear);
+  EXPECT_EQ(ParseEnum<InputHold>("cubic", "--input-hold"), InputHold::kCubic);
   EXPECT_EQ(NameOf(ParseEnum<InputHold>("auto", "--input-hold")), "auto");
   EXPECT_THROW(ParseEnum<InputHold>("foh", "--input-hold"), InputError);
   const auto held = LinearSystemData(true, 400), smooth = LinearSystemData(false, 400);
   EXPECT_NEAR(ZeroIncrementFraction(held.U)[0], 380.0 / 399.0, 1e-12);
   EXPECT_EQ(ZeroIncrementFraction(smooth.U)[0], 0.0);
   EXPECT_EQ(ResolveInputHold(InputHold::kAuto, held.U), InputHold::kZeroOrderHold);
-  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, smooth.U), InputHold::kLinear);
+  EXPECT_EQ(ResolveInputHold(InputHold::kAuto, smooth.U), InputHold::kCubic);
   EXPECT_EQ(ResolveInputHold(InputHold::kLinear, held.U), InputHold::kLinear);
   EXPECT_EQ(ResolveInputHold(InputHold::kAuto, Eigen::MatrixXd(400, 0)), InputHold::kZeroOrderHold);
 }
@@ -129,23 +130,28 @@ TEST(InputHold, WeakFormRecoversEachKindOfInputWithItsHoldOnly) {
   EXPECT_GT(held_linear, 5 * held_zoh);
   // auto picks the right one for each and records it.
   const SparseModel a = Weak(smooth, InputHold::kAuto);
-  EXPECT_EQ(a.options.value("input_hold", ""), "linear");
-  EXPECT_EQ(MaxCoefficientError(a), smooth_linear);
+  EXPECT_EQ(a.options.value("input_hold", ""), "cubic");
+  EXPECT_EQ(MaxCoefficientError(a), smooth_linear);  // the weak form interpolates either way
   EXPECT_EQ(Weak(held, InputHold::kAuto).options.value("input_hold", ""), "zoh");
 }
 
 TEST(InputHold, RefinementRecoversEachKindOfInputWithItsHoldOnly) {
   const auto smooth = LinearSystemData(false), held = LinearSystemData(true);
   TrajectoryRefinementSummary s;
-  const double smooth_linear = Refined(smooth, false, &s);
+  const double smooth_cubic = Refined(smooth, InputHold::kCubic, &s);
   EXPECT_FALSE(s.kept_start) << s.message;
-  const double smooth_zoh = Refined(smooth, true, &s);
-  const double held_zoh = Refined(held, true, &s);
+  const double smooth_linear = Refined(smooth, InputHold::kLinear, &s);
   EXPECT_FALSE(s.kept_start) << s.message;
-  const double held_linear = Refined(held, false, &s);
-  std::printf("refine: smooth linear %.3g zoh %.3g; held zoh %.3g linear %.3g\n", smooth_linear, smooth_zoh, held_zoh, held_linear);
+  const double smooth_zoh = Refined(smooth, InputHold::kZeroOrderHold, &s);
+  const double held_zoh = Refined(held, InputHold::kZeroOrderHold, &s);
+  EXPECT_FALSE(s.kept_start) << s.message;
+  const double held_linear = Refined(held, InputHold::kLinear, &s);
+  std::printf("refine: smooth cubic %.3g linear %.3g zoh %.3g; held zoh %.3g linear %.3g\n", smooth_cubic, smooth_linear,
+              smooth_zoh, held_zoh, held_linear);
   EXPECT_LT(smooth_linear, 1e-4);
   EXPECT_GT(smooth_zoh, 10 * smooth_linear);
+  // The line's midpoint error h^2 |u''| / 8 against the cubic's 3 h^4 |u''''| / 128.
+  EXPECT_LT(smooth_cubic, smooth_linear / 10);
   EXPECT_LT(held_zoh, 1e-4);
   EXPECT_GT(held_linear, 10 * held_zoh);
 }
