@@ -2,23 +2,30 @@
 # with MPI, tests/distributed/*.sh).
 # A scratch folder $tmp removed on exit, pass/fail counters, and
 #   check NAME EXPECTED_SUBSTRING -- command...
-# which expects exit code 1, a one-line message on stderr containing the substring, and nothing
-# written to $tmp/none; and summary.csv helpers for the batch tests.
+# which expects exit code 1, a one-line message on stderr containing the substring (other lines
+# allowed only when they are notes, "mfdc: note: ...", and check_notes=1), and nothing written
+# to $check_output (default $tmp/none; nor a temporary file beside it, $check_output.*); and
+# summary.csv helpers for the batch tests.
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 fails=0
 pass=0
 fail() { echo "FAIL $*"; fails=$((fails + 1)); }
 ok() { pass=$((pass + 1)); }
+check_output="$tmp/none"
+check_notes=0
 check() {
   local name="$1" want="$2"
   shift 3
+  rm -rf -- "$check_output"
   "$@" >"$tmp/stdout" 2>"$tmp/err"
   local rc=$?
+  local lines
+  if [ "$check_notes" = 1 ]; then lines=$(grep -vc '^mfdc: note' "$tmp/err"); else lines=$(wc -l <"$tmp/err"); fi
   if [ "$rc" -ne 1 ]; then fail "$name: exit code $rc, expected 1"; return; fi
   if ! grep -qF -- "$want" "$tmp/err"; then fail "$name: stderr lacks '$want':"; cat "$tmp/err"; return; fi
-  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then fail "$name: expected a one-line message:"; cat "$tmp/err"; return; fi
-  if [ -e "$tmp/none" ]; then fail "$name: output was written"; rm -rf "$tmp/none"; return; fi
+  if [ "$lines" -ne 1 ]; then fail "$name: expected a one-line message:"; cat "$tmp/err"; return; fi
+  if compgen -G "$check_output*" >/dev/null; then fail "$name: output was written"; rm -rf -- "$check_output"*; return; fi
   ok
 }
 

@@ -6,23 +6,9 @@
 set -u
 mfdc="$1"
 root="$2"
-tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-pass=0
-fail() { echo "FAIL $*"; fails=$((fails + 1)); }
-check() {  # check NAME EXPECTED_SUBSTRING -- command...
-  local name="$1" want="$2"
-  shift 3
-  rm -rf "$tmp/out"
-  "$@" >"$tmp/stdout" 2>"$tmp/err"
-  local rc=$?
-  if [ "$rc" -ne 1 ]; then fail "$name: exit code $rc, expected 1"; return; fi
-  if ! grep -qF -- "$want" "$tmp/err"; then fail "$name: stderr lacks '$want':"; cat "$tmp/err"; return; fi
-  if [ "$(grep -vc '^mfdc: note' "$tmp/err")" -ne 1 ]; then fail "$name: expected a one-line message:"; cat "$tmp/err"; return; fi
-  if [ -e "$tmp/out" ]; then fail "$name: output was written"; return; fi
-  pass=$((pass + 1))
-}
+source "$root/tests/cli/cli_checks.bash"
+check_output="$tmp/out"
+check_notes=1
 json_number() { grep "\"$2\":" "$1" | head -1 | sed 's/.*: *\([-0-9.eE+]*\).*/\1/'; }
 
 scenario="$root/tests/data/small_scenario.json"

@@ -3,30 +3,9 @@
 # with exit code 1, a one-line message naming file:line:column (or the option), and no output file.
 set -u
 mfdc="$1"
-tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-pass=0
-check() {  # check NAME EXPECTED_SUBSTRING -- command...
-  local name="$1" want="$2"
-  shift 3
-  rm -f "$tmp/model.json"
-  "$@" >"$tmp/out" 2>"$tmp/err"
-  local rc=$?
-  if [ "$rc" -ne 1 ]; then
-    echo "FAIL $name: exit code $rc, expected 1"; fails=$((fails + 1)); return
-  fi
-  if ! grep -qF -- "$want" "$tmp/err"; then
-    echo "FAIL $name: stderr lacks '$want':"; cat "$tmp/err"; fails=$((fails + 1)); return
-  fi
-  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then
-    echo "FAIL $name: expected a one-line message:"; cat "$tmp/err"; fails=$((fails + 1)); return
-  fi
-  if ls "$tmp"/model.json* >/dev/null 2>&1; then
-    echo "FAIL $name: an output file was left behind"; fails=$((fails + 1)); return
-  fi
-  pass=$((pass + 1))
-}
+root="$2"
+source "$root/tests/cli/cli_checks.bash"
+check_output="$tmp/model.json"
 
 cat >"$tmp/scenario.json" <<'JSON'
 {"format": "mfdc-scenario/1", "sample_time": 1e-3, "duration": 20,

@@ -4,23 +4,9 @@
 # refused naming the option.
 set -u
 mfdc="$1"
-tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-pass=0
-fail() { echo "FAIL $1"; [ -f "$tmp/err" ] && cat "$tmp/err"; fails=$((fails + 1)); }
-check() {  # check NAME EXPECTED_SUBSTRING -- command...
-  local name="$1" want="$2"
-  shift 3
-  rm -f "$tmp/model.json"
-  "$@" >"$tmp/out" 2>"$tmp/err"
-  local rc=$?
-  if [ "$rc" -ne 1 ]; then fail "$name: exit code $rc, expected 1"; return; fi
-  if ! grep -qF -- "$want" "$tmp/err"; then fail "$name: stderr lacks '$want'"; return; fi
-  if [ "$(wc -l <"$tmp/err")" -ne 1 ]; then fail "$name: expected a one-line message"; return; fi
-  if ls "$tmp"/model.json* >/dev/null 2>&1; then fail "$name: an output file was left behind"; return; fi
-  pass=$((pass + 1))
-}
+root="$2"
+source "$root/tests/cli/cli_checks.bash"
+check_output="$tmp/model.json"
 # The coefficients of a model file, one "equation term value" per line, sorted.
 coefficients() {
   awk '/"coefficients"/ { on = 1; next } on && /^  }/ { on = 0 }

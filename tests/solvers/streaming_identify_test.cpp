@@ -257,6 +257,28 @@ class StreamingCsv : public ::testing::Test {
   std::filesystem::path dir_;
 };
 
+// The logs at `paths` identified in blocks of 3,000 bytes (about 50 rows) against Identify on
+// memory_data: the same model to 1e-9, the same samples, rows, segments and sample time.
+StreamingStats ExpectStreamedAsInMemory(const ExperimentData& memory_data, const std::vector<std::string>& paths,
+                                        const CsvReadOptions& csv, double t_end, SparseModel* streamed) {
+  SparseModel memory;
+  IdentifySummary ms, ss;
+  StreamingStats stats;
+  EXPECT_TRUE(Identify(IdentifyOptions{}, memory_data.data, &memory, &ms)) << ms.message;
+  CsvBlockOptions blocks;
+  blocks.block_bytes = 3000;
+  if (!IdentifyCsvLogStreaming(IdentifyOptions{}, paths, csv, {{}, {}, true, t_end}, blocks, streamed, &ss, &stats)) {
+    ADD_FAILURE() << ss.message;
+    return stats;
+  }
+  EXPECT_LE(MaxCoefficientDifference(*streamed, memory), 1e-9);
+  EXPECT_EQ(ss.samples, memory_data.data.X.rows());
+  EXPECT_EQ(ss.rows_used, ms.rows_used);
+  EXPECT_EQ(ss.segments, ms.segments);
+  EXPECT_EQ(streamed->fit["sample_time"], memory.fit["sample_time"]);
+  return stats;
+}
+
 TEST_F(StreamingCsv, LogInManyBlocksGivesTheInMemoryModelWithATEndCut) {
   const Scenario sc = SmallScenario();
   const int agent = 2;
@@ -301,20 +323,11 @@ TEST_F(StreamingCsv, GapsCutTheLogInBlocksAsInMemory) {
   csv.irregular_time = true;
   const ExperimentData memory_data = GatherExperimentLogs({ReadCsvLog(file, csv)}, {}, {}, true);
   ASSERT_EQ(memory_data.gaps, 2);
-  SparseModel memory, streamed;
-  IdentifySummary ms, ss;
-  ASSERT_TRUE(Identify(IdentifyOptions{}, memory_data.data, &memory, &ms)) << ms.message;
-  CsvBlockOptions blocks;
-  blocks.block_bytes = 3000;
-  StreamingStats stats;
-  ASSERT_TRUE(IdentifyCsvLogStreaming(IdentifyOptions{}, file, csv, {{}, {}, true, 0}, blocks, &streamed, &ss, &stats)) << ss.message;
-  EXPECT_EQ(stats.gaps, 2);
-  EXPECT_LE(MaxCoefficientDifference(streamed, memory), 1e-9);
-  EXPECT_EQ(ss.segments, ms.segments);
-  EXPECT_EQ(ss.rows_used, ms.rows_used);
-  EXPECT_EQ(streamed.fit["sample_time"], memory.fit["sample_time"]);
+  SparseModel streamed;
+  EXPECT_EQ(ExpectStreamedAsInMemory(memory_data, {file}, csv, 0, &streamed).gaps, 2);
   // Without irregular time the first gap is refused, as the whole-file reader refuses it.
-  EXPECT_THROW(IdentifyCsvLogStreaming(IdentifyOptions{}, file, {}, {{}, {}, true, 0}, blocks, &streamed, &ss), InputError);
+  IdentifySummary ss;
+  EXPECT_THROW(IdentifyCsvLogStreaming(IdentifyOptions{}, file, {}, {{}, {}, true, 0}, {}, &streamed, &ss), InputError);
 }
 
 TEST_F(StreamingCsv, SeveralLogsOfOneAgentGiveTheInMemoryModel) {
@@ -338,23 +351,12 @@ TEST_F(StreamingCsv, SeveralLogsOfOneAgentGiveTheInMemoryModel) {
     SCOPED_TRACE(fmt::format("t_end {}", t_end));
     const ExperimentData memory_data =
         GatherExperimentLogs({ReadCsvLog(a, csv), ReadCsvLog(b, csv)}, {}, {}, true, t_end);
-    SparseModel memory, streamed;
-    IdentifySummary ms, ss;
-    ASSERT_TRUE(Identify(IdentifyOptions{}, memory_data.data, &memory, &ms)) << ms.message;
-    CsvBlockOptions blocks;
-    blocks.block_bytes = 3000;
-    StreamingStats stats;
-    ASSERT_TRUE(IdentifyCsvLogStreaming(IdentifyOptions{}, std::vector<std::string>{a, b}, csv, {{}, {}, true, t_end},
-                                        blocks, &streamed, &ss, &stats))
-        << ss.message;
+    SparseModel streamed;
+    const StreamingStats stats = ExpectStreamedAsInMemory(memory_data, {a, b}, csv, t_end, &streamed);
     EXPECT_EQ(stats.logs, 2);
     EXPECT_EQ(stats.gaps, 1);
     EXPECT_EQ(stats.stretches, 3);
     EXPECT_EQ(stats.stretches, static_cast<Eigen::Index>(memory_data.data.stretch_starts.size()) + 1);
-    EXPECT_EQ(ss.samples, memory_data.data.X.rows());
-    EXPECT_EQ(ss.rows_used, ms.rows_used);
-    EXPECT_EQ(ss.segments, ms.segments);
-    EXPECT_LE(MaxCoefficientDifference(streamed, memory), 1e-9);
     // The second log's columns were matched by name: the true coefficients come back.
     EXPECT_NEAR(streamed.coefficients()(streamed.library().IndexOf("x2"), 0), sc.agents[1].dynamics.A(0, 1), 1e-3);
   }
