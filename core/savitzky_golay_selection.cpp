@@ -147,6 +147,14 @@ size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
       for (Eigen::Index s = 0; s < n; ++s) d(k, s) = core.dot(X.col(s).segment(centres[static_cast<size_t>(k)] - w / 2, w));
   }, /*dynamic=*/true);
 
+  // c of the header, per state, measured on the two smallest windows, whose derivatives have no
+  // bias to speak of (a bias that varies along the log would also spread the squares).
+  Eigen::VectorXd spread = Eigen::VectorXd::Constant(n, 2.0);
+  for (Eigen::Index s = 0; s < n; ++s) {
+    const Eigen::ArrayXd d2 = (derivative[1].col(s) - derivative[0].col(s)).array().square();
+    const double mean = d2.mean();
+    if (mean > 0) spread[s] = std::max(2.0, d2.square().mean() / (mean * mean) - 1);
+  }
   auto agrees = [&](size_t smaller, size_t larger) {
     const Eigen::VectorXd f = weights[larger] - weights[smaller];
     const double norm2 = f.squaredNorm();
@@ -162,9 +170,9 @@ size_t BalancedWindow(const Eigen::Ref<const Eigen::MatrixXd>& X, const std::vec
       const double r = f.head(widest - lag).dot(f.tail(widest - lag)) / norm2;
       rho2 += 2 * r * r;
     }
-    // The test's own sampling and the noise estimate's relative error, independent.
-    const double sd = std::sqrt(2 * rho2 / static_cast<double>(K) + noise_variance_sd * noise_variance_sd);
     for (Eigen::Index s = 0; s < n; ++s) {
+      // The test's own sampling and the noise estimate's relative error, independent.
+      const double sd = std::sqrt(spread[s] * rho2 / static_cast<double>(K) + noise_variance_sd * noise_variance_sd);
       if (mean_square[s] > noise_variance[s] * norm2 * (1 + options.balance_z * sd)) return false;
     }
     return true;

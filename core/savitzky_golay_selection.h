@@ -29,14 +29,25 @@
 // and any excess is the mean squared difference of their biases. The chosen window is the
 // largest W of the grid, not above the GCV window, whose excess over every smaller V stays within
 // z standard deviations of that mean (z = balance_z; the standard deviation counts the overlap
-// of neighbouring centres' windows: v sqrt(2/K sum_l rho(l delta)^2), rho the autocorrelation of
-// g_W - g_V at multiples of the centre spacing delta). sigma^2 is the GCV noise estimate, which a
+// of neighbouring centres' windows: v sqrt(c/K sum_l rho(l delta)^2), rho the autocorrelation of
+// g_W - g_V at multiples of the centre spacing delta, c the squared coefficient of variation of
+// the K squared differences of the two smallest windows, whose bias is negligible, at least its
+// Gaussian value 2, so noise with heavier tails widens the test instead of failing it). sigma^2
+// is the GCV noise estimate, which a
 // smoothing bias can only raise, so an error in it keeps the GCV window rather than narrowing.
 // sigma^2's own relative error, sqrt(2 / K_GCV), is added to the test's variance. On the systems
 // study (bench/results/systems-study.md: five systems, 1 % and 5 % noise, four seeds each) the
 // test narrows the GCV window by a factor of about 0.6-0.7 and lowers the geometric mean of the
 // largest coefficient error from 3.6e-3 to 2.6e-3, with every sparsity pattern still exact; Van
 // der Pol, whose GCV windows (75, 105) were the furthest from the best, gains the most.
+//
+// z is 4, not 3: every window is tested against every smaller one, and one false rejection
+// against a small window V, whose derivative's noise dominates the difference, rejects every
+// larger window too and narrows the choice to V (seen with 1,024 centres on the paper's log at
+// noise 0.05: window 7 and one equation zero at z = 3, window 7,951 and the right model at z = 4).
+// At z = 3 a one-sided excess beyond z happens in 1.3e-3 of the comparisons, at z = 4 in 3e-5;
+// the systems study (six systems, 1 % and 5 % noise, four seeds) keeps every pattern and its
+// geometric-mean error (2.84e-3 at z = 3, 2.78e-3 at z = 4).
 //
 // The derivative (choose_derivative). Central differences of the smoothed signal, eq. (7), carry a
 // truncation error x'''/6 (unit spacing) that no smoothing removes; the fitted polynomial's own
@@ -79,8 +90,8 @@ struct SavitzkyGolaySelectionOptions {
   /// Narrow the GCV window where the derivative's bias shows (the balancing test above). Default
   /// true; false returns the GCV window.
   bool balance_derivative = true;
-  /// z level of the balancing test (> 0). Default 3.
-  double balance_z = 3.0;
+  /// z level of the balancing test (> 0). Default 4 (header).
+  double balance_z = 4.0;
   /// Also choose how to differentiate (below): the fitted polynomial's derivative or central
   /// differences of the smoothed signal. Default false: the caller differentiates as it likes.
   bool choose_derivative = false;
