@@ -220,11 +220,7 @@ bool CsvBlockReader::Next(Eigen::MatrixXd* values) {
     filled_ -= consumed_;
     consumed_ = 0;
     if (filled_ == 0 && position_ == data_end_) {
-      if (rows_read_ == 0) {  // every line after the header a comment (ReadCsvLog's refusal)
-        csv::Fail(path_, dialect_.DataLine(0), 1,
-                  fmt::format("expected data rows after the header, found only comment lines (columns: {})",
-                              csv::JoinNames(names_)));
-      }
+      if (rows_read_ == 0) csv::FailOnlyCommentLines(path_, dialect_, names_);  // ReadCsvLog's refusal
       return false;
     }
     const std::uint64_t block_start = position_ - filled_;  // the file offset of the buffer's first byte
@@ -371,12 +367,13 @@ CsvLogScan ScanCsvLog(CsvBlockReader& reader,
       span += step;
       ++steps_in_stretches;
       if (off || !csv::StepIsNonUniform(step, median, tolerance)) return;
+      const auto here = [&](std::string what) { return Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), std::move(what)}; };
       if (!irregular) {
-        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::NonUniformStepMessage(time_name, before, t, median, tolerance)};
+        off = here(csv::NonUniformStepMessage(time_name, before, t, median, tolerance));
       } else if (step * csv::kJitterFactor < median) {
-        off = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::ShortStepMessage(time_name, before, t, median)};
+        off = here(csv::ShortStepMessage(time_name, before, t, median));
       } else if (!jitter) {
-        jitter = Failure{reader.dialect().DataLine(k), reader.FieldColumn(r, ti), csv::JitterInBlocksMessage(time_name, before, t, median, tolerance)};
+        jitter = here(csv::JitterInBlocksMessage(time_name, before, t, median, tolerance));
       }
     });
     ++scan.passes;

@@ -100,10 +100,7 @@ class CsvParser {
     data_begin_ = without_comments_.data();
     end_ = data_begin_ + without_comments_.size();
     dialect_.comments = &comments_;
-    if (data_begin_ == end_) {
-      Fail(path_, dialect_.DataLine(0), 1,
-           fmt::format("expected data rows after the header, found only comment lines (columns: {})", csv::JoinNames(names_)));
-    }
+    if (data_begin_ == end_) csv::FailOnlyCommentLines(path_, dialect_, names_);
   }
 
   // The time column must be strictly increasing with a uniform step h (the paper's sample time).

@@ -230,6 +230,11 @@ std::int64_t CommentLines::Before(std::int64_t row) const {
   return it == rows_.begin() ? 0 : total_[static_cast<std::size_t>(it - rows_.begin() - 1)];
 }
 
+void FailOnlyCommentLines(const std::string& path, const Dialect& dialect, const std::vector<std::string>& names) {
+  Fail(path, dialect.DataLine(0), 1,
+       fmt::format("expected data rows after the header, found only comment lines (columns: {})", JoinNames(names)));
+}
+
 std::size_t RemoveCommentLines(const char* begin, const char* end, char* out, std::int64_t first_row,
                                CommentLines* comments) {
   char* const start = out;

@@ -75,6 +75,8 @@ bool FindDialect(const char* begin, const char* end, bool complete, const std::s
 
 /// Throws InputError "<path>:<line>:<column>: <what>".
 [[noreturn]] void Fail(const std::string& path, std::int64_t line, std::int64_t column, const std::string& what);
+/// Refuses a log whose every line after the header is a comment line, at the first of them.
+[[noreturn]] void FailOnlyCommentLines(const std::string& path, const Dialect& dialect, const std::vector<std::string>& names);
 
 /// 1-based column in characters (UTF-8 code points) of `pos` in the line starting at `line_start`.
 std::int64_t CharColumn(const char* line_start, const char* pos);

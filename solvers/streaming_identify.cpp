@@ -28,6 +28,7 @@ struct ScannedLog {
   std::vector<Eigen::Index> gaps;        // stretch starts inside the rows used
   Eigen::VectorXd max_abs;               // per column, over the rows used
   Eigen::MatrixXd prefix;                // the first rows used, every column (at most prefix_rows)
+  std::vector<Eigen::Index> state_columns, input_columns;  // the selected roles in this log
 };
 
 ScannedLog ScanLog(const std::string& path, const CsvReadOptions& csv, const LogSelection& selection,
@@ -120,7 +121,10 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::vector<s
   Eigen::Index rows_used = 0;
   for (std::size_t i = 0;; ++i) {
     ScannedLog& log = logs[i];
-    const std::vector<Eigen::Index> sc = ColumnsOf(selected.states, log.header), ic = ColumnsOf(selected.inputs, log.header);
+    log.state_columns = ColumnsOf(selected.states, log.header);
+    log.input_columns = ColumnsOf(selected.inputs, log.header);
+    const std::vector<Eigen::Index>& sc = log.state_columns;
+    const std::vector<Eigen::Index>& ic = log.input_columns;
     for (Eigen::Index c = 0; c < k; ++c) input_max_abs[c] = std::max(input_max_abs[c], log.max_abs[ic[static_cast<size_t>(c)]]);
     const Eigen::Index at = xs.rows(), take = log.prefix.rows();
     if (take > 0) {
@@ -200,7 +204,8 @@ bool IdentifyCsvLogStreaming(const IdentifyOptions& options, const std::vector<s
     if (fed_before > 0) stream.EndStretch();
     ++stretches;
     CsvBlockReader reader(log.header.path, csv, blocks.block_bytes);
-    const std::vector<Eigen::Index> sc = ColumnsOf(selected.states, log.header), ic = ColumnsOf(selected.inputs, log.header);
+    const std::vector<Eigen::Index>& sc = log.state_columns;
+    const std::vector<Eigen::Index>& ic = log.input_columns;
     Eigen::Index fed = 0;
     std::size_t next_gap = 0;
     for (;;) {
